@@ -19,9 +19,9 @@ import signal
 import sys
 from pathlib import Path
 
-from .argtypes import int_in
-from .netaddr import HostError, check_host, is_loopback
-from .robots import ROBOTS, UnknownRobotError, resolve_robot
+from app.argtypes import int_in
+from app.live.netaddr import HostError, check_host, is_loopback
+from app.robots import ROBOTS, UnknownRobotError, resolve_robot
 
 
 def _snr(text: str) -> float | None:
@@ -150,9 +150,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(str(exc))
     _control(parser, args)
     if args.record is not None and importlib.util.find_spec("app.recording") is None:
-        parser.error("--record: the Rerun recorder (app/recording.py) is not installed")
+        parser.error("--record: the Rerun recorder (app/recording/recorder.py) is not installed")
     if args.replay_franka:
-        from .franka_data import FrankaDataError, load_touches
+        from app.franka.data import FrankaDataError, load_touches
 
         try:
             load_touches()
@@ -164,7 +164,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def _control(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """Set ``args.control_key``: the given key, a new one (presenter mode by default off
     loopback), or None (open control)."""
-    from .presenter import Presenter, new_key
+    from app.live.presenter import Presenter, new_key
 
     if args.control_key is not None:
         if args.open_control or args.per_client:
@@ -197,7 +197,7 @@ def app_kwargs(args: argparse.Namespace) -> dict:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["analyze"]:  # `torque-contact analyze ...`: app/analyze/cli.py
-        from .analyze.cli import main as analyze_main
+        from app.analyze.cli import main as analyze_main
 
         return analyze_main(argv[1:])
     try:
@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     except ReplayDataMissing as exc:
         print(f"torque-contact: {exc}", file=sys.stderr)
         return 2
-    from .server import ContactApp  # imports viser, mujoco: after --help / argument errors
+    from app.live.server import ContactApp  # imports viser, mujoco: after --help / argument errors
 
     try:
         app = ContactApp(**app_kwargs(args))

@@ -1,4 +1,4 @@
-"""argparse value types shared by the command lines (app, app.experiments, app.record)."""
+"""argparse value types shared by the command lines (app, app.experiments, app.recording)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """Latency of one update of the browser app, per stage: median and p95.
 
-Drives the app's own loop (:meth:`app.server.ContactApp.step`) with drag events exactly
+Drives the app's own loop (:meth:`app.live.server.ContactApp.step`) with drag events exactly
 as the gizmo callback records them (``Inputs.put("drag", point)``), so each measured
 update is: apply the input (snap onto the cylinders) -> MuJoCo torques + noise -> estimate
 -> landscape + heat map -> scene messages -> panel messages. Stages:
@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.server import ContactApp
+from app.live.server import ContactApp
 from app.snapping import contact_frame
 
 STAGES = ("apply", "sim", "estimate", "landscape", "scene", "gui", "total")

@@ -32,7 +32,7 @@ documented in its assets README. The cone column is that model as it is today (i
 defaults: the residual-implied noise level, no ``model_error``).
 
 Metrics (links 4-7, % of contacts): ``link`` the true link among the answer's links (best,
-candidates, noise interval, valleys: app.franka_report.candidate_links); ``best2``/``cand2``/
+candidates, noise interval, valleys: app.franka.report.candidate_links); ``best2``/``cand2``/
 ``any2`` the true axis point within 2 cm of the best, of the best or a candidate, of any of
 those or the interval or a valley; ``links`` links per answer (mean); ``cm`` backbone covered
 by the interval and the valleys (mean, cm); ``bestlink`` the best's link is the true one;
@@ -50,7 +50,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from app.franka_report import candidate_links, link_of
+from app.franka.report import candidate_links, link_of
 from estimator import ContactEstimator, RobotModel
 
 REPO = Path(__file__).resolve().parents[1]

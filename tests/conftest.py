@@ -159,7 +159,7 @@ def running():
     apps = []
 
     def start(**kwargs):
-        from app.server import ContactApp  # viser only where an app test runs
+        from app.live.server import ContactApp  # viser only where an app test runs
 
         app = ContactApp("lwr7", port=0, seed=0, **kwargs)
         th = threading.Thread(target=app.run, daemon=True)

@@ -19,8 +19,8 @@ pytest.importorskip("rosbags")
 from app.analyze import AnalysisOptions, LogError, LogSource, analyze_log, log_source  # noqa: E402
 from app.analyze.pipeline import tau_ext_stream  # noqa: E402
 from app.analyze.write import write_bag, write_csv  # noqa: E402
-from app.observed import momentum_observer  # noqa: E402
 from app.sim import ObstacleScenario  # noqa: E402
+from app.sim.observed import momentum_observer  # noqa: E402
 from conftest import LWR7  # noqa: E402
 from estimator import RobotModel  # noqa: E402
 

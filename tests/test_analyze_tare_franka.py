@@ -17,7 +17,7 @@ from app.analyze.franka import franka_logs  # noqa: E402
 from app.analyze.pipeline import tau_ext_stream  # noqa: E402
 from app.analyze.tare import RestFinder, given_windows  # noqa: E402
 from app.analyze.write import write_csv  # noqa: E402
-from app.franka_data import default_data_dir, load_touches  # noqa: E402
+from app.franka.data import default_data_dir, load_touches  # noqa: E402
 from app.sim import StaticSim  # noqa: E402
 from conftest import LWR7, REPO  # noqa: E402
 from estimator import ContactEstimator, RobotModel  # noqa: E402

@@ -198,12 +198,12 @@ def test_the_app_records_a_complete_file_on_sigterm(tmp_path):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_app_record_ends_a_signalled_run_with_a_complete_file(sig, tmp_path):
-    """``python -m app.record``: a signal mid-run stops it after the current step; the file
+    """``python -m app.recording``: a signal mid-run stops it after the current step; the file
     has its footer and holds every step up to there."""
     from rerun.chunk import RrdReader
 
     path = tmp_path / "run.rrd"
-    proc = _start("app.record", "sweep", "--steps", "3000", "--out", str(path), "--quiet")
+    proc = _start("app.recording", "sweep", "--steps", "3000", "--out", str(path), "--quiet")
     try:
         end = time.monotonic() + 120
         while not (path.exists() and path.stat().st_size > 200_000) and time.monotonic() < end:

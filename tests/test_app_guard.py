@@ -1,4 +1,4 @@
-"""The server's boundary (app.guard) and presenter mode (app.presenter), as browsers meet
+"""The server's boundary (app.live.guard) and presenter mode (app.live.presenter), as browsers meet
 them: a real viser server in-process, raw websocket clients that speak viser's protocol
 (benchmarks.app_load.RawClient), one of them sending what no browser would."""
 
@@ -16,9 +16,18 @@ import zstandard
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.controls import BUTTON, CHECKBOX, DROPDOWN, MAGNITUDE, OPACITY, SLIDER, Control, Refused
-from app.presenter import Presenter
-from app.server import ContactApp
+from app.live.controls import (
+    BUTTON,
+    CHECKBOX,
+    DROPDOWN,
+    MAGNITUDE,
+    OPACITY,
+    SLIDER,
+    Control,
+    Refused,
+)
+from app.live.presenter import Presenter
+from app.live.server import ContactApp
 from benchmarks.app_load import RawClient
 
 
@@ -245,7 +254,7 @@ def test_garbage_from_one_browser_reaches_no_other_and_logs_one_line_each(
     assert np.array_equal(s.q, before[1]) and s.settings == before[2]
     lines = [r for r in caplog.records if r.levelno >= logging.WARNING]
     assert all(r.exc_info is None for r in caplog.records)
-    guard = [r for r in lines if r.name == "app.guard"]
+    guard = [r for r in lines if r.name == "app.live.guard"]
     closed = [r for r in lines if r.name.startswith("websockets")]
     assert len(guard) == refused, [r.getMessage() for r in guard]
     assert len(closed) == 5, [r.getMessage() for r in closed]
@@ -371,7 +380,7 @@ def test_the_gate_lets_through_only_values_a_control_takes(gated, k, value, extr
     pose is finite, (3,) and (4,)."""
     from viser import _messages
 
-    from app.guard import REACH
+    from app.live.guard import REACH
 
     gate = gated.gate
     uuids = sorted(gate._controls)

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from app.server import ContactApp
+from app.live.server import ContactApp
 from benchmarks.app_load import RawClient, free_port
 from conftest import REPO
 
@@ -96,7 +96,7 @@ def test_the_force_arrow_tail_handle_turns_the_force_over_the_wire(running):
         assert await a.wait_for(lambda: abs(a.value("Off-radial tilt (deg)") - 40.0) < 0.05)
         f = b.last_view.truth.force
         assert float(f @ d) / float(np.linalg.norm(f)) == pytest.approx(1.0, abs=1e-9)
-        from app.scene import _arrows
+        from app.live.scene import _arrows
 
         new_tail = _arrows(b.last_view.truth.surface_point[None], f[None])[0, 0]
         assert await a.wait_for(lambda: np.allclose(
@@ -198,8 +198,8 @@ def test_moving_arm_plays_in_the_loop(running):
 
 # ---------------------------------------------------------------------------- Franka replay
 def _franka_items():
-    from app.franka_data import FrankaDataError
-    from app.franka_replay import replay_items
+    from app.franka.data import FrankaDataError
+    from app.franka.replay import replay_items
 
     try:
         return replay_items()
@@ -208,7 +208,7 @@ def _franka_items():
 
 
 def test_replay_mode_highlights_the_touched_link_and_steps_through_touches():
-    from app.scene import DIMMED_RGB, ESTIMATE_RGB
+    from app.live.scene import DIMMED_RGB, ESTIMATE_RGB
 
     items = _franka_items()
     app = ContactApp("panda", port=0, replay=True)
@@ -293,7 +293,7 @@ def test_replay_without_data_is_disabled_in_the_panel(tmp_path):
         assert p.touch.disabled and p.touch_next.disabled and p.touch_prev.disabled
     finally:
         app.close()
-    from app.session import ReplayUnavailable
+    from app.live.session import ReplayUnavailable
 
     with pytest.raises(ReplayUnavailable, match="not found"):
         ContactApp("panda", port=0, replay=True, replay_data=tmp_path / "missing")

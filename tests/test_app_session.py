@@ -1,14 +1,14 @@
-"""The app's state logic without a browser: app.session (drag -> snapped contact -> torques
--> estimate -> readouts), app.heatmap and app.gui.Inputs."""
+"""The app's state logic without a browser: app.live.session (drag -> snapped contact -> torques
+-> estimate -> readouts), app.live.heatmap and app.live.gui.Inputs."""
 
 import math
 
 import numpy as np
 import pytest
 
-from app import heatmap
-from app.gui import Inputs
-from app.session import MAX_FORCE, NONE_TEXT, READOUT_LABELS, Session, readouts
+from app.live import heatmap
+from app.live.gui import Inputs
+from app.live.session import MAX_FORCE, NONE_TEXT, READOUT_LABELS, Session, readouts
 from app.snapping import contact_frame
 from conftest import assert_close
 
@@ -292,8 +292,8 @@ def test_inputs_coalesce_latest_wins():
 @pytest.fixture(scope="module")
 def franka_items():
     """replay_items() on the real data, or a skip that says what is missing."""
-    from app.franka_data import FrankaDataError
-    from app.franka_replay import replay_items
+    from app.franka.data import FrankaDataError
+    from app.franka.replay import replay_items
 
     try:
         return replay_items()
@@ -302,7 +302,7 @@ def franka_items():
 
 
 def test_replay_selecting_a_touch_poses_the_arm_and_draws_replay_items_estimate(franka_items):
-    from app.session import REPLAY_UNKNOWN
+    from app.live.session import REPLAY_UNKNOWN
 
     s = Session("panda", snr_db=40.0, seed=0)  # noise on: the replay must not add any
     q_static = s.q.copy()
@@ -449,7 +449,7 @@ def test_the_arrow_tail_handle_turns_the_force_in_the_plane_normal_to_the_link(l
 def test_the_status_reason_carries_the_coaxial_and_force_codes(lwr7_truth):
     """estimate_status words the structured reasons: a push where link5's cylinder starts on
     joint 5's axis reads "link4 or link5"; a bound below the push's 20 N reads implausible."""
-    from app.session import estimate_status
+    from app.live.session import estimate_status
     from conftest import LWR7
     from estimator import ContactEstimator, RobotModel
 
@@ -492,7 +492,7 @@ def test_moving_arm_snr_change_changes_the_noise_the_estimator_is_told():
     s.apply({"moving": True})
     t0 = s.current.clock
     k, v = _moving_until_contact(s, t0, 1)
-    from app.session import MOVING_NOISE_STD
+    from app.live.session import MOVING_NOISE_STD
 
     assert v.sigma == MOVING_NOISE_STD
     s.apply({"noise_on": True, "snr_db": 0.0})  # noise as large as the torque (rms)
@@ -504,7 +504,7 @@ def test_moving_arm_snr_change_changes_the_noise_the_estimator_is_told():
 
 
 def test_moving_arm_unticking_tracking_makes_every_frame_a_global_estimate():
-    from app.session import MOVING_MIN_TORQUE
+    from app.live.session import MOVING_MIN_TORQUE
     from estimator import ContactEstimator
     from estimator.options import EstimatorOptions
 
@@ -541,8 +541,8 @@ def test_estimators_are_cached_by_their_options_and_shared():
 
 
 def test_each_mode_names_the_controls_it_ignores():
-    from app import controls as C
-    from app.modes import MovingMode, ReplayMode, StaticMode
+    from app.live import controls as C
+    from app.live.modes import MovingMode, ReplayMode, StaticMode
 
     settings = {C.METHOD.key, C.FORCE_MODEL.key, C.BUDGET.key, C.TRACKING.key,
                 C.NOISE_ON.key, C.SNR.key}
@@ -559,7 +559,7 @@ def test_each_mode_names_the_controls_it_ignores():
 
 
 def test_replay_reports_the_estimator_settings_ignored_and_leaves_them(franka_items):
-    from app import controls as C
+    from app.live import controls as C
 
     s = Session("panda", snr_db=None)
     out = s.step({"mode": "replay"})

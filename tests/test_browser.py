@@ -37,7 +37,7 @@ pytestmark = [pytest.mark.browser]
 
 @pytest.fixture(scope="module")
 def app():
-    from app.server import ContactApp
+    from app.live.server import ContactApp
 
     app = ContactApp("lwr7", port=0, seed=0)
     th = threading.Thread(target=app.run, daemon=True)
@@ -141,7 +141,7 @@ def link_pixels(img: np.ndarray, rgb, hue_tol: float = 12.0) -> int:
 
 LINK4_BLUE = (0.20, 0.60, 0.86)  # the MJCF rgba of lwr7's link4 and link5
 LINK5_PURPLE = (0.56, 0.35, 0.80)
-ESTIMATE_LIT = (0.92, 0.72, 0.25)  # app.scene.ESTIMATE_RGB as the lights render it (hue 42°)
+ESTIMATE_LIT = (0.92, 0.72, 0.25)  # app.live.scene.ESTIMATE_RGB as the lights render it (hue 42°)
 
 
 def wait_arm_rendered(page, name: str, timeout: float = 40.0) -> dict[str, int]:
@@ -309,7 +309,7 @@ def test_dragging_the_gizmo_moves_the_contact_and_snaps_it_onto_the_surface(brow
         n_before = int(readout(page, "Update #"))
         # Grab the gizmo's z arrow (HANDLE_SCALE m long) at 70 % of its length and pull it
         # 8 cm down, in small steps as a hand would.
-        from app.scene import HANDLE_SCALE
+        from app.live.scene import HANDLE_SCALE
 
         z = np.array([0.0, 0.0, 1.0])
         grab = p0 + 0.7 * HANDLE_SCALE * z
@@ -344,7 +344,7 @@ def test_dragging_the_gizmo_moves_the_contact_and_snaps_it_onto_the_surface(brow
 
 
 def test_per_client_mode_gives_each_browser_its_own_arm(browser):
-    from app.server import ContactApp
+    from app.live.server import ContactApp
 
     app = ContactApp("lwr7", port=0, seed=0, per_client=True)
     th = threading.Thread(target=app.run, daemon=True)
@@ -380,8 +380,8 @@ def pick(page, label: str, option: str) -> None:
 
 def test_replay_franka_shows_the_touched_and_the_estimated_link(browser):
     from app.__main__ import ReplayDataMissing, app_kwargs, parse_args
-    from app.franka_replay import replay_items
-    from app.server import ContactApp
+    from app.franka.replay import replay_items
+    from app.live.server import ContactApp
 
     try:
         args = parse_args(["--replay-franka", "--port", "0"])  # what the CLI starts

@@ -30,7 +30,7 @@ KEY = "browser-test-key_0123456789"
 
 def _drag_gizmo(page, camera, p0, dz: float) -> None:
     """Grab the gizmo's z arrow at 70 % of its length and pull it dz [m], in steps."""
-    from app.scene import HANDLE_SCALE
+    from app.live.scene import HANDLE_SCALE
 
     z = np.array([0.0, 0.0, 1.0])
     grab = p0 + 0.7 * HANDLE_SCALE * z
@@ -58,7 +58,7 @@ def _client_of(app, cids, timeout: float = 15.0):
 def test_presenter_drags_viewers_follow_and_a_viewers_drag_changes_nothing():
     from playwright.sync_api import sync_playwright
 
-    from app.server import ContactApp
+    from app.live.server import ContactApp
 
     app = ContactApp("lwr7", port=0, seed=0, control_key=KEY)
     th = threading.Thread(target=app.run, daemon=True)

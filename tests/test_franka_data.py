@@ -1,4 +1,4 @@
-"""Tests of app/franka_data.py: the franka_contacts loader and its rest-bias subtraction.
+"""Tests of app/franka/data.py: the franka_contacts loader and its rest-bias subtraction.
 
 Two kinds of tests:
 
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.franka_data import (
+from app.franka.data import (
     CSV_NAME,
     ENV_VAR,
     FrankaDataError,

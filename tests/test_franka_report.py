@@ -1,4 +1,4 @@
-"""Tests of app/franka_report.py and app/franka_replay.py on the real Franka Panda touches.
+"""Tests of app/franka/report.py and app/franka/replay.py on the real Franka Panda touches.
 
 Everything here needs the real extract in ``../shared/data/franka_contacts`` (or
 ``$TORQUE_CONTACT_FRANKA_DATA``) and is skipped, with a message saying so, when it is absent;
@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.franka_data import CSV_NAME, ENV_VAR, default_data_dir, load_touches
+from app.franka.data import CSV_NAME, ENV_VAR, default_data_dir, load_touches
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PANDA = REPO_ROOT / "assets" / "panda" / "panda.xml"
@@ -102,7 +102,7 @@ def report_dir(real_dir, tmp_path_factory) -> Path:
     """The command, run once as a person runs it, into a temporary folder."""
     out = tmp_path_factory.mktemp("franka_report")
     proc = subprocess.run(
-        [sys.executable, "-m", "app.franka_report", "--data", str(real_dir), "--out", str(out)],
+        [sys.executable, "-m", "app.franka.report", "--data", str(real_dir), "--out", str(out)],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
@@ -241,7 +241,7 @@ def test_best_estimate_is_never_beyond_the_last_significant_joint(touches, robot
 
 
 def test_coaxial_cylinders_make_no_torque_on_their_joint(robot, touches):
-    from app.franka_report import coaxial_joints
+    from app.franka.report import coaxial_joints
 
     coax = coaxial_joints(robot, touches[0].q)
     by_geom = {s.geom: c for s, c in zip(robot.segments, coax, strict=True)}
@@ -262,7 +262,7 @@ def test_coaxial_cylinders_make_no_torque_on_their_joint(robot, touches):
 
 def test_help_explains_every_option_smoke():
     proc = subprocess.run(
-        [sys.executable, "-m", "app.franka_report", "--help"], cwd=REPO_ROOT,
+        [sys.executable, "-m", "app.franka.report", "--help"], cwd=REPO_ROOT,
         capture_output=True, text=True, timeout=120,
     )
     assert proc.returncode == 0
@@ -272,7 +272,7 @@ def test_help_explains_every_option_smoke():
 
 def test_missing_data_exits_with_a_clear_message(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "app.franka_report", "--data", str(tmp_path / "nowhere"),
+        [sys.executable, "-m", "app.franka.report", "--data", str(tmp_path / "nowhere"),
          "--out", str(tmp_path / "out")],
         cwd=REPO_ROOT, capture_output=True, text=True, timeout=120,
     )
@@ -285,7 +285,7 @@ def test_report_files_and_the_command_at_the_top(report_dir, real_dir):
     text = (report_dir / "report.md").read_text(encoding="utf-8")
     first = text.splitlines()[:4]
     assert first[0].startswith("# ")
-    assert f"Made by: `python -m app.franka_report --data {real_dir} --out {report_dir}`" in first
+    assert f"Made by: `python -m app.franka.report --data {real_dir} --out {report_dir}`" in first
     for png in ("confusion.png", "residual_angle.png"):
         data = (report_dir / png).read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and 5_000 < len(data) < 300_000, png
@@ -402,7 +402,7 @@ def test_confusion_tables_recount_the_rows(tables):
 def test_replay_items_match_the_report(touches, robot, tables):
     import dataclasses
 
-    from app.franka_replay import ReplayItem, replay_items
+    from app.franka.replay import ReplayItem, replay_items
 
     items = replay_items(robot=robot, data=touches)
     assert [it.touch for it in items] == touches

@@ -409,7 +409,7 @@ def test_committed_sample_loads_with_the_pinned_rerun_sdk(path):
 def test_recordings_readme_commands_run_and_help_lists_every_option(tmp_path):
     """Each command of recordings/README.md runs (to a temporary file, fewer steps)."""
     readme = (RECORDINGS / "README.md").read_text()
-    found = re.findall(r"(\.venv/bin/python -m app\.record [^`#\n]+)", readme)
+    found = re.findall(r"(\.venv/bin/python -m app\.recording [^`#\n]+)", readme)
     commands = [c.strip() for c in found if "--help" not in c]
     assert len(commands) >= 2, f"recordings/README.md lists too few commands: {commands}"
     for cmd in commands:
@@ -419,13 +419,13 @@ def test_recordings_readme_commands_run_and_help_lists_every_option(tmp_path):
             args.remove("--out")
         out = tmp_path / "x.rrd"
         res = subprocess.run(
-            [sys.executable, "-m", "app.record", *args, "--out", str(out), "--steps", "6",
+            [sys.executable, "-m", "app.recording", *args, "--out", str(out), "--steps", "6",
              "--quiet"], cwd=REPO, capture_output=True, text=True, timeout=120,
         )
         assert res.returncode == 0, f"{cmd}: {res.stderr[-2000:]}"
         steps = column(read(out)["/plots/torque/measured"], "Scalars:scalars")
         assert sorted(steps) == list(range(6)), cmd
-    res = subprocess.run([sys.executable, "-m", "app.record", "--help"], cwd=REPO,
+    res = subprocess.run([sys.executable, "-m", "app.recording", "--help"], cwd=REPO,
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0
     for opt in ("--out", "--seed", "--snr-db", "--steps", "--every", "--landscape", "--quiet"):

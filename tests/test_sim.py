@@ -1,4 +1,4 @@
-"""Tests of the simulator (app/sim.py) and the robot registry (app/robots.py).
+"""Tests of the simulator (app/sim/) and the robot registry (app/robots.py).
 
 The static torques are checked against Pinocchio's Jacobians (a path independent of both
 MuJoCo and the estimator); the moving scenario against MuJoCo's own constraint forces
@@ -18,8 +18,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app import sim
-from app.observed import momentum_observer
 from app.robots import ROBOTS, UnknownRobotError, resolve_robot
+from app.sim import scenario
+from app.sim.observed import momentum_observer
 from estimator.model import RobotModel
 
 
@@ -230,7 +231,7 @@ def test_noise_rejects_both_and_bad_sigma():
 
 # ---------------------------------------------------------------------------- trajectory
 def test_min_jerk_derivatives_match_finite_differences():
-    traj = sim.MinJerkTrajectory(sim.DEFAULT_TIMES, sim.DEFAULT_WAYPOINTS)
+    traj = sim.MinJerkTrajectory(scenario.DEFAULT_TIMES, scenario.DEFAULT_WAYPOINTS)
     h = 1e-6  # [s]
     for t in np.linspace(0.05, traj.duration - 0.05, 97):
         q, qd, qdd = traj(t)
@@ -432,9 +433,13 @@ def test_the_simulator_runs_without_an_observer_and_builds_no_estimator_part():
     import ast
     import inspect
 
-    tree = ast.parse(inspect.getsource(sim))
-    runtime = [n for n in tree.body if isinstance(n, ast.ImportFrom)]  # module level only
-    estimator_imports = {n.module for n in runtime if n.module.startswith("estimator")}
+    from app.sim import static
+
+    runtime = [  # module level only, in the simulator's modules (not app.sim.observed)
+        n for module in (sim, scenario, static)
+        for n in ast.parse(inspect.getsource(module)).body if isinstance(n, ast.ImportFrom)
+    ]
+    estimator_imports = {n.module for n in runtime if (n.module or "").startswith("estimator")}
     # Only the shared input checks; no model, no observer (the caller passes one in).
     assert estimator_imports == {"estimator.errors"}, estimator_imports
     steps = sim.ObstacleScenario().run(duration=0.01)

@@ -1,6 +1,6 @@
 """The bundled Franka extract as logs: one :class:`~app.analyze.source.LogSource` per touch.
 
-``samples.csv`` (see :mod:`app.franka_data`) holds 21 touches; each is a CSV log of its own
+``samples.csv`` (see :mod:`app.franka.data`) holds 21 touches; each is a CSV log of its own
 rows (``source_file``) in the ``franka-extract`` column convention (``time`` [s], ``q{j}``
 [rad], ``tau_ext{j}`` = libfranka's external torque estimate [N m]). Its ``rest`` rows give
 the rest window the tare uses.
@@ -13,7 +13,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from app.franka_data import _natural_key, _resolve_csv
+from app.franka.data import _natural_key, _resolve_csv
 
 from .csvlog import CONVENTIONS
 from .logs import LogError
@@ -35,12 +35,12 @@ class FrankaLog:
 
 
 def franka_logs(path: str | os.PathLike[str] | None = None) -> list[FrankaLog]:
-    """The touches of the extract as logs, ordered as :func:`app.franka_data.load_touches`.
+    """The touches of the extract as logs, ordered as :func:`app.franka.data.load_touches`.
 
     Raises:
         LogError: the data is missing, or a touch has no rest rows.
     """
-    from app.franka_data import FrankaDataError
+    from app.franka.data import FrankaDataError
 
     try:
         csv_path = _resolve_csv(path)

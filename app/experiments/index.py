@@ -55,7 +55,7 @@ def write_index(out: Path) -> Path:
 
 
 def _franka_section(out: Path) -> list[str]:
-    """A pointer to the real-data report (``python -m app.franka_report``), if present."""
+    """A pointer to the real-data report (``python -m app.franka.report``), if present."""
     f = out / "franka" / "summary.json"
     if not f.is_file():
         return []

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from app.observed import momentum_observer
 from app.robots import resolve_robot
 from app.sim import DEFAULT_OBSERVER_GAIN as OBSERVER_GAIN
 from app.sim import ObstacleScenario, contact_intervals, true_s
+from app.sim.observed import momentum_observer
 from estimator import ContactEstimator, RobotModel
 
 from . import plots

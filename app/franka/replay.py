@@ -3,7 +3,7 @@
 ``replay_items()`` gives one ReplayItem per touch: the touch (recorded pose ``touch.q`` and
 torques), the estimator's answer on the block-mean Delta tau, the MJCF body of the true link
 (to highlight) and a one-line note. It runs the same estimator, with the same rest-noise
-setting, as ``python -m app.franka_report`` (its "rest, mean" table), so the app and the
+setting, as ``python -m app.franka.report`` (its "rest, mean" table), so the app and the
 report agree. No viser here: the app draws ``estimate.surface_point``, ``estimate.force``
 and ``estimate.candidates`` and highlights ``true_body``.
 """
@@ -15,8 +15,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from app import franka_estimates as fr
-from app.franka_data import Touch, load_touches
+from app.franka import estimates as fr
+from app.franka.data import Touch, load_touches
 from app.robots import resolve_robot
 from estimator import ContactEstimate, RobotModel
 
@@ -72,7 +72,7 @@ def replay_items(
     Returns:
         The items. The estimate is made on ``touch.delta_tau_mean`` at ``touch.q`` with
         ``noise_std`` = the touch's rest noise propagated to the block mean (see
-        app/franka_report.py) and the glove label as the detector.
+        app/franka/report.py) and the glove label as the detector.
 
     Raises:
         FrankaDataError: the data is missing or malformed.

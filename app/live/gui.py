@@ -2,7 +2,7 @@
 
 Callbacks only *record* the latest value of a control in :class:`Inputs` (latest wins:
 events that arrive faster than the app handles them are merged, never queued); the app's
-single loop takes the batch, applies it to the :class:`app.session.Session` and calls
+single loop takes the batch, applies it to the :class:`app.live.session.Session` and calls
 :meth:`Panel.show` with the resulting view. Values the loop writes back into controls
 (after a snap, a reset, ...) come with ``client_id=None`` and are ignored by the callbacks.
 
@@ -16,8 +16,8 @@ import threading
 
 import numpy as np
 
-from . import heatmap
-from .controls import (
+from app.live import heatmap
+from app.live.controls import (
     BUDGET,
     DRAG_KEY,
     DROPDOWN,
@@ -46,9 +46,9 @@ from .controls import (
     Control,
     add,
 )
-from .modes import IGNORABLE, ignores
-from .presenter import VIEW_ONLY_LINE
-from .session import (
+from app.live.modes import IGNORABLE, ignores
+from app.live.presenter import VIEW_ONLY_LINE
+from app.live.session import (
     LANDSCAPE_SIZE,
     READOUT_HINTS,
     READOUT_LABELS,
@@ -67,7 +67,7 @@ MODE_LABELS = {
     "replay": "Franka replay",
 }
 """The Mode dropdown's text of each session mode."""
-TRUE_HEX = "#141414"  # the true force's near-black (app.scene.TRUE_RGB)
+TRUE_HEX = "#141414"  # the true force's near-black (app.live.scene.TRUE_RGB)
 ESTIMATE_HEX = "#ff8200"  # the estimate's orange, as lit in the 3D view and the heat map
 
 
@@ -177,9 +177,9 @@ class Panel:
         inputs: where the callbacks record changes.
         moving_available: whether the moving-arm scenario can run for this robot.
         shared: whether every browser shares this panel (says so in the panel's text).
-        gate: the server's :class:`app.guard.Gate`: every control is registered with it, so
-            that only values its definition (:mod:`app.controls`) accepts get through.
-        presenter: the :class:`app.presenter.Presenter` (presenter mode) or None. Then every
+        gate: the server's :class:`app.live.guard.Gate`: every control is registered with it, so
+            that only values its definition (:mod:`app.live.controls`) accepts get through.
+        presenter: the :class:`app.live.presenter.Presenter` (presenter mode) or None. Then every
             control is sent out disabled, with a line saying "view only"; the presenter
             enables them for the browsers that drive.
     """
@@ -631,7 +631,7 @@ class Panel:
         self.disable_ignored(session.ignored)
 
     def disable_ignored(self, ignored: frozenset) -> None:
-        """Disable the controls the current mode ignores (:attr:`app.modes.Mode.ignored`),
+        """Disable the controls the current mode ignores (:attr:`app.live.modes.Mode.ignored`),
         enable the other ones any mode may ignore."""
         for uuid, handle in self._handles.items():
             key = self._keys[uuid]

@@ -3,14 +3,14 @@ r"""One person's session of the app: the commands behind the GUI, and the view t
 No viser here: a :class:`Session` holds the configuration, the true contact (kept in link
 coordinates, so it rides along when the joints move), the settings and the mode, takes
 batches of commands (:meth:`Session.apply`, :meth:`Session.step`) and returns a
-:class:`~app.records.View` (plus the events the commands caused) that :mod:`app.scene` and
-:mod:`app.gui` draw. Tests drive it directly.
+:class:`~app.live.records.View` (plus the events the commands caused) that :mod:`app.live.scene` and
+:mod:`app.live.gui` draw. Tests drive it directly.
 
 One frame, whatever the mode::
 
-    Mode.frame(settings, now)  (app.modes: static, moving, replay)
+    Mode.frame(settings, now)  (app.live.modes: static, moving, replay)
       -> Frame: q, tau measured, sigma, truth or None, time, the EstimatorOptions that fit
-    Pipeline.run(frame, settings)  (app.pipeline: one path for every mode)
+    Pipeline.run(frame, settings)  (app.live.pipeline: one path for every mode)
       -> the estimator of those options (EstimatorCache), estimate() or update() as the
          Tracking setting says, status and reason, errors (app.metrics), landscape and heat
          map, errors over time, link poses
@@ -19,7 +19,7 @@ One frame, whatever the mode::
 Static: contact (segment, t, phi, |F|, tilt) --snapping.contact_frame--> world point and
 force --StaticSim.torques (MuJoCo mj_applyFT)--> tau_ext --add_noise(snr_db)--> tau.
 Moving: the obstacle scenario's momentum-observer output, plus the noise the settings ask
-for. Replay (``--robot panda``): a recorded touch of ``app.franka_replay.replay_items``
+for. Replay (``--robot panda``): a recorded touch of ``app.franka.replay.replay_items``
 (pose ``touch.q``, measurement ``touch.delta_tau_mean``, its estimate); only the touched
 link is known.
 
@@ -36,14 +36,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from estimator import EstimatorError, RobotModel
-from estimator.options import EstimatorOptions
-
-from . import controls as C
-from .controls import JOINT_KEY, SPEED_RANGE
-from .modes import Mode, MovingMode, ReplayMode, StaticMode, ignores
-from .pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
-from .records import (  # noqa: F401  (re-exported: the session's records)
+from app.live import controls as C
+from app.live.controls import JOINT_KEY, SPEED_RANGE
+from app.live.modes import Mode, MovingMode, ReplayMode, StaticMode, ignores
+from app.live.pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
+from app.live.records import (  # noqa: F401  (re-exported: the session's records)
     DIRECT_BUDGET_RANGE,
     ERROR_HISTORY,
     HOME_POSES,
@@ -62,9 +59,11 @@ from .records import (  # noqa: F401  (re-exported: the session's records)
     TrueForce,
     View,
 )
-from .robots import ROBOTS, resolve_robot
-from .sim import ObstacleScenario, SimError, StaticSim
-from .snapping import Snap, contact_frame, snap_to_cylinders, wrap_angle
+from app.robots import ROBOTS, resolve_robot
+from app.sim import ObstacleScenario, SimError, StaticSim
+from app.snapping import Snap, contact_frame, snap_to_cylinders, wrap_angle
+from estimator import EstimatorError, RobotModel
+from estimator.options import EstimatorOptions
 
 __all__ = [
     "ContactSpec",
@@ -232,7 +231,7 @@ class Session:
         snr_db: [dB] initial noise level; None starts with the noise off.
         seed: seeds the noise and the random contacts (reproducible sessions).
         replay_data: where the Franka replay reads its touches (the franka_contacts folder
-            or its csv; default: ``app.franka_data.default_data_dir()``).
+            or its csv; default: ``app.franka.data.default_data_dir()``).
     """
 
     def __init__(
@@ -267,7 +266,7 @@ class Session:
         self._static = StaticMode(self)
         self._moving: MovingMode | None = None
         self.moving_speed = 1.0
-        """[x real time] Speed of the moving arm, in :data:`app.controls.SPEED_RANGE`."""
+        """[x real time] Speed of the moving arm, in :data:`app.live.controls.SPEED_RANGE`."""
         self.moving_loop = True
         self._q_static: np.ndarray | None = None  # the pose to return to after the scenario
         self.replay_data = replay_data
@@ -622,7 +621,7 @@ class Session:
 
     @property
     def ignored(self) -> frozenset:
-        """Control keys (:mod:`app.controls`) the current mode does not use."""
+        """Control keys (:mod:`app.live.controls`) the current mode does not use."""
         return self.current.ignored
 
     @property
@@ -710,7 +709,7 @@ class Session:
         return self.robot_path.resolve() == ROBOTS["panda"].resolve()
 
     def replay_items(self) -> list:
-        """The recorded touches and their estimates (``app.franka_replay.replay_items`` on
+        """The recorded touches and their estimates (``app.franka.replay.replay_items`` on
         this session's robot), loaded once.
 
         Raises:
@@ -726,8 +725,8 @@ class Session:
             )
         if self._replay_error is not None:
             raise ReplayUnavailable(self._replay_error)
-        from .franka_data import FrankaDataError
-        from .franka_replay import replay_items
+        from app.franka.data import FrankaDataError
+        from app.franka.replay import replay_items
 
         try:
             self._replay_items = replay_items(self.robot, self.replay_data)
@@ -816,7 +815,7 @@ class Session:
 
     def replay_info(self, index: int | None = None) -> ReplayInfo:
         """What the replay shows for touch ``index`` (default: the current one)."""
-        from . import franka_estimates as fr
+        from app.franka import estimates as fr
 
         items = self.replay_items()
         k = self.replay_index if index is None else int(index)

@@ -2,17 +2,17 @@
 
 A :class:`Mode` produces the measurement of one frame (:class:`Frame`: the pose, the
 measured joint torques, the truth when there is one, the time and the estimator options
-that fit that measurement) from the current :class:`~app.records.Settings`; it does not
-estimate. :class:`app.pipeline.Pipeline` turns every mode's frames into views the same way.
+that fit that measurement) from the current :class:`~app.live.records.Settings`; it does not
+estimate. :class:`app.live.pipeline.Pipeline` turns every mode's frames into views the same way.
 
 - :class:`StaticMode`: the contact the person sets, simulated by MuJoCo (noise added).
 - :class:`MovingMode`: the obstacle scenario plays; the momentum observer's output (plus
   the noise the settings ask for) is the measurement.
 - :class:`ReplayMode`: a recorded Franka touch; the estimate was made by
-  ``app.franka_replay.replay_items``, so the estimator settings do not apply.
+  ``app.franka.replay.replay_items``, so the estimator settings do not apply.
 
 Each mode names the controls it ignores (:attr:`Mode.ignored`, keys of
-:mod:`app.controls`): the session drops those inputs and the panel disables them.
+:mod:`app.live.controls`): the session drops those inputs and the panel disables them.
 """
 
 from __future__ import annotations
@@ -24,12 +24,8 @@ from typing import Protocol
 
 import numpy as np
 
-from estimator import ContactEstimate, RobotModel
-from estimator.options import EstimatorOptions
-
-from . import controls as C
-from .observed import momentum_observer
-from .records import (
+from app.live import controls as C
+from app.live.records import (
     MOVING_MIN_TORQUE,
     MOVING_NOISE_STD,
     ContactSpec,
@@ -37,8 +33,11 @@ from .records import (
     Settings,
     TrueForce,
 )
-from .sim import ObstacleScenario, SimError, Step, add_noise, true_s
-from .snapping import contact_frame
+from app.sim import ObstacleScenario, SimError, Step, add_noise, true_s
+from app.sim.observed import momentum_observer
+from app.snapping import contact_frame
+from estimator import ContactEstimate, RobotModel
+from estimator.options import EstimatorOptions
 
 __all__ = [
     "CONTACT_KEYS",
@@ -68,7 +67,7 @@ IGNORABLE = CONTACT_KEYS | POSE_KEYS | SETTINGS_KEYS
 
 
 def ignores(ignored: frozenset, key) -> bool:
-    """Whether an input ``key`` (``("joint", i)`` counts as :data:`app.controls.JOINT_KEY`) is
+    """Whether an input ``key`` (``("joint", i)`` counts as :data:`app.live.controls.JOINT_KEY`) is
     one of ``ignored``."""
     if isinstance(key, tuple):
         key = key[0]
@@ -80,7 +79,7 @@ class Frame:
     """The measurement of one frame, as a mode produced it."""
 
     mode: str
-    """The mode's name (one of :data:`app.records.MODES`)."""
+    """The mode's name (one of :data:`app.live.records.MODES`)."""
     q: np.ndarray
     """[rad] (nq,) Configuration."""
     tau_true: np.ndarray
@@ -123,9 +122,9 @@ class Mode(Protocol):
     """What a session can show: it measures one frame from the settings."""
 
     name: str
-    """One of :data:`app.records.MODES`."""
+    """One of :data:`app.live.records.MODES`."""
     ignored: frozenset
-    """Control keys (:mod:`app.controls`) this mode does not use."""
+    """Control keys (:mod:`app.live.controls`) this mode does not use."""
 
     def frame(self, settings: Settings, now: float) -> Frame:
         """The measurement at wall time ``now`` [s] (``time.perf_counter``)."""
@@ -289,7 +288,7 @@ class ReplayMode:
         self.index = index
 
     def frame(self, settings: Settings, now: float) -> Frame:
-        from .franka_estimates import replay_estimator_options, rest_noise_of_mean
+        from app.franka.estimates import replay_estimator_options, rest_noise_of_mean
 
         s = self.session
         item = s.replay_items()[self.index]

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from estimator.model import RobotModel
 from estimator.observer import MomentumObserver
 
-from .sim import DEFAULT_OBSERVER_GAIN
+from .scenario import DEFAULT_OBSERVER_GAIN
 
 __all__ = ["momentum_observer"]
 

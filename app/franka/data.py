@@ -44,7 +44,7 @@ TAU_COLUMNS = tuple(f"tau_ext{j}" for j in range(N_JOINTS))
 REQUIRED_COLUMNS = ("link", "source_file", "row_index", "phase", *Q_COLUMNS, *TAU_COLUMNS)
 PHASES = ("rest", "touch")
 
-_REPO_ROOT = Path(__file__).resolve().parents[1]
+_REPO_ROOT = Path(__file__).resolve().parents[2]
 _CONFIG_RE = re.compile(r"_(\d+)\.csv$")
 
 

@@ -1,6 +1,6 @@
 """What the live app needs of the Franka touches: their noise level, the replay's estimator,
-the links an estimate names. Shared by the replay (:mod:`app.franka_replay`,
-:mod:`app.modes`) and the report (:mod:`app.franka_report`), so that the live app does not
+the links an estimate names. Shared by the replay (:mod:`app.franka.replay`,
+:mod:`app.live.modes`) and the report (:mod:`app.franka.report`), so that the live app does not
 import the report generator.
 """
 
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from app.franka_data import FrankaDataError, Touch
+from app.franka.data import FrankaDataError, Touch
 from estimator import ContactEstimate, ContactEstimator, RobotModel
 from estimator.options import EstimatorOptions
 

@@ -1,6 +1,6 @@
 """The 3D scene of one session: the arm, the contact handle, true and estimated forces.
 
-Drawing only: every number comes from a :class:`app.session.View`. Works on
+Drawing only: every number comes from a :class:`app.live.session.View`. Works on
 ``server.scene`` (shared by every browser) or on ``client.scene`` (one browser).
 
 What is drawn:
@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 import trimesh
 
-from .session import Session, View
+from app.live.session import Session, View
 
 __all__ = ["ArmScene", "TRUE_RGB", "ESTIMATE_RGB", "CANDIDATE_RGB", "VALLEY_RGB"]
 

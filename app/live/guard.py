@@ -10,13 +10,13 @@ lets a message through only if
 
 * it is one of the kinds this app uses (camera, GUI value, gizmo drag); others are refused;
 * a GUI update changes only ``value``, of a control registered with :meth:`Gate.add_control`
-  (readouts and text are not), and :meth:`app.controls.Control.check` accepts the value (a
+  (readouts and text are not), and :meth:`app.live.controls.Control.check` accepts the value (a
   slider's out-of-range value is clamped in the message, so every browser gets the clamped
   one; the sender gets it back);
 * a gizmo pose is a finite point (3,) within :data:`REACH` and a finite quaternion (4,);
-* in presenter mode (:class:`app.presenter.Presenter`), the sender may drive.
+* in presenter mode (:class:`app.live.presenter.Presenter`), the sender may drive.
 
-A refused message costs one log line (logger ``app.guard``), never a traceback, and the
+A refused message costs one log line (logger ``app.live.guard``), never a traceback, and the
 sender's control or gizmo is put back. Failures inside viser's handlers (a message that
 does not decode, a field of the wrong type) surface as "Task exception was never
 retrieved" from the event loop (``viser/infra/_infra.py`` runs each incoming message as an
@@ -38,12 +38,12 @@ import warnings
 
 from viser import _messages
 
-from .controls import Control, Refused, _short
+from app.live.controls import Control, Refused, _short
 
 __all__ = ["Gate", "REACH"]
 
 REACH = 10.0  # [m] a gizmo position farther than this from the origin is refused
-log = logging.getLogger("app.guard")
+log = logging.getLogger("app.live.guard")
 
 _GIZMO_MESSAGES = (
     _messages.TransformControlsUpdateMessage,
@@ -80,7 +80,7 @@ class Gate:
     # ------------------------------------------------------------------ registration
     def add_control(self, handle, control: Control, inputs=None) -> None:
         """Accept values for ``handle`` (a viser GUI input) as ``control`` defines them;
-        ``inputs`` (an :class:`app.gui.Inputs`) gets a ``"note"`` when a value was refused
+        ``inputs`` (an :class:`app.live.gui.Inputs`) gets a ``"note"`` when a value was refused
         or clamped, so the session's readouts say why."""
         with self._lock:
             self._controls[handle._impl.uuid] = (control, handle, inputs)

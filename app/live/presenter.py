@@ -6,7 +6,7 @@ The server makes (or is given) a key and prints a control URL that carries it::
 
 viser's page connects its websocket to the address in ``?websocket=``, path included
 (``viser/client/src/App.tsx``), and the server sees that path in the websocket handshake
-(:attr:`app.guard.Gate.paths`): a browser whose path is ``/control/KEY`` is a presenter
+(:attr:`app.live.guard.Gate.paths`): a browser whose path is ``/control/KEY`` is a presenter
 (compared with :func:`hmac.compare_digest`). Every other browser is a viewer: it gets the
 same scene and panel, its controls are disabled and a line says "view only, the presenter
 drives"; it still orbits its own camera. The gate refuses a viewer's state-changing
@@ -37,7 +37,7 @@ import time
 
 from viser import _messages
 
-from .controls import DROPDOWN, Control, Refused
+from app.live.controls import DROPDOWN, Control, Refused
 
 __all__ = ["CONTROL_PATH", "Presenter", "new_key"]
 

@@ -1,4 +1,4 @@
-"""Record a contact-estimation run to a Rerun file: ``python -m app.record SCENARIO``.
+"""Record a contact-estimation run to a Rerun file: ``python -m app.recording SCENARIO``.
 
 Scenarios (each step: ``ContactEstimator.update`` on the measured torques, then
 :meth:`app.recording.RunRecorder.log_step` with the landscape, the truth and the event):
@@ -34,14 +34,13 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from app.argtypes import int_in
+from app.recording import RunRecorder, TrueContact
+from app.robots import REPO_ROOT, resolve_robot
+from app.sim import ObstacleScenario, Post, StaticSim, add_noise
+from app.sim.observed import momentum_observer
+from app.snapping import contact_frame
 from estimator import ContactEstimator, RobotModel
-
-from .argtypes import int_in
-from .observed import momentum_observer
-from .recording import RunRecorder, TrueContact
-from .robots import REPO_ROOT, resolve_robot
-from .sim import ObstacleScenario, Post, StaticSim, add_noise
-from .snapping import contact_frame
 
 SCENARIOS = ("slide", "sweep", "planar")
 DEFAULT_SNR_DB = {"slide": None, "sweep": 20.0, "planar": 20.0}
@@ -233,7 +232,7 @@ _positive = int_in(1)
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m app.record",
+        prog="python -m app.recording",
         description="Simulate a contact scenario, run the contact estimator on it and write "
         "a Rerun recording (open it with: .venv/bin/rerun FILE.rrd).",
     )

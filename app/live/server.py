@@ -1,22 +1,22 @@
 """The app: a viser server, its sessions, and the one loop that acts on them.
 
-Shared mode (the default): one :class:`~app.session.Session` drawn on ``server.scene`` /
+Shared mode (the default): one :class:`~app.live.session.Session` drawn on ``server.scene`` /
 ``server.gui``; every browser gets the full scene and panel on connect, and whatever one
 person does (a teacher dragging the contact) everyone sees. Per-client mode: each browser
 gets its own session, scene and panel (``client.scene`` / ``client.gui``), made when it
 connects and dropped when it leaves.
 
-Threads: viser's callbacks only record inputs (:class:`app.gui.Inputs`, latest wins). One
+Threads: viser's callbacks only record inputs (:class:`app.live.gui.Inputs`, latest wins). One
 loop (:meth:`ContactApp.run`, or :meth:`ContactApp.step` in tests) owns every session: it
 takes each session's pending inputs, applies them, updates, and draws the view inside
 ``atomic()``. When idle it probes which links can be located at the current pose. In the
 moving-arm mode it ticks at 30 Hz. With ``replay=True`` (``--replay-franka``) every session
-starts in the Franka replay (real Panda touches, :mod:`app.franka_replay`).
+starts in the Franka replay (real Panda touches, :mod:`app.franka.replay`).
 
-Every message a browser sends passes :class:`app.guard.Gate` before viser acts on it: a
-value outside its control's definition (:mod:`app.controls`) is refused (one log line) and
+Every message a browser sends passes :class:`app.live.guard.Gate` before viser acts on it: a
+value outside its control's definition (:mod:`app.live.controls`) is refused (one log line) and
 never reaches the session or another browser. With ``control_key`` (presenter mode,
-:mod:`app.presenter`) only browsers that came with the key may change the shared session.
+:mod:`app.live.presenter`) only browsers that came with the key may change the shared session.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from .controls import (
+from app.live.controls import (
     BUDGET,
     LANDSCAPE,
     LOOP,
@@ -46,13 +46,13 @@ from .controls import (
     TILT,
     TRACKING,
 )
-from .guard import Gate
-from .gui import Inputs, Panel
-from .netaddr import browser_urls, check_host
-from .presenter import Presenter
-from .robots import ROBOTS
-from .scene import ArmScene
-from .session import LANDSCAPE_SIZE, Session, View
+from app.live.guard import Gate
+from app.live.gui import Inputs, Panel
+from app.live.netaddr import browser_urls, check_host
+from app.live.presenter import Presenter
+from app.live.scene import ArmScene
+from app.live.session import LANDSCAPE_SIZE, Session, View
+from app.robots import ROBOTS
 
 __all__ = ["Binding", "ContactApp", "MOVING_RATE"]
 
@@ -98,14 +98,14 @@ class ContactApp:
             browser, ``NAME-client<ID>.rrd``).
         verbose: let viser print its connection messages.
         replay: start every session in the Franka replay (needs ``robot="panda"`` and the
-            franka_contacts data; :class:`app.session.ReplayUnavailable` otherwise, raised
+            franka_contacts data; :class:`app.live.session.ReplayUnavailable` otherwise, raised
             before a port opens).
         replay_data: the franka_contacts folder or csv (default: the data's default place).
         control_key: presenter mode (shared session only): only browsers that open
             :attr:`control_url` (which carries this key) may change anything; the others
-            watch (:mod:`app.presenter`). None: every browser may drive.
+            watch (:mod:`app.live.presenter`). None: every browser may drive.
 
-    Every message from a browser passes :class:`app.guard.Gate` first: values outside a
+    Every message from a browser passes :class:`app.live.guard.Gate` first: values outside a
     control's definition never reach the session or another browser.
     """
 
@@ -274,7 +274,7 @@ class ContactApp:
     def _recorder(self, session: Session, client_id: int | None):
         if self.record is None:
             return None
-        from .recording import RunRecorder  # lazily: rerun is only needed with --record
+        from app.recording import RunRecorder  # lazily: rerun is only needed with --record
 
         path = self.record
         if client_id is not None:
@@ -389,7 +389,7 @@ class ContactApp:
             self.errors.append(traceback.format_exc())
 
     def _log(self, b: Binding, view: View) -> None:
-        from .recording import TrueContact
+        from app.recording import TrueContact
 
         tr = view.truth
         truth = (

@@ -1,8 +1,8 @@
 """ONE pipeline from a mode's measurement to the view: estimate or update, status, errors,
 landscape, history, link poses.
 
-Every mode (:mod:`app.modes`) produces a :class:`~app.modes.Frame`; :meth:`Pipeline.run`
-turns it into a :class:`~app.records.View` with the current settings. The estimators come
+Every mode (:mod:`app.live.modes`) produces a :class:`~app.live.modes.Frame`; :meth:`Pipeline.run`
+turns it into a :class:`~app.live.records.View` with the current settings. The estimators come
 from :class:`EstimatorCache`, keyed by their frozen
 :class:`~estimator.options.EstimatorOptions`, so a settings change takes effect on the
 next frame of whatever mode plays.
@@ -18,13 +18,12 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
+from app.live import heatmap
+from app.live.modes import Frame
+from app.live.records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, View
+from app.metrics import contact_errors
 from estimator import ContactEstimate, ContactEstimator, EstimatorError, RobotModel
 from estimator.options import EstimatorOptions
-
-from . import heatmap
-from .metrics import contact_errors
-from .modes import Frame
-from .records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, View
 
 __all__ = ["EstimatorCache", "Pipeline", "estimate_status"]
 

@@ -1,7 +1,7 @@
 """One definition of each panel control: its input key, label, kind and range.
 
 The panel builds its sliders, dropdowns, checkboxes and buttons from these definitions
-(:func:`add`), and the server's gate (:mod:`app.guard`) checks every value a browser sends
+(:func:`add`), and the server's gate (:mod:`app.live.guard`) checks every value a browser sends
 against the same definition before viser applies it or relays it to other browsers: a
 slider's range is typed once, here, and is both what the slider offers and what the
 server clamps to.
@@ -12,9 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from app.live.records import DIRECT_BUDGET_RANGE, MAX_FORCE, SNR_RANGE, TILT_LIMIT_DEG
 from estimator.options import FORCE_MODELS, METHODS
-
-from .records import DIRECT_BUDGET_RANGE, MAX_FORCE, SNR_RANGE, TILT_LIMIT_DEG
 
 __all__ = [
     "BUTTON",
@@ -38,7 +37,7 @@ class Refused(ValueError):
 class Control:
     """A control of the panel and the values it accepts.
 
-    ``key`` is what the panel records in :class:`app.gui.Inputs` (``None``: a view-only
+    ``key`` is what the panel records in :class:`app.live.gui.Inputs` (``None``: a view-only
     control the panel handles itself). Sliders take finite numbers (bools refused) and
     clamp them to ``[lo, hi]`` (in the slider's own unit); dropdowns take one of
     ``options``; checkboxes a bool; buttons only ``True`` (a click).

@@ -1,7 +1,8 @@
 """The records of the app: what a person sets, what a mode measures, what a view shows.
 
 No viser and no MuJoCo here: plain frozen dataclasses and the ranges of the inputs, shared
-by :mod:`app.session`, :mod:`app.modes`, :mod:`app.pipeline` and :mod:`app.controls`.
+by :mod:`app.live.session`, :mod:`app.live.modes`, :mod:`app.live.pipeline` and
+:mod:`app.live.controls`.
 """
 
 from __future__ import annotations
@@ -121,7 +122,7 @@ class ReplayUnavailable(ValueError):
 
 @dataclass(frozen=True)
 class ReplayInfo:
-    """Which real touch a replay view shows (``app.franka_replay.ReplayItem``)."""
+    """Which real touch a replay view shows (``app.franka.replay.ReplayItem``)."""
 
     index: int
     """Position of the touch in the replay list (0-based)."""

@@ -1,6 +1,6 @@
 r"""The one check against a real arm: the estimator on 21 real Franka Panda touches.
 
-``python -m app.franka_report [--data PATH] [--out reports/franka]`` runs the estimator on every
+``python -m app.franka.report [--data PATH] [--out reports/franka]`` runs the estimator on every
 touch of ``shared/data/franka_contacts`` (7 links x 3 touches, only the touched link is known)
 and writes ``report.md``, ``touches.csv``, ``summary.json`` and two PNGs into ``--out``.
 
@@ -56,8 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.franka_data import FrankaDataError, Touch, default_data_dir, load_touches
-from app.franka_estimates import (  # noqa: F401  (re-exported: the report's helpers)
+from app.franka.data import FrankaDataError, Touch, default_data_dir, load_touches
+from app.franka.estimates import (  # noqa: F401  (re-exported: the report's helpers)
     _distinct,
     _rms,
     candidate_links,
@@ -1089,14 +1089,14 @@ def _print_summary(rep: FrankaReport) -> None:
 
 
 def _command(argv: Sequence[str]) -> str:
-    return shlex.join(["python", "-m", "app.franka_report", *argv])
+    return shlex.join(["python", "-m", "app.franka.report", *argv])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Command line: see ``python -m app.franka_report --help``."""
+    """Command line: see ``python -m app.franka.report --help``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(
-        prog="python -m app.franka_report",
+        prog="python -m app.franka.report",
         description="Run the contact estimator on the 21 real Franka Panda touches of "
         "franka_contacts and write a report (report.md, touches.csv, summary.json, PNGs): per "
         "touch the true and estimated link, ambiguity, candidates, s, residual cost and angle, "
