@@ -283,7 +283,7 @@ class ObstacleScenario:
         kp: [1/s^2] (nv,) or scalar, the computed-torque position gain.
         kd: [1/s] (nv,) or scalar, the velocity gain; None: ``2 sqrt(kp)`` (critical).
         observer: makes the observer for the control timestep [s] it is called with
-            (:func:`app.observed.momentum_observer`); None: none (``tau_ext_observed`` None).
+            (:func:`app.sim.observed.momentum_observer`); None: none (``tau_ext_observed`` None).
         duration: [s] default length of :meth:`run`; None: trajectory end + 0.5 s.
     """
 
