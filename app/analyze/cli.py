@@ -22,7 +22,15 @@ from .pipeline import EFFORTS, AnalysisOptions, LogResult, analyze_log, cached_r
 from .robot import ERD_PREFIX, ERD_ROBOTS, MeshFit
 from .source import LogSource, log_source
 
-__all__ = ["build_parser", "main", "summary"]
+__all__ = [
+    "add_estimation_arguments",
+    "add_log_arguments",
+    "analysis_options",
+    "build_parser",
+    "main",
+    "source_of",
+    "summary",
+]
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -63,6 +71,24 @@ def build_parser() -> argparse.ArgumentParser:
                    f"{ERD_PREFIX}<{'|'.join(ERD_ROBOTS)}> (needs the example-robot-data package)")
     p.add_argument("--package-dir", action="append", default=[], metavar="DIR",
                    help="folder that a URDF's package:// mesh URIs resolve against (repeatable)")
+    add_log_arguments(p)
+    add_estimation_arguments(p)
+    g = p.add_argument_group("outputs")
+    g.add_argument("--out", type=Path, default=Path("."),
+                   help="folder for <log>-estimates.<csv|parquet> and <log>.rrd")
+    g.add_argument("--table-format", choices=("csv", "parquet"), default="csv")
+    g.add_argument("--no-table", action="store_true", help="write no table")
+    g.add_argument("--no-recording", action="store_true", help="write no Rerun recording")
+    g.add_argument("--record-rate", type=_positive, default=30.0,
+                   help="[Hz] steps logged to the recording (onsets and releases always)")
+    g.add_argument("--jobs", type=int, default=1, help="logs analyzed in parallel processes")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def add_log_arguments(p: argparse.ArgumentParser) -> None:
+    """How to read a log and what its torques mean: CSV columns and units, bag topics, the
+    effort and the tare (shared by ``torque-contact analyze`` and ``torque-contact --log``)."""
     g = p.add_argument_group("CSV columns and units")
     g.add_argument("--convention", choices=sorted(CONVENTIONS), default="default",
                    help="column set: default = t, q_<joint>, qd_<joint> (optional), "
@@ -94,28 +120,23 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--rest", type=_span, action="append", default=[], metavar="T0:T1",
                    help="a rest window [s] to tare from (repeatable; replaces --tare auto)")
     g.add_argument("--rest-window", type=_positive, default=0.5, help="[s] auto-tare window")
+
+
+def add_estimation_arguments(p: argparse.ArgumentParser, rate: bool = True) -> None:
+    """The estimator's noise level, threshold, method and force model (and ``--rate``)."""
     g = p.add_argument_group("estimation")
-    g.add_argument("--rate", type=_positive, help="estimate at this rate [Hz] (default: every "
-                   "sample)")
+    if rate:
+        g.add_argument("--rate", type=_positive, help="estimate at this rate [Hz] (default: "
+                       "every sample)")
     g.add_argument("--noise-std", type=float, default=0.05, help="[N m] per-joint torque noise")
     g.add_argument("--min-torque", type=float, default=0.5,
                    help="[N m] |tau_ext| below this is no contact")
     g.add_argument("--method", choices=METHODS, default="profile")
     g.add_argument("--force-model", choices=FORCE_MODELS, default="normal")
-    g = p.add_argument_group("outputs")
-    g.add_argument("--out", type=Path, default=Path("."),
-                   help="folder for <log>-estimates.<csv|parquet> and <log>.rrd")
-    g.add_argument("--table-format", choices=("csv", "parquet"), default="csv")
-    g.add_argument("--no-table", action="store_true", help="write no table")
-    g.add_argument("--no-recording", action="store_true", help="write no Rerun recording")
-    g.add_argument("--record-rate", type=_positive, default=30.0,
-                   help="[Hz] steps logged to the recording (onsets and releases always)")
-    g.add_argument("--jobs", type=int, default=1, help="logs analyzed in parallel processes")
-    g.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
 
 
-def _source(path: Path, args) -> LogSource:
+def source_of(path: Path, args) -> LogSource:
+    """The LogSource of ``path`` with the CSV options of ``args`` (LogError: a bad path)."""
     src = log_source(path, args.convention, topic=args.topic, effort_topic=args.effort_topic)
     if src.kind == "csv":
         layout = layout_with(
@@ -127,14 +148,23 @@ def _source(path: Path, args) -> LogSource:
     return src
 
 
+def analysis_options(args, **outputs) -> AnalysisOptions:
+    """The AnalysisOptions of the arguments :func:`add_log_arguments` and
+    :func:`add_estimation_arguments` define; ``outputs``: the other fields (table, ...)."""
+    return AnalysisOptions(
+        robot=str(args.robot), package_dirs=tuple(getattr(args, "package_dir", ())),
+        effort=args.effort, observer_gain=args.observer_gain,
+        tare="given" if args.rest else args.tare, rest=tuple(args.rest),
+        rest_window=args.rest_window, rate=getattr(args, "rate", None),
+        noise_std=args.noise_std, min_torque=args.min_torque, method=args.method,
+        force_model=args.force_model, **outputs,
+    )
+
+
 def _options(args, label: str, many: bool) -> AnalysisOptions:
     stem = label.rsplit(".", 1)[0] if not Path(label).is_dir() else label
-    return AnalysisOptions(
-        robot=args.robot, package_dirs=tuple(args.package_dir), effort=args.effort,
-        observer_gain=args.observer_gain, tare="given" if args.rest else args.tare,
-        rest=tuple(args.rest), rest_window=args.rest_window, rate=args.rate,
-        noise_std=args.noise_std, min_torque=args.min_torque, method=args.method,
-        force_model=args.force_model,
+    return analysis_options(
+        args,
         table=None if args.no_table else args.out / f"{stem}-estimates.{args.table_format}",
         recording=None if args.no_recording else args.out / f"{stem}.rrd",
         record_rate=args.record_rate, progress=not (args.no_progress or many),
@@ -173,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--jobs: expected >= 1, got {args.jobs}")
     try:
         fits = cached_robot(args.robot, tuple(args.package_dir)).fits
-        sources = [_source(p, args) for p in args.logs]
+        sources = [source_of(p, args) for p in args.logs]
     except EstimatorError as exc:
         print(f"torque-contact analyze: {exc}", file=sys.stderr)
         return 1

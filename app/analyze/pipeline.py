@@ -37,7 +37,16 @@ from .robot import LoadedRobot, load_robot
 from .source import LogSource
 from .tare import RestFinder, Tare, given_windows
 
-__all__ = ["AnalysisOptions", "ContactSummary", "LogResult", "analyze_log", "tau_ext_stream"]
+__all__ = [
+    "AnalysisOptions",
+    "ContactSummary",
+    "LogResult",
+    "analyze_log",
+    "check_options",
+    "effort_of",
+    "tare_of",
+    "tau_ext_stream",
+]
 
 EFFORTS = ("auto", "external", "measured")
 TARES = ("auto", "none", "given")
@@ -185,7 +194,17 @@ def tau_ext_stream(source: LogSource, robot: RobotModel, effort: str,
         yield c.t, c.q, tau
 
 
-def _tare(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOptions) -> Tare:
+def effort_of(source: LogSource, robot: RobotModel, opts: AnalysisOptions) -> str:
+    """"external" or "measured": the option, or for "auto" what the log's convention says
+    (else external)."""
+    if opts.effort != "auto":
+        return opts.effort
+    return source.effort_kind(robot.joint_names) or "external"
+
+
+def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOptions) -> Tare:
+    """The log's tare as ``opts`` asks (a first pass over the log for "auto" and "given";
+    the analysis subtracts ``Tare.bias(t)`` from each sample's tau_ext)."""
     if opts.tare == "none":
         return Tare(())
     stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
@@ -245,12 +264,11 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
         LogError: a bad log or option (the message says what was expected and found).
         ModelError: a robot that does not load.
     """
-    _check(opts)
+    check_options(opts)
     t0 = time.perf_counter()
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
-    effort = opts.effort if opts.effort != "auto" else (
-        source.effort_kind(robot.joint_names) or "external")
-    tare = _tare(source, robot, effort, opts)
+    effort = effort_of(source, robot, opts)
+    tare = tare_of(source, robot, effort, opts)
     notes = () if (tare.windows or opts.tare == "none") else (
         "no rest window found: no tare (give --rest T0:T1, or --tare none)",)
     with _Outputs(opts, robot, source.label) as out:
@@ -263,7 +281,8 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     )
 
 
-def _check(opts: AnalysisOptions) -> None:
+def check_options(opts: AnalysisOptions) -> None:
+    """Raises LogError for an option outside what the analysis takes."""
     if opts.effort not in EFFORTS:
         raise LogError(f"effort: expected one of {EFFORTS}, got {opts.effort!r}")
     if opts.tare not in TARES:

@@ -169,3 +169,17 @@ LOOP = Control("loop", "Loop", CHECKBOX)
 OPACITY = Control("opacity", "Link opacity", SLIDER, 0.1, 1.0, 0.05)
 TOUCH_PREV = Control("touch_step", "Previous touch", BUTTON)
 TOUCH_NEXT = Control("touch_step", "Next touch", BUTTON)
+
+# ---------------------------------------------------------------------------- log replay
+LOG_SPEED_RANGE = (0.05, 10.0)
+"""[x real time] The log replay's speed, as the slider offers it and the session clamps it."""
+LOG_SEEK = Control("log_seek", "Sample", SLIDER, 0, 1, 1)
+"""The timeline slider over the sample index (the panel sets ``hi`` to the log's last)."""
+LOG_PLAY = Control("log_play", "Play log", BUTTON)
+LOG_BACK = Control("log_step", "Step back", BUTTON)
+LOG_FORWARD = Control("log_step", "Step forward", BUTTON)
+LOG_SPEED = Control(
+    "log_speed", "Log speed (x real time)", SLIDER, LOG_SPEED_RANGE[0], LOG_SPEED_RANGE[1], 0.05
+)
+LOG_KEYS = frozenset({LOG_SEEK.key, LOG_PLAY.key, LOG_BACK.key, LOG_SPEED.key})
+"""Inputs of the log replay (they start it when another mode shows)."""

@@ -10,6 +10,8 @@ estimate. :class:`app.live.pipeline.Pipeline` turns every mode's frames into vie
   the noise the settings ask for) is the measurement.
 - :class:`ReplayMode`: a recorded Franka touch; the estimate was made by
   ``app.franka.replay.replay_items``, so the estimator settings do not apply.
+- :class:`app.live.logmode.LogReplayMode`: any log the analysis reads (``--log FILE``),
+  sample by sample on a timeline, tared as ``torque-contact analyze`` tares it.
 
 Each mode names the controls it ignores (:attr:`Mode.ignored`, keys of
 :mod:`app.live.controls`): the session drops those inputs and the panel disables them.
@@ -29,6 +31,7 @@ from app.live.records import (
     MOVING_MIN_TORQUE,
     MOVING_NOISE_STD,
     ContactSpec,
+    LogInfo,
     ReplayInfo,
     Settings,
     TrueForce,
@@ -112,6 +115,8 @@ class Frame:
     """The recorded estimate when :attr:`recorded` (None: it found no contact)."""
     replay: ReplayInfo | None = None
     """The recorded touch (replay mode only)."""
+    log: LogInfo | None = None
+    """Where the log replay stands (log mode only)."""
     error: str = ""
     """Why the simulation failed (the view then says ERROR)."""
     timings: dict[str, float] = field(default_factory=dict)

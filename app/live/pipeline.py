@@ -164,6 +164,11 @@ class Pipeline:
             return "NO CONTACT", (
                 f"the estimator found no explanation of these torques (|Δτ| = {norm:.3g} N m)"
             )
+        if frame.mode == "log":
+            return "NO CONTACT", (
+                f"not detected: |τ_ext| = {norm:.3g} N m (tared); a contact starts above "
+                f"{threshold:.3g} N m"
+            )
         if truth is None or truth.magnitude == 0.0:
             why = "the arm moves freely" if frame.mode == "moving" else "no force is applied"
             return "NO CONTACT", f"{why} (|τ_ext| = {norm:.3g} N m)"
@@ -258,6 +263,7 @@ class Pipeline:
             tau_true=frame.tau_true, tau_measured=frame.tau, sigma=frame.sigma, estimate=est,
             valley_lines=valley, sim_time=frame.sim_time, obstacle=frame.obstacle,
             timings=timings, message=message, noise_on=frame.noise_on, replay=frame.replay,
+            log=frame.log,
             **fields,
         )
 

@@ -22,9 +22,10 @@ HOME_POSES: dict[str, tuple[float, ...]] = {
 """[rad] Start configuration per known robot; other robots start mid-range, bent."""
 
 TILT_LIMIT_DEG = 80.0  # [deg] the tilt slider's range and the arrow handle's limit
-MODES = ("static", "moving", "replay")
-"""What a session shows: a simulated contact the person sets, the moving-arm scenario, or
-the replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data)."""
+MODES = ("static", "moving", "replay", "log")
+"""What a session shows: a simulated contact the person sets, the moving-arm scenario, the
+replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data), or
+the replay of a recorded log (``--log FILE``, :mod:`app.live.logmode`)."""
 LANDSCAPE_SIZE = (96, 256)  # (n_phi, n_s) of the heat map grid
 MAX_FORCE = 100.0  # [N] largest force the magnitude control offers
 SNR_RANGE = (-10.0, 60.0)  # [dB] the noise control's range
@@ -147,6 +148,34 @@ class ReplayInfo:
 
 
 @dataclass(frozen=True)
+class LogInfo:
+    """Where a log replay stands (:class:`app.live.logmode.LogReplayMode`)."""
+
+    label: str
+    """The log's name."""
+    index: int
+    """Position on the timeline, 0..count - 1."""
+    count: int
+    """Samples on the timeline (the log's, or every ``stride``-th of a long log)."""
+    sample: int
+    """Index of this sample in the log."""
+    samples: int
+    """Samples in the log."""
+    time: float
+    """[s] The sample's log time."""
+    span: tuple[float, float]
+    """[s] (first, last) log time."""
+    playing: bool
+    """Whether the timeline plays."""
+    speed: float
+    """[x real time] Play speed."""
+    effort: str
+    """"external" or "measured" (tau_ext by the momentum observer), as replayed."""
+    tare: str
+    """The rest windows the bias was taken from, one line ("none": no tare)."""
+
+
+@dataclass(frozen=True)
 class View:
     """Everything the scene and the panel show after one update."""
 
@@ -207,3 +236,5 @@ class View:
     """Whether noise was asked for (sigma may still be 0: SNR noise of a zero torque)."""
     replay: ReplayInfo | None = None
     """The recorded touch shown (replay mode only)."""
+    log: LogInfo | None = None
+    """Where the log replay stands (log mode only)."""

@@ -21,7 +21,8 @@ force --StaticSim.torques (MuJoCo mj_applyFT)--> tau_ext --add_noise(snr_db)--> 
 Moving: the obstacle scenario's momentum-observer output, plus the noise the settings ask
 for. Replay (``--robot panda``): a recorded touch of ``app.franka.replay.replay_items``
 (pose ``touch.q``, measurement ``touch.delta_tau_mean``, its estimate); only the touched
-link is known.
+link is known. Log (``--log FILE``): the sample at the timeline's position of a log read and
+tared by :mod:`app.analyze` (:mod:`app.live.logmode`); nothing is known but the log.
 
 All calls to the estimator go through its public API.
 """
@@ -37,7 +38,8 @@ import mujoco
 import numpy as np
 
 from app.live import controls as C
-from app.live.controls import JOINT_KEY, SPEED_RANGE
+from app.live.controls import JOINT_KEY, LOG_KEYS, SPEED_RANGE
+from app.live.logmode import LogReplayMode, LogTimeline
 from app.live.modes import Mode, MovingMode, ReplayMode, StaticMode, ignores
 from app.live.pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
 from app.live.records import (  # noqa: F401  (re-exported: the session's records)
@@ -128,6 +130,8 @@ READOUT_HINTS = {
 
 NONE_TEXT = "—"
 REPLAY_UNKNOWN = "unknown (real data)"
+LOG_UNKNOWN = "unknown (log)"
+"""Readouts that need a truth, in the log replay."""
 """Readouts that need the true point or force, in the Franka replay (only the link is known)."""
 _TRUTH_LABELS = (
     "True s",
@@ -175,6 +179,10 @@ def readouts(view: View) -> dict[str, str]:
         for label in _TRUTH_LABELS:
             out[label] = REPLAY_UNKNOWN
         out["Noise σ (N m)"] = f"{view.sigma:.3g} (measured at rest)"
+    if view.log is not None:  # a log: no truth at all
+        for label in ("True link", *_TRUTH_LABELS):
+            out[label] = LOG_UNKNOWN
+        out["Noise σ (N m)"] = f"{view.sigma:.3g} (--noise-std)"
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
     return out
@@ -215,7 +223,8 @@ class Outcome:
     """The next view."""
     events: tuple[str, ...]
     """What the commands caused, in order: "reset", "moving_started", "moving_stopped",
-    "replay_touch" (a touch was selected or the replay started), "replay_stopped"."""
+    "replay_touch" (a touch was selected or the replay started), "replay_stopped",
+    "log_started", "log_stopped"."""
     problems: tuple[str, ...]
     """Messages about inputs that were rejected (see :meth:`Session.apply`)."""
 
@@ -232,6 +241,8 @@ class Session:
         seed: seeds the noise and the random contacts (reproducible sessions).
         replay_data: where the Franka replay reads its touches (the franka_contacts folder
             or its csv; default: ``app.franka.data.default_data_dir()``).
+        log: a log to replay (:func:`app.live.logmode.load_timeline` on this robot); the
+            session starts in the log mode, with the log's method and force model.
     """
 
     def __init__(
@@ -240,6 +251,7 @@ class Session:
         snr_db: float | None = 40.0,
         seed: int = 0,
         replay_data: str | Path | None = None,
+        log: LogTimeline | None = None,
     ):
         self.robot_path = resolve_robot(robot)
         self.robot = RobotModel.from_mjcf(self.robot_path)
@@ -255,6 +267,10 @@ class Session:
         self.default_settings = Settings(
             noise_on=snr_db is not None, snr_db=40.0 if snr_db is None else float(snr_db)
         )
+        if log is not None:
+            self.default_settings = replace(self.default_settings,
+                                            method=log.options.method,
+                                            force_model=log.options.force_model)
         self.settings = self.default_settings
         self.q = self.home.copy()
         self.contact = self._default_contact(nseg)
@@ -275,7 +291,13 @@ class Session:
         self._replay_items: list | None = None
         self._replay_error: str | None = None
         self._q_before_replay: np.ndarray | None = None
+        self.log: LogReplayMode | None = None if log is None else LogReplayMode(self, log)
+        """The log replay (None: no log given)."""
+        self._log_on = False
+        self._q_before_log: np.ndarray | None = None
         self.message = ""
+        if log is not None:
+            self.start_log()
 
     # ------------------------------------------------------------------ set-up
     def _joint_infos(self) -> tuple[JointInfo, ...]:
@@ -429,6 +451,7 @@ class Session:
         moving arm and the replay stop)."""
         self.stop_moving()
         self.stop_replay()
+        self.stop_log()
         self.q = self.home.copy()
         self.contact = self._default_contact(len(self.robot.segments))
         self.settings = self.default_settings
@@ -470,6 +493,7 @@ class Session:
         """Apply a batch of commands (:meth:`apply`) and make the next view (:meth:`update`);
         with the events the commands caused (mode changes, a reset)."""
         before = (self.mode, self.replay_index)
+        was_log = self._log_on
         t0 = time.perf_counter()
         problems = self.apply(changes) if changes else []
         applied = time.perf_counter() - t0
@@ -482,6 +506,8 @@ class Session:
             events.append("moving_stopped")
         if self.replay_index != before[1]:
             events.append("replay_stopped" if self.replay_index is None else "replay_touch")
+        if self._log_on != was_log:
+            events.append("log_started" if self._log_on else "log_stopped")
         view = self.update(now)
         view.timings["apply"] = applied
         return Outcome(view, tuple(events), tuple(problems))
@@ -525,6 +551,8 @@ class Session:
             attempt(self.select_touch, changes["touch"])
         if changes.get("touch_step"):
             attempt(self.step_touch, changes["touch_step"])
+        if any(k in changes for k in LOG_KEYS):
+            attempt(self.log_command, changes)
         if "speed" in changes:
             try:
                 speed = _finite(changes["speed"], "speed")
@@ -617,6 +645,8 @@ class Session:
             return self._moving
         if self.replay_index is not None:
             return ReplayMode(self, self.replay_index)
+        if self._log_on:
+            return self.log
         return self._static
 
     @property
@@ -645,6 +675,8 @@ class Session:
         frame = self.current.frame(self.settings, now)
         if self._moving is not None:
             self.q = np.clip(frame.q, self.lower, self.upper)
+        elif self._log_on:
+            self.q = frame.q  # the logged pose, as logged (the estimate is made there)
         message, self.message = self.message, ""
         return self.pipeline.run(frame, self.settings, message)
 
@@ -662,7 +694,9 @@ class Session:
         Raises:
             SimError: the robot is not lwr7.
         """
-        self._moving = MovingMode(self, time.perf_counter() if now is None else now)
+        moving = MovingMode(self, time.perf_counter() if now is None else now)
+        self.stop_log()
+        self._moving = moving
         self.settings = replace(self.settings, tracking=True)
         self._q_static = self.q.copy()
 
@@ -673,6 +707,61 @@ class Session:
         self._moving = None
 
 
+    # ------------------------------------------------------------------ log replay
+    @property
+    def animating(self) -> bool:
+        """True while frames change without input (the moving arm, a playing log)."""
+        return self.moving or (self._log_on and self.log.playing)
+
+    def _need_log(self) -> LogReplayMode:
+        if self.log is None:
+            raise ValueError("log replay: no log loaded (start the app with --log FILE "
+                             "--robot ROBOT)")
+        return self.log
+
+    def start_log(self) -> None:
+        """Show the log at its timeline position (the moving arm and the replay stop).
+
+        Raises:
+            ValueError: no log was given.
+        """
+        self._need_log()
+        if self._log_on:
+            return
+        self.stop_moving()
+        self.stop_replay()
+        self._q_before_log = self.q.copy()
+        self._log_on = True
+        self.log.seek(self.log.index)  # tracking starts over
+
+    def stop_log(self) -> None:
+        """Leave the log replay (it pauses); the pose from before it comes back."""
+        if not self._log_on:
+            return
+        self.log.play(False)
+        if self._q_before_log is not None:
+            self.q = self._q_before_log
+        self._log_on, self._q_before_log = False, None
+
+    def log_command(self, changes: dict) -> None:
+        """The timeline's inputs: ``"log_seek"`` (a timeline position), ``"log_step"``
+        (+-n samples; pauses), ``"log_play"`` (True: play, False: pause), ``"log_speed"``
+        [x real time]. They start the log replay if another mode shows.
+
+        Raises:
+            ValueError: no log, or a value that is not a number.
+        """
+        log = self._need_log()
+        self.start_log()
+        if "log_speed" in changes:
+            log.set_speed(_finite(changes["log_speed"], "log speed"))
+        if "log_seek" in changes:
+            log.seek(changes["log_seek"])
+        if changes.get("log_step"):
+            log.step(int(changes["log_step"]))
+        if "log_play" in changes:
+            log.play(bool(changes["log_play"]))
+
     # ------------------------------------------------------------------ Franka replay
     @property
     def replaying(self) -> bool:
@@ -681,8 +770,10 @@ class Session:
 
     @property
     def mode(self) -> str:
-        """The current mode: "moving", "replay" or "static" (see :data:`MODES`)."""
-        return "moving" if self.moving else "replay" if self.replaying else "static"
+        """The current mode: "moving", "replay", "log" or "static" (see :data:`MODES`)."""
+        if self.moving:
+            return "moving"
+        return "replay" if self.replaying else "log" if self._log_on else "static"
 
     def set_mode(self, mode: str) -> None:
         """Switch to a mode of :data:`MODES` (the pose of the static mode comes back when the
@@ -696,6 +787,10 @@ class Session:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
         if mode == self.mode:
             return
+        if mode == "log":
+            self.start_log()
+            return
+        self.stop_log()
         if mode == "replay":
             self.start_replay()
             return
@@ -792,6 +887,7 @@ class Session:
         if not self.replaying:
             if self.moving:
                 self.stop_moving()
+            self.stop_log()
             self._q_before_replay = self.q.copy()
         self.replay_index = k
         # The recorded pose as measured (the estimate was made there), not clamped.
