@@ -7,7 +7,11 @@ is refused at once (exit code 2). On a host other than loopback the shared sessi
 in presenter mode (:mod:`app.presenter`): the server prints a control URL with a key, and
 only browsers that open it may drive; ``--open-control`` lets everyone drive.
 ``--replay-franka`` starts on the Panda in the Franka replay mode (real recorded touches);
-it exits with code 2 and says why when the franka_contacts data is missing.
+it exits with code 2 and says why when the franka_contacts data is missing. ``--log FILE``
+starts in the log replay (:mod:`app.live.logmode`): the log is read and tared by
+:mod:`app.analyze` with the same options as ``torque-contact analyze``; a log or robot that
+cannot be read exits with code 2 and the reason. ``torque-contact analyze ...`` is the
+command line of :mod:`app.analyze.cli`.
 """
 
 from __future__ import annotations
@@ -48,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
             "Live browser app: touch a simulated robot arm, watch the contact estimator "
             "(Likar & Zlajpah 2014) locate the touch from joint torques alone."
         ),
+        epilog="Subcommand: `torque-contact analyze LOG... --robot ROBOT` analyzes recorded "
+        "logs (CSV, rosbag2, MCAP) without the browser: contacts found, a table of estimates "
+        "and a Rerun recording per log; see `torque-contact analyze --help`.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument(
@@ -75,6 +82,16 @@ def build_parser() -> argparse.ArgumentParser:
         help="start in the Franka replay: the 21 real touches on a Franka Panda "
         "(shared/data/franka_contacts, or $TORQUE_CONTACT_FRANKA_DATA) in their recorded "
         "poses with the estimate of each; implies --robot panda",
+    )
+    p.add_argument(
+        "--log",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="start in the log replay: a CSV file, rosbag2 folder or .mcap file recorded on "
+        "--robot (an MJCF robot: a name above or an .xml), played on a timeline with the "
+        "estimate of every sample; the log options below say how to read it (as for "
+        "`torque-contact analyze`)",
     )
     p.add_argument(
         "--snr-db",
@@ -118,11 +135,17 @@ def build_parser() -> argparse.ArgumentParser:
         help="no presenter mode: every browser may drive the shared session, on any --host",
     )
     p.add_argument("--verbose", action="store_true", help="print viser's connection messages")
+    from app.analyze.cli import add_estimation_arguments, add_log_arguments
+
+    # The analysis' own definitions: --log reads logs as `torque-contact analyze` does.
+    add_log_arguments(p, when=" (--log)")
+    add_estimation_arguments(p, rate=False, when=" (--log)")
     return p
 
 
 class ReplayDataMissing(Exception):
-    """--replay-franka without its data (main exits with code 2)."""
+    """--replay-franka without its data, or a --log that cannot be read (main exits with
+    code 2)."""
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -139,6 +162,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         path = resolve_robot(args.robot)
     except UnknownRobotError as exc:
         parser.error(str(exc))
+    if args.log is not None and args.replay_franka:
+        parser.error("--log: the log replay and --replay-franka are two starts: give one")
     if args.replay_franka and path.resolve() != ROBOTS["panda"].resolve():
         parser.error(
             f"--replay-franka replays touches recorded on a Franka Panda: it needs --robot "
@@ -191,7 +216,26 @@ def app_kwargs(args: argparse.Namespace) -> dict:
         verbose=args.verbose,
         replay=args.replay_franka,
         control_key=args.control_key,
+        log=getattr(args, "timeline", None),
     )
+
+
+def load_log(args: argparse.Namespace):
+    """The :class:`app.live.logmode.LogTimeline` of ``--log`` on ``--robot``.
+
+    Raises:
+        ReplayDataMissing: the log or the robot cannot be read (the LogError's or
+            ModelError's message).
+    """
+    from app.analyze.cli import analysis_options, source_of
+    from app.live.logmode import load_timeline
+    from estimator import EstimatorError, RobotModel
+
+    try:
+        robot = RobotModel.from_mjcf(resolve_robot(args.robot))
+        return load_timeline(source_of(args.log, args), analysis_options(args), robot)
+    except EstimatorError as exc:
+        raise ReplayDataMissing(f"--log {args.log}: {exc}") from exc
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -202,6 +246,7 @@ def main(argv: list[str] | None = None) -> int:
         return analyze_main(argv[1:])
     try:
         args = parse_args(argv)
+        args.timeline = load_log(args) if args.log is not None else None
     except ReplayDataMissing as exc:
         print(f"torque-contact: {exc}", file=sys.stderr)
         return 2
@@ -251,6 +296,9 @@ def _announce(args: argparse.Namespace, app) -> None:
     mode = "per-client sessions" if args.per_client else "one shared session"
     if args.replay_franka:
         mode += ", Franka replay"
+    if args.log is not None:
+        tl = args.timeline
+        mode += f", log replay of {tl.label} ({tl.samples} samples, tare: {tl.tare})"
     if app.presenter is not None:
         mode += ", presenter mode"
     print(f"torque-contact: {args.robot}, {mode}; open {app.url}  (Ctrl-C to stop)", flush=True)

@@ -86,10 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def add_log_arguments(p: argparse.ArgumentParser) -> None:
+def add_log_arguments(p: argparse.ArgumentParser, when: str = "") -> None:
     """How to read a log and what its torques mean: CSV columns and units, bag topics, the
-    effort and the tare (shared by ``torque-contact analyze`` and ``torque-contact --log``)."""
-    g = p.add_argument_group("CSV columns and units")
+    effort and the tare (shared by ``torque-contact analyze`` and ``torque-contact --log``;
+    ``when`` ends each group's title)."""
+    g = p.add_argument_group("CSV columns and units" + when)
     g.add_argument("--convention", choices=sorted(CONVENTIONS), default="default",
                    help="column set: default = t, q_<joint>, qd_<joint> (optional), "
                    "tau_<joint>; kuka = t, A<k> [deg], ExtTorque_A<k>; franka-extract = time, "
@@ -103,12 +104,12 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--angle-unit", choices=sorted(ANGLE_UNITS),
                    help="unit of positions (and velocities, per second)")
     g.add_argument("--torque-scale", type=_positive, help="N m per unit of the torque columns")
-    g = p.add_argument_group("ROS 2 bags and MCAP")
+    g = p.add_argument_group("ROS 2 bags and MCAP" + when)
     g.add_argument("--topic", help="JointState topic of positions (and efforts); default: "
                    "franka_ros2's external_joint_torques + measured_joint_states, else the "
                    "only JointState topic")
     g.add_argument("--effort-topic", help="separate JointState topic of the efforts")
-    g = p.add_argument_group("what the torques mean, and the tare")
+    g = p.add_argument_group("what the torques mean, and the tare" + when)
     g.add_argument("--effort", choices=EFFORTS, default="auto",
                    help="external: the effort is tau_ext; measured: measured joint torque, "
                    "tau_ext by the momentum observer (velocities from the log or differentiated "
@@ -122,17 +123,22 @@ def add_log_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--rest-window", type=_positive, default=0.5, help="[s] auto-tare window")
 
 
-def add_estimation_arguments(p: argparse.ArgumentParser, rate: bool = True) -> None:
+def add_estimation_arguments(p: argparse.ArgumentParser, rate: bool = True,
+                             when: str = "") -> None:
     """The estimator's noise level, threshold, method and force model (and ``--rate``)."""
-    g = p.add_argument_group("estimation")
+    g = p.add_argument_group("estimation" + when)
     if rate:
         g.add_argument("--rate", type=_positive, help="estimate at this rate [Hz] (default: "
                        "every sample)")
     g.add_argument("--noise-std", type=float, default=0.05, help="[N m] per-joint torque noise")
     g.add_argument("--min-torque", type=float, default=0.5,
                    help="[N m] |tau_ext| below this is no contact")
-    g.add_argument("--method", choices=METHODS, default="profile")
-    g.add_argument("--force-model", choices=FORCE_MODELS, default="normal")
+    g.add_argument("--method", choices=METHODS, default="profile",
+                   help="global search: profile (the force angle eliminated exactly) or direct "
+                   "(DIRECT over (s, phi), the paper's)")
+    g.add_argument("--force-model", choices=FORCE_MODELS, default="normal",
+                   help="normal: only a force normal to the surface (the paper's); cone: "
+                   "within a friction cone (experimental)")
 
 
 def source_of(path: Path, args) -> LogSource:

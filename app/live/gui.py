@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import threading
+from dataclasses import replace
 
 import numpy as np
 
@@ -24,6 +25,11 @@ from app.live.controls import (
     FORCE_MODEL,
     JOINT_KEY,
     LANDSCAPE,
+    LOG_BACK,
+    LOG_FORWARD,
+    LOG_PLAY,
+    LOG_SEEK,
+    LOG_SPEED,
     LOOP,
     MAGNITUDE,
     METHOD,
@@ -50,10 +56,13 @@ from app.live.modes import IGNORABLE, ignores
 from app.live.presenter import VIEW_ONLY_LINE
 from app.live.session import (
     LANDSCAPE_SIZE,
+    LOG_READOUT_LABELS,
     READOUT_HINTS,
     READOUT_LABELS,
     Session,
     View,
+    log_readouts,
+    log_torque_table,
     readouts,
 )
 
@@ -65,6 +74,7 @@ MODE_LABELS = {
     "static": "Simulated contact",
     "moving": "Moving arm",
     "replay": "Franka replay",
+    "log": "Log replay",
 }
 """The Mode dropdown's text of each session mode."""
 TRUE_HEX = "#141414"  # the true force's near-black (app.live.scene.TRUE_RGB)
@@ -164,6 +174,15 @@ def _banner(view: View, texts: dict[str, str]) -> str:
     return f"**{view.status}**{reason}"
 
 
+def _stepper(inputs: Inputs, key, delta: int):
+    """A click callback that adds ``delta`` to ``key``'s pending count (clicks add up)."""
+
+    async def on_click(event) -> None:
+        inputs.add(key, delta)
+
+    return on_click
+
+
 PROFILE_FLOOR = -8.0  # [log10 cost] the profile plot's axis starts here
 
 
@@ -223,6 +242,7 @@ class Panel:
         self.banner = gui.add_markdown("")
         self._banner_text = ""
         self._mode_row(gui, session, moving_available)
+        self._log_folder(gui, session)
         self._readouts_folder(gui, session, moving_available)
         self._contact_folder(gui, session, moving_available)
         self._landscape_folder(gui, session, moving_available)
@@ -275,6 +295,7 @@ class Panel:
                 ("static", True),
                 ("moving", moving_available),
                 ("replay", self.replay_available),
+                ("log", session.log is not None),
             )
             if ok
         )
@@ -286,7 +307,8 @@ class Panel:
             disabled=len(self._mode_keys) == 1,
             hint="Simulated contact: set a contact and watch the estimate. Moving arm: the "
             "obstacle scenario (lwr7). Franka replay: real touches on a Panda "
-            "(--robot panda, needs the franka_contacts data)",
+            "(--robot panda, needs the franka_contacts data). Log replay: a recorded log "
+            "on a timeline (--log FILE)",
         )
         self._on(self.mode, mode, lambda v: self._mode_keys[self._mode_labels().index(v)])
         self._replay_labels = session.replay_labels()
@@ -513,6 +535,62 @@ class Panel:
             self.loop = self._on(add(gui, LOOP, True), LOOP)
             self.sim_time = gui.add_text("Scenario time (s)", initial_value="", disabled=True)
 
+    def _log_folder(self, gui, session: Session) -> None:
+        """The log replay's timeline (sample slider, play / pause, step back / forward,
+        speed) and its readouts: time, sample, detection, measured vs explained torques.
+        Only with a log (``--log FILE``)."""
+        self.log_seek = None
+        log = session.log
+        if log is None:
+            return
+        tl, inputs = log.timeline, self.inputs
+        with gui.add_folder("Log replay", expand_by_default=True):
+            kept = "" if tl.stride == 1 else f" (every {tl.stride}th on the timeline)"
+            gui.add_markdown(
+                f"**{tl.label}**: {tl.samples} samples{kept} over "
+                f"{tl.t[-1] - tl.t[0]:.3f} s, effort {tl.effort}; tare: {tl.tare}. The arm in "
+                "its logged pose, the estimate of each sample; nothing is known but the log."
+            )
+            seek = replace(LOG_SEEK, hi=float(len(tl) - 1))
+            self.log_seek = self._on(
+                add(gui, seek, float(log.index), hint="Timeline: the sample shown"), seek, int
+            )
+            self.log_play = add(gui, LOG_PLAY, hint="Play at the log's rate x the speed")
+            self._register(self.log_play, LOG_PLAY)
+            self._log_playing = False
+
+            @self.log_play.on_click
+            async def _(event) -> None:
+                inputs.put(LOG_PLAY.key, not self._log_playing)
+
+            for control, delta in ((LOG_BACK, -1), (LOG_FORWARD, +1)):
+                handle = add(gui, control)
+                self._register(handle, control)
+                handle.on_click(_stepper(inputs, control.key, delta))
+            self.log_speed = self._on(add(gui, LOG_SPEED, log.speed), LOG_SPEED)
+            self.log_readouts = {
+                label: gui.add_text(label, initial_value="", disabled=True)
+                for label in LOG_READOUT_LABELS
+            }
+            self.log_torques = gui.add_markdown("")
+        self._log_table = ""
+
+    def _show_log(self, view: View) -> None:
+        """The timeline's position and the log readouts of a log view."""
+        info = view.log
+        if self.log_seek.value != info.index:
+            self.log_seek.value = float(info.index)
+        self._log_playing = info.playing
+        label = "Pause log" if info.playing else "Play log"
+        if self.log_play.label != label:
+            self.log_play.label = label
+        for name, text in log_readouts(view).items():
+            self.log_readouts[name].value = text
+        table = log_torque_table(view)
+        if table != self._log_table:
+            self.log_torques.content = table
+            self._log_table = table
+
     def _register(self, handle, control: Control) -> None:
         """Let ``control``'s values for ``handle`` through the gate; note its state."""
         uuid = handle._impl.uuid
@@ -687,3 +765,5 @@ class Panel:
             self._errors_shown = False
         if view.sim_time is not None:
             self.sim_time.value = f"{view.sim_time:.2f}"
+        if view.log is not None and self.log_seek is not None:
+            self._show_log(view)

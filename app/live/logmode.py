@@ -94,7 +94,7 @@ def load_timeline(source: LogSource, opts: AnalysisOptions, robot: RobotModel,
         ts.append(t[keep])
         qs.append(q[keep])
         taus.append((tau_raw - tare.bias(t, robot.nv))[keep])
-        if sum(len(x) for x in ts) > max_samples:  # keep every other one from now on
+        while sum(len(x) for x in ts) > max_samples:  # keep every other one from now on
             ts, qs, taus = ([np.concatenate(x)[::2]] for x in (ts, qs, taus))
             stride *= 2
     if seen == 0:

@@ -101,6 +101,7 @@ class ContactApp:
             franka_contacts data; :class:`app.live.session.ReplayUnavailable` otherwise, raised
             before a port opens).
         replay_data: the franka_contacts folder or csv (default: the data's default place).
+        log: a :class:`app.live.logmode.LogTimeline`: every session starts in its replay.
         control_key: presenter mode (shared session only): only browsers that open
             :attr:`control_url` (which carries this key) may change anything; the others
             watch (:mod:`app.live.presenter`). None: every browser may drive.
@@ -123,6 +124,7 @@ class ContactApp:
         replay: bool = False,
         replay_data: str | Path | None = None,
         control_key: str | None = None,
+        log=None,
     ):
         if control_key is not None and per_client:
             raise ValueError(
@@ -133,6 +135,7 @@ class ContactApp:
         self.robot = robot
         self.replay = bool(replay)
         self.replay_data = replay_data
+        self.log = log
         self.snr_db = snr_db
         self.seed = int(seed)
         self.per_client = bool(per_client)
@@ -147,7 +150,7 @@ class ContactApp:
         self.bindings: dict[object, Binding] = {}
         self.updates = 0
         # Fail early (bad robot) before a server opens a port.
-        probe = Session(robot, snr_db=snr_db, seed=seed, replay_data=replay_data)
+        probe = Session(robot, snr_db=snr_db, seed=seed, replay_data=replay_data, log=log)
         if self.replay:
             probe.start_replay()
         self.moving_available = _moving_available(probe)
@@ -216,6 +219,7 @@ class ContactApp:
                 snr_db=self.snr_db,
                 seed=self.seed + (client_id or 0),
                 replay_data=self.replay_data,
+                log=self.log,
             )
             if self.replay:
                 session.start_replay()
@@ -418,7 +422,7 @@ class ContactApp:
     def step(self, timeout: float = 0.0) -> int:
         """One pass of the loop: wait up to ``timeout`` [s] for input, then act on every
         session with pending input (or a playing scenario). Returns the updates made."""
-        moving = any(b.session.moving for b in self.bindings.values())
+        moving = any(b.session.animating for b in self.bindings.values())
         if moving:
             timeout = min(timeout, 1.0 / MOVING_RATE)
         if self.presenter is not None and self.presenter.busy():
@@ -457,7 +461,7 @@ class ContactApp:
             changes = b.inputs.take()
             if changes:
                 b.last_input = now
-            if changes or b.session.moving:
+            if changes or b.session.animating:
                 try:
                     self._update(b, changes)
                     n += 1

@@ -71,6 +71,7 @@ __all__ = [
     "ContactSpec",
     "Outcome",
     "HOME_POSES",
+    "LOG_READOUT_LABELS",
     "MODES",
     "Observability",
     "READOUT_LABELS",
@@ -81,6 +82,8 @@ __all__ = [
     "Settings",
     "TrueForce",
     "View",
+    "log_readouts",
+    "log_torque_table",
     "readouts",
 ]
 
@@ -186,6 +189,37 @@ def readouts(view: View) -> dict[str, str]:
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
     return out
+
+
+LOG_READOUT_LABELS = ("Log time (s)", "Sample", "Detection")
+"""Labels of the log replay's read-only fields (see :func:`log_readouts`)."""
+
+
+def log_readouts(view: View) -> dict[str, str]:
+    """The log replay's readouts of a log view (keys: :data:`LOG_READOUT_LABELS`)."""
+    info = view.log
+    norm = float(np.linalg.norm(view.tau_measured))
+    detected = view.estimate is not None
+    return {
+        "Log time (s)": f"{info.time:.3f} (log {info.span[0]:.3f} to {info.span[1]:.3f})",
+        "Sample": f"{info.sample} of {info.samples}",
+        "Detection": (
+            f"{'CONTACT' if detected else 'no contact'}: |τ_ext| = {norm:.3g} N m, onset "
+            f"above {view.threshold:.3g} N m"
+        ),
+    }
+
+
+def log_torque_table(view: View) -> str:
+    """Markdown table of the measured (tared) and the explained joint torques [N m]."""
+    tau = np.asarray(view.tau_measured)
+    est = view.estimate
+    explained = est.tau_explained if est is not None else None
+    rows = ["| joint | measured (N m) | explained (N m) |", "|---|---:|---:|"]
+    for j, x in enumerate(tau):
+        y = NONE_TEXT if explained is None else f"{explained[j]:+.3f}"
+        rows.append(f"| {j + 1} | {x:+.3f} | {y} |")
+    return "\n".join(rows)
 
 
 # ---------------------------------------------------------------------------- helpers

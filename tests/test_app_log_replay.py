@@ -1,0 +1,270 @@
+"""The app's log replay as a person uses it: a log of the project's own MuJoCo simulation
+(the lwr7 obstacle run after a still rest, with a known joint-torque bias and seeded noise),
+written in the formats the analysis reads, replayed through the session sample by sample.
+Each frame's estimate is the estimator's own on the same sample after the tare; the
+timeline seeks, steps and plays at the log's rate; the controls the log decides are
+ignored; a bad log at startup exits with code 2 and says why."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from test_analyze_logs import read_table, write_log  # noqa: E402
+
+from app.analyze import AnalysisOptions, LogError, analyze_log, log_source  # noqa: E402
+from app.live import controls as C  # noqa: E402
+from app.live.logmode import LogReplayMode, load_timeline  # noqa: E402
+from app.live.session import LOG_UNKNOWN, Session, log_readouts, log_torque_table  # noqa: E402
+from app.sim import ObstacleScenario  # noqa: E402
+from app.sim.observed import momentum_observer  # noqa: E402
+from conftest import LWR7, REPO  # noqa: E402
+from estimator import RobotModel  # noqa: E402
+
+REST = 600  # samples of the still rest before the run (0.6 s at 1 kHz: one 0.5 s tare window)
+BIAS = np.array([0.3, -0.2, 0.1, 0.25, -0.1, 0.05, 0.15])  # [N m] (7,) an offset to tare
+NOISE = 0.01  # [N m] per-joint noise on the logged torque
+OPTS = AnalysisOptions(robot="lwr7")  # auto tare, noise_std 0.05 N m, as the CLI's defaults
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel.from_mjcf(LWR7)
+
+
+@pytest.fixture(scope="module")
+def log(robot):
+    """(t, q, qd, tau raw, contact) of the logged run: a still rest, then the obstacle run."""
+    steps = ObstacleScenario("lwr7", observer=momentum_observer(robot)).run(2.2)
+    t = np.array([s.t for s in steps])
+    dt = t[1] - t[0]
+    q = np.array([s.q for s in steps])
+    rng = np.random.default_rng(7)
+    tau = np.concatenate([np.zeros((REST, 7)), [s.tau_ext_observed for s in steps]])
+    return {
+        "t": np.concatenate([np.arange(REST) * dt, t + REST * dt]),
+        "q": np.concatenate([np.repeat(q[:1], REST, axis=0), q]),
+        "qd": np.concatenate([np.zeros((REST, 7)), [s.qd for s in steps]]),
+        "tau": tau + BIAS + rng.normal(0.0, NOISE, tau.shape),
+        "contact": np.concatenate([np.zeros(REST, bool), [s.in_contact for s in steps]]),
+    }
+
+
+@pytest.fixture(scope="module")
+def csv_log(log, robot, tmp_path_factory):
+    return write_log("csv", tmp_path_factory.mktemp("log"), robot.joint_names, log["t"],
+                     log["q"], log["qd"], log["tau"])
+
+
+@pytest.fixture(scope="module")
+def timeline(csv_log, robot):
+    return load_timeline(log_source(csv_log), OPTS, robot)
+
+
+def first_contact(log) -> int:
+    return int(np.argmax(log["contact"]))
+
+
+@pytest.mark.parametrize("fmt", ["csv", "sqlite3", "mcap", "plain-mcap"])
+def test_every_format_replays_the_logged_samples_minus_the_rest_bias(fmt, log, robot, tmp_path):
+    path = write_log(fmt, tmp_path, robot.joint_names, log["t"], log["q"], log["qd"], log["tau"])
+    tl = load_timeline(log_source(path), OPTS, robot)
+    assert len(tl) == tl.samples == len(log["t"]) and tl.stride == 1
+    assert np.array_equal(tl.q, log["q"])
+    # The tare found the rest: the mean of the first 0.5 s window (samples 0..499), computed
+    # here from the raw log; it is the known bias within 5 standard errors of that mean.
+    bias = log["tau"][:500].mean(axis=0)
+    assert np.max(np.abs(bias - BIAS)) < 5 * NOISE / math.sqrt(500)
+    assert np.max(np.abs(tl.tau - (log["tau"] - bias))) < 1e-12
+    assert tl.tare.startswith("0.000-0.499 s (auto, 500 samples")
+    assert not tl.tau.flags.writeable and not tl.q.flags.writeable
+
+
+def test_each_frame_is_the_logged_pose_and_the_estimators_answer_on_the_tared_sample(
+    log, timeline, robot
+):
+    s = Session("lwr7", log=timeline)
+    assert s.mode == "log"
+    est = OPTS.estimator(robot)  # the analysis' estimator: ContactEstimator.estimate per sample
+    bias = log["tau"][:500].mean(axis=0)
+    k = first_contact(log)
+    for i in (0, 300, k - 100, k + 50, k + 200, len(log["t"]) - 1):
+        v = s.step({"log_seek": i}).view
+        tau = log["tau"][i] - bias
+        assert np.array_equal(v.q, log["q"][i]) and np.max(np.abs(v.tau_measured - tau)) < 1e-12
+        want = est.estimate(log["q"][i], v.tau_measured)
+        assert v.log.index == i and v.log.time == log["t"][i]
+        if want is None:
+            assert v.estimate is None and v.status == "NO CONTACT", (i, v.status)
+            assert log_readouts(v)["Detection"].startswith("no contact")
+            continue
+        e = v.estimate
+        assert (e.body, e.s, e.phi, e.amplitude, e.ambiguity) == (
+            want.body, want.s, want.phi, want.amplitude, want.ambiguity), i
+        assert [c.s for c in e.candidates] == [c.s for c in want.candidates]
+        assert log_readouts(v)["Detection"].startswith("CONTACT")
+        table = log_torque_table(v)
+        assert f"{tau[3]:+.3f}" in table and f"{want.tau_explained[3]:+.3f}" in table
+    # The free motion before the touch is no contact; the touch is found on the distal links.
+    assert s.step({"log_seek": k - 100}).view.estimate is None
+    v = s.step({"log_seek": k + 200}).view
+    assert v.estimate is not None and v.estimate.body in {"link5", "link6", "link7"}
+    assert v.truth is None and readouts_unknown(v)
+
+
+def readouts_unknown(view) -> bool:
+    from app.live.session import readouts
+
+    r = readouts(view)
+    return r["True link"] == r["Location error (mm)"] == LOG_UNKNOWN
+
+
+def test_tracking_through_the_timeline_gives_the_analysis_own_estimates(
+    log, csv_log, timeline, tmp_path
+):
+    """Stepping forward one sample at a time with Tracking on is the analysis' per-sample
+    ContactEstimator.update: its table, row for row, from before the touch on."""
+    table = tmp_path / "est.csv"
+    analyze_log(log_source(csv_log), AnalysisOptions(robot="lwr7", table=table))
+    rows = read_table(table)
+    s = Session("lwr7", log=timeline)
+    s.apply({"tracking": True, "landscape": False})
+    k0 = first_contact(log) - 20  # nothing detected before: the tracking state is empty
+    v = s.step({"log_seek": k0}).view
+    for i in range(k0, k0 + 250):
+        if i > k0:
+            v = s.step({"log_step": 1}).view
+        r = rows[i]
+        assert v.log.index == i
+        assert (v.estimate is not None) == (r["detected"] == "True"), i
+        if v.estimate is not None:
+            e = v.estimate
+            assert (e.body, e.s, e.phi, e.amplitude) == (
+                r["link"], float(r["s"]), float(r["phi"]), float(r["force"])), i
+
+
+def test_timeline_seeks_steps_and_plays_at_the_logs_rate_times_the_speed(log, timeline):
+    s = Session("lwr7", log=timeline)
+    n, t = len(log["t"]), log["t"]
+    assert s.step({"log_seek": 10**9}).view.log.index == n - 1  # clamped to the end
+    assert s.step({"log_seek": -5}).view.log.index == 0
+    assert s.step({"log_step": 3}).view.log.index == 3
+    assert s.step({"log_step": -2}).view.log.index == 1
+    out = s.step({"log_seek": "x"})
+    assert out.problems and "sample index" in out.problems[0] and out.view.log.index == 1
+    # Play at 2x: 0.25 s of wall time later the log is 0.5 s further (the sample at or
+    # before that time). Times are given, not read from the clock.
+    s.apply({"log_seek": 100, "log_speed": 2.0})
+    v = s.step({"log_play": True}, now=50.0).view
+    assert v.log.playing and v.log.index == 100 and s.animating
+    v = s.step({}, now=50.25).view
+    assert v.log.index == int(np.searchsorted(t, t[100] + 0.5, side="right")) - 1
+    assert s.step({"log_play": False}, now=50.3).view.log.playing is False
+    assert not s.animating
+    # The speed is clamped to the slider's range; playing to the end stops there.
+    s.apply({"log_speed": 1e6})
+    assert s.log.speed == C.LOG_SPEED_RANGE[1]
+    s.step({"log_play": True}, now=60.0)
+    v = s.step({}, now=60.0 + 10.0).view
+    assert v.log.index == n - 1 and not v.log.playing
+    # Play at the end starts from the beginning.
+    assert s.step({"log_play": True}, now=70.0).view.log.index == 0
+
+
+def test_the_log_decides_pose_contact_and_noise_the_estimator_settings_apply(log, timeline):
+    s = Session("lwr7", log=timeline)
+    k = first_contact(log) + 200
+    s.step({"log_seek": k})
+    assert s.ignored == LogReplayMode.ignored
+    for key in (C.JOINT_KEY, C.MAGNITUDE.key, C.SEGMENT_KEY, C.NOISE_ON.key, C.SNR.key):
+        assert key in s.ignored
+    assert C.METHOD.key not in s.ignored and C.TRACKING.key not in s.ignored
+    v = s.step({("joint", 0): 1.0, "magnitude": 60.0, "noise_on": False, "snr_db": 0.0}).view
+    assert np.array_equal(v.q, log["q"][k]) and s.settings.noise_on
+    assert v.sigma == OPTS.noise_std and s.contact.magnitude != 60.0
+    v = s.step({"method": "direct"}).view
+    assert v.estimate is not None and v.estimate.method == "direct"
+
+
+def test_other_modes_and_back_and_a_session_without_a_log(log, timeline):
+    s = Session("lwr7", log=timeline)
+    home = s.home.copy()
+    out = s.step({"log_seek": 900})
+    out = s.step({"mode": "static"})
+    assert out.events == ("log_stopped",) and s.mode == "static" and np.array_equal(s.q, home)
+    out = s.step({"log_step": 1})  # a timeline input brings the log back, where it was
+    assert out.events == ("log_started",) and out.view.log.index == 901
+    s.step({"mode": "moving"})
+    assert s.mode == "moving" and not s._log_on
+    s.step({"reset": True})
+    assert s.mode == "static"
+    plain = Session("lwr7")
+    problems = plain.apply({"log_seek": 3})
+    assert problems and "no log loaded" in problems[0] and plain.mode == "static"
+    assert "no log loaded" in plain.apply({"mode": "log"})[0]
+
+
+def test_a_long_log_is_kept_every_stride_th_sample_within_the_bound(log, csv_log, robot):
+    tl = load_timeline(log_source(csv_log), OPTS, robot, max_samples=1000)
+    n = len(log["t"])
+    assert tl.samples == n and tl.stride == 4 and len(tl) <= 1000
+    assert np.array_equal(tl.t, log["t"][::4]) and np.array_equal(tl.q, log["q"][::4])
+    s = Session("lwr7", log=tl)
+    v = s.step({"log_seek": 100}).view
+    assert v.log.sample == 400 and v.log.samples == n
+
+
+def test_a_bad_log_is_a_log_error():
+    with pytest.raises(LogError, match="does not exist"):
+        log_source(REPO / "no_such_log.csv")
+
+
+def _app(*args) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "app", *args], cwd=REPO, capture_output=True,
+                          text=True, timeout=120)
+
+
+def test_cli_a_missing_or_unreadable_log_exits_2_with_the_reason(tmp_path):
+    r = _app("--log", str(tmp_path / "missing.csv"), "--robot", "lwr7")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "missing.csv" in r.stderr and "does not exist" in r.stderr
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x\n0.0,1.0\n")
+    r = _app("--log", str(bad), "--robot", "lwr7")
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "bad.csv" in r.stderr and "expected" in r.stderr
+    r = _app("--log", str(bad), "--robot", "no_such_robot")
+    assert r.returncode == 2 and "no_such_robot" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_help_names_the_log_replay_and_the_analyze_subcommand():
+    r = _app("--help")
+    assert r.returncode == 0
+    assert "--log FILE" in r.stdout and "torque-contact analyze" in r.stdout
+    for option in ("--effort", "--tare", "--noise-std", "--rest"):
+        assert option in r.stdout
+
+
+def test_the_app_panel_has_the_timeline_and_follows_it(running, timeline, log):
+    import time
+
+    app = running(log=timeline)
+    b = app.shared()
+    panel = b.panel
+    assert panel.log_seek.max == len(timeline) - 1 and panel.mode.value == "Log replay"
+    k = first_contact(log) + 200
+    b.inputs.put("log_seek", k)
+    end = time.monotonic() + 30
+    while time.monotonic() < end and (b.last_view is None or b.last_view.log.index != k):
+        time.sleep(0.05)
+    assert b.last_view.log.index == k and panel.log_seek.value == k
+    assert panel.log_readouts["Sample"].value == f"{k} of {len(timeline)}"
+    assert panel.log_readouts["Detection"].value.startswith("CONTACT")
+    # The controls the log decides are disabled, the estimator's are not.
+    assert panel.magnitude.disabled and panel.snr.disabled and not panel.method.disabled
