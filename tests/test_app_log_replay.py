@@ -264,7 +264,49 @@ def test_the_app_panel_has_the_timeline_and_follows_it(running, timeline, log):
     while time.monotonic() < end and (b.last_view is None or b.last_view.log.index != k):
         time.sleep(0.05)
     assert b.last_view.log.index == k and panel.log_seek.value == k
-    assert panel.log_readouts["Sample"].value == f"{k} of {len(timeline)}"
+    assert panel.log_readouts["Log sample"].value == f"{k} of {len(timeline)}"
     assert panel.log_readouts["Detection"].value.startswith("CONTACT")
     # The controls the log decides are disabled, the estimator's are not.
     assert panel.magnitude.disabled and panel.snr.disabled and not panel.method.disabled
+
+
+@pytest.mark.browser
+def test_browser_the_timeline_slider_moves_the_arm_and_the_estimate(csv_log, log):
+    """``python -m app --log FILE --robot lwr7`` in a real Chromium: a click on the Sample
+    slider's track moves the arm to that sample's logged pose and shows its estimate."""
+    from playwright.sync_api import sync_playwright
+    from test_app_cli import _finish, _read_until, _start
+    from test_browser import ARGS, VIEWPORT, click_slider, readout, shot, wait_readout
+
+    from benchmarks.app_load import free_port
+    from conftest import CHROMIUM
+
+    port = free_port()
+    proc = _start("app", "--log", str(csv_log), "--robot", "lwr7", "--port", str(port))
+    try:
+        lines = _read_until(proc, "open http")
+        assert "log replay of run.csv" in "".join(lines)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+            page = browser.new_page(viewport=VIEWPORT)
+            page.goto(f"http://127.0.0.1:{port}")
+            wait_readout(page, "Log sample", lambda v: v.startswith("0 of"), timeout=60)
+            assert readout(page, "Est. link") == "—"  # at rest: no contact
+            page.wait_for_timeout(2500)  # the scene fades in
+            before = shot(page, "log_replay_start").astype(float)
+            click_slider(page, "Sample", 0.9)  # into the touch (from ~71 % of the log on)
+            text = wait_readout(page, "Log sample", lambda v: not v.startswith("0 of"))
+            index = int(text.split()[0])
+            assert index > first_contact(log)
+            wait_readout(page, "Est. link", lambda v: v.startswith("link"))
+            assert readout(page, "Detection").startswith("CONTACT")
+            page.wait_for_timeout(1500)
+            after = shot(page, "log_replay_touch").astype(float)
+            browser.close()
+        # The arm moved in the 3D view (left of the panel): many pixels changed colour.
+        view = slice(0, int(before.shape[1] * 0.6))
+        changed = np.mean(np.abs(after[:, view] - before[:, view]).max(axis=2) > 40)
+        assert changed > 0.005, changed
+    finally:
+        proc.terminate()
+        _finish(proc)

@@ -191,7 +191,7 @@ def readouts(view: View) -> dict[str, str]:
     return out
 
 
-LOG_READOUT_LABELS = ("Log time (s)", "Sample", "Detection")
+LOG_READOUT_LABELS = ("Log time (s)", "Log sample", "Detection")
 """Labels of the log replay's read-only fields (see :func:`log_readouts`)."""
 
 
@@ -202,7 +202,7 @@ def log_readouts(view: View) -> dict[str, str]:
     detected = view.estimate is not None
     return {
         "Log time (s)": f"{info.time:.3f} (log {info.span[0]:.3f} to {info.span[1]:.3f})",
-        "Sample": f"{info.sample} of {info.samples}",
+        "Log sample": f"{info.sample} of {info.samples}",
         "Detection": (
             f"{'CONTACT' if detected else 'no contact'}: |τ_ext| = {norm:.3g} N m, onset "
             f"above {view.threshold:.3g} N m"
