@@ -310,3 +310,52 @@ def test_browser_the_timeline_slider_moves_the_arm_and_the_estimate(csv_log, log
     finally:
         proc.terminate()
         _finish(proc)
+
+
+# ---------------------------------------------------------------------------- Franka touches
+@pytest.fixture(scope="module")
+def touches():
+    from app.franka.data import FrankaDataError, load_touches
+
+    try:
+        return load_touches()
+    except FrankaDataError as exc:
+        pytest.skip(f"Franka extract not available: {exc}")
+
+
+def test_a_franka_touch_replays_as_a_log_through_the_adapter(touches):
+    """The Franka extract is one more log: a touch's rows on the timeline, tared from its rest
+    rows (the loader's tau_bias), each sample estimated as the analysis would."""
+    from app.franka.estimates import rest_noise_of_row
+
+    s = Session("panda", seed=0)
+    k = len(touches) - 1  # a touch of link 7
+    tc = touches[k]
+    s.step({"touch": k})
+    out = s.step({"touch_log": True})
+    assert out.problems == () and s.mode == "log"
+    assert out.events == ("replay_stopped", "log_started")
+    n_rest = len(tc.tau_rest)
+    assert len(s.log.timeline) == n_rest + len(tc.tau_touch)
+    sigma = rest_noise_of_row(tc)
+    est = AnalysisOptions(robot="panda", noise_std=sigma).estimator(s.robot)
+    for j in (0, 3, len(tc.q_touch) - 1):  # touch rows
+        v = s.step({"log_seek": n_rest + j}).view
+        assert np.array_equal(v.q, tc.q_touch[j])
+        assert np.max(np.abs(v.tau_measured - tc.delta_tau[j])) < 1e-12
+        want = est.estimate(tc.q_touch[j], tc.delta_tau[j])
+        assert v.estimate is not None and want is not None
+        assert (v.estimate.body, v.estimate.s) == (want.body, want.s)
+        assert readouts_true_link(v) == f"panda_link{tc.link} (touched)"
+    v = s.step({"log_seek": 0}).view  # a rest row, minus the rest mean: no contact
+    assert v.estimate is None and np.max(np.abs(v.tau_measured)) < 0.2
+    # The Log replay mode of a Panda session without --log opens the touch shown.
+    s2 = Session("panda")
+    assert s2.apply({"mode": "log"}) == [] and s2.mode == "log"
+    assert s2.log.timeline.touched == f"panda_link{touches[0].link}"
+
+
+def readouts_true_link(view) -> str:
+    from app.live.session import readouts
+
+    return readouts(view)["True link"]

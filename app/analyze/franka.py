@@ -17,6 +17,7 @@ from app.franka.data import _natural_key, _resolve_csv
 
 from .csvlog import CONVENTIONS
 from .logs import LogError
+from .pipeline import AnalysisOptions
 from .source import LogSource
 
 __all__ = ["FrankaLog", "franka_logs"]
@@ -32,6 +33,11 @@ class FrankaLog:
     """The touch's rows as a CSV log."""
     rest: tuple[float, float]
     """[s] (t_start, t_end) of its rest rows: the rest window for the tare."""
+
+    def options(self, **fields) -> AnalysisOptions:
+        """The analysis of this touch on the Panda, tared from its rest rows (``fields``:
+        the other options, e.g. ``noise_std``)."""
+        return AnalysisOptions(robot="panda", tare="given", rest=(self.rest,), **fields)
 
 
 def franka_logs(path: str | os.PathLike[str] | None = None) -> list[FrankaLog]:

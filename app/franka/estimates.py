@@ -61,6 +61,12 @@ def rest_noise_of_mean(touch: Touch) -> float:
     return input_noise(_rms(rest_std(touch)), n_rest, n_touch)
 
 
+def rest_noise_of_row(touch: Touch) -> float:
+    """[N m] noise_std of one row of a touch minus the rest mean (a tared log sample): the
+    rms over joints of rest_std, times sqrt(1 + 1/n_rest) (distinct rest rows)."""
+    return input_noise(_rms(rest_std(touch)), len(_distinct(touch.tau_rest)), None)
+
+
 def link_of(body: str) -> int:
     """``'panda_link4'`` -> 4."""
     return int(body.rsplit("link", 1)[1])

@@ -181,5 +181,7 @@ LOG_FORWARD = Control("log_step", "Step forward", BUTTON)
 LOG_SPEED = Control(
     "log_speed", "Log speed (x real time)", SLIDER, LOG_SPEED_RANGE[0], LOG_SPEED_RANGE[1], 0.05
 )
+TOUCH_LOG = Control("touch_log", "Replay the touch as a log", BUTTON)
+"""Opens the Franka touch shown (else the first) on the log replay's timeline."""
 LOG_KEYS = frozenset({LOG_SEEK.key, LOG_PLAY.key, LOG_BACK.key, LOG_SPEED.key})
 """Inputs of the log replay (they start it when another mode shows)."""

@@ -46,6 +46,7 @@ from app.live.controls import (
     SPEED,
     T_FRACTION,
     TILT,
+    TOUCH_LOG,
     TOUCH_NEXT,
     TOUCH_PREV,
     TRACKING,
@@ -174,6 +175,16 @@ def _banner(view: View, texts: dict[str, str]) -> str:
     return f"**{view.status}**{reason}"
 
 
+def _log_intro(info) -> str:
+    """The log replay folder's first line: the log, its length, effort and tare."""
+    kept = "" if info.count == info.samples else f" ({info.count} on the timeline)"
+    return (
+        f"**{info.label}**: {info.samples} samples{kept} over "
+        f"{info.span[1] - info.span[0]:.3f} s, effort {info.effort}; tare: {info.tare}. The "
+        "arm in its logged pose, the estimate of each sample."
+    )
+
+
 def _stepper(inputs: Inputs, key, delta: int):
     """A click callback that adds ``delta`` to ``key``'s pending count (clicks add up)."""
 
@@ -295,7 +306,7 @@ class Panel:
                 ("static", True),
                 ("moving", moving_available),
                 ("replay", self.replay_available),
-                ("log", session.log is not None),
+                ("log", session.log is not None or self.replay_available),
             )
             if ok
         )
@@ -538,22 +549,25 @@ class Panel:
     def _log_folder(self, gui, session: Session) -> None:
         """The log replay's timeline (sample slider, play / pause, step back / forward,
         speed) and its readouts: time, sample, detection, measured vs explained torques.
-        Only with a log (``--log FILE``)."""
+        With a log (``--log FILE``), or the Franka touches (each one a log)."""
         self.log_seek = None
         log = session.log
-        if log is None:
+        if log is None and not self.replay_available:
             return
-        tl, inputs = log.timeline, self.inputs
+        inputs = self.inputs
         with gui.add_folder("Log replay", expand_by_default=True):
-            kept = "" if tl.stride == 1 else f" (every {tl.stride}th on the timeline)"
-            gui.add_markdown(
-                f"**{tl.label}**: {tl.samples} samples{kept} over "
-                f"{tl.t[-1] - tl.t[0]:.3f} s, effort {tl.effort}; tare: {tl.tare}. The arm in "
-                "its logged pose, the estimate of each sample; nothing is known but the log."
+            self.log_intro = gui.add_markdown(
+                _log_intro(log.info()) if log is not None else "Replay a Franka touch as a "
+                "log: its rows on the timeline, tared from its rest rows."
             )
-            seek = replace(LOG_SEEK, hi=float(len(tl) - 1))
+            if self.replay_available:
+                self._click(add(gui, TOUCH_LOG, hint="The touch of *Franka replay* (else the "
+                                "first), sample by sample"), TOUCH_LOG)
+            count = len(log.timeline) if log is not None else 2
+            self._log_seek_control = replace(LOG_SEEK, hi=float(count - 1))
             self.log_seek = self._on(
-                add(gui, seek, float(log.index), hint="Timeline: the sample shown"), seek, int
+                add(gui, self._log_seek_control, 0.0, hint="Timeline: the sample shown"),
+                self._log_seek_control, int,
             )
             self.log_play = add(gui, LOG_PLAY, hint="Play at the log's rate x the speed")
             self._register(self.log_play, LOG_PLAY)
@@ -567,7 +581,7 @@ class Panel:
                 handle = add(gui, control)
                 self._register(handle, control)
                 handle.on_click(_stepper(inputs, control.key, delta))
-            self.log_speed = self._on(add(gui, LOG_SPEED, log.speed), LOG_SPEED)
+            self.log_speed = self._on(add(gui, LOG_SPEED, 1.0), LOG_SPEED)
             self.log_readouts = {
                 label: gui.add_text(label, initial_value="", disabled=True)
                 for label in LOG_READOUT_LABELS
@@ -576,8 +590,14 @@ class Panel:
         self._log_table = ""
 
     def _show_log(self, view: View) -> None:
-        """The timeline's position and the log readouts of a log view."""
+        """The timeline's position and the log readouts of a log view (a new log, e.g.
+        another Franka touch, gets its own slider range)."""
         info = view.log
+        if self._log_seek_control.hi != info.count - 1:
+            self._log_seek_control = replace(LOG_SEEK, hi=float(info.count - 1))
+            self._register(self.log_seek, self._log_seek_control)
+            self.log_seek.max = float(info.count - 1)
+            self.log_intro.content = _log_intro(info)
         if self.log_seek.value != info.index:
             self.log_seek.value = float(info.index)
         self._log_playing = info.playing

@@ -15,7 +15,7 @@ stepping back starts tracking over.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -33,7 +33,7 @@ from app.live.modes import CONTACT_KEYS, POSE_KEYS, Frame, estimator_options
 from app.live.records import LogInfo, Settings
 from estimator import RobotModel
 
-__all__ = ["MAX_SAMPLES", "LogReplayMode", "LogTimeline", "load_timeline"]
+__all__ = ["MAX_SAMPLES", "LogReplayMode", "LogTimeline", "franka_timeline", "load_timeline"]
 
 MAX_SAMPLES = 500_000
 """Samples a timeline keeps at most (about 60 MB for a 7-joint arm)."""
@@ -67,6 +67,8 @@ class LogTimeline:
     """The rest windows used, one line ("none": no tare)."""
     options: AnalysisOptions
     """How the log was read and what the estimator is told (noise_std, min_torque)."""
+    touched: str = ""
+    """MJCF body the log says was touched (a Franka touch's label); "": not known."""
 
     def __len__(self) -> int:
         return len(self.t)
@@ -105,6 +107,31 @@ def load_timeline(source: LogSource, opts: AnalysisOptions, robot: RobotModel,
         tau=_frozen(np.concatenate(taus)), stride=stride, samples=seen, effort=effort,
         tare=line, options=opts,
     )
+
+
+def franka_timeline(robot: RobotModel, index: int, data=None) -> LogTimeline:
+    """Touch ``index`` of the Franka extract (order of :func:`app.franka.data.load_touches`)
+    as a log: its rows through the adapter (:func:`app.analyze.franka.franka_logs`), tared
+    from its rest rows, the estimator told the noise of one tared row.
+
+    Raises:
+        LogError: the data is missing or malformed, or ``index`` is not a touch.
+    """
+    from app.analyze.franka import franka_logs
+    from app.franka.data import FrankaDataError, load_touches
+    from app.franka.estimates import rest_noise_of_row
+
+    logs = franka_logs(data)
+    if not 0 <= index < len(logs):
+        raise LogError(f"Franka touch: expected an index 0..{len(logs) - 1}, got {index}")
+    lg = logs[index]
+    try:
+        touch = load_touches(data)[index]
+        sigma = rest_noise_of_row(touch)
+    except FrankaDataError as exc:
+        raise LogError(str(exc)) from exc
+    tl = load_timeline(lg.source, lg.options(noise_std=sigma), robot)
+    return replace(tl, touched=f"panda_link{lg.link}")
 
 
 class LogReplayMode:
@@ -186,7 +213,7 @@ class LogReplayMode:
         return LogInfo(
             label=tl.label, index=i, count=len(tl), sample=i * tl.stride, samples=tl.samples,
             time=float(tl.t[i]), span=(float(tl.t[0]), float(tl.t[-1])), playing=self.playing,
-            speed=self.speed, effort=tl.effort, tare=tl.tare,
+            speed=self.speed, effort=tl.effort, tare=tl.tare, touched=tl.touched,
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:

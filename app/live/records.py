@@ -173,6 +173,8 @@ class LogInfo:
     """"external" or "measured" (tau_ext by the momentum observer), as replayed."""
     tare: str
     """The rest windows the bias was taken from, one line ("none": no tare)."""
+    touched: str = ""
+    """MJCF body the log says was touched (a Franka touch); "": not known."""
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ import numpy as np
 
 from app.live import controls as C
 from app.live.controls import JOINT_KEY, LOG_KEYS, SPEED_RANGE
-from app.live.logmode import LogReplayMode, LogTimeline
+from app.live.logmode import LogReplayMode, LogTimeline, franka_timeline
 from app.live.modes import Mode, MovingMode, ReplayMode, StaticMode, ignores
 from app.live.pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
 from app.live.records import (  # noqa: F401  (re-exported: the session's records)
@@ -182,9 +182,11 @@ def readouts(view: View) -> dict[str, str]:
         for label in _TRUTH_LABELS:
             out[label] = REPLAY_UNKNOWN
         out["Noise σ (N m)"] = f"{view.sigma:.3g} (measured at rest)"
-    if view.log is not None:  # a log: no truth at all
-        for label in ("True link", *_TRUTH_LABELS):
+    if view.log is not None:  # a log: no truth, at most the touched link
+        for label in _TRUTH_LABELS:
             out[label] = LOG_UNKNOWN
+        touched = view.log.touched
+        out["True link"] = f"{touched} (touched)" if touched else LOG_UNKNOWN
         out["Noise σ (N m)"] = f"{view.sigma:.3g} (--noise-std)"
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
@@ -585,6 +587,8 @@ class Session:
             attempt(self.select_touch, changes["touch"])
         if changes.get("touch_step"):
             attempt(self.step_touch, changes["touch_step"])
+        if changes.get("touch_log"):
+            attempt(self.open_touch_log)
         if any(k in changes for k in LOG_KEYS):
             attempt(self.log_command, changes)
         if "speed" in changes:
@@ -777,6 +781,21 @@ class Session:
             self.q = self._q_before_log
         self._log_on, self._q_before_log = False, None
 
+    def open_touch_log(self) -> None:
+        """Replay the Franka touch shown (else the first) as a log: its rows, on the
+        timeline, tared from its rest rows (:func:`app.live.logmode.franka_timeline`).
+
+        Raises:
+            ReplayUnavailable: not the Panda, or no data (see :meth:`replay_items`).
+            LogError: the touch's rows cannot be read as a log.
+        """
+        self.replay_items()
+        k = self.replay_index if self.replay_index is not None else 0
+        timeline = franka_timeline(self.robot, k, self.replay_data)
+        self.stop_log()
+        self.log = LogReplayMode(self, timeline)
+        self.start_log()
+
     def log_command(self, changes: dict) -> None:
         """The timeline's inputs: ``"log_seek"`` (a timeline position), ``"log_step"``
         (+-n samples; pauses), ``"log_play"`` (True: play, False: pause), ``"log_speed"``
@@ -822,6 +841,8 @@ class Session:
         if mode == self.mode:
             return
         if mode == "log":
+            if self.log is None and self._is_panda():
+                self.open_touch_log()  # the Franka touches are logs too
             self.start_log()
             return
         self.stop_log()
