@@ -557,7 +557,9 @@ class Session:
         ``"turn"`` (the force arrow's tail handle, a world point [m]), ``"random"`` (True),
         ``"moving"`` (True: play the scenario, False: stop),
         ``"speed"``, ``"loop"``, ``"mode"`` (one of :data:`MODES`), ``"touch"`` (index of a
-        replayed touch; starts the replay), ``"touch_step"`` (+-n: next / previous touch).
+        replayed touch; starts the replay), ``"touch_step"`` (+-n: next / previous touch),
+        ``"touch_log"`` (True: the touch shown as a log), the timeline's ``"log_seek"``,
+        ``"log_step"``, ``"log_play"``, ``"log_speed"`` (see :meth:`log_command`).
         Unknown keys are ignored (the GUI keeps view-only ones), and so are the keys the
         current mode ignores (:attr:`ignored`: pose and contact while the scenario plays,
         also the estimator settings in the replay).
