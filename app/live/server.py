@@ -10,8 +10,10 @@ Threads: viser's callbacks only record inputs (:class:`app.live.gui.Inputs`, lat
 loop (:meth:`ContactApp.run`, or :meth:`ContactApp.step` in tests) owns every session: it
 takes each session's pending inputs, applies them, updates, and draws the view inside
 ``atomic()``. When idle it probes which links can be located at the current pose. In the
-moving-arm mode it ticks at 30 Hz. With ``replay=True`` (``--replay-franka``) every session
-starts in the Franka replay (real Panda touches, :mod:`app.franka.replay`).
+moving-arm mode, and while a log plays, it ticks at 30 Hz. With ``replay=True``
+(``--replay-franka``) every session starts in the Franka replay (real Panda touches,
+:mod:`app.franka.replay`); with ``log=`` (``--log FILE``) in the log replay
+(:mod:`app.live.logmode`).
 
 Every message a browser sends passes :class:`app.live.guard.Gate` before viser acts on it: a
 value outside its control's definition (:mod:`app.live.controls`) is refused (one log line) and
