@@ -122,7 +122,8 @@ def readouts_unknown(view) -> bool:
     from app.live.session import readouts
 
     r = readouts(view)
-    return r["True link"] == r["Location error (mm)"] == LOG_UNKNOWN
+    return (r["True link"] == r["Location error (mm)"] == LOG_UNKNOWN
+            and r["Noise σ (N m)"] == "0.05 (--noise-std)")
 
 
 def test_tracking_through_the_timeline_gives_the_analysis_own_estimates(
@@ -346,7 +347,8 @@ def test_a_franka_touch_replays_as_a_log_through_the_adapter(touches):
         want = est.estimate(tc.q_touch[j], tc.delta_tau[j])
         assert v.estimate is not None and want is not None
         assert (v.estimate.body, v.estimate.s) == (want.body, want.s)
-        assert readouts_true_link(v) == f"panda_link{tc.link} (touched)"
+        assert readouts_of(v)["True link"] == f"panda_link{tc.link} (touched)"
+        assert readouts_of(v)["Noise σ (N m)"] == f"{sigma:.3g} (measured at rest)"
     v = s.step({"log_seek": 0}).view  # a rest row, minus the rest mean: no contact
     assert v.estimate is None and np.max(np.abs(v.tau_measured)) < 0.2
     # The Log replay mode of a Panda session without --log opens the touch shown.
@@ -355,7 +357,7 @@ def test_a_franka_touch_replays_as_a_log_through_the_adapter(touches):
     assert s2.log.timeline.touched == f"panda_link{touches[0].link}"
 
 
-def readouts_true_link(view) -> str:
+def readouts_of(view) -> dict[str, str]:
     from app.live.session import readouts
 
-    return readouts(view)["True link"]
+    return readouts(view)

@@ -69,6 +69,8 @@ class LogTimeline:
     """How the log was read and what the estimator is told (noise_std, min_torque)."""
     touched: str = ""
     """MJCF body the log says was touched (a Franka touch's label); "": not known."""
+    noise_source: str = "--noise-std"
+    """Where ``options.noise_std`` comes from (the command line, or measured at rest)."""
 
     def __len__(self) -> int:
         return len(self.t)
@@ -131,7 +133,7 @@ def franka_timeline(robot: RobotModel, index: int, data=None) -> LogTimeline:
     except FrankaDataError as exc:
         raise LogError(str(exc)) from exc
     tl = load_timeline(lg.source, lg.options(noise_std=sigma), robot)
-    return replace(tl, touched=f"panda_link{lg.link}")
+    return replace(tl, touched=f"panda_link{lg.link}", noise_source="measured at rest")
 
 
 class LogReplayMode:
@@ -214,6 +216,7 @@ class LogReplayMode:
             label=tl.label, index=i, count=len(tl), sample=i * tl.stride, samples=tl.samples,
             time=float(tl.t[i]), span=(float(tl.t[0]), float(tl.t[-1])), playing=self.playing,
             speed=self.speed, effort=tl.effort, tare=tl.tare, touched=tl.touched,
+            noise_source=tl.noise_source,
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:

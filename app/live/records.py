@@ -175,6 +175,8 @@ class LogInfo:
     """The rest windows the bias was taken from, one line ("none": no tare)."""
     touched: str = ""
     """MJCF body the log says was touched (a Franka touch); "": not known."""
+    noise_source: str = "--noise-std"
+    """Where the estimator's noise level comes from."""
 
 
 @dataclass(frozen=True)

@@ -133,9 +133,9 @@ READOUT_HINTS = {
 
 NONE_TEXT = "—"
 REPLAY_UNKNOWN = "unknown (real data)"
+"""Readouts that need the true point or force, in the Franka replay (only the link is known)."""
 LOG_UNKNOWN = "unknown (log)"
 """Readouts that need a truth, in the log replay."""
-"""Readouts that need the true point or force, in the Franka replay (only the link is known)."""
 _TRUTH_LABELS = (
     "True s",
     "True φ (deg)",
@@ -187,7 +187,7 @@ def readouts(view: View) -> dict[str, str]:
             out[label] = LOG_UNKNOWN
         touched = view.log.touched
         out["True link"] = f"{touched} (touched)" if touched else LOG_UNKNOWN
-        out["Noise σ (N m)"] = f"{view.sigma:.3g} (--noise-std)"
+        out["Noise σ (N m)"] = f"{view.sigma:.3g} ({view.log.noise_source})"
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
     return out
