@@ -361,3 +361,28 @@ def readouts_of(view) -> dict[str, str]:
     from app.live.session import readouts
 
     return readouts(view)
+
+
+def test_the_panda_panel_puts_a_franka_touch_on_the_timeline_with_its_own_range(touches):
+    from app.live.server import ContactApp
+
+    app = ContactApp("panda", port=0, seed=0)
+    try:
+        b = app.shared()
+        p = b.panel
+        assert "Log replay" in p.mode.options and p.log_seek.max == 1  # no log yet
+        b.inputs.put("touch", 3)
+        app.step()
+        b.inputs.put("touch_log", True)
+        app.step()
+        tc = touches[3]
+        n = len(tc.tau_rest) + len(tc.tau_touch)
+        assert b.session.mode == "log" and p.mode.value == "Log replay"
+        assert p.log_seek.max == n - 1 and p.log_readouts["Log sample"].value == f"0 of {n}"
+        b.inputs.put("log_seek", 10**6)  # past the end: clamped to this log's last sample
+        app.step()
+        assert b.last_view.log.index == n - 1 and p.log_seek.value == n - 1
+        assert p.readouts["True link"].value == f"panda_link{tc.link} (touched)"
+    finally:
+        app.close()
+    assert app.errors == []
