@@ -23,17 +23,20 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from app.sim.static import SimError, StaticSim
 from estimator import BackboneState, RobotModel
 from estimator.errors import check_vector
+
+if TYPE_CHECKING:  # annotations only: the truth type and the projection need no MuJoCo
+    from app.sim import StaticSim
 
 __all__ = ["Projection", "Truth", "TruthError", "from_world", "project", "radial_contact"]
 
 
-class TruthError(SimError):
+class TruthError(ValueError):
     """A bad ground truth: the message says what was expected and what came."""
 
 
@@ -199,7 +202,8 @@ def radial_contact(
         robot: the estimator's model (segment names, s, the planar frame).
         q: [rad] (nq,) configuration.
         segment: backbone segment index.
-        t: [m] axial offset from the segment's base end, in [0, length].
+        t: [m] axial offset from the segment's base end, in [0, length] (a point beyond
+            the cylinder's ends is refused by ``StaticSim.torques``).
         phi: [rad] force angle (method.md's u(phi)).
         f: [N] |F| >= 0.
         tilt: [rad] angle from the inward normal (0: radial, the method's assumption).
@@ -207,8 +211,9 @@ def radial_contact(
             (``z x u``, the app's tilt slider).
 
     Raises:
-        TruthError: a bad argument (segment, t, phi, f, tilt).
-        SimError: the point is off the robot, or the geom is not in MuJoCo's model.
+        TruthError: a bad argument (segment, t, phi, f, tilt, toward), or the segment's geom
+            is not in MuJoCo's model.
+        SimError: the point is off the robot (``StaticSim.torques``).
     """
     if isinstance(segment, bool) or not isinstance(segment, numbers.Integral) or not (
         0 <= segment < len(robot.segments)
@@ -217,12 +222,12 @@ def radial_contact(
             f"segment: expected an index in [0, {len(robot.segments)}), got {segment!r}"
         )
     seg = robot.segments[int(segment)]
-    t = _real("t", t, 0.0, seg.length, " [m]")
+    t = _real("t", t, unit=" [m]")  # beyond [0, length]: MuJoCo says "off the robot"
     phi, f = _real("phi", phi, unit=" [rad]"), _real("f", f, 0.0, math.inf, " [N]")
     tilt, toward = _real("tilt", tilt, unit=" [rad]"), _real("toward", toward, unit=" [rad]")
     geoms = {g.name: g for g in sim.body_geoms(seg.body, q)}
     if seg.geom not in geoms:
-        raise SimError(f"segment {segment}: expected MuJoCo geom {seg.geom!r} on body "
+        raise TruthError(f"segment {segment}: expected MuJoCo geom {seg.geom!r} on body "
                        f"{seg.body!r}, found {sorted(geoms)}")
     g = geoms[seg.geom]
     R = g.R_world_geom  # (3, 3) columns x, y, z (axis), world

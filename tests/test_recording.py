@@ -8,7 +8,6 @@ with the pinned rerun-sdk.
 
 from __future__ import annotations
 
-import math
 import re
 import signal
 import subprocess
@@ -25,8 +24,10 @@ import pytest
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
 
-from app.recording import RecordingError, RunRecorder, TrueContact  # noqa: E402
-from app.sim import StaticSim  # noqa: E402
+from app.metrics import contact_errors, location_error_mm  # noqa: E402
+from app.recording import RecordingError, RunRecorder  # noqa: E402
+from app.sim import StaticSim, add_noise  # noqa: E402
+from app.truth import radial_contact  # noqa: E402
 from estimator import ContactEstimator, RobotModel  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -47,14 +48,10 @@ def _strict_rerun():
 
 
 def _contact(robot: RobotModel, sim: StaticSim, q, s: float, phi: float, f: float):
-    """A radial force at (s, phi) of f [N]: (TrueContact, tau [N m] from MuJoCo)."""
-    state = robot.backbone(q)
+    """A radial force at (s, phi) of f [N]: (Truth, tau [N m] from MuJoCo)."""
     k, t = robot.locate(s)
-    R = state.R_world_segment[k]
-    u = math.cos(phi) * R[:, 0] + math.sin(phi) * R[:, 1]
-    point = state.origin[k] + t * R[:, 2] - robot.radii[k] * u
-    body = robot.segments[int(k)].body
-    return TrueContact(s, phi, body, point, f * u), sim.torques(q, point, f * u, body)
+    truth = radial_contact(sim, robot, q, int(k), float(t), phi, f)
+    return truth, truth.tau
 
 
 def _pydict(chunk) -> dict[str, list]:
@@ -341,15 +338,33 @@ def test_cone_landscape_is_recorded_with_the_normal_profile_alongside(tmp_path):
         RunRecorder(tmp_path / "x.rrd", robot, force_model="magic")
 
 
-def test_true_contact_from_world_recovers_s_and_phi():
+def test_recorded_errors_are_app_metrics_between_surface_points(tmp_path):
+    """A recorded run's location error is app.metrics' on the same estimate (surface points),
+    not the distance between axis points; direction and amplitude likewise."""
     robot = RobotModel.from_mjcf(REPO / "assets" / "lwr7" / "lwr7.xml")
     sim = StaticSim("lwr7")
     q = np.array([0.4, 0.7, 0.3, -1.1, 0.5, 0.9, 0.2])
-    for s, phi in [(0.3, 0.5), (0.62, -2.0), (0.95, 3.0)]:
-        truth, _ = _contact(robot, sim, q, s, phi, 10.0)
-        back = TrueContact.from_world(robot, q, truth.body, truth.point, truth.force)
-        assert abs(back.s - s) < 1e-9 and abs(back.phi - phi) < 1e-9 and back.body == truth.body
-    assert TrueContact(0.5, np.pi, "link1", np.zeros(3), np.ones(3)).phi == pytest.approx(-np.pi)
+    rng = np.random.default_rng(5)
+    path, expected, axis = tmp_path / "err.rrd", {}, {}
+    with RunRecorder(path, robot, landscape_shape=SHAPE, flush_interval=0.0) as rec:
+        for i, (s, phi) in enumerate([(0.62, -2.0), (0.8, 0.5), (0.95, 3.0)]):
+            truth, tau = _contact(robot, sim, q, s, phi, 15.0)
+            tau, sigma = add_noise(tau, snr_db=15.0, rng=rng)  # errors of several mm
+            e = ContactEstimator(robot, noise_std=sigma).estimate(q, tau)
+            rec.log_step(i, q=q, tau_measured=tau, estimate=e, truth=truth, landscape=False)
+            expected[i] = contact_errors(e, truth)
+            assert expected[i][0] == location_error_mm(e.surface_point, truth.surface_point)
+            axis[i] = 1e3 * float(np.linalg.norm(e.point - truth.axis_point))
+    rows = read(path)
+    names = ("location_mm", "direction_deg", "amplitude_pct")
+    for j, name in enumerate(names):
+        got = column(rows[f"/plots/error/{name}"], "Scalars:scalars")
+        assert sorted(got) == sorted(expected)
+        for i, errors in expected.items():
+            assert got[i][0] == pytest.approx(errors[j], rel=1e-12, abs=1e-12), (name, i)
+    loc = column(rows["/plots/error/location_mm"], "Scalars:scalars")
+    # The two definitions differ by more than rounding here (the estimated phi is off).
+    assert max(abs(loc[i][0] - axis[i]) for i in loc) > 0.1
 
 
 def test_bad_input_is_refused_with_a_message(tmp_path):
@@ -366,8 +381,10 @@ def test_bad_input_is_refused_with_a_message(tmp_path):
             rec.log_event("x", level="LOUD")
     with pytest.raises(RecordingError, match="closed"):
         rec.log_step(1, q=Q, tau_measured=tau)
-    with pytest.raises(RecordingError, match="s: expected"):
-        TrueContact(1.5, 0.0, "link1", np.zeros(3), np.zeros(3))
+    with pytest.raises(RecordingError, match="truth: expected an app.truth.Truth"):
+        rec2 = RunRecorder(tmp_path / "bad2.rrd", robot, landscape_shape=SHAPE)
+        with rec2:
+            rec2.log_step(0, q=Q, tau_measured=tau, truth=(0.5, 0.0))
 
 
 # ---------------------------------------------------------------------------- committed samples

@@ -21,6 +21,7 @@ from app import sim
 from app.robots import ROBOTS, UnknownRobotError, resolve_robot
 from app.sim import scenario
 from app.sim.observed import momentum_observer
+from app.truth import project
 from estimator.model import RobotModel
 
 
@@ -313,7 +314,7 @@ def test_contact_slides_along_the_arm_and_the_post(run):
     model = _lwr7()
     for on, off in sim.contact_intervals(run.steps):
         inner = [s for s in run.steps if on <= s.t < off]
-        s_true = [sim.true_s(model, s.contact_body, s.contact_point, s.q)[0] for s in inner]
+        s_true = [project(model, s.q, s.contact_point, body=s.contact_body).s for s in inner]
         assert max(s_true) - min(s_true) > 0.15  # ~0.16 m of the 1.07 m backbone
         assert {"link4", "link5"} <= {s.contact_body for s in inner}
         z = [s.contact_point[2] for s in inner]
@@ -332,7 +333,7 @@ def test_contact_force_pushes_the_arm_and_matches_mujoco_constraint_forces(run):
             # Frictionless on a vertical post: horizontal, away from the post's axis.
             assert out @ c.force[:2] >= 0.97 * np.linalg.norm(c.force)
             assert abs(c.force[2]) <= 1e-5 * np.linalg.norm(c.force)
-            _, dist = sim.true_s(model, c.body, c.point, s.q)
+            dist = project(model, s.q, c.point, body=c.body).distance
             radius = next(g.radius for g in model.segments if g.body == c.body)
             # MuJoCo puts the point mid-penetration; penetrations stay below a few mm.
             assert abs(dist - radius) <= 0.003
@@ -396,22 +397,6 @@ def test_steps_are_frozen_and_read_only(run):
         s.q[0] = 1.0
     with pytest.raises(ValueError):
         s.contact_force[0] = 1.0
-
-
-def test_true_s_recovers_a_known_backbone_point():
-    model = _lwr7()
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        q = rng.uniform(model.lower, model.upper)
-        seg = model.segments[int(rng.integers(len(model.segments)))]
-        s = rng.uniform(seg.s_start + 1e-3, seg.s_end - 1e-3)
-        phi = rng.uniform(-np.pi, np.pi)
-        point = model.point(q, s) + seg.radius * model.direction(q, s, phi)
-        s_found, dist = sim.true_s(model, seg.body, point, q)
-        assert abs(s_found - s) <= 1e-12  # rounding of O(1) coordinates
-        assert abs(dist - seg.radius) <= 1e-12
-    with pytest.raises(sim.SimError, match="link0"):
-        sim.true_s(model, "link0", np.zeros(3), np.zeros(7))
 
 
 def test_mujoco_warnings_become_python_warnings_not_a_log_file(tmp_path, monkeypatch):

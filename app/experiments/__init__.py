@@ -16,8 +16,6 @@ from .cli import build_parser as build_parser
 from .cli import main as main
 from .common import ExperimentError as ExperimentError
 from .common import Report as Report
-from .common import TrueContact as TrueContact
-from .common import make_contact as make_contact
 from .index import write_index as write_index
 from .planar import run_planar as run_planar
 from .slide import run_slide as run_slide
@@ -28,10 +26,8 @@ __all__ = [
     "EXPERIMENTS",
     "ExperimentError",
     "Report",
-    "TrueContact",
     "build_parser",
     "main",
-    "make_contact",
     "run_planar",
     "run_slide",
     "run_sweep",

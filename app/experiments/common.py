@@ -1,4 +1,5 @@
-"""What every experiment shares: ground-truth contacts from MuJoCo, statistics, reports.
+"""What every experiment shares: scoring against a ground truth (:mod:`app.truth`), statistics,
+reports.
 
 A report is one folder ``<out>/<name>/`` holding ``report.md`` (the command that made it,
 the seed, tables, plots), its PNGs and ``summary.json`` (the headline numbers that
@@ -17,10 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from app.metrics import angle_deg  # noqa: F401  (re-exported: the one definition)
+from app.metrics import (
+    angle_deg,  # noqa: F401  (re-exported: the one definition)
+    location_error_mm,  # noqa: F401  (re-exported: the one definition)
+)
 from app.robots import REPO_ROOT
-from app.sim import StaticSim
-from estimator import RobotModel
+from app.truth import Truth
 
 DEFAULT_OUT = REPO_ROOT / "reports"
 """Where reports go unless told otherwise."""
@@ -60,78 +63,7 @@ def check_positive(name: str, value, unit: str) -> float:
 
 
 # ---------------------------------------------------------------------------- ground truth
-@dataclass(frozen=True)
-class TrueContact:
-    """A radial force on a link's cylinder and the joint torques MuJoCo gives for it."""
-
-    body: str
-    """MJCF name of the touched body."""
-    segment: int
-    """Backbone segment index of the touched cylinder."""
-    s: float
-    """Normalized backbone coordinate of the axis point, [0, 1]."""
-    t: float
-    """[m] Offset along the cylinder axis from its base end."""
-    phi: float
-    """[rad] Force direction about the axis, in the geom frame (method.md's u(phi))."""
-    axis_point: np.ndarray
-    """[m] (3,) Point on the cylinder axis, world frame."""
-    surface_point: np.ndarray
-    """[m] (3,) Where the force enters the surface: axis_point - radius * u."""
-    force: np.ndarray
-    """[N] (3,) Force on the robot, world frame."""
-    tau: np.ndarray
-    """[N m] (nv,) Joint torques J^T F from ``mujoco.mj_applyFT`` (StaticSim)."""
-
-
-def make_contact(
-    sim: StaticSim, robot: RobotModel, q: np.ndarray, segment: int, t: float, phi: float,
-    f: float,
-) -> TrueContact:
-    """A radial force of ``f`` [N] at offset ``t`` [m] along segment ``segment``'s cylinder.
-
-    The cylinder's pose comes from MuJoCo (``StaticSim.body_geoms``), the torques from
-    ``StaticSim.torques``; only the segment's body/geom names and, for a planar robot, the
-    plane normal come from the estimator's model. Direction: ``u = cos(phi) x + sin(phi) y``
-    with x, y the geom frame's axes (planar robot: x the in-plane normal ``n x z``, y = n).
-
-    Raises:
-        SimError: the point is off the robot (e.g. ``t`` beyond the cylinder's end).
-    """
-    seg = robot.segments[segment]
-    geoms = {g.name: g for g in sim.body_geoms(seg.body, q)}
-    if seg.geom not in geoms:
-        raise ExperimentError(
-            f"segment {segment}: expected MuJoCo geom {seg.geom!r} on body {seg.body!r}, "
-            f"found {sorted(geoms)}"
-        )
-    g = geoms[seg.geom]
-    R = g.R_world_geom  # (3, 3) columns x, y, z (axis), world
-    z = R[:, 2]
-    if robot.is_planar:
-        y = np.asarray(robot.plane_normal, dtype=float)
-        x = np.cross(y, z)
-    else:
-        x, y = R[:, 0], R[:, 1]
-    axis = g.pos + (float(t) - g.half_length) * z  # [m] (3,)
-    u = math.cos(phi) * x + math.sin(phi) * y
-    surface = axis - g.radius * u
-    force = float(f) * u  # [N] (3,)
-    tau = sim.torques(q, surface, force, seg.body)
-    return TrueContact(
-        body=seg.body, segment=int(segment), s=robot.s_of(int(segment), float(t)), t=float(t),
-        phi=float(phi), axis_point=_ro(axis), surface_point=_ro(surface), force=_ro(force),
-        tau=_ro(tau),
-    )
-
-
-def _ro(x) -> np.ndarray:
-    a = np.array(x, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-def explains(e, truth: TrueContact, distance: float = 0.02, s_tol: float = 1e-3) -> bool:
+def explains(e, truth: Truth, distance: float = 0.02, s_tol: float = 1e-3) -> bool:
     """Whether a ContactEstimate's explanations hold the true contact.
 
     True when the true s lies in ``e.interval`` (the stretch around the best that fits

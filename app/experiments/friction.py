@@ -21,6 +21,7 @@ import numpy as np
 
 from app.robots import resolve_robot
 from app.sim import StaticSim, add_noise
+from app.truth import Truth, radial_contact
 from estimator import ContactEstimator, RobotModel
 
 from . import plots
@@ -31,6 +32,7 @@ from .common import (
     check_snr_db,
     explains,
     fmt,
+    location_error_mm,
     md_table,
     progress,
     quantile,
@@ -50,8 +52,9 @@ class Trial:
     tilt_deg: float
     noisy: bool
     location_error_mm: float
+    """[mm] Between the estimated and the true surface points (``app.metrics``)."""
     direction_error_deg: float
-    """Angle between the estimated force and the true (tilted) force."""
+    """Angle between the estimated and the true (tilted) force."""
     right_link: bool
     residual_deg: float
     """The estimate's residual angle between measured and explained torques."""
@@ -63,21 +66,169 @@ class Trial:
     """The same with ``noise_from_residual=True`` (the estimator's default); the other
     columns judge with the sensor noise alone (``noise_from_residual=False``)."""
     cone_error_mm: float
-    """Surface-point error of the experimental friction-cone model (friction 0.5)."""
-    surface_error_mm: float
-    """Surface-point error of the normal model (comparable with cone_error_mm)."""
+    """[mm] Location error of the experimental friction-cone model (friction 0.5)."""
 
 
-@dataclass(frozen=True)
-class _Where:
-    """Where the true contact is, as ``common.explains`` reads it."""
-
-    s: float
-    axis_point: np.ndarray
+HEADERS = ("tilt [deg]", "mu = tan(tilt)", "noise", "n", "location error median [mm]",
+           "p90 [mm]", "direction error median [deg]", "right link [%]",
+           "residual angle median [deg]", "flagged [%]", "truth in set [%]",
+           "truth in set, noise_from_residual [%]", "location error, cone model [mm]")
 
 
-def _covered(e, robot: RobotModel, segment: int, t: float, axis: np.ndarray) -> bool:
-    return explains(e, _Where(robot.s_of(segment, t), axis))
+def _check_robot(robot) -> tuple[Path, RobotModel]:
+    """The robot's MJCF and model, or ExperimentError for a planar or short arm."""
+    path = resolve_robot(robot)
+    model = RobotModel.from_mjcf(path)
+    if model.is_planar or len(model.segments) < 4:
+        raise ExperimentError(
+            f"robot: expected a spatial arm with at least 4 cylinder links, got {path.name} "
+            f"({'planar' if model.is_planar else len(model.segments)} segments)"
+        )
+    return path, model
+
+
+def _tilted(sim: StaticSim, model: RobotModel, rng, beta: float) -> tuple[np.ndarray, Truth]:
+    """A random pose and a 20 N push on one of the last four links, tilted by ``beta``
+    [rad] from the inward normal toward a random mix of axial and circumferential."""
+    q = 0.5 * (model.lower + model.upper) + 0.4 * (model.upper - model.lower) * (
+        rng.uniform(-1, 1, model.nq))
+    k = int(rng.choice(list(range(len(model.segments) - 4, len(model.segments)))))
+    t = float(rng.uniform(0.1, 0.9)) * model.segments[k].length
+    phi = float(rng.uniform(-math.pi, math.pi))
+    gamma = float(rng.uniform(-math.pi, math.pi))
+    return q, radial_contact(sim, model, q, k, t, phi, FORCE, tilt=beta, toward=gamma)
+
+
+def _trial(model: RobotModel, q, c: Truth, tilt: float, noisy: bool, tau, sigma) -> Trial:
+    """Estimate one measurement three ways: sensor noise only, the default, the cone."""
+    e = ContactEstimator(model, noise_std=sigma, noise_from_residual=False).estimate(q, tau)
+    e2 = ContactEstimator(model, noise_std=sigma).estimate(q, tau)
+    ec = ContactEstimator(model, noise_std=sigma, force_model="cone").estimate(q, tau)
+    cone_err = math.nan if ec is None else location_error_mm(ec.surface_point, c.surface_point)
+    if e is None:
+        return Trial(tilt, noisy, math.nan, math.nan, False, math.nan, False, False, False,
+                     cone_err)
+    return Trial(
+        tilt_deg=tilt, noisy=noisy,
+        location_error_mm=location_error_mm(e.surface_point, c.surface_point),
+        direction_error_deg=angle_deg(e.force, c.force), right_link=e.body == c.body,
+        residual_deg=e.residual_angle_deg, flagged=e.ambiguous, covered=explains(e, c),
+        covered_resid=explains(e2, c), cone_error_mm=cone_err,
+    )
+
+
+def _trials(path: Path, model: RobotModel, n: int, snr_db: float, rng, bar) -> list[Trial]:
+    """Every tilt's ``n`` contacts, each estimated noise-free and with noise."""
+    sim = StaticSim(path)
+    trials: list[Trial] = []
+    it = iter(bar)
+    for tilt in TILTS_DEG:
+        for _ in range(n):
+            next(it, None)
+            q, c = _tilted(sim, model, rng, math.radians(tilt))
+            for noisy in (False, True):
+                tau, sigma = add_noise(c.tau, snr_db=snr_db, rng=rng) if noisy else (c.tau, 0.0)
+                trials.append(_trial(model, q, c, tilt, noisy, tau, sigma))
+    bar.close()
+    return trials
+
+
+def _rows(by: dict, snr_db: float) -> list[list[str]]:
+    """One table row per (tilt, noise)."""
+    rows = []
+    for (tilt, noisy), sel in by.items():
+        rows.append([
+            fmt(tilt, 0), fmt(math.tan(math.radians(tilt)), 2),
+            f"{snr_db:g} dB" if noisy else "none", str(len(sel)),
+            fmt(quantile([x.location_error_mm for x in sel], 0.5)),
+            fmt(quantile([x.location_error_mm for x in sel], 0.9)),
+            fmt(quantile([x.direction_error_deg for x in sel], 0.5)),
+            fmt(share(x.right_link for x in sel)),
+            fmt(quantile([x.residual_deg for x in sel], 0.5), 2),
+            fmt(share(x.flagged for x in sel)),
+            fmt(share(x.covered for x in sel)),
+            fmt(share(x.covered_resid for x in sel)),
+            fmt(quantile([x.cone_error_mm for x in sel], 0.5)),
+        ])
+    return rows
+
+
+def _plot(folder: Path, by: dict, snr_db: float) -> Path:
+    """tilt.png: location error and residual angle against the tilt."""
+    fig, axes = plots.figure(1, 2, size=(8.0, 3.2))
+    for noisy, style in ((False, "-"), (True, "--")):
+        label = f"{snr_db:g} dB" if noisy else "no noise"
+        med = [quantile([x.location_error_mm for x in by[(b, noisy)]], 0.5) for b in TILTS_DEG]
+        p90 = [quantile([x.location_error_mm for x in by[(b, noisy)]], 0.9) for b in TILTS_DEG]
+        res = [quantile([x.residual_deg for x in by[(b, noisy)]], 0.5) for b in TILTS_DEG]
+        axes[0].plot(TILTS_DEG, med, style, color=plots.COLORS[0], marker="o",
+                     label=f"median, {label}")
+        axes[0].plot(TILTS_DEG, p90, style, color=plots.COLORS[1], marker=".",
+                     label=f"p90, {label}")
+        axes[1].plot(TILTS_DEG, res, style, color=plots.COLORS[2], marker="o", label=label)
+    axes[0].set_xlabel("tilt from the normal [deg]")
+    axes[0].set_ylabel("location error [mm]")
+    axes[0].legend(fontsize=7)
+    axes[1].set_xlabel("tilt from the normal [deg]")
+    axes[1].set_ylabel("residual angle, median [deg]")
+    axes[1].legend(fontsize=7)
+    folder.mkdir(parents=True, exist_ok=True)
+    return plots.save(fig, folder / "tilt.png")
+
+
+def _headlines(by: dict, snr_db: float) -> list[str]:
+    def med(tilt, noisy, field):
+        return quantile([getattr(x, field) for x in by[(tilt, noisy)]], 0.5)
+
+    return [
+        "Noise-free, a normal push is found exactly "
+        f"({fmt(med(0.0, False, 'location_error_mm'), 2)} mm); tilted by 10 / 20 / 30 deg "
+        "the median location error is "
+        f"{fmt(med(10.0, False, 'location_error_mm'))} / "
+        f"{fmt(med(20.0, False, 'location_error_mm'))} / "
+        f"{fmt(med(30.0, False, 'location_error_mm'))} mm.",
+        f"Residual angle (median, noise-free) at 5 / 10 / 20 deg tilt: "
+        f"{fmt(med(5.0, False, 'residual_deg'), 2)} / {fmt(med(10.0, False, 'residual_deg'), 2)}"
+        f" / {fmt(med(20.0, False, 'residual_deg'), 2)} deg: a tilt leaves a residual the "
+        "normal-force model cannot absorb.",
+        f"Truth in the reported set at 20 deg tilt, {snr_db:g} dB: "
+        f"{fmt(share(x.covered for x in by[(20.0, True)]))} % with the sensor noise only, "
+        f"{fmt(share(x.covered_resid for x in by[(20.0, True)]))} % with noise_from_residual "
+        "(the default).",
+        "The experimental friction-cone model (force_model='cone', friction 0.5) puts the "
+        f"surface point within {fmt(med(10.0, False, 'cone_error_mm'))} / "
+        f"{fmt(med(20.0, False, 'cone_error_mm'))} mm (median) at 10 / 20 deg tilt, against "
+        f"{fmt(med(10.0, False, 'location_error_mm'))} / "
+        f"{fmt(med(20.0, False, 'location_error_mm'))} mm for the normal model; at 0 deg "
+        f"{fmt(med(0.0, False, 'cone_error_mm'))} mm (it fits five numbers from seven torques).",
+    ]
+
+
+def _body(by: dict, snr_db: float, n: int, png: Path) -> str:
+    rows = _rows(by, snr_db)
+    return "\n\n".join([
+        "## Results per tilt",
+        md_table(HEADERS, rows),
+        f"![tilt]({png.name})",
+        "Left: location error against the tilt of the force from the link's normal; right: "
+        "the estimate's residual angle (measured vs explained torques). The real Franka "
+        "touches of `reports/franka` show a median residual of about a degree with sensor "
+        "noise a fraction of that: in this experiment that is what a tilt of roughly 5-10 deg "
+        "leaves, i.e. a modest tangential part of the hand's push.",
+        "## How it was made",
+        "Per tilt, " + str(n) + " contacts: a random pose (joints within 80 % of their range "
+        "about the middle), a random cylinder of the last four links, a random point "
+        "(10-90 % of its length) and direction about the axis; the force (20 N) is tilted "
+        "from the inward normal toward a random mix of the axial and circumferential "
+        "directions; MuJoCo's mj_applyFT at the surface point gives the torques. Each contact "
+        f"is estimated noise-free and with white noise at {snr_db:g} dB, the noise level "
+        "given to the estimator, once judging ambiguity with that sensor noise alone "
+        "(noise_from_residual=False; all columns but the last two) and once with the default "
+        "noise_from_residual=True (the column after), and with the experimental "
+        "friction-cone force model (force_model='cone', friction 0.5: the last column). "
+        "Location errors are between the estimated and the true surface points "
+        "(`app.metrics.location_error_mm`, the app's definition).",
+    ])
 
 
 def run_friction(
@@ -107,169 +258,17 @@ def run_friction(
     t_start = time.perf_counter()
     snr_db = check_snr_db(snr_db)
     n = check_count("contacts", contacts if contacts is not None else (8 if quick else 60))
-    path = resolve_robot(robot)
-    model = RobotModel.from_mjcf(path)
-    if model.is_planar or len(model.segments) < 4:
-        raise ExperimentError(
-            f"robot: expected a spatial arm with at least 4 cylinder links, got {path.name} "
-            f"({'planar' if model.is_planar else len(model.segments)} segments)"
-        )
-    sim = StaticSim(path)
-    rng = np.random.default_rng(seed)
-    tail = list(range(len(model.segments) - 4, len(model.segments)))
-    trials: list[Trial] = []
+    path, model = _check_robot(robot)
     total = len(TILTS_DEG) * n
     bar = progress(range(total), total, "friction", enabled=not quick if show_progress is None
                    else show_progress)
-    it = iter(bar)
-    for tilt in TILTS_DEG:
-        beta = math.radians(tilt)
-        for _ in range(n):
-            next(it, None)
-            q = 0.5 * (model.lower + model.upper) + 0.4 * (model.upper - model.lower) * (
-                rng.uniform(-1, 1, model.nq))
-            k = int(rng.choice(tail))
-            seg = model.segments[k]
-            g = {gg.name: gg for gg in sim.body_geoms(seg.body, q)}[seg.geom]
-            R = g.R_world_geom
-            z = R[:, 2]
-            t = float(rng.uniform(0.1, 0.9)) * 2 * g.half_length
-            phi = float(rng.uniform(-math.pi, math.pi))
-            u = math.cos(phi) * R[:, 0] + math.sin(phi) * R[:, 1]  # inward normal
-            circ = np.cross(z, u)
-            gamma = float(rng.uniform(-math.pi, math.pi))
-            tangent = math.cos(gamma) * z + math.sin(gamma) * circ
-            direction = math.cos(beta) * u + math.sin(beta) * tangent
-            axis = g.pos + (t - g.half_length) * z
-            surface = axis - g.radius * u
-            force = FORCE * direction
-            tau = sim.torques(q, surface, force, seg.body)
-            for noisy in (False, True):
-                if noisy:
-                    tau_m, sigma = add_noise(tau, snr_db=snr_db, rng=rng)
-                else:
-                    tau_m, sigma = tau, 0.0
-                # The sensor noise alone, and the default (the fit's residual too).
-                e = ContactEstimator(model, noise_std=sigma,
-                                     noise_from_residual=False).estimate(q, tau_m)
-                e2 = ContactEstimator(model, noise_std=sigma).estimate(q, tau_m)
-                ec = ContactEstimator(model, noise_std=sigma, force_model="cone").estimate(q, tau_m)
-                cone_err = (math.nan if ec is None
-                            else 1e3 * float(np.linalg.norm(ec.surface_point - surface)))
-                if e is None:
-                    trials.append(Trial(tilt, noisy, math.nan, math.nan, False, math.nan,
-                                        False, False, False, cone_err, math.nan))
-                    continue
-                trials.append(Trial(
-                    tilt_deg=tilt, noisy=noisy,
-                    location_error_mm=1e3 * float(np.linalg.norm(e.point - axis)),
-                    direction_error_deg=angle_deg(e.force, force),
-                    right_link=e.body == seg.body,
-                    residual_deg=e.residual_angle_deg,
-                    flagged=e.ambiguous,
-                    covered=_covered(e, model, k, t, axis),
-                    covered_resid=_covered(e2, model, k, t, axis),
-                    cone_error_mm=cone_err,
-                    surface_error_mm=1e3 * float(np.linalg.norm(e.surface_point - surface)),
-                ))
-    bar.close()
-
-    headers = ["tilt [deg]", "mu = tan(tilt)", "noise", "n", "location error median [mm]",
-               "p90 [mm]", "direction error median [deg]", "right link [%]",
-               "residual angle median [deg]", "flagged [%]", "truth in set [%]",
-               "truth in set, noise_from_residual [%]", "surface error, normal model [mm]",
-               "surface error, cone model [mm]"]
-    rows, by = [], {}
-    for tilt in TILTS_DEG:
-        for noisy in (False, True):
-            sel = [x for x in trials if x.tilt_deg == tilt and x.noisy == noisy]
-            by[(tilt, noisy)] = sel
-            rows.append([
-                fmt(tilt, 0), fmt(math.tan(math.radians(tilt)), 2),
-                f"{snr_db:g} dB" if noisy else "none", str(len(sel)),
-                fmt(quantile([x.location_error_mm for x in sel], 0.5)),
-                fmt(quantile([x.location_error_mm for x in sel], 0.9)),
-                fmt(quantile([x.direction_error_deg for x in sel], 0.5)),
-                fmt(share(x.right_link for x in sel)),
-                fmt(quantile([x.residual_deg for x in sel], 0.5), 2),
-                fmt(share(x.flagged for x in sel)),
-                fmt(share(x.covered for x in sel)),
-                fmt(share(x.covered_resid for x in sel)),
-                fmt(quantile([x.surface_error_mm for x in sel], 0.5)),
-                fmt(quantile([x.cone_error_mm for x in sel], 0.5)),
-            ])
-
-    fig, axes = plots.figure(1, 2, size=(8.0, 3.2))
-    for noisy, style in ((False, "-"), (True, "--")):
-        label = f"{snr_db:g} dB" if noisy else "no noise"
-        med = [quantile([x.location_error_mm for x in by[(b, noisy)]], 0.5) for b in TILTS_DEG]
-        p90 = [quantile([x.location_error_mm for x in by[(b, noisy)]], 0.9) for b in TILTS_DEG]
-        res = [quantile([x.residual_deg for x in by[(b, noisy)]], 0.5) for b in TILTS_DEG]
-        axes[0].plot(TILTS_DEG, med, style, color=plots.COLORS[0], marker="o",
-                     label=f"median, {label}")
-        axes[0].plot(TILTS_DEG, p90, style, color=plots.COLORS[1], marker=".",
-                     label=f"p90, {label}")
-        axes[1].plot(TILTS_DEG, res, style, color=plots.COLORS[2], marker="o", label=label)
-    axes[0].set_xlabel("tilt from the normal [deg]")
-    axes[0].set_ylabel("location error [mm]")
-    axes[0].legend(fontsize=7)
-    axes[1].set_xlabel("tilt from the normal [deg]")
-    axes[1].set_ylabel("residual angle, median [deg]")
-    axes[1].legend(fontsize=7)
-    folder = Path(out) / NAME
-    folder.mkdir(parents=True, exist_ok=True)
-    png = plots.save(fig, folder / "tilt.png")
-
-    def med(tilt, noisy, field):
-        return quantile([getattr(x, field) for x in by[(tilt, noisy)]], 0.5)
-
-    headlines = [
-        "Noise-free, a normal push is found exactly "
-        f"({fmt(med(0.0, False, 'location_error_mm'), 2)} mm); tilted by 10 / 20 / 30 deg "
-        "the median location error is "
-        f"{fmt(med(10.0, False, 'location_error_mm'))} / "
-        f"{fmt(med(20.0, False, 'location_error_mm'))} / "
-        f"{fmt(med(30.0, False, 'location_error_mm'))} mm.",
-        f"Residual angle (median, noise-free) at 5 / 10 / 20 deg tilt: "
-        f"{fmt(med(5.0, False, 'residual_deg'), 2)} / {fmt(med(10.0, False, 'residual_deg'), 2)}"
-        f" / {fmt(med(20.0, False, 'residual_deg'), 2)} deg: a tilt leaves a residual the "
-        "normal-force model cannot absorb.",
-        f"Truth in the reported set at 20 deg tilt, {snr_db:g} dB: "
-        f"{fmt(share(x.covered for x in by[(20.0, True)]))} % with the sensor noise only, "
-        f"{fmt(share(x.covered_resid for x in by[(20.0, True)]))} % with noise_from_residual "
-        "(the default).",
-        "The experimental friction-cone model (force_model='cone', friction 0.5) puts the "
-        f"surface point within {fmt(med(10.0, False, 'cone_error_mm'))} / "
-        f"{fmt(med(20.0, False, 'cone_error_mm'))} mm (median) at 10 / 20 deg tilt, against "
-        f"{fmt(med(10.0, False, 'surface_error_mm'))} / "
-        f"{fmt(med(20.0, False, 'surface_error_mm'))} mm for the normal model; at 0 deg "
-        f"{fmt(med(0.0, False, 'cone_error_mm'))} mm (it fits five numbers from seven torques).",
-    ]
-    body = "\n\n".join([
-        "## Results per tilt",
-        md_table(headers, rows),
-        f"![tilt]({png.name})",
-        "Left: location error against the tilt of the force from the link's normal; right: "
-        "the estimate's residual angle (measured vs explained torques). The real Franka "
-        "touches of `reports/franka` show a median residual of about a degree with sensor "
-        "noise a fraction of that: in this experiment that is what a tilt of roughly 5-10 deg "
-        "leaves, i.e. a modest tangential part of the hand's push.",
-        "## How it was made",
-        "Per tilt, " + str(n) + " contacts: a random pose (joints within 80 % of their range "
-        "about the middle), a random cylinder of the last four links, a random point "
-        "(10-90 % of its length) and direction about the axis; the force (20 N) is tilted "
-        "from the inward normal toward a random mix of the axial and circumferential "
-        "directions; MuJoCo's mj_applyFT at the surface point gives the torques. Each contact "
-        f"is estimated noise-free and with white noise at {snr_db:g} dB, the noise level "
-        "given to the estimator, once judging ambiguity with that sensor noise alone "
-        "(noise_from_residual=False; all columns but the last) and once with the default "
-        "noise_from_residual=True (the column after), and with the experimental "
-        "friction-cone force model (force_model='cone', friction 0.5: the last column; surface "
-        "errors: between the estimated and the true point on the cylinder's surface).",
-    ])
+    trials = _trials(path, model, n, snr_db, np.random.default_rng(seed), bar)
+    by = {(tilt, noisy): [x for x in trials if x.tilt_deg == tilt and x.noisy == noisy]
+          for tilt in TILTS_DEG for noisy in (False, True)}
+    png = _plot(Path(out) / NAME, by, snr_db)
     settings = (f"Robot {path.name}; {n} contacts per tilt over tilts {TILTS_DEG} deg; "
                 f"noise {snr_db:g} dB for the noisy half; 20 N.")
     return write_report(out, NAME, "Tangential forces: the normal-force model under tilted "
                         "pushes (beyond the paper)", command=command, seed=seed,
-                        wall_time=time.perf_counter() - t_start, settings=settings, body=body,
-                        headlines=headlines)
+                        wall_time=time.perf_counter() - t_start, settings=settings,
+                        body=_body(by, snr_db, n, png), headlines=_headlines(by, snr_db))

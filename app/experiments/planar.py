@@ -19,17 +19,17 @@ import numpy as np
 
 from app.robots import resolve_robot
 from app.sim import StaticSim, add_noise
+from app.truth import Truth, radial_contact
 from estimator import ContactEstimator, RobotModel
 
 from . import plots
 from .common import (
     ExperimentError,
-    TrueContact,
     check_count,
     check_snr_db,
     explains,
     fmt,
-    make_contact,
+    location_error_mm,
     md_table,
     progress,
     quantile,
@@ -68,8 +68,9 @@ class PlanarTrial:
     """Noise draw."""
     s_est: float
     """Estimated s (nan when there was no estimate)."""
-    location_error: float
-    """[m] |estimated axis point - true axis point| (nan when there was no estimate)."""
+    location_error_mm: float
+    """[mm] Between the estimated and the true surface points (``app.metrics``; nan when
+    there was no estimate)."""
     amplitude_error: float
     """[%] 100 |f_est - f| / f."""
     wrong_side: bool
@@ -134,7 +135,7 @@ def _estimate_all(model, contacts, snr_db, draws, rng, bar):
             trials.append(
                 PlanarTrial(
                     pose=p, link=c.body, fraction=frac, s_true=c.s, draw=d, s_est=e.s,
-                    location_error=float(np.linalg.norm(e.point - c.axis_point)),
+                    location_error_mm=location_error_mm(e.surface_point, c.surface_point),
                     amplitude_error=100.0 * abs(e.amplitude - FORCE) / FORCE,
                     wrong_side=bool(e.force @ c.force < 0),
                     ambiguous=e.ambiguous, ambiguity=e.ambiguity,
@@ -199,14 +200,14 @@ def run_planar(
     show = (not quick) if show_progress is None else show_progress
 
     # Ground truth first: an off-robot point fails here, before any estimate.
-    contacts: list[tuple[int, int, float, TrueContact]] = []
+    contacts: list[tuple[int, int, float, Truth]] = []
     for p in range(n_poses):
         q = _pose(model, p)
         for k, seg in enumerate(model.segments):
             for i, frac in enumerate(fractions):
                 phi = 0.0 if (k + i) % 2 == 0 else math.pi  # alternate sides
                 contacts.append(
-                    (p, k, frac, make_contact(sim, model, q, k, frac * seg.length, phi, FORCE))
+                    (p, k, frac, radial_contact(sim, model, q, k, frac * seg.length, phi, FORCE))
                 )
 
     bar = progress(contacts, len(contacts), f"planar {snr_db:g} dB", show)
@@ -219,8 +220,8 @@ def run_planar(
             progress(contacts, len(contacts), f"planar {level:g} dB", show))[0]
         obs = [t for t in tr if t.link != model.segments[0].body]
         sensitivity.append([
-            fmt(level), fmt(1e3 * quantile((t.location_error for t in obs), 0.5)),
-            fmt(1e3 * quantile((t.location_error for t in obs), 0.9)),
+            fmt(level), fmt(quantile((t.location_error_mm for t in obs), 0.5)),
+            fmt(quantile((t.location_error_mm for t in obs), 0.9)),
             fmt(quantile((t.amplitude_error for t in obs), 0.5)),
             fmt(share(t.ambiguous for t in obs)), fmt(share(t.covered for t in obs)),
         ])
@@ -234,8 +235,8 @@ def run_planar(
                 link=seg.body,
                 contacts=len({(t.pose, t.fraction) for t in tr}),
                 trials=len(tr),
-                median_error_mm=1e3 * quantile((t.location_error for t in tr), 0.5),
-                p90_error_mm=1e3 * quantile((t.location_error for t in tr), 0.9),
+                median_error_mm=quantile((t.location_error_mm for t in tr), 0.5),
+                p90_error_mm=quantile((t.location_error_mm for t in tr), 0.9),
                 median_amplitude_error_pct=quantile((t.amplitude_error for t in tr), 0.5),
                 wrong_side_pct=share(t.wrong_side for t in tr),
                 ambiguous_pct=share(t.ambiguous for t in tr),
@@ -270,8 +271,8 @@ def run_planar(
     first = rows[0]
     headlines = (
         f"Links 2-{len(rows)}: median location error "
-        f"{fmt(1e3 * quantile((t.location_error for t in obs_trials), 0.5))} mm, p90 "
-        f"{fmt(1e3 * quantile((t.location_error for t in obs_trials), 0.9))} mm at {snr_db:g} dB "
+        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.5))} mm, p90 "
+        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.9))} mm at {snr_db:g} dB "
         f"({len(obs_trials)} estimates).",
         f"Median amplitude error on links 2-{len(rows)}: "
         f"{fmt(quantile((t.amplitude_error for t in obs_trials), 0.5))} %; force on the wrong "
@@ -294,9 +295,10 @@ def run_planar(
     body = f"""
 ## Errors per link
 
-Location error: distance between the estimated and the true point on the link's axis
-(the backbone). Amplitude error: |f_est - f| / f. "Ambiguous": the estimator says another
-explanation 2 cm or more away fits within the noise; "valley" means a flat stretch of the
+Location error: distance between the estimated and the true surface points (where the
+force enters the link; `app.metrics.location_error_mm`, the app's definition). Amplitude
+error: |f_est - f| / f. "Ambiguous": the estimator says another explanation 2 cm or more
+away fits within the noise; "valley" means a flat stretch of the
 objective (too few joints respond), "rival" a separate minimum, "uncertain" a basin wider
 than 2 cm at this noise. "Truth explained": the truth is among the explanations the
 estimator reports: its s lies in the estimate's `interval` (the stretch of s around the
@@ -419,7 +421,7 @@ def _plot_profiles(path, model, contacts, shown, noisy0):
                 ax.axvspan(lo, hi, color=plots.EST_COLOR, alpha=0.2)
             ax.plot(e.s, max(e.cost, 1e-12), "o", color=plots.EST_COLOR, ms=5)
             rows.append([label, fmt(c.s, 3), fmt(e.s, 3),
-                         fmt(1e3 * float(np.linalg.norm(e.point - c.axis_point))),
+                         fmt(location_error_mm(e.surface_point, c.surface_point)),
                          e.ambiguity or "none",
                          ", ".join(f"{lo:.3f}-{hi:.3f}" for lo, hi in e.valleys) or "none"])
         ax.set_ylabel("1 - cos")

@@ -18,8 +18,9 @@ import numpy as np
 
 from app.robots import resolve_robot
 from app.sim import DEFAULT_OBSERVER_GAIN as OBSERVER_GAIN
-from app.sim import ObstacleScenario, contact_intervals, true_s
+from app.sim import ObstacleScenario, contact_intervals
 from app.sim.observed import momentum_observer
+from app.truth import from_world
 from estimator import ContactEstimator, RobotModel
 
 from . import plots
@@ -28,6 +29,7 @@ from .common import (
     check_count,
     check_positive,
     fmt,
+    location_error_mm,
     md_table,
     progress,
     quantile,
@@ -55,7 +57,7 @@ class SlideSample:
     body_true: str
     """Link of the strongest contact ("" without contact)."""
     s_true: float
-    """Backbone coordinate of the true contact (``true_s``); nan without contact."""
+    """Backbone coordinate of the true contact (``app.truth.project``); nan without contact."""
     phi_true: float
     """[rad] Direction of the true force's radial part in the true link's segment frame,
     ``atan2(F . y_k, F . x_k)`` (the estimator's phi convention); nan without contact."""
@@ -67,8 +69,8 @@ class SlideSample:
     phi_est: float
     """[rad] Estimated phi, in the estimated link's segment frame."""
     body_est: str
-    location_error: float
-    """[m] |estimated axis point - true axis point| (both on the backbone)."""
+    location_error_mm: float
+    """[mm] Between the estimated surface point and MuJoCo's contact point (``app.metrics``)."""
     angle_error: float
     """[deg] Angle between estimated and true force vectors."""
     tau_norm_true: float
@@ -134,8 +136,8 @@ def run_slide(
             progress(picked, len(picked), f"slide: {label}", show))[0]
         sc = [x for x in xs if _scored(x, intervals, settle)]
         sensitivity.append([
-            label, fmt(1e3 * quantile((x.location_error for x in sc), 0.5), 2),
-            fmt(1e3 * quantile((x.location_error for x in sc), 0.95), 2),
+            label, fmt(quantile((x.location_error_mm for x in sc), 0.5), 2),
+            fmt(quantile((x.location_error_mm for x in sc), 0.95), 2),
             fmt(quantile((x.angle_error for x in sc), 0.5), 2),
             fmt(share(x.event == "local" for x in xs if x.detected)),
             fmt(sum(x.event == "onset" and not x.in_contact for x in xs)),
@@ -174,22 +176,16 @@ def _track(model, picked, noise_std, rng, use_true, bar):
         body = ""
         if st.in_contact:
             body = st.contact_body
-            s_true, _ = true_s(model, body, st.contact_point, st.q)
-            state = model.backbone(st.q)
-            k = min((seg.index for seg in model.segments if seg.body == body),
-                    key=lambda i: abs(np.clip(s_true, model.s_bounds[i], model.s_bounds[i + 1])
-                                      - s_true))
-            R = state.R_world_segment[k]
-            F = st.contact_force
-            phi_true = math.atan2(float(F @ R[:, 1]), float(F @ R[:, 0]))
+            truth = from_world(model, st.q, body, st.contact_point, st.contact_force)
+            s_true, phi_true = truth.s, truth.phi
             if e is not None:
-                loc = float(np.linalg.norm(e.point - model.point(st.q, s_true, state)))
-                ang = angle_deg(e.force, F)
+                loc = location_error_mm(e.surface_point, truth.surface_point)
+                ang = angle_deg(e.force, truth.force)
         samples.append(SlideSample(
             t=st.t, in_contact=st.in_contact, n_contacts=len(st.contacts), body_true=body,
             s_true=s_true, phi_true=phi_true, detected=e is not None, event=est.last_event,
             s_est=e.s if e else math.nan, phi_est=e.phi if e else math.nan,
-            body_est=e.body if e else "", location_error=loc, angle_error=ang,
+            body_est=e.body if e else "", location_error_mm=loc, angle_error=ang,
             tau_norm_true=float(np.linalg.norm(st.tau_ext_true)),
             tau_norm_measured=float(np.linalg.norm(tau)), solve_time=solve,
         ))
@@ -222,8 +218,8 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
         links = sorted({x.body_true for x in xs if x.in_contact})
         err_rows.append([
             label, ", ".join(links) or "-", fmt(len(sc)),
-            fmt(1e3 * quantile((x.location_error for x in sc), 0.5)),
-            fmt(1e3 * quantile((x.location_error for x in sc), 0.95)),
+            fmt(quantile((x.location_error_mm for x in sc), 0.5)),
+            fmt(quantile((x.location_error_mm for x in sc), 0.95)),
             fmt(quantile((x.angle_error for x in sc), 0.5)),
             fmt(quantile((x.angle_error for x in sc), 0.95)),
             fmt(share(x.body_est == x.body_true for x in sc)),
@@ -268,8 +264,8 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
     sc_all = [x for x in samples if scored(x)]
     headlines = (
         f"Location error during contact (after {1e3 * settle:.0f} ms settling): median "
-        f"{fmt(1e3 * quantile((x.location_error for x in sc_all), 0.5))} mm, p95 "
-        f"{fmt(1e3 * quantile((x.location_error for x in sc_all), 0.95))} mm.",
+        f"{fmt(quantile((x.location_error_mm for x in sc_all), 0.5))} mm, p95 "
+        f"{fmt(quantile((x.location_error_mm for x in sc_all), 0.95))} mm.",
         f"Force direction error: median {fmt(quantile((x.angle_error for x in sc_all), 0.5))} "
         f"deg, p95 {fmt(quantile((x.angle_error for x in sc_all), 0.95))} deg.",
         "Detection delay at onset: "
@@ -293,8 +289,9 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
     body = f"""
 ## Definitions
 
-- Location error: distance between the estimated backbone point and the true contact
-  point projected on the backbone (`true_s`, then the axis point at that s).
+- Location error: distance between the estimated surface point and MuJoCo's contact point
+  (`app.metrics.location_error_mm`, the app's definition); true s: that point projected on
+  the backbone (`app.truth.project`).
 - Direction error: angle between the estimated and the true force vectors (3-D).
 - True phi: the angle of the true force in the true link's segment frame,
   atan2(F . y, F . x), the estimator's convention. The estimate's phi is in the frame of
@@ -395,7 +392,7 @@ def _plot_errors(path, samples, intervals, est, settle) -> None:
     axes[0].axhline(est.thresholds.off, color="0.6", lw=0.8, ls=":")
     axes[0].set_ylabel("|tau_ext| [N m]")
     axes[0].legend(fontsize=7, loc="upper left")
-    loc = np.array([1e3 * x.location_error for x in samples])
+    loc = np.array([x.location_error_mm for x in samples])
     axes[1].semilogy(t, np.maximum(loc, 1e-2), ".", color=plots.COLORS[0], ms=2)
     axes[1].set_ylabel("location error [mm]")
     axes[2].plot(t, [x.angle_error for x in samples], ".", color=plots.COLORS[1], ms=2)

@@ -20,6 +20,7 @@ import numpy as np
 
 from app.robots import resolve_robot
 from app.sim import StaticSim, add_noise
+from app.truth import radial_contact
 from estimator import ContactEstimator, RobotModel
 
 from . import plots
@@ -31,7 +32,7 @@ from .common import (
     check_snr_db,
     explains,
     fmt,
-    make_contact,
+    location_error_mm,
     md_table,
     progress,
     quantile,
@@ -58,8 +59,9 @@ class SweepTrial:
     direction_deg: float
     """[deg] phi of the force, geom frame."""
     draw: int
-    location_error: float
-    """[m] |estimated - true axis point|; nan without an estimate."""
+    location_error_mm: float
+    """[mm] Between the estimated and the true surface points (``app.metrics``); nan without
+    an estimate."""
     angle_error: float
     """[deg] Angle between estimated and true force; nan without an estimate."""
     ambiguous: bool
@@ -171,7 +173,7 @@ def run_sweep(
         s = float(arc / L)
         k, t = model.locate(s)
         k = int(k)
-        c = make_contact(sim, model, q, k, float(t), math.radians(deg), FORCE)
+        c = radial_contact(sim, model, q, k, float(t), math.radians(deg), FORCE)
         no_torque = float(np.linalg.norm(c.tau)) < NO_TORQUE * FORCE
         clean = None if no_torque else ContactEstimator(model).estimate(q, c.tau)
         tr = []
@@ -184,13 +186,13 @@ def run_sweep(
                 tr.append(SweepTrial(i, deg, d, math.nan, math.nan, False, "none", False))
                 continue
             tr.append(SweepTrial(
-                i, deg, d, float(np.linalg.norm(e.point - c.axis_point)),
+                i, deg, d, location_error_mm(e.surface_point, c.surface_point),
                 angle_deg(e.force, c.force), e.ambiguous, e.ambiguity, explains(e, c)))
         trials += tr
         kinds = Counter(x.ambiguity for x in tr if x.ambiguous)
         cells.append(SweepCell(
             point=i, s=s, arc=float(arc), link=c.body, direction_deg=deg, no_torque=no_torque,
-            median_error_mm=1e3 * quantile((x.location_error for x in tr), 0.5),
+            median_error_mm=quantile((x.location_error_mm for x in tr), 0.5),
             median_angle_deg=quantile((x.angle_error for x in tr), 0.5),
             ambiguous_pct=share(x.ambiguous for x in tr) if tr else math.nan,
             kind=kinds.most_common(1)[0][0] if kinds else "",
@@ -241,8 +243,8 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
             f"{d:g}", fmt(len(cs)), fmt(sum(c.no_torque for c in cs)),
             fmt(sum(c.unobservable and not c.no_torque for c in cs)),
             fmt(share(t.ambiguous for t in tr_tail)),
-            fmt(1e3 * quantile((t.location_error for t in tr_tail), 0.5)),
-            fmt(1e3 * quantile((t.location_error for t in tr_tail), 0.9)),
+            fmt(quantile((t.location_error_mm for t in tr_tail), 0.5)),
+            fmt(quantile((t.location_error_mm for t in tr_tail), 0.9)),
             fmt(quantile((t.angle_error for t in tr_tail), 0.5)),
             fmt(share(t.explained for t in tr)),
         ])
@@ -266,7 +268,7 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
             fmt(share(c.unobservable and not c.no_torque for c in cs)),
             fmt(share(t.ambiguous for t in tr)),
             ", ".join(f"{k} {n}" for k, n in kinds.most_common()) or "none",
-            fmt(1e3 * quantile((t.location_error for t in tr), 0.5)),
+            fmt(quantile((t.location_error_mm for t in tr), 0.5)),
             fmt(quantile((t.angle_error for t in tr), 0.5)),
             fmt(share(t.explained for t in tr)),
         ])
@@ -282,8 +284,8 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
     head = [c for c in cells if c.link not in tail]
     headlines = (
         f"{tail_name}: median location error "
-        f"{fmt(1e3 * quantile((t.location_error for t in tr_tail), 0.5))} mm, p90 "
-        f"{fmt(1e3 * quantile((t.location_error for t in tr_tail), 0.9))} mm, force direction "
+        f"{fmt(quantile((t.location_error_mm for t in tr_tail), 0.5))} mm, p90 "
+        f"{fmt(quantile((t.location_error_mm for t in tr_tail), 0.9))} mm, force direction "
         f"{fmt(quantile((t.angle_error for t in tr_tail), 0.5))} deg (median) at {snr_db:g} dB.",
         f"{model.segments[0].body}: no joint torque at all from a radial force "
         f"({sum(c.no_torque for c in cells)} of {len(cells)} point-directions make none).",
@@ -307,7 +309,8 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
     body = f"""
 ## Error along the arm, per direction (like the paper's Figs. 13-14)
 
-Median location error over the draws (distance between estimated and true axis point).
+Median location error over the draws (distance between the estimated and the true surface
+points, `app.metrics.location_error_mm`).
 Hollow squares: unobservable by construction: the noise-free estimate is already
 ambiguous (a flat "valley": too few joints respond; or an exact "rival"); an x at the
 bottom: the force makes no torque at all. Dashed lines: segment boundaries. At

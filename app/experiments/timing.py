@@ -32,6 +32,7 @@ from scipy.optimize import direct as scipy_direct
 
 from app.robots import resolve_robot
 from app.sim import StaticSim, add_noise
+from app.truth import radial_contact
 from estimator import ContactEstimator, RobotModel
 
 from . import plots
@@ -41,7 +42,7 @@ from .common import (
     check_count,
     check_snr_db,
     fmt,
-    make_contact,
+    location_error_mm,
     md_table,
     progress,
     quantile,
@@ -73,8 +74,9 @@ class StepResult:
     """Objective evaluations spent (profile samples count one each)."""
     time: float
     """[s] Wall time of the call, kinematics included."""
-    location_error: float
-    """[m] |estimated - true axis point|; nan when the method gave nothing."""
+    location_error_mm: float
+    """[mm] Between the estimated and the true surface points (``app.metrics``); nan when
+    the method gave nothing."""
     angle_error: float
     """[deg] Angle between estimated and true force directions."""
     s_error: float
@@ -135,9 +137,10 @@ class _ScipyDirect:
                            maxfun=MAXFUN, locally_biased=False)
         s, phi = float(res.x[0]), float(res.x[1])
         st = robot.backbone(q)
-        point = robot.point(q, s, st)
+        k, _ = robot.locate(s)
         u = robot.direction(q, s, phi, st)
-        return point, u, s, count[0], time.perf_counter() - t0, "global"
+        surface = robot.point(q, s, st) - robot.radii[int(k)] * u  # where u enters the link
+        return surface, u, s, count[0], time.perf_counter() - t0, "global"
 
 
 class _Estimator:
@@ -157,7 +160,7 @@ class _Estimator:
         event = self.est.last_event if self.track else "global"
         if e is None:
             return None, None, math.nan, 0, dt, event
-        return e.point, e.force, e.s, e.evaluations, dt, event
+        return e.surface_point, e.force, e.s, e.evaluations, dt, event
 
 
 def _methods(robot):
@@ -236,7 +239,7 @@ def run_timing(
         for i in range(n_steps):
             s = s0 + i * STEP_ARC / L
             k, t = model.locate(s)
-            track.append(make_contact(sim, model, q, int(k), float(t), phi0 + i * STEP_PHI,
+            track.append(radial_contact(sim, model, q, int(k), float(t), phi0 + i * STEP_PHI,
                                       FORCE))
         truth.append(track)
     sigmas = [float(np.sqrt(np.mean(tr[0].tau ** 2))) / 10 ** (snr_db / 20) for tr in truth]
@@ -260,10 +263,10 @@ def run_timing(
             try:
                 for i, c in enumerate(track):
                     tau = noisy[j][i] if noise else np.array(c.tau)
-                    point, force, s, evals, dt, event = m.step(q, tau)
+                    surface, force, s, evals, dt, event = m.step(q, tau)
                     rows.append(StepResult(
                         m.name, j, i, int(evals), dt,
-                        float(np.linalg.norm(point - c.axis_point)) if point is not None
+                        location_error_mm(surface, c.surface_point) if surface is not None
                         else math.nan,
                         angle_deg(force, c.force) if force is not None else math.nan,
                         abs(s - c.s), event))
@@ -293,7 +296,7 @@ def _summarize(methods, results) -> list[MethodRow]:
             first_step_ms=1e3 * quantile((r.time for r in rs if r.step == 0), 0.5),
             rate_hz=1.0 / med,
             meets_paper=p95 <= 1.0 / PAPER_RATE, meets_fri=p95 <= 1.0 / FRI_RATE,
-            location_error_mm=1e3 * quantile((r.location_error for r in rs), 0.5),
+            location_error_mm=quantile((r.location_error_mm for r in rs), 0.5),
             angle_error_deg=quantile((r.angle_error for r in rs), 0.5),
             within_accuracy_pct=share(r.s_error <= ACCURACY for r in rs),
             local_pct=share(r.event == "local" for r in rs)
@@ -371,8 +374,8 @@ def _report(out, path, summaries, n_tracks, n_steps, snr_db, command, seed, t_st
 - Evaluations: objective evaluations per call. For the estimators a profile sample
   counts one; `ContactEstimator(method="direct")` counts DIRECT's evaluations only, but
   its time also holds the profile search it runs for the ambiguity analysis.
-- Location error: estimated vs true axis point; angle error: estimated vs true force
-  direction; "within 3 %": |s_est - s_true| <= 0.03, the paper's accuracy target.
+- Location error: estimated vs true surface point (`app.metrics`); angle error: estimated
+  vs true force direction; "within 3 %": |s_est - s_true| <= 0.03, the paper's accuracy target.
 - Local steps: share of `update` calls that took the local step (the others are the
   onset's global search and fallbacks). `update` falls back to the global search
   whenever the previous estimate was ambiguous; at {snr_db:g} dB nearly every estimate on
@@ -403,7 +406,7 @@ def _plot_fig9(path, methods, results) -> None:
     fig, axes = plots.figure(2, 2, size=(8.0, 5.2), sharex=True)
     panels = [("evaluations", lambda r: r.evaluations, True),
               ("time [ms]", lambda r: 1e3 * r.time, True),
-              ("location error [mm]", lambda r: 1e3 * r.location_error, True),
+              ("location error [mm]", lambda r: r.location_error_mm, True),
               ("angle error [deg]", lambda r: r.angle_error, True)]
     for ax, (label, get, log) in zip(axes.flat, panels, strict=True):
         for m, color, ls in zip(methods, plots.COLORS, _STYLES, strict=False):

@@ -31,12 +31,11 @@ from app.live.records import (
     ContactSpec,
     ReplayInfo,
     Settings,
-    TrueForce,
 )
-from app.sim import ObstacleScenario, SimError, Step, add_noise, true_s
+from app.sim import ObstacleScenario, SimError, Step, add_noise
 from app.sim.observed import momentum_observer
-from app.snapping import contact_frame
-from estimator import ContactEstimate, RobotModel
+from app.truth import Truth, from_world, radial_contact
+from estimator import ContactEstimate
 from estimator.options import EstimatorOptions
 
 __all__ = [
@@ -49,7 +48,6 @@ __all__ = [
     "ReplayMode",
     "StaticMode",
     "ignores",
-    "radial_truth",
 ]
 
 CONTACT_KEYS = frozenset(
@@ -96,7 +94,7 @@ class Frame:
     time: float
     """[s] Time of the frame (scenario time in the moving mode, session time otherwise):
     the x of the errors-over-time plot."""
-    truth: TrueForce | None = None
+    truth: Truth | None = None
     """The simulated contact (None: none, or unknown as in the replay)."""
     contact: ContactSpec | None = None
     """The contact in link coordinates (static mode only)."""
@@ -115,7 +113,7 @@ class Frame:
     error: str = ""
     """Why the simulation failed (the view then says ERROR)."""
     timings: dict[str, float] = field(default_factory=dict)
-    """[s] Time of the mode's stages (kinematics, sim)."""
+    """[s] Time of the mode's stages (sim)."""
 
 
 class Mode(Protocol):
@@ -143,27 +141,6 @@ def estimator_options(settings: Settings, sigma: float, **extra) -> EstimatorOpt
     )
 
 
-def radial_truth(robot: RobotModel, q: np.ndarray, body: str, point, force) -> TrueForce:
-    """The ground truth of a force ``force`` [N] (3,) on ``body`` at the world point
-    ``point`` [m] (3,): its backbone coordinate (the one backbone projection,
-    :func:`app.sim.true_s`), segment and force angle phi in that segment's frame."""
-    state = robot.backbone(q)
-    s, _ = true_s(robot, body, point, q)
-    k, _ = robot.locate(s)
-    R = state.R_world_segment[int(k)]
-    f = np.asarray(force, dtype=float)
-    u = f / max(float(np.linalg.norm(f)), 1e-12)
-    return TrueForce(
-        s=float(s),
-        phi=float(np.arctan2(u @ R[:, 1], u @ R[:, 0])),
-        body=body,
-        segment=int(k),
-        axis_point=robot.point(q, s, state),
-        surface_point=np.array(point, dtype=float),
-        force=f.copy(),
-    )
-
-
 class StaticMode:
     """The contact the person sets (``session.contact`` at ``session.q``), simulated."""
 
@@ -178,30 +155,17 @@ class StaticMode:
         robot, sim = s.robot, s.sim
         t0 = time.perf_counter()
         q = s.q.copy()
-        state = robot.backbone(q)
         c = s.contact
-        seg = robot.segments[c.segment]
-        axis_point, surface, direction = contact_frame(
-            state.origin[c.segment], state.R_world_segment[c.segment], seg.radius, c.t, c.phi,
-            c.tilt,
-        )
-        force = c.magnitude * direction
-        truth = TrueForce(
-            s=robot.s_of(c.segment, c.t), phi=c.phi, body=seg.body, segment=c.segment,
-            axis_point=axis_point, surface_point=surface, force=force,
-        )
-        timings = {"kinematics": time.perf_counter() - t0}
-        t1 = time.perf_counter()
-        tau_true = tau = np.zeros(robot.nv)
-        sigma, error = 0.0, ""
-        try:
-            tau_true = sim.torques(q, surface, force, seg.body)
-            tau = tau_true.copy()
-            if settings.noise_on:
-                tau, sigma = add_noise(tau_true, snr_db=settings.snr_db, rng=s.rng)
+        truth, tau_true, error = None, np.zeros(robot.nv), ""
+        try:  # MuJoCo poses the cylinder and gives the torques (mj_applyFT)
+            truth = radial_contact(sim, robot, q, c.segment, c.t, c.phi, c.magnitude, tilt=c.tilt)
+            tau_true = truth.tau
         except (SimError, ValueError) as exc:
             error = str(exc)
-        timings["sim"] = time.perf_counter() - t1
+        timings = {"sim": time.perf_counter() - t0}
+        tau, sigma = tau_true.copy(), 0.0
+        if settings.noise_on and truth is not None:
+            tau, sigma = add_noise(tau_true, snr_db=settings.snr_db, rng=s.rng)
         return Frame(
             mode=self.name, q=q, tau_true=tau_true, tau=tau, sigma=float(sigma),
             noise_on=settings.noise_on, options=estimator_options(settings, float(sigma)),
@@ -258,8 +222,8 @@ class MovingMode:
         q = np.array(step.q)
         truth = None
         if step.in_contact and step.contact_body in {g.body for g in robot.segments}:
-            truth = radial_truth(robot, q, step.contact_body, step.contact_point,
-                                 step.contact_force)
+            truth = from_world(robot, q, step.contact_body, step.contact_point,
+                               step.contact_force)
         observed = np.array(step.tau_ext_observed)
         tau, added = observed, 0.0
         if settings.noise_on:

@@ -28,6 +28,9 @@ from estimator.options import EstimatorOptions
 __all__ = ["EstimatorCache", "Pipeline", "estimate_status"]
 
 EMPTY_HISTORY = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
+NO_TORQUE = 1e-9
+"""[N m / N] |tau_ext| / |F| below this is no torque at all (rounding of an exactly
+torque-free force, e.g. a radial push on a link turning only about its own axis)."""
 
 
 class EstimatorCache:
@@ -167,7 +170,7 @@ class Pipeline:
         if truth is None or truth.magnitude == 0.0:
             why = "the arm moves freely" if frame.mode == "moving" else "no force is applied"
             return "NO CONTACT", f"{why} (|τ_ext| = {norm:.3g} N m)"
-        if norm == 0.0:
+        if norm <= NO_TORQUE * truth.magnitude:
             return "NO CONTACT", (
                 "this force makes no joint torque at this configuration: it cannot be "
                 "located (e.g. a radial force on a link whose only joints turn about its "

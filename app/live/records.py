@@ -1,6 +1,7 @@
 """The records of the app: what a person sets, what a mode measures, what a view shows.
 
-No viser and no MuJoCo here: plain frozen dataclasses and the ranges of the inputs, shared
+No viser and no MuJoCo here: plain frozen dataclasses and the ranges of the inputs (the
+truth of a simulated contact is :class:`app.truth.Truth`), shared
 by :mod:`app.live.session`, :mod:`app.live.modes`, :mod:`app.live.pipeline` and
 :mod:`app.live.controls`.
 """
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from app.truth import Truth
 from estimator import ContactEstimate, Landscape
 
 HOME_POSES: dict[str, tuple[float, ...]] = {
@@ -73,31 +75,6 @@ class Settings:
     """[dB] Signal-to-noise ratio of that noise (sigma = rms(tau) / 10^(snr/20))."""
     landscape: bool = True
     """Compute the objective landscape (heat map and profile) on every change."""
-
-
-@dataclass(frozen=True)
-class TrueForce:
-    """The contact that was simulated, in the estimator's coordinates and the world."""
-
-    s: float
-    """Backbone coordinate, [0, 1]."""
-    phi: float
-    """[rad] Force angle of the inward normal at the contact point."""
-    body: str
-    """MJCF body touched."""
-    segment: int
-    """Backbone segment index."""
-    axis_point: np.ndarray
-    """[m] (3,) Point on the cylinder axis, world frame."""
-    surface_point: np.ndarray
-    """[m] (3,) Where the force enters the surface, world frame."""
-    force: np.ndarray
-    """[N] (3,) Force on the robot, world frame."""
-
-    @property
-    def magnitude(self) -> float:
-        """[N] |F|."""
-        return float(np.linalg.norm(self.force))
 
 
 @dataclass(frozen=True)
@@ -165,7 +142,7 @@ class View:
     """[m] (nseg, 2, 3) Start and end of every segment axis, world frame."""
     contact: ContactSpec | None
     """The contact in link coordinates (None in the moving mode)."""
-    truth: TrueForce | None
+    truth: Truth | None
     """The simulated contact (None: no contact, e.g. the moving arm in free motion)."""
     tau_true: np.ndarray
     """[N m] (nv,) Noise-free external torques (replay: unknown; the measurement)."""

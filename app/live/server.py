@@ -389,16 +389,6 @@ class ContactApp:
             self.errors.append(traceback.format_exc())
 
     def _log(self, b: Binding, view: View) -> None:
-        from app.recording import TrueContact
-
-        tr = view.truth
-        truth = (
-            None
-            if tr is None
-            else TrueContact(
-                s=tr.s, phi=tr.phi, body=tr.body, point=tr.surface_point, force=tr.force
-            )
-        )
         try:
             b.recorder.log_step(
                 view.update_id,
@@ -406,7 +396,7 @@ class ContactApp:
                 tau_measured=view.tau_measured,
                 estimate=view.estimate,
                 sim_time=view.sim_time,
-                truth=truth,
+                truth=view.truth,
                 landscape=view.landscape if view.landscape is not None else False,
                 event=view.event if view.event in _TRACKING_EVENTS else None,
             )

@@ -56,12 +56,12 @@ from app.live.records import (  # noqa: F401  (re-exported: the session's record
     ReplayInfo,
     ReplayUnavailable,
     Settings,
-    TrueForce,
     View,
 )
 from app.robots import ROBOTS, resolve_robot
 from app.sim import ObstacleScenario, SimError, StaticSim
 from app.snapping import Snap, contact_frame, snap_to_cylinders, wrap_angle
+from app.truth import Truth
 from estimator import EstimatorError, RobotModel
 from estimator.options import EstimatorOptions
 
@@ -77,7 +77,7 @@ __all__ = [
     "ReplayUnavailable",
     "Session",
     "Settings",
-    "TrueForce",
+    "Truth",
     "View",
     "readouts",
 ]

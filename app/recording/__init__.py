@@ -3,4 +3,3 @@ that records the sample runs (``python -m app.recording``, :mod:`.cli`)."""
 
 from .recorder import RecordingError as RecordingError
 from .recorder import RunRecorder as RunRecorder
-from .recorder import TrueContact as TrueContact

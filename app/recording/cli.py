@@ -35,11 +35,11 @@ import numpy as np
 from tqdm import tqdm
 
 from app.argtypes import int_in
-from app.recording import RunRecorder, TrueContact
+from app.recording import RunRecorder
 from app.robots import REPO_ROOT, resolve_robot
 from app.sim import ObstacleScenario, Post, StaticSim, add_noise
 from app.sim.observed import momentum_observer
-from app.snapping import contact_frame
+from app.truth import Truth, from_world, radial_contact
 from estimator import ContactEstimator, RobotModel
 
 SCENARIOS = ("slide", "sweep", "planar")
@@ -63,7 +63,7 @@ class Sample:
 
     q: np.ndarray  # [rad] (nq,)
     tau_clean: np.ndarray  # [N m] (nv,) noise-free external torques
-    truth: TrueContact | None
+    truth: Truth | None
     sim_time: float | None = None  # [s]
     tau_measured: np.ndarray | None = None  # [N m] (nv,) if the source gives one (observer)
 
@@ -79,15 +79,11 @@ def _sigma(taus: list[np.ndarray], snr_db: float | None) -> float:
     return rms / 10.0 ** (snr_db / 20.0)
 
 
-def _radial_contact(robot: RobotModel, sim: StaticSim, q, s: float, phi: float, f: float):
-    """A radial force f [N] at backbone coordinate s, direction phi: (truth, tau [N m])."""
-    state = robot.backbone(q)
+def _radial(robot: RobotModel, sim: StaticSim, q, s: float, phi: float, f: float) -> Sample:
+    """A radial force f [N] at backbone coordinate s, direction phi (app.truth's builder)."""
     k, t = robot.locate(s)
-    _, point, u = contact_frame(state.origin[k], state.R_world_segment[k], robot.radii[k], t,
-                                phi)  # the one radial-contact builder (the app's)
-    body = robot.segments[int(k)].body
-    tau = sim.torques(q, point, f * u, body)
-    return TrueContact(s=s, phi=phi, body=body, point=point, force=f * u), tau
+    truth = radial_contact(sim, robot, q, int(k), float(t), phi, f)
+    return Sample(q=q, tau_clean=truth.tau, truth=truth)
 
 
 def slide_samples(
@@ -100,8 +96,8 @@ def slide_samples(
     for st in scenario.run(progress=progress)[::every]:
         truth = None
         if st.in_contact:
-            truth = TrueContact.from_world(robot, st.q, st.contact_body, st.contact_point,
-                                           st.contact_force)
+            truth = from_world(robot, st.q, st.contact_body, st.contact_point,
+                               st.contact_force)
         out.append(Sample(q=st.q, tau_clean=st.tau_ext_true, truth=truth, sim_time=st.t,
                           tau_measured=st.tau_ext_observed))
     return robot, out[:steps], scenario.post
@@ -115,8 +111,7 @@ def sweep_samples(steps: int) -> tuple[RobotModel, list[Sample]]:
     out = []
     for i, s in enumerate(np.linspace(0.0, 1.0, steps)):
         phi = float(np.angle(np.exp(1j * (-np.pi + 3.0 * np.pi * i / max(steps - 1, 1)))))
-        truth, tau = _radial_contact(robot, sim, q, float(s), phi, 20.0)
-        out.append(Sample(q=q, tau_clean=tau, truth=truth))
+        out.append(_radial(robot, sim, q, float(s), phi, 20.0))
     return robot, out
 
 
@@ -134,8 +129,7 @@ def planar_samples(steps: int) -> tuple[RobotModel, list[Sample]]:
             i = k * per + j
             q = q0 + 0.25 * np.sin(2.0 * np.pi * i / (nseg * per) + np.arange(robot.nq))
             phi = 0.0 if k % 2 == 0 else np.pi
-            truth, tau = _radial_contact(robot, sim, q, float(s), phi, 15.0)
-            out.append(Sample(q=q, tau_clean=tau, truth=truth))
+            out.append(_radial(robot, sim, q, float(s), float(phi), 15.0))
     return robot, out[:steps]
 
 

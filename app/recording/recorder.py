@@ -27,8 +27,7 @@ Entity paths (archetype; static = logged once):
 ``landscape/boundaries``                       LineStrips2D            static
 ``landscape/samples``                          Points2D                the search's samples
 ``landscape/candidates``                       Points2D                rivals
-``landscape/estimate``, ``landscape/truth``    Points2D                the minima (truth
-                                                                       without phi: a line)
+``landscape/estimate``, ``landscape/truth``    Points2D                the minima
 ``profile/curve``                              LineStrips2D            best cost over phi
 ``profile/normal``                             LineStrips2D            the normal model's,
                                                                        under a cone landscape
@@ -53,9 +52,10 @@ endpoint=False)`` (``ContactEstimator.landscape``): ``x = s (n_s - 1) + 0.5`` (p
 ``y = (phi + pi) n_phi / (2 pi) + 0.5`` (phi = -pi at the top). The profile view shares x
 and draws ``y = h (1 - cost)`` with ``h = n_phi / 2``, so its minima are valleys.
 
-The location error compares backbone points (the cylinder axis at the true and estimated
-s); the direction error is the angle between true and estimated force; the amplitude error
-is ``100 (|F_est| - |F_true|) / |F_true|``.
+The errors are :mod:`app.metrics`'s, against an :class:`app.truth.Truth`: the location error
+is the distance between the true and the estimated surface points; the direction error is
+the angle between true and estimated force; the amplitude error is
+``100 (|F_est| - |F_true|) / |F_true|``.
 """
 
 from __future__ import annotations
@@ -63,7 +63,6 @@ from __future__ import annotations
 import math
 import time
 import uuid
-from dataclasses import dataclass
 from datetime import timedelta
 from pathlib import Path
 
@@ -72,11 +71,13 @@ import rerun as rr
 import rerun.blueprint as rrb
 import trimesh
 
+from app.metrics import contact_errors, location_error_mm
+from app.truth import Truth
 from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS
 
-__all__ = ["FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder", "TrueContact"]
+__all__ = ["FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder"]
 
 FORCE_SCALE = 0.005
 """[m / N] Arrow length per newton: 20 N draws 10 cm."""
@@ -128,62 +129,6 @@ def _vec(name: str, x, size: int) -> np.ndarray:
     return a
 
 
-@dataclass(frozen=True)
-class TrueContact:
-    """Ground truth of one contact, when known (simulation), to score the estimate against."""
-
-    s: float
-    """Normalized backbone coordinate, [0, 1]."""
-    phi: float | None
-    """[rad] Force direction about the segment axis (``u = cos phi x + sin phi y`` of the
-    segment frame), wrapped to [-pi, pi); None when unknown (the landscape then marks only
-    s)."""
-    body: str
-    """MJCF name of the touched body."""
-    point: np.ndarray
-    """[m] (3,) Contact point, world frame, on the surface or on the axis."""
-    force: np.ndarray
-    """[N] (3,) Force on the robot, world frame."""
-
-    def __post_init__(self):
-        if not (isinstance(self.s, (int, float, np.floating)) and 0.0 <= float(self.s) <= 1.0):
-            raise RecordingError(f"TrueContact.s: expected a number in [0, 1], got {self.s!r}")
-        if self.phi is not None and not math.isfinite(self.phi):
-            raise RecordingError(
-                f"TrueContact.phi: expected a finite angle or None, got {self.phi!r}"
-            )
-        object.__setattr__(self, "s", float(self.s))
-        object.__setattr__(self, "phi", None if self.phi is None else _wrap(self.phi))
-        object.__setattr__(self, "point", _vec("TrueContact.point", self.point, 3))
-        object.__setattr__(self, "force", _vec("TrueContact.force", self.force, 3))
-
-    @classmethod
-    def from_world(cls, robot: RobotModel, q, body: str, point, force) -> TrueContact:
-        """Truth from a world contact point and force (a simulator's contact).
-
-        s is the projection of the point onto the nearest backbone segment of ``body``;
-        phi is the force's direction in that segment's (x, y) axes.
-        """
-        point = _vec("point", point, 3)
-        force = _vec("force", force, 3)
-        ks = [k for k, seg in enumerate(robot.segments) if seg.body == body]
-        if not ks:
-            bodies = sorted({seg.body for seg in robot.segments})
-            raise RecordingError(f"body: expected one of {bodies}, got {body!r}")
-        state = robot.backbone(q)
-        best = None
-        for k in ks:
-            z = state.R_world_segment[k, :, 2]
-            t = float(np.clip((point - state.origin[k]) @ z, 0.0, robot.segments[k].length))
-            dist = float(np.linalg.norm(point - state.origin[k] - t * z))
-            if best is None or dist < best[0]:
-                best = (dist, k, t)
-        _, k, t = best
-        R = state.R_world_segment[k]
-        phi = float(np.arctan2(force @ R[:, 1], force @ R[:, 0])) if np.any(force) else None
-        return cls(s=robot.s_of(k, t), phi=phi, body=body, point=point, force=force)
-
-
 def _cylinder_mesh(radius: float, length: float, color, sections: int = 32) -> rr.Mesh3D:
     """A closed cylinder spanning z in [0, length] of the segment frame (smooth side, flat caps)."""
     mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=sections)
@@ -199,10 +144,6 @@ def _cylinder_mesh(radius: float, length: float, color, sections: int = 32) -> r
         vertex_normals=normals,
         albedo_factor=(*color, 255),
     )
-
-
-def _wrap(phi: float) -> float:
-    return float((phi + np.pi) % (2.0 * np.pi) - np.pi)
 
 
 class RunRecorder:
@@ -472,7 +413,7 @@ class RunRecorder:
         tau_measured,
         estimate: ContactEstimate | None = None,
         sim_time: float | None = None,
-        truth: TrueContact | None = None,
+        truth: Truth | None = None,
         landscape: Landscape | bool | None = None,
         event: str | None = None,
     ) -> None:
@@ -499,9 +440,9 @@ class RunRecorder:
             raise RecordingError(
                 f"estimate: expected a ContactEstimate or None, got {type(estimate).__name__}"
             )
-        if truth is not None and not isinstance(truth, TrueContact):
+        if truth is not None and not isinstance(truth, Truth):
             raise RecordingError(
-                f"truth: expected a TrueContact or None, got {type(truth).__name__}"
+                f"truth: expected an app.truth.Truth or None, got {type(truth).__name__}"
             )
         rec = self.rec
         rec.set_time("step", sequence=int(step))
@@ -524,7 +465,7 @@ class RunRecorder:
         else:
             self._log_truth(truth)
             if estimate is not None:
-                self._log_errors(state, estimate, truth)
+                self._log_errors(estimate, truth)
         self._log_events(event, estimate)
         self.steps_logged += 1
         if time.monotonic() - self._last_flush >= self.flush_interval:
@@ -683,45 +624,34 @@ class RunRecorder:
         rec.log("plots/search/evaluations", rr.Scalars(e.evaluations))
         rec.log("plots/search/solve_time_ms", rr.Scalars(1000.0 * e.solve_time))
 
-    def _log_truth(self, truth: TrueContact) -> None:
-        rec, k = self.rec, self.force_scale
-        rec.log("world/truth/point", rr.Points3D([truth.point], colors=_TRUE_COLOR, radii=0.012))
+    def _log_truth(self, truth: Truth) -> None:
+        rec, k, p = self.rec, self.force_scale, truth.surface_point
+        rec.log("world/truth/point", rr.Points3D([p], colors=_TRUE_COLOR, radii=0.012))
         rec.log(
             "world/truth/force",
-            rr.Arrows3D(origins=[truth.point - k * truth.force], vectors=[k * truth.force],
+            rr.Arrows3D(origins=[p - k * truth.force], vectors=[k * truth.force],
                         colors=_TRUE_COLOR, radii=0.006,
-                        labels=[f"true {np.linalg.norm(truth.force):.1f} N"], show_labels=False),
+                        labels=[f"true {truth.magnitude:.1f} N"], show_labels=False),
         )
         x = float(self._x(truth.s))
-        # A point where phi is known, else a line at s: clear first, so neither stays stale.
-        rec.log("landscape/truth", rr.Clear(recursive=False))
-        if truth.phi is not None:
-            rec.log("landscape/truth", rr.Points2D([[x, self._y(truth.phi)]], colors=_TRUE_COLOR,
-                                                   radii=_MARKER, draw_order=45.0))
-        else:
-            rec.log("landscape/truth", rr.LineStrips2D([[[x, 0.0], [x, self.landscape_shape[0]]]],
-                                                       colors=_TRUE_COLOR, radii=_LINE))
+        rec.log("landscape/truth", rr.Points2D([[x, self._y(truth.phi)]], colors=_TRUE_COLOR,
+                                               radii=_MARKER, draw_order=45.0))
         h = 0.5 * self.landscape_shape[0]
         rec.log("profile/truth", rr.LineStrips2D([[[x, 0.0], [x, h]]], colors=_TRUE_COLOR,
                                                  radii=_LINE, labels=["truth"], show_labels=False))
         rec.log("plots/s/true", rr.Scalars(truth.s))
-        if truth.phi is not None:
-            rec.log("plots/phi/true", rr.Scalars(truth.phi))
-        rec.log("plots/force/true", rr.Scalars(float(np.linalg.norm(truth.force))))
+        rec.log("plots/phi/true", rr.Scalars(truth.phi))
+        rec.log("plots/force/true", rr.Scalars(truth.magnitude))
 
-    def _log_errors(self, state: BackboneState, e: ContactEstimate, truth: TrueContact) -> None:
+    def _log_errors(self, e: ContactEstimate, truth: Truth) -> None:
         rec = self.rec
-        k, t = self.robot.locate(truth.s)
-        p_true = state.origin[k] + t * state.R_world_segment[k, :, 2]
-        rec.log("plots/error/location_mm", rr.Scalars(1000.0 * np.linalg.norm(e.point - p_true)))
-        f_true = float(np.linalg.norm(truth.force))
-        if f_true > 0 and e.amplitude > 0:
-            c = float(e.force @ truth.force) / (e.amplitude * f_true)
-            rec.log("plots/error/direction_deg",
-                    rr.Scalars(math.degrees(math.acos(min(1.0, max(-1.0, c))))))
-        if f_true > 0:
-            rec.log("plots/error/amplitude_pct",
-                    rr.Scalars(100.0 * (e.amplitude - f_true) / f_true))
+        rec.log("plots/error/location_mm",
+                rr.Scalars(location_error_mm(e.surface_point, truth.surface_point)))
+        errors = contact_errors(e, truth)  # None for a zero true force
+        if errors is not None and math.isfinite(errors[1]):
+            rec.log("plots/error/direction_deg", rr.Scalars(errors[1]))
+        if errors is not None:
+            rec.log("plots/error/amplitude_pct", rr.Scalars(errors[2]))
 
     def _log_events(self, event: str | None, e: ContactEstimate | None) -> None:
         if event == "onset" and e is not None:

@@ -17,8 +17,8 @@ and dynamics so that they check the estimator (which uses Pinocchio) along an in
 Sign convention (as in :mod:`estimator.observer`): ``M qdd + C qd + g = tau_motor + tau_ext``
 with ``tau_ext = J_c^T F`` and F the force *acting on the robot*.
 
-:func:`true_s` maps a world contact point to the estimator's backbone coordinate ``s``
-(geometry only) so that estimates can be scored.
+The ground truth of a contact in the estimator's coordinates (``s``, ``phi``, the axis and
+surface points), to score estimates against, is :mod:`app.truth`.
 """
 
 from .scenario import DEFAULT_OBSERVER_GAIN as DEFAULT_OBSERVER_GAIN
@@ -36,4 +36,3 @@ from .static import SimError as SimError
 from .static import StaticSim as StaticSim
 from .static import add_noise as add_noise
 from .static import point_geom_distance as point_geom_distance
-from .static import true_s as true_s

@@ -1,5 +1,5 @@
-r"""The static simulator: the joint torques of a force at a point (``mj_applyFT``), sensor
-noise, and the backbone coordinate of a world point (see :mod:`app.sim`)."""
+r"""The static simulator: the joint torques of a force at a point (``mj_applyFT``) and sensor
+noise (see :mod:`app.sim`)."""
 
 from __future__ import annotations
 
@@ -8,16 +8,12 @@ import numbers
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from app.robots import resolve_robot
 from estimator.errors import check_vector
-
-if TYPE_CHECKING:  # annotations only: the simulator runs without the estimator's model
-    from estimator.model import RobotModel
 
 __all__ = [
     "GeomPose",
@@ -26,7 +22,6 @@ __all__ = [
     "StaticSim",
     "add_noise",
     "point_geom_distance",
-    "true_s",
 ]
 
 
@@ -322,41 +317,3 @@ def add_noise(
             raise SimError(f"rng: expected a np.random.Generator, an int seed or None, got {rng!r}")
         rng = np.random.default_rng(rng)
     return tau + rng.normal(0.0, sigma_used, size=tau.shape), sigma_used
-
-
-def true_s(robot_model: RobotModel, body: str, point, q) -> tuple[float, float]:
-    """Backbone coordinate of a world point on a body: ``(s, distance [m])``.
-
-    Projects the point onto each backbone segment of ``body`` (clamped to the segment),
-    keeps the nearest, and returns ``s = s_start + t / total_length`` with t the offset
-    along that segment, and the distance from the point to the axis (about the link
-    radius for a point on the surface). Geometry only.
-
-    Args:
-        robot_model: the estimator's model.
-        body: MJCF body name.
-        point: [m] (3,) world point.
-        q: [rad] (nq,) configuration.
-
-    Raises:
-        SimError: the body has no backbone segment (the message lists those that do).
-    """
-    point = _vector("point", point, 3)
-    q = _vector("q", q, robot_model.nq)
-    ks = [k for k, seg in enumerate(robot_model.segments) if seg.body == body]
-    if not ks:
-        bodies = sorted({seg.body for seg in robot_model.segments})
-        raise SimError(
-            f"body: expected a body with a backbone segment, one of {bodies}; got {body!r}"
-        )
-    state = robot_model.backbone(q)
-    best = None
-    for k in ks:
-        seg = robot_model.segments[k]
-        o = state.origin[k]  # [m] (3,)
-        z = state.R_world_segment[k, :, 2]  # (3,)
-        t = float(np.clip((point - o) @ z, 0.0, seg.length))  # [m]
-        dist = float(np.linalg.norm(point - (o + t * z)))
-        if best is None or dist < best[1]:
-            best = (seg.s_start + t / robot_model.total_length, dist)
-    return best
