@@ -184,9 +184,40 @@ def run_planar(
     draws = check_count("draws", draws if draws is not None else (3 if quick else DRAWS))
     if fractions is None:
         fractions = (0.1, 0.5, 0.9) if quick else FRACTIONS
+    fractions = _check_fractions(fractions)
+    path, model = _planar_model(robot)
+    n_poses = 1 if quick else len(POSES)
+    rng = np.random.default_rng(seed)
+    show = (not quick) if show_progress is None else show_progress
+    # Ground truth first: an off-robot point fails here, before any estimate.
+    contacts = _contacts(StaticSim(path), model, n_poses, fractions)
+    bar = progress(contacts, len(contacts), f"planar {snr_db:g} dB", show)
+    trials, shown, noisy0 = _estimate_all(model, contacts, snr_db, draws, rng, bar)
+    sensitivity = _sensitivity(model, contacts, trials, snr_db, draws, rng, show)
+    rows = _link_rows(model, trials)
+    folder = Path(out) / NAME
+    folder.mkdir(parents=True, exist_ok=True)
+    _plot_arm(folder / "fig3_forces.png", model, n_poses, contacts, shown)
+    profiled = _plot_profiles(folder / "fig4_profiles.png", model, contacts, shown, noisy0)
+    settings = _settings(path, model, n_poses, fractions, snr_db, draws)
+    return write_report(
+        out, NAME, TITLE, command=command, seed=seed,
+        wall_time=time.perf_counter() - t_start, settings=settings,
+        body=_body(rows, sensitivity, profiled, draws),
+        headlines=_headlines(model, trials, rows, sensitivity, snr_db),
+    )
+
+
+def _check_fractions(fractions) -> tuple[float, ...]:
+    """The contact positions as finite floats, or ExperimentError."""
     fractions = tuple(float(f) for f in fractions)
     if not fractions or not all(math.isfinite(f) for f in fractions):
         raise ExperimentError(f"fractions: expected finite numbers, got {fractions!r}")
+    return fractions
+
+
+def _planar_model(robot) -> tuple[Path, RobotModel]:
+    """The robot's MJCF and model, or ExperimentError for a spatial robot."""
     path = resolve_robot(robot)
     model = RobotModel.from_mjcf(path)
     if not model.is_planar:
@@ -194,12 +225,11 @@ def run_planar(
             f"planar: expected a planar robot (all joint axes parallel), got {path.name}, "
             "a spatial one; use the sweep experiment for spatial robots"
         )
-    sim = StaticSim(path)
-    n_poses = 1 if quick else len(POSES)
-    rng = np.random.default_rng(seed)
-    show = (not quick) if show_progress is None else show_progress
+    return path, model
 
-    # Ground truth first: an off-robot point fails here, before any estimate.
+
+def _contacts(sim: StaticSim, model: RobotModel, n_poses: int, fractions):
+    """(pose, segment, fraction, Truth) of every contact, sides alternating."""
     contacts: list[tuple[int, int, float, Truth]] = []
     for p in range(n_poses):
         q = _pose(model, p)
@@ -209,10 +239,11 @@ def run_planar(
                 contacts.append(
                     (p, k, frac, radial_contact(sim, model, q, k, frac * seg.length, phi, FORCE))
                 )
+    return contacts
 
-    bar = progress(contacts, len(contacts), f"planar {snr_db:g} dB", show)
-    trials, shown, noisy0 = _estimate_all(model, contacts, snr_db, draws, rng, bar)
-    # The same contacts at lower noise: how much of the error is the measurement's.
+
+def _sensitivity(model, contacts, trials, snr_db, draws, rng, show) -> list[list[str]]:
+    """The same contacts at lower noise: how much of the error is the measurement's."""
     sensitivity = []
     for level in dict.fromkeys((snr_db, *EXTRA_SNR_DB)):
         tr = trials if level == snr_db else _estimate_all(
@@ -225,7 +256,11 @@ def run_planar(
             fmt(quantile((t.amplitude_error for t in obs), 0.5)),
             fmt(share(t.ambiguous for t in obs)), fmt(share(t.covered for t in obs)),
         ])
+    return sensitivity
 
+
+def _link_rows(model: RobotModel, trials) -> list[LinkRow]:
+    """The errors of every link's trials."""
     rows = []
     for seg in model.segments:
         tr = [t for t in trials if t.link == seg.body]
@@ -244,12 +279,41 @@ def run_planar(
                 covered_pct=share(t.covered for t in tr),
             )
         )
+    return rows
 
-    folder = Path(out) / NAME
-    folder.mkdir(parents=True, exist_ok=True)
-    _plot_arm(folder / "fig3_forces.png", model, n_poses, contacts, shown)
-    profiled = _plot_profiles(folder / "fig4_profiles.png", model, contacts, shown, noisy0)
 
+def _headlines(model, trials, rows, sensitivity, snr_db) -> tuple[str, ...]:
+    obs_trials = [t for t in trials if t.link != model.segments[0].body]
+    first = rows[0]
+    return (
+        f"Links 2-{len(rows)}: median location error "
+        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.5))} mm, p90 "
+        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.9))} mm at {snr_db:g} dB "
+        f"({len(obs_trials)} estimates).",
+        f"Median amplitude error on links 2-{len(rows)}: "
+        f"{fmt(quantile((t.amplitude_error for t in obs_trials), 0.5))} %; force on the wrong "
+        f"side in {fmt(share(t.wrong_side for t in obs_trials))} % of them.",
+        f"{first.link} (only joint 1 responds): flagged ambiguous in {fmt(first.ambiguous_pct)} % "
+        f"of its estimates ({first.kinds}).",
+        f"The estimator's explanations (interval, valleys, candidates) held the truth in "
+        f"{fmt(share(t.covered for t in obs_trials))} % of the estimates on links "
+        f"2-{len(rows)}; at {EXTRA_SNR_DB[-1]:g} dB the median error is {sensitivity[-1][1]} mm.",
+    )
+
+
+def _settings(path: Path, model: RobotModel, n_poses: int, fractions, snr_db, draws) -> str:
+    return (
+        f"Robot `{path.name}`; {n_poses} pose(s) "
+        f"{', '.join(str(tuple(float(x) for x in _pose(model, p))) for p in range(n_poses))} "
+        f"rad; {len(fractions)} contacts per link at fractions {fractions} of each cylinder; "
+        f"{FORCE:g} N in-plane normal forces, sides alternating; torques from MuJoCo "
+        f"(`StaticSim`, `mj_applyFT`); white noise at {snr_db:g} dB "
+        f"(sigma = rms(tau)/10^(dB/20)), {draws} seeded draws per contact; "
+        "`ContactEstimator(robot, noise_std=sigma).estimate(q, tau)` (profile search)."
+    )
+
+
+def _body(rows, sensitivity, profiled, draws) -> str:
     table = md_table(
         ["link", "contacts", "estimates", "median error [mm]", "p90 error [mm]",
          "median amplitude error [%]", "wrong side [%]", "ambiguous [%]",
@@ -267,32 +331,7 @@ def run_planar(
         ["contact", "true s", "estimated s", "location error [mm]", "ambiguity", "valleys (s)"],
         profiled,
     )
-    obs_trials = [t for t in trials if t.link != model.segments[0].body]
-    first = rows[0]
-    headlines = (
-        f"Links 2-{len(rows)}: median location error "
-        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.5))} mm, p90 "
-        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.9))} mm at {snr_db:g} dB "
-        f"({len(obs_trials)} estimates).",
-        f"Median amplitude error on links 2-{len(rows)}: "
-        f"{fmt(quantile((t.amplitude_error for t in obs_trials), 0.5))} %; force on the wrong "
-        f"side in {fmt(share(t.wrong_side for t in obs_trials))} % of them.",
-        f"{first.link} (only joint 1 responds): flagged ambiguous in {fmt(first.ambiguous_pct)} % "
-        f"of its estimates ({first.kinds}).",
-        f"The estimator's explanations (interval, valleys, candidates) held the truth in "
-        f"{fmt(share(t.covered for t in obs_trials))} % of the estimates on links "
-        f"2-{len(rows)}; at {EXTRA_SNR_DB[-1]:g} dB the median error is {sensitivity[-1][1]} mm.",
-    )
-    settings = (
-        f"Robot `{path.name}`; {n_poses} pose(s) "
-        f"{', '.join(str(tuple(float(x) for x in _pose(model, p))) for p in range(n_poses))} "
-        f"rad; {len(fractions)} contacts per link at fractions {fractions} of each cylinder; "
-        f"{FORCE:g} N in-plane normal forces, sides alternating; torques from MuJoCo "
-        f"(`StaticSim`, `mj_applyFT`); white noise at {snr_db:g} dB "
-        f"(sigma = rms(tau)/10^(dB/20)), {draws} seeded draws per contact; "
-        "`ContactEstimator(robot, noise_std=sigma).estimate(q, tau)` (profile search)."
-    )
-    body = f"""
+    return f"""
 ## Errors per link
 
 Location error: distance between the estimated and the true surface points (where the
@@ -344,11 +383,6 @@ estimate; grey band: its interval (what fits within the noise); orange band: a v
 
 ![profiles](fig4_profiles.png)
 """
-    return write_report(
-        out, NAME, TITLE, command=command, seed=seed,
-        wall_time=time.perf_counter() - t_start, settings=settings, body=body,
-        headlines=headlines,
-    )
 
 
 def _arrow(ax, basis, head_world, force, color, dashed=False) -> None:
