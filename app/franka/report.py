@@ -68,6 +68,7 @@ from app.franka.estimates import (  # noqa: F401  (re-exported: the report's hel
     rest_std,
 )
 from app.robots import REPO_ROOT, resolve_robot
+from app.truth import project
 from estimator import REASON_CODES, ContactEstimate, ContactEstimator, RobotModel
 from estimator.ambiguity import chi2_sf
 
@@ -229,16 +230,11 @@ def coaxial_joints(robot: RobotModel, q: np.ndarray, tol: float = 1e-9) -> list[
 
 
 def distance_to_link(robot: RobotModel, q: np.ndarray, point: np.ndarray, link: int) -> float:
-    """[m] distance from a world point to the nearest backbone (axis) point of one link."""
-    state = robot.backbone(q)
-    best = float("inf")
-    for k, seg in enumerate(robot.segments):
-        if link_of(seg.body) != link:
-            continue
-        z = state.R_world_segment[k][:, 2]
-        t = float(np.clip((point - state.origin[k]) @ z, 0.0, seg.length))
-        best = min(best, float(np.linalg.norm(point - state.origin[k] - t * z)))
-    return best
+    """[m] distance from a world point to the nearest backbone (axis) point of one link
+    (:func:`app.truth.project`; inf when the link has no cylinder)."""
+    bodies = {seg.body for seg in robot.segments if link_of(seg.body) == link}
+    return min((project(robot, q, point, body=b).distance for b in sorted(bodies)),
+               default=float("inf"))
 
 
 def torque_free_joints(est: ContactEstimate) -> tuple[int, ...]:
@@ -652,15 +648,24 @@ def _touch_list(rows: Sequence[TouchRow], fmt) -> str:
 
 def _findings(rep: FrankaReport) -> list[str]:
     """Prose findings; every number and touch named in it is computed from the rows."""
+    prim = _sel(rep, "rest", "mean")
+    return (_physics_findings(rep, prim) + _link1_findings(prim) + _coaxial_findings(prim)
+            + _rows_findings(rep, prim) + _noise_findings(rep, prim) + _target_findings(rep)
+            + _cone_findings(rep, prim))
+
+
+def _sel(rep: FrankaReport, setting: str, agg: str) -> list[TouchRow]:
+    """The rows of one setting and aggregation."""
+    return [r for r in rep.rows if r.setting == setting and r.aggregation == agg]
+
+
+def _joints(js) -> str:
+    return ", ".join(f"J{j}" for j in js) or "none"
+
+
+def _physics_findings(rep: FrankaReport, prim: list[TouchRow]) -> list[str]:
+    """The data's physics and the normal-force model's residuals against it."""
     L: list[str] = []
-
-    def sel(setting: str, agg: str) -> list[TouchRow]:
-        return [r for r in rep.rows if r.setting == setting and r.aggregation == agg]
-
-    def joints(js) -> str:
-        return ", ".join(f"J{j}" for j in js) or "none"
-
-    prim = sel("rest", "mean")
     rejected = sorted((r for r in prim if r.gof_p < GOF_LEVEL), key=lambda r: -r.angle_deg)
     angles = np.array([r.angle_deg for r in prim])
     noise_angles = np.degrees(np.array(
@@ -714,6 +719,12 @@ def _findings(rep: FrankaReport) -> list[str]:
         "weak touch) the bias drift dominates.",
         "",
     ]
+    return L
+
+
+def _link1_findings(prim: list[TouchRow]) -> list[str]:
+    """Link 1: one equation for (s, phi, f), a flat valley."""
+    L: list[str] = []
     link1 = [r for r in prim if r.link == 1]
     big = [r for r in prim if r.kind == "valley" and r.amplitude > 100]
     L += [
@@ -740,6 +751,12 @@ def _findings(rep: FrankaReport) -> list[str]:
         + "): it is not a measurement.",
         "",
     ]
+    return L
+
+
+def _coaxial_findings(prim: list[TouchRow]) -> list[str]:
+    """Coaxial cylinders: link k or link k+1, and placements beyond the last torqued joint."""
+    L: list[str] = []
     beyond = [r for r in prim if r.beyond]
     wrong = [r for r in prim if not r.correct]
     L += [
@@ -759,7 +776,7 @@ def _findings(rep: FrankaReport) -> list[str]:
         "and the joints on which the estimate's force is torque-free by geometry: "
         + _touch_list(wrong, lambda r: f"`{r.touch}` (true {r.link}, est. {r.est_link}, "
                                        f"{100 * r.true_link_dist:.1f} cm away, torque-free on "
-                                       f"{joints(r.free_joints)}; {r.angle_deg:.1f} deg vs "
+                                       f"{_joints(r.free_joints)}; {r.angle_deg:.1f} deg vs "
                                        f"{r.true_link_angle_deg:.1f} deg on the true link)")
         + f". {sum(r.est_link == r.link + 1 for r in wrong)} of these {len(wrong)} name the "
         "next link toward the tip. The J5 and J6 axes of the Panda cross (DH a = d = 0 for J6) "
@@ -776,7 +793,13 @@ def _findings(rep: FrankaReport) -> list[str]:
         + ".",
         "",
     ]
-    rows = sel("rest", "rows")
+    return L
+
+
+def _rows_findings(rep: FrankaReport, prim: list[TouchRow]) -> list[str]:
+    """The block mean against the per-row majority."""
+    L: list[str] = []
+    rows = _sel(rep, "rest", "rows")
     split = [r for r in rows if r.agree < 1.0]
     changed = [(a, b) for a, b in zip(prim, rows, strict=True) if a.est_link != b.est_link]
     L += [
@@ -795,10 +818,16 @@ def _findings(rep: FrankaReport) -> list[str]:
         "which changes the amplitude and not (for a fixed contact point) the direction.",
         "",
     ]
+    return L
+
+
+def _noise_findings(rep: FrankaReport, prim: list[TouchRow]) -> list[str]:
+    """What the noise level changes: the ambiguity tolerance, not the best estimate."""
+    L: list[str] = []
     rest47 = [r for r in prim if not r.proximal]
-    resid47 = [r for r in sel("rest+resid", "mean") if not r.proximal]
+    resid47 = [r for r in _sel(rep, "rest+resid", "mean") if not r.proximal]
     gained = [b for a, b in zip(rest47, resid47, strict=True) if b.among and not a.among]
-    calm = [r for r in sel("rest+resid", "mean") if not r.ambiguous]
+    calm = [r for r in _sel(rep, "rest+resid", "mean") if not r.ambiguous]
     L += [
         "### Noise level and the ambiguity tolerance",
         "",
@@ -817,28 +846,34 @@ def _findings(rep: FrankaReport) -> list[str]:
         + ".",
         "",
     ]
-    L += _target_findings(rep)
-    cone_rows = sel("cone", "mean")
-    if cone_rows:
-        rejected = [r for r in cone_rows if r.gof_p < GOF_LEVEL]
-        rejected_normal = [r for r in prim if r.gof_p < GOF_LEVEL]
-        cone47 = [r for r in cone_rows if not r.proximal]
-        L += [
-            "### The friction cone (experimental force model)",
-            "",
-            "With the force allowed to lean off the normal by up to atan(0.5) = 27 deg "
-            "(`force_model='cone'`, friction fixed before this run), the goodness-of-fit test "
-            f"at the rest noise rejects the model on {len(rejected)} of {len(cone_rows)} touches "
-            f"(the normal model: {len(rejected_normal)}), with 2 dof left instead of 4. The best "
-            f"link is right on {sum(r.correct for r in cone47)} of {len(cone47)} touches of "
-            f"links 4-7 and among the candidates on {sum(r.among for r in cone47)}: tangential "
-            "forces explain much of the residual, but the link is not better told apart, since "
-            "more freedom also lets neighbouring links fit. Wrong best links with the cone: "
-            + _touch_list([r for r in cone_rows if not r.correct],
-                          lambda r: f"`{r.touch}` ({r.link} -> {r.est_link})")
-            + ".",
-            "",
-        ]
+    return L
+
+
+def _cone_findings(rep: FrankaReport, prim: list[TouchRow]) -> list[str]:
+    """The experimental friction-cone model on the same touches."""
+    L: list[str] = []
+    cone_rows = _sel(rep, "cone", "mean")
+    if not cone_rows:
+        return L
+    rejected = [r for r in cone_rows if r.gof_p < GOF_LEVEL]
+    rejected_normal = [r for r in prim if r.gof_p < GOF_LEVEL]
+    cone47 = [r for r in cone_rows if not r.proximal]
+    L += [
+        "### The friction cone (experimental force model)",
+        "",
+        "With the force allowed to lean off the normal by up to atan(0.5) = 27 deg "
+        "(`force_model='cone'`, friction fixed before this run), the goodness-of-fit test "
+        f"at the rest noise rejects the model on {len(rejected)} of {len(cone_rows)} touches "
+        f"(the normal model: {len(rejected_normal)}), with 2 dof left instead of 4. The best "
+        f"link is right on {sum(r.correct for r in cone47)} of {len(cone47)} touches of "
+        f"links 4-7 and among the candidates on {sum(r.among for r in cone47)}: tangential "
+        "forces explain much of the residual, but the link is not better told apart, since "
+        "more freedom also lets neighbouring links fit. Wrong best links with the cone: "
+        + _touch_list([r for r in cone_rows if not r.correct],
+                      lambda r: f"`{r.touch}` ({r.link} -> {r.est_link})")
+        + ".",
+        "",
+    ]
     return L
 
 
