@@ -69,7 +69,7 @@ def _franka_section(out: Path) -> list[str]:
         if r:
             lines.append(
                 f"- {setting}: links 4-7 true link best {100 * r['4-7']['best']:.0f} %, among "
-                f"the candidates {100 * r['4-7']['among']:.0f} %; links 1-3 ambiguous or true "
-                f"{100 * r['1-3']['ambiguous_or_true']:.0f} %"
+                f"the candidates {100 * r['4-7']['among']:.0f} %; links 1-3 true or flagged "
+                f"{100 * r['1-3']['flagged_or_true']:.0f} %"
             )
     return lines
