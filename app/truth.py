@@ -78,8 +78,9 @@ class Truth:
     """[m] Offset of the axis point along the segment from its base end, >= 0."""
     phi: float
     """[rad] Force angle in the segment frame (``u = cos phi x + sin phi y``), wrapped to
-    [-pi, pi): the direction of the force's radial part (of the inward normal at the surface
-    point when the force is zero)."""
+    [-pi, pi): the inward normal at the surface point for :func:`radial_contact` (a tilted
+    force leans away from it); for :func:`from_world`, the direction of the force's part
+    normal to the axis (of the inward normal when the force is zero)."""
     axis_point: np.ndarray
     """[m] (3,) The point on the cylinder axis, world frame."""
     surface_point: np.ndarray
