@@ -204,16 +204,44 @@ def _in_settling(t: float, intervals, settle: float) -> bool:
 
 def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle, sensitivity,
             command, seed, t_start):
-    def scored(x: SlideSample) -> bool:
-        return _scored(x, intervals, settle)
+    err_table = _error_table(samples, intervals, settle)
+    det_table, onset_delays, release_delays = _detection(samples, intervals)
+    ev_table, ev_rows, false_on = _events(samples)
+    sens_table = md_table(
+        ["input", "median location error [mm]", "p95 location error [mm]",
+         "median direction error [deg]", "local steps [%]", "false onsets"],
+        sensitivity,
+    )
+    sc_all = [x for x in samples if _scored(x, intervals, settle)]
+    headlines = _headlines(sc_all, settle, onset_delays, release_delays, every, dt, ev_rows,
+                           false_on)
+    settings = (
+        f"`ObstacleScenario()` on `{scenario.robot_path.name}`: {len(samples) * every} control "
+        f"steps of {1e3 * dt:g} ms ({samples[-1].t + dt:.1f} s), a computed-torque "
+        f"controller, the post at ({scenario.post.x:.3f}, {scenario.post.y:.3f}) m, "
+        f"momentum observer gain K = {OBSERVER_GAIN:g} 1/s. The estimator runs on "
+        f"every {every}th step ({1 / (every * dt):g} Hz): `ContactEstimator(robot, "
+        f"noise_std={noise_std:g}).update(q, tau)` with tau = the observer's tau_ext plus "
+        f"white noise of {noise_std:g} N m per joint (ours: a plausible joint torque sensor "
+        f"noise for an arm of this size; the paper gives none). Onset threshold "
+        f"{est.thresholds.on:.2f} N m, release {est.thresholds.off:.2f} N m (|tau_ext|)."
+    )
+    body = _body(settle, every, dt, err_table, det_table, ev_table, sens_table)
+    return write_report(
+        out, NAME, TITLE, command=command, seed=seed, wall_time=time.perf_counter() - t_start,
+        settings=settings, body=body, headlines=headlines,
+    )
 
+
+def _error_table(samples, intervals, settle: float) -> str:
+    """Errors per contact and over all of them."""
     err_rows = []
     groups = [(f"contact {i + 1} ({on:.2f}-{off:.2f} s)", on, off)
               for i, (on, off) in enumerate(intervals)]
     groups.append(("all contacts", -math.inf, math.inf))
     for label, on, off in groups:
         xs = [x for x in samples if on <= x.t < off]
-        sc = [x for x in xs if scored(x)]
+        sc = [x for x in xs if _scored(x, intervals, settle)]
         due = [x for x in xs if x.in_contact and not _in_settling(x.t, intervals, settle)]
         links = sorted({x.body_true for x in xs if x.in_contact})
         err_rows.append([
@@ -232,6 +260,11 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
          "p95 direction error [deg]", "right link [%]", "missed [%]", "two-contact steps"],
         err_rows,
     )
+    return err_table
+
+
+def _detection(samples, intervals) -> tuple[str, list[float], list[float]]:
+    """The detection table and the onset / release delays [s] of every contact."""
     det_rows, onset_delays, release_delays = [], [], []
     for i, (on, off) in enumerate(intervals):
         d_on = next((x.t for x in samples if x.t >= on and x.event == "onset"), math.nan)
@@ -246,6 +279,11 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
          "released [s]", "release delay [ms]"],
         det_rows,
     )
+    return det_table, onset_delays, release_delays
+
+
+def _events(samples) -> tuple[str, list[list[str]], list]:
+    """The table of step kinds (onset, global, local), its rows and the false onsets."""
     false_on = [x for x in samples if x.event == "onset" and not x.in_contact]
     det = [x for x in samples if x.detected]
     ev_rows = []
@@ -256,13 +294,12 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
                         fmt(1e3 * quantile((x.solve_time for x in xs), 0.95), 3)])
     ev_table = md_table(["step kind", "steps", "share of detected steps [%]",
                          "median time [ms]", "p95 time [ms]"], ev_rows)
-    sens_table = md_table(
-        ["input", "median location error [mm]", "p95 location error [mm]",
-         "median direction error [deg]", "local steps [%]", "false onsets"],
-        sensitivity,
-    )
-    sc_all = [x for x in samples if scored(x)]
-    headlines = (
+    return ev_table, ev_rows, false_on
+
+
+def _headlines(sc_all, settle, onset_delays, release_delays, every, dt, ev_rows,
+               false_on) -> tuple[str, ...]:
+    return (
         f"Location error during contact (after {1e3 * settle:.0f} ms settling): median "
         f"{fmt(quantile((x.location_error_mm for x in sc_all), 0.5))} mm, p95 "
         f"{fmt(quantile((x.location_error_mm for x in sc_all), 0.95))} mm.",
@@ -275,18 +312,10 @@ def _report(out, scenario, samples, intervals, est, noise_std, every, dt, settle
         f"Tracking: {ev_rows[2][2]} % of the detected steps were local, {ev_rows[1][2]} % "
         f"global fallbacks, {ev_rows[0][2]} % onsets; {len(false_on)} false onsets.",
     )
-    settings = (
-        f"`ObstacleScenario()` on `{scenario.robot_path.name}`: {len(samples) * every} control "
-        f"steps of {1e3 * dt:g} ms ({samples[-1].t + dt:.1f} s), a computed-torque "
-        f"controller, the post at ({scenario.post.x:.3f}, {scenario.post.y:.3f}) m, "
-        f"momentum observer gain K = {OBSERVER_GAIN:g} 1/s. The estimator runs on "
-        f"every {every}th step ({1 / (every * dt):g} Hz): `ContactEstimator(robot, "
-        f"noise_std={noise_std:g}).update(q, tau)` with tau = the observer's tau_ext plus "
-        f"white noise of {noise_std:g} N m per joint (ours: a plausible joint torque sensor "
-        f"noise for an arm of this size; the paper gives none). Onset threshold "
-        f"{est.thresholds.on:.2f} N m, release {est.thresholds.off:.2f} N m (|tau_ext|)."
-    )
-    body = f"""
+
+
+def _body(settle, every, dt, err_table, det_table, ev_table, sens_table) -> str:
+    return f"""
 ## Definitions
 
 - Location error: distance between the estimated surface point and MuJoCo's contact point
@@ -342,10 +371,6 @@ without noise, and at less noise:
 The observer's first-order lag (1/K = {1e3 / OBSERVER_GAIN:g} ms) while the
 contact slides costs a few millimetres; the sensor noise costs the rest.
 """
-    return write_report(
-        out, NAME, TITLE, command=command, seed=seed, wall_time=time.perf_counter() - t_start,
-        settings=settings, body=body, headlines=headlines,
-    )
 
 
 def _shade(ax, intervals) -> None:
