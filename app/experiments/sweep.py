@@ -170,34 +170,9 @@ def run_sweep(
     trials: list[SweepTrial] = []
     jobs = [(i, a, d) for i, a in enumerate(arcs) for d in DIRECTIONS_DEG]
     for i, arc, deg in progress(jobs, len(jobs), "sweep", show):
-        s = float(arc / L)
-        k, t = model.locate(s)
-        k = int(k)
-        c = radial_contact(sim, model, q, k, float(t), math.radians(deg), FORCE)
-        no_torque = float(np.linalg.norm(c.tau)) < NO_TORQUE * FORCE
-        clean = None if no_torque else ContactEstimator(model).estimate(q, c.tau)
-        tr = []
-        for d in range(draws):
-            if no_torque:
-                break
-            tau, sigma = add_noise(c.tau, snr_db=snr_db, rng=rng)
-            e = ContactEstimator(model, noise_std=sigma).estimate(q, tau)
-            if e is None:
-                tr.append(SweepTrial(i, deg, d, math.nan, math.nan, False, "none", False))
-                continue
-            tr.append(SweepTrial(
-                i, deg, d, location_error_mm(e.surface_point, c.surface_point),
-                angle_deg(e.force, c.force), e.ambiguous, e.ambiguity, explains(e, c)))
+        cell, tr = _cell(sim, model, q, i, float(arc), deg, draws, snr_db, rng)
+        cells.append(cell)
         trials += tr
-        kinds = Counter(x.ambiguity for x in tr if x.ambiguous)
-        cells.append(SweepCell(
-            point=i, s=s, arc=float(arc), link=c.body, direction_deg=deg, no_torque=no_torque,
-            median_error_mm=quantile((x.location_error_mm for x in tr), 0.5),
-            median_angle_deg=quantile((x.angle_error for x in tr), 0.5),
-            ambiguous_pct=share(x.ambiguous for x in tr) if tr else math.nan,
-            kind=kinds.most_common(1)[0][0] if kinds else "",
-            structural=clean.ambiguity if clean is not None else "",
-        ))
 
     folder = Path(out) / NAME
     folder.mkdir(parents=True, exist_ok=True)
@@ -205,6 +180,39 @@ def run_sweep(
     _plot_side(folder / "fig13_arm.png", model, q, cells)
     return _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, command,
                    seed, t_start)
+
+
+def _cell(sim: StaticSim, model: RobotModel, q, i: int, arc: float, deg: float, draws: int,
+          snr_db: float, rng) -> tuple[SweepCell, list[SweepTrial]]:
+    """One point and direction: its noise-free estimate and ``draws`` noisy ones."""
+    s = float(arc / model.total_length)
+    k, t = model.locate(s)
+    k = int(k)
+    c = radial_contact(sim, model, q, k, float(t), math.radians(deg), FORCE)
+    no_torque = float(np.linalg.norm(c.tau)) < NO_TORQUE * FORCE
+    clean = None if no_torque else ContactEstimator(model).estimate(q, c.tau)
+    tr = []
+    for d in range(draws):
+        if no_torque:
+            break
+        tau, sigma = add_noise(c.tau, snr_db=snr_db, rng=rng)
+        e = ContactEstimator(model, noise_std=sigma).estimate(q, tau)
+        if e is None:
+            tr.append(SweepTrial(i, deg, d, math.nan, math.nan, False, "none", False))
+            continue
+        tr.append(SweepTrial(
+            i, deg, d, location_error_mm(e.surface_point, c.surface_point),
+            angle_deg(e.force, c.force), e.ambiguous, e.ambiguity, explains(e, c)))
+    kinds = Counter(x.ambiguity for x in tr if x.ambiguous)
+    cell = SweepCell(
+        point=i, s=s, arc=float(arc), link=c.body, direction_deg=deg, no_torque=no_torque,
+        median_error_mm=quantile((x.location_error_mm for x in tr), 0.5),
+        median_angle_deg=quantile((x.angle_error for x in tr), 0.5),
+        ambiguous_pct=share(x.ambiguous for x in tr) if tr else math.nan,
+        kind=kinds.most_common(1)[0][0] if kinds else "",
+        structural=clean.ambiguity if clean is not None else "",
+    )
+    return cell, tr
 
 
 def _cell_text(c: SweepCell) -> str:
@@ -217,6 +225,29 @@ def _cell_text(c: SweepCell) -> str:
 def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, command, seed,
             t_start):
     by = {(c.point, c.direction_deg): c for c in cells}
+    tail = {seg.body for seg in model.segments[3:]}  # links 4.. of a 7-link arm
+    tail_name = f"{model.segments[3].body}-{model.segments[-1].body}" if len(
+        model.segments) > 3 else "all"
+    dir_table, dir_rows = _direction_table(cells, trials, by, tail, tail_name, snr_db)
+    headlines = _headlines(model, cells, trials, by, tail, tail_name, dir_rows, snr_db)
+    settings = (
+        f"Robot `{path.name}` at q = {tuple(float(x) for x in q)} rad (fixed); a radial "
+        f"{FORCE:g} N force every {1e3 * spacing:g} mm of arc from base to flange "
+        f"({len(arcs)} points), from phi = {', '.join(f'{d:g}' for d in DIRECTIONS_DEG)} deg "
+        f"(about each link's axis, geom frame); torques from MuJoCo (`StaticSim`); white "
+        f"noise at {snr_db:g} dB, {draws} seeded draws per point and direction; "
+        "`ContactEstimator(robot, noise_std=sigma).estimate(q, tau)`."
+    )
+    body = _body(snr_db, draws, dir_table, _link_table(model, cells, trials, snr_db),
+                 _point_table(arcs, by))
+    return _write(
+        out, NAME, TITLE, command=command, seed=seed, wall_time=time.perf_counter() - t_start,
+        settings=settings, body=body, headlines=headlines,
+    )
+
+
+def _point_table(arcs, by) -> str:
+    """One row per contact point: its error per direction and why it is unobservable."""
     point_rows = []
     for i, arc in enumerate(arcs):
         row_cells = [by[(i, d)] for d in DIRECTIONS_DEG]
@@ -231,9 +262,11 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
         + ["unobservable"],
         point_rows,
     )
-    tail = {seg.body for seg in model.segments[3:]}  # links 4.. of a 7-link arm
-    tail_name = f"{model.segments[3].body}-{model.segments[-1].body}" if len(
-        model.segments) > 3 else "all"
+    return point_table
+
+
+def _direction_table(cells, trials, by, tail, tail_name, snr_db) -> tuple[str, list]:
+    """Per force direction (the table and its rows)."""
     dir_rows = []
     for d in DIRECTIONS_DEG:
         cs = [c for c in cells if c.direction_deg == d]
@@ -255,6 +288,11 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
          f"median angle error {tail_name} [deg]", "truth explained [%]"],
         dir_rows,
     )
+    return dir_table, dir_rows
+
+
+def _link_table(model, cells, trials, snr_db) -> str:
+    """Per link."""
     link_rows = []
     for seg in model.segments:
         cs = [c for c in cells if c.link == seg.body]
@@ -280,9 +318,13 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
          "truth explained [%]"],
         link_rows,
     )
+    return link_table
+
+
+def _headlines(model, cells, trials, by, tail, tail_name, dir_rows, snr_db) -> tuple:
     tr_tail = [t for t in trials if by[(t.point, t.direction_deg)].link in tail]
     head = [c for c in cells if c.link not in tail]
-    headlines = (
+    return (
         f"{tail_name}: median location error "
         f"{fmt(quantile((t.location_error_mm for t in tr_tail), 0.5))} mm, p90 "
         f"{fmt(quantile((t.location_error_mm for t in tr_tail), 0.9))} mm, force direction "
@@ -298,15 +340,10 @@ def _report(out, model, path, q, arcs, cells, trials, snr_db, draws, spacing, co
         f"Truth among the estimator's explanations in "
         f"{fmt(share(t.explained for t in trials))} % of all {len(trials)} estimates.",
     )
-    settings = (
-        f"Robot `{path.name}` at q = {tuple(float(x) for x in q)} rad (fixed); a radial "
-        f"{FORCE:g} N force every {1e3 * spacing:g} mm of arc from base to flange "
-        f"({len(arcs)} points), from phi = {', '.join(f'{d:g}' for d in DIRECTIONS_DEG)} deg "
-        f"(about each link's axis, geom frame); torques from MuJoCo (`StaticSim`); white "
-        f"noise at {snr_db:g} dB, {draws} seeded draws per point and direction; "
-        "`ContactEstimator(robot, noise_std=sigma).estimate(q, tau)`."
-    )
-    body = f"""
+
+
+def _body(snr_db, draws, dir_table, link_table, point_table) -> str:
+    return f"""
 ## Error along the arm, per direction (like the paper's Figs. 13-14)
 
 Median location error over the draws (distance between the estimated and the true surface
@@ -342,10 +379,6 @@ best point falls just outside the flat stretch (the per-link table counts both).
 
 {point_table}
 """
-    return _write(
-        out, NAME, TITLE, command=command, seed=seed, wall_time=time.perf_counter() - t_start,
-        settings=settings, body=body, headlines=headlines,
-    )
 
 
 def _plot_errors(path, model, cells) -> None:
