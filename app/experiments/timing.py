@@ -221,27 +221,7 @@ def run_timing(
         raise ExperimentError(f"timing: expected a spatial robot, got {path.name}, a planar one")
     sim = StaticSim(path)
     rng = np.random.default_rng(seed)
-    segs = _tail_segments(model)
-    L = model.total_length
-    s_lo = model.s_bounds[segs[0]]
-    s_hi = 1.0 - (n_steps * STEP_ARC + 0.01) / L
-    if s_hi <= s_lo:
-        raise ExperimentError(f"steps: {n_steps} steps of {STEP_ARC} m do not fit on the links")
-    # Tracks: q fixed, the contact slides along the backbone and turns.
-    plans = []
-    for _ in range(n_tracks):
-        q = 0.5 * (model.lower + model.upper) + 0.4 * (model.upper - model.lower) * rng.uniform(
-            -1, 1, model.nq)
-        plans.append((q, rng.uniform(s_lo, s_hi), rng.uniform(-math.pi, math.pi)))
-    truth = []
-    for q, s0, phi0 in plans:
-        track = []
-        for i in range(n_steps):
-            s = s0 + i * STEP_ARC / L
-            k, t = model.locate(s)
-            track.append(radial_contact(sim, model, q, int(k), float(t), phi0 + i * STEP_PHI,
-                                      FORCE))
-        truth.append(track)
+    plans, truth = _tracks(sim, model, rng, n_tracks, n_steps)
     sigmas = [float(np.sqrt(np.mean(tr[0].tau ** 2))) / 10 ** (snr_db / 20) for tr in truth]
     noisy = [[add_noise(c.tau, sigma=sg, rng=rng)[0] for c in tr]
              for tr, sg in zip(truth, sigmas, strict=True)]
@@ -256,23 +236,9 @@ def run_timing(
     clean: dict[str, list[StepResult]] = {}
     jobs = [(m, noise) for noise in (True, False) for m in methods]
     for m, noise in progress(jobs, len(jobs), "timing", show):
-        rows = []
-        for j, ((q, _, _), track) in enumerate(zip(plans, truth, strict=True)):
-            m.reset(sigmas[j] if noise else 0.0)
-            gc.disable()  # no collector pauses inside the timed calls
-            try:
-                for i, c in enumerate(track):
-                    tau = noisy[j][i] if noise else np.array(c.tau)
-                    surface, force, s, evals, dt, event = m.step(q, tau)
-                    rows.append(StepResult(
-                        m.name, j, i, int(evals), dt,
-                        location_error_mm(surface, c.surface_point) if surface is not None
-                        else math.nan,
-                        angle_deg(force, c.force) if force is not None else math.nan,
-                        abs(s - c.s), event))
-            finally:
-                gc.enable()
-        (results if noise else clean)[m.name] = rows
+        measured = noisy if noise else [[np.array(c.tau) for c in tr] for tr in truth]
+        levels = sigmas if noise else [0.0] * len(sigmas)
+        (results if noise else clean)[m.name] = _run_method(m, plans, truth, measured, levels)
 
     summaries = {True: _summarize(methods, results), False: _summarize(methods, clean)}
 
@@ -281,6 +247,52 @@ def run_timing(
     _plot_fig9(folder / "fig9_per_step.png", methods, clean)
     _plot_times(folder / "times.png", methods, results)
     return _report(out, path, summaries, n_tracks, n_steps, snr_db, command, seed, t_start)
+
+
+def _tracks(sim: StaticSim, model: RobotModel, rng, n_tracks: int, n_steps: int):
+    """Tracks at a fixed q each, the contact sliding along the backbone and turning:
+    (plans [(q, s0, phi0)], truths [[Truth]])."""
+    segs = _tail_segments(model)
+    L = model.total_length
+    s_lo = model.s_bounds[segs[0]]
+    s_hi = 1.0 - (n_steps * STEP_ARC + 0.01) / L
+    if s_hi <= s_lo:
+        raise ExperimentError(f"steps: {n_steps} steps of {STEP_ARC} m do not fit on the links")
+    plans = []
+    for _ in range(n_tracks):
+        q = 0.5 * (model.lower + model.upper) + 0.4 * (model.upper - model.lower) * rng.uniform(
+            -1, 1, model.nq)
+        plans.append((q, rng.uniform(s_lo, s_hi), rng.uniform(-math.pi, math.pi)))
+    truth = []
+    for q, s0, phi0 in plans:
+        track = []
+        for i in range(n_steps):
+            k, t = model.locate(s0 + i * STEP_ARC / L)
+            track.append(radial_contact(sim, model, q, int(k), float(t), phi0 + i * STEP_PHI,
+                                        FORCE))
+        truth.append(track)
+    return plans, truth
+
+
+def _run_method(m, plans, truth, measured, sigmas) -> list[StepResult]:
+    """One method over every track: ``measured[j][i]`` [N m] at step i of track j, told
+    the noise ``sigmas[j]`` [N m]."""
+    rows = []
+    for j, ((q, _, _), track) in enumerate(zip(plans, truth, strict=True)):
+        m.reset(sigmas[j])
+        gc.disable()  # no collector pauses inside the timed calls
+        try:
+            for i, c in enumerate(track):
+                surface, force, s, evals, dt, event = m.step(q, measured[j][i])
+                rows.append(StepResult(
+                    m.name, j, i, int(evals), dt,
+                    location_error_mm(surface, c.surface_point) if surface is not None
+                    else math.nan,
+                    angle_deg(force, c.force) if force is not None else math.nan,
+                    abs(s - c.s), event))
+        finally:
+            gc.enable()
+    return rows
 
 
 def _summarize(methods, results) -> list[MethodRow]:
