@@ -929,7 +929,44 @@ def _target_findings(rep: FrankaReport) -> list[str]:
 def write_report(rep: FrankaReport, out: Path, command: str) -> Path:
     """Writes report.md, touches.csv, summary.json and the PNGs into out; returns report.md."""
     out.mkdir(parents=True, exist_ok=True)
-    L = [
+    L = _intro(rep, command)
+    L += [
+        "## Shares",
+        "",
+        "\"best\": the true link is the best estimate's link. \"among\": it is among the "
+        "answer's links (\"candidate links\"). \"links/answer\": their mean count. "
+        "\"flagged\": ambiguous, or carrying any reason code (column \"reasons\"). Targets "
+        "(issue 10): links 4-7 among >= 95 % with at most 2 links per answer on average and "
+        "best >= 75 %; links 1-3 flagged or the true link named by the best estimate on 100 %.",
+        "",
+        *_table(SHARE_COLUMNS, [_share_cells(s) for s in rep.shares]),
+        "",
+        "## Confusion tables (true link vs best estimate's link)",
+        "",
+    ]
+    L += _confusion_section(rep)
+    L += ["![confusion](confusion.png)", "", "## Findings", "", *_findings(rep)]
+    L += _geometry_section(rep)
+    L += ["", "![residual angle](residual_angle.png)", "", "## Per-touch tables", ""]
+    for setting in NOISE_SETTINGS:
+        for agg in AGGREGATIONS:
+            sel = [r for r in rep.rows if r.setting == setting and r.aggregation == agg]
+            L += [f"### noise {setting}, {agg}", "",
+                  *_table(ROW_COLUMNS, [_row_cells(r) for r in sel]), ""]
+    text = "\n".join(L) + "\n"
+    path = out / "report.md"
+    path.write_text(text, encoding="utf-8")
+    _write_csv(rep, out / "touches.csv")
+    (out / "summary.json").write_text(
+        json.dumps({"name": "franka", "command": command, "shares": rep.shares}, indent=2)
+        + "\n", encoding="utf-8")
+    _plots(rep, out)
+    return path
+
+
+def _intro(rep: FrankaReport, command: str) -> list[str]:
+    """The heading, the data and what was run."""
+    return [
         "# Franka Panda: the estimator on 21 real touches",
         "",
         f"Made by: `{command}`",
@@ -984,19 +1021,12 @@ def write_report(rep: FrankaReport, out: Path, command: str) -> Path:
         "line through or parallel to the axis). \"agree\": share of the rows voting for the "
         "reported link (1 for the block mean).",
         "",
-        "## Shares",
-        "",
-        "\"best\": the true link is the best estimate's link. \"among\": it is among the "
-        "answer's links (\"candidate links\"). \"links/answer\": their mean count. "
-        "\"flagged\": ambiguous, or carrying any reason code (column \"reasons\"). Targets "
-        "(issue 10): links 4-7 among >= 95 % with at most 2 links per answer on average and "
-        "best >= 75 %; links 1-3 flagged or the true link named by the best estimate on 100 %.",
-        "",
-        *_table(SHARE_COLUMNS, [_share_cells(s) for s in rep.shares]),
-        "",
-        "## Confusion tables (true link vs best estimate's link)",
-        "",
     ]
+
+
+def _confusion_section(rep: FrankaReport) -> list[str]:
+    """Confusion tables per aggregation; settings whose matrices agree are shown once."""
+    L: list[str] = []
     for agg in AGGREGATIONS:
         # Settings whose matrices agree are shown once (the best does not use noise_std).
         groups: dict[bytes, list[str]] = {}
@@ -1006,7 +1036,12 @@ def write_report(rep: FrankaReport, out: Path, command: str) -> Path:
         for names in groups.values():
             sel = [r for r in rep.rows if r.setting == names[0] and r.aggregation == agg]
             L += [f"**{agg}; noise {', '.join(names)}**", "", *_confusion_lines(sel), ""]
-    L += ["![confusion](confusion.png)", "", "## Findings", "", *_findings(rep)]
+    return L
+
+
+def _geometry_section(rep: FrankaReport) -> list[str]:
+    """The coaxial cylinders and the backbone's link boundaries."""
+    L: list[str] = []
     L += ["Cylinders coaxial with a joint (a radial force on them makes no torque on it):", ""]
     L += _table(("body", "geom", "coaxial with joint(s)"),
                 [[b, g, ", ".join(f"J{j}" for j in c)] for b, g, c in rep.coaxial if c])
@@ -1015,21 +1050,7 @@ def write_report(rep: FrankaReport, out: Path, command: str) -> Path:
     L += _table(("last cylinder of link k", "first cylinder of link k+1", "gap [mm]",
                  "shared axis"),
                 [[a, b, f"{1e3 * g:.3f}", f"J{j}" if j else "-"] for a, b, g, j in rep.boundaries])
-    L += ["", "![residual angle](residual_angle.png)", "", "## Per-touch tables", ""]
-    for setting in NOISE_SETTINGS:
-        for agg in AGGREGATIONS:
-            sel = [r for r in rep.rows if r.setting == setting and r.aggregation == agg]
-            L += [f"### noise {setting}, {agg}", "",
-                  *_table(ROW_COLUMNS, [_row_cells(r) for r in sel]), ""]
-    text = "\n".join(L) + "\n"
-    path = out / "report.md"
-    path.write_text(text, encoding="utf-8")
-    _write_csv(rep, out / "touches.csv")
-    (out / "summary.json").write_text(
-        json.dumps({"name": "franka", "command": command, "shares": rep.shares}, indent=2)
-        + "\n", encoding="utf-8")
-    _plots(rep, out)
-    return path
+    return L
 
 
 def _write_csv(rep: FrankaReport, path: Path) -> None:
