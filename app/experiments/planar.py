@@ -19,17 +19,17 @@ import numpy as np
 
 from app.robots import resolve_robot
 from app.sim import StaticSim, add_noise
+from app.truth import Truth, radial_contact
 from estimator import ContactEstimator, RobotModel
 
 from . import plots
 from .common import (
     ExperimentError,
-    TrueContact,
     check_count,
     check_snr_db,
     explains,
     fmt,
-    make_contact,
+    location_error_mm,
     md_table,
     progress,
     quantile,
@@ -68,8 +68,9 @@ class PlanarTrial:
     """Noise draw."""
     s_est: float
     """Estimated s (nan when there was no estimate)."""
-    location_error: float
-    """[m] |estimated axis point - true axis point| (nan when there was no estimate)."""
+    location_error_mm: float
+    """[mm] Between the estimated and the true surface points (``app.metrics``; nan when
+    there was no estimate)."""
     amplitude_error: float
     """[%] 100 |f_est - f| / f."""
     wrong_side: bool
@@ -134,7 +135,7 @@ def _estimate_all(model, contacts, snr_db, draws, rng, bar):
             trials.append(
                 PlanarTrial(
                     pose=p, link=c.body, fraction=frac, s_true=c.s, draw=d, s_est=e.s,
-                    location_error=float(np.linalg.norm(e.point - c.axis_point)),
+                    location_error_mm=location_error_mm(e.surface_point, c.surface_point),
                     amplitude_error=100.0 * abs(e.amplitude - FORCE) / FORCE,
                     wrong_side=bool(e.force @ c.force < 0),
                     ambiguous=e.ambiguous, ambiguity=e.ambiguity,
@@ -183,9 +184,40 @@ def run_planar(
     draws = check_count("draws", draws if draws is not None else (3 if quick else DRAWS))
     if fractions is None:
         fractions = (0.1, 0.5, 0.9) if quick else FRACTIONS
+    fractions = _check_fractions(fractions)
+    path, model = _planar_model(robot)
+    n_poses = 1 if quick else len(POSES)
+    rng = np.random.default_rng(seed)
+    show = (not quick) if show_progress is None else show_progress
+    # Ground truth first: an off-robot point fails here, before any estimate.
+    contacts = _contacts(StaticSim(path), model, n_poses, fractions)
+    bar = progress(contacts, len(contacts), f"planar {snr_db:g} dB", show)
+    trials, shown, noisy0 = _estimate_all(model, contacts, snr_db, draws, rng, bar)
+    sensitivity = _sensitivity(model, contacts, trials, snr_db, draws, rng, show)
+    rows = _link_rows(model, trials)
+    folder = Path(out) / NAME
+    folder.mkdir(parents=True, exist_ok=True)
+    _plot_arm(folder / "fig3_forces.png", model, n_poses, contacts, shown)
+    profiled = _plot_profiles(folder / "fig4_profiles.png", model, contacts, shown, noisy0)
+    settings = _settings(path, model, n_poses, fractions, snr_db, draws)
+    return write_report(
+        out, NAME, TITLE, command=command, seed=seed,
+        wall_time=time.perf_counter() - t_start, settings=settings,
+        body=_body(rows, sensitivity, profiled, draws),
+        headlines=_headlines(model, trials, rows, sensitivity, snr_db),
+    )
+
+
+def _check_fractions(fractions) -> tuple[float, ...]:
+    """The contact positions as finite floats, or ExperimentError."""
     fractions = tuple(float(f) for f in fractions)
     if not fractions or not all(math.isfinite(f) for f in fractions):
         raise ExperimentError(f"fractions: expected finite numbers, got {fractions!r}")
+    return fractions
+
+
+def _planar_model(robot) -> tuple[Path, RobotModel]:
+    """The robot's MJCF and model, or ExperimentError for a spatial robot."""
     path = resolve_robot(robot)
     model = RobotModel.from_mjcf(path)
     if not model.is_planar:
@@ -193,25 +225,25 @@ def run_planar(
             f"planar: expected a planar robot (all joint axes parallel), got {path.name}, "
             "a spatial one; use the sweep experiment for spatial robots"
         )
-    sim = StaticSim(path)
-    n_poses = 1 if quick else len(POSES)
-    rng = np.random.default_rng(seed)
-    show = (not quick) if show_progress is None else show_progress
+    return path, model
 
-    # Ground truth first: an off-robot point fails here, before any estimate.
-    contacts: list[tuple[int, int, float, TrueContact]] = []
+
+def _contacts(sim: StaticSim, model: RobotModel, n_poses: int, fractions):
+    """(pose, segment, fraction, Truth) of every contact, sides alternating."""
+    contacts: list[tuple[int, int, float, Truth]] = []
     for p in range(n_poses):
         q = _pose(model, p)
         for k, seg in enumerate(model.segments):
             for i, frac in enumerate(fractions):
                 phi = 0.0 if (k + i) % 2 == 0 else math.pi  # alternate sides
                 contacts.append(
-                    (p, k, frac, make_contact(sim, model, q, k, frac * seg.length, phi, FORCE))
+                    (p, k, frac, radial_contact(sim, model, q, k, frac * seg.length, phi, FORCE))
                 )
+    return contacts
 
-    bar = progress(contacts, len(contacts), f"planar {snr_db:g} dB", show)
-    trials, shown, noisy0 = _estimate_all(model, contacts, snr_db, draws, rng, bar)
-    # The same contacts at lower noise: how much of the error is the measurement's.
+
+def _sensitivity(model, contacts, trials, snr_db, draws, rng, show) -> list[list[str]]:
+    """The same contacts at lower noise: how much of the error is the measurement's."""
     sensitivity = []
     for level in dict.fromkeys((snr_db, *EXTRA_SNR_DB)):
         tr = trials if level == snr_db else _estimate_all(
@@ -219,12 +251,16 @@ def run_planar(
             progress(contacts, len(contacts), f"planar {level:g} dB", show))[0]
         obs = [t for t in tr if t.link != model.segments[0].body]
         sensitivity.append([
-            fmt(level), fmt(1e3 * quantile((t.location_error for t in obs), 0.5)),
-            fmt(1e3 * quantile((t.location_error for t in obs), 0.9)),
+            fmt(level), fmt(quantile((t.location_error_mm for t in obs), 0.5)),
+            fmt(quantile((t.location_error_mm for t in obs), 0.9)),
             fmt(quantile((t.amplitude_error for t in obs), 0.5)),
             fmt(share(t.ambiguous for t in obs)), fmt(share(t.covered for t in obs)),
         ])
+    return sensitivity
 
+
+def _link_rows(model: RobotModel, trials) -> list[LinkRow]:
+    """The errors of every link's trials."""
     rows = []
     for seg in model.segments:
         tr = [t for t in trials if t.link == seg.body]
@@ -234,8 +270,8 @@ def run_planar(
                 link=seg.body,
                 contacts=len({(t.pose, t.fraction) for t in tr}),
                 trials=len(tr),
-                median_error_mm=1e3 * quantile((t.location_error for t in tr), 0.5),
-                p90_error_mm=1e3 * quantile((t.location_error for t in tr), 0.9),
+                median_error_mm=quantile((t.location_error_mm for t in tr), 0.5),
+                p90_error_mm=quantile((t.location_error_mm for t in tr), 0.9),
                 median_amplitude_error_pct=quantile((t.amplitude_error for t in tr), 0.5),
                 wrong_side_pct=share(t.wrong_side for t in tr),
                 ambiguous_pct=share(t.ambiguous for t in tr),
@@ -243,12 +279,41 @@ def run_planar(
                 covered_pct=share(t.covered for t in tr),
             )
         )
+    return rows
 
-    folder = Path(out) / NAME
-    folder.mkdir(parents=True, exist_ok=True)
-    _plot_arm(folder / "fig3_forces.png", model, n_poses, contacts, shown)
-    profiled = _plot_profiles(folder / "fig4_profiles.png", model, contacts, shown, noisy0)
 
+def _headlines(model, trials, rows, sensitivity, snr_db) -> tuple[str, ...]:
+    obs_trials = [t for t in trials if t.link != model.segments[0].body]
+    first = rows[0]
+    return (
+        f"Links 2-{len(rows)}: median location error "
+        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.5))} mm, p90 "
+        f"{fmt(quantile((t.location_error_mm for t in obs_trials), 0.9))} mm at {snr_db:g} dB "
+        f"({len(obs_trials)} estimates).",
+        f"Median amplitude error on links 2-{len(rows)}: "
+        f"{fmt(quantile((t.amplitude_error for t in obs_trials), 0.5))} %; force on the wrong "
+        f"side in {fmt(share(t.wrong_side for t in obs_trials))} % of them.",
+        f"{first.link} (only joint 1 responds): flagged ambiguous in {fmt(first.ambiguous_pct)} % "
+        f"of its estimates ({first.kinds}).",
+        f"The estimator's explanations (interval, valleys, candidates) held the truth in "
+        f"{fmt(share(t.covered for t in obs_trials))} % of the estimates on links "
+        f"2-{len(rows)}; at {EXTRA_SNR_DB[-1]:g} dB the median error is {sensitivity[-1][1]} mm.",
+    )
+
+
+def _settings(path: Path, model: RobotModel, n_poses: int, fractions, snr_db, draws) -> str:
+    return (
+        f"Robot `{path.name}`; {n_poses} pose(s) "
+        f"{', '.join(str(tuple(float(x) for x in _pose(model, p))) for p in range(n_poses))} "
+        f"rad; {len(fractions)} contacts per link at fractions {fractions} of each cylinder; "
+        f"{FORCE:g} N in-plane normal forces, sides alternating; torques from MuJoCo "
+        f"(`StaticSim`, `mj_applyFT`); white noise at {snr_db:g} dB "
+        f"(sigma = rms(tau)/10^(dB/20)), {draws} seeded draws per contact; "
+        "`ContactEstimator(robot, noise_std=sigma).estimate(q, tau)` (profile search)."
+    )
+
+
+def _body(rows, sensitivity, profiled, draws) -> str:
     table = md_table(
         ["link", "contacts", "estimates", "median error [mm]", "p90 error [mm]",
          "median amplitude error [%]", "wrong side [%]", "ambiguous [%]",
@@ -266,37 +331,13 @@ def run_planar(
         ["contact", "true s", "estimated s", "location error [mm]", "ambiguity", "valleys (s)"],
         profiled,
     )
-    obs_trials = [t for t in trials if t.link != model.segments[0].body]
-    first = rows[0]
-    headlines = (
-        f"Links 2-{len(rows)}: median location error "
-        f"{fmt(1e3 * quantile((t.location_error for t in obs_trials), 0.5))} mm, p90 "
-        f"{fmt(1e3 * quantile((t.location_error for t in obs_trials), 0.9))} mm at {snr_db:g} dB "
-        f"({len(obs_trials)} estimates).",
-        f"Median amplitude error on links 2-{len(rows)}: "
-        f"{fmt(quantile((t.amplitude_error for t in obs_trials), 0.5))} %; force on the wrong "
-        f"side in {fmt(share(t.wrong_side for t in obs_trials))} % of them.",
-        f"{first.link} (only joint 1 responds): flagged ambiguous in {fmt(first.ambiguous_pct)} % "
-        f"of its estimates ({first.kinds}).",
-        f"The estimator's explanations (interval, valleys, candidates) held the truth in "
-        f"{fmt(share(t.covered for t in obs_trials))} % of the estimates on links "
-        f"2-{len(rows)}; at {EXTRA_SNR_DB[-1]:g} dB the median error is {sensitivity[-1][1]} mm.",
-    )
-    settings = (
-        f"Robot `{path.name}`; {n_poses} pose(s) "
-        f"{', '.join(str(tuple(float(x) for x in _pose(model, p))) for p in range(n_poses))} "
-        f"rad; {len(fractions)} contacts per link at fractions {fractions} of each cylinder; "
-        f"{FORCE:g} N in-plane normal forces, sides alternating; torques from MuJoCo "
-        f"(`StaticSim`, `mj_applyFT`); white noise at {snr_db:g} dB "
-        f"(sigma = rms(tau)/10^(dB/20)), {draws} seeded draws per contact; "
-        "`ContactEstimator(robot, noise_std=sigma).estimate(q, tau)` (profile search)."
-    )
-    body = f"""
+    return f"""
 ## Errors per link
 
-Location error: distance between the estimated and the true point on the link's axis
-(the backbone). Amplitude error: |f_est - f| / f. "Ambiguous": the estimator says another
-explanation 2 cm or more away fits within the noise; "valley" means a flat stretch of the
+Location error: distance between the estimated and the true surface points (where the
+force enters the link; `app.metrics.location_error_mm`, the app's definition). Amplitude
+error: |f_est - f| / f. "Ambiguous": the estimator says another explanation 2 cm or more
+away fits within the noise; "valley" means a flat stretch of the
 objective (too few joints respond), "rival" a separate minimum, "uncertain" a basin wider
 than 2 cm at this noise. "Truth explained": the truth is among the explanations the
 estimator reports: its s lies in the estimate's `interval` (the stretch of s around the
@@ -342,11 +383,6 @@ estimate; grey band: its interval (what fits within the noise); orange band: a v
 
 ![profiles](fig4_profiles.png)
 """
-    return write_report(
-        out, NAME, TITLE, command=command, seed=seed,
-        wall_time=time.perf_counter() - t_start, settings=settings, body=body,
-        headlines=headlines,
-    )
 
 
 def _arrow(ax, basis, head_world, force, color, dashed=False) -> None:
@@ -419,7 +455,7 @@ def _plot_profiles(path, model, contacts, shown, noisy0):
                 ax.axvspan(lo, hi, color=plots.EST_COLOR, alpha=0.2)
             ax.plot(e.s, max(e.cost, 1e-12), "o", color=plots.EST_COLOR, ms=5)
             rows.append([label, fmt(c.s, 3), fmt(e.s, 3),
-                         fmt(1e3 * float(np.linalg.norm(e.point - c.axis_point))),
+                         fmt(location_error_mm(e.surface_point, c.surface_point)),
                          e.ambiguity or "none",
                          ", ".join(f"{lo:.3f}-{hi:.3f}" for lo, hi in e.valleys) or "none"])
         ax.set_ylabel("1 - cos")
