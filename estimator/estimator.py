@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -31,6 +32,13 @@ _EMPTY_SAMPLES.setflags(write=False)
 
 def _frozen(a) -> np.ndarray:
     a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _owned(values: list[float]) -> np.ndarray:
+    """A read-only float array of a list of Python floats (a fresh array: no copy)."""
+    a = np.array(values)
     a.setflags(write=False)
     return a
 
@@ -439,7 +447,7 @@ class ContactEstimator:
     def _check(self, q, tau_ext):
         q = self.robot.check_q(q)
         tau_ext = check_vector("tau_ext", tau_ext, self.robot.nv)
-        if np.max(np.abs(tau_ext)) > MAX_TORQUE:
+        if np.abs(tau_ext).max() > MAX_TORQUE:
             raise EstimatorError(
                 f"tau_ext: expected joint torques of magnitude <= {MAX_TORQUE:g} N m, "
                 f"got {np.max(np.abs(tau_ext)):.3g} N m"
@@ -457,7 +465,8 @@ class ContactEstimator:
         return q, tau_ext
 
     def _measure(self, q: np.ndarray, tau_ext: np.ndarray) -> Measurement:
-        return measure(self.robot.backbone(q), tau_ext, self.robot.lengths)
+        """The measurement of a checked (q, tau_ext) (see _check)."""
+        return measure(self.robot.backbone_checked(q), tau_ext, self.robot.lengths)
 
     def _tolerances(self, tau_norm: float) -> tuple[float, float]:
         return ambiguity.rival_tolerance(
@@ -564,16 +573,26 @@ class ContactEstimator:
 
     def _explain(self, meas: Measurement, p: search.Point):
         """(phi wrapped, point, surface point, force) of a Point, world frame."""
-        R = meas.state.R_world_segment[p.segment]
-        c, s = np.cos(p.phi), np.sin(p.phi)
-        u = c * R[:, 0] + s * R[:, 1]
-        point = meas.state.origin[p.segment] + p.t * R[:, 2]
-        surface = point - self.robot.radii[p.segment] * u
-        force = p.amplitude * u
+        k = p.segment
+        R = meas.state.R_world_segment[k]
         if p.tangential != (0.0, 0.0):  # the cone model's friction part
+            c, s = np.cos(p.phi), np.sin(p.phi)
+            u = c * R[:, 0] + s * R[:, 1]
+            point = meas.state.origin[k] + p.t * R[:, 2]
+            surface = point - self.robot.radii[k] * u
             f_z, f_c = p.tangential
-            force = force + f_z * R[:, 2] + f_c * np.cross(R[:, 2], u)
-        return float(np.arctan2(s, c)), _frozen(point), _frozen(surface), _frozen(force)
+            force = p.amplitude * u + f_z * R[:, 2] + f_c * np.cross(R[:, 2], u)
+            return float(np.arctan2(s, c)), _frozen(point), _frozen(surface), _frozen(force)
+        # Three-vectors in scalar arithmetic: the same products and sums as numpy's, per
+        # component, at a fraction of the calls.
+        c, s = math.cos(p.phi), math.sin(p.phi)
+        t, r, f = p.t, float(self.robot.radii[k]), p.amplitude
+        u = [c * x + s * y for x, y, _ in R.tolist()]
+        point = [o + t * z for o, (_, _, z) in zip(meas.state.origin[k].tolist(), R.tolist(),
+                                                   strict=True)]
+        surface = [a - r * b for a, b in zip(point, u, strict=True)]
+        force = [f * b for b in u]
+        return (float(np.arctan2(s, c)), _owned(point), _owned(surface), _owned(force))
 
     def _candidate(self, meas: Measurement, p: search.Point, kind: str) -> Candidate:
         phi, point, surface, force = self._explain(meas, p)

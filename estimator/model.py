@@ -184,6 +184,7 @@ class RobotModel:
         self.upper = np.array(model.upperPositionLimit, dtype=float)  # [rad] (nq,)
         self.plane_normal = self._find_plane_normal()
         self.is_planar = self.plane_normal is not None
+        self._T_joint_frame = self._force_frames()
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -281,30 +282,43 @@ class RobotModel:
         n = W[:, 0] / np.linalg.norm(W[:, 0])
         if np.any(np.linalg.norm(np.cross(W.T, n), axis=1) > _PARALLEL_TOL):
             return None
-        _, R = self._frames(q0, None)
+        _, R = self._frames(q0, self._T_joint_seg)
         if np.any(np.abs(R[:, :, 2] @ n) > 1e-9):  # a segment leaves the plane
             return None
         return n
+
+    def _force_frames(self) -> np.ndarray:
+        """(nseg, 4, 4) Each segment's force reference frame in its joint's frame: the geom
+        frame, or on a planar arm (x, y, z) = (n x z, n, z) with n the plane normal.
+
+        Every joint turns about an axis parallel to n, so n has the same coordinates
+        R_world_joint^T n in a joint's frame at every q: the planar frame is fixed to the
+        joint as the geom's is (read at the neutral q, where _find_plane_normal left the
+        kinematics)."""
+        if self.plane_normal is None:
+            return self._T_joint_seg
+        T = self._T_joint_seg.copy()
+        R_world_joint = np.array([self.data.oMi[j].rotation for j in self._joint_list])
+        for k, i in enumerate(self._seg_joint_index):
+            n = R_world_joint[i].T @ self.plane_normal
+            z = T[k, :3, 2]
+            T[k, :3, :3] = np.stack([np.cross(n, z), n, z], axis=1)
+        return T
 
     # ------------------------------------------------------------------ kinematics
     def check_q(self, q) -> np.ndarray:
         """Return q as a finite (nq,) array or raise EstimatorError."""
         return check_vector("q", q, self.nq)
 
-    def _frames(self, q: np.ndarray, plane_normal: np.ndarray | None):
-        """Segment origins (nseg, 3) and frames (nseg, 3, 3), world; fills data.J."""
+    def _frames(self, q: np.ndarray, T_joint_frame: np.ndarray):
+        """Segment origins (nseg, 3) and frames (nseg, 3, 3) (T_joint_frame's, in the joint's
+        frame: the geom's or the planar one), world; fills data.J."""
         data = self.data
         pin.computeJointJacobians(self.model, data, q)
-        T_world_joint = np.array([data.oMi[j].homogeneous for j in self._joint_list])
-        T_world_joint = T_world_joint[self._seg_joint_index]
-        T = T_world_joint @ self._T_joint_seg  # (nseg, 4, 4) world <- segment start
-        R = T[:, :3, :3]
-        if plane_normal is not None:
-            # Planar arm: x is the in-plane normal of the segment, y the plane normal.
-            z = R[:, :, 2]
-            n = np.broadcast_to(plane_normal, z.shape)
-            R = np.stack([np.cross(n, z), n, z], axis=2)
-        return T[:, :3, 3], R
+        oMi = data.oMi
+        T_world_joint = np.array([oMi[j].homogeneous for j in self._joint_list])
+        T = T_world_joint[self._seg_joint_index] @ T_joint_frame  # (nseg, 4, 4) world <- start
+        return T[:, :3, 3], T[:, :3, :3]
 
     def _jacobian(self) -> np.ndarray:
         """(6, nv) data.J as a 2-D array (eigenpy hands a one-joint robot's 6 x 1 as (6,))."""
@@ -317,18 +331,24 @@ class RobotModel:
         point o is ``V + W x o`` column-wise; ``a_x = x^T (V - [o]_x W)``, ``b_x = x^T W``
         (likewise for y), masked to the joints that move the segment's body.
         """
-        q = self.check_q(q)
-        o, R = self._frames(q, self.plane_normal)
+        return self.backbone_checked(self.check_q(q))
+
+    def backbone_checked(self, q: np.ndarray) -> BackboneState:
+        """:meth:`backbone` of a q that is already a finite float (nq,) array of its own
+        (check_q's answer), kept as the state's ``q``."""
+        o, R = self._frames(q, self._T_joint_frame)
         J = self._jacobian()
         V, W = J[:3], J[3:]  # (3, nv) each
+        x0, x1, x2 = o[:, 0], o[:, 1], o[:, 2]
         S = np.zeros((len(o), 3, 3))  # [o]_x: S @ w = o x w
-        S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -o[:, 2], o[:, 1], -o[:, 0]
-        S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = o[:, 2], -o[:, 1], o[:, 0]
+        S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -x2, x1, -x0
+        S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = x2, -x1, x0
         Rxy = R[:, :, :2].transpose(0, 2, 1)  # (nseg, 2, 3): x and y as rows
         # Rows a_x, a_y: x^T (V + W x o) = x^T (V - [o]_x W); rows b_x, b_y: x^T W.
-        E = np.concatenate([Rxy @ (V - S @ W), Rxy @ W], axis=1) * self._support_mask[:, None, :]
+        E = np.concatenate([Rxy @ (V - S @ W), Rxy @ W], axis=1)
+        E *= self._support_mask[:, None, :]
         return BackboneState(
-            q=q, origin=o, R_world_segment=R, E=E, V_world=np.array(V), W_world=np.array(W),
+            q=q, origin=o, R_world_segment=R, E=E, V_world=V.copy(), W_world=W.copy(),
             support=self._support_mask,
         )
 

@@ -24,6 +24,7 @@ this q, the candidate explains nothing and gets the worst cost, 1.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ RANK_TOL = 1e-10
 # max(G11, G22) < NOTHING_TOL * scale: the candidate makes no torque at all.
 NOTHING_TOL = 1e-10
 WORST_COST = 1.0
+_TINY = float(np.finfo(float).tiny)
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -80,7 +82,7 @@ _H_TO_COEFFS, _E_TO_COEFFS = _coefficient_maps()
 
 def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> Measurement:
     """Precompute H, e, the polynomial coefficients and the scale. tau_ext must be nonzero."""
-    tau_norm = float(np.linalg.norm(tau_ext))
+    tau_norm = math.sqrt(float(tau_ext @ tau_ext))  # np.linalg.norm's own sum, for one vector
     m = tau_ext / tau_norm
     E = state.E
     H = E @ E.transpose(0, 2, 1)
@@ -88,9 +90,10 @@ def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> M
     coeffs = (H.reshape(-1, 16) @ _H_TO_COEFFS + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
     # max(Gaa, Gbb) is largest at a segment end (each is a convex quadratic in t).
     L = lengths
-    g0 = coeffs[:, 0, 2] + coeffs[:, 0, 4]
-    gL = g0 + L * (coeffs[:, 1, 2] + coeffs[:, 1, 4]) + L * L * (coeffs[:, 2, 2] + coeffs[:, 2, 4])
-    scale = float(max(g0.max(), gL.max(), np.finfo(float).tiny))
+    g = coeffs[:, :, 2] + coeffs[:, :, 4]  # (nseg, 3) powers of t of Gaa + Gbb
+    g0 = g[:, 0]
+    gL = g0 + L * g[:, 1] + L * L * g[:, 2]
+    scale = max(float(np.maximum(g0, gL).max()), _TINY)
     return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
 
 
