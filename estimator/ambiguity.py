@@ -19,6 +19,7 @@ Two kinds of ambiguity (method.md, "What can and cannot be located"):
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,11 +100,14 @@ def analyze(
     distance: float,
     max_candidates: int,
     refine: bool = True,
+    nearest=None,
 ) -> AmbiguityResult:
     """Find rival minima and flat valleys on the sampled profile around the best point.
 
     ``refine``: polish the grid minima the search left that may reach the tolerance (the
-    normal model's profile only: the polish evaluates that profile)."""
+    normal model's profile only: the polish evaluates that profile). ``nearest``: the
+    samples of ``prof`` nearest [best, *polished] (nearest_samples), where the caller has
+    them (with ``refine=False``)."""
     state = meas.state
     z = state.R_world_segment[:, :, 2]
     P = state.origin[prof.segment] + prof.t[:, None] * z[prof.segment]  # [m] (K, 3)
@@ -131,9 +135,13 @@ def analyze(
     if refine:
         limit = best.cost + tol_rival
         polished = [*polished, *_unpolished_minima(robot, prof, [best, *polished], limit)]
-    i_best, *near = _nearest(prof, [best, *polished]).tolist()
+        nearest = None
+    if nearest is None:
+        nearest = _nearest(prof, [best, *polished])
+    i_best, *near = nearest.tolist()
     for p, i in zip([best, *polished], [i_best, *near], strict=True):
-        cost[i] = min(cost[i], p.cost)
+        if p.cost < cost[i]:
+            cost[i] = p.cost
     level = min(best.cost, float(cost[i_best]))
 
     cands: list[tuple[Point, str]] = []
@@ -143,10 +151,10 @@ def analyze(
     def as_point(i: int) -> Point:
         return prof.point(robot, i)
 
-    dist = np.linalg.norm(P - best_xyz, axis=1)  # [m] (K,) from the best point
-
     def far(i: int) -> bool:
         return bool(dist[i] >= distance)
+
+    dist = np.linalg.norm(P - best_xyz, axis=1)  # [m] (K,) from the best point
 
     # 1. The best's own basin at the noise level: where the contact can be.
     ok = prof.valid & (cost <= level + tol_rival)
@@ -154,6 +162,11 @@ def analyze(
     ok_runs = runs(ok)
     b0, b1 = next((r for r in ok_runs if r[0] <= i_best <= r[1]), (i_best, i_best))
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
+    if float(dist.max()) < 0.49 * distance:
+        # Every sample is within half the distance of the best (with a margin for rounding):
+        # no run reaches a far sample (no rival, no interval end) and no flat stretch spans
+        # the distance (no valley). The usual unambiguous answer, without the steps below.
+        return AmbiguityResult((), (), interval, "", "", ())
 
     # 2. Flat valleys inside the basin: stretches where the profile stays within tol_flat
     # of its own minimum on that segment (noise may tilt the basin so that the best lies
@@ -232,30 +245,55 @@ def coaxial_boundary(robot: RobotModel, meas: Measurement, best: Point, distance
     (link k or k + 1). Returns (parent body, child body, 1-based joint) when the best point
     is within ``distance`` of such a boundary.
     """
+    coaxial = _coaxial_joints(robot, meas.state)
     state = meas.state
-    z = state.R_world_segment[:, :, 2]
-    best_xyz = state.origin[best.segment] + best.t * z[best.segment]
     segs = robot.segments
     for a in (best.segment - 1, best.segment):
+        j = coaxial.get(a)
+        if j is None:
+            continue
         b = a + 1
-        if a < 0 or b >= len(segs) or segs[a].body == segs[b].body:
-            continue
-        # Far from both ends at the boundary (the usual case): scalar arithmetic, the same
-        # sums in the same order as the norm below.
-        ea = (state.origin[a] + robot.lengths[a] * z[a] - best_xyz).tolist()
-        eb = (state.origin[b] - best_xyz).tolist()
+        # Scalar arithmetic on 3-vectors: the point's distance to the two boundary ends.
+        o, z = state.origin, state.R_world_segment[:, :, 2]
+        best_xyz = [p + best.t * d for p, d in zip(o[best.segment].tolist(),
+                                                   z[best.segment].tolist(), strict=True)]
+        end_a = [p + robot.lengths[a] * d for p, d in zip(o[a].tolist(), z[a].tolist(),
+                                                          strict=True)]
+        ea = [p - x for p, x in zip(end_a, best_xyz, strict=True)]
+        eb = [p - x for p, x in zip(o[b].tolist(), best_xyz, strict=True)]
         if min(math.sqrt(ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]),
-               math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2])) >= distance:
-            continue
-        ends = np.array([state.origin[a], state.origin[a] + robot.lengths[a] * z[a],
-                         state.origin[b], state.origin[b] + robot.lengths[b] * z[b]])
-        if np.min(np.linalg.norm(ends[1:3] - best_xyz, axis=1)) >= distance:
-            continue
-        j = int(np.flatnonzero(state.support[b])[-1])  # the child's own joint (0-based)
-        v = state.V_world[:, j] + np.cross(state.W_world[:, j], ends)  # [m/rad] (4, 3)
-        if np.max(np.linalg.norm(v, axis=1)) <= ON_AXIS:
+               math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2])) < distance:
             return segs[a].body, segs[b].body, j + 1
     return None
+
+
+_COAXIAL: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _coaxial_joints(robot: RobotModel, state) -> dict[int, int]:
+    """{a: j}: the boundaries between segment a and a + 1 (two bodies) where all four ends
+    of the two cylinders lie on the axis of joint j (0-based), the child's own joint.
+
+    Whether a point fixed to the parent or to the child lies on the axis of the joint
+    between them does not depend on q (the axis is fixed in both bodies), so it is read once
+    per robot, from the first state seen."""
+    found = _COAXIAL.get(robot)
+    if found is None:
+        found = {}
+        z = state.R_world_segment[:, :, 2]
+        segs = robot.segments
+        for a in range(len(segs) - 1):
+            b = a + 1
+            if segs[a].body == segs[b].body:
+                continue
+            ends = np.array([state.origin[a], state.origin[a] + robot.lengths[a] * z[a],
+                             state.origin[b], state.origin[b] + robot.lengths[b] * z[b]])
+            j = int(np.flatnonzero(state.support[b])[-1])  # the child's own joint (0-based)
+            v = state.V_world[:, j] + np.cross(state.W_world[:, j], ends)  # [m/rad] (4, 3)
+            if np.max(np.linalg.norm(v, axis=1)) <= ON_AXIS:
+                found[a] = j
+        _COAXIAL[robot] = found
+    return found
 
 
 def _select(robot: RobotModel, cands: list[tuple[Point, str]], n: int):
@@ -352,6 +390,23 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
                 best_i = int(same[np.argmin(np.abs(t_all[same] - t) + 1e-12 * ~valid[same])])
         out.append(best_i)
     return np.array(out, dtype=np.intp)
+
+
+def nearest_on_near(near: ProfileGrid, src: np.ndarray, best_idx: int, keep_idx: np.ndarray,
+                    points: list[Point]) -> np.ndarray:
+    """nearest_samples(near, points) for a reduced profile (search.near_profile_with_source's
+    ``near`` and ``src``) from the points' nearest samples of the whole profile (best_idx for
+    points[0], keep_idx for the rest): a point's nearest sample is kept in ``near`` (its
+    nearest among fewer samples), the real sample after any breaker that copies its place.
+    A sample the reduction left out (the best's, where near_profile chose another) is looked
+    up on ``near`` itself."""
+    idx = np.concatenate(([best_idx], keep_idx)).astype(np.intp)
+    pos = np.searchsorted(src, idx, side="right") - 1
+    lost = (pos < 0) | (src[np.maximum(pos, 0)] != idx)
+    if lost.any():
+        redo = np.flatnonzero(lost)
+        pos[redo] = _nearest(near, [points[i] for i in redo.tolist()])
+    return pos
 
 
 def nearest_samples(prof: ProfileGrid, points: list[Point]) -> np.ndarray:

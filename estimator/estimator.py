@@ -508,6 +508,7 @@ class ContactEstimator:
         )
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
+        best_idx = int(keep_idx[0])
         if cm is None:  # sharp basins between the grid's samples, on the whole profile
             more = ambiguity.unpolished_minima(self.robot, prof, [best, *polished],
                                                best.cost + tol_rival, exclude_idx=keep_idx)
@@ -515,11 +516,13 @@ class ContactEstimator:
             polished = [*polished, *more]
         else:
             keep_idx = keep_idx[1:]
-        near = search.near_profile(prof, best, tol_rival + tol_flat, keep_idx=keep_idx)
+        near, src = search.near_profile_with_source(prof, best, tol_rival + tol_flat,
+                                                    keep_idx=keep_idx)
         amb = ambiguity.analyze(
             self.robot, meas, near, best, polished, tol_rival=tol_rival, tol_flat=tol_flat,
             distance=self.ambiguity_distance, max_candidates=self.max_candidates,
-            refine=False,
+            refine=False, nearest=ambiguity.nearest_on_near(near, src, best_idx, keep_idx,
+                                                            [best, *polished]),
         )
         tau = None
         if cm is not None:

@@ -20,6 +20,11 @@ from .errors import EstimatorError, ModelError, check_vector
 
 # Joint axes closer than this (sin of the angle between them) count as parallel.
 _PARALLEL_TOL = 1e-9
+# [o]_x flattened row-major: entries (0,1), (0,2), (1,2), (1,0), (2,0), (2,1) hold -o2, o1,
+# -o0, o2, -o1, o0.
+_SKEW_AT = np.array([1, 2, 5, 3, 6, 7])
+_SKEW_OF = np.array([2, 1, 0, 2, 1, 0])
+_SKEW_SIGN = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -339,10 +344,9 @@ class RobotModel:
         o, R = self._frames(q, self._T_joint_frame)
         J = self._jacobian()
         V, W = J[:3], J[3:]  # (3, nv) each
-        x0, x1, x2 = o[:, 0], o[:, 1], o[:, 2]
-        S = np.zeros((len(o), 3, 3))  # [o]_x: S @ w = o x w
-        S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -x2, x1, -x0
-        S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = x2, -x1, x0
+        S = np.zeros((len(o), 9))  # [o]_x: S @ w = o x w, one scatter of o's components
+        S[:, _SKEW_AT] = o[:, _SKEW_OF] * _SKEW_SIGN
+        S = S.reshape(-1, 3, 3)
         Rxy = R[:, :, :2].transpose(0, 2, 1)  # (nseg, 2, 3): x and y as rows
         # Rows a_x, a_y: x^T (V + W x o) = x^T (V - [o]_x W); rows b_x, b_y: x^T W.
         E = np.concatenate([Rxy @ (V - S @ W), Rxy @ W], axis=1)

@@ -126,7 +126,10 @@ def profile_on_grid(meas: Measurement, design: np.ndarray):
 def bracket_profile(meas: Measurement, k: np.ndarray, T: np.ndarray) -> np.ndarray:
     """profile_cost on rows of offsets, one segment per row: k (M,), T (M, Z) [m] -> (M, Z),
     the pieces as one batched product of each segment's coefficients with (1, t, t^2)."""
-    powers = np.stack([np.ones_like(T), T, T * T], axis=1)  # (M, 3, Z)
+    powers = np.empty((T.shape[0], 3, T.shape[1]))  # (M, 3, Z): 1, t, t^2
+    powers[:, 0] = 1.0
+    powers[:, 1] = T
+    np.multiply(T, T, out=powers[:, 2])
     P = meas.coeffs[k].transpose(0, 2, 1) @ powers  # (M, 5, Z)
     return _solve_pieces(meas, *P.transpose(1, 0, 2), want_w=False)[0]
 
@@ -149,6 +152,10 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     valid = gmax > NOTHING_TOL * meas.scale
     regular = det > RANK_TOL * gmax * gmax
     all_regular = bool(regular.all())
+    if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
+        cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
+        cost = 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
+        return np.where(valid, cost, WORST_COST), valid, None, None
     with np.errstate(divide="ignore", invalid="ignore"):
         if all_regular:
             cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det

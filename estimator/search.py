@@ -136,21 +136,25 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, 
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     T = lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS)[None]
     cost = bracket_profile(meas, k, T)
-    i = np.argmin(cost, axis=1).tolist()
+    rows = np.arange(len(k))
+    i = np.argmin(cost, axis=1)
+    j = np.minimum(np.maximum(i, 1), _ZOOM_POINTS - 2)
+    c0, c1, c2 = cost[rows, j - 1], cost[rows, j], cost[rows, j + 1]
+    h = T[:, 1] - T[:, 0]
+    denom = c0 - 2.0 * c1 + c2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(denom > 0, np.minimum(np.maximum(0.5 * h * (c0 - c2) / denom, -h), h),
+                         0.0)
+    t_par = np.minimum(np.maximum(T[rows, j] + shift, lo), hi)
     points, evals = [], T.size
-    # A few brackets: scalar arithmetic is cheaper than numpy calls on arrays of four.
-    for row, (kk, ib) in enumerate(zip(k.tolist(), i, strict=True)):
-        c, tr = cost[row], T[row]
-        j = min(max(ib, 1), _ZOOM_POINTS - 2)
-        c0, c1, c2 = float(c[j - 1]), float(c[j]), float(c[j + 1])
-        h = float(tr[1] - tr[0])
-        denom = c0 - 2.0 * c1 + c2
-        shift = min(max(0.5 * h * (c0 - c2) / denom, -h), h) if denom > 0 else 0.0
-        t_par = min(max(float(tr[j]) + shift, float(lo[row])), float(hi[row]))
-        best = _point_at(robot, meas, kk, t_par)
+    # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
+    # numpy calls on arrays of four).
+    for kk, tp, cb, tb in zip(k.tolist(), t_par.tolist(), cost[rows, i].tolist(),
+                              T[rows, i].tolist(), strict=True):
+        best = _point_at(robot, meas, kk, tp)
         evals += 1
-        if best.cost > float(c[ib]):  # the vertex is worse than the best sample: keep that
-            best = _point_at(robot, meas, kk, float(tr[ib]))
+        if best.cost > cb:  # the vertex is worse than the best sample: keep that
+            best = _point_at(robot, meas, kk, tb)
             evals += 1
         points.append(best)
     return points, evals
@@ -214,6 +218,13 @@ def near_profile(prof: ProfileGrid, best: Point, reach: float,
     same answer on this profile as on the whole one (tests/test_fast_paths.py checks it), at a
     fraction of the samples.
     """
+    return near_profile_with_source(prof, best, reach, keep_idx)[0]
+
+
+def near_profile_with_source(prof: ProfileGrid, best: Point, reach: float,
+                             keep_idx: np.ndarray | None = None):
+    """near_profile, and (K',) int: the index in ``prof`` each of its samples comes from (a
+    breaker: the sample after it), non-decreasing."""
     seg, t, cost = prof.segment, prof.t, prof.cost
     lo, hi = np.searchsorted(seg, best.segment, "left"), np.searchsorted(seg, best.segment, "right")
     i_best = int(lo + np.argmin(np.abs(t[lo:hi] - best.t)))
@@ -231,8 +242,9 @@ def near_profile(prof: ProfileGrid, best: Point, reach: float,
     src_i[brk] = idx[gap + 1]  # a breaker copies the next sample's place, invalid
     valid = prof.valid[src_i] & ~is_brk
     near_cost = np.where(is_brk, WORST_COST, cost[src_i])
-    return type(prof)(prof.meas, prof.s[src_i], seg[src_i], t[src_i], near_cost, valid,
+    near = type(prof)(prof.meas, prof.s[src_i], seg[src_i], t[src_i], near_cost, valid,
                       **_extra_fields(prof, src_i))
+    return near, src_i
 
 
 def _extra_fields(prof: ProfileGrid, src_i: np.ndarray) -> dict:
