@@ -171,15 +171,40 @@ def grid_minima(prof: ProfileGrid) -> np.ndarray:
     cached = prof.__dict__.get("_grid_minima")
     if cached is not None and cached[0] is prof.cost and cached[1] is prof.valid:
         return cached[2]
-    c, k = prof.cost, prof.segment
-    d = np.diff(c)
-    new_seg = np.diff(k) != 0  # (K-1,) a boundary between i and i+1
-    le_prev = np.concatenate(([True], (d <= 0) | new_seg))
-    lt_next = np.concatenate(((d > 0) | new_seg, [True]))
-    idx = np.flatnonzero(le_prev & lt_next & prof.valid)
+    c = prof.cost
+    d = c[1:] - c[:-1]  # np.diff
+    new_seg = _segment_starts(prof.segment)  # (K-1,) a boundary between i and i+1
+    minimum = np.empty(len(c), dtype=bool)  # <= the previous sample ...
+    minimum[0] = True
+    np.less_equal(d, 0, out=minimum[1:])
+    minimum[1:] |= new_seg
+    lt_next = np.empty(len(c), dtype=bool)  # ... and < the next one
+    lt_next[-1] = True
+    np.greater(d, 0, out=lt_next[:-1])
+    lt_next[:-1] |= new_seg
+    minimum &= lt_next
+    minimum &= prof.valid
+    idx = np.flatnonzero(minimum)
     idx.setflags(write=False)
     prof.__dict__["_grid_minima"] = (prof.cost, prof.valid, idx)
     return idx
+
+
+_STARTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _segment_starts(segment: np.ndarray) -> np.ndarray:
+    """(K-1,) bool: segment[i + 1] != segment[i], kept for the grids' own (read-only, never
+    changed) segment arrays, which every profile of a grid shares."""
+    hit = _STARTS.get(id(segment))
+    if hit is not None and hit[0] is segment:
+        return hit[1]
+    starts = segment[1:] != segment[:-1]
+    if not segment.flags.writeable:
+        if len(_STARTS) > 64:  # many grids come and go: start over
+            _STARTS.clear()
+        _STARTS[id(segment)] = (segment, starts)
+    return starts
 
 
 def profile_search(robot: RobotModel, meas: Measurement, grid, n_polish: int):
