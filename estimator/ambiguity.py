@@ -123,8 +123,8 @@ def analyze(
     def runs(mask: np.ndarray) -> list[tuple[int, int]]:
         """Maximal [i0, i1] stretches of connected samples where mask holds."""
         joint = mask[:-1] & mask[1:] & link  # i and i+1 in one run
-        starts = np.flatnonzero(mask & ~np.concatenate(([False], joint)))
-        ends = np.flatnonzero(mask & ~np.concatenate((joint, [False])))
+        starts = (mask & ~np.concatenate(([False], joint))).nonzero()[0]
+        ends = (mask & ~np.concatenate((joint, [False]))).nonzero()[0]
         return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
     # A basin narrower than the grid (noise-free, a sharp minimum) may have no sample within
@@ -202,10 +202,10 @@ def analyze(
     for i0, i1 in ok_runs:
         # A run that starts within ``distance`` of the best (across a gap the join test
         # does not bridge) can still reach far from it: its far part is the rival.
-        far_i = i0 + np.flatnonzero(dist[i0 : i1 + 1] >= distance)
+        far_i = i0 + (dist[i0 : i1 + 1] >= distance).nonzero()[0]
         if i0 == b0 or len(far_i) == 0:
             continue
-        i_min = int(far_i[np.argmin(cost[far_i])])
+        i_min = int(far_i[cost[far_i].argmin()])
         inside = [p for p, i in zip(polished, near, strict=True)
                   if i0 <= i <= i1 and dist[i] >= distance]
         p = min(inside, key=lambda p: p.cost) if inside else as_point(i_min)

@@ -46,11 +46,9 @@ def check_vector(name: str, x, size: int, error: type[Exception] = EstimatorErro
     for a float.
     """
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (size,):
-        # The hot path (a float64 vector of the right shape): a copy, and one reduction to
-        # see that every value is finite (a sum of squares is finite only if each term is;
-        # an overflow of a finite vector takes the full check below).
+        # The hot path (a float64 vector of the right shape): a copy, checked finite.
         arr = x.copy()
-        if math.isfinite(float(arr @ arr)):
+        if np.isfinite(arr).all():
             return arr
     what = f"real numbers (a float or integer array) of shape ({size},)"
     if isinstance(x, np.ma.MaskedArray):

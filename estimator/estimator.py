@@ -192,9 +192,8 @@ def _fit_pvalue(resid: float, noise_std: float, dof: int) -> float:
     ratio beyond float range is a certain rejection (0), not an overflow."""
     if not (noise_std > 0 and dof > 0):
         return float("nan")
-    with np.errstate(over="ignore"):
-        x = float(np.square(np.float64(resid) / noise_std))
-    return ambiguity.chi2_sf(x, dof)
+    ratio = float(resid) / noise_std  # Python floats overflow to inf, silently
+    return ambiguity.chi2_sf(ratio * ratio, dof)
 
 
 def _options(options, kwargs: dict) -> EstimatorOptions:
@@ -499,10 +498,10 @@ class ContactEstimator:
         n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
         dof = self.robot.nv - n_fit
         cos = 1.0 - best.cost
-        resid = meas.tau_norm * np.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
+        resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
         fit_p = _fit_pvalue(resid, self.noise_std, dof)
         if self.noise_from_residual and dof > 0:
-            noise = max(noise, resid / np.sqrt(dof))
+            noise = max(noise, resid / math.sqrt(dof))
         tol_rival, tol_flat = ambiguity.rival_tolerance(
             meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
         )

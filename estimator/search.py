@@ -137,7 +137,7 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, 
     T = lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS)[None]
     cost = bracket_profile(meas, k, T)
     rows = np.arange(len(k))
-    i = np.argmin(cost, axis=1)
+    i = cost.argmin(axis=1)
     j = np.minimum(np.maximum(i, 1), _ZOOM_POINTS - 2)
     c0, c1, c2 = cost[rows, j - 1], cost[rows, j], cost[rows, j + 1]
     h = T[:, 1] - T[:, 0]
@@ -184,7 +184,7 @@ def grid_minima(prof: ProfileGrid) -> np.ndarray:
     lt_next[:-1] |= new_seg
     minimum &= lt_next
     minimum &= prof.valid
-    idx = np.flatnonzero(minimum)
+    idx = minimum.nonzero()[0]
     idx.setflags(write=False)
     prof.__dict__["_grid_minima"] = (prof.cost, prof.valid, idx)
     return idx
@@ -217,7 +217,7 @@ def profile_search(robot: RobotModel, meas: Measurement, grid, n_polish: int):
     idx = grid_minima(prof)
     if len(idx) == 0:
         return None, [], prof, evals
-    idx = idx[np.argsort(prof.cost[idx])[:n_polish]]
+    idx = idx[prof.cost[idx].argsort()[:n_polish]]
     k = prof.segment[idx]
     n = len(prof.s)
     lo_i = np.maximum(idx - 1, 0)
@@ -251,14 +251,14 @@ def near_profile_with_source(prof: ProfileGrid, best: Point, reach: float,
     """near_profile, and (K',) int: the index in ``prof`` each of its samples comes from (a
     breaker: the sample after it), non-decreasing."""
     seg, t, cost = prof.segment, prof.t, prof.cost
-    lo, hi = np.searchsorted(seg, best.segment, "left"), np.searchsorted(seg, best.segment, "right")
-    i_best = int(lo + np.argmin(np.abs(t[lo:hi] - best.t)))
+    lo, hi = seg.searchsorted(best.segment, "left"), seg.searchsorted(best.segment, "right")
+    i_best = int(lo + np.abs(t[lo:hi] - best.t).argmin())
     keep = prof.valid & (cost <= min(best.cost, float(cost[i_best])) + reach)
     keep[i_best] = True
     if keep_idx is not None:  # the nearest samples of polished minima (they lend their cost)
         keep[np.asarray(keep_idx, dtype=int)] = True
-    idx = np.flatnonzero(keep)
-    gap = np.flatnonzero(np.diff(idx) > 1)  # a breaker goes after idx[gap]
+    idx = keep.nonzero()[0]
+    gap = ((idx[1:] - idx[:-1]) > 1).nonzero()[0]  # a breaker goes after idx[gap]
     brk = gap + 1 + np.arange(len(gap))  # where the breakers land
     is_brk = np.zeros(len(idx) + len(gap), dtype=bool)
     is_brk[brk] = True
@@ -299,7 +299,7 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     k, t = grid.segment[i0:i1], grid.t[i0:i1]
     cost = profile_on_grid(meas, grid.design[:, i0:i1])[0]
     n = len(cost)
-    i = int(np.argmin(cost))
+    i = int(cost.argmin())
     at_edge = (i == 0 and i0 > 0) or (i == n - 1 and i1 < len(s_all))
     # Parabola vertices through every three consecutive samples of one segment near the
     # best sample (two segments meet at a boundary sample: try both sides); the vertex with
