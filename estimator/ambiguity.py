@@ -314,7 +314,7 @@ _WINDOW = np.arange(-2, 3)[None, :]
 
 
 def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: float,
-                       exclude_idx=None):
+                       exclude_idx=None, floor: float | None = None):
     """The grid minima the search did not polish and whose basin may reach ``limit``,
     polished now (search.polish on the bracket of its neighbours).
 
@@ -322,13 +322,21 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     floor. Which basins may reach ``limit``: with r = sqrt(2 cost) (the relative residual,
     convex across a basin: sqrt(floor + a x^2)), the secant through two samples on one
     side, extended across the bracket, lies below r there; a basin is polished where that
-    bound falls to sqrt(2 limit). Returns the polished Points.
+    bound falls to sqrt(2 limit). With ``floor`` (the best's cost), a minimum whose sample
+    is within the limit is polished too where its bound falls below sqrt(2 floor): a basin
+    deeper than the best between two samples. Returns the polished Points.
     """
     seg, t, cost = prof.segment, prof.t, prof.cost
     n = len(seg)
     idx = grid_minima(prof)
-    # A minimum whose own sample is within the limit is seen by the grid already.
-    idx = idx[cost[idx] > limit]
+    threshold = math.sqrt(2.0 * limit)
+    if floor is None:
+        # A minimum whose own sample is within the limit is seen by the grid already.
+        idx = idx[cost[idx] > limit]
+    else:
+        # ... but its basin may still fall below the best between its samples: polished
+        # where the bound falls below sqrt(2 floor).
+        threshold = np.where(cost[idx] > limit, threshold, math.sqrt(2.0 * max(floor, 0.0)))
     if len(idx) == 0:
         return []
     # The +-2 neighbours of each minimum (clipped at the grid's ends), gathered once.
@@ -347,7 +355,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     last = extend(0, 1, 2)  # a segment's last sample: bracket [t[i-1], t[i]]
     first = extend(4, 3, 2)
     bound = np.where(has_lo & has_hi, inner, np.where(has_lo, last, first))
-    keep = ~(bound > math.sqrt(2.0 * limit))  # nan (no bound) polishes
+    keep = ~(bound > threshold)  # nan (no bound) polishes
     if not keep.any():  # no basin reaches the limit: no nearest lookups
         return []
     # The minima the search polished already (the nearest samples of ``exclude``).
@@ -415,12 +423,14 @@ def nearest_samples(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
 
 
 def unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: float,
-                      exclude_idx=None):
+                      exclude_idx=None, floor: float | None = None):
     """The grid minima of ``prof`` the search did not polish whose basin may reach ``limit``,
     polished (what ``analyze(refine=True)`` adds; run it on the whole profile before
     ``search.near_profile`` and pass ``refine=False``). ``exclude_idx``: the nearest samples
-    of ``exclude`` (``nearest_samples(prof, exclude)``) where the caller has them."""
-    return _unpolished_minima(robot, prof, exclude, limit, exclude_idx)
+    of ``exclude`` (``nearest_samples(prof, exclude)``) where the caller has them.
+    ``floor``: the best's cost; the minima within the limit whose basin may fall below it
+    are polished too (one of them may be the global minimum)."""
+    return _unpolished_minima(robot, prof, exclude, limit, exclude_idx, floor)
 
 
 def _bodies(robot: RobotModel, segs: np.ndarray) -> str:

@@ -494,26 +494,29 @@ class ContactEstimator:
             best = best_d
         if best is None:  # no sample of the backbone makes any torque
             return None
-        noise = self.noise_std
-        n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
-        dof = self.robot.nv - n_fit
-        cos = 1.0 - best.cost
-        resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
-        fit_p = _fit_pvalue(resid, self.noise_std, dof)
-        if self.noise_from_residual and dof > 0:
-            noise = max(noise, resid / math.sqrt(dof))
-        tol_rival, tol_flat = ambiguity.rival_tolerance(
-            meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
-        )
+        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, best, cm)
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
-        best_idx = int(keep_idx[0])
         if cm is None:  # sharp basins between the grid's samples, on the whole profile
-            more = ambiguity.unpolished_minima(self.robot, prof, [best, *polished],
-                                               best.cost + tol_rival, exclude_idx=keep_idx)
+            while True:
+                more = ambiguity.unpolished_minima(
+                    self.robot, prof, [best, *polished], best.cost + tol_rival,
+                    exclude_idx=keep_idx, floor=best.cost if method == "profile" else None)
+                deeper = min(more, key=lambda p: p.cost, default=best)
+                if deeper.cost >= best.cost:
+                    break
+                # A basin narrower than the grid beat the polished best: it is the best
+                # (the old one a polished minimum), and the tolerances follow its cost.
+                polished = sorted([best, *polished, *(p for p in more if p is not deeper)],
+                                  key=lambda p: p.cost)
+                best = deeper
+                dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, best, cm)
+                keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
+            best_idx = int(keep_idx[0])
             keep_idx = np.concatenate((keep_idx[1:], ambiguity.nearest_samples(prof, more)))
             polished = [*polished, *more]
         else:
+            best_idx = int(keep_idx[0])
             keep_idx = keep_idx[1:]
         near, src = search.near_profile_with_source(prof, best, tol_rival + tol_flat,
                                                     keep_idx=keep_idx)
@@ -532,6 +535,22 @@ class ContactEstimator:
         reasons = self._global_reasons(meas, best, amb, fit_p, dof)
         return self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau,
                           reasons)
+
+    def _fit(self, meas: Measurement, best: search.Point, cm):
+        """(dof, fit p-value, noise [N m], tol_rival, tol_flat) of the best point: the fit
+        test and the ambiguity tolerances (the residual-implied noise included)."""
+        noise = self.noise_std
+        n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
+        dof = self.robot.nv - n_fit
+        cos = 1.0 - best.cost
+        resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
+        fit_p = _fit_pvalue(resid, self.noise_std, dof)
+        if self.noise_from_residual and dof > 0:
+            noise = max(noise, resid / math.sqrt(dof))
+        tol_rival, tol_flat = ambiguity.rival_tolerance(
+            meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
+        )
+        return dof, fit_p, noise, tol_rival, tol_flat
 
     def _global_reasons(self, meas, best, amb, fit_p: float, dof: int) -> list[Reason]:
         """The ambiguity kinds found, the coaxial boundary and the fit test, as Reasons."""

@@ -81,6 +81,21 @@ def test_every_global_minimum_is_found_against_a_dense_scan(case):
             assert e.cost <= float(np.min(dense.profile(q, tau_in).cost)) + 1e-9
 
 
+@pytest.mark.parametrize("name", ["lwr7", "panda"])
+def test_a_basin_deeper_than_the_best_between_two_samples_is_found(name):
+    """At 20 dB a sharp basin between two grid samples, beside a grid minimum that is within
+    the noise tolerance already (so it was not polished as a rival), can be deeper than every
+    polished minimum: estimate() still reaches the dense scan's minimum. Seed 74 holds such a
+    contact on each arm (b9d2407 missed both; seeds 73-75, 240 contacts, find no other)."""
+    robot = RobotModel.from_mjcf(ROBOTS[name])
+    dense = ContactEstimator(robot, grid_spacing=1e-4)
+    rng = np.random.default_rng(174)
+    for q, tau in _contacts(ROBOTS[name], 40, seed=74):
+        tau_in, sigma = snr_noise(tau, 20.0, rng)
+        e = ContactEstimator(robot, noise_std=sigma).estimate(q, tau_in)
+        assert e.cost <= float(np.min(dense.profile(q, tau_in).cost)) + 1e-9
+
+
 def test_rank_one_closed_form_matches_a_brute_force_over_phi():
     """The single-direction form (a planar arm: G has rank one everywhere) equals the best
     of 20000 phi (grid error 1.2e-8) and its phi attains the cost."""
