@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -58,6 +59,11 @@ class Measurement:
     """(nseg, 3, 5) Polynomial coefficients (powers 1, t, t^2) of va, vb, Gaa, Gab, Gbb."""
     scale: float
     """Largest max(G11, G22) over the backbone: the reference for 'explains nothing'."""
+
+    @cached_property
+    def coeff_lists(self) -> list:
+        """``coeffs`` as nested lists of Python floats (the scalar hot paths index them)."""
+        return self.coeffs.tolist()
 
 
 def _coefficient_maps() -> tuple[np.ndarray, np.ndarray]:

@@ -332,7 +332,7 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
     """One profile point with its phi and amplitude in scalar arithmetic (the tracking step's
     and the candidates' hot path): the same closed forms as objective.best_over_phi."""
-    c0, c1, c2 = meas.coeffs[k].tolist()
+    c0, c1, c2 = meas.coeff_lists[k]
     va, vb, Gaa, Gab, Gbb = (a + t * (b + t * c) for a, b, c in zip(c0, c1, c2, strict=True))
     gmax = max(Gaa, Gbb)
     det = Gaa * Gbb - Gab * Gab
