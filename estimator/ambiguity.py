@@ -311,6 +311,9 @@ def _select(robot: RobotModel, cands: list[tuple[Point, str]], n: int):
 
 
 _WINDOW = np.arange(-2, 3)[None, :]
+# A basin's bound this far (relative) below sqrt(2 * the best's cost) may hold a deeper
+# minimum: far above rounding, far below any cost difference that matters (2e-9 of the cost).
+_BELOW = 1e-9
 
 
 def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: float,
@@ -335,8 +338,10 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         idx = idx[cost[idx] > limit]
     else:
         # ... but its basin may still fall below the best between its samples: polished
-        # where the bound falls below sqrt(2 floor).
-        threshold = np.where(cost[idx] > limit, threshold, math.sqrt(2.0 * max(floor, 0.0)))
+        # where the bound falls below sqrt(2 floor), by more than rounding (a plateau at the
+        # best's level, flat to rounding, has nothing deeper to show).
+        deeper = math.sqrt(2.0 * max(floor, 0.0)) * (1.0 - _BELOW)
+        threshold = np.where(cost[idx] > limit, threshold, deeper)
     if len(idx) == 0:
         return []
     # The +-2 neighbours of each minimum (clipped at the grid's ends), gathered once.
