@@ -45,6 +45,11 @@ def check_vector(name: str, x, size: int, error: type[Exception] = EstimatorErro
     complex, string, bytes, datetime, object and masked arrays, and Python integers too large
     for a float.
     """
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (size,):
+        # The hot path (a float64 vector of the right shape): a copy, checked finite.
+        arr = x.copy()
+        if np.isfinite(arr).all():
+            return arr
     what = f"real numbers (a float or integer array) of shape ({size},)"
     if isinstance(x, np.ma.MaskedArray):
         raise error(f"{name}: expected {what}, got a masked array (its mask would be ignored)")

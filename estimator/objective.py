@@ -24,7 +24,9 @@ this q, the candidate explains nothing and gets the worst cost, 1.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -35,6 +37,7 @@ RANK_TOL = 1e-10
 # max(G11, G22) < NOTHING_TOL * scale: the candidate makes no torque at all.
 NOTHING_TOL = 1e-10
 WORST_COST = 1.0
+_TINY = float(np.finfo(float).tiny)
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -56,6 +59,11 @@ class Measurement:
     """(nseg, 3, 5) Polynomial coefficients (powers 1, t, t^2) of va, vb, Gaa, Gab, Gbb."""
     scale: float
     """Largest max(G11, G22) over the backbone: the reference for 'explains nothing'."""
+
+    @cached_property
+    def coeff_lists(self) -> list:
+        """``coeffs`` as nested lists of Python floats (the scalar hot paths index them)."""
+        return self.coeffs.tolist()
 
 
 def _coefficient_maps() -> tuple[np.ndarray, np.ndarray]:
@@ -80,7 +88,7 @@ _H_TO_COEFFS, _E_TO_COEFFS = _coefficient_maps()
 
 def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> Measurement:
     """Precompute H, e, the polynomial coefficients and the scale. tau_ext must be nonzero."""
-    tau_norm = float(np.linalg.norm(tau_ext))
+    tau_norm = math.sqrt(float(tau_ext @ tau_ext))  # np.linalg.norm's own sum, for one vector
     m = tau_ext / tau_norm
     E = state.E
     H = E @ E.transpose(0, 2, 1)
@@ -88,9 +96,10 @@ def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> M
     coeffs = (H.reshape(-1, 16) @ _H_TO_COEFFS + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
     # max(Gaa, Gbb) is largest at a segment end (each is a convex quadratic in t).
     L = lengths
-    g0 = coeffs[:, 0, 2] + coeffs[:, 0, 4]
-    gL = g0 + L * (coeffs[:, 1, 2] + coeffs[:, 1, 4]) + L * L * (coeffs[:, 2, 2] + coeffs[:, 2, 4])
-    scale = float(max(g0.max(), gL.max(), np.finfo(float).tiny))
+    g = coeffs[:, :, 2] + coeffs[:, :, 4]  # (nseg, 3) powers of t of Gaa + Gbb
+    g0 = g[:, 0]
+    gL = g0 + L * g[:, 1] + L * L * g[:, 2]
+    scale = max(float(np.maximum(g0, gL).max()), _TINY)
     return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
 
 
@@ -123,7 +132,10 @@ def profile_on_grid(meas: Measurement, design: np.ndarray):
 def bracket_profile(meas: Measurement, k: np.ndarray, T: np.ndarray) -> np.ndarray:
     """profile_cost on rows of offsets, one segment per row: k (M,), T (M, Z) [m] -> (M, Z),
     the pieces as one batched product of each segment's coefficients with (1, t, t^2)."""
-    powers = np.stack([np.ones_like(T), T, T * T], axis=1)  # (M, 3, Z)
+    powers = np.empty((T.shape[0], 3, T.shape[1]))  # (M, 3, Z): 1, t, t^2
+    powers[:, 0] = 1.0
+    powers[:, 1] = T
+    np.multiply(T, T, out=powers[:, 2])
     P = meas.coeffs[k].transpose(0, 2, 1) @ powers  # (M, 5, Z)
     return _solve_pieces(meas, *P.transpose(1, 0, 2), want_w=False)[0]
 
@@ -146,6 +158,10 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     valid = gmax > NOTHING_TOL * meas.scale
     regular = det > RANK_TOL * gmax * gmax
     all_regular = bool(regular.all())
+    if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
+        cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
+        cost = 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
+        return np.where(valid, cost, WORST_COST), valid, None, None
     with np.errstate(divide="ignore", invalid="ignore"):
         if all_regular:
             cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det

@@ -136,21 +136,25 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, 
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     T = lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS)[None]
     cost = bracket_profile(meas, k, T)
-    i = np.argmin(cost, axis=1).tolist()
+    rows = np.arange(len(k))
+    i = cost.argmin(axis=1)
+    j = np.minimum(np.maximum(i, 1), _ZOOM_POINTS - 2)
+    c0, c1, c2 = cost[rows, j - 1], cost[rows, j], cost[rows, j + 1]
+    h = T[:, 1] - T[:, 0]
+    denom = c0 - 2.0 * c1 + c2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(denom > 0, np.minimum(np.maximum(0.5 * h * (c0 - c2) / denom, -h), h),
+                         0.0)
+    t_par = np.minimum(np.maximum(T[rows, j] + shift, lo), hi)
     points, evals = [], T.size
-    # A few brackets: scalar arithmetic is cheaper than numpy calls on arrays of four.
-    for row, (kk, ib) in enumerate(zip(k.tolist(), i, strict=True)):
-        c, tr = cost[row], T[row]
-        j = min(max(ib, 1), _ZOOM_POINTS - 2)
-        c0, c1, c2 = float(c[j - 1]), float(c[j]), float(c[j + 1])
-        h = float(tr[1] - tr[0])
-        denom = c0 - 2.0 * c1 + c2
-        shift = min(max(0.5 * h * (c0 - c2) / denom, -h), h) if denom > 0 else 0.0
-        t_par = min(max(float(tr[j]) + shift, float(lo[row])), float(hi[row]))
-        best = _point_at(robot, meas, kk, t_par)
+    # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
+    # numpy calls on arrays of four).
+    for kk, tp, cb, tb in zip(k.tolist(), t_par.tolist(), cost[rows, i].tolist(),
+                              T[rows, i].tolist(), strict=True):
+        best = _point_at(robot, meas, kk, tp)
         evals += 1
-        if best.cost > float(c[ib]):  # the vertex is worse than the best sample: keep that
-            best = _point_at(robot, meas, kk, float(tr[ib]))
+        if best.cost > cb:  # the vertex is worse than the best sample: keep that
+            best = _point_at(robot, meas, kk, tb)
             evals += 1
         points.append(best)
     return points, evals
@@ -167,15 +171,40 @@ def grid_minima(prof: ProfileGrid) -> np.ndarray:
     cached = prof.__dict__.get("_grid_minima")
     if cached is not None and cached[0] is prof.cost and cached[1] is prof.valid:
         return cached[2]
-    c, k = prof.cost, prof.segment
-    d = np.diff(c)
-    new_seg = np.diff(k) != 0  # (K-1,) a boundary between i and i+1
-    le_prev = np.concatenate(([True], (d <= 0) | new_seg))
-    lt_next = np.concatenate(((d > 0) | new_seg, [True]))
-    idx = np.flatnonzero(le_prev & lt_next & prof.valid)
+    c = prof.cost
+    d = c[1:] - c[:-1]  # np.diff
+    new_seg = _segment_starts(prof.segment)  # (K-1,) a boundary between i and i+1
+    minimum = np.empty(len(c), dtype=bool)  # <= the previous sample ...
+    minimum[0] = True
+    np.less_equal(d, 0, out=minimum[1:])
+    minimum[1:] |= new_seg
+    lt_next = np.empty(len(c), dtype=bool)  # ... and < the next one
+    lt_next[-1] = True
+    np.greater(d, 0, out=lt_next[:-1])
+    lt_next[:-1] |= new_seg
+    minimum &= lt_next
+    minimum &= prof.valid
+    idx = minimum.nonzero()[0]
     idx.setflags(write=False)
     prof.__dict__["_grid_minima"] = (prof.cost, prof.valid, idx)
     return idx
+
+
+_STARTS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _segment_starts(segment: np.ndarray) -> np.ndarray:
+    """(K-1,) bool: segment[i + 1] != segment[i], kept for the grids' own (read-only, never
+    changed) segment arrays, which every profile of a grid shares."""
+    hit = _STARTS.get(id(segment))
+    if hit is not None and hit[0] is segment:
+        return hit[1]
+    starts = segment[1:] != segment[:-1]
+    if not segment.flags.writeable:
+        if len(_STARTS) > 64:  # many grids come and go: start over
+            _STARTS.clear()
+        _STARTS[id(segment)] = (segment, starts)
+    return starts
 
 
 def profile_search(robot: RobotModel, meas: Measurement, grid, n_polish: int):
@@ -188,7 +217,7 @@ def profile_search(robot: RobotModel, meas: Measurement, grid, n_polish: int):
     idx = grid_minima(prof)
     if len(idx) == 0:
         return None, [], prof, evals
-    idx = idx[np.argsort(prof.cost[idx])[:n_polish]]
+    idx = idx[prof.cost[idx].argsort()[:n_polish]]
     k = prof.segment[idx]
     n = len(prof.s)
     lo_i = np.maximum(idx - 1, 0)
@@ -214,15 +243,22 @@ def near_profile(prof: ProfileGrid, best: Point, reach: float,
     same answer on this profile as on the whole one (tests/test_fast_paths.py checks it), at a
     fraction of the samples.
     """
+    return near_profile_with_source(prof, best, reach, keep_idx)[0]
+
+
+def near_profile_with_source(prof: ProfileGrid, best: Point, reach: float,
+                             keep_idx: np.ndarray | None = None):
+    """near_profile, and (K',) int: the index in ``prof`` each of its samples comes from (a
+    breaker: the sample after it), non-decreasing."""
     seg, t, cost = prof.segment, prof.t, prof.cost
-    lo, hi = np.searchsorted(seg, best.segment, "left"), np.searchsorted(seg, best.segment, "right")
-    i_best = int(lo + np.argmin(np.abs(t[lo:hi] - best.t)))
+    lo, hi = seg.searchsorted(best.segment, "left"), seg.searchsorted(best.segment, "right")
+    i_best = int(lo + np.abs(t[lo:hi] - best.t).argmin())
     keep = prof.valid & (cost <= min(best.cost, float(cost[i_best])) + reach)
     keep[i_best] = True
     if keep_idx is not None:  # the nearest samples of polished minima (they lend their cost)
         keep[np.asarray(keep_idx, dtype=int)] = True
-    idx = np.flatnonzero(keep)
-    gap = np.flatnonzero(np.diff(idx) > 1)  # a breaker goes after idx[gap]
+    idx = keep.nonzero()[0]
+    gap = ((idx[1:] - idx[:-1]) > 1).nonzero()[0]  # a breaker goes after idx[gap]
     brk = gap + 1 + np.arange(len(gap))  # where the breakers land
     is_brk = np.zeros(len(idx) + len(gap), dtype=bool)
     is_brk[brk] = True
@@ -231,8 +267,9 @@ def near_profile(prof: ProfileGrid, best: Point, reach: float,
     src_i[brk] = idx[gap + 1]  # a breaker copies the next sample's place, invalid
     valid = prof.valid[src_i] & ~is_brk
     near_cost = np.where(is_brk, WORST_COST, cost[src_i])
-    return type(prof)(prof.meas, prof.s[src_i], seg[src_i], t[src_i], near_cost, valid,
+    near = type(prof)(prof.meas, prof.s[src_i], seg[src_i], t[src_i], near_cost, valid,
                       **_extra_fields(prof, src_i))
+    return near, src_i
 
 
 def _extra_fields(prof: ProfileGrid, src_i: np.ndarray) -> dict:
@@ -262,7 +299,7 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     k, t = grid.segment[i0:i1], grid.t[i0:i1]
     cost = profile_on_grid(meas, grid.design[:, i0:i1])[0]
     n = len(cost)
-    i = int(np.argmin(cost))
+    i = int(cost.argmin())
     at_edge = (i == 0 and i0 > 0) or (i == n - 1 and i1 < len(s_all))
     # Parabola vertices through every three consecutive samples of one segment near the
     # best sample (two segments meet at a boundary sample: try both sides); the vertex with
@@ -295,7 +332,7 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
     """One profile point with its phi and amplitude in scalar arithmetic (the tracking step's
     and the candidates' hot path): the same closed forms as objective.best_over_phi."""
-    c0, c1, c2 = meas.coeffs[k].tolist()
+    c0, c1, c2 = meas.coeff_lists[k]
     va, vb, Gaa, Gab, Gbb = (a + t * (b + t * c) for a, b, c in zip(c0, c1, c2, strict=True))
     gmax = max(Gaa, Gbb)
     det = Gaa * Gbb - Gab * Gab
