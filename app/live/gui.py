@@ -16,12 +16,13 @@ import threading
 
 import numpy as np
 
-from app.live import heatmap
+from app.live import display
 from app.live.controls import (
     BUDGET,
     DRAG_KEY,
     DROPDOWN,
     FORCE_MODEL,
+    FRAME,
     JOINT_KEY,
     LANDSCAPE,
     LOOP,
@@ -31,6 +32,7 @@ from app.live.controls import (
     OPACITY,
     PHI,
     PLAY,
+    PROJECTOR,
     RANDOM,
     RANDOM_POSE,
     RESET,
@@ -49,7 +51,6 @@ from app.live.controls import (
 from app.live.modes import IGNORABLE, ignores
 from app.live.presenter import VIEW_ONLY_LINE
 from app.live.session import (
-    LANDSCAPE_SIZE,
     READOUT_HINTS,
     READOUT_LABELS,
     Session,
@@ -67,8 +68,10 @@ MODE_LABELS = {
     "replay": "Franka replay",
 }
 """The Mode dropdown's text of each session mode."""
-TRUE_HEX = "#141414"  # the true force's near-black (app.live.scene.TRUE_RGB)
-ESTIMATE_HEX = "#ff8200"  # the estimate's orange, as lit in the 3D view and the heat map
+FIGURE_WIDTH = 440  # [px] the docked landscape panel (the figure scales to it)
+PANEL_WIDTH = 320  # [px] the control panel, docked right (viser's "medium" width)
+ERROR_COLOURS = (display.PALETTE["blue"], display.PALETTE["purple"], display.PALETTE["green"])
+"""Location, direction, amplitude error lines (Okabe-Ito; none is the estimate's orange)."""
 
 
 class Inputs:
@@ -130,41 +133,81 @@ def _joint_range(j) -> tuple[float, float, float, str]:
     return lo, hi, 0.001, "m"
 
 
-def _spike(s_grid: np.ndarray, s_marks) -> np.ndarray:
-    """Marker lines for the profile plot, on its fixed (0, 1) scale "m": 1 at the grid
-    points nearest ``s_marks``, -1 (below the plot, clipped away) elsewhere. (uPlot draws
-    no gaps for NaN here: a NaN empties the whole plot.)"""
-    out = np.full_like(s_grid, -1.0)
-    for s in s_marks:
-        out[int(np.argmin(np.abs(s_grid - s)))] = 1.0
+def _who(presenter: bool, shared: bool) -> str:
+    if presenter:
+        return "everyone connected sees the same arm; the presenter moves it"
+    if shared:
+        return "everyone connected sees and moves the same arm"
+    return "this browser has its own arm"
+
+
+_LEGEND = (
+    "Black arrow: true force; orange: estimate; pink: rival explanations; cyan line: "
+    "where along the arm the contact could be (flat valleys, the noise interval)."
+)
+
+
+def _intro(mode: str, robot: str, who: str) -> str:
+    """The Overview's first lines: what this mode shows and what the person can do."""
+    if mode == "replay":
+        what = (
+            f"**{robot}, Franka replay**: recorded touches on a real Panda. Pick a touch in "
+            "*Replay* (hotkeys N / B); the touched link is highlighted, only the link is "
+            "known (no true point or force). Orange arrow: the estimate."
+        )
+    elif mode == "moving":
+        what = (
+            f"**{robot}, moving arm**: the arm follows a trajectory into a post; the "
+            "estimator tracks the contact live (*Moving arm*: play / stop, hotkey P). "
+            + _LEGEND
+        )
+    else:
+        what = (
+            f"**{robot}**: drag the gizmo on the arm (it snaps onto the surface), or use "
+            "*Contact* (hotkey R: random contact). " + _LEGEND
+        )
+    return f"{what} Session: {who}."
+
+
+def _link_spans(robot) -> list[tuple[str, float, float]]:
+    """(body name, s_lo, s_hi) of each body along the backbone (a body's segments merged):
+    the one name the figure uses for a link."""
+    out: list[tuple[str, float, float]] = []
+    b = robot.s_bounds
+    for k, seg in enumerate(robot.segments):
+        if out and out[-1][0] == seg.body:
+            out[-1] = (seg.body, out[-1][1], float(b[k + 1]))
+        else:
+            out.append((seg.body, float(b[k]), float(b[k + 1])))
     return out
 
 
-def _banner(view: View, texts: dict[str, str]) -> str:
-    """One line of markdown saying what the estimator made of this contact."""
+def _headline(view: View, texts: dict[str, str]) -> display.Headline:
+    """The status strip's word and line for a view (replay: right or wrong link, and why)."""
+    est = view.estimate
+    codes = est.codes if est is not None else ()
+    where = f"on {est.body}" if est is not None else ""
+    if view.errors is not None:
+        where += (
+            f": {texts['Location error (mm)']} mm and {texts['Direction error (deg)']}° "
+            "from the truth"
+        )
     rp = view.replay
-    if rp is not None:
-        est = "no estimate" if rp.estimated_link is None else f"estimated link {rp.estimated_link}"
-        verdict = ""
-        if rp.estimated_link is not None:
-            verdict = " (correct)" if rp.estimated_link == rp.true_link else " (wrong link)"
-        return (
-            f"**Franka replay** {rp.index + 1}/{rp.count}: touched **link {rp.true_link}**, "
-            f"{est}{verdict}: **{view.status}**"
-        )
-    if view.status == "LOCATED":
-        where = f"**LOCATED** on {texts['Est. link']}"
-        if view.errors is None:
-            return where
-        return (
-            f"{where}: {texts['Location error (mm)']} mm and "
-            f"{texts['Direction error (deg)']}° from the truth"
-        )
-    reason = f": {view.reason}" if view.reason else ""
-    return f"**{view.status}**{reason}"
-
-
-PROFILE_FLOOR = -8.0  # [log10 cost] the profile plot's axis starts here
+    if rp is None:
+        return display.headline(view.status, view.reason, codes, where)
+    detail = f"touch {rp.index + 1}/{rp.count}: {rp.true_body} touched"
+    if est is not None and rp.estimated_link == rp.true_link:
+        where, detail = f"on {est.body}, the touched link (right)", ""
+    elif est is not None:
+        where = f"on {est.body}, but {rp.true_body} was touched (wrong link)"
+        detail = f"touch {rp.index + 1}/{rp.count}: estimate on {est.body}, {rp.true_body} touched"
+        lo, hi = rp.true_span
+        if any(a <= hi and b >= lo for a, b in [*est.valleys, est.interval] if b > a):
+            detail += "; the touched link lies inside the flat stretch"
+    h = display.headline(view.status, view.reason, codes, where)
+    if h.word == "LOCATED" and not detail:
+        return h
+    return display.Headline(h.word, h.why, detail)
 
 
 class Panel:
@@ -207,36 +250,87 @@ class Panel:
         self._handles: dict[str, object] = {}
         self._keys: dict[str, object] = {}  # uuid -> the control's key
 
+        self.who = _who(presenter is not None, shared)
         if presenter is not None:
-            who = "everyone connected sees the same arm; the presenter moves it"
             self.role_line = gui.add_markdown(VIEW_ONLY_LINE)
-        elif shared:
-            who = "everyone connected sees and moves the same arm"
-        else:
-            who = "this browser has its own arm"
-        gui.add_markdown(
-            f"**{robot.name}**: drag the gizmo on the arm (it snaps onto the surface), or use "
-            "*Contact*. Black arrow: true force; orange: estimate; pink: rival "
-            "explanations; cyan line: where along the arm the contact could be (flat "
-            f"valleys, the noise interval). Session: {who}."
-        )
-        self.banner = gui.add_markdown("")
-        self._banner_text = ""
-        self._mode_row(gui, session, moving_available)
-        self._readouts_folder(gui, session, moving_available)
-        self._contact_folder(gui, session, moving_available)
-        self._landscape_folder(gui, session, moving_available)
-        self._estimator_folder(gui, session, moving_available)
-        self._errors_folder(gui, session, moving_available)
-        self._joints_folder(gui, session, moving_available)
-        self._moving_folder(gui, session, moving_available)
-        if not self._replay_on_top:
+        # Fixed at the top of the window: on screen whatever the panel does.
+        self.status_strip = gui.add_html(display.status_html(display.Headline("", "")))
+        self._strip_text = ""
+        self._links = _link_spans(robot)
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Overview"):
+            self._overview_tab(gui, session, moving_available)
+        with tabs.add_tab("Contact"):
+            self._contact_folder(gui, session, moving_available)
+        with tabs.add_tab("Estimator"):
+            self._estimator_folder(gui, session, moving_available)
+        with tabs.add_tab("Joints"):
+            self._joints_folder(gui, session, moving_available)
+        with tabs.add_tab("Moving arm"):
+            self._moving_folder(gui, session, moving_available)
+        with tabs.add_tab("Replay"):
             self._replay_folder(gui, session, inputs.put)
-        with gui.add_folder("View", expand_by_default=False):
-            self.opacity = self._on(add(gui, OPACITY, 0.8), OPACITY)
+        with tabs.add_tab("View"):
+            self._view_tab(gui)
+        self._figure_panel(gui, session, moving_available)
+        if presenter is None:
+            self._commands(gui)
         if presenter is not None:  # the shared panel as viewers see it
             for handle in self._handles.values():
                 handle.disabled = True
+
+    def _overview_tab(self, gui, session: Session, moving_available: bool) -> None:
+        """What the app is, the mode, the status line and the readouts."""
+        self.intro = gui.add_markdown(_intro(session.mode, session.robot.name, self.who))
+        self._intro_mode = session.mode
+        self._mode_row(gui, session, moving_available)
+        self._readouts_folder(gui, session, moving_available)
+
+    def _view_tab(self, gui) -> None:
+        """Display settings of this browser's scene: link opacity, the projector preset, the
+        camera."""
+        self.opacity = self._on(add(gui, OPACITY, 0.8), OPACITY)
+        self.projector = self._on(
+            add(gui, PROJECTOR, False, hint="Thicker arrows, larger points and labels: "
+                "readable on a projector from the back of the room"),
+            PROJECTOR,
+        )
+        self._click(add(gui, FRAME, hint="Point the camera at the arm and the contact "
+                        "(hotkey F)"), FRAME)
+
+    def _figure_panel(self, gui, session: Session, moving_available: bool) -> None:
+        """A panel docked at the left edge: the landscape figure and the errors over time,
+        in view without scrolling."""
+        self.figure_panel = gui.add_panel()
+        with self.figure_panel.add_tab("Landscape"):
+            self.figure = gui.add_html(display.landscape_svg(None, None, self._links))
+            gui.add_markdown(
+                "Heat map: dark = the torques are explained (0°), bright = not (180°, √ "
+                "scale). Black dots: samples the search evaluated; white ring: true "
+                "contact (replay: white bars over the touched link); orange ×: estimate; "
+                "pink ×: rivals."
+            )
+        with self.figure_panel.add_tab("Errors over time"):
+            self._errors_folder(gui, session, moving_available)
+        self.figure_panel.dock_left()
+        self.figure_panel.set_width(FIGURE_WIDTH)
+        self._figure_key = None
+
+    def _commands(self, gui) -> None:
+        """Keyboard shortcuts (viser's command palette) for the common actions."""
+        put, add_step = self.inputs.put, self.inputs.add
+        for label, key, action in (
+            ("Random contact", "R", lambda: put(RANDOM.key, True)),
+            ("Play / stop the moving arm", "P", lambda: put("moving", not self._moving)),
+            ("Next touch (replay)", "N", lambda: add_step("touch_step", +1)),
+            ("Previous touch (replay)", "B", lambda: add_step("touch_step", -1)),
+            ("Frame the arm", "F", lambda: put(FRAME.key, True)),
+        ):
+            cmd = gui.add_command(label, hotkey=key)
+
+            @cmd.on_trigger
+            async def _(event, action=action) -> None:
+                action()
 
     def _on(self, handle, control: Control, convert=lambda v: v):
         """Register ``handle`` and record its new values (``convert``-ed) in the inputs."""
@@ -290,10 +384,6 @@ class Panel:
         )
         self._on(self.mode, mode, lambda v: self._mode_keys[self._mode_labels().index(v)])
         self._replay_labels = session.replay_labels()
-        # Near the top for the Panda (whose mode it is), beside the moving arm otherwise.
-        self._replay_on_top = self.replay_available or session.robot_path.stem == "panda"
-        if self._replay_on_top:
-            self._replay_folder(gui, session, self.inputs.put)
 
     def _readouts_folder(self, gui, session: Session, moving_available: bool) -> None:
         """The panel's readouts part."""
@@ -359,54 +449,6 @@ class Panel:
             self._click(add(gui, RANDOM), RANDOM)
             self._click(add(gui, RESET, color="gray"), RESET)
 
-    def _landscape_folder(self, gui, session: Session, moving_available: bool) -> None:
-        """The panel's landscape part."""
-        with gui.add_folder("Objective landscape"):
-            h, w = LANDSCAPE_SIZE
-            self.image = gui.add_image(
-                heatmap.blank_image(2 * h, 2 * w),
-                label="cost(s, φ)",
-                format="jpeg",
-                jpeg_quality=88,
-            )
-            gui.add_markdown(
-                "x: s, base (0) to tip (1); y: φ from +180° (top) to −180°. Colour: angle "
-                "between measured and explained torques (dark 0°, bright 180°, √ scale). "
-                "Lines: link boundaries; black dots: samples the search evaluated; white "
-                "ring: true contact (replay: white bars over the touched link); orange ×: "
-                "estimate; pink ×: rivals."
-            )
-            s0 = np.linspace(0.0, 1.0, LANDSCAPE_SIZE[1])
-            self._profile_s = s0
-            self.profile = gui.add_uplot(
-                data=(s0, np.zeros_like(s0), _spike(s0, []), _spike(s0, []), _spike(s0, [])),
-                series=(
-                    {"label": "s"},
-                    {
-                        "label": "log10 best cost over φ",
-                        "stroke": "#3060c0",
-                        "width": 2,
-                        "scale": "y",
-                    },
-                    {
-                        "label": "true s (replay: touched link)",
-                        "stroke": TRUE_HEX,
-                        "width": 2,
-                        "scale": "m",
-                    },
-                    {"label": "estimate", "stroke": ESTIMATE_HEX, "width": 2, "scale": "m"},
-                    {"label": "link boundary", "stroke": "#aaaaaa", "width": 1, "scale": "m"},
-                ),
-                scales={
-                    "x": {"time": False, "range": (0.0, 1.0)},
-                    "y": {"auto": True},
-                    "m": {"range": (0.0, 1.0)},
-                },
-                axes=({"label": "s"}, {"label": "log10 cost"}),
-                title="Profile: best cost over φ at each s (flat = cannot be told apart)",
-                aspect=1.6,
-            )
-
     def _estimator_folder(self, gui, session: Session, moving_available: bool) -> None:
         """The panel's estimator part."""
         st = session.settings
@@ -456,23 +498,30 @@ class Panel:
             )
 
     def _errors_folder(self, gui, session: Session, moving_available: bool) -> None:
-        """The panel's errors over time part."""
-        with gui.add_folder("Errors over time", expand_by_default=True):
-            z = np.zeros(1)
-            self.errors_plot = gui.add_uplot(
-                data=(z, z, z, z),
-                series=(
-                    {"label": "t (s)"},
-                    {"label": "location (mm)", "stroke": "#dc1e1e", "width": 2},
-                    {"label": "direction (deg)", "stroke": "#3060c0", "width": 2},
-                    {"label": "amplitude (%)", "stroke": "#28aa3c", "width": 2},
+        """The errors since the last onset: one axis per unit (mm, deg, %)."""
+        z = np.zeros(1)
+        units = ("location (mm)", "direction (deg)", "amplitude (%)")
+        self.errors_plot = gui.add_uplot(
+            data=(z, z, z, z),
+            series=(
+                {"label": "t (s)"},
+                *(
+                    {"label": u, "stroke": c, "width": 2, "scale": u.split()[0]}
+                    for u, c in zip(units, ERROR_COLOURS, strict=True)
                 ),
-                scales={"x": {"time": False}},
-                title="Since the last onset (tracking mode, moving arm)",
-                aspect=1.6,
-            )
+            ),
+            scales={"x": {"time": False}, **{u.split()[0]: {"auto": True} for u in units}},
+            axes=(
+                {"label": "t since onset (s)"},
+                *(
+                    {"label": u, "scale": u.split()[0], "stroke": c, "side": side}
+                    for u, c, side in zip(units, ERROR_COLOURS, (3, 1, 1), strict=True)
+                ),
+            ),
+            title="Errors since the last onset (tracking mode, moving arm)",
+            aspect=1.3,
+        )
         self._errors_shown = False
-        self._blank = True
 
     def _joints_folder(self, gui, session: Session, moving_available: bool) -> None:
         """The panel's joints part."""
@@ -643,40 +692,19 @@ class Panel:
         texts = readouts(view)
         for label, text in texts.items():
             self.readouts[label].value = text
-        banner = _banner(view, texts)
-        if banner != self._banner_text:
-            self.banner.content = banner
-            self._banner_text = banner
         if update_ms is not None:
             self.update_time.value = f"{update_ms:.1f}"
-        if view.image is not None:
-            self.image.image = view.image
-            self._blank = False
-        elif not self._blank:  # no torque (or switched off): a plain grey image, once
-            h, w = LANDSCAPE_SIZE
-            self.image.image = heatmap.blank_image(2 * h, 2 * w)
-            self._blank = True
+        self._show_strip(view, texts)
+        self._show_figure(view)
         note = ""
         if view.replay is not None:
             note = f"{view.replay.note}  \nSource: `{view.replay.source_file}`"
         if note != self._note_text:
             self.replay_note.content = note
             self._note_text = note
-        land = view.landscape
-        if land is not None:
-            s = np.asarray(land.s)
-            if view.replay is not None:  # only the link is known: its span
-                lo, hi = view.replay.true_span
-                true_marks = np.where((s >= lo) & (s <= hi), 1.0, -1.0)
-            else:
-                true_marks = _spike(s, [view.truth.s] if view.truth is not None else [])
-            self.profile.data = (
-                s,
-                np.log10(np.clip(np.asarray(land.profile), 10.0**PROFILE_FLOOR, 2.0)),
-                true_marks,
-                _spike(s, [view.estimate.s] if view.estimate is not None else []),
-                _spike(s, land.boundaries[1:-1]),
-            )
+        if view.mode != self._intro_mode:
+            self.intro.content = _intro(view.mode, self.session.robot.name, self.who)
+            self._intro_mode = view.mode
         t, loc, ang, amp = view.history
         if len(t):
             self.errors_plot.data = (t, loc, ang, amp)
@@ -685,5 +713,34 @@ class Panel:
             z = np.zeros(1)
             self.errors_plot.data = (z, z, z, z)
             self._errors_shown = False
-        if view.sim_time is not None:
-            self.sim_time.value = f"{view.sim_time:.2f}"
+        sim_time = "" if view.sim_time is None else f"{view.sim_time:.2f}"
+        if self.sim_time.value != sim_time:  # cleared once the scenario stops
+            self.sim_time.value = sim_time
+
+    def _show_strip(self, view: View, texts: dict[str, str]) -> None:
+        """The status strip: written only when its text changes."""
+        h = _headline(view, texts)
+        strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
+        if strip != self._strip_text:
+            self.status_strip.content = strip
+            self._strip_text = strip
+
+    def _show_figure(self, view: View) -> None:
+        """The landscape figure; a grey placeholder once when there is none (Landscape off,
+        no torque), so no stale profile stays."""
+        land = view.landscape
+        if land is None:
+            if self._figure_key is not None:
+                self.figure.content = display.landscape_svg(None, None, self._links)
+                self._figure_key = None
+            return
+        rp, tr, est = view.replay, view.truth, view.estimate
+        self.figure.content = display.landscape_svg(
+            view.image,
+            land,
+            self._links,
+            true_s=tr.s if tr is not None and rp is None else None,
+            est_s=est.s if est is not None else None,
+            true_span=rp.true_span if rp is not None else None,
+        )
+        self._figure_key = view.update_id

@@ -25,6 +25,8 @@ What is drawn:
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import trimesh
@@ -53,6 +55,21 @@ HANDLE_SCALE = 0.13  # [m] length of the contact handle's axes
 TIP_HANDLE_SCALE = 0.07  # [m] the force arrow's tail handle (turns the force)
 ARROW_M_PER_N = 0.006  # [m/N] arrow length per newton
 ARROW_LENGTH = (0.06, 0.4)  # [m] shortest and longest arrow
+TRUE_ARROW = {"shaft_radius": 0.0055, "head_radius": 0.021, "head_length": 0.038}  # [m]
+EST_ARROW = {"shaft_radius": 0.009, "head_radius": 0.016, "head_length": 0.032}  # [m]
+CANDIDATE_ARROW = {"shaft_radius": 0.004, "head_radius": 0.011, "head_length": 0.025}  # [m]
+EST_POINT_RADIUS = 0.012  # [m]
+TRUE_POINT_RADIUS = 0.01  # [m]
+COLLAR_MINOR = 0.12  # the estimate's collar tube, as a fraction of its ring radius
+COLLAR_GAP = 0.006  # [m] the collar's ring radius beyond the link's radius
+SLEEVE_GAP = 0.008  # [m] a valley sleeve's radius beyond the link's radius
+SLEEVE_OPACITY = 0.45
+MAX_SLEEVES = 8  # valley stretches drawn as sleeves (the rest: the backbone line only)
+LABEL_SCALE = 0.9  # labels' font_screen_scale (the projector preset multiplies it)
+REPLAY_LABEL_SCALE = 1.1
+FRAME_ASPECT = 0.75  # width / height assumed of a 3D view not yet measured (docked panels)
+PROJECTOR_SCALE = 1.8
+"""The projector preset: arrows' radii, points and labels grow by this factor."""
 
 
 def _geom_mesh(kind: int, size: np.ndarray) -> trimesh.Trimesh | None:
@@ -73,6 +90,64 @@ def _geom_mesh(kind: int, size: np.ndarray) -> trimesh.Trimesh | None:
         m.apply_scale(size)
         return m
     return None
+
+
+def _scaled(radii: dict, k: float) -> dict:
+    return {name: k * v for name, v in radii.items()}
+
+
+def _z_to(d: np.ndarray) -> np.ndarray:
+    """(4,) wxyz of the rotation that takes +z onto the unit vector ``d``."""
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(np.clip(z @ d, -1.0, 1.0))
+    if c < -1.0 + 1e-9:
+        return np.array([0.0, 1.0, 0.0, 0.0])
+    axis = np.cross(z, d)
+    w = np.sqrt((1.0 + c) / 2.0)
+    return np.concatenate([[w], axis / (2.0 * w)])
+
+
+def camera_frame(
+    view: View, fov: float = math.radians(75.0), aspect: float = FRAME_ASPECT
+) -> tuple[np.ndarray, np.ndarray]:
+    """(position, look_at) [m] of a camera that shows the whole arm and the contact.
+
+    Args:
+        view: the arm's pose, the contact and the post.
+        fov: [rad] the camera's vertical field of view.
+        aspect: width / height of the 3D view (the narrower side decides the distance).
+
+    Looks from the default diagonal (front right, above); in the moving-arm mode from
+    across the line between the base and the post, so that the contact between them
+    faces the camera (from behind the arm it would face away).
+    """
+    pts = [view.backbone.reshape(-1, 3)]
+    for p in (view.truth, view.estimate):
+        if p is not None:
+            pts.append(np.asarray(p.surface_point)[None])
+    direction = np.array([0.55, -0.8, 0.35])
+    if view.obstacle is not None:
+        x, y, r, h = view.obstacle
+        pts.append(np.array([[x, y, 0.0], [x, y, h]]))
+        u = np.array([x, y, 0.0]) / max(math.hypot(x, y), 1e-9)
+        side = np.array([u[1], -u[0], 0.0])  # across the base-post line, on the -y side
+        if side[1] > 0:
+            side = -side
+        direction = side + np.array([0.0, 0.0, 0.45]) - 0.25 * u
+    pts = np.concatenate(pts)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    center = (lo + hi) / 2
+    radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.2) + 0.08
+    d = direction / np.linalg.norm(direction)
+    half = math.atan(math.tan(fov / 2) * min(1.0, aspect))  # the narrower half-angle
+    return center + d * radius / math.sin(half), center
+
+
+def _distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """[m] Distance from the point p to the segment a-b."""
+    d = b - a
+    t = float(np.clip((p - a) @ d / max(float(d @ d), 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - a - t * d))
 
 
 def _arrows(points_end: np.ndarray, forces: np.ndarray) -> np.ndarray:
@@ -100,19 +175,43 @@ class ArmScene:
         self.session = session
         self.prefix = prefix
         self.opacity = 0.8
+        self.projector = False
+        """The projector preset: thicker arrows, larger points and labels."""
+        self._add_arm(scene, session, prefix)
+        self._add_labels(scene, session, prefix)
+        self._status: tuple[str, ...] | None = None
+        scene.add_grid(
+            f"{prefix}/ground",
+            width=3.0,
+            height=3.0,
+            cell_size=0.1,
+            section_size=0.5,
+            plane="xy",
+            position=(0.0, 0.0, 0.0),
+        )
+        self._add_lines(scene, len(session.robot.segments), prefix)
+        self._add_handles(scene, prefix)
+        self._add_forces(scene, prefix)
+        self._add_markers(scene, prefix)
+        self.highlight: str | None = None
+        """The body shown as touched (Franka replay); None: no highlight."""
+        self._candidates = None
+        self._n_candidates = -1
+        self.post = None
+        self._shown_q: np.ndarray | None = None
+        self._opacity_shown = self.opacity
+
+    # ------------------------------------------------------------------ construction
+    def _add_arm(self, scene, session: Session, prefix: str) -> None:
+        """One mesh per MJCF primitive geom; which geom each segment's cylinder is."""
         m = session.sim.model
-        robot = session.robot
-        self._geom_names: list[str] = []
+        self._geom_names = [m.geom(g).name or f"geom{g}" for g in range(m.ngeom)]
         self._meshes: dict[int, object] = {}
         self._rgba: dict[int, np.ndarray] = {}
         self._segment_geom: list[int | None] = []
-        for g in range(m.ngeom):
-            name = m.geom(g).name or f"geom{g}"
-            self._geom_names.append(name)
-        for seg in robot.segments:
+        for seg in session.robot.segments:
             gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, seg.geom) if seg.geom else -1
             self._segment_geom.append(gid if gid >= 0 else None)
-        segment_geoms = {g for g in self._segment_geom if g is not None}
         for g in range(m.ngeom):
             mesh = _geom_mesh(int(m.geom_type[g]), np.array(m.geom_size[g]))
             if mesh is None:
@@ -128,10 +227,14 @@ class ArmScene:
                 cast_shadow=False,
                 receive_shadow=False,
             )
-        # One "cannot be located" label per body, on its first segment's geom.
+
+    def _add_labels(self, scene, session: Session, prefix: str) -> None:
+        """A "cannot be located" label per body (hidden until the probe says so), the fixed
+        base greyed and labelled."""
+        m = session.sim.model
         self._labels: dict[str, object] = {}
         self._body_segments: dict[str, list[int]] = {}
-        for k, seg in enumerate(robot.segments):
+        for k, seg in enumerate(session.robot.segments):
             self._body_segments.setdefault(seg.body, []).append(k)
         for body, ks in self._body_segments.items():
             g = self._segment_geom[ks[len(ks) // 2]]
@@ -140,9 +243,10 @@ class ArmScene:
                 f"{parent}/unlocatable_label",
                 f"{body}: cannot be located",
                 visible=False,
-                font_screen_scale=0.8,
+                font_screen_scale=LABEL_SCALE,
                 anchor="center-left",
             )
+        segment_geoms = {g for g in self._segment_geom if g is not None}
         # The fixed base (geoms on bodies with no joint) makes no torque at all.
         base_geoms = [
             g
@@ -154,24 +258,18 @@ class ArmScene:
         world_geoms = [g for g in self._meshes if m.geom_bodyid[g] == 0]
         for g in base_geoms + world_geoms:
             self._meshes[g].color = UNLOCATABLE_RGB
+        self._base_label = None
         if base_geoms:
-            scene.add_label(
+            self._base_label = scene.add_label(
                 f"{prefix}/arm/{self._geom_names[base_geoms[0]]}/label",
                 "fixed base: makes no torque",
-                font_screen_scale=0.7,
+                font_screen_scale=LABEL_SCALE,
                 anchor="center-right",
             )
-        self._status: tuple[str, ...] | None = None
-        scene.add_grid(
-            f"{prefix}/ground",
-            width=3.0,
-            height=3.0,
-            cell_size=0.1,
-            section_size=0.5,
-            plane="xy",
-            position=(0.0, 0.0, 0.0),
-        )
-        nseg = len(robot.segments)
+
+    def _add_lines(self, scene, nseg: int, prefix: str) -> None:
+        """The backbone, the cyan valleys along it and their sleeves (seen through the
+        links: a translucent tube just outside the link's surface)."""
         self.backbone = scene.add_line_segments(
             f"{prefix}/backbone",
             np.zeros((nseg, 2, 3), dtype=np.float32),
@@ -185,6 +283,22 @@ class ArmScene:
             thickness=0.014,
             visible=False,
         )
+        tube = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=32)
+        self.sleeves = [
+            scene.add_mesh_simple(
+                f"{prefix}/valley_sleeve/{i}",
+                np.asarray(tube.vertices, np.float32),
+                np.asarray(tube.faces, np.uint32),
+                color=VALLEY_RGB,
+                opacity=SLEEVE_OPACITY,
+                cast_shadow=False,
+                receive_shadow=False,
+                visible=False,
+            )
+            for i in range(MAX_SLEEVES)
+        ]
+
+    def _add_handles(self, scene, prefix: str) -> None:
         self.handle = scene.add_transform_controls(
             f"{prefix}/contact_handle",
             scale=HANDLE_SCALE,
@@ -200,37 +314,46 @@ class ArmScene:
             depth_test=False,
             line_width=2.0,
         )
+
+    def _add_forces(self, scene, prefix: str) -> None:
         # When the estimate is right the two arrows coincide: the true one has the thinner
         # shaft and the wider head, so the pair reads as one two-tone arrow (orange shaft,
         # black head) instead of one hiding the other.
         self.true_arrow = scene.add_arrows(
-            f"{prefix}/true_force",
-            np.zeros((1, 2, 3)),
-            TRUE_RGB,
-            shaft_radius=0.0055,
-            head_radius=0.021,
-            head_length=0.038,
+            f"{prefix}/true_force", np.zeros((1, 2, 3)), TRUE_RGB, **TRUE_ARROW
         )
         self.est_arrow = scene.add_arrows(
             f"{prefix}/estimated_force",
             np.zeros((1, 2, 3)),
             ESTIMATE_RGB,
-            shaft_radius=0.009,
-            head_radius=0.016,
-            head_length=0.032,
+            **EST_ARROW,
             visible=False,
         )
+
+    def _add_markers(self, scene, prefix: str) -> None:
+        """The estimate's backbone point (with an orange collar around the link, so that it
+        shows through the link), the true contact point, the replay's labels."""
         self.est_point = scene.add_icosphere(
             f"{prefix}/estimated_backbone_point",
-            radius=0.012,
+            radius=EST_POINT_RADIUS,
             color=ESTIMATE_RGB,
             visible=False,
             cast_shadow=False,
             receive_shadow=False,
         )
+        ring = trimesh.creation.torus(major_radius=1.0, minor_radius=COLLAR_MINOR)
+        self.est_collar = scene.add_mesh_simple(
+            f"{prefix}/estimate_collar",
+            np.asarray(ring.vertices, np.float32),
+            np.asarray(ring.faces, np.uint32),
+            color=ESTIMATE_RGB,
+            cast_shadow=False,
+            receive_shadow=False,
+            visible=False,
+        )
         self.true_point = scene.add_icosphere(
             f"{prefix}/true_contact_point",
-            radius=0.01,
+            radius=TRUE_POINT_RADIUS,
             color=TRUE_RGB,
             cast_shadow=False,
             receive_shadow=False,
@@ -239,23 +362,16 @@ class ArmScene:
             f"{prefix}/replay/touched_label",
             "touched",
             visible=False,
-            font_screen_scale=1.0,
-            anchor="center-left",
+            font_screen_scale=REPLAY_LABEL_SCALE,
+            anchor="bottom-left",
         )
         self.estimate_label = scene.add_label(
             f"{prefix}/replay/estimate_label",
             "estimate",
             visible=False,
-            font_screen_scale=0.9,
-            anchor="center-right",
+            font_screen_scale=REPLAY_LABEL_SCALE,
+            anchor="top-right",
         )
-        self.highlight: str | None = None
-        """The body shown as touched (Franka replay); None: no highlight."""
-        self._candidates = None
-        self._n_candidates = -1
-        self.post = None
-        self._shown_q: np.ndarray | None = None
-        self._opacity_shown = self.opacity
 
     # ------------------------------------------------------------------ pieces
     def _link_opacity(self, g: int, locatable: bool) -> float:
@@ -306,6 +422,32 @@ class ArmScene:
             label.text = f"{body}: cannot be located{part}: {why}"
             label.visible = True
 
+    def _k(self) -> float:
+        return PROJECTOR_SCALE if self.projector else 1.0
+
+    def set_projector(self, on: bool) -> None:
+        """The projector preset (thicker arrows, larger points and labels) or the normal
+        sizes."""
+        self.projector = bool(on)
+        k = self._k()
+        for handle, radii in (
+            (self.true_arrow, TRUE_ARROW),
+            (self.est_arrow, EST_ARROW),
+            (self._candidates, CANDIDATE_ARROW),
+        ):
+            if handle is not None:
+                for name, v in _scaled(radii, k).items():
+                    setattr(handle, name, v)
+        self.est_point.radius = k * EST_POINT_RADIUS
+        self.true_point.radius = k * TRUE_POINT_RADIUS
+        for label in [*self._labels.values(), self._base_label]:
+            if label is not None:
+                label.font_screen_scale = k * LABEL_SCALE
+        for label in (self.touched_label, self.estimate_label):
+            label.font_screen_scale = k * REPLAY_LABEL_SCALE
+        self.backbone.thickness = 0.004 * k
+        self.valleys.thickness = 0.014 * k
+
     def set_opacity(self, opacity: float) -> None:
         """Opacity of the locatable links (lower shows the backbone better)."""
         self.opacity = float(np.clip(opacity, 0.1, 1.0))
@@ -342,12 +484,12 @@ class ArmScene:
         if rp.true_segments:
             mids = view.backbone[list(rp.true_segments)].mean(axis=1)  # (n, 3)
             self.touched_label.position = mids[len(mids) // 2] + np.array([0.0, 0.0, 0.02])
-        self.touched_label.text = f"touched: link {rp.true_link}"
+        self.touched_label.text = f"touched: {rp.true_body}"
         self.touched_label.visible = True
         est = view.estimate
         if est is not None:
             self.estimate_label.position = est.surface_point
-            self.estimate_label.text = f"estimate: link {rp.estimated_link}"
+            self.estimate_label.text = f"estimate: {est.body}"
             self.estimate_label.visible = True
         else:
             self.estimate_label.visible = False
@@ -366,14 +508,41 @@ class ArmScene:
                 f"{self.prefix}/candidates",
                 pts,
                 CANDIDATE_RGB,
-                shaft_radius=0.004,
-                head_radius=0.011,
-                head_length=0.025,
+                **_scaled(CANDIDATE_ARROW, self._k()),
             )
             self._n_candidates = len(cands)
         else:
             self._candidates.points = pts.astype(np.float32)
             self._candidates.visible = True
+
+    def _show_collar(self, view: View, est) -> None:
+        """The orange ring around the link at the estimate's backbone point."""
+        a, b = view.backbone[est.segment]
+        axis = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+        r = self.session.robot.segments[est.segment].radius + COLLAR_GAP
+        self.est_collar.position = est.point
+        self.est_collar.wxyz = _z_to(axis)
+        self.est_collar.scale = (r, r, r)
+        self.est_collar.visible = True
+
+    def _show_sleeves(self, view: View) -> None:
+        """A translucent cyan tube around the link over each valley stretch."""
+        lines = view.valley_lines[:MAX_SLEEVES]
+        segs = self.session.robot.segments
+        for i, sleeve in enumerate(self.sleeves):
+            if i >= len(lines):
+                if sleeve.visible:
+                    sleeve.visible = False
+                continue
+            a, b = lines[i]
+            length = float(np.linalg.norm(b - a))
+            mid = (a + b) / 2
+            k = int(np.argmin([_distance(mid, *view.backbone[j]) for j in range(len(segs))]))
+            r = segs[k].radius + SLEEVE_GAP
+            sleeve.position = mid
+            sleeve.wxyz = _z_to((b - a) / max(length, 1e-9))
+            sleeve.scale = (r, r, max(length, 0.01))
+            sleeve.visible = True
 
     # ------------------------------------------------------------------ the update
     def show(self, view: View, *, dragging: bool = False, turning: bool = False) -> None:
@@ -413,9 +582,11 @@ class ArmScene:
             self.est_arrow.visible = True
             self.est_point.position = est.point
             self.est_point.visible = True
+            self._show_collar(view, est)
         else:
             self.est_arrow.visible = False
             self.est_point.visible = False
+            self.est_collar.visible = False
         self._show_candidates(est)
         self._show_replay(view)
         if len(view.valley_lines):
@@ -423,4 +594,5 @@ class ArmScene:
             self.valleys.visible = True
         else:
             self.valleys.visible = False
+        self._show_sleeves(view)
         self._show_post(view.obstacle)

@@ -34,12 +34,14 @@ import viser
 
 from app.live.controls import (
     BUDGET,
+    FRAME,
     LANDSCAPE,
     LOOP,
     MAGNITUDE,
     METHOD,
     NOISE_ON,
     PHI,
+    PROJECTOR,
     SNR,
     SPEED,
     T_FRACTION,
@@ -50,7 +52,7 @@ from app.live.guard import Gate
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
 from app.live.presenter import Presenter
-from app.live.scene import ArmScene
+from app.live.scene import ArmScene, camera_frame
 from app.live.session import LANDSCAPE_SIZE, Session, View
 from app.robots import ROBOTS
 
@@ -167,7 +169,9 @@ class ContactApp:
             ground_color=(120, 120, 130),
             intensity=1.6,
         )
-        self.server.gui.configure_theme(control_width="large", show_share_button=False)
+        # Medium: room for the docked landscape panel and the 3D view at 1280 x 720.
+        self.server.gui.configure_theme(control_width="medium", show_share_button=False)
+        self.server.gui.main_panel.dock_right()
         cam = self.server.initial_camera
         if probe.robot.is_planar:
             cam.position, cam.look_at = (0.3, -1.9, 0.7), (0.3, 0.0, 0.5)
@@ -294,6 +298,9 @@ class ContactApp:
         s = b.session
         changes.pop("drag_end", None)
         opacity = changes.pop("opacity", None)
+        projector = changes.pop(PROJECTOR.key, None)
+        frame = changes.pop(FRAME.key, None)
+        mode_before = b.last_view.mode if b.last_view is not None else None
         note = changes.pop("note", None)  # the gate refused or clamped a value
         now = time.monotonic()
         if note:
@@ -316,6 +323,8 @@ class ContactApp:
         with b.owner.atomic():
             if opacity is not None:
                 b.scene.set_opacity(float(opacity))
+            if projector is not None:
+                b.scene.set_projector(bool(projector))
             if first or s.observability is not None:
                 b.scene.show_observability(s.observability.status if s.observability else None)
             b.scene.show(view, dragging=b.inputs.dragging, turning=b.inputs.turning)
@@ -349,10 +358,34 @@ class ContactApp:
             )
         )
         b.last_view = view
+        if first and b.client_id is None:
+            self._frame_initial(view)
+        elif first or frame or view.mode != mode_before:
+            self._frame_cameras(b, view)
         self.updates += 1
         if b.recorder is not None:
             self._log(b, view)
         return view
+
+    def _frame_initial(self, view: View) -> None:
+        """The camera a new browser starts with: the arm and the contact in view."""
+        cam = self.server.initial_camera
+        cam.position, cam.look_at = camera_frame(view, cam.fov)
+
+    def _frame_cameras(self, b: Binding, view: View) -> None:
+        """Point the cameras of the browsers showing ``b`` at the arm and the contact (the
+        Frame command, a mode change)."""
+        if b.client_id is None:  # and the browsers that connect later
+            self._frame_initial(view)
+        clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
+        for client in clients:
+            try:
+                cam = client.camera
+                position, look_at = camera_frame(view, cam.fov, cam.aspect)
+                client.camera.position = position
+                client.camera.look_at = look_at
+            except (AssertionError, ValueError):  # not yet sent its first camera
+                continue
 
     def _log_changes(
         self,

@@ -1,0 +1,311 @@
+"""What the panel shows as HTML: the status strip and the landscape figure (heat map and
+profile on one s axis). Text and numbers in, HTML strings out; no viser here.
+
+The status strip is a ``position: fixed`` block at the top of the browser window: it stays
+on screen whatever the panel does (scrolled, collapsed, a phone's bottom sheet). The
+figure is one inline SVG: the heat map image (JPEG, base64) with its phi ticks, a band of
+link names under it, the s ticks, a colour bar, and the profile below on the same s axis,
+so a valley in the image lines up with the flat stretch of the curve.
+
+Colours: Okabe-Ito (colour-blind safe), none of them the estimate's orange.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.live import heatmap
+
+__all__ = ["Headline", "PALETTE", "headline", "landscape_svg", "status_html"]
+
+PALETTE = {
+    "blue": "#0072B2",
+    "sky": "#56B4E9",
+    "green": "#009E73",
+    "yellow": "#F0E442",
+    "purple": "#CC79A7",
+    "grey": "#666666",
+    "black": "#141414",
+}
+"""Okabe-Ito colours used by the plots and the status strip (no orange, no red/green pair)."""
+ESTIMATE_HEX = "#ff8200"  # the estimate's orange, as lit in the 3D view and the heat map
+TRUE_HEX = "#141414"  # the true force's near-black (app.live.scene.TRUE_RGB)
+
+STATUS_COLOURS = {  # (background, text)
+    "LOCATED": (PALETTE["blue"], "#ffffff"),
+    "AMBIGUOUS": (PALETTE["yellow"], "#141414"),
+    "MODEL DOES NOT FIT": (PALETTE["purple"], "#141414"),
+    "NO CONTACT": ("#4d4d4d", "#ffffff"),
+    "ERROR": ("#141414", "#ffffff"),
+}
+STATUS_ID = "tc-status"
+"""The strip's element id (tests and screen readers find it by this)."""
+
+_WHY = {
+    "valley": "too few joints respond here: it could be anywhere along the cyan stretch",
+    "rival": "another place on the arm explains the torques as well (pink arrows)",
+    "uncertain": "within the noise a long stretch (cyan) fits equally well",
+    "coaxial": "at a boundary of two links on one joint axis: either link",
+    "model_rejected": "the torques are not one normal force at one point (friction, a "
+    "second contact or a model error)",
+    "implausible_force": "the force that would explain the torques is implausibly large",
+}
+"""One line per reason code of :attr:`estimator.ContactEstimate.reasons`."""
+
+
+@dataclass(frozen=True)
+class Headline:
+    """The status strip's content."""
+
+    word: str
+    """LOCATED, AMBIGUOUS, NO CONTACT, MODEL DOES NOT FIT or ERROR."""
+    why: str
+    """One line: where (LOCATED) or why not."""
+    detail: str = ""
+    """A smaller line under it (the replay: which link was touched, which estimated)."""
+
+
+def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "") -> Headline:
+    """The strip's word and line for a view's status, reason and the estimate's codes.
+
+    Args:
+        status: the view's status ("LOCATED", "AMBIGUOUS (rival)", "NO CONTACT", "ERROR").
+        reason: the view's reason sentence (used for NO CONTACT and ERROR).
+        codes: the estimate's reason codes (empty without an estimate).
+        where: LOCATED's line (e.g. "on link5, 3 mm and 2° from the truth").
+    """
+    if status in ("NO CONTACT", "ERROR"):
+        return Headline(status, reason)
+    if "model_rejected" in codes or "implausible_force" in codes:
+        code = "model_rejected" if "model_rejected" in codes else "implausible_force"
+        return Headline("MODEL DOES NOT FIT", _WHY[code])
+    if status.startswith("AMBIGUOUS"):
+        code = next((c for c in codes if c in _WHY), "")
+        return Headline("AMBIGUOUS", _WHY.get(code, reason))
+    return Headline("LOCATED", where)
+
+
+def status_html(h: Headline, left: int = 0, right: int = 0) -> str:
+    """The fixed strip at the top of the window: the word large, the line under it.
+
+    Args:
+        h: what it says.
+        left, right: [px] widths of the panels docked at the window's edges: on a wide
+            window the strip is centred over the 3D view between them (on a narrow one,
+            where the panels become a bottom sheet, over the window).
+    """
+    bg, fg = STATUS_COLOURS.get(h.word, STATUS_COLOURS["ERROR"])
+    detail = (
+        f'<div style="font-size:14px;line-height:1.2;opacity:.9">{html.escape(h.detail)}</div>'
+        if h.detail
+        else ""
+    )
+    return (
+        f"<style>#{STATUS_ID}{{left:50%;max-width:92vw}}@media (min-width:900px){{#{STATUS_ID}{{"
+        f"left:calc({left}px + (100vw - {left + right}px) / 2);"
+        f"max-width:calc(100vw - {left + right + 24}px)}}}}</style>"
+        f'<div id="{STATUS_ID}" role="status" aria-live="polite" style="position:fixed;'
+        "top:10px;transform:translateX(-50%);z-index:150;width:max-content;"
+        f"background:{bg};color:{fg};padding:5px 16px;border-radius:8px;"
+        "text-align:center;box-shadow:0 2px 8px rgba(0,0,0,.35);font-family:sans-serif;"
+        'pointer-events:none">'
+        f'<div style="font-size:32px;font-weight:800;letter-spacing:1px;line-height:1.15">'
+        f"{html.escape(h.word)}</div>"
+        f'<div style="font-size:17px;line-height:1.25">{html.escape(h.why)}</div>{detail}</div>'
+    )
+
+
+# ---------------------------------------------------------------------------- the figure
+W = 470  # [svg px] figure width
+L, R = 46, 14  # [svg px] left margin (phi ticks) and right margin
+PW = W - L - R  # plot width
+HEAT_Y, HEAT_H = 22, 176  # heat map top and height
+BAND_Y, BAND_H = HEAT_Y + HEAT_H + 2, 18  # link names
+TICK_Y = BAND_Y + BAND_H + 14  # s tick labels
+BAR_Y = TICK_Y + 14  # colour bar
+PROF_Y, PROF_H = BAR_Y + 52, 170  # profile plot
+H = PROF_Y + PROF_H + 62
+PROFILE_FLOOR = -8.0  # [log10 cost] the profile's axis starts here
+
+
+def _x(s) -> float:
+    return L + PW * float(s)
+
+
+def _jpeg_b64(image: np.ndarray, quality: int = 88) -> str:
+    from PIL import Image  # pillow comes with matplotlib (the app extra)
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(image)).save(buf, format="JPEG", quality=quality)
+    return base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _text(x, y, s, size=12, anchor="middle", fill="#222", weight="400") -> str:
+    return (
+        f'<text x="{x:.1f}" y="{y:.1f}" font-size="{size}" text-anchor="{anchor}" '
+        f'fill="{fill}" font-weight="{weight}">{html.escape(str(s))}</text>'
+    )
+
+
+def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> list[str]:
+    """Alternating shaded bands, one per link, with the link's name where it fits."""
+    out = []
+    for i, (name, lo, hi) in enumerate(links):
+        x0, x1 = _x(lo), _x(hi)
+        shade = "#e4e4e4" if i % 2 else "#cfcfcf"
+        out.append(f'<rect x="{x0:.1f}" y="{y}" width="{x1 - x0:.1f}" height="{h}" '
+                   f'fill="{shade}"/>')
+        if x1 - x0 >= 6.5 * len(name):
+            out.append(_text((x0 + x1) / 2, y + h - 5, name, size=11))
+    return out
+
+
+def _colour_bar() -> list[str]:
+    """Viridis on the heat map's sqrt scale, with angle ticks."""
+    stops = "".join(
+        f'<stop offset="{t:.2f}" stop-color="rgb{tuple(int(c) for c in rgb)}"/>'
+        for t, rgb in ((t, heatmap.VIRIDIS[int(t * 255)]) for t in np.linspace(0, 1, 11))
+    )
+    x0, w = L + PW * 0.42, PW * 0.58
+    out = [
+        f'<defs><linearGradient id="tc-viridis">{stops}</linearGradient></defs>',
+        f'<rect x="{x0:.1f}" y="{BAR_Y}" width="{w:.1f}" height="10" fill="url(#tc-viridis)"/>',
+        _text(x0 - 6, BAR_Y + 9, "torque angle", size=11, anchor="end"),
+    ]
+    for deg in (0, 10, 45, 90, 180):
+        x = x0 + w * math.sqrt(deg / 180.0)
+        out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{BAR_Y + 10}" y2="{BAR_Y + 14}" '
+                   'stroke="#222"/>')
+        out.append(_text(x, BAR_Y + 25, f"{deg}°", size=11))
+    return out
+
+
+def _s_ticks(y: float) -> list[str]:
+    out = []
+    for s in (0.0, 0.25, 0.5, 0.75, 1.0):
+        anchor = "start" if s == 0 else "end" if s == 1 else "middle"
+        out.append(_text(_x(s), y, f"{s:g}", size=11, anchor=anchor))
+    return out
+
+
+def _polyline(s, y, colour, width=2.0, dash="") -> str:
+    pts = " ".join(f"{_x(a):.1f},{b:.1f}" for a, b in zip(s, y, strict=True))
+    d = f' stroke-dasharray="{dash}"' if dash else ""
+    return (f'<polyline points="{pts}" fill="none" stroke="{colour}" '
+            f'stroke-width="{width}"{d}/>')
+
+
+def _profile(land, marks: dict) -> list[str]:
+    """The profile plot: log10 best cost over phi at each s, for the model of the heat map
+    and (cone) for the normal model too, with the true and estimated s."""
+    s = np.asarray(land.s)
+    curves = [(np.asarray(land.profile), PALETTE["blue"], "")]
+    if land.force_model != "normal" and land.profile_normal is not None:
+        curves.append((np.asarray(land.profile_normal), PALETTE["sky"], "6 4"))
+    logs = [np.log10(np.clip(c, 10.0**PROFILE_FLOOR, 2.0)) for c, _, _ in curves]
+    top = max(0.5, math.ceil(max(float(v.max()) for v in logs)))
+    lo = PROFILE_FLOOR
+
+    def y_of(v):
+        return PROF_Y + PROF_H * (top - np.asarray(v)) / (top - lo)
+
+    out = [f'<rect x="{L}" y="{PROF_Y}" width="{PW}" height="{PROF_H}" fill="#fafafa" '
+           'stroke="#999"/>']
+    for k in range(int(lo), int(math.floor(top)) + 1, 2):
+        y = float(y_of(k))
+        out.append(f'<line x1="{L}" x2="{L + PW}" y1="{y:.1f}" y2="{y:.1f}" stroke="#e0e0e0"/>')
+        out.append(_text(L - 5, y + 4, f"1e{k}", size=11, anchor="end"))
+    for b in marks["boundaries"]:
+        out.append(f'<line x1="{_x(b):.1f}" x2="{_x(b):.1f}" y1="{PROF_Y}" '
+                   f'y2="{PROF_Y + PROF_H}" stroke="#bbbbbb"/>')
+    span = marks.get("true_span")
+    if span is not None:
+        out.append(f'<rect x="{_x(span[0]):.1f}" y="{PROF_Y}" '
+                   f'width="{_x(span[1]) - _x(span[0]):.1f}" height="{PROF_H}" '
+                   'fill="#141414" fill-opacity="0.12"/>')
+    for (_, colour, dash), v in zip(curves, logs, strict=True):
+        out.append(_polyline(s, y_of(v), colour, dash=dash))
+    for key, colour, w in (("true_s", TRUE_HEX, 2.5), ("est_s", ESTIMATE_HEX, 2.5)):
+        if marks.get(key) is not None:
+            x = _x(marks[key])
+            out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{PROF_Y}" '
+                       f'y2="{PROF_Y + PROF_H}" stroke="{colour}" stroke-width="{w}"/>')
+    out += _s_ticks(PROF_Y + PROF_H + 14)
+    out.append(_text(L + PW / 2, PROF_Y + PROF_H + 28, "s: base 0 → tip 1", size=11))
+    out.append(_text(L, PROF_Y - 6, "Profile: best cost over φ at each s (flat = cannot "
+                     "be told apart)", size=12, anchor="start", weight="600"))
+    return out
+
+
+def _legend(land, marks) -> list[str]:
+    y = PROF_Y + PROF_H + 48
+    items = [(PALETTE["blue"], "", f"{land.force_model} model")]
+    if land.force_model != "normal" and land.profile_normal is not None:
+        items.append((PALETTE["sky"], "6 4", "normal model"))
+    items.append((TRUE_HEX, "", "touched link" if marks.get("true_span") else "true s"))
+    items.append((ESTIMATE_HEX, "", "estimate"))
+    out, x = [], L
+    for colour, dash, label in items:
+        d = f' stroke-dasharray="{dash}"' if dash else ""
+        out.append(f'<line x1="{x}" x2="{x + 22}" y1="{y - 4}" y2="{y - 4}" stroke="{colour}" '
+                   f'stroke-width="3"{d}/>')
+        out.append(_text(x + 26, y, label, size=11, anchor="start"))
+        x += 34 + 6.2 * len(label)
+    return out
+
+
+def landscape_svg(
+    image: np.ndarray | None,
+    land,
+    links: list[tuple[str, float, float]],
+    *,
+    true_s: float | None = None,
+    est_s: float | None = None,
+    true_span: tuple[float, float] | None = None,
+) -> str:
+    """The landscape figure as one inline SVG (HTML).
+
+    Args:
+        image: (h, w, 3) uint8 heat map with its markers (:func:`heatmap.landscape_image`),
+            or None (a grey placeholder and no profile).
+        land: the :class:`estimator.Landscape` of the image (None with ``image`` None).
+        links: (name, s_lo, s_hi) per link along the backbone.
+        true_s, est_s: the true and estimated s (None: not drawn).
+        true_span: (s_lo, s_hi) of the touched link (replay), shaded in the profile.
+    """
+    parts = [f'<svg id="tc-landscape" viewBox="0 0 {W} {H}" width="100%" '
+             'font-family="sans-serif" role="img" aria-label="objective landscape and '
+             'profile">']
+    parts.append(_text(L, 14, "cost(s, φ): how well a force at (s, φ) explains the "
+                       "torques", size=12, anchor="start", weight="600"))
+    if image is None:
+        parts.append(f'<rect x="{L}" y="{HEAT_Y}" width="{PW}" height="{HEAT_H}" '
+                     'fill="#c8c8c8"/>')
+        parts.append(_text(L + PW / 2, HEAT_Y + HEAT_H / 2, "no landscape (no torque, or "
+                           "Landscape off)", size=13))
+    else:
+        parts.append(f'<image x="{L}" y="{HEAT_Y}" width="{PW}" height="{HEAT_H}" '
+                     'preserveAspectRatio="none" '
+                     f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>')
+    for deg in (180, 90, 0, -90, -180):
+        y = HEAT_Y + HEAT_H * (180 - deg) / 360
+        anchor_dy = 10 if deg == 180 else -2 if deg == -180 else 4
+        parts.append(_text(L - 5, y + anchor_dy, f"{deg:+d}°" if deg else "0°", size=11,
+                           anchor="end"))
+    parts.append(_text(12, HEAT_Y + HEAT_H / 2, "φ", size=14))
+    parts += _link_band(links, BAND_Y, BAND_H)
+    parts += _s_ticks(TICK_Y)
+    parts += _colour_bar()
+    if land is not None:
+        marks = {"boundaries": [b for _, b, _ in links[1:]], "true_s": true_s,
+                 "est_s": est_s, "true_span": true_span}
+        parts += _profile(land, marks)
+        parts += _legend(land, marks)
+    parts.append("</svg>")
+    return "".join(parts)

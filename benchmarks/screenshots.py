@@ -1,0 +1,107 @@
+"""Screenshots of the browser app for the docs, in a real headless Chromium.
+
+Starts the app in-process (lwr7 simulated contact; then the Franka replay, when its data
+is there), opens it at each window size, waits until the arm has rendered (the scene
+fades in under software WebGL) and writes PNGs:
+
+    docs/app-1280x720.png   docs/app-1600x1000.png   docs/replay.png
+    docs/moving.png         docs/phone.png
+
+    .venv/bin/python -m benchmarks.screenshots [--out docs]
+
+Needs Debian's /usr/bin/chromium (never `playwright install`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import threading
+import time
+from pathlib import Path
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+SETTLE_S = 6.0  # [s] the first frame under SwiftShader takes 3-4 s, then the fade-in
+
+
+def _start(**kwargs):
+    from app.live.server import ContactApp
+
+    app = ContactApp(port=0, seed=0, **kwargs)
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+    return app, th
+
+
+def _stop(app, th) -> None:
+    app.stop()
+    th.join(5)
+    app.close()
+
+
+def _dismiss_notifications(page) -> None:
+    """Close the "Software WebGL rendering detected" notice (it covers the top left)."""
+    for button in page.locator(".mantine-Notification-closeButton").all():
+        try:
+            button.click(timeout=1000)
+        except Exception:  # gone already
+            pass
+
+
+def _shoot(browser, url: str, size: tuple[int, int], path: Path, before=None) -> None:
+    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+    page.goto(url)
+    page.wait_for_selector("#tc-status", timeout=30000)
+    if before is not None:
+        before(page)
+    page.wait_for_timeout(int(1000 * SETTLE_S))
+    _dismiss_notifications(page)
+    page.wait_for_timeout(500)
+    page.screenshot(path=str(path))
+    page.close()
+    print(f"wrote {path}")
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, default=Path("docs"), help="folder for the PNGs")
+    args = p.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        app, th = _start(robot="lwr7")
+        try:
+            for size in ((1280, 720), (1600, 1000)):
+                _shoot(browser, app.url, size, args.out / f"app-{size[0]}x{size[1]}.png")
+            _shoot(browser, app.url, (390, 844), args.out / "phone.png")
+            b = app.shared()
+            b.inputs.put("moving", True)
+            time.sleep(4.0)  # into the scenario's contact with the post
+            _shoot(browser, app.url, (1280, 720), args.out / "moving.png")
+        finally:
+            _stop(app, th)
+        try:
+            app, th = _start(robot="panda", replay=True)
+        except Exception as exc:  # no franka_contacts data: no replay picture
+            print(f"replay skipped: {exc}")
+        else:
+            try:
+                _shoot(browser, app.url, (1280, 720), args.out / "replay.png")
+            finally:
+                _stop(app, th)
+        browser.close()
+
+
+if __name__ == "__main__":
+    main()
