@@ -225,7 +225,7 @@ def test_replay_mode_highlights_the_touched_link_and_steps_through_touches():
         item = items[k]
         sc = b.scene
         assert sc.highlight == item.true_body == "panda_link4"
-        assert sc.touched_label.visible and sc.touched_label.text == "touched: link 4"
+        assert sc.touched_label.visible and sc.touched_label.text == "touched: panda_link4"
         robot = b.session.robot
         for seg_k, g in enumerate(sc._segment_geom):
             colour = tuple(sc._meshes[g].color)

@@ -80,8 +80,41 @@ def _row_xpath(label: str) -> str:
     )
 
 
+TAB_OF = {
+    "|F| (N)": "Contact",
+    "Random contact": "Contact",
+    "Reset": "Contact",
+    "SNR (dB)": "Estimator",
+    "Force model": "Estimator",
+    "Landscape": "Estimator",
+    "Touch": "Replay",
+    "Next touch": "Replay",
+    "Previous touch": "Replay",
+    "Play moving arm": "Moving arm",
+    "Stop moving arm": "Moving arm",
+    "Speed (x real time)": "Moving arm",
+    "Projector display": "View",
+}
+"""The panel's tab of a control (joint sliders: Joints; the rest: Overview)."""
+
+
+def show_tab(page, label: str) -> None:
+    """Open the tab that holds ``label``, as a person would (inactive tabs are hidden)."""
+    tab = TAB_OF.get(label, "Joints" if label.startswith("A") and "(deg)" in label else "Overview")
+    t = page.get_by_role("tab", name=tab, exact=True)
+    if t.get_attribute("aria-selected") != "true":
+        t.click()
+
+
 def row(page, label):
+    show_tab(page, label)
     return page.locator(_row_xpath(label)).first
+
+
+def button(page, name: str):
+    """A panel button by its text, in its tab."""
+    show_tab(page, name)
+    return page.get_by_role("button", name=name)
 
 
 def readout(page, label: str) -> str:
@@ -126,10 +159,13 @@ def shot(page, name: str) -> np.ndarray:
     return iio.imread(png, extension=".png")[..., :3]
 
 
-def link_pixels(img: np.ndarray, rgb, hue_tol: float = 12.0) -> int:
+def link_pixels(img: np.ndarray, rgb, box: dict, hue_tol: float = 12.0) -> int:
     """Pixels of a link's colour: its hue (within hue_tol degrees), saturated, not dark,
-    in the 3D view (left of the panel). Shading changes brightness, not hue."""
-    view = img[:, : int(img.shape[1] * 0.68)].reshape(-1, 3) / 255.0
+    in the 3D view's ``box`` (:func:`canvas_box`; the docked heat map has such colours
+    too). Shading changes brightness, not hue."""
+    x0, y0 = max(int(box["x"]), 0), max(int(box["y"]), 0)
+    view = img[y0 : int(box["y"] + box["height"]), x0 : int(box["x"] + box["width"])]
+    view = view.reshape(-1, 3) / 255.0
     mx, mn = view.max(1), view.min(1)
     sat = np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0)
     r, g, b = view.T
@@ -149,8 +185,11 @@ def wait_arm_rendered(page, name: str, timeout: float = 40.0) -> dict[str, int]:
     end = time.time() + timeout
     counts = {}
     while time.time() < end:
-        img = shot(page, name)
-        counts = {"link4": link_pixels(img, LINK4_BLUE), "link5": link_pixels(img, LINK5_PURPLE)}
+        img, box = shot(page, name), canvas_box(page)
+        counts = {
+            "link4": link_pixels(img, LINK4_BLUE, box),
+            "link5": link_pixels(img, LINK5_PURPLE, box),
+        }
         if min(counts.values()) > 300:
             return counts
         page.wait_for_timeout(500)
@@ -196,9 +235,9 @@ def test_random_contact_through_the_gui_shows_an_estimate(page, app):
     b = app.shared()
     before = b.session.contact
     n_before = int(readout(page, "Update #"))
-    button = page.get_by_role("button", name="Random contact")
-    button.scroll_into_view_if_needed()
-    button.click()
+    btn = button(page, "Random contact")
+    btn.scroll_into_view_if_needed()
+    btn.click()
     wait_readout(page, "Update #", lambda v: int(v) > n_before)
     assert b.session.contact != before
     status = wait_readout(page, "Status", lambda v: v != "")
@@ -222,7 +261,7 @@ def test_two_browsers_see_the_arm_and_the_same_estimate(browser, page, app):
         assert min(counts.values()) > 300, counts
         # A change made in the first page shows up in the second.
         n_before = int(readout(other, "Update #"))
-        page.get_by_role("button", name="Random contact").click()
+        button(page, "Random contact").click()
         wait_readout(other, "Update #", lambda v: int(v) > n_before)
         b = app.shared()
         for label in ("Est. s", "True s", "Status"):
@@ -274,16 +313,23 @@ def test_bad_input_through_the_gui_gives_stated_readouts(page, app):
     assert app.errors == []
 
 
-def _project(camera, point, width, height):
+def canvas_box(page) -> dict:
+    """The 3D view's box on the page (between the docked panels)."""
+    return page.locator("canvas").first.bounding_box()
+
+
+def _project(camera, point, box: dict):
     """Page pixel of a world point seen by a client's camera (OpenCV convention: +z
-    forward, +y down; fov is vertical). Projects to the page's viewport, not to the
-    camera's reported image size (SwiftShader renders at a reduced resolution)."""
+    forward, +y down; fov is vertical). Projects to the 3D view's box on the page
+    (:func:`canvas_box`), not to the camera's reported image size (SwiftShader renders at
+    a reduced resolution)."""
     from viser import transforms as tf
 
     R = tf.SO3(np.asarray(camera.wxyz)).as_matrix()
     p = R.T @ (np.asarray(point, dtype=float) - np.asarray(camera.position))
-    f = (height / 2) / math.tan(camera.fov / 2)
-    return width / 2 + f * p[0] / p[2], height / 2 + f * p[1] / p[2]
+    w, h = box["width"], box["height"]
+    f = (h / 2) / math.tan(camera.fov / 2)
+    return box["x"] + w / 2 + f * p[0] / p[2], box["y"] + h / 2 + f * p[1] / p[2]
 
 
 def test_dragging_the_gizmo_moves_the_contact_and_snaps_it_onto_the_surface(browser, app):
@@ -297,7 +343,7 @@ def test_dragging_the_gizmo_moves_the_contact_and_snaps_it_onto_the_surface(brow
             page.wait_for_timeout(100)
         client = app.server.get_clients()[max(set(app.server.get_clients()) - known)]
         # Start from the home pose and default contact (earlier tests moved things).
-        reset = page.get_by_role("button", name="Reset")
+        reset = button(page, "Reset")
         reset.scroll_into_view_if_needed()
         reset.click()
         end = time.time() + 10
@@ -313,8 +359,9 @@ def test_dragging_the_gizmo_moves_the_contact_and_snaps_it_onto_the_surface(brow
 
         z = np.array([0.0, 0.0, 1.0])
         grab = p0 + 0.7 * HANDLE_SCALE * z
-        x0, y0 = _project(client.camera, grab, VIEWPORT["width"], VIEWPORT["height"])
-        x1, y1 = _project(client.camera, grab - 0.08 * z, VIEWPORT["width"], VIEWPORT["height"])
+        box = canvas_box(page)
+        x0, y0 = _project(client.camera, grab, box)
+        x1, y1 = _project(client.camera, grab - 0.08 * z, box)
         page.mouse.move(x0, y0)
         page.mouse.down()
         for i in range(1, 13):
@@ -355,7 +402,7 @@ def test_per_client_mode_gives_each_browser_its_own_arm(browser):
             assert min(wait_arm_rendered(pg, name).values()) > 300
         true_s_c = readout(c, "True s")
         n_c = int(readout(c, "Update #"))
-        a.get_by_role("button", name="Random contact").click()
+        button(a, "Random contact").click()
         wait_readout(a, "True s", lambda v: v != true_s_c)
         c.wait_for_timeout(500)
         assert readout(c, "True s") == true_s_c and int(readout(c, "Update #")) == n_c
@@ -415,21 +462,21 @@ def test_replay_franka_shows_the_touched_and_the_estimated_link(browser):
         assert readout(page, "Residual angle (deg)") == f"{est.residual_angle_deg:.2f}"
         assert readout(page, "Status") == b.panel.readouts["Status"].value
         # "Next touch" steps on, the page follows.
-        page.get_by_role("button", name="Next touch").click()
+        button(page, "Next touch").click()
         want = f"{items[k + 1].true_body} (link {items[k + 1].touch.link}, touched)"
         assert wait_readout(page, "True link", lambda v: v == want) == want
         assert b.session.replay_index == k + 1
-        page.get_by_role("button", name="Previous touch").click()
+        button(page, "Previous touch").click()
         wait_readout(page, "True link", lambda v: v == true_link)
         # The scene: the touched link highlighted, the orange estimate arrow drawn.
         assert b.scene.highlight == "panda_link4" and b.scene.est_arrow.visible
         end = time.time() + 40
         counts = {}
         while time.time() < end:
-            img = shot(page, "browser_replay_franka")
+            img, box = shot(page, "browser_replay_franka"), canvas_box(page)
             counts = {
-                "touched link4": link_pixels(img, LINK4_BLUE),
-                "estimate": link_pixels(img, ESTIMATE_LIT, hue_tol=10.0),
+                "touched link4": link_pixels(img, LINK4_BLUE, box),
+                "estimate": link_pixels(img, ESTIMATE_LIT, box, hue_tol=10.0),
             }
             if counts["touched link4"] > 300 and counts["estimate"] > 30:
                 break

@@ -15,6 +15,8 @@ from test_browser import (
     VIEWPORT,
     _project,
     _row_xpath,
+    button,
+    canvas_box,
     readout,
     row,
     shot,
@@ -34,8 +36,9 @@ def _drag_gizmo(page, camera, p0, dz: float) -> None:
 
     z = np.array([0.0, 0.0, 1.0])
     grab = p0 + 0.7 * HANDLE_SCALE * z
-    x0, y0 = _project(camera, grab, VIEWPORT["width"], VIEWPORT["height"])
-    x1, y1 = _project(camera, grab + dz * z, VIEWPORT["width"], VIEWPORT["height"])
+    box = canvas_box(page)
+    x0, y0 = _project(camera, grab, box)
+    x1, y1 = _project(camera, grab + dz * z, box)
     page.mouse.move(x0, y0)
     page.mouse.down()
     for i in range(1, 13):
@@ -88,10 +91,10 @@ def test_presenter_drags_viewers_follow_and_a_viewers_drag_changes_nothing():
             while time.time() < deadline and slider_disabled(presenter):
                 presenter.wait_for_timeout(100)
             assert not slider_disabled(presenter)
-            assert not presenter.get_by_role("button", name="Reset").is_disabled()
+            assert not button(presenter, "Reset").is_disabled()
             for v in (v1, v2):
                 assert slider_disabled(v)
-                assert v.get_by_role("button", name="Reset").is_disabled()
+                assert button(v, "Reset").is_disabled()
             # The presenter drags the contact down its link: both viewers follow.
             before = b.session.contact
             p0 = b.last_view.truth.surface_point.copy()
