@@ -94,6 +94,7 @@ TAB_OF = {
     "Stop moving arm": "Moving arm",
     "Speed (x real time)": "Moving arm",
     "Projector display": "View",
+    "Random pose": "Joints",
 }
 """The panel's tab of a control (joint sliders: Joints; the rest: Overview)."""
 

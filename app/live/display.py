@@ -45,7 +45,9 @@ STATUS_COLOURS = {  # (background, text)
     "ERROR": ("#141414", "#ffffff"),
 }
 STATUS_ID = "tc-status"
-"""The strip's element id (tests and screen readers find it by this)."""
+"""The strip's element id (tests and screen readers find it by this); its copy in the
+docked figure panel (on screen while the control panel is collapsed) has ``-figure``
+appended."""
 
 _WHY = {
     "valley": "too few joints respond here: it could be anywhere along the cyan stretch",
@@ -91,7 +93,7 @@ def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "") 
     return Headline("LOCATED", where)
 
 
-def status_html(h: Headline, left: int = 0, right: int = 0) -> str:
+def status_html(h: Headline, left: int = 0, right: int = 0, copy: bool = False) -> str:
     """The fixed strip at the top of the window: the word large, the line under it.
 
     Args:
@@ -99,6 +101,8 @@ def status_html(h: Headline, left: int = 0, right: int = 0) -> str:
         left, right: [px] widths of the panels docked at the window's edges: on a wide
             window the strip is centred over the 3D view between them (on a narrow one,
             where the panels become a bottom sheet, over the window).
+        copy: the copy in the docked figure panel (its own id, hidden from screen readers:
+            both copies sit at the same place, one over the other).
     """
     bg, fg = STATUS_COLOURS.get(h.word, STATUS_COLOURS["ERROR"])
     detail = (
@@ -106,11 +110,14 @@ def status_html(h: Headline, left: int = 0, right: int = 0) -> str:
         if h.detail
         else ""
     )
+    cls = "tc-status"
+    who = 'aria-hidden="true"' if copy else 'role="status" aria-live="polite"'
     return (
-        f"<style>#{STATUS_ID}{{left:50%;max-width:92vw}}@media (min-width:900px){{#{STATUS_ID}{{"
+        f"<style>.{cls}{{left:50%;max-width:92vw}}@media (min-width:900px){{.{cls}{{"
         f"left:calc({left}px + (100vw - {left + right}px) / 2);"
         f"max-width:calc(100vw - {left + right + 24}px)}}}}</style>"
-        f'<div id="{STATUS_ID}" role="status" aria-live="polite" style="position:fixed;'
+        f'<div id="{STATUS_ID}{"-figure" if copy else ""}" class="{cls}" {who} '
+        'style="position:fixed;'
         "top:10px;transform:translateX(-50%);z-index:150;width:max-content;"
         f"background:{bg};color:{fg};padding:5px 16px;border-radius:8px;"
         "text-align:center;box-shadow:0 2px 8px rgba(0,0,0,.35);font-family:sans-serif;"
@@ -125,7 +132,7 @@ def status_html(h: Headline, left: int = 0, right: int = 0) -> str:
 W = 470  # [svg px] figure width
 L, R = 46, 14  # [svg px] left margin (phi ticks) and right margin
 PW = W - L - R  # plot width
-HEAT_Y, HEAT_H = 22, 176  # heat map top and height
+HEAT_Y, HEAT_H = 22, 200  # heat map top and height
 BAND_Y, BAND_H = HEAT_Y + HEAT_H + 2, 18  # link names
 TICK_Y = BAND_Y + BAND_H + 14  # s tick labels
 BAR_Y = TICK_Y + 14  # colour bar

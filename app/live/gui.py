@@ -303,6 +303,8 @@ class Panel:
         in view without scrolling."""
         self.figure_panel = gui.add_panel()
         with self.figure_panel.add_tab("Landscape"):
+            # The strip's copy: on screen while the control panel is collapsed.
+            self.status_copy = gui.add_html("")
             self.figure = gui.add_html(display.landscape_svg(None, None, self._links))
             gui.add_markdown(
                 "Heat map: dark = the torques are explained (0°), bright = not (180°, √ "
@@ -723,6 +725,9 @@ class Panel:
         strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
         if strip != self._strip_text:
             self.status_strip.content = strip
+            self.status_copy.content = display.status_html(
+                h, FIGURE_WIDTH, PANEL_WIDTH, copy=True
+            )
             self._strip_text = strip
 
     def _show_figure(self, view: View) -> None:
