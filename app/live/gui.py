@@ -182,11 +182,20 @@ def _link_spans(robot) -> list[tuple[str, float, float]]:
     return out
 
 
+def _link_name(robot, k: int) -> str:
+    """A segment's name as the panel writes it everywhere: its body's name, with the
+    segment number only where the body has several (e.g. the Panda's link5)."""
+    body = robot.segments[k].body
+    if sum(seg.body == body for seg in robot.segments) > 1:
+        return f"{body} (segment {k})"
+    return body
+
+
 def _headline(view: View, texts: dict[str, str]) -> display.Headline:
     """The status strip's word and line for a view (replay: right or wrong link, and why)."""
     est = view.estimate
     codes = est.codes if est is not None else ()
-    where = f"on {est.body}" if est is not None else ""
+    where = f"on {est.body}" if est is not None else ""  # the body: the figure's link names
     if view.errors is not None:
         where += (
             f": {texts['Location error (mm)']} mm and {texts['Direction error (deg)']}° "
@@ -435,8 +444,7 @@ class Panel:
                 math.radians,
             )
             self._segment_options = tuple(
-                f"{k}: {seg.body}" + (f" ({seg.geom})" if seg.geom else "")
-                for k, seg in enumerate(robot.segments)
+                _link_name(robot, k) for k in range(len(robot.segments))
             )
             link = Control(SEGMENT_KEY, "Link", DROPDOWN, options=self._segment_options)
             self.segment = self._on(
@@ -692,6 +700,10 @@ class Panel:
     def show(self, view: View, *, update_ms: float | None = None) -> None:
         """Readouts, heat map and plots of a view."""
         texts = readouts(view)
+        truth = view.truth if view.replay is None else None  # replay: the touched link's text
+        for label, who in (("True link", truth), ("Est. link", view.estimate)):
+            if who is not None:
+                texts[label] = _link_name(self.session.robot, who.segment)
         for label, text in texts.items():
             self.readouts[label].value = text
         if update_ms is not None:

@@ -175,7 +175,12 @@ class Pipeline:
             )
         return "NO CONTACT", (
             f"|τ_ext| = {norm:.3g} N m is below the detection threshold {threshold:.3g} N m"
-            + (" set by the noise: raise the SNR or the force" if settings.noise_on else "")
+            + (
+                " set by the noise, which grows with the torque (SNR): a larger force does "
+                "not help; raise the SNR, or touch where more joints respond"
+                if settings.noise_on
+                else ""
+            )
         )
 
     def _landscape(self, est_obj, frame: Frame, est, settings: Settings, timings):

@@ -1,0 +1,78 @@
+"""The status strip's words and the landscape figure, from real estimates and landscapes of
+the session (MuJoCo torques, the estimator), read back from the HTML they make."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from app.live import display
+
+pytest.importorskip("mujoco")
+
+
+def test_each_reason_code_gives_its_word_and_one_line():
+    h = display.headline("AMBIGUOUS (valley)", "flat valley: ...", ("valley",))
+    assert h.word == "AMBIGUOUS" and "cyan" in h.why
+    h = display.headline("AMBIGUOUS (rival)", "rival minima", ("rival", "model_rejected"))
+    assert h.word == "MODEL DOES NOT FIT"  # a rejected model outranks the ambiguity
+    h = display.headline("LOCATED", "", ("implausible_force",))
+    assert h.word == "MODEL DOES NOT FIT" and "implausibly large" in h.why
+    h = display.headline("LOCATED", "", (), "on link5")
+    assert h == display.Headline("LOCATED", "on link5")
+    h = display.headline("NO CONTACT", "no force is applied", ())
+    assert h == display.Headline("NO CONTACT", "no force is applied")
+
+
+def test_the_strip_escapes_its_text_and_stays_fixed_on_screen():
+    out = display.status_html(display.Headline("ERROR", "<script>x</script> & more"), 440, 320)
+    assert "<script>" not in out and "&lt;script&gt;" in out and "&amp; more" in out
+    assert "position:fixed" in out and 'role="status"' in out
+    # Centred over the 3D view between the docked panels on a wide window.
+    assert "calc(440px + (100vw - 760px) / 2)" in out
+    copy = display.status_html(display.Headline("LOCATED", "on link5"), copy=True)
+    assert 'id="tc-status-figure"' in copy and 'aria-hidden="true"' in copy
+
+
+def _session_view(force_model: str):
+    from app.live.session import Session
+
+    s = Session("lwr7", snr_db=None, seed=0)
+    s.configure(force_model=force_model)
+    return s, s.update()
+
+
+def test_the_figure_draws_the_cone_and_the_normal_profile_on_the_same_torques():
+    from app.live.gui import _link_spans
+
+    s, v = _session_view("cone")
+    land = v.landscape
+    assert land.force_model == "cone" and land.profile_normal is not None
+    links = _link_spans(s.robot)
+    svg = display.landscape_svg(v.image, land, links, true_s=v.truth.s, est_s=v.estimate.s)
+    lines = re.findall(r'<polyline points="([^"]+)" fill="none" stroke="([^"]+)"', svg)
+    assert [c for _, c in lines] == [display.PALETTE["blue"], display.PALETTE["sky"]]
+    # Each curve has one point per s of the landscape, inside the plot's box.
+    for pts, _ in lines:
+        xy = np.array([p.split(",") for p in pts.split()], dtype=float)
+        assert len(xy) == len(land.s)
+        assert np.all(xy[:, 0] >= display.L - 1e-9)
+        assert np.all(xy[:, 0] <= display.L + display.PW + 1e-9)
+        assert np.all(xy[:, 1] >= display.PROF_Y - 1e-9)
+        assert np.all(xy[:, 1] <= display.PROF_Y + display.PROF_H + 1e-9)
+    assert "cone model" in svg and "normal model" in svg
+    # Every body along the backbone is named once, in order of s.
+    assert [name for name, _, _ in links] == [f"link{i}" for i in range(1, 8)]
+    assert np.all(np.diff([lo for _, lo, _ in links]) > 0) and links[-1][2] == 1.0
+
+
+def test_the_normal_model_draws_one_profile_and_no_landscape_a_placeholder():
+    from app.live.gui import _link_spans
+
+    s, v = _session_view("normal")
+    svg = display.landscape_svg(v.image, v.landscape, _link_spans(s.robot))
+    assert svg.count("<polyline") == 1 and "normal model" in svg
+    blank = display.landscape_svg(None, None, _link_spans(s.robot))
+    assert "<polyline" not in blank and "no landscape" in blank
