@@ -5,7 +5,7 @@ is there), opens it at each window size, waits until the arm has rendered (the s
 fades in under software WebGL) and writes PNGs:
 
     docs/app-1280x720.png   docs/app-1600x1000.png   docs/replay.png
-    docs/moving.png         docs/phone.png
+    docs/moving.png         docs/errors.png         docs/phone.png
 
     .venv/bin/python -m benchmarks.screenshots [--out docs]
 
@@ -89,6 +89,13 @@ def main(argv=None) -> None:
             b.inputs.put("moving", True)
             time.sleep(4.0)  # into the scenario's contact with the post
             _shoot(browser, app.url, (1280, 720), args.out / "moving.png")
+            _shoot(
+                browser,
+                app.url,
+                (1280, 720),
+                args.out / "errors.png",
+                before=lambda page: page.get_by_role("tab", name="Errors over time").click(),
+            )
         finally:
             _stop(app, th)
         try:

@@ -16,6 +16,7 @@ import base64
 import html
 import io
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -161,15 +162,21 @@ def _text(x, y, s, size=12, anchor="middle", fill="#222", weight="400") -> str:
 
 
 def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> list[str]:
-    """Alternating shaded bands, one per link, with the link's name where it fits."""
+    """Alternating shaded bands, one per link, with the link's name where it fits (without
+    the prefix all names share, e.g. "panda_", where only that fits; the full name is the
+    band's tooltip)."""
+    names = [name for name, _, _ in links]
+    prefix = os.path.commonprefix(names) if len(names) > 1 else ""
+    prefix = prefix[: prefix.rfind("_") + 1] if "_" in prefix else ""
     out = []
     for i, (name, lo, hi) in enumerate(links):
         x0, x1 = _x(lo), _x(hi)
         shade = "#e4e4e4" if i % 2 else "#cfcfcf"
         out.append(f'<rect x="{x0:.1f}" y="{y}" width="{x1 - x0:.1f}" height="{h}" '
-                   f'fill="{shade}"/>')
-        if x1 - x0 >= 6.5 * len(name):
-            out.append(_text((x0 + x1) / 2, y + h - 5, name, size=11))
+                   f'fill="{shade}"><title>{html.escape(name)}</title></rect>')
+        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * len(n)]
+        if fits:
+            out.append(_text((x0 + x1) / 2, y + h - 5, fits[0], size=11))
     return out
 
 

@@ -68,6 +68,7 @@ MAX_SLEEVES = 8  # valley stretches drawn as sleeves (the rest: the backbone lin
 LABEL_SCALE = 0.9  # labels' font_screen_scale (the projector preset multiplies it)
 REPLAY_LABEL_SCALE = 1.1
 FRAME_ASPECT = 0.75  # width / height assumed of a 3D view not yet measured (docked panels)
+GROUND_CLEARANCE = 0.01  # [m] an arrow's tail stays this far above the ground
 PROJECTOR_SCALE = 1.8
 """The projector preset: arrows' radii, points and labels grow by this factor."""
 
@@ -150,13 +151,19 @@ def _distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(p - a - t * d))
 
 
-def _arrows(points_end: np.ndarray, forces: np.ndarray) -> np.ndarray:
-    """(N, 2, 3) arrows that end at the given points, pointing along the forces."""
+def _arrows(points_end: np.ndarray, forces: np.ndarray, implausible: bool = False) -> np.ndarray:
+    """(N, 2, 3) arrows that end at the given points, pointing along the forces; a tail
+    that would reach below the ground is shortened to stay above it. ``implausible``: the
+    shortest arrow (a force the estimator flagged as implausible is not drawn to scale)."""
     out = np.zeros((len(points_end), 2, 3))
     for i, (p, f) in enumerate(zip(points_end, forces, strict=True)):
         n = float(np.linalg.norm(f))
         length = float(np.clip(ARROW_M_PER_N * n, *ARROW_LENGTH))
+        if implausible:
+            length = ARROW_LENGTH[0]
         d = f / n if n > 0 else np.zeros(3)
+        if d[2] > 1e-9 and p[2] - length * d[2] < GROUND_CLEARANCE:  # the tail below ground
+            length = max((p[2] - GROUND_CLEARANCE) / d[2], 0.0)
         out[i] = (p - length * d, p)
     return out
 
@@ -233,6 +240,7 @@ class ArmScene:
         base greyed and labelled."""
         m = session.sim.model
         self._labels: dict[str, object] = {}
+        self._unlocatable: dict[str, str] = {}  # body -> why it cannot be located ("": it can)
         self._body_segments: dict[str, list[int]] = {}
         for k, seg in enumerate(session.robot.segments):
             self._body_segments.setdefault(seg.body, []).append(k)
@@ -404,6 +412,8 @@ class ArmScene:
             return
         self.highlight = body
         self._colour_links()
+        for b, label in self._labels.items():  # the touched link's own label says why
+            label.visible = bool(self._unlocatable.get(b)) and b != body
 
     def show_observability(self, status: tuple[str, ...] | None) -> None:
         """Grey out and label the segments a contact cannot be located on."""
@@ -415,12 +425,15 @@ class ArmScene:
             bad = [status[k] for k in ks if status[k] != "ok"]
             label = self._labels[body]
             if not bad:
+                self._unlocatable[body] = ""
                 label.visible = False
                 continue
             why = "no torque" if all(b == "no torque" for b in bad) else "flat valley"
             part = "" if len(bad) == len(ks) else " (partly)"
-            label.text = f"{body}: cannot be located{part}: {why}"
-            label.visible = True
+            self._unlocatable[body] = f"cannot be located{part}: {why}"
+            label.text = f"{body}: {self._unlocatable[body]}"
+            # The replay's touched link says it in its own label (no two labels at one spot).
+            label.visible = body != self.highlight
 
     def _k(self) -> float:
         return PROJECTOR_SCALE if self.projector else 1.0
@@ -483,8 +496,9 @@ class ArmScene:
             return
         if rp.true_segments:
             mids = view.backbone[list(rp.true_segments)].mean(axis=1)  # (n, 3)
-            self.touched_label.position = mids[len(mids) // 2] + np.array([0.0, 0.0, 0.02])
-        self.touched_label.text = f"touched: {rp.true_body}"
+            self.touched_label.position = mids[len(mids) // 2] + np.array([0.0, 0.0, 0.06])
+        why = self._unlocatable.get(rp.true_body, "")
+        self.touched_label.text = f"touched: {rp.true_body}" + (f" ({why})" if why else "")
         self.touched_label.visible = True
         est = view.estimate
         if est is not None:
@@ -576,9 +590,10 @@ class ArmScene:
             self.handle.position = tr.surface_point
         est = view.estimate
         if est is not None:
-            self.est_arrow.points = _arrows(est.surface_point[None], est.force[None]).astype(
-                np.float32
-            )
+            implausible = "implausible_force" in est.codes
+            self.est_arrow.points = _arrows(
+                est.surface_point[None], est.force[None], implausible
+            ).astype(np.float32)
             self.est_arrow.visible = True
             self.est_point.position = est.point
             self.est_point.visible = True
