@@ -47,3 +47,29 @@ def test_the_framed_camera_sees_the_whole_arm_and_the_contact(aspect):
     tan_v = math.tan(fov / 2)
     assert np.all(np.abs(rel @ up / depth) <= tan_v)  # inside the vertical field of view
     assert np.all(np.abs(rel @ right / depth) <= tan_v * aspect)  # and the horizontal one
+
+
+def test_the_projector_preset_thickens_arrows_and_enlarges_points_and_labels():
+    from app.live.scene import EST_ARROW, LABEL_SCALE, PROJECTOR_SCALE, TRUE_POINT_RADIUS
+    from app.live.server import ContactApp
+
+    app = ContactApp("lwr7", port=0, seed=0)
+    try:
+        b = app.shared()
+        b.inputs.put("projector", True)
+        app.step()
+        sc = b.scene
+        assert sc.est_arrow.shaft_radius == pytest.approx(
+            PROJECTOR_SCALE * EST_ARROW["shaft_radius"]
+        )
+        assert sc.true_point.radius == pytest.approx(PROJECTOR_SCALE * TRUE_POINT_RADIUS)
+        assert all(
+            lb.font_screen_scale == pytest.approx(PROJECTOR_SCALE * LABEL_SCALE)
+            for lb in sc._labels.values()
+        )
+        b.inputs.put("projector", False)
+        app.step()
+        assert sc.est_arrow.shaft_radius == pytest.approx(EST_ARROW["shaft_radius"])
+        assert app.errors == []
+    finally:
+        app.close()

@@ -147,24 +147,27 @@ _LEGEND = (
 )
 
 
-def _intro(mode: str, robot: str, who: str) -> str:
-    """The Overview's first lines: what this mode shows and what the person can do."""
+def _intro(mode: str, robot: str, who: str, hotkeys: bool = True) -> str:
+    """The Overview's first lines: what this mode shows and what the person can do
+    (``hotkeys``: the keyboard shortcuts exist, i.e. not in presenter mode)."""
     if mode == "replay":
+        keys = " (hotkeys N / B)" if hotkeys else ""
         what = (
             f"**{robot}, Franka replay**: recorded touches on a real Panda. Pick a touch in "
-            "*Replay* (hotkeys N / B); the touched link is highlighted, only the link is "
-            "known (no true point or force). Orange arrow: the estimate."
+            f"*Replay*{keys}; the touched link is highlighted, only the link is known (no "
+            "true point or force). Orange arrow: the estimate."
         )
     elif mode == "moving":
+        keys = ", hotkey P" if hotkeys else ""
         what = (
             f"**{robot}, moving arm**: the arm follows a trajectory into a post; the "
-            "estimator tracks the contact live (*Moving arm*: play / stop, hotkey P). "
-            + _LEGEND
+            f"estimator tracks the contact live (*Moving arm*: play / stop{keys}). " + _LEGEND
         )
     else:
+        keys = " (hotkey R: random contact)" if hotkeys else ""
         what = (
             f"**{robot}**: drag the gizmo on the arm (it snaps onto the surface), or use "
-            "*Contact* (hotkey R: random contact). " + _LEGEND
+            f"*Contact*{keys}. " + _LEGEND
         )
     return f"{what} Session: {who}."
 
@@ -290,7 +293,9 @@ class Panel:
 
     def _overview_tab(self, gui, session: Session, moving_available: bool) -> None:
         """What the app is, the mode, the status line and the readouts."""
-        self.intro = gui.add_markdown(_intro(session.mode, session.robot.name, self.who))
+        self.intro = gui.add_markdown(
+            _intro(session.mode, session.robot.name, self.who, self.presenter is None)
+        )
         self._intro_mode = session.mode
         self._mode_row(gui, session, moving_available)
         self._readouts_folder(gui, session, moving_available)
@@ -717,7 +722,9 @@ class Panel:
             self.replay_note.content = note
             self._note_text = note
         if view.mode != self._intro_mode:
-            self.intro.content = _intro(view.mode, self.session.robot.name, self.who)
+            self.intro.content = _intro(
+                view.mode, self.session.robot.name, self.who, self.presenter is None
+            )
             self._intro_mode = view.mode
         t, loc, ang, amp = view.history
         if len(t):
