@@ -218,3 +218,35 @@ def test_replay_disables_the_controls_it_ignores(browser):
         th.join(5)
         app.close()
     assert app.errors == []
+
+
+def test_keyboard_shortcuts_give_a_random_contact_and_frame_the_arm(browser, running):
+    app = running()
+    page = _open(browser, app, (1280, 720))
+    try:
+        _wait_strip(page, "LOCATED")
+        b = app.shared()
+        before = b.session.contact
+        page.keyboard.press("r")  # R: random contact
+        end = time.time() + 15
+        while time.time() < end and b.session.contact == before:
+            page.wait_for_timeout(100)
+        assert b.session.contact != before
+        # F: the camera frames the arm (after the person orbited it away).
+        from app.live.scene import camera_frame
+
+        end = time.time() + 15
+        while time.time() < end and not app.server.get_clients():
+            page.wait_for_timeout(100)
+        client = next(iter(app.server.get_clients().values()))
+        client.camera.position = (3.0, 3.0, 3.0)
+        page.wait_for_timeout(500)
+        page.keyboard.press("f")
+        want, _ = camera_frame(b.last_view, client.camera.fov, client.camera.aspect)
+        end = time.time() + 15
+        while time.time() < end and np.linalg.norm(client.camera.position - want) > 0.05:
+            page.wait_for_timeout(100)
+        assert np.linalg.norm(client.camera.position - want) <= 0.05, client.camera.position
+    finally:
+        page.close()
+    assert app.errors == []

@@ -71,6 +71,7 @@ class Gate:
         self._lock = threading.Lock()
         self._controls: dict[str, tuple[Control, object, object]] = {}
         self._gizmos: dict[tuple[str, str], object] = {}
+        self._commands: dict[str, str] = {}  # uuid -> label of a keyboard-shortcut command
         self.connections: dict[int, object] = {}
         """client id -> viser's connection (``queue_message`` reaches that browser only)."""
         self.paths: dict[int, str] = {}
@@ -86,8 +87,18 @@ class Gate:
             self._controls[handle._impl.uuid] = (control, handle, inputs)
 
     def remove_control(self, handle) -> None:
+        """Forget a control (or a command, :meth:`add_command`)."""
         with self._lock:
             self._controls.pop(handle._impl.uuid, None)
+            self._commands.pop(handle._impl.uuid, None)
+
+    def add_command(self, handle, label: str) -> None:
+        """Accept triggers of a command (a keyboard shortcut, ``gui.add_command``). Not in
+        presenter mode: a trigger carries no control to check the browser's role against."""
+        if self.presenter is not None:
+            raise ValueError("add_command: expected no presenter (commands bypass its roles)")
+        with self._lock:
+            self._commands[handle._impl.uuid] = label
 
     def remove_gizmos(self, owner_id: str) -> None:
         """Forget the gizmos of a scene (a per-client session that ended)."""
@@ -171,6 +182,10 @@ class Gate:
             return
         if isinstance(message, _GIZMO_MESSAGES):
             self._gizmo(client_id, message)
+            return
+        if isinstance(message, _messages.CommandTriggerMessage):
+            if not isinstance(message.uuid, str) or message.uuid not in self._commands:
+                raise Refused(f"command {_short(message.uuid)}: not a command of this app")
             return
         raise Refused(f"{type(message).__name__}: not a message this app takes")
 

@@ -285,6 +285,8 @@ class Panel:
         with tabs.add_tab("View"):
             self._view_tab(gui)
         self._figure_panel(gui, session, moving_available)
+        self.commands: list = []
+        """The keyboard shortcuts' command handles (none in presenter mode)."""
         if presenter is None:
             self._commands(gui)
         if presenter is not None:  # the shared panel as viewers see it
@@ -343,6 +345,9 @@ class Panel:
             ("Frame the arm", "F", lambda: put(FRAME.key, True)),
         ):
             cmd = gui.add_command(label, hotkey=key)
+            self.commands.append(cmd)
+            if self.gate is not None:
+                self.gate.add_command(cmd, label)
 
             @cmd.on_trigger
             async def _(event, action=action) -> None:

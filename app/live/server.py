@@ -465,7 +465,7 @@ class ContactApp:
         for cid in left:
             b = self.bindings.pop(cid, None)
             if b is not None:
-                for handle in b.panel.controls():
+                for handle in [*b.panel.controls(), *b.panel.commands]:
                     self.gate.remove_control(handle)
                 self.gate.remove_gizmos(str(cid))
             if b is not None and b.recorder is not None:
