@@ -213,6 +213,7 @@ def test_garbage_from_one_browser_reaches_no_other_and_logs_one_line_each(
             await a.send("TransformControlsUpdateMessage", **pose, **fields)
         await a.send("TransformControlsDragStartMessage", name="/nope", owner=owner)
         await a.send("GuiFormSubmitMessage", uuid=f)  # a kind the app does not use
+        await a.send("CommandTriggerMessage", uuid="no-such-command")  # not a shortcut's
         await a.set_gui("|F| (N)", 1e9)  # clamped, not refused
         await _settle(a, other, seconds=1.0)
         # Messages viser cannot even decode close their connection: one line each.
@@ -241,7 +242,7 @@ def test_garbage_from_one_browser_reaches_no_other_and_logs_one_line_each(
         assert np.all(np.isfinite(other.positions["/contact_handle"]))
         for c in (a, other):
             await c.close()
-        return len(bad_gui) + len(bad_gizmo) + 2
+        return len(bad_gui) + len(bad_gizmo) + 3
 
     refused = asyncio.run(scenario())
     assert app.gate.refused == refused
