@@ -169,6 +169,8 @@ LOOP = Control("loop", "Loop", CHECKBOX)
 OPACITY = Control("opacity", "Link opacity", SLIDER, 0.1, 1.0, 0.05)
 TOUCH_PREV = Control("touch_step", "Previous touch", BUTTON)
 TOUCH_NEXT = Control("touch_step", "Next touch", BUTTON)
+PROJECTOR = Control("projector", "Projector display", CHECKBOX)
+FRAME = Control("frame", "Frame the arm", BUTTON)
 
 # ---------------------------------------------------------------------------- log replay
 LOG_SPEED_RANGE = (0.05, 10.0)
