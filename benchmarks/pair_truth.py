@@ -100,6 +100,32 @@ class PairTruth:
             out.append((base.copy(), R[:, 2].copy(), 2 * half, J[0], J[1]))
         return out
 
+    def one_explains(self, q, tau, step: float = 2e-4, rel: float = EXACT) -> bool:
+        """Whether one force across one axis makes tau with |tau - J^T F| / |tau| <= rel:
+        per geom, the least squares over a dense axis grid, the best sample polished by a
+        bounded scalar minimization."""
+        from scipy.optimize import minimize_scalar
+
+        tau = np.asarray(tau, dtype=float)
+        tn = float(np.linalg.norm(tau))
+        for _, _, L, J0, J1 in self._axes(q):
+            def resid(t, L=L, J0=J0, J1=J1):
+                A = J0 + (np.atleast_1d(t)[:, None, None] / L) * (J1 - J0)
+                w = np.linalg.pinv(A, rcond=1e-12) @ tau
+                return np.linalg.norm(np.einsum("kij,kj->ki", A, w) - tau, axis=1) / tn
+
+            ts = np.linspace(0.0, L, max(3, int(L / step) + 1))
+            r = resid(ts)
+            i = int(np.argmin(r))
+            if r[i] <= rel:
+                return True
+            lo, hi = ts[max(i - 1, 0)], ts[min(i + 1, len(ts) - 1)]
+            res = minimize_scalar(lambda t, f=resid: float(f(t)[0]), bounds=(lo, hi),
+                                  method="bounded", options={"xatol": 1e-10})
+            if res.fun <= rel:
+                return True
+        return False
+
     def exact_pairs(self, q, tau, separation: float = 0.02, step: float = SCAN_STEP,
                     rel: float = EXACT, n_polish: int = 60):
         """Every pair of axis points (``separation`` [m] or more apart) whose two forces make

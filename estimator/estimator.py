@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import ambiguity, cone, search
+from . import ambiguity, cone, multi, pair, search
 from .detection import ContactDetector, DetectionThresholds
 from .errors import EstimatorError, check_choice, check_int, check_real, check_vector
 from .model import RobotModel
@@ -84,6 +84,28 @@ class Candidate:
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
+class Contact(Candidate):
+    """One of the contacts an estimate explains the torques with (``ContactEstimate.contacts``).
+    ``cost`` is the whole estimate's."""
+
+    amplitude: float = 0.0
+    """[N] The force's normal component."""
+    tau_explained: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(0)))
+    """[N m] (nv,) The joint torques this contact's force makes."""
+    ambiguous: bool = False
+    """True when another place for this contact fits within the tolerance."""
+    ambiguity: str = ""
+    """Gravest kind for this contact: "valley", "rival", "uncertain" or "" (as
+    ContactEstimate.ambiguity)."""
+    candidates: tuple[Candidate, ...] = ()
+    """Other places for this contact that fit about as well (for two contacts: valley and
+    interval ends with the other contact fixed, and this contact's member of each rival
+    pair)."""
+    interval: tuple[float, float] = (0.0, 0.0)
+    """(s_lo, s_hi) of this contact's stretch within the noise tolerance."""
+
+
+@dataclass(frozen=True, eq=False)  # holds arrays: == is identity
 class ContactEstimate(Candidate):
     """The best explanation of one torque measurement, and how it was found."""
 
@@ -133,6 +155,28 @@ class ContactEstimate(Candidate):
     """Every reason to doubt this estimate, machine-readable (``codes``), gravest ambiguity
     first; empty when the estimate stands as it is. Filled for global searches; a tracking
     step carries "implausible_force" only."""
+
+    contacts: tuple[Contact, ...] = ()
+    """The contacts the torques are explained with, one or two (``max_contacts=2``), the
+    strongest first; the top-level point, force and candidates are the first's. For one
+    contact it holds that one (filled from this estimate's own fields)."""
+    rival_pairs: tuple[tuple[Candidate, Candidate], ...] = ()
+    """Two contacts: other pairs of points that explain the torques about as well, 2 cm or
+    more away from the estimate's pair, best first."""
+    selection: str = ""
+    """With ``max_contacts=2``: how the number of contacts was chosen (the one-contact and
+    the two-contact fit tests, ``split_significance``); empty otherwise."""
+
+    def __post_init__(self):
+        if not self.contacts:  # one contact: it is this estimate
+            one = Contact(
+                s=self.s, phi=self.phi, body=self.body, segment=self.segment, point=self.point,
+                surface_point=self.surface_point, force=self.force, cost=self.cost,
+                amplitude=self.amplitude, tau_explained=self.tau_explained,
+                ambiguous=self.ambiguous, ambiguity=self.ambiguity, candidates=self.candidates,
+                interval=self.interval,
+            )
+            object.__setattr__(self, "contacts", (one,))
 
     @property
     def codes(self) -> tuple[str, ...]:
@@ -248,6 +292,7 @@ class ContactEstimator:
             raise EstimatorError(f"robot: expected a RobotModel, got {type(robot).__name__}")
         options = _options(options, kwargs)
         _check_cost(robot, options)
+        multi.check_robot(robot, options.max_contacts)
         self.robot = robot
         self.options = options  # the settings (frozen); the attributes below mirror them
         self.method = options.method
@@ -277,6 +322,7 @@ class ContactEstimator:
         self._grid = search.make_grid(robot, self.grid_spacing)
         # The cone model's profile costs a 2-D search per s: a coarser grid, then a polish.
         self._cone_grid = search.make_grid(robot, max(self.grid_spacing, cone.GRID_SPACING))
+        self._pair_grid = pair.make_pair_grid(robot) if options.max_contacts == 2 else None
         self.detector = ContactDetector(self.thresholds)
         self.reset()
 
@@ -314,6 +360,13 @@ class ContactEstimator:
         why: "ambiguous" (the last estimate had a valley or a rival), "recheck"
         (``recheck_every``), "edge" (the local minimum was on the window's edge) or "jump"
         (the local cost jumped: the contact moved too far or changed).
+
+        With ``max_contacts=2`` a tracked pair takes a local step on both coordinates
+        (estimator.multi.track); ``last_event`` is also "second_onset" (a second contact
+        appeared: one no longer fits, the global search found two) or "second_release"
+        (one of two contacts ended: one fits again), and ``last_fallback`` also "second"
+        (a local one-contact step failed the fit test) or "merged" (the pair's points came
+        within ``ambiguity_distance``).
         """
         t0 = time.perf_counter()
         q, tau_ext = self._check(q, tau_ext)
@@ -332,6 +385,12 @@ class ContactEstimator:
             self.last_fallback = "ambiguous"
         elif self.recheck_every > 0 and self._steps_since_global >= self.recheck_every:
             self.last_fallback = "recheck"
+        if not self.last_fallback and prev is not None and len(prev.contacts) == 2:
+            est, self.last_fallback = multi.track(self, meas, prev, t0)
+            if est is not None:
+                self._steps_since_global += 1
+                self.last = est
+                return est
         est = None
         tau = None
         if prev is not None and not self.last_fallback:
@@ -352,7 +411,9 @@ class ContactEstimator:
                 )
             tol_rival, _ = self._tolerances(meas.tau_norm)
             jumped = point.cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
-            if not (at_edge or jumped):
+            if self.options.max_contacts == 2 and not multi.fit_test(self, meas, point.cost, 1)[0]:
+                self.last_fallback = "second"  # one contact no longer explains the torques
+            elif not (at_edge or jumped):
                 est = self._make(meas, point, "local", evals, t0, tau=tau)
                 self._steps_since_global += 1
                 self.last_event = "local"
@@ -362,6 +423,8 @@ class ContactEstimator:
             est = self._global(meas, self.method, t0)
             self._steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
+            if prev is not None and est is not None and len(est.contacts) != len(prev.contacts):
+                self.last_event = "second_onset" if len(est.contacts) == 2 else "second_release"
         self.last = est
         return est
 
@@ -519,8 +582,10 @@ class ContactEstimator:
             tau = cone.cone_torque(cm, best)
         method = "cone" if cm is not None else method
         reasons = self._global_reasons(meas, best, amb, fit_p, dof)
-        return self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau,
-                          reasons)
+        est = self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau, reasons)
+        if self.options.max_contacts == 2:  # one contact, or two (estimator.multi's test)
+            return multi.select(self, meas, est, t0)
+        return est
 
     def _global_reasons(self, meas, best, amb, fit_p: float, dof: int) -> list[Reason]:
         """The ambiguity kinds found, the coaxial boundary and the fit test, as Reasons."""

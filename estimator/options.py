@@ -121,6 +121,20 @@ class EstimatorOptions:
     axis, where the lever arm vanishes). 300 N, a priori: above what a hand pushes (ISO/TS
     15066 quasi-static limits, 65-280 N by body region). > 0; ``math.inf``: no bound."""
 
+    max_contacts: int = 1
+    """How many simultaneous contacts an estimate may explain the torques with: 1 (the
+    paper's single contact) or 2 (``estimator.pair``: a second normal force where one
+    cannot explain the torques, by the test of ``split_significance``). 2 needs the normal
+    force model and a robot with a degree of freedom left for the two-contact fit test:
+    nv >= 7 (six fitted numbers: two points, two 2-D forces), nv >= 5 on a planar arm
+    (four); ContactEstimator refuses it otherwise."""
+    split_significance: float = 1e-3
+    """The one-vs-two test's level, in (0, 1) (``max_contacts=2``): one contact is kept
+    unless its fit test rejects it, P(chi2_{nv-3} > |tau_ext - tau_1|^2 / noise_std^2) <
+    ``split_significance``; two are reported only when their own fit test then passes,
+    P(chi2_{nv-6} > |tau_ext - tau_2|^2 / noise_std^2) >= ``split_significance``. With
+    ``noise_std`` 0: "fits" is cost <= ``cost_tol``."""
+
     def __post_init__(self):
         for name, check in _CHECKS.items():
             object.__setattr__(self, name, check(name, getattr(self, name)))
@@ -128,6 +142,11 @@ class EstimatorOptions:
             raise EstimatorError(
                 f"method: the friction cone has its own search (force_model 'cone'), expected "
                 f"'profile', got {self.method!r}"
+            )
+        if self.max_contacts == 2 and self.force_model != "normal":
+            raise EstimatorError(
+                f"max_contacts: two contacts need force_model 'normal', got "
+                f"{self.force_model!r} (expected max_contacts=1 with the cone)"
             )
 
     @classmethod
@@ -180,6 +199,8 @@ _CHECKS = {
     "force_model": _choice(FORCE_MODELS),
     "friction": _real(0.0),
     "model_error": _real(0.0, math.pi / 2, unit="rad", hi_open=True),
+    "max_contacts": _int(1, 2),
+    "split_significance": _real(0.0, 1.0, lo_open=True, hi_open=True),
     "max_force": lambda name, x: (
         math.inf if isinstance(x, float) and x == math.inf
         else check_real(name, x, 0.0, 1e9, lo_open=True, unit="N")

@@ -29,18 +29,26 @@ excluded.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .model import RobotModel
 from .objective import Measurement
-from .search import Grid, Point
+from .search import Grid, Point, make_grid
 
 PAIR_SPACING = 0.01
 """[m] Arc spacing of the coarse grid the pair profile is sampled on."""
+PAIR_SAMPLES = 128
+"""About how many samples the coarse grid holds at most (its spacing grows on long
+backbones)."""
 N_SEEDS = 24
 """How many of the coarse grid's best local minima are polished."""
-LM_STEPS = 30
+SEED_RADIUS = 0.025
+"""[m] Seeds are at least this far apart in one of their two coordinates (arc length)."""
+N_CONTINUE = 8
+"""How many of the best polished pairs may go on across a segment end."""
+LM_STEPS = 20
 """Levenberg-Marquardt iterations of the polish (stops earlier when every seed settled)."""
 RIDGE = 1e-12
 """N + RIDGE * scale * I stands for N^+ (scale: the largest column energy at this q)."""
@@ -104,7 +112,7 @@ def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.nd
     K = len(U)
     c = np.einsum("knp,n->kp", U, meas.m)  # (K, 2)
     flat = U.transpose(1, 2, 0).reshape(U.shape[1], 2 * K)  # first columns, then second
-    Wf = flat.T @ flat  # (2K, 2K)
+    Wf = np.ascontiguousarray(flat.T) @ flat  # (2K, 2K)
     w00, w01, w10, w11 = Wf[:K, :K], Wf[:K, K:], Wf[K:, :K], Wf[K:, K:]
     ci0, ci1 = c[:, 0, None], c[:, 1, None]  # the row contact i
     d0 = c[None, :, 0] - (w00 * ci0 + w10 * ci1)
@@ -132,35 +140,34 @@ def _orthonormal(B: np.ndarray, tol: float) -> np.ndarray:
     return B @ (V * inv_sqrt[:, None, :])
 
 
-def locate(robot: RobotModel, s: np.ndarray):
-    """(segment, offset t [m]) of backbone coordinates s (any shape), clipped to [0, 1]:
-    RobotModel.locate without its input checks (the polish's inner loop)."""
-    s = np.clip(s, 0.0, 1.0)
-    k = np.clip(np.searchsorted(robot.s_bounds, s, side="right") - 1, 0, len(robot.segments) - 1)
-    t = np.clip((s - robot.s_bounds[k]) * robot.total_length, 0.0, robot.lengths[k])
-    return k, t
+def offsets(robot: RobotModel, k: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """[m] Offsets t along segments k of coordinates s (any shape), clipped to the segment:
+    a pair's coordinates stay on their segments (the profile is smooth inside one; between
+    segments the backbone may jump)."""
+    return np.clip((s - robot.s_bounds[k]) * robot.total_length, 0.0, robot.lengths[k])
 
 
-def pair_columns(robot: RobotModel, meas: Measurement, s: np.ndarray) -> np.ndarray:
-    """A = [B(s1) B(s2)] for pairs s (..., 2): (..., nv, 4)."""
-    k, t = locate(robot, s)
-    B = columns(meas, k, t)  # (..., 2, nv, 2)
+def pair_columns(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray):
+    """A = [B(s1) B(s2)] for pairs on segments k (..., 2) at coordinates s (..., 2):
+    (..., nv, 4)."""
+    B = columns(meas, k, offsets(robot, k, s))  # (..., 2, nv, 2)
     return np.concatenate([B[..., 0, :, :], B[..., 1, :, :]], axis=-1)
 
 
-def polish(robot: RobotModel, meas: Measurement, s0: np.ndarray, lo=None, hi=None):
-    r"""Levenberg-Marquardt on the pair profile from the pairs s0 (M, 2), all at once.
+def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
+           lo: np.ndarray, hi: np.ndarray):
+    r"""Levenberg-Marquardt on the pair profile from the pairs s0 (M, 2) on segments k
+    (M, 2), all at once, each coordinate kept in its box [lo, hi] (M, 2) (within its
+    segment).
 
     Variable projection: the residual ``r(s1, s2) = m - A (A^T A)^+ A^T m`` (nv,) has the
-    force eliminated; its Jacobian in (s1, s2) by central differences. Each pair stays in
-    its box [lo, hi] (M, 2) (default [0, 1]). Returns (s (M, 2), cost (M,), evaluations).
+    force eliminated; its Jacobian in (s1, s2) by central differences. Returns
+    (s (M, 2), cost (M,), evaluations).
     """
-    s = np.array(s0, dtype=float)
-    lo = np.zeros_like(s) if lo is None else np.asarray(lo, dtype=float)
-    hi = np.ones_like(s) if hi is None else np.asarray(hi, dtype=float)
+    s = np.clip(np.array(s0, dtype=float), lo, hi)
     M = len(s)
     mu = np.full(M, 1e-3)
-    r = residual(meas, pair_columns(robot, meas, s))
+    r = residual(meas, pair_columns(robot, meas, k, s))
     f = np.sum(r * r, axis=1)
     evals = M
     h = _FD_STEP
@@ -171,7 +178,7 @@ def polish(robot: RobotModel, meas: Measurement, s0: np.ndarray, lo=None, hi=Non
             break
         ia = np.flatnonzero(active)
         sp = np.clip(s[ia, None, :] + steps[None], lo[ia, None], hi[ia, None])  # (m, 4, 2)
-        rp = residual(meas, pair_columns(robot, meas, sp))  # (m, 4, nv)
+        rp = residual(meas, pair_columns(robot, meas, k[ia, None], sp))  # (m, 4, nv)
         width = np.maximum(sp[:, 0::2, :] - sp[:, 1::2, :], 1e-300)  # (m, 2, 2)
         J = np.stack([(rp[:, 0] - rp[:, 1]) / width[:, 0, 0, None],
                       (rp[:, 2] - rp[:, 3]) / width[:, 1, 1, None]], axis=-1)  # (m, nv, 2)
@@ -181,25 +188,35 @@ def polish(robot: RobotModel, meas: Measurement, s0: np.ndarray, lo=None, hi=Non
                                      + 1e-12 * np.eye(2))
         step = -np.linalg.solve(JtJ + damp, g[..., None])[..., 0]
         s_new = np.clip(s[ia] + step, lo[ia], hi[ia])
-        r_new = residual(meas, pair_columns(robot, meas, s_new))
+        r_new = residual(meas, pair_columns(robot, meas, k[ia], s_new))
         f_new = np.sum(r_new * r_new, axis=1)
         evals += 5 * len(ia)
-        better = f_new < f[ia]
+        f_old = f[ia]
+        better = f_new < f_old
         moved = np.max(np.abs(s_new - s[ia]), axis=1)
         jb = ia[better]
         s[jb], r[jb], f[jb] = s_new[better], r_new[better], f_new[better]
+        gain = f_old - f_new
         mu[ia] = np.where(better, mu[ia] * 0.3, mu[ia] * 10.0)
-        settled = (better & (moved < 1e-9)) | (mu[ia] > 1e8) | (f[ia] < 1e-30)
+        # Settled: a step too small to matter (0.1 um of arc), a gain below 1e-6 of the
+        # residual, damping that no longer finds descent, or an exact fit.
+        settled = ((better & ((moved < 1e-7) | (gain < 1e-6 * f_old)))
+                   | (mu[ia] > 1e4) | (f[ia] < 1e-28))
         active[ia[settled]] = False
     cost = 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0))
     return s, cost, evals
 
 
-def points_of(robot: RobotModel, meas: Measurement, s: np.ndarray) -> np.ndarray:
-    """[m] Backbone points of coordinates s (any shape S), world frame: (*S, 3)."""
-    k, t = locate(robot, s)
+def points_at(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray):
+    """[m] Backbone points on segments k at coordinates s (any shape S), world: (*S, 3)."""
     st = meas.state
-    return st.origin[k] + t[..., None] * st.R_world_segment[k, :, 2]
+    return st.origin[k] + offsets(robot, k, s)[..., None] * st.R_world_segment[k, :, 2]
+
+
+def pair_points(robot: RobotModel, meas: Measurement, pp: PairPoint) -> np.ndarray:
+    """[m] (2, 3) The pair's two backbone points, world."""
+    k = np.array([pp.first.segment, pp.second.segment])
+    return points_at(robot, meas, k, np.array([pp.first.s, pp.second.s]))
 
 
 def pair_distance(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
@@ -210,23 +227,44 @@ def pair_distance(P: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return np.minimum(same, np.maximum(d[..., 0, 1], d[..., 1, 0]))
 
 
-def seeds(C: np.ndarray, grid: Grid, n: int) -> np.ndarray:
-    """The ``n`` best local minima (8-neighbourhood, i < j) of the grid's pair profile C
-    (K, K) as pairs of s: (m, 2), m <= n, best first."""
+def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
+    """The ``n`` best local minima (i < j) of the grid's pair profile C (K, K), each
+    coordinate compared with its neighbours on the same segment only, as sample indices
+    (m, 2), m <= n, best first. A minimum within ``radius`` (in s, both coordinates) of a
+    better one is skipped: a valley's row of minima would otherwise take every seed."""
     K = len(C)
+    seg = grid.segment
+    same = seg[1:] == seg[:-1]
+    has = {-1: np.concatenate(([False], same)), 0: np.ones(K, dtype=bool),
+           1: np.concatenate((same, [False]))}  # i has a neighbour i + d on its segment
     pad = np.pad(C, 1, constant_values=2.0)
-    nb = np.min([pad[1 + di : 1 + di + K, 1 + dj : 1 + dj + K]
-                 for di in (-1, 0, 1) for dj in (-1, 0, 1) if (di, dj) != (0, 0)], axis=0)
+    nb = np.full_like(C, 2.0)
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            if (di, dj) != (0, 0):
+                shifted = pad[1 + di : 1 + di + K, 1 + dj : 1 + dj + K]
+                nb = np.minimum(nb, np.where(has[di][:, None] & has[dj][None, :], shifted, 2.0))
     i, j = np.nonzero((C <= nb) & (C < 1.0) & np.triu(np.ones((K, K), dtype=bool), 1))
-    order = np.argsort(C[i, j], kind="stable")[:n]
-    return np.stack([grid.s[i[order]], grid.s[j[order]]], axis=1)
+    order = np.argsort(C[i, j], kind="stable")
+    idx = np.stack([i[order], j[order]], axis=1)
+    cand = grid.s[idx]
+    kept: list[int] = []
+    for a in range(len(idx)):
+        if len(kept) == n:
+            break
+        if not kept or not np.any(np.all(np.abs(cand[kept] - cand[a]) < radius, axis=1)):
+            kept.append(a)
+    return idx[kept]
 
 
-def make_pair(robot: RobotModel, meas: Measurement, s: np.ndarray) -> PairPoint:
-    """The PairPoint at coordinates s (2,): both forces from the least squares."""
-    s = np.sort(np.asarray(s, dtype=float))
-    k, t = locate(robot, s)
-    A = pair_columns(robot, meas, s)
+def make_pair(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray) -> PairPoint:
+    """The PairPoint on segments k (2,) at coordinates s (2,): both forces from the least
+    squares, the contact nearer the base first."""
+    k, s = np.asarray(k), np.asarray(s, dtype=float)
+    if s[1] < s[0]:
+        k, s = k[::-1], s[::-1]
+    t = offsets(robot, k, s)
+    A = pair_columns(robot, meas, k, s)
     cost, x = fit(meas, A)
     x = meas.tau_norm * x  # [N] (4,) force components along each segment's x, y
     pts, taus = [], []
@@ -238,30 +276,86 @@ def make_pair(robot: RobotModel, meas: Measurement, s: np.ndarray) -> PairPoint:
     return PairPoint(pts[0], pts[1], float(cost), (taus[0], taus[1]))
 
 
+def _segment_box(robot: RobotModel, k: np.ndarray):
+    """(lo, hi) in s of segments k (any shape)."""
+    return robot.s_bounds[k], robot.s_bounds[k + 1]
+
+
+def _continuations(robot: RobotModel, k: np.ndarray, s: np.ndarray, lo: np.ndarray,
+                   hi: np.ndarray, cost: np.ndarray):
+    """Seeds (k, s) on the neighbouring segment for each coordinate of the N_CONTINUE best
+    polished pairs that ended on an end of its segment (the profile's minimum may lie just
+    across: the backbone can jump or turn between segments)."""
+    n = len(robot.segments)
+    ks, ss = [], []
+    at_end = (s <= lo + 1e-12) | (s >= hi - 1e-12)
+    best = np.argsort(cost, kind="stable")[:N_CONTINUE]
+    for m, c in zip(*np.nonzero(at_end[best]), strict=True):
+        m = best[m]
+        step = -1 if s[m, c] <= lo[m, c] + 1e-12 else 1
+        nk = int(k[m, c]) + step
+        if 0 <= nk < n:
+            kk, sn = k[m].copy(), s[m].copy()
+            kk[c] = nk
+            sn[c] = robot.s_bounds[nk + 1] if step < 0 else robot.s_bounds[nk]
+            ks.append(kk)
+            ss.append(sn)
+    return np.array(ks, dtype=int).reshape(-1, 2), np.array(ss).reshape(-1, 2)
+
+
 def pair_search(robot: RobotModel, meas: Measurement, grid: Grid, separation: float,
                 n_seeds: int = N_SEEDS):
     """Global two-contact search: the pair profile on ``grid``, its best ``n_seeds`` local
-    minima polished. Pairs closer than ``separation`` [m] are excluded.
+    minima polished, each coordinate on its seed's segment. Pairs closer than
+    ``separation`` [m] are excluded.
 
-    Returns (polished PairPoints, best first, deduplicated at ``separation``; evaluations).
-    An empty list when no pair makes any torque.
+    Returns (Polished, best first, deduplicated at ``separation``; evaluations); None for
+    the first when no pair makes any torque.
     """
-    P = points_of(robot, meas, grid.s)
+    P = points_at(robot, meas, grid.segment, grid.s)
     sep = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
     C = grid_profile(meas, grid, sep)
     evals = C.size // 2
-    s0 = seeds(C, grid, n_seeds)
-    if len(s0) == 0:
-        return [], evals
-    s, cost, ev = polish(robot, meas, s0)
+    idx = seeds(C, grid, n_seeds, SEED_RADIUS / robot.total_length)
+    if len(idx) == 0:
+        return None, evals
+    k = grid.segment[idx]
+    lo, hi = _segment_box(robot, k)
+    s, cost, ev = polish(robot, meas, k, grid.s[idx], lo, hi)
     evals += ev
-    pts = points_of(robot, meas, s)  # (m, 2, 3)
+    k2, s2 = _continuations(robot, k, s, lo, hi, cost)
+    if len(k2):  # a coordinate stopped at its segment's end: go on on the next segment
+        lo2, hi2 = _segment_box(robot, k2)
+        s2, cost2, ev = polish(robot, meas, k2, s2, lo2, hi2)
+        k, s, cost = np.concatenate([k, k2]), np.concatenate([s, s2]), np.concatenate([cost, cost2])
+        evals += ev
+    pts = points_at(robot, meas, k, s)  # (m, 2, 3)
     ok = np.linalg.norm(pts[:, 0] - pts[:, 1], axis=1) >= separation
+    dist = pair_distance(pts[:, None], pts[None])  # (m, m)
     kept: list[int] = []
-    for i in np.argsort(cost, kind="stable"):
-        if ok[i] and all(pair_distance(pts[i], pts[j]) >= separation for j in kept):
-            kept.append(int(i))
-    return [make_pair(robot, meas, s[i]) for i in kept], evals
+    for i in np.argsort(cost, kind="stable").tolist():
+        if ok[i] and all(dist[i, j] >= separation for j in kept):
+            kept.append(i)
+    if not kept:
+        return None, evals
+    return Polished(k[kept], s[kept], cost[kept], pts[kept]), evals
+
+
+class Polished(NamedTuple):
+    """The polished pairs of a global search, best first, pairwise ``separation`` apart."""
+
+    segment: np.ndarray
+    """(m, 2) int Segments of the two coordinates."""
+    s: np.ndarray
+    """(m, 2) Coordinates."""
+    cost: np.ndarray
+    """(m,) Pair profile there."""
+    points: np.ndarray
+    """[m] (m, 2, 3) Backbone points, world."""
+
+    def pair(self, robot: RobotModel, meas: Measurement, i: int) -> PairPoint:
+        """Polished pair i as a PairPoint (forces solved)."""
+        return make_pair(robot, meas, self.segment[i], self.s[i])
 
 
 @dataclass(frozen=True)
@@ -277,42 +371,48 @@ class PairAmbiguity:
     valleys: tuple[tuple[float, float] | None, tuple[float, float] | None]
     """Per contact, (s_lo, s_hi) of its flat stretch (within the flat tolerance) where that
     is ``distance`` or longer, else None."""
+    segments: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
+    """Per contact, the segments of (interval ends, valley ends)."""
     evaluations: int
 
 
 def analyze(robot: RobotModel, meas: Measurement, scan: Grid, best: PairPoint,
-            polished: list[PairPoint], tol_rival: float, tol_flat: float,
+            polished: Polished, tol_rival: float, tol_flat: float,
             distance: float, max_rivals: int) -> PairAmbiguity:
-    """Rival pairs among ``polished``, and each contact's interval and flat valley from a
-    scan of its coordinate on the grid ``scan`` with the other contact fixed."""
-    pb = np.array([best.first.s, best.second.s])
-    P_best = points_of(robot, meas, pb)
-    rivals = []
-    for r in polished:
-        if r is best or r.cost > best.cost + tol_rival:
-            continue
-        P_r = points_of(robot, meas, np.array([r.first.s, r.second.s]))
-        if pair_distance(P_best, P_r) >= distance and len(rivals) < max_rivals:
-            rivals.append(r)
-    P_scan = points_of(robot, meas, scan.s)
-    intervals, valleys = [], []
+    """Rival pairs among ``polished`` (its first is ``best``), and each contact's interval
+    and flat valley from a scan of its coordinate on the grid ``scan`` with the other
+    contact fixed."""
+    P_best = pair_points(robot, meas, best)
+    far = pair_distance(P_best[None], polished.points) >= distance
+    near_cost = polished.cost <= best.cost + tol_rival
+    idx = np.flatnonzero(far & near_cost)[:max_rivals]
+    rivals = [polished.pair(robot, meas, int(i)) for i in idx]
+    P_scan = points_at(robot, meas, scan.segment, scan.s)
+    B_scan = columns(meas, scan.segment, scan.t)  # (K, nv, 2)
+    members = (best.first, best.second)
+    intervals, valleys, segments = [], [], []
     for i in range(2):
-        other = pb[1 - i]
-        s = np.empty((len(scan.s), 2))
-        s[:, i], s[:, 1 - i] = scan.s, other
-        cost = fit(meas, pair_columns(robot, meas, s))[0]
+        other = members[1 - i]
+        B_other = columns(meas, np.array(other.segment), np.array(other.t))  # (nv, 2)
+        A = np.concatenate([B_scan, np.broadcast_to(B_other, B_scan.shape)], axis=2)
+        cost = fit(meas, A)[0]
         near = np.linalg.norm(P_scan - P_best[1 - i], axis=1) < distance
         cost = np.where(near, 1.0, cost)
         level = min(best.cost, float(cost.min()))
-        j = int(np.argmin(np.abs(scan.s - pb[i])))
+        on = scan.segment == members[i].segment
+        j = int(np.flatnonzero(on)[np.argmin(np.abs(scan.t[on] - members[i].t))])
         lo, hi = _run(cost <= level + tol_rival, j)
-        intervals.append((float(min(scan.s[lo], pb[i])), float(max(scan.s[hi], pb[i]))))
+        s_i = members[i].s
+        intervals.append((float(min(scan.s[lo], s_i)), float(max(scan.s[hi], s_i))))
         flo, fhi = _run(cost <= level + tol_flat, j)
         span = np.linalg.norm(P_scan[fhi] - P_scan[flo]) if fhi > flo else 0.0
         arc = (scan.s[fhi] - scan.s[flo]) * robot.total_length
         flat = max(span, arc) >= distance
         valleys.append((float(scan.s[flo]), float(scan.s[fhi])) if flat else None)
-    return PairAmbiguity(tuple(rivals), tuple(intervals), tuple(valleys), 2 * len(scan.s))
+        sg = scan.segment
+        segments.append(((int(sg[lo]), int(sg[hi])), (int(sg[flo]), int(sg[fhi]))))
+    return PairAmbiguity(tuple(rivals), tuple(intervals), tuple(valleys), tuple(segments),
+                         2 * len(scan.s))
 
 
 def _run(mask: np.ndarray, j: int) -> tuple[int, int]:
@@ -327,15 +427,43 @@ def _run(mask: np.ndarray, j: int) -> tuple[int, int]:
     return lo, hi
 
 
-def local_step(robot: RobotModel, meas: Measurement, s_prev: np.ndarray, window: float):
-    """Tracking step on a pair: the polish from the previous pair s_prev (2,), each contact
-    kept in its box of +- ``window`` [m] of arc. Returns (PairPoint, at_edge, evaluations);
-    ``at_edge`` is True when a contact ended on an inner edge of its box."""
+def local_step(robot: RobotModel, meas: Measurement, prev, window: float):
+    """Tracking step on a pair: the polish from the previous pair (anything with ``first``
+    and ``second`` that have an ``s``), each contact kept within
+    +- ``window`` [m] of arc of where it was, on its segment or a neighbour the window
+    reaches (one seed per combination). Returns (PairPoint, at_edge, evaluations);
+    ``at_edge`` is True when a contact ended on an inner edge of its window."""
     half = window / robot.total_length
-    s_prev = np.asarray(s_prev, dtype=float)
-    lo, hi = np.clip(s_prev - half, 0.0, 1.0), np.clip(s_prev + half, 0.0, 1.0)
-    s, _, evals = polish(robot, meas, s_prev[None], lo[None], hi[None])
-    s = s[0]
+    options = []
+    for p in (prev.first, prev.second):
+        lo_w, hi_w = max(p.s - half, 0.0), min(p.s + half, 1.0)
+        segs = [g.index for g in robot.segments if g.s_end >= lo_w and g.s_start <= hi_w]
+        options.append([(g, max(lo_w, robot.s_bounds[g]), min(hi_w, robot.s_bounds[g + 1]))
+                        for g in segs])
+    combos = [(a, b) for a in options[0] for b in options[1]]
+    k = np.array([[a[0], b[0]] for a, b in combos])
+    lo = np.array([[a[1], b[1]] for a, b in combos])
+    hi = np.array([[a[2], b[2]] for a, b in combos])
+    s0 = np.clip(np.array([prev.first.s, prev.second.s])[None], lo, hi)
+    s, cost, evals = polish(robot, meas, k, s0, lo, hi)
+    i = int(np.argmin(cost))
     tiny = 1e-9
-    at_edge = bool(np.any(((s <= lo + tiny) & (lo > 0)) | ((s >= hi - tiny) & (hi < 1))))
-    return make_pair(robot, meas, s), at_edge, evals
+    w_lo = np.array([max(p.s - half, 0.0) for p in (prev.first, prev.second)])
+    w_hi = np.array([min(p.s + half, 1.0) for p in (prev.first, prev.second)])
+    at_edge = bool(np.any(((s[i] <= w_lo + tiny) & (w_lo > 0))
+                          | ((s[i] >= w_hi - tiny) & (w_hi < 1))))
+    return make_pair(robot, meas, k[i], s[i]), at_edge, evals
+
+
+def make_pair_grid(robot: RobotModel) -> Grid:
+    """The coarse grid of the pair profile: PAIR_SPACING, coarser on long backbones so that
+    it holds about PAIR_SAMPLES samples (the profile costs their square), at least two
+    per segment (both ends)."""
+    spacing = max(PAIR_SPACING, robot.total_length / PAIR_SAMPLES)
+    return make_grid(robot, spacing, min_per_segment=2)
+
+
+def member(robot: RobotModel, meas: Measurement, k: int, s_this: float, other: Point) -> Point:
+    """The contact on segment k at s_this of the best fit of the pair (it, other)."""
+    pp = make_pair(robot, meas, np.array([k, other.segment]), np.array([s_this, other.s]))
+    return pp.first if pp.first.segment == k and abs(pp.first.s - s_this) < 1e-12 else pp.second

@@ -1,0 +1,163 @@
+"""Two contacts at once: the two-contact estimator against MuJoCo truth and an independent scan.
+
+    python -m benchmarks.pair                 # lwr7 and panda, 100 cases a row (~3-5 min)
+    python -m benchmarks.pair --n 40 --robots panda
+
+Truth is MuJoCo alone (benchmarks.pair_truth: two mj_applyFT forces). A *double* is two
+pushes of 10-30 N along the inward normal at random points of the cylinders of the moving
+links (each cylinder chosen in proportion to its length), 5 cm or more apart, at a random
+pose (80 % of the joint ranges); a *single* is one such push. Rows:
+
+* ``noise-free doubles``: an independent scan (PairTruth, MuJoCo Jacobians and scipy
+  only) says which ones one force explains exactly (relative residual <= 1e-6; then one
+  contact is the parsimonious answer, and the estimator should give it), and which of the
+  others have an exact rival pair 2 cm or more from the truth (every pair of a 5 mm axis
+  grid by SVD least squares, grid minima polished). ``flagged``: of those with a rival,
+  the share the estimate calls ambiguous (target 100 %); ``5 mm``: of the rest, the share
+  whose two estimated points are both within 5 mm of the true axis points (target >= 95 %);
+  ``ms``: median / p95 of the global estimates that gave two contacts (target <= 20 ms).
+* ``40 dB``: white noise sigma = rms(tau) / 100, told to the estimator (``noise_std``).
+  ``right``: singles estimated as one contact, doubles as two (target >= 95 % each). Only
+  singles that make a torque count (a push on the LWR's first link makes none). Only
+  doubles where each contact makes at least 20 % of |tau| count (a push on a link where
+  no joint responds is no second contact); the count of those left out is printed.
+* Side by side, on the same double torques: the one-contact estimator (today's default,
+  ``max_contacts=1``): its best point within 5 mm of either true point, and how often its
+  fit test says one force cannot explain the torques (``model_rejected``, 40 dB).
+* ``single path``: median ms of ``estimate()`` with ``max_contacts=1`` on the singles
+  (compare with ``python -m benchmarks.estimator`` on the main branch).
+
+The contact particle filter peer's published figures are printed beside them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from benchmarks.pair_truth import PairTruth, pair_distance
+from benchmarks.stress import ROBOTS
+from estimator import ContactEstimator, RobotModel
+
+PEER = ("contact particle filter (peer, 7-DOF arm, two contacts): 8.7-9.6 s an update, "
+        "37-90 mm error")
+SEPARATION = 0.05  # [m] true contacts at least this far apart
+SHARE = 0.2  # a double counts at 40 dB when each contact makes this share of |tau|
+
+
+def _push(truth: PairTruth, q, rng):
+    L = np.array([2 * truth.m.geom_size[g][1] for g in truth.cyl])
+    g = int(rng.choice(truth.cyl, p=L / L.sum()))
+    return truth.contact(q, g, rng.uniform(0.05, 0.95), rng.uniform(-np.pi, np.pi),
+                         rng.uniform(10.0, 30.0))
+
+
+def double(truth: PairTruth, rng):
+    """(q, two TrueContacts) 5 cm or more apart."""
+    q = truth.random_q(rng)
+    while True:
+        cs = [_push(truth, q, rng), _push(truth, q, rng)]
+        if np.linalg.norm(cs[0].axis_point - cs[1].axis_point) >= SEPARATION:
+            return q, cs
+
+
+def _noisy(tau, rng, snr_db=40.0):
+    sigma = float(np.sqrt(np.mean(tau**2))) / 10 ** (snr_db / 20)
+    return tau + rng.normal(0.0, sigma, tau.shape), sigma
+
+
+def noise_free(robot, truth, n, rng) -> dict:
+    est2 = ContactEstimator(robot, max_contacts=2)
+    est1 = ContactEstimator(robot)
+    rows = []
+    for _ in range(n):
+        q, cs = double(truth, rng)
+        tau = truth.torques(q, cs)
+        T = np.array([c.axis_point for c in cs])
+        t0 = time.perf_counter()
+        e = est2.estimate(q, tau)
+        ms = 1e3 * (time.perf_counter() - t0)
+        one_ok = truth.one_explains(q, tau)
+        rival = not one_ok and any(pair_distance(p, T) >= 0.02
+                                   for p, _ in truth.exact_pairs(q, tau))
+        P = np.array([c.point for c in e.contacts])
+        err = pair_distance(P, T) if len(P) == 2 else np.inf
+        e1 = est1.estimate(q, tau)
+        one = min(np.linalg.norm(e1.point - t) for t in T)
+        rows.append((one_ok, rival, e.ambiguous, err, ms, one, len(e.contacts)))
+    r = np.array(rows, dtype=float)
+    one_ok, riv = r[:, 0] > 0, r[:, 1] > 0
+    clear = ~one_ok & ~riv
+    two = r[:, 6] == 2
+    return {"n": n, "one": one_ok.mean(), "one_chosen": (~two[one_ok]).mean(),
+            "rivals": riv.mean(), "flagged": r[riv, 2].mean() if riv.any() else np.nan,
+            "n_clear": int(clear.sum()),
+            "5mm": (r[clear, 3] <= 0.005).mean() if clear.any() else np.nan,
+            "ms": np.median(r[two, 4]), "p95": np.percentile(r[two, 4], 95),
+            "one_5mm": (r[:, 5] <= 0.005).mean()}
+
+
+def at_40db(robot, truth, n, rng) -> dict:
+    right1, right2, rejected1, skipped, ms1 = [], [], [], 0, []
+    while len(right1) < n:
+        q = truth.random_q(rng)
+        c = _push(truth, q, rng)
+        if np.linalg.norm(c.tau) < 1e-6:  # a push no joint feels (the base link)
+            continue
+        tau, sigma = _noisy(c.tau, rng)
+        e = ContactEstimator(robot, noise_std=sigma, max_contacts=2).estimate(q, tau)
+        right1.append(e is not None and len(e.contacts) == 1)
+        one = ContactEstimator(robot, noise_std=sigma)
+        t0 = time.perf_counter()
+        one.estimate(q, tau)
+        ms1.append(1e3 * (time.perf_counter() - t0))
+    while len(right2) < n:
+        q, cs = double(truth, rng)
+        tau0 = truth.torques(q, cs)
+        if min(np.linalg.norm(c.tau) for c in cs) < SHARE * np.linalg.norm(tau0):
+            skipped += 1
+            continue
+        tau, sigma = _noisy(tau0, rng)
+        e = ContactEstimator(robot, noise_std=sigma, max_contacts=2).estimate(q, tau)
+        right2.append(e is not None and len(e.contacts) == 2)
+        e1 = ContactEstimator(robot, noise_std=sigma).estimate(q, tau)
+        rejected1.append(e1 is not None and "model_rejected" in e1.codes)
+    return {"single_right": np.mean(right1), "double_right": np.mean(right2),
+            "skipped": skipped, "one_rejects": np.mean(rejected1), "ms1": np.median(ms1)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--n", type=int, default=100, help="cases per row and robot")
+    ap.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS),
+                    help="robots to run")
+    ap.add_argument("--seed", type=int, default=0, help="random seed")
+    args = ap.parse_args(argv)
+    print(PEER)
+    for name in args.robots:
+        robot, truth = RobotModel.from_mjcf(ROBOTS[name]), PairTruth(ROBOTS[name])
+        rng = np.random.default_rng(args.seed)
+        a = noise_free(robot, truth, args.n, rng)
+        b = at_40db(robot, truth, args.n, rng)
+        print(f"\n{name}: noise-free doubles (n={a['n']}): one contact explains them exactly "
+              f"in {100 * a['one']:.0f} % (one chosen in {100 * a['one_chosen']:.0f} % of those); "
+              f"an exact rival pair >= 2 cm away in {100 * a['rivals']:.0f} %, flagged "
+              f"{100 * a['flagged']:.0f} % of those (target 100 %); neither (n={a['n_clear']}): "
+              f"both points within 5 mm {100 * a['5mm']:.0f} % (target >= 95 %); "
+              f"two-contact estimates {a['ms']:.1f} ms median, {a['p95']:.1f} ms p95 "
+              f"(target <= 20 ms)")
+        print(f"{name}: one-contact estimator on the same torques: best within 5 mm of a true "
+              f"point {100 * a['one_5mm']:.0f} %")
+        print(f"{name}: 40 dB (n={args.n} each): singles as one {100 * b['single_right']:.0f} %, "
+              f"doubles as two {100 * b['double_right']:.0f} % (target >= 95 % each; "
+              f"{b['skipped']} doubles with a contact under {100 * SHARE:.0f} % of |tau| "
+              f"left out); one-contact estimator: model_rejected on "
+              f"{100 * b['one_rejects']:.0f} % of the doubles")
+        print(f"{name}: single path (max_contacts=1, 40 dB singles): {b['ms1']:.2f} ms median")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
