@@ -12,10 +12,13 @@ pose (80 % of the joint ranges); a *single* is one such push. Rows:
   only) says which ones one force explains exactly (relative residual <= 1e-6; then one
   contact is the parsimonious answer, and the estimator should give it), and which of the
   others have an exact rival pair 2 cm or more from the truth (every pair of a 5 mm axis
-  grid by SVD least squares, grid minima polished). ``flagged``: of those with a rival,
-  the share the estimate calls ambiguous (target 100 %); ``5 mm``: of the rest, the share
+  grid by SVD least squares, grid minima polished). ``flagged``: of the doubles with an
+  exact pair (a rival or the truth itself) 2.5 cm or more from the estimate's pair (the
+  estimator's 2 cm plus 5 mm, as tests/test_rivals.py), the share the estimate calls
+  ambiguous (target 100 %); ``5 mm``: of those without a rival, the share
   whose two estimated points are both within 5 mm of the true axis points (target >= 95 %);
-  ``ms``: median / p95 of the global estimates that gave two contacts (target <= 20 ms).
+  ``ms``: median / p95 of the global estimates that gave two contacts, wall clock and this
+  process's CPU time (the machine may be shared) (target <= 20 ms).
 * ``40 dB``: white noise sigma = rms(tau) / 100, told to the estimator (``noise_std``).
   ``right``: singles estimated as one contact, doubles as two (target >= 95 % each). Only
   singles that make a torque count (a push on the LWR's first link makes none). Only
@@ -44,6 +47,7 @@ from estimator import ContactEstimator, RobotModel
 PEER = ("contact particle filter (peer, 7-DOF arm, two contacts): 8.7-9.6 s an update, "
         "37-90 mm error")
 SEPARATION = 0.05  # [m] true contacts at least this far apart
+FAR = 0.025  # [m] an exact pair this far from the estimate must be flagged (2 cm + 5 mm)
 SHARE = 0.2  # a double counts at 40 dB when each contact makes this share of |tau|
 
 
@@ -76,26 +80,30 @@ def noise_free(robot, truth, n, rng) -> dict:
         q, cs = double(truth, rng)
         tau = truth.torques(q, cs)
         T = np.array([c.axis_point for c in cs])
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         e = est2.estimate(q, tau)
-        ms = 1e3 * (time.perf_counter() - t0)
+        ms, cpu = 1e3 * (time.perf_counter() - t0), 1e3 * (time.process_time() - c0)
         one_ok = truth.one_explains(q, tau)
-        rival = not one_ok and any(pair_distance(p, T) >= 0.02
-                                   for p, _ in truth.exact_pairs(q, tau))
+        exact = [p for p, _ in truth.exact_pairs(q, tau)] if not one_ok else []
+        rival = any(pair_distance(p, T) >= 0.02 for p in exact)
         P = np.array([c.point for c in e.contacts])
         err = pair_distance(P, T) if len(P) == 2 else np.inf
+        # Must be flagged: an exact explanation (the truth included) FAR from the estimate.
+        must = len(P) == 2 and any(pair_distance(p, P) >= FAR for p in [*exact, T])
         e1 = est1.estimate(q, tau)
         one = min(np.linalg.norm(e1.point - t) for t in T)
-        rows.append((one_ok, rival, e.ambiguous, err, ms, one, len(e.contacts)))
+        rows.append((one_ok, rival, e.ambiguous, err, ms, one, len(e.contacts), must, cpu))
     r = np.array(rows, dtype=float)
-    one_ok, riv = r[:, 0] > 0, r[:, 1] > 0
+    one_ok, riv, must = r[:, 0] > 0, r[:, 1] > 0, r[:, 7] > 0
     clear = ~one_ok & ~riv
     two = r[:, 6] == 2
     return {"n": n, "one": one_ok.mean(), "one_chosen": (~two[one_ok]).mean(),
-            "rivals": riv.mean(), "flagged": r[riv, 2].mean() if riv.any() else np.nan,
+            "rivals": riv.mean(), "must": must.mean(),
+            "flagged": r[must, 2].mean() if must.any() else np.nan,
             "n_clear": int(clear.sum()),
             "5mm": (r[clear, 3] <= 0.005).mean() if clear.any() else np.nan,
             "ms": np.median(r[two, 4]), "p95": np.percentile(r[two, 4], 95),
+            "cpu": np.median(r[two, 8]), "cpu95": np.percentile(r[two, 8], 95),
             "one_5mm": (r[:, 5] <= 0.005).mean()}
 
 
@@ -143,11 +151,12 @@ def main(argv=None) -> int:
         b = at_40db(robot, truth, args.n, rng)
         print(f"\n{name}: noise-free doubles (n={a['n']}): one contact explains them exactly "
               f"in {100 * a['one']:.0f} % (one chosen in {100 * a['one_chosen']:.0f} % of those); "
-              f"an exact rival pair >= 2 cm away in {100 * a['rivals']:.0f} %, flagged "
+              f"an exact rival pair >= 2 cm from the truth in {100 * a['rivals']:.0f} %; an exact "
+              f"pair >= {100 * FAR:.1f} cm from the estimate in {100 * a['must']:.0f} %, flagged "
               f"{100 * a['flagged']:.0f} % of those (target 100 %); neither (n={a['n_clear']}): "
               f"both points within 5 mm {100 * a['5mm']:.0f} % (target >= 95 %); "
-              f"two-contact estimates {a['ms']:.1f} ms median, {a['p95']:.1f} ms p95 "
-              f"(target <= 20 ms)")
+              f"two-contact estimates {a['ms']:.1f} ms median, {a['p95']:.1f} ms p95 wall, "
+              f"{a['cpu']:.1f} / {a['cpu95']:.1f} ms CPU (target <= 20 ms)")
         print(f"{name}: one-contact estimator on the same torques: best within 5 mm of a true "
               f"point {100 * a['one_5mm']:.0f} %")
         print(f"{name}: 40 dB (n={args.n} each): singles as one {100 * b['single_right']:.0f} %, "

@@ -124,7 +124,7 @@ def make_two(est, meas, pp, amb, method, evals, t0, p2=float("nan"), noise=None,
         contacts.append(Contact(
             s=p.s, phi=phi, body=est.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=pp.cost, kind="minimum",
-            amplitude=p.amplitude, tau_explained=_frozen(pp.tau[i]), ambiguous=bool(cands),
+            amplitude=p.amplitude, tau_explained=_frozen(pp.tau[i]), ambiguous=bool(kind),
             ambiguity=kind, candidates=tuple(cands),
             interval=amb.intervals[i] if amb is not None else (p.s, p.s)))
         if p.amplitude > est.max_force:
@@ -172,6 +172,10 @@ def _contact_candidates(est, meas, amb, members, P_best, i):
         kinds.append("uncertain")
         cands += [est._candidate(meas, pair.member(robot, meas, k, s, other), "interval_end")
                   for k, s in zip(seg_interval, (lo, hi), strict=True)]
+    if amb.along:
+        kinds.append(amb.along)
+        end_kind = "valley_end" if amb.along == "valley" else "interval_end"
+        cands += [est._candidate(meas, (e.first, e.second)[i], end_kind) for e in amb.along_ends]
     for r in amb.rivals:
         kinds.append("rival")
         rm = (r.first, r.second)

@@ -44,8 +44,10 @@ PAIR_SAMPLES = 128
 backbones)."""
 N_SEEDS = 24
 """How many of the coarse grid's best local minima are polished."""
-SEED_RADIUS = 0.025
-"""[m] Seeds are at least this far apart in one of their two coordinates (arc length)."""
+SEED_RADIUS = 1.5
+"""Seeds are at least this many grid spacings apart in one of their two coordinates."""
+ALONG_CAP = 0.1
+"""[m] The ends of a valley along both points are reported at most this far from the best."""
 N_CONTINUE = 8
 """How many of the best polished pairs may go on across a segment end."""
 LM_STEPS = 20
@@ -79,21 +81,28 @@ def columns(meas: Measurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.stack([a, b], axis=-1)
 
 
-def fit(meas: Measurement, A: np.ndarray):
-    """Least squares of m on the columns A (..., nv, p): (cost (...), x (..., p)), x the
-    coefficients of the unit measurement (multiply by |tau_ext| for forces)."""
+def _solve(meas: Measurement, A: np.ndarray):
+    """(x (..., p), residual m - A x (..., nv)) of the least squares of m on the columns A
+    (..., nv, p); x the coefficients of the unit measurement (times |tau_ext|: forces)."""
     N = np.swapaxes(A, -1, -2) @ A
     c = np.swapaxes(A, -1, -2) @ meas.m
     lam = RIDGE * meas.scale
     x = np.linalg.solve(N + lam * np.eye(N.shape[-1]), c[..., None])[..., 0]
-    cos2 = np.clip(np.sum(c * x, axis=-1), 0.0, 1.0)
-    return 1.0 - np.sqrt(cos2), x
+    return x, meas.m - (A @ x[..., None])[..., 0]
+
+
+def fit(meas: Measurement, A: np.ndarray):
+    """Least squares of m on the columns A (..., nv, p): (cost (...), x (..., p)). The cost
+    is 1 - sqrt(1 - |r|^2) from the residual r itself: c^T x would carry the ridge's bias,
+    RIDGE |x|^2, where an exact fit needs large forces."""
+    x, r = _solve(meas, A)
+    f = np.sum(r * r, axis=-1)
+    return 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0)), x
 
 
 def residual(meas: Measurement, A: np.ndarray) -> np.ndarray:
     """m - A x (..., nv) of the least-squares fit on the columns A (..., nv, p)."""
-    _, x = fit(meas, A)
-    return meas.m - (A @ x[..., None])[..., 0]
+    return _solve(meas, A)[1]
 
 
 def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.ndarray:
@@ -170,18 +179,12 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
     r = residual(meas, pair_columns(robot, meas, k, s))
     f = np.sum(r * r, axis=1)
     evals = M
-    h = _FD_STEP
-    steps = np.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]])
     active = np.ones(M, dtype=bool)
     for _ in range(LM_STEPS):
         if not active.any():
             break
         ia = np.flatnonzero(active)
-        sp = np.clip(s[ia, None, :] + steps[None], lo[ia, None], hi[ia, None])  # (m, 4, 2)
-        rp = residual(meas, pair_columns(robot, meas, k[ia, None], sp))  # (m, 4, nv)
-        width = np.maximum(sp[:, 0::2, :] - sp[:, 1::2, :], 1e-300)  # (m, 2, 2)
-        J = np.stack([(rp[:, 0] - rp[:, 1]) / width[:, 0, 0, None],
-                      (rp[:, 2] - rp[:, 3]) / width[:, 1, 1, None]], axis=-1)  # (m, nv, 2)
+        J = jacobian(robot, meas, k[ia], s[ia], lo[ia], hi[ia])
         JtJ = np.swapaxes(J, 1, 2) @ J
         g = np.einsum("mnp,mn->mp", J, r[ia])
         damp = mu[ia, None, None] * (np.eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
@@ -205,6 +208,19 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
         active[ia[settled]] = False
     cost = 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0))
     return s, cost, evals
+
+
+def jacobian(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
+             lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """d residual / d (s1, s2) (m, nv, 2) at pairs s (m, 2) on segments k, by central
+    differences inside the boxes [lo, hi]."""
+    h = _FD_STEP
+    steps = np.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]])
+    sp = np.clip(s[:, None, :] + steps[None], lo[:, None], hi[:, None])  # (m, 4, 2)
+    rp = residual(meas, pair_columns(robot, meas, k[:, None], sp))  # (m, 4, nv)
+    width = np.maximum(sp[:, 0::2, :] - sp[:, 1::2, :], 1e-300)  # (m, 2, 2)
+    return np.stack([(rp[:, 0] - rp[:, 1]) / width[:, 0, 0, None],
+                     (rp[:, 2] - rp[:, 3]) / width[:, 1, 1, None]], axis=-1)
 
 
 def points_at(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray):
@@ -316,7 +332,8 @@ def pair_search(robot: RobotModel, meas: Measurement, grid: Grid, separation: fl
     sep = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
     C = grid_profile(meas, grid, sep)
     evals = C.size // 2
-    idx = seeds(C, grid, n_seeds, SEED_RADIUS / robot.total_length)
+    spacing = float(np.max(np.diff(grid.s)))  # in s
+    idx = seeds(C, grid, n_seeds, SEED_RADIUS * spacing)
     if len(idx) == 0:
         return None, evals
     k = grid.segment[idx]
@@ -373,6 +390,12 @@ class PairAmbiguity:
     is ``distance`` or longer, else None."""
     segments: tuple[tuple[tuple[int, int], tuple[int, int]], ...]
     """Per contact, the segments of (interval ends, valley ends)."""
+    along: str
+    """"valley" or "uncertain" where both points can move together (the pair profile's
+    weakest direction, from its Gauss-Newton curvature at the best) ``distance`` or more
+    within the flat (rival) tolerance; "" otherwise."""
+    along_ends: tuple[PairPoint, ...]
+    """The pairs at the two ends of that stretch (at most ALONG_CAP from the best), or ()."""
     evaluations: int
 
 
@@ -411,8 +434,33 @@ def analyze(robot: RobotModel, meas: Measurement, scan: Grid, best: PairPoint,
         valleys.append((float(scan.s[flo]), float(scan.s[fhi])) if flat else None)
         sg = scan.segment
         segments.append(((int(sg[lo]), int(sg[hi])), (int(sg[flo]), int(sg[fhi]))))
+    along, ends = _along(robot, meas, best, tol_rival, tol_flat, distance)
     return PairAmbiguity(tuple(rivals), tuple(intervals), tuple(valleys), tuple(segments),
-                         2 * len(scan.s))
+                         along, ends, 2 * len(scan.s) + 5)
+
+
+def _along(robot: RobotModel, meas: Measurement, best: PairPoint, tol_rival: float,
+           tol_flat: float, distance: float):
+    r"""A valley in which both points move together: with J = d r / d(arc1, arc2) at the
+    best, the cost rises by about ``|J v|^2 d^2 / 2`` over d [m] along the unit direction v;
+    along J^T J's weakest eigenvector that stays within a tolerance for
+    ``d = sqrt(2 tol / lam_min)``. Returns (kind, end pairs)."""
+    k = np.array([[best.first.segment, best.second.segment]])
+    s = np.array([[best.first.s, best.second.s]])
+    lo, hi = _segment_box(robot, k)
+    J = jacobian(robot, meas, k, s, lo, hi)[0] / robot.total_length  # per m of arc
+    lam, V = np.linalg.eigh(J.T @ J)
+    lam_min = max(float(lam[0]), 0.0)
+    with np.errstate(divide="ignore"):
+        reach_flat, reach = (np.sqrt(2.0 * tol / lam_min) if lam_min > 0 else np.inf
+                             for tol in (tol_flat, tol_rival))
+    if reach < distance:
+        return "", ()
+    d = min(reach, ALONG_CAP)
+    v = V[:, 0] / robot.total_length  # in s per m of arc
+    ends = tuple(make_pair(robot, meas, k[0], np.clip(s[0] + sign * d * v, lo[0], hi[0]))
+                 for sign in (-1.0, 1.0))
+    return ("valley" if reach_flat >= distance else "uncertain"), ends
 
 
 def _run(mask: np.ndarray, j: int) -> tuple[int, int]:
