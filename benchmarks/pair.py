@@ -23,7 +23,11 @@ pose (80 % of the joint ranges); a *single* is one such push. Rows:
   ``right``: singles estimated as one contact, doubles as two (target >= 95 % each). Only
   singles that make a torque count (a push on the LWR's first link makes none). Only
   doubles where each contact makes at least 20 % of |tau| count (a push on a link where
-  no joint responds is no second contact); the count of those left out is printed.
+  no joint responds is no second contact); the count of those left out is printed. Of
+  those, the share one force explains within the noise (the independent scan's best
+  one-force residual r1 on the noise-free torques, (r1 / sigma)^2 below the one-contact
+  test's chi-square quantile): two contacts cannot be told from one there, by design; the
+  target applies to the others.
 * Side by side, on the same double torques: the one-contact estimator (today's default,
   ``max_contacts=1``): its best point within 5 mm of either true point, and how often its
   fit test says one force cannot explain the torques (``model_rejected``, 40 dB).
@@ -49,6 +53,7 @@ PEER = ("contact particle filter (peer, 7-DOF arm, two contacts): 8.7-9.6 s an u
 SEPARATION = 0.05  # [m] true contacts at least this far apart
 FAR = 0.025  # [m] an exact pair this far from the estimate must be flagged (2 cm + 5 mm)
 SHARE = 0.2  # a double counts at 40 dB when each contact makes this share of |tau|
+CHI2_4_999 = 18.4668  # chi-square quantile, 4 dof (nv - 3), 1 - 1e-3 (split_significance)
 
 
 def _push(truth: PairTruth, q, rng):
@@ -59,11 +64,12 @@ def _push(truth: PairTruth, q, rng):
 
 
 def double(truth: PairTruth, rng):
-    """(q, two TrueContacts) 5 cm or more apart."""
+    """(q, two TrueContacts) 5 cm or more apart that make some torque."""
     q = truth.random_q(rng)
     while True:
         cs = [_push(truth, q, rng), _push(truth, q, rng)]
-        if np.linalg.norm(cs[0].axis_point - cs[1].axis_point) >= SEPARATION:
+        if (np.linalg.norm(cs[0].axis_point - cs[1].axis_point) >= SEPARATION
+                and np.linalg.norm(truth.torques(q, cs)) > 1e-6):
             return q, cs
 
 
@@ -108,7 +114,7 @@ def noise_free(robot, truth, n, rng) -> dict:
 
 
 def at_40db(robot, truth, n, rng) -> dict:
-    right1, right2, rejected1, skipped, ms1 = [], [], [], 0, []
+    right1, right2, rejected1, skipped, ms1, within = [], [], [], 0, [], []
     while len(right1) < n:
         q = truth.random_q(rng)
         c = _push(truth, q, rng)
@@ -130,9 +136,16 @@ def at_40db(robot, truth, n, rng) -> dict:
         tau, sigma = _noisy(tau0, rng)
         e = ContactEstimator(robot, noise_std=sigma, max_contacts=2).estimate(q, tau)
         right2.append(e is not None and len(e.contacts) == 2)
+        # One force explains it within the noise: its best noise-free residual passes the
+        # one-contact test at that noise (independent scan).
+        r1 = truth.single_residual(q, tau0) * np.linalg.norm(tau0)
+        within.append((r1 / sigma) ** 2 < CHI2_4_999)
         e1 = ContactEstimator(robot, noise_std=sigma).estimate(q, tau)
         rejected1.append(e1 is not None and "model_rejected" in e1.codes)
+    within, right2 = np.array(within), np.array(right2)
     return {"single_right": np.mean(right1), "double_right": np.mean(right2),
+            "within": within.mean(), "n_sep": int((~within).sum()),
+            "sep_right": right2[~within].mean() if (~within).any() else np.nan,
             "skipped": skipped, "one_rejects": np.mean(rejected1), "ms1": np.median(ms1)}
 
 
@@ -160,10 +173,12 @@ def main(argv=None) -> int:
         print(f"{name}: one-contact estimator on the same torques: best within 5 mm of a true "
               f"point {100 * a['one_5mm']:.0f} %")
         print(f"{name}: 40 dB (n={args.n} each): singles as one {100 * b['single_right']:.0f} %, "
-              f"doubles as two {100 * b['double_right']:.0f} % (target >= 95 % each; "
-              f"{b['skipped']} doubles with a contact under {100 * SHARE:.0f} % of |tau| "
-              f"left out); one-contact estimator: model_rejected on "
-              f"{100 * b['one_rejects']:.0f} % of the doubles")
+              f"doubles as two {100 * b['double_right']:.0f} % ({b['skipped']} doubles with a "
+              f"contact under {100 * SHARE:.0f} % of |tau| left out); one force explains "
+              f"{100 * b['within']:.0f} % of the doubles within the noise; of the others "
+              f"(n={b['n_sep']}) as two {100 * b['sep_right']:.0f} % (target >= 95 %); "
+              f"one-contact estimator: model_rejected on {100 * b['one_rejects']:.0f} % of "
+              f"the doubles")
         print(f"{name}: single path (max_contacts=1, 40 dB singles): {b['ms1']:.2f} ms median")
     return 0
 

@@ -100,14 +100,15 @@ class PairTruth:
             out.append((base.copy(), R[:, 2].copy(), 2 * half, J[0], J[1]))
         return out
 
-    def one_explains(self, q, tau, step: float = 2e-4, rel: float = EXACT) -> bool:
-        """Whether one force across one axis makes tau with |tau - J^T F| / |tau| <= rel:
-        per geom, the least squares over a dense axis grid, the best sample polished by a
-        bounded scalar minimization."""
+    def single_residual(self, q, tau, step: float = 2e-4) -> float:
+        """The smallest |tau - J^T F| / |tau| of one force across one axis: per geom, the
+        least squares over a dense axis grid, the best sample polished by a bounded scalar
+        minimization."""
         from scipy.optimize import minimize_scalar
 
         tau = np.asarray(tau, dtype=float)
         tn = float(np.linalg.norm(tau))
+        best = np.inf
         for _, _, L, J0, J1 in self._axes(q):
             def resid(t, L=L, J0=J0, J1=J1):
                 A = J0 + (np.atleast_1d(t)[:, None, None] / L) * (J1 - J0)
@@ -117,14 +118,35 @@ class PairTruth:
             ts = np.linspace(0.0, L, max(3, int(L / step) + 1))
             r = resid(ts)
             i = int(np.argmin(r))
-            if r[i] <= rel:
-                return True
             lo, hi = ts[max(i - 1, 0)], ts[min(i + 1, len(ts) - 1)]
             res = minimize_scalar(lambda t, f=resid: float(f(t)[0]), bounds=(lo, hi),
                                   method="bounded", options={"xatol": 1e-10})
-            if res.fun <= rel:
-                return True
-        return False
+            best = min(best, float(r[i]), float(res.fun))
+        return best
+
+    def one_explains(self, q, tau, rel: float = EXACT) -> bool:
+        """Whether one force across one axis makes tau exactly (relative residual <= rel)."""
+        return self.single_residual(q, tau) <= rel
+
+    def residual_at(self, q, tau, points) -> float:
+        """|tau - J^T F| / |tau| of the best forces across the axes at the given axis points
+        (k, 3) [m] (each on the cylinder axis nearest it; MuJoCo Jacobians, SVD least
+        squares): 0 when normal forces there make tau exactly."""
+        axes = self._axes(q)
+        cols = []
+        for p in np.asarray(points, dtype=float):
+            dist = []
+            for base, z, L, _, _ in axes:
+                t = float(np.clip((p - base) @ z, 0.0, L))
+                dist.append(np.linalg.norm(base + t * z - p))
+            g = self.cyl[int(np.argmin(dist))]
+            jacp = np.zeros((3, self.m.nv))
+            mujoco.mj_jac(self.m, self.d, jacp, None, p, int(self.m.geom_bodyid[g]))
+            cols.append(jacp.T @ self.d.geom_xmat[g].reshape(3, 3)[:, :2])
+        A = np.concatenate(cols, axis=1)
+        tau = np.asarray(tau, dtype=float)
+        x = np.linalg.lstsq(A, tau, rcond=None)[0]
+        return float(np.linalg.norm(A @ x - tau) / np.linalg.norm(tau))
 
     def exact_pairs(self, q, tau, separation: float = 0.02, step: float = SCAN_STEP,
                     rel: float = EXACT, n_polish: int = 60):

@@ -16,6 +16,7 @@ from .errors import EstimatorError as EstimatorError
 from .errors import ModelError as ModelError
 from .estimator import REASON_CODES as REASON_CODES
 from .estimator import Candidate as Candidate
+from .estimator import Contact as Contact
 from .estimator import ContactEstimate as ContactEstimate
 from .estimator import ContactEstimator as ContactEstimator
 from .estimator import Landscape as Landscape
@@ -33,6 +34,7 @@ from .options import EstimatorOptions as EstimatorOptions
 __all__ = [
     "BackboneState",
     "Candidate",
+    "Contact",
     "ContactDetector",
     "ContactEstimate",
     "ContactEstimator",

@@ -42,7 +42,7 @@ PAIR_SPACING = 0.01
 PAIR_SAMPLES = 128
 """About how many samples the coarse grid holds at most (its spacing grows on long
 backbones)."""
-N_SEEDS = 24
+N_SEEDS = 32
 """How many of the coarse grid's best local minima are polished."""
 SEED_RADIUS = 1.5
 """Seeds are at least this many grid spacings apart in one of their two coordinates."""
@@ -50,6 +50,8 @@ ALONG_CAP = 0.1
 """[m] The ends of a valley along both points are reported at most this far from the best."""
 N_CONTINUE = 8
 """How many of the best polished pairs may go on across a segment end."""
+SEED_LEVEL = 1e-3
+"""Relative difference of grid costs under which two seeds on one sample are one valley."""
 LM_STEPS = 20
 """Levenberg-Marquardt iterations of the polish (stops earlier when every seed settled)."""
 RIDGE = 1e-12
@@ -247,7 +249,9 @@ def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
     """The ``n`` best local minima (i < j) of the grid's pair profile C (K, K), each
     coordinate compared with its neighbours on the same segment only, as sample indices
     (m, 2), m <= n, best first. A minimum within ``radius`` (in s, both coordinates) of a
-    better one is skipped: a valley's row of minima would otherwise take every seed."""
+    better one is skipped, and so is one that shares a grid sample (in either coordinate)
+    and a segment pair with a better seed at the same level (within SEED_LEVEL): the rows
+    of minima of a valley along one contact would otherwise take every seed."""
     K = len(C)
     seg = grid.segment
     same = seg[1:] == seg[:-1]
@@ -265,11 +269,21 @@ def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
     idx = np.stack([i[order], j[order]], axis=1)
     cand = grid.s[idx]
     kept: list[int] = []
+    level: dict[tuple, list[float]] = {}  # grid costs of kept seeds, by (sample, block)
     for a in range(len(idx)):
         if len(kept) == n:
             break
-        if not kept or not np.any(np.all(np.abs(cand[kept] - cand[a]) < radius, axis=1)):
-            kept.append(a)
+        i, j = int(idx[a, 0]), int(idx[a, 1])
+        block = (int(seg[i]), int(seg[j]))
+        c = float(C[i, j])
+        if any(abs(c - x) <= SEED_LEVEL * x
+               for x in level.get((i, block), []) + level.get((j, block), [])):
+            continue  # the same valley as a better seed on this sample and segment pair
+        if kept and np.any(np.all(np.abs(cand[kept] - cand[a]) < radius, axis=1)):
+            continue
+        kept.append(a)
+        level.setdefault((i, block), []).append(c)
+        level.setdefault((j, block), []).append(c)
     return idx[kept]
 
 
