@@ -11,8 +11,8 @@ pose (80 % of the joint ranges); a *single* is one such push. Rows:
 * ``noise-free doubles``: an independent scan (PairTruth, MuJoCo Jacobians and scipy
   only) says which ones one force explains exactly (relative residual <= 1e-6; then one
   contact is the parsimonious answer, and the estimator should give it), and which of the
-  others have an exact rival pair 2 cm or more from the truth (every pair of a 5 mm axis
-  grid by SVD least squares, grid minima polished). ``flagged``: of the doubles with an
+  others have an exact rival pair 2 cm or more from the truth, with forces of at most
+  300 N (every pair of a 5 mm axis grid by SVD least squares, grid minima polished). ``flagged``: of the doubles with an
   exact pair (a rival or the truth itself) 2.5 cm or more from the estimate's pair (the
   estimator's 2 cm plus 5 mm, as tests/test_rivals.py), the share the estimate calls
   ambiguous (target 100 %); ``5 mm``: of those without a rival, the share

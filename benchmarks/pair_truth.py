@@ -22,6 +22,10 @@ SCAN_STEP = 0.005
 """[m] Axis spacing of the brute-force pair grid."""
 EXACT = 1e-6
 """|tau - J^T F| / |tau| at or below this is an exact explanation."""
+MAX_FORCE = 300.0
+"""[N] A rival pair needing a larger force is no plausible touch (the estimator's
+``max_force``): near a joint axis the least-squares force grows without bound, and such
+'exact' pairs are found by neither a sensor nor the estimator's regularized fit."""
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays
@@ -149,10 +153,11 @@ class PairTruth:
         return float(np.linalg.norm(A @ x - tau) / np.linalg.norm(tau))
 
     def exact_pairs(self, q, tau, separation: float = 0.02, step: float = SCAN_STEP,
-                    rel: float = EXACT, n_polish: int = 60):
-        """Every pair of axis points (``separation`` [m] or more apart) whose two forces make
-        tau with |tau - J^T F| / |tau| <= rel. Returns [(points (2, 3) [m], relative
-        residual)], one per polished grid minimum (a flat valley gives many)."""
+                    rel: float = EXACT, n_polish: int = 60, max_force: float = MAX_FORCE):
+        """Every pair of axis points (``separation`` [m] or more apart) whose two forces, each
+        at most ``max_force`` [N], make tau with |tau - J^T F| / |tau| <= rel. Returns
+        [(points (2, 3) [m], relative residual)], one per polished grid minimum (a flat
+        valley gives many)."""
         from scipy.optimize import least_squares
 
         axes = self._axes(q)
@@ -205,7 +210,10 @@ class PairTruth:
                 if r1 < r0:
                     x0, r0 = sol.x, r1
             pts = np.array([cols(ga, x0[0])[1], cols(gb, x0[1])[1]])
-            if r0 <= rel and np.linalg.norm(pts[0] - pts[1]) >= separation:
+            A = np.concatenate([cols(ga, x0[0])[0], cols(gb, x0[1])[0]], axis=1)
+            F = np.linalg.pinv(A, rcond=1e-12) @ tau  # [N] (4,) both forces' components
+            plausible = max(np.hypot(F[0], F[1]), np.hypot(F[2], F[3])) <= max_force
+            if r0 <= rel and plausible and np.linalg.norm(pts[0] - pts[1]) >= separation:
                 out.append((pts, float(r0)))
         return out
 

@@ -207,9 +207,9 @@ def test_two_contact_estimates_refuse_bad_vectors_and_give_none_below_onset():
     assert est.update(np.zeros(7), np.zeros(7)) is None
 
 
-def test_tracking_a_pair_local_steps_and_the_second_contact_s_onset_and_release(panda_truth):
+def test_tracking_a_pair_local_steps_and_the_second_contact_s_onset_and_release():
     robot = RobotModel.from_mjcf(PANDA)
-    truth = panda_truth
+    truth = PairTruth(PANDA)
     rng = np.random.default_rng(7)
     while True:  # a pair with no exact rival (independent scan), so that it is tracked locally
         q = truth.random_q(rng)
