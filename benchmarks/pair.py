@@ -12,11 +12,13 @@ pose (80 % of the joint ranges); a *single* is one such push. Rows:
   only) says which ones one force explains exactly (relative residual <= 1e-6; then one
   contact is the parsimonious answer, and the estimator should give it), and which of the
   others have an exact rival pair 2 cm or more from the truth, with forces of at most
-  300 N (every pair of a 5 mm axis grid by SVD least squares, grid minima polished). ``flagged``: of the doubles with an
-  exact pair (a rival or the truth itself) 2.5 cm or more from the estimate's pair (the
-  estimator's 2 cm plus 5 mm, as tests/test_rivals.py), the share the estimate calls
-  ambiguous (target 100 %); ``5 mm``: of those without a rival, the share
-  whose two estimated points are both within 5 mm of the true axis points (target >= 95 %);
+  300 N (every pair of a 5 mm axis grid by SVD least squares, grid minima polished).
+  ``flagged``: of the doubles with an exact pair (a rival or the truth itself) 2.5 cm or
+  more from the estimate's pair (the estimator's 2 cm plus 5 mm, as tests/test_rivals.py),
+  the share the estimate calls ambiguous (target 100 %); ``5 mm``: of those without a
+  rival, the share whose two estimated points are both within 5 mm of the true axis points
+  (target >= 95 %); the misses are checked by MuJoCo alone (PairTruth.residual_at): an
+  estimate at another exact pair under 2 cm from the truth is counted apart;
   ``ms``: median / p95 of the global estimates that gave two contacts, wall clock and this
   process's CPU time (the machine may be shared) (target <= 20 ms).
 * ``40 dB``: white noise sigma = rms(tau) / 100, told to the estimator (``noise_std``).
@@ -98,7 +100,10 @@ def noise_free(robot, truth, n, rng) -> dict:
         must = len(P) == 2 and any(pair_distance(p, P) >= FAR for p in [*exact, T])
         e1 = est1.estimate(q, tau)
         one = min(np.linalg.norm(e1.point - t) for t in T)
-        rows.append((one_ok, rival, e.ambiguous, err, ms, one, len(e.contacts), must, cpu))
+        other = (len(P) == 2 and 0.005 < err < 0.02
+                 and truth.residual_at(q, tau, P) < 1e-9)  # another exact pair, under 2 cm
+        rows.append((one_ok, rival, e.ambiguous, err, ms, one, len(e.contacts), must, cpu,
+                     other))
     r = np.array(rows, dtype=float)
     one_ok, riv, must = r[:, 0] > 0, r[:, 1] > 0, r[:, 7] > 0
     clear = ~one_ok & ~riv
@@ -108,6 +113,7 @@ def noise_free(robot, truth, n, rng) -> dict:
             "flagged": r[must, 2].mean() if must.any() else np.nan,
             "n_clear": int(clear.sum()),
             "5mm": (r[clear, 3] <= 0.005).mean() if clear.any() else np.nan,
+            "other": int((r[clear, 9] > 0).sum()),
             "ms": np.median(r[two, 4]), "p95": np.percentile(r[two, 4], 95),
             "cpu": np.median(r[two, 8]), "cpu95": np.percentile(r[two, 8], 95),
             "one_5mm": (r[:, 5] <= 0.005).mean()}
@@ -167,7 +173,8 @@ def main(argv=None) -> int:
               f"an exact rival pair >= 2 cm from the truth in {100 * a['rivals']:.0f} %; an exact "
               f"pair >= {100 * FAR:.1f} cm from the estimate in {100 * a['must']:.0f} %, flagged "
               f"{100 * a['flagged']:.0f} % of those (target 100 %); neither (n={a['n_clear']}): "
-              f"both points within 5 mm {100 * a['5mm']:.0f} % (target >= 95 %); "
+              f"both points within 5 mm {100 * a['5mm']:.0f} % (target >= 95 %; of the misses, "
+              f"{a['other']} at another exact pair under 2 cm from the truth); "
               f"two-contact estimates {a['ms']:.1f} ms median, {a['p95']:.1f} ms p95 wall, "
               f"{a['cpu']:.1f} / {a['cpu95']:.1f} ms CPU (target <= 20 ms)")
         print(f"{name}: one-contact estimator on the same torques: best within 5 mm of a true "
