@@ -172,35 +172,36 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
     segment).
 
     Variable projection: the residual ``r(s1, s2) = m - A (A^T A)^+ A^T m`` (nv,) has the
-    force eliminated; its Jacobian in (s1, s2) by central differences. Returns
+    force eliminated; its Jacobian in (s1, s2) by central differences, evaluated in the
+    same batch as the trial point (a rejected step reuses the last Jacobian). Returns
     (s (M, 2), cost (M,), evaluations).
     """
     s = np.clip(np.array(s0, dtype=float), lo, hi)
     M = len(s)
     mu = np.full(M, 1e-3)
-    r = residual(meas, pair_columns(robot, meas, k, s))
+    r, J = _evaluate(robot, meas, k, s, lo, hi)
     f = np.sum(r * r, axis=1)
-    evals = M
+    evals = 5 * M
     active = np.ones(M, dtype=bool)
     for _ in range(LM_STEPS):
         if not active.any():
             break
         ia = np.flatnonzero(active)
-        J = jacobian(robot, meas, k[ia], s[ia], lo[ia], hi[ia])
-        JtJ = np.swapaxes(J, 1, 2) @ J
-        g = np.einsum("mnp,mn->mp", J, r[ia])
+        Ja = J[ia]
+        JtJ = np.swapaxes(Ja, 1, 2) @ Ja
+        g = np.einsum("mnp,mn->mp", Ja, r[ia])
         damp = mu[ia, None, None] * (np.eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
                                      + 1e-12 * np.eye(2))
         step = -np.linalg.solve(JtJ + damp, g[..., None])[..., 0]
         s_new = np.clip(s[ia] + step, lo[ia], hi[ia])
-        r_new = residual(meas, pair_columns(robot, meas, k[ia], s_new))
+        r_new, J_new = _evaluate(robot, meas, k[ia], s_new, lo[ia], hi[ia])
         f_new = np.sum(r_new * r_new, axis=1)
         evals += 5 * len(ia)
         f_old = f[ia]
         better = f_new < f_old
         moved = np.max(np.abs(s_new - s[ia]), axis=1)
         jb = ia[better]
-        s[jb], r[jb], f[jb] = s_new[better], r_new[better], f_new[better]
+        s[jb], r[jb], f[jb], J[jb] = s_new[better], r_new[better], f_new[better], J_new[better]
         gain = f_old - f_new
         mu[ia] = np.where(better, mu[ia] * 0.3, mu[ia] * 10.0)
         # Settled: a step too small to matter (0.1 um of arc), a gain below 1e-6 of the
@@ -212,17 +213,28 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
     return s, cost, evals
 
 
+_STEPS = np.array([[0.0, 0.0], [_FD_STEP, 0.0], [-_FD_STEP, 0.0], [0.0, _FD_STEP],
+                   [0.0, -_FD_STEP]])
+
+
+def _evaluate(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
+              lo: np.ndarray, hi: np.ndarray):
+    """(residual (m, nv), d residual / d (s1, s2) (m, nv, 2)) at pairs s (m, 2) on segments
+    k, the Jacobian by central differences inside the boxes [lo, hi]; one batch."""
+    sp = np.clip(s[:, None, :] + _STEPS[None], lo[:, None], hi[:, None])  # (m, 5, 2)
+    sp[:, 0] = s
+    rp = residual(meas, pair_columns(robot, meas, k[:, None], sp))  # (m, 5, nv)
+    width = np.maximum(sp[:, 1::2, :] - sp[:, 2::2, :], 1e-300)  # (m, 2, 2)
+    J = np.stack([(rp[:, 1] - rp[:, 2]) / width[:, 0, 0, None],
+                  (rp[:, 3] - rp[:, 4]) / width[:, 1, 1, None]], axis=-1)
+    return rp[:, 0], J
+
+
 def jacobian(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
              lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """d residual / d (s1, s2) (m, nv, 2) at pairs s (m, 2) on segments k, by central
     differences inside the boxes [lo, hi]."""
-    h = _FD_STEP
-    steps = np.array([[h, 0.0], [-h, 0.0], [0.0, h], [0.0, -h]])
-    sp = np.clip(s[:, None, :] + steps[None], lo[:, None], hi[:, None])  # (m, 4, 2)
-    rp = residual(meas, pair_columns(robot, meas, k[:, None], sp))  # (m, 4, nv)
-    width = np.maximum(sp[:, 0::2, :] - sp[:, 1::2, :], 1e-300)  # (m, 2, 2)
-    return np.stack([(rp[:, 0] - rp[:, 1]) / width[:, 0, 0, None],
-                     (rp[:, 2] - rp[:, 3]) / width[:, 1, 1, None]], axis=-1)
+    return _evaluate(robot, meas, k, s, lo, hi)[1]
 
 
 def points_at(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray):
