@@ -17,13 +17,15 @@ random pose (80 % of the joint ranges), with one perturbation at a time and all 
 * ``patch``: the force spread over 9 points of a disc of 2-3 cm diameter on the surface,
   each along its own normal;
 * ``noise20``, ``noise40``: white sensor noise at 20 / 40 dB (sigma = rms(tau) / 10^(dB/20));
-* ``all``: cone + bias + model + patch + 40 dB noise; ``all20``: the same at 20 dB.
+* ``all``: cone + bias + model + patch + 40 dB noise; ``all20``: the same at 20 dB;
+* ``two``: a second normal push of 10-30 N on links 4-7, 5 cm or more away, and 40 dB
+  noise (the metrics judge the first push; its link counts when any contact names it).
 
 The estimator is told the sensor noise (``noise_std`` = sigma where noise is added, else 0),
 nothing else; detection is off (``onset_sigmas=0``: every contact is one). Settings, side by
 side: ``default`` (today's defaults), ``tol`` (the normal model with ``model_error``, the
 tolerance that carries model error) and ``cone`` (``force_model="cone"`` with the same
-``model_error``).
+``model_error``); on the ``two`` and ``noise40`` rows also ``max2`` (``max_contacts=2``).
 
 ``model_error`` is chosen by a rule, on contacts of a separate seed (never on the Franka
 touches): the smallest angle at which the true link is among the answer's links on 95 % of
@@ -56,7 +58,8 @@ from estimator import ContactEstimator, RobotModel
 REPO = Path(__file__).resolve().parents[1]
 ROBOTS = {"lwr7": REPO / "assets" / "lwr7" / "lwr7.xml",
           "panda": REPO / "assets" / "panda" / "panda.xml"}
-PERTURBATIONS = ("none", "cone", "bias", "model", "patch", "noise20", "noise40", "all", "all20")
+PERTURBATIONS = ("none", "cone", "bias", "model", "patch", "noise20", "noise40", "all", "all20",
+                 "two")
 MU = 0.5  # friction coefficient of the cone perturbation
 BIAS = (0.01, 0.05)  # [N m] per-joint offset magnitude after taring
 LENGTH_ERR = 0.002  # [m] body offsets longer/shorter by up to this
@@ -104,7 +107,8 @@ class Truth:
     def case(self, pert: str, rng: np.random.Generator) -> Case:
         m, d = self.m, self.d
         on = {"cone", "bias", "model", "patch"} if pert.startswith("all") else {pert}
-        db = 20.0 if pert in ("noise20", "all20") else 40.0 if pert in ("noise40", "all") else None
+        db = (20.0 if pert in ("noise20", "all20")
+              else 40.0 if pert in ("noise40", "all", "two") else None)
         lo, hi = m.jnt_range[:, 0], m.jnt_range[:, 1]
         q = 0.5 * (lo + hi) + 0.4 * (hi - lo) * rng.uniform(-1, 1, m.nq)
         g = int(rng.choice(self.geoms, p=self.p_geom))
@@ -143,6 +147,8 @@ class Truth:
             mujoco.mj_applyFT(m, d, F, np.zeros(3), point, m.geom_bodyid[g], tau)
             F_total += F
         axis_point = base + t * z
+        if pert == "two":
+            tau = tau + self._second_push(rng, axis_point)
         m.body_pos[:] = self.body_pos0
         if "bias" in on:
             tau = tau + rng.choice([-1.0, 1.0], m.nv) * rng.uniform(*BIAS, m.nv)
@@ -152,6 +158,24 @@ class Truth:
             tau = tau + rng.normal(0.0, sigma, m.nv)
         seg = self.seg[self.names[g]]
         return Case(q, tau, sigma, self.links[g], seg.s_start + t / self.L, axis_point, F_total)
+
+    def _second_push(self, rng: np.random.Generator, first: np.ndarray) -> np.ndarray:
+        """[N m] (nv,) A second normal push of 10-30 N on links 4-7, its axis point 5 cm or
+        more from ``first`` (mj_applyFT at the posed data)."""
+        m, d = self.m, self.d
+        while True:
+            g = int(rng.choice(self.geoms, p=self.p_geom))
+            half, radius = m.geom_size[g][1], m.geom_size[g][0]
+            R = d.geom_xmat[g].reshape(3, 3)
+            axis = d.geom_xpos[g] + (rng.uniform(0.05, 0.95) * 2 - 1) * half * R[:, 2]
+            phi = rng.uniform(-np.pi, np.pi)
+            if np.linalg.norm(axis - first) >= 0.05:
+                break
+        u = np.cos(phi) * R[:, 0] + np.sin(phi) * R[:, 1]
+        tau = np.zeros(m.nv)
+        mujoco.mj_applyFT(m, d, rng.uniform(10.0, 30.0) * u, np.zeros(3), axis - radius * u,
+                          m.geom_bodyid[g], tau)
+        return tau
 
     def _perturb_lengths(self, rng: np.random.Generator) -> None:
         """Every moving body's offset in its parent, longer or shorter by up to 2 mm."""
@@ -194,18 +218,21 @@ def evaluate(robot: RobotModel, case: Case, opts: dict) -> dict:
     e = est.estimate(case.q, case.tau)
     dt = time.perf_counter() - t0
     L = robot.total_length
-    links = candidate_links(robot, e)
-    d_best = float(np.linalg.norm(e.point - case.axis_point))
+    # Every contact's link counts (max_contacts=2: the second contact is no candidate).
+    links = tuple(sorted(set(candidate_links(robot, e)) | {link_of(c.body) for c in e.contacts}))
+    # Two contacts: the one nearest the judged push stands for the best.
+    near = min(e.contacts, key=lambda c: float(np.linalg.norm(c.point - case.axis_point)))
+    d_best = float(np.linalg.norm(near.point - case.axis_point))
     d_cand = min([d_best] + [float(np.linalg.norm(c.point - case.axis_point))
                              for c in e.candidates])
     spans = [e.interval, *e.valleys]
     d_span = min(max(lo - case.s, case.s - hi, 0.0) * L for lo, hi in spans)
     covered = sum((hi - lo) for lo, hi in _union(spans)) * L
-    cosang = e.force @ case.force / (np.linalg.norm(e.force) * np.linalg.norm(case.force))
+    cosang = near.force @ case.force / (np.linalg.norm(near.force) * np.linalg.norm(case.force))
     return dict(
         link=case.link in links, best2=d_best <= NEAR, cand2=d_cand <= NEAR,
         any2=min(d_cand, d_span) <= NEAR, links=len(links), cm=100 * covered,
-        bestlink=link_of(e.body) == case.link, loc=1000 * d_best,
+        bestlink=link_of(near.body) == case.link, loc=1000 * d_best,
         dir=float(np.degrees(np.arccos(np.clip(cosang, -1, 1)))), ms=1000 * dt,
     )
 
@@ -268,7 +295,10 @@ def main(argv=None) -> int:
         for k, pert in enumerate(args.perturbations):
             rng = np.random.default_rng([args.seed, k])
             cases = [truth.case(pert, rng) for _ in range(args.n)]
-            for sname, opts in settings.items():
+            rows_settings = dict(settings)
+            if pert in ("two", "noise40"):  # the two-contact estimator, on one and on two
+                rows_settings["max2"] = {"max_contacts": 2}
+            for sname, opts in rows_settings.items():
                 use = cases[: args.n_cone] if sname == "cone" else cases
                 rows = [evaluate(robot, c, opts) for c in use]
                 print("| " + " | ".join([pert, sname, *summarize(rows)]) + " |", flush=True)
