@@ -135,7 +135,8 @@ class ContactEstimate(Candidate):
     solve_time: float = 0.0
     """[s] Wall time of the search, kinematics included."""
     method: str = "profile"
-    """"profile", "direct" (global searches) or "local" (a tracking step)."""
+    """"profile", "direct", "cone" (global searches), "local" (a tracking step), "pair" (a
+    global two-contact estimate) or "pair_local" (a tracking step on a pair)."""
     samples: np.ndarray = field(default_factory=lambda: _frozen(np.zeros((0, 2))))
     """(N, 2) The (s, phi) points the search evaluated (the profile's grid at its best phi;
     filled for the profile method only with ``keep_samples=True``). The "direct" method also
