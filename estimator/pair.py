@@ -52,7 +52,7 @@ N_CONTINUE = 8
 """How many of the best polished pairs may go on across a segment end."""
 SEED_LEVEL = 1e-3
 """Relative difference of grid costs under which two seeds on one sample are one valley."""
-LM_STEPS = 12
+LM_STEPS = 20
 """Levenberg-Marquardt iterations of the polish (stops earlier when every seed settled)."""
 RIDGE = 1e-12
 """N + RIDGE * scale * I stands for N^+ (scale: the largest column energy at this q)."""
