@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -31,6 +32,13 @@ _EMPTY_SAMPLES.setflags(write=False)
 
 def _frozen(a) -> np.ndarray:
     a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _owned(values: list[float]) -> np.ndarray:
+    """A read-only float array of a list of Python floats (a fresh array: no copy)."""
+    a = np.array(values)
     a.setflags(write=False)
     return a
 
@@ -229,9 +237,8 @@ def _fit_pvalue(resid: float, noise_std: float, dof: int) -> float:
     ratio beyond float range is a certain rejection (0), not an overflow."""
     if not (noise_std > 0 and dof > 0):
         return float("nan")
-    with np.errstate(over="ignore"):
-        x = float(np.square(np.float64(resid) / noise_std))
-    return ambiguity.chi2_sf(x, dof)
+    ratio = float(resid) / noise_std  # Python floats overflow to inf, silently
+    return ambiguity.chi2_sf(ratio * ratio, dof)
 
 
 def _options(options, kwargs: dict) -> EstimatorOptions:
@@ -503,7 +510,7 @@ class ContactEstimator:
     def _check(self, q, tau_ext):
         q = self.robot.check_q(q)
         tau_ext = check_vector("tau_ext", tau_ext, self.robot.nv)
-        if np.max(np.abs(tau_ext)) > MAX_TORQUE:
+        if np.abs(tau_ext).max() > MAX_TORQUE:
             raise EstimatorError(
                 f"tau_ext: expected joint torques of magnitude <= {MAX_TORQUE:g} N m, "
                 f"got {np.max(np.abs(tau_ext)):.3g} N m"
@@ -521,7 +528,8 @@ class ContactEstimator:
         return q, tau_ext
 
     def _measure(self, q: np.ndarray, tau_ext: np.ndarray) -> Measurement:
-        return measure(self.robot.backbone(q), tau_ext, self.robot.lengths)
+        """The measurement of a checked (q, tau_ext) (see _check)."""
+        return measure(self.robot.backbone_checked(q), tau_ext, self.robot.lengths)
 
     def _tolerances(self, tau_norm: float) -> tuple[float, float]:
         return ambiguity.rival_tolerance(
@@ -550,31 +558,37 @@ class ContactEstimator:
             best = best_d
         if best is None:  # no sample of the backbone makes any torque
             return None
-        noise = self.noise_std
-        n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
-        dof = self.robot.nv - n_fit
-        cos = 1.0 - best.cost
-        resid = meas.tau_norm * np.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
-        fit_p = _fit_pvalue(resid, self.noise_std, dof)
-        if self.noise_from_residual and dof > 0:
-            noise = max(noise, resid / np.sqrt(dof))
-        tol_rival, tol_flat = ambiguity.rival_tolerance(
-            meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
-        )
+        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, best, cm)
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
         if cm is None:  # sharp basins between the grid's samples, on the whole profile
-            more = ambiguity.unpolished_minima(self.robot, prof, [best, *polished],
-                                               best.cost + tol_rival, exclude_idx=keep_idx)
+            while True:
+                more = ambiguity.unpolished_minima(
+                    self.robot, prof, [best, *polished], best.cost + tol_rival,
+                    exclude_idx=keep_idx, floor=best.cost if method == "profile" else None)
+                deeper = min(more, key=lambda p: p.cost, default=best)
+                if deeper.cost >= best.cost:
+                    break
+                # A basin narrower than the grid beat the polished best: it is the best
+                # (the old one a polished minimum), and the tolerances follow its cost.
+                polished = sorted([best, *polished, *(p for p in more if p is not deeper)],
+                                  key=lambda p: p.cost)
+                best = deeper
+                dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, best, cm)
+                keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
+            best_idx = int(keep_idx[0])
             keep_idx = np.concatenate((keep_idx[1:], ambiguity.nearest_samples(prof, more)))
             polished = [*polished, *more]
         else:
+            best_idx = int(keep_idx[0])
             keep_idx = keep_idx[1:]
-        near = search.near_profile(prof, best, tol_rival + tol_flat, keep_idx=keep_idx)
+        near, src = search.near_profile_with_source(prof, best, tol_rival + tol_flat,
+                                                    keep_idx=keep_idx)
         amb = ambiguity.analyze(
             self.robot, meas, near, best, polished, tol_rival=tol_rival, tol_flat=tol_flat,
             distance=self.ambiguity_distance, max_candidates=self.max_candidates,
-            refine=False,
+            refine=False, nearest=ambiguity.nearest_on_near(near, src, best_idx, keep_idx,
+                                                            [best, *polished]),
         )
         tau = None
         if cm is not None:
@@ -587,6 +601,22 @@ class ContactEstimator:
         if self.options.max_contacts == 2:  # one contact, or two (estimator.multi's test)
             return multi.select(self, meas, est, t0)
         return est
+
+    def _fit(self, meas: Measurement, best: search.Point, cm):
+        """(dof, fit p-value, noise [N m], tol_rival, tol_flat) of the best point: the fit
+        test and the ambiguity tolerances (the residual-implied noise included)."""
+        noise = self.noise_std
+        n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
+        dof = self.robot.nv - n_fit
+        cos = 1.0 - best.cost
+        resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
+        fit_p = _fit_pvalue(resid, self.noise_std, dof)
+        if self.noise_from_residual and dof > 0:
+            noise = max(noise, resid / math.sqrt(dof))
+        tol_rival, tol_flat = ambiguity.rival_tolerance(
+            meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
+        )
+        return dof, fit_p, noise, tol_rival, tol_flat
 
     def _global_reasons(self, meas, best, amb, fit_p: float, dof: int) -> list[Reason]:
         """The ambiguity kinds found, the coaxial boundary and the fit test, as Reasons."""
@@ -630,16 +660,26 @@ class ContactEstimator:
 
     def _explain(self, meas: Measurement, p: search.Point):
         """(phi wrapped, point, surface point, force) of a Point, world frame."""
-        R = meas.state.R_world_segment[p.segment]
-        c, s = np.cos(p.phi), np.sin(p.phi)
-        u = c * R[:, 0] + s * R[:, 1]
-        point = meas.state.origin[p.segment] + p.t * R[:, 2]
-        surface = point - self.robot.radii[p.segment] * u
-        force = p.amplitude * u
+        k = p.segment
+        R = meas.state.R_world_segment[k]
         if p.tangential != (0.0, 0.0):  # the cone model's friction part
+            c, s = np.cos(p.phi), np.sin(p.phi)
+            u = c * R[:, 0] + s * R[:, 1]
+            point = meas.state.origin[k] + p.t * R[:, 2]
+            surface = point - self.robot.radii[k] * u
             f_z, f_c = p.tangential
-            force = force + f_z * R[:, 2] + f_c * np.cross(R[:, 2], u)
-        return float(np.arctan2(s, c)), _frozen(point), _frozen(surface), _frozen(force)
+            force = p.amplitude * u + f_z * R[:, 2] + f_c * np.cross(R[:, 2], u)
+            return float(np.arctan2(s, c)), _frozen(point), _frozen(surface), _frozen(force)
+        # Three-vectors in scalar arithmetic: the same products and sums as numpy's, per
+        # component, at a fraction of the calls.
+        c, s = math.cos(p.phi), math.sin(p.phi)
+        t, r, f = p.t, float(self.robot.radii[k]), p.amplitude
+        u = [c * x + s * y for x, y, _ in R.tolist()]
+        point = [o + t * z for o, (_, _, z) in zip(meas.state.origin[k].tolist(), R.tolist(),
+                                                   strict=True)]
+        surface = [a - r * b for a, b in zip(point, u, strict=True)]
+        force = [f * b for b in u]
+        return (float(np.arctan2(s, c)), _owned(point), _owned(surface), _owned(force))
 
     def _candidate(self, meas: Measurement, p: search.Point, kind: str) -> Candidate:
         phi, point, surface, force = self._explain(meas, p)

@@ -1,4 +1,4 @@
-"""Tests of the simulator (app/sim.py) and the robot registry (app/robots.py).
+"""Tests of the simulator (app/sim/) and the robot registry (app/robots.py).
 
 The static torques are checked against Pinocchio's Jacobians (a path independent of both
 MuJoCo and the estimator); the moving scenario against MuJoCo's own constraint forces
@@ -18,8 +18,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app import sim
-from app.observed import momentum_observer
 from app.robots import ROBOTS, UnknownRobotError, resolve_robot
+from app.sim import scenario
+from app.sim.observed import momentum_observer
+from app.truth import project
 from estimator.model import RobotModel
 
 
@@ -230,7 +232,7 @@ def test_noise_rejects_both_and_bad_sigma():
 
 # ---------------------------------------------------------------------------- trajectory
 def test_min_jerk_derivatives_match_finite_differences():
-    traj = sim.MinJerkTrajectory(sim.DEFAULT_TIMES, sim.DEFAULT_WAYPOINTS)
+    traj = sim.MinJerkTrajectory(scenario.DEFAULT_TIMES, scenario.DEFAULT_WAYPOINTS)
     h = 1e-6  # [s]
     for t in np.linspace(0.05, traj.duration - 0.05, 97):
         q, qd, qdd = traj(t)
@@ -312,7 +314,7 @@ def test_contact_slides_along_the_arm_and_the_post(run):
     model = _lwr7()
     for on, off in sim.contact_intervals(run.steps):
         inner = [s for s in run.steps if on <= s.t < off]
-        s_true = [sim.true_s(model, s.contact_body, s.contact_point, s.q)[0] for s in inner]
+        s_true = [project(model, s.q, s.contact_point, body=s.contact_body).s for s in inner]
         assert max(s_true) - min(s_true) > 0.15  # ~0.16 m of the 1.07 m backbone
         assert {"link4", "link5"} <= {s.contact_body for s in inner}
         z = [s.contact_point[2] for s in inner]
@@ -331,7 +333,7 @@ def test_contact_force_pushes_the_arm_and_matches_mujoco_constraint_forces(run):
             # Frictionless on a vertical post: horizontal, away from the post's axis.
             assert out @ c.force[:2] >= 0.97 * np.linalg.norm(c.force)
             assert abs(c.force[2]) <= 1e-5 * np.linalg.norm(c.force)
-            _, dist = sim.true_s(model, c.body, c.point, s.q)
+            dist = project(model, s.q, c.point, body=c.body).distance
             radius = next(g.radius for g in model.segments if g.body == c.body)
             # MuJoCo puts the point mid-penetration; penetrations stay below a few mm.
             assert abs(dist - radius) <= 0.003
@@ -397,22 +399,6 @@ def test_steps_are_frozen_and_read_only(run):
         s.contact_force[0] = 1.0
 
 
-def test_true_s_recovers_a_known_backbone_point():
-    model = _lwr7()
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        q = rng.uniform(model.lower, model.upper)
-        seg = model.segments[int(rng.integers(len(model.segments)))]
-        s = rng.uniform(seg.s_start + 1e-3, seg.s_end - 1e-3)
-        phi = rng.uniform(-np.pi, np.pi)
-        point = model.point(q, s) + seg.radius * model.direction(q, s, phi)
-        s_found, dist = sim.true_s(model, seg.body, point, q)
-        assert abs(s_found - s) <= 1e-12  # rounding of O(1) coordinates
-        assert abs(dist - seg.radius) <= 1e-12
-    with pytest.raises(sim.SimError, match="link0"):
-        sim.true_s(model, "link0", np.zeros(3), np.zeros(7))
-
-
 def test_mujoco_warnings_become_python_warnings_not_a_log_file(tmp_path, monkeypatch):
     import mujoco
 
@@ -432,9 +418,13 @@ def test_the_simulator_runs_without_an_observer_and_builds_no_estimator_part():
     import ast
     import inspect
 
-    tree = ast.parse(inspect.getsource(sim))
-    runtime = [n for n in tree.body if isinstance(n, ast.ImportFrom)]  # module level only
-    estimator_imports = {n.module for n in runtime if n.module.startswith("estimator")}
+    from app.sim import static
+
+    runtime = [  # module level only, in the simulator's modules (not app.sim.observed)
+        n for module in (sim, scenario, static)
+        for n in ast.parse(inspect.getsource(module)).body if isinstance(n, ast.ImportFrom)
+    ]
+    estimator_imports = {n.module for n in runtime if (n.module or "").startswith("estimator")}
     # Only the shared input checks; no model, no observer (the caller passes one in).
     assert estimator_imports == {"estimator.errors"}, estimator_imports
     steps = sim.ObstacleScenario().run(duration=0.01)

@@ -1,7 +1,7 @@
 """One definition of each panel control: its input key, label, kind and range.
 
 The panel builds its sliders, dropdowns, checkboxes and buttons from these definitions
-(:func:`add`), and the server's gate (:mod:`app.guard`) checks every value a browser sends
+(:func:`add`), and the server's gate (:mod:`app.live.guard`) checks every value a browser sends
 against the same definition before viser applies it or relays it to other browsers: a
 slider's range is typed once, here, and is both what the slider offers and what the
 server clamps to.
@@ -12,9 +12,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from app.live.records import DIRECT_BUDGET_RANGE, MAX_FORCE, SNR_RANGE, TILT_LIMIT_DEG
 from estimator.options import FORCE_MODELS, METHODS
-
-from .records import DIRECT_BUDGET_RANGE, MAX_FORCE, SNR_RANGE, TILT_LIMIT_DEG
 
 __all__ = [
     "BUTTON",
@@ -38,7 +37,7 @@ class Refused(ValueError):
 class Control:
     """A control of the panel and the values it accepts.
 
-    ``key`` is what the panel records in :class:`app.gui.Inputs` (``None``: a view-only
+    ``key`` is what the panel records in :class:`app.live.gui.Inputs` (``None``: a view-only
     control the panel handles itself). Sliders take finite numbers (bools refused) and
     clamp them to ``[lo, hi]`` (in the slider's own unit); dropdowns take one of
     ``options``; checkboxes a bool; buttons only ``True`` (a click).
@@ -170,3 +169,21 @@ LOOP = Control("loop", "Loop", CHECKBOX)
 OPACITY = Control("opacity", "Link opacity", SLIDER, 0.1, 1.0, 0.05)
 TOUCH_PREV = Control("touch_step", "Previous touch", BUTTON)
 TOUCH_NEXT = Control("touch_step", "Next touch", BUTTON)
+PROJECTOR = Control("projector", "Projector display", CHECKBOX)
+FRAME = Control("frame", "Frame the arm", BUTTON)
+
+# ---------------------------------------------------------------------------- log replay
+LOG_SPEED_RANGE = (0.05, 10.0)
+"""[x real time] The log replay's speed, as the slider offers it and the session clamps it."""
+LOG_SEEK = Control("log_seek", "Sample", SLIDER, 0, 1, 1)
+"""The timeline slider over the sample index (the panel sets ``hi`` to the log's last)."""
+LOG_PLAY = Control("log_play", "Play log", BUTTON)
+LOG_BACK = Control("log_step", "Step back", BUTTON)
+LOG_FORWARD = Control("log_step", "Step forward", BUTTON)
+LOG_SPEED = Control(
+    "log_speed", "Log speed (x real time)", SLIDER, LOG_SPEED_RANGE[0], LOG_SPEED_RANGE[1], 0.05
+)
+TOUCH_LOG = Control("touch_log", "Replay the touch as a log", BUTTON)
+"""Opens the Franka touch shown (else the first) on the log replay's timeline."""
+LOG_KEYS = frozenset({LOG_SEEK.key, LOG_PLAY.key, LOG_BACK.key, LOG_SPEED.key})
+"""Inputs of the log replay (they start it when another mode shows)."""

@@ -1,7 +1,9 @@
 """The records of the app: what a person sets, what a mode measures, what a view shows.
 
-No viser and no MuJoCo here: plain frozen dataclasses and the ranges of the inputs, shared
-by :mod:`app.session`, :mod:`app.modes`, :mod:`app.pipeline` and :mod:`app.controls`.
+No viser and no MuJoCo here: plain frozen dataclasses and the ranges of the inputs (the
+truth of a simulated contact is :class:`app.truth.Truth`), shared
+by :mod:`app.live.session`, :mod:`app.live.modes`, :mod:`app.live.pipeline` and
+:mod:`app.live.controls`.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from app.truth import Truth
 from estimator import ContactEstimate, Landscape
 
 HOME_POSES: dict[str, tuple[float, ...]] = {
@@ -21,9 +24,10 @@ HOME_POSES: dict[str, tuple[float, ...]] = {
 """[rad] Start configuration per known robot; other robots start mid-range, bent."""
 
 TILT_LIMIT_DEG = 80.0  # [deg] the tilt slider's range and the arrow handle's limit
-MODES = ("static", "moving", "replay")
-"""What a session shows: a simulated contact the person sets, the moving-arm scenario, or
-the replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data)."""
+MODES = ("static", "moving", "replay", "log")
+"""What a session shows: a simulated contact the person sets, the moving-arm scenario, the
+replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data), or
+the replay of a recorded log (``--log FILE``, :mod:`app.live.logmode`)."""
 LANDSCAPE_SIZE = (96, 256)  # (n_phi, n_s) of the heat map grid
 MAX_FORCE = 100.0  # [N] largest force the magnitude control offers
 SNR_RANGE = (-10.0, 60.0)  # [dB] the noise control's range
@@ -75,31 +79,6 @@ class Settings:
 
 
 @dataclass(frozen=True)
-class TrueForce:
-    """The contact that was simulated, in the estimator's coordinates and the world."""
-
-    s: float
-    """Backbone coordinate, [0, 1]."""
-    phi: float
-    """[rad] Force angle of the inward normal at the contact point."""
-    body: str
-    """MJCF body touched."""
-    segment: int
-    """Backbone segment index."""
-    axis_point: np.ndarray
-    """[m] (3,) Point on the cylinder axis, world frame."""
-    surface_point: np.ndarray
-    """[m] (3,) Where the force enters the surface, world frame."""
-    force: np.ndarray
-    """[N] (3,) Force on the robot, world frame."""
-
-    @property
-    def magnitude(self) -> float:
-        """[N] |F|."""
-        return float(np.linalg.norm(self.force))
-
-
-@dataclass(frozen=True)
 class Observability:
     """Which links a probe contact can locate at one configuration."""
 
@@ -121,7 +100,7 @@ class ReplayUnavailable(ValueError):
 
 @dataclass(frozen=True)
 class ReplayInfo:
-    """Which real touch a replay view shows (``app.franka_replay.ReplayItem``)."""
+    """Which real touch a replay view shows (``app.franka.replay.ReplayItem``)."""
 
     index: int
     """Position of the touch in the replay list (0-based)."""
@@ -146,6 +125,38 @@ class ReplayInfo:
 
 
 @dataclass(frozen=True)
+class LogInfo:
+    """Where a log replay stands (:class:`app.live.logmode.LogReplayMode`)."""
+
+    label: str
+    """The log's name."""
+    index: int
+    """Position on the timeline, 0..count - 1."""
+    count: int
+    """Samples on the timeline (the log's, or every ``stride``-th of a long log)."""
+    sample: int
+    """Index of this sample in the log."""
+    samples: int
+    """Samples in the log."""
+    time: float
+    """[s] The sample's log time."""
+    span: tuple[float, float]
+    """[s] (first, last) log time."""
+    playing: bool
+    """Whether the timeline plays."""
+    speed: float
+    """[x real time] Play speed."""
+    effort: str
+    """"external" or "measured" (tau_ext by the momentum observer), as replayed."""
+    tare: str
+    """The rest windows the bias was taken from, one line ("none": no tare)."""
+    touched: str = ""
+    """MJCF body the log says was touched (a Franka touch); "": not known."""
+    noise_source: str = "--noise-std"
+    """Where the estimator's noise level comes from."""
+
+
+@dataclass(frozen=True)
 class View:
     """Everything the scene and the panel show after one update."""
 
@@ -164,7 +175,7 @@ class View:
     """[m] (nseg, 2, 3) Start and end of every segment axis, world frame."""
     contact: ContactSpec | None
     """The contact in link coordinates (None in the moving mode)."""
-    truth: TrueForce | None
+    truth: Truth | None
     """The simulated contact (None: no contact, e.g. the moving arm in free motion)."""
     tau_true: np.ndarray
     """[N m] (nv,) Noise-free external torques (replay: unknown; the measurement)."""
@@ -206,3 +217,5 @@ class View:
     """Whether noise was asked for (sigma may still be 0: SNR noise of a zero torque)."""
     replay: ReplayInfo | None = None
     """The recorded touch shown (replay mode only)."""
+    log: LogInfo | None = None
+    """Where the log replay stands (log mode only)."""

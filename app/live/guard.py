@@ -10,13 +10,13 @@ lets a message through only if
 
 * it is one of the kinds this app uses (camera, GUI value, gizmo drag); others are refused;
 * a GUI update changes only ``value``, of a control registered with :meth:`Gate.add_control`
-  (readouts and text are not), and :meth:`app.controls.Control.check` accepts the value (a
+  (readouts and text are not), and :meth:`app.live.controls.Control.check` accepts the value (a
   slider's out-of-range value is clamped in the message, so every browser gets the clamped
   one; the sender gets it back);
 * a gizmo pose is a finite point (3,) within :data:`REACH` and a finite quaternion (4,);
-* in presenter mode (:class:`app.presenter.Presenter`), the sender may drive.
+* in presenter mode (:class:`app.live.presenter.Presenter`), the sender may drive.
 
-A refused message costs one log line (logger ``app.guard``), never a traceback, and the
+A refused message costs one log line (logger ``app.live.guard``), never a traceback, and the
 sender's control or gizmo is put back. Failures inside viser's handlers (a message that
 does not decode, a field of the wrong type) surface as "Task exception was never
 retrieved" from the event loop (``viser/infra/_infra.py`` runs each incoming message as an
@@ -38,12 +38,12 @@ import warnings
 
 from viser import _messages
 
-from .controls import Control, Refused, _short
+from app.live.controls import Control, Refused, _short
 
 __all__ = ["Gate", "REACH"]
 
 REACH = 10.0  # [m] a gizmo position farther than this from the origin is refused
-log = logging.getLogger("app.guard")
+log = logging.getLogger("app.live.guard")
 
 _GIZMO_MESSAGES = (
     _messages.TransformControlsUpdateMessage,
@@ -71,6 +71,7 @@ class Gate:
         self._lock = threading.Lock()
         self._controls: dict[str, tuple[Control, object, object]] = {}
         self._gizmos: dict[tuple[str, str], object] = {}
+        self._commands: dict[str, str] = {}  # uuid -> label of a keyboard-shortcut command
         self.connections: dict[int, object] = {}
         """client id -> viser's connection (``queue_message`` reaches that browser only)."""
         self.paths: dict[int, str] = {}
@@ -80,14 +81,24 @@ class Gate:
     # ------------------------------------------------------------------ registration
     def add_control(self, handle, control: Control, inputs=None) -> None:
         """Accept values for ``handle`` (a viser GUI input) as ``control`` defines them;
-        ``inputs`` (an :class:`app.gui.Inputs`) gets a ``"note"`` when a value was refused
+        ``inputs`` (an :class:`app.live.gui.Inputs`) gets a ``"note"`` when a value was refused
         or clamped, so the session's readouts say why."""
         with self._lock:
             self._controls[handle._impl.uuid] = (control, handle, inputs)
 
     def remove_control(self, handle) -> None:
+        """Forget a control (or a command, :meth:`add_command`)."""
         with self._lock:
             self._controls.pop(handle._impl.uuid, None)
+            self._commands.pop(handle._impl.uuid, None)
+
+    def add_command(self, handle, label: str) -> None:
+        """Accept triggers of a command (a keyboard shortcut, ``gui.add_command``). Not in
+        presenter mode: a trigger carries no control to check the browser's role against."""
+        if self.presenter is not None:
+            raise ValueError("add_command: expected no presenter (commands bypass its roles)")
+        with self._lock:
+            self._commands[handle._impl.uuid] = label
 
     def remove_gizmos(self, owner_id: str) -> None:
         """Forget the gizmos of a scene (a per-client session that ended)."""
@@ -171,6 +182,10 @@ class Gate:
             return
         if isinstance(message, _GIZMO_MESSAGES):
             self._gizmo(client_id, message)
+            return
+        if isinstance(message, _messages.CommandTriggerMessage):
+            if not isinstance(message.uuid, str) or message.uuid not in self._commands:
+                raise Refused(f"command {_short(message.uuid)}: not a command of this app")
             return
         raise Refused(f"{type(message).__name__}: not a message this app takes")
 

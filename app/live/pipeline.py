@@ -1,8 +1,8 @@
 """ONE pipeline from a mode's measurement to the view: estimate or update, status, errors,
 landscape, history, link poses.
 
-Every mode (:mod:`app.modes`) produces a :class:`~app.modes.Frame`; :meth:`Pipeline.run`
-turns it into a :class:`~app.records.View` with the current settings. The estimators come
+Every mode (:mod:`app.live.modes`) produces a :class:`~app.live.modes.Frame`; :meth:`Pipeline.run`
+turns it into a :class:`~app.live.records.View` with the current settings. The estimators come
 from :class:`EstimatorCache`, keyed by their frozen
 :class:`~estimator.options.EstimatorOptions`, so a settings change takes effect on the
 next frame of whatever mode plays.
@@ -18,17 +18,19 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
+from app.live import heatmap
+from app.live.modes import Frame
+from app.live.records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, View
+from app.metrics import contact_errors
 from estimator import ContactEstimate, ContactEstimator, EstimatorError, RobotModel
 from estimator.options import EstimatorOptions
-
-from . import heatmap
-from .metrics import contact_errors
-from .modes import Frame
-from .records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, View
 
 __all__ = ["EstimatorCache", "Pipeline", "estimate_status"]
 
 EMPTY_HISTORY = (np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
+NO_TORQUE = 1e-9
+"""[N m / N] |tau_ext| / |F| below this is no torque at all (rounding of an exactly
+torque-free force, e.g. a radial push on a link turning only about its own axis)."""
 
 
 class EstimatorCache:
@@ -165,10 +167,15 @@ class Pipeline:
             return "NO CONTACT", (
                 f"the estimator found no explanation of these torques (|Δτ| = {norm:.3g} N m)"
             )
+        if frame.mode == "log":
+            return "NO CONTACT", (
+                f"not detected: |τ_ext| = {norm:.3g} N m (tared); a contact starts above "
+                f"{threshold:.3g} N m"
+            )
         if truth is None or truth.magnitude == 0.0:
             why = "the arm moves freely" if frame.mode == "moving" else "no force is applied"
             return "NO CONTACT", f"{why} (|τ_ext| = {norm:.3g} N m)"
-        if norm == 0.0:
+        if norm <= NO_TORQUE * truth.magnitude:
             return "NO CONTACT", (
                 "this force makes no joint torque at this configuration: it cannot be "
                 "located (e.g. a radial force on a link whose only joints turn about its "
@@ -176,7 +183,12 @@ class Pipeline:
             )
         return "NO CONTACT", (
             f"|τ_ext| = {norm:.3g} N m is below the detection threshold {threshold:.3g} N m"
-            + (" set by the noise: raise the SNR or the force" if settings.noise_on else "")
+            + (
+                " set by the noise, which grows with the torque (SNR): a larger force does "
+                "not help; raise the SNR, or touch where more joints respond"
+                if settings.noise_on
+                else ""
+            )
         )
 
     def _landscape(self, est_obj, frame: Frame, est, settings: Settings, timings):
@@ -259,6 +271,7 @@ class Pipeline:
             tau_true=frame.tau_true, tau_measured=frame.tau, sigma=frame.sigma, estimate=est,
             valley_lines=valley, sim_time=frame.sim_time, obstacle=frame.obstacle,
             timings=timings, message=message, noise_on=frame.noise_on, replay=frame.replay,
+            log=frame.log,
             **fields,
         )
 

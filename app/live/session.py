@@ -3,14 +3,14 @@ r"""One person's session of the app: the commands behind the GUI, and the view t
 No viser here: a :class:`Session` holds the configuration, the true contact (kept in link
 coordinates, so it rides along when the joints move), the settings and the mode, takes
 batches of commands (:meth:`Session.apply`, :meth:`Session.step`) and returns a
-:class:`~app.records.View` (plus the events the commands caused) that :mod:`app.scene` and
-:mod:`app.gui` draw. Tests drive it directly.
+:class:`~app.live.records.View` (plus the events the commands caused) that :mod:`app.live.scene` and
+:mod:`app.live.gui` draw. Tests drive it directly.
 
 One frame, whatever the mode::
 
-    Mode.frame(settings, now)  (app.modes: static, moving, replay)
+    Mode.frame(settings, now)  (app.live.modes: static, moving, replay)
       -> Frame: q, tau measured, sigma, truth or None, time, the EstimatorOptions that fit
-    Pipeline.run(frame, settings)  (app.pipeline: one path for every mode)
+    Pipeline.run(frame, settings)  (app.live.pipeline: one path for every mode)
       -> the estimator of those options (EstimatorCache), estimate() or update() as the
          Tracking setting says, status and reason, errors (app.metrics), landscape and heat
          map, errors over time, link poses
@@ -19,9 +19,10 @@ One frame, whatever the mode::
 Static: contact (segment, t, phi, |F|, tilt) --snapping.contact_frame--> world point and
 force --StaticSim.torques (MuJoCo mj_applyFT)--> tau_ext --add_noise(snr_db)--> tau.
 Moving: the obstacle scenario's momentum-observer output, plus the noise the settings ask
-for. Replay (``--robot panda``): a recorded touch of ``app.franka_replay.replay_items``
+for. Replay (``--robot panda``): a recorded touch of ``app.franka.replay.replay_items``
 (pose ``touch.q``, measurement ``touch.delta_tau_mean``, its estimate); only the touched
-link is known.
+link is known. Log (``--log FILE``): the sample at the timeline's position of a log read and
+tared by :mod:`app.analyze` (:mod:`app.live.logmode`); nothing is known but the log.
 
 All calls to the estimator go through its public API.
 """
@@ -36,14 +37,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from estimator import EstimatorError, RobotModel
-from estimator.options import EstimatorOptions
-
-from . import controls as C
-from .controls import JOINT_KEY, SPEED_RANGE
-from .modes import Mode, MovingMode, ReplayMode, StaticMode, ignores
-from .pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
-from .records import (  # noqa: F401  (re-exported: the session's records)
+from app.live import controls as C
+from app.live.controls import JOINT_KEY, LOG_KEYS, SPEED_RANGE
+from app.live.logmode import LogReplayMode, LogTimeline, franka_timeline
+from app.live.modes import Mode, MovingMode, ReplayMode, StaticMode, ignores
+from app.live.pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
+from app.live.records import (  # noqa: F401  (re-exported: the session's records)
     DIRECT_BUDGET_RANGE,
     ERROR_HISTORY,
     HOME_POSES,
@@ -59,17 +58,20 @@ from .records import (  # noqa: F401  (re-exported: the session's records)
     ReplayInfo,
     ReplayUnavailable,
     Settings,
-    TrueForce,
     View,
 )
-from .robots import ROBOTS, resolve_robot
-from .sim import ObstacleScenario, SimError, StaticSim
-from .snapping import Snap, contact_frame, snap_to_cylinders, wrap_angle
+from app.robots import ROBOTS, resolve_robot
+from app.sim import ObstacleScenario, SimError, StaticSim
+from app.snapping import Snap, contact_frame, snap_to_cylinders, wrap_angle
+from app.truth import Truth
+from estimator import EstimatorError, RobotModel
+from estimator.options import EstimatorOptions
 
 __all__ = [
     "ContactSpec",
     "Outcome",
     "HOME_POSES",
+    "LOG_READOUT_LABELS",
     "MODES",
     "Observability",
     "READOUT_LABELS",
@@ -78,8 +80,10 @@ __all__ = [
     "ReplayUnavailable",
     "Session",
     "Settings",
-    "TrueForce",
+    "Truth",
     "View",
+    "log_readouts",
+    "log_torque_table",
     "readouts",
 ]
 
@@ -130,6 +134,8 @@ READOUT_HINTS = {
 NONE_TEXT = "—"
 REPLAY_UNKNOWN = "unknown (real data)"
 """Readouts that need the true point or force, in the Franka replay (only the link is known)."""
+LOG_UNKNOWN = "unknown (log)"
+"""Readouts that need a truth, in the log replay."""
 _TRUTH_LABELS = (
     "True s",
     "True φ (deg)",
@@ -176,9 +182,46 @@ def readouts(view: View) -> dict[str, str]:
         for label in _TRUTH_LABELS:
             out[label] = REPLAY_UNKNOWN
         out["Noise σ (N m)"] = f"{view.sigma:.3g} (measured at rest)"
+    if view.log is not None:  # a log: no truth, at most the touched link
+        for label in _TRUTH_LABELS:
+            out[label] = LOG_UNKNOWN
+        touched = view.log.touched
+        out["True link"] = f"{touched} (touched)" if touched else LOG_UNKNOWN
+        out["Noise σ (N m)"] = f"{view.sigma:.3g} ({view.log.noise_source})"
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
     return out
+
+
+LOG_READOUT_LABELS = ("Log time (s)", "Log sample", "Detection")
+"""Labels of the log replay's read-only fields (see :func:`log_readouts`)."""
+
+
+def log_readouts(view: View) -> dict[str, str]:
+    """The log replay's readouts of a log view (keys: :data:`LOG_READOUT_LABELS`)."""
+    info = view.log
+    norm = float(np.linalg.norm(view.tau_measured))
+    detected = view.estimate is not None
+    return {
+        "Log time (s)": f"{info.time:.3f} (log {info.span[0]:.3f} to {info.span[1]:.3f})",
+        "Log sample": f"{info.sample} of {info.samples}",
+        "Detection": (
+            f"{'CONTACT' if detected else 'no contact'}: |τ_ext| = {norm:.3g} N m, onset "
+            f"above {view.threshold:.3g} N m"
+        ),
+    }
+
+
+def log_torque_table(view: View) -> str:
+    """Markdown table of the measured (tared) and the explained joint torques [N m]."""
+    tau = np.asarray(view.tau_measured)
+    est = view.estimate
+    explained = est.tau_explained if est is not None else None
+    rows = ["| joint | measured (N m) | explained (N m) |", "|---|---:|---:|"]
+    for j, x in enumerate(tau):
+        y = NONE_TEXT if explained is None else f"{explained[j]:+.3f}"
+        rows.append(f"| {j + 1} | {x:+.3f} | {y} |")
+    return "\n".join(rows)
 
 
 # ---------------------------------------------------------------------------- helpers
@@ -216,7 +259,8 @@ class Outcome:
     """The next view."""
     events: tuple[str, ...]
     """What the commands caused, in order: "reset", "moving_started", "moving_stopped",
-    "replay_touch" (a touch was selected or the replay started), "replay_stopped"."""
+    "replay_touch" (a touch was selected or the replay started), "replay_stopped",
+    "log_started", "log_stopped"."""
     problems: tuple[str, ...]
     """Messages about inputs that were rejected (see :meth:`Session.apply`)."""
 
@@ -232,7 +276,9 @@ class Session:
         snr_db: [dB] initial noise level; None starts with the noise off.
         seed: seeds the noise and the random contacts (reproducible sessions).
         replay_data: where the Franka replay reads its touches (the franka_contacts folder
-            or its csv; default: ``app.franka_data.default_data_dir()``).
+            or its csv; default: ``app.franka.data.default_data_dir()``).
+        log: a log to replay (:func:`app.live.logmode.load_timeline` on this robot); the
+            session starts in the log mode, with the log's method and force model.
     """
 
     def __init__(
@@ -241,6 +287,7 @@ class Session:
         snr_db: float | None = 40.0,
         seed: int = 0,
         replay_data: str | Path | None = None,
+        log: LogTimeline | None = None,
     ):
         self.robot_path = resolve_robot(robot)
         self.robot = RobotModel.from_mjcf(self.robot_path)
@@ -256,6 +303,10 @@ class Session:
         self.default_settings = Settings(
             noise_on=snr_db is not None, snr_db=40.0 if snr_db is None else float(snr_db)
         )
+        if log is not None:
+            self.default_settings = replace(self.default_settings,
+                                            method=log.options.method,
+                                            force_model=log.options.force_model)
         self.settings = self.default_settings
         self.q = self.home.copy()
         self.contact = self._default_contact(nseg)
@@ -267,7 +318,7 @@ class Session:
         self._static = StaticMode(self)
         self._moving: MovingMode | None = None
         self.moving_speed = 1.0
-        """[x real time] Speed of the moving arm, in :data:`app.controls.SPEED_RANGE`."""
+        """[x real time] Speed of the moving arm, in :data:`app.live.controls.SPEED_RANGE`."""
         self.moving_loop = True
         self._q_static: np.ndarray | None = None  # the pose to return to after the scenario
         self.replay_data = replay_data
@@ -276,7 +327,13 @@ class Session:
         self._replay_items: list | None = None
         self._replay_error: str | None = None
         self._q_before_replay: np.ndarray | None = None
+        self.log: LogReplayMode | None = None if log is None else LogReplayMode(self, log)
+        """The log replay (None: no log given)."""
+        self._log_on = False
+        self._q_before_log: np.ndarray | None = None
         self.message = ""
+        if log is not None:
+            self.start_log()
 
     # ------------------------------------------------------------------ set-up
     def _joint_infos(self) -> tuple[JointInfo, ...]:
@@ -430,6 +487,7 @@ class Session:
         moving arm and the replay stop)."""
         self.stop_moving()
         self.stop_replay()
+        self.stop_log()
         self.q = self.home.copy()
         self.contact = self._default_contact(len(self.robot.segments))
         self.settings = self.default_settings
@@ -471,6 +529,7 @@ class Session:
         """Apply a batch of commands (:meth:`apply`) and make the next view (:meth:`update`);
         with the events the commands caused (mode changes, a reset)."""
         before = (self.mode, self.replay_index)
+        was_log = self._log_on
         t0 = time.perf_counter()
         problems = self.apply(changes) if changes else []
         applied = time.perf_counter() - t0
@@ -483,6 +542,8 @@ class Session:
             events.append("moving_stopped")
         if self.replay_index != before[1]:
             events.append("replay_stopped" if self.replay_index is None else "replay_touch")
+        if self._log_on != was_log:
+            events.append("log_started" if self._log_on else "log_stopped")
         view = self.update(now)
         view.timings["apply"] = applied
         return Outcome(view, tuple(events), tuple(problems))
@@ -496,7 +557,9 @@ class Session:
         ``"turn"`` (the force arrow's tail handle, a world point [m]), ``"random"`` (True),
         ``"moving"`` (True: play the scenario, False: stop),
         ``"speed"``, ``"loop"``, ``"mode"`` (one of :data:`MODES`), ``"touch"`` (index of a
-        replayed touch; starts the replay), ``"touch_step"`` (+-n: next / previous touch).
+        replayed touch; starts the replay), ``"touch_step"`` (+-n: next / previous touch),
+        ``"touch_log"`` (True: the touch shown as a log), the timeline's ``"log_seek"``,
+        ``"log_step"``, ``"log_play"``, ``"log_speed"`` (see :meth:`log_command`).
         Unknown keys are ignored (the GUI keeps view-only ones), and so are the keys the
         current mode ignores (:attr:`ignored`: pose and contact while the scenario plays,
         also the estimator settings in the replay).
@@ -526,6 +589,10 @@ class Session:
             attempt(self.select_touch, changes["touch"])
         if changes.get("touch_step"):
             attempt(self.step_touch, changes["touch_step"])
+        if changes.get("touch_log"):
+            attempt(self.open_touch_log)
+        if any(k in changes for k in LOG_KEYS):
+            attempt(self.log_command, changes)
         if "speed" in changes:
             try:
                 speed = _finite(changes["speed"], "speed")
@@ -618,11 +685,13 @@ class Session:
             return self._moving
         if self.replay_index is not None:
             return ReplayMode(self, self.replay_index)
+        if self._log_on:
+            return self.log
         return self._static
 
     @property
     def ignored(self) -> frozenset:
-        """Control keys (:mod:`app.controls`) the current mode does not use."""
+        """Control keys (:mod:`app.live.controls`) the current mode does not use."""
         return self.current.ignored
 
     @property
@@ -646,6 +715,8 @@ class Session:
         frame = self.current.frame(self.settings, now)
         if self._moving is not None:
             self.q = np.clip(frame.q, self.lower, self.upper)
+        elif self._log_on:
+            self.q = frame.q  # the logged pose, as logged (the estimate is made there)
         message, self.message = self.message, ""
         return self.pipeline.run(frame, self.settings, message)
 
@@ -663,7 +734,9 @@ class Session:
         Raises:
             SimError: the robot is not lwr7.
         """
-        self._moving = MovingMode(self, time.perf_counter() if now is None else now)
+        moving = MovingMode(self, time.perf_counter() if now is None else now)
+        self.stop_log()
+        self._moving = moving
         self.settings = replace(self.settings, tracking=True)
         self._q_static = self.q.copy()
 
@@ -674,6 +747,76 @@ class Session:
         self._moving = None
 
 
+    # ------------------------------------------------------------------ log replay
+    @property
+    def animating(self) -> bool:
+        """True while frames change without input (the moving arm, a playing log)."""
+        return self.moving or (self._log_on and self.log.playing)
+
+    def _need_log(self) -> LogReplayMode:
+        if self.log is None:
+            raise ValueError("log replay: no log loaded (start the app with --log FILE "
+                             "--robot ROBOT)")
+        return self.log
+
+    def start_log(self) -> None:
+        """Show the log at its timeline position (the moving arm and the replay stop).
+
+        Raises:
+            ValueError: no log was given.
+        """
+        self._need_log()
+        if self._log_on:
+            return
+        self.stop_moving()
+        self.stop_replay()
+        self._q_before_log = self.q.copy()
+        self._log_on = True
+        self.log.seek(self.log.index)  # tracking starts over
+
+    def stop_log(self) -> None:
+        """Leave the log replay (it pauses); the pose from before it comes back."""
+        if not self._log_on:
+            return
+        self.log.play(False)
+        if self._q_before_log is not None:
+            self.q = self._q_before_log
+        self._log_on, self._q_before_log = False, None
+
+    def open_touch_log(self) -> None:
+        """Replay the Franka touch shown (else the first) as a log: its rows, on the
+        timeline, tared from its rest rows (:func:`app.live.logmode.franka_timeline`).
+
+        Raises:
+            ReplayUnavailable: not the Panda, or no data (see :meth:`replay_items`).
+            LogError: the touch's rows cannot be read as a log.
+        """
+        self.replay_items()
+        k = self.replay_index if self.replay_index is not None else 0
+        timeline = franka_timeline(self.robot, k, self.replay_data)
+        self.stop_log()
+        self.log = LogReplayMode(self, timeline)
+        self.start_log()
+
+    def log_command(self, changes: dict) -> None:
+        """The timeline's inputs: ``"log_seek"`` (a timeline position), ``"log_step"``
+        (+-n samples; pauses), ``"log_play"`` (True: play, False: pause), ``"log_speed"``
+        [x real time]. They start the log replay if another mode shows.
+
+        Raises:
+            ValueError: no log, or a value that is not a number.
+        """
+        log = self._need_log()
+        self.start_log()
+        if "log_speed" in changes:
+            log.set_speed(_finite(changes["log_speed"], "log speed"))
+        if "log_seek" in changes:
+            log.seek(changes["log_seek"])
+        if changes.get("log_step"):
+            log.step(int(changes["log_step"]))
+        if "log_play" in changes:
+            log.play(bool(changes["log_play"]))
+
     # ------------------------------------------------------------------ Franka replay
     @property
     def replaying(self) -> bool:
@@ -682,8 +825,10 @@ class Session:
 
     @property
     def mode(self) -> str:
-        """The current mode: "moving", "replay" or "static" (see :data:`MODES`)."""
-        return "moving" if self.moving else "replay" if self.replaying else "static"
+        """The current mode: "moving", "replay", "log" or "static" (see :data:`MODES`)."""
+        if self.moving:
+            return "moving"
+        return "replay" if self.replaying else "log" if self._log_on else "static"
 
     def set_mode(self, mode: str) -> None:
         """Switch to a mode of :data:`MODES` (the pose of the static mode comes back when the
@@ -697,6 +842,12 @@ class Session:
             raise ValueError(f"mode: expected one of {MODES}, got {mode!r}")
         if mode == self.mode:
             return
+        if mode == "log":
+            if self.log is None and self._is_panda():
+                self.open_touch_log()  # the Franka touches are logs too
+            self.start_log()
+            return
+        self.stop_log()
         if mode == "replay":
             self.start_replay()
             return
@@ -710,7 +861,7 @@ class Session:
         return self.robot_path.resolve() == ROBOTS["panda"].resolve()
 
     def replay_items(self) -> list:
-        """The recorded touches and their estimates (``app.franka_replay.replay_items`` on
+        """The recorded touches and their estimates (``app.franka.replay.replay_items`` on
         this session's robot), loaded once.
 
         Raises:
@@ -726,8 +877,8 @@ class Session:
             )
         if self._replay_error is not None:
             raise ReplayUnavailable(self._replay_error)
-        from .franka_data import FrankaDataError
-        from .franka_replay import replay_items
+        from app.franka.data import FrankaDataError
+        from app.franka.replay import replay_items
 
         try:
             self._replay_items = replay_items(self.robot, self.replay_data)
@@ -793,6 +944,7 @@ class Session:
         if not self.replaying:
             if self.moving:
                 self.stop_moving()
+            self.stop_log()
             self._q_before_replay = self.q.copy()
         self.replay_index = k
         # The recorded pose as measured (the estimate was made there), not clamped.
@@ -816,7 +968,7 @@ class Session:
 
     def replay_info(self, index: int | None = None) -> ReplayInfo:
         """What the replay shows for touch ``index`` (default: the current one)."""
-        from . import franka_estimates as fr
+        from app.franka import estimates as fr
 
         items = self.replay_items()
         k = self.replay_index if index is None else int(index)

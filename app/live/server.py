@@ -1,22 +1,24 @@
 """The app: a viser server, its sessions, and the one loop that acts on them.
 
-Shared mode (the default): one :class:`~app.session.Session` drawn on ``server.scene`` /
+Shared mode (the default): one :class:`~app.live.session.Session` drawn on ``server.scene`` /
 ``server.gui``; every browser gets the full scene and panel on connect, and whatever one
 person does (a teacher dragging the contact) everyone sees. Per-client mode: each browser
 gets its own session, scene and panel (``client.scene`` / ``client.gui``), made when it
 connects and dropped when it leaves.
 
-Threads: viser's callbacks only record inputs (:class:`app.gui.Inputs`, latest wins). One
+Threads: viser's callbacks only record inputs (:class:`app.live.gui.Inputs`, latest wins). One
 loop (:meth:`ContactApp.run`, or :meth:`ContactApp.step` in tests) owns every session: it
 takes each session's pending inputs, applies them, updates, and draws the view inside
 ``atomic()``. When idle it probes which links can be located at the current pose. In the
-moving-arm mode it ticks at 30 Hz. With ``replay=True`` (``--replay-franka``) every session
-starts in the Franka replay (real Panda touches, :mod:`app.franka_replay`).
+moving-arm mode, and while a log plays, it ticks at 30 Hz. With ``replay=True``
+(``--replay-franka``) every session starts in the Franka replay (real Panda touches,
+:mod:`app.franka.replay`); with ``log=`` (``--log FILE``) in the log replay
+(:mod:`app.live.logmode`).
 
-Every message a browser sends passes :class:`app.guard.Gate` before viser acts on it: a
-value outside its control's definition (:mod:`app.controls`) is refused (one log line) and
+Every message a browser sends passes :class:`app.live.guard.Gate` before viser acts on it: a
+value outside its control's definition (:mod:`app.live.controls`) is refused (one log line) and
 never reaches the session or another browser. With ``control_key`` (presenter mode,
-:mod:`app.presenter`) only browsers that came with the key may change the shared session.
+:mod:`app.live.presenter`) only browsers that came with the key may change the shared session.
 """
 
 from __future__ import annotations
@@ -32,27 +34,29 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from .controls import (
+from app.live.controls import (
     BUDGET,
+    FRAME,
     LANDSCAPE,
     LOOP,
     MAGNITUDE,
     METHOD,
     NOISE_ON,
     PHI,
+    PROJECTOR,
     SNR,
     SPEED,
     T_FRACTION,
     TILT,
     TRACKING,
 )
-from .guard import Gate
-from .gui import Inputs, Panel
-from .netaddr import browser_urls, check_host
-from .presenter import Presenter
-from .robots import ROBOTS
-from .scene import ArmScene
-from .session import LANDSCAPE_SIZE, Session, View
+from app.live.guard import Gate
+from app.live.gui import Inputs, Panel
+from app.live.netaddr import browser_urls, check_host
+from app.live.presenter import Presenter
+from app.live.scene import ArmScene, camera_frame
+from app.live.session import LANDSCAPE_SIZE, Session, View
+from app.robots import ROBOTS
 
 __all__ = ["Binding", "ContactApp", "MOVING_RATE"]
 
@@ -98,14 +102,15 @@ class ContactApp:
             browser, ``NAME-client<ID>.rrd``).
         verbose: let viser print its connection messages.
         replay: start every session in the Franka replay (needs ``robot="panda"`` and the
-            franka_contacts data; :class:`app.session.ReplayUnavailable` otherwise, raised
+            franka_contacts data; :class:`app.live.session.ReplayUnavailable` otherwise, raised
             before a port opens).
         replay_data: the franka_contacts folder or csv (default: the data's default place).
+        log: a :class:`app.live.logmode.LogTimeline`: every session starts in its replay.
         control_key: presenter mode (shared session only): only browsers that open
             :attr:`control_url` (which carries this key) may change anything; the others
-            watch (:mod:`app.presenter`). None: every browser may drive.
+            watch (:mod:`app.live.presenter`). None: every browser may drive.
 
-    Every message from a browser passes :class:`app.guard.Gate` first: values outside a
+    Every message from a browser passes :class:`app.live.guard.Gate` first: values outside a
     control's definition never reach the session or another browser.
     """
 
@@ -123,6 +128,7 @@ class ContactApp:
         replay: bool = False,
         replay_data: str | Path | None = None,
         control_key: str | None = None,
+        log=None,
     ):
         if control_key is not None and per_client:
             raise ValueError(
@@ -133,6 +139,7 @@ class ContactApp:
         self.robot = robot
         self.replay = bool(replay)
         self.replay_data = replay_data
+        self.log = log
         self.snr_db = snr_db
         self.seed = int(seed)
         self.per_client = bool(per_client)
@@ -147,7 +154,7 @@ class ContactApp:
         self.bindings: dict[object, Binding] = {}
         self.updates = 0
         # Fail early (bad robot) before a server opens a port.
-        probe = Session(robot, snr_db=snr_db, seed=seed, replay_data=replay_data)
+        probe = Session(robot, snr_db=snr_db, seed=seed, replay_data=replay_data, log=log)
         if self.replay:
             probe.start_replay()
         self.moving_available = _moving_available(probe)
@@ -167,7 +174,9 @@ class ContactApp:
             ground_color=(120, 120, 130),
             intensity=1.6,
         )
-        self.server.gui.configure_theme(control_width="large", show_share_button=False)
+        # Medium: room for the docked landscape panel and the 3D view at 1280 x 720.
+        self.server.gui.configure_theme(control_width="medium", show_share_button=False)
+        self.server.gui.main_panel.dock_right()
         cam = self.server.initial_camera
         if probe.robot.is_planar:
             cam.position, cam.look_at = (0.3, -1.9, 0.7), (0.3, 0.0, 0.5)
@@ -216,6 +225,7 @@ class ContactApp:
                 snr_db=self.snr_db,
                 seed=self.seed + (client_id or 0),
                 replay_data=self.replay_data,
+                log=self.log,
             )
             if self.replay:
                 session.start_replay()
@@ -274,7 +284,7 @@ class ContactApp:
     def _recorder(self, session: Session, client_id: int | None):
         if self.record is None:
             return None
-        from .recording import RunRecorder  # lazily: rerun is only needed with --record
+        from app.recording import RunRecorder  # lazily: rerun is only needed with --record
 
         path = self.record
         if client_id is not None:
@@ -294,6 +304,9 @@ class ContactApp:
         s = b.session
         changes.pop("drag_end", None)
         opacity = changes.pop("opacity", None)
+        projector = changes.pop(PROJECTOR.key, None)
+        frame = changes.pop(FRAME.key, None)
+        mode_before = b.last_view.mode if b.last_view is not None else None
         note = changes.pop("note", None)  # the gate refused or clamped a value
         now = time.monotonic()
         if note:
@@ -316,6 +329,8 @@ class ContactApp:
         with b.owner.atomic():
             if opacity is not None:
                 b.scene.set_opacity(float(opacity))
+            if projector is not None:
+                b.scene.set_projector(bool(projector))
             if first or s.observability is not None:
                 b.scene.show_observability(s.observability.status if s.observability else None)
             b.scene.show(view, dragging=b.inputs.dragging, turning=b.inputs.turning)
@@ -349,10 +364,34 @@ class ContactApp:
             )
         )
         b.last_view = view
+        if first and b.client_id is None:
+            self._frame_initial(view)
+        elif first or frame or view.mode != mode_before:
+            self._frame_cameras(b, view)
         self.updates += 1
         if b.recorder is not None:
             self._log(b, view)
         return view
+
+    def _frame_initial(self, view: View) -> None:
+        """The camera a new browser starts with: the arm and the contact in view."""
+        cam = self.server.initial_camera
+        cam.position, cam.look_at = camera_frame(view, cam.fov)
+
+    def _frame_cameras(self, b: Binding, view: View) -> None:
+        """Point the cameras of the browsers showing ``b`` at the arm and the contact (the
+        Frame command, a mode change)."""
+        if b.client_id is None:  # and the browsers that connect later
+            self._frame_initial(view)
+        clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
+        for client in clients:
+            try:
+                cam = client.camera
+                position, look_at = camera_frame(view, cam.fov, cam.aspect)
+                client.camera.position = position
+                client.camera.look_at = look_at
+            except (AssertionError, ValueError):  # not yet sent its first camera
+                continue
 
     def _log_changes(
         self,
@@ -389,16 +428,6 @@ class ContactApp:
             self.errors.append(traceback.format_exc())
 
     def _log(self, b: Binding, view: View) -> None:
-        from .recording import TrueContact
-
-        tr = view.truth
-        truth = (
-            None
-            if tr is None
-            else TrueContact(
-                s=tr.s, phi=tr.phi, body=tr.body, point=tr.surface_point, force=tr.force
-            )
-        )
         try:
             b.recorder.log_step(
                 view.update_id,
@@ -406,7 +435,7 @@ class ContactApp:
                 tau_measured=view.tau_measured,
                 estimate=view.estimate,
                 sim_time=view.sim_time,
-                truth=truth,
+                truth=view.truth,
                 landscape=view.landscape if view.landscape is not None else False,
                 event=view.event if view.event in _TRACKING_EVENTS else None,
             )
@@ -418,7 +447,7 @@ class ContactApp:
     def step(self, timeout: float = 0.0) -> int:
         """One pass of the loop: wait up to ``timeout`` [s] for input, then act on every
         session with pending input (or a playing scenario). Returns the updates made."""
-        moving = any(b.session.moving for b in self.bindings.values())
+        moving = any(b.session.animating for b in self.bindings.values())
         if moving:
             timeout = min(timeout, 1.0 / MOVING_RATE)
         if self.presenter is not None and self.presenter.busy():
@@ -432,7 +461,7 @@ class ContactApp:
         for cid in left:
             b = self.bindings.pop(cid, None)
             if b is not None:
-                for handle in b.panel.controls():
+                for handle in [*b.panel.controls(), *b.panel.commands]:
                     self.gate.remove_control(handle)
                 self.gate.remove_gizmos(str(cid))
             if b is not None and b.recorder is not None:
@@ -457,7 +486,7 @@ class ContactApp:
             changes = b.inputs.take()
             if changes:
                 b.last_input = now
-            if changes or b.session.moving:
+            if changes or b.session.animating:
                 try:
                     self._update(b, changes)
                     n += 1

@@ -1,6 +1,6 @@
 """What the live app needs of the Franka touches: their noise level, the replay's estimator,
-the links an estimate names. Shared by the replay (:mod:`app.franka_replay`,
-:mod:`app.modes`) and the report (:mod:`app.franka_report`), so that the live app does not
+the links an estimate names. Shared by the replay (:mod:`app.franka.replay`,
+:mod:`app.live.modes`) and the report (:mod:`app.franka.report`), so that the live app does not
 import the report generator.
 """
 
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from app.franka_data import FrankaDataError, Touch
+from app.franka.data import FrankaDataError, Touch
 from estimator import ContactEstimate, ContactEstimator, RobotModel
 from estimator.options import EstimatorOptions
 
@@ -59,6 +59,12 @@ def rest_noise_of_mean(touch: Touch) -> float:
     n_rest = len(_distinct(touch.tau_rest))
     n_touch = len(_distinct(touch.delta_tau))
     return input_noise(_rms(rest_std(touch)), n_rest, n_touch)
+
+
+def rest_noise_of_row(touch: Touch) -> float:
+    """[N m] noise_std of one row of a touch minus the rest mean (a tared log sample): the
+    rms over joints of rest_std, times sqrt(1 + 1/n_rest) (distinct rest rows)."""
+    return input_noise(_rms(rest_std(touch)), len(_distinct(touch.tau_rest)), None)
 
 
 def link_of(body: str) -> int:
