@@ -195,7 +195,18 @@ def load_touches(path: str | os.PathLike[str] | None = None) -> list[Touch]:
             rest or a touch block. The message names the path looked at and what was expected.
     """
     csv_path = _resolve_csv(path)
-    blocks: dict[str, dict] = {}  # source_file -> {"link": int, "rest": [...], "touch": [...]}
+    blocks = _read_blocks(csv_path)
+    if not blocks:
+        raise FrankaDataError(f"{csv_path}: no data rows; expected rest and touch rows")
+    touches = [_touch_of(csv_path, source, block) for source, block in blocks.items()]
+    touches.sort(key=lambda t: (t.link, _natural_key(Path(t.source_file).name)))
+    return touches
+
+
+def _read_blocks(csv_path: Path) -> dict[str, dict]:
+    """The csv's rows by source file: ``{"link": int, "rest": [...], "touch": [...]}`` with
+    ``(row_index, q [rad] (7,), tau [N m] (7,))`` per row; every value checked."""
+    blocks: dict[str, dict] = {}
     with csv_path.open(newline="", encoding="utf-8") as f:
         reader = csv.DictReader(f)
         header = reader.fieldnames
@@ -210,56 +221,56 @@ def load_touches(path: str | os.PathLike[str] | None = None) -> list[Touch]:
                 f"expected at least {list(REQUIRED_COLUMNS)}"
             )
         for row in reader:
-            line = reader.line_num
-            source = row["source_file"]
-            if not source:
-                raise FrankaDataError(f"{csv_path}, line {line}: empty 'source_file'")
-            link = _parse_int(row["link"], "link", csv_path, line)
-            if not 1 <= link <= N_JOINTS:
-                raise FrankaDataError(
-                    f"{csv_path}, line {line}: column 'link' is {link}; expected 1..{N_JOINTS}"
-                )
-            phase = row["phase"]
-            if phase not in PHASES:
-                raise FrankaDataError(
-                    f"{csv_path}, line {line}: column 'phase' is {phase!r}; "
-                    f"expected one of {PHASES}"
-                )
-            row_index = _parse_int(row["row_index"], "row_index", csv_path, line)
-            q = [_parse_float(row[c], c, csv_path, line) for c in Q_COLUMNS]  # [rad]
-            tau = [_parse_float(row[c], c, csv_path, line) for c in TAU_COLUMNS]  # [N m]
-            block = blocks.setdefault(source, {"link": link, "rest": [], "touch": []})
-            if block["link"] != link:
-                raise FrankaDataError(
-                    f"{csv_path}, line {line}: {source} is listed under link {block['link']} "
-                    f"and link {link}; expected one link per source file"
-                )
-            block[phase].append((row_index, q, tau))
+            _add_row(blocks, row, csv_path, reader.line_num)
+    return blocks
 
-    if not blocks:
-        raise FrankaDataError(f"{csv_path}: no data rows; expected rest and touch rows")
-    touches = []
-    for source, block in blocks.items():
-        for phase in PHASES:
-            if not block[phase]:
-                raise FrankaDataError(
-                    f"{csv_path}: {source} has no '{phase}' rows; expected a rest and a touch block"
-                )
-            block[phase].sort(key=lambda item: item[0])
-        rest = np.array([q + tau for _, q, tau in block["rest"]])  # (r, 14)
-        touch = np.array([q + tau for _, q, tau in block["touch"]])  # (k, 14)
-        touches.append(
-            Touch.from_blocks(
-                link=block["link"],
-                source_file=source,
-                q_rest=rest[:, :N_JOINTS],
-                q_touch=touch[:, :N_JOINTS],
-                tau_rest=rest[:, N_JOINTS:],
-                tau_touch=touch[:, N_JOINTS:],
-            )
+
+def _add_row(blocks: dict[str, dict], row: dict, csv_path: Path, line: int) -> None:
+    """One csv row, checked, into its source file's block."""
+    source = row["source_file"]
+    if not source:
+        raise FrankaDataError(f"{csv_path}, line {line}: empty 'source_file'")
+    link = _parse_int(row["link"], "link", csv_path, line)
+    if not 1 <= link <= N_JOINTS:
+        raise FrankaDataError(
+            f"{csv_path}, line {line}: column 'link' is {link}; expected 1..{N_JOINTS}"
         )
-    touches.sort(key=lambda t: (t.link, _natural_key(Path(t.source_file).name)))
-    return touches
+    phase = row["phase"]
+    if phase not in PHASES:
+        raise FrankaDataError(
+            f"{csv_path}, line {line}: column 'phase' is {phase!r}; "
+            f"expected one of {PHASES}"
+        )
+    row_index = _parse_int(row["row_index"], "row_index", csv_path, line)
+    q = [_parse_float(row[c], c, csv_path, line) for c in Q_COLUMNS]  # [rad]
+    tau = [_parse_float(row[c], c, csv_path, line) for c in TAU_COLUMNS]  # [N m]
+    block = blocks.setdefault(source, {"link": link, "rest": [], "touch": []})
+    if block["link"] != link:
+        raise FrankaDataError(
+            f"{csv_path}, line {line}: {source} is listed under link {block['link']} "
+            f"and link {link}; expected one link per source file"
+        )
+    block[phase].append((row_index, q, tau))
+
+
+def _touch_of(csv_path: Path, source: str, block: dict) -> Touch:
+    """A source file's rest and touch blocks, in ``row_index`` order, as one Touch."""
+    for phase in PHASES:
+        if not block[phase]:
+            raise FrankaDataError(
+                f"{csv_path}: {source} has no '{phase}' rows; expected a rest and a touch block"
+            )
+        block[phase].sort(key=lambda item: item[0])
+    rest = np.array([q + tau for _, q, tau in block["rest"]])  # (r, 14)
+    touch = np.array([q + tau for _, q, tau in block["touch"]])  # (k, 14)
+    return Touch.from_blocks(
+        link=block["link"],
+        source_file=source,
+        q_rest=rest[:, :N_JOINTS],
+        q_touch=touch[:, :N_JOINTS],
+        tau_rest=rest[:, N_JOINTS:],
+        tau_touch=touch[:, N_JOINTS:],
+    )
 
 
 def _resolve_csv(path: str | os.PathLike[str] | None) -> Path:
