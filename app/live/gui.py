@@ -531,7 +531,7 @@ class Panel:
                     FORCE_MODEL,
                     st.force_model,
                     hint="normal: the paper's (no friction, the radius drops out); cone: "
-                    "experimental, the force may lean off the normal (friction 0.5), ~50 ms",
+                    "experimental, the force may lean off the normal (friction 0.5); slower (its heat map most)",
                 ),
                 FORCE_MODEL,
             )
