@@ -531,7 +531,8 @@ class Panel:
                     FORCE_MODEL,
                     st.force_model,
                     hint="normal: the paper's (no friction, the radius drops out); cone: "
-                    "experimental, the force may lean off the normal (friction 0.5); slower (its heat map most)",
+                    "experimental, the force may lean off the normal (friction 0.5); "
+                    "slower (its heat map most)",
                 ),
                 FORCE_MODEL,
             )
