@@ -7,7 +7,10 @@ Prints, per robot, for all links and for links 4-7 (lwr7, panda): the median and
 of ``estimate()`` with default options, the share of contacts where it found the global
 minimum of the profile (its cost no worse than that of a dense scan every 0.1 mm, exact in
 phi; normal model only), and the median and p95 time of ``update()`` on slowly sliding
-contacts (every step counted, global fallbacks included) with the share of local steps.
+contacts (every step counted, global fallbacks included) with the share of local steps and
+the share of local answers that agree with a global ``estimate()`` of the same sample (the
+same ambiguity kind, the best within the rival tolerance of the global best's cost, the global
+best inside the reported set: near the best or a candidate, or inside a valley or interval).
 ``--force-model cone`` runs the friction-cone model on pushes tilted within its cone instead.
 
 Truth: MuJoCo's mj_applyFT of a force at a random point of a random cylinder's surface at a
@@ -26,6 +29,7 @@ import numpy as np
 
 from app.robots import ROBOTS
 from estimator import ContactEstimator, RobotModel
+from estimator.ambiguity import rival_tolerance
 from estimator.options import FORCE_MODELS
 
 CYLINDRICAL = (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
@@ -94,10 +98,29 @@ def time_estimates(robot, contacts, snr_db, rng, opts, dense):
     return np.array(times) * 1e3, (np.mean(found) if found else float("nan"))
 
 
+def agrees(local, glob, options) -> bool:
+    """Whether a local update() answer is as honest as the global estimate() of the same
+    sample: the same ambiguity kind, a best cost within the global answer's rival tolerance
+    of the global best's, and the global best inside the reported set (within
+    ``ambiguity_distance`` of the best or of a candidate, or inside a valley or the
+    interval)."""
+    tol = rival_tolerance(glob.tau_norm, glob.noise_std, options.confidence, options.cost_tol,
+                          options.model_error)[0]
+    distance = options.ambiguity_distance
+    if local.ambiguity != glob.ambiguity or local.cost > glob.cost + tol:
+        return False
+    near = [local.point, *(c.point for c in local.candidates)]
+    spans = [local.interval, *local.valleys]
+    return (any(np.linalg.norm(p - glob.point) < distance for p in near)
+            or any(lo - 1e-9 <= glob.s <= hi + 1e-9 for lo, hi in spans))
+
+
 def time_tracks(robot, contacts, snr_db, rng, opts, steps):
     """update() on contacts sliding 1 mm and 0.5 deg a step, each from a random point of the
-    contact's link (the model's own torques: the tracks time the estimator, not MuJoCo)."""
-    times, local = [], 0
+    contact's link (the model's own torques: the tracks time the estimator, not MuJoCo).
+    Returns (times [ms], local share, share of the local answers that agree with estimate()
+    where that finds a contact)."""
+    times, local, agree, judged = [], 0, 0, 0
     for q, _, body in contacts:
         seg = rng.choice([sg for sg in robot.segments if sg.body == body])
         s0 = seg.s_start + rng.uniform(0.1, 0.9) * (seg.s_end - seg.s_start)
@@ -106,6 +129,7 @@ def time_tracks(robot, contacts, snr_db, rng, opts, steps):
         tau0 = robot.point_jacobian(q, s0).T @ (15.0 * robot.direction(q, s0, phi0))
         sigma = float(np.sqrt(np.mean(tau0**2)) / 10 ** (snr_db / 20)) if snr_db else 0.0
         est = ContactEstimator(robot, noise_std=sigma, **opts)
+        ref = ContactEstimator(robot, noise_std=sigma, **opts)
         for i in range(steps):
             s = s0 + s_dir * i * 1e-3 / robot.total_length
             phi = phi0 + np.radians(0.5) * i
@@ -113,10 +137,14 @@ def time_tracks(robot, contacts, snr_db, rng, opts, steps):
             if sigma:
                 tau = tau + rng.normal(0.0, sigma, tau.shape)
             t0 = time.perf_counter()
-            est.update(q, tau)
+            e = est.update(q, tau)
             times.append(time.perf_counter() - t0)
-            local += est.last_event == "local"
-    return np.array(times) * 1e3, local / max(len(times), 1)
+            if est.last_event == "local":
+                local += 1
+                g = ref.estimate(q, tau)  # None below the onset threshold (no hysteresis)
+                judged += g is not None
+                agree += g is not None and agrees(e, g, est.options)
+    return np.array(times) * 1e3, local / max(len(times), 1), agree / max(judged, 1)
 
 
 def main(argv=None):
@@ -135,7 +163,7 @@ def main(argv=None):
           f"normal, 20 N; update(): {args.tracks} tracks x {args.steps} steps; "
           f"force_model={args.force_model!r}, other options default")
     print(f"{'robot':8s} {'links':9s} {'noise':5s} | {'estimate ms':>11s} {'p95':>6s} "
-          f"{'global':>6s} | {'update ms':>9s} {'p95':>6s} {'local':>6s}")
+          f"{'global':>6s} | {'update ms':>9s} {'p95':>6s} {'local':>6s} {'agree':>6s}")
     for name in args.robots.split(","):
         robot = RobotModel.from_mjcf(ROBOTS[name])
         # The dense scan is of the normal model's profile: the cone model is checked against
@@ -148,10 +176,12 @@ def main(argv=None):
             for snr in (None, 20.0):
                 rng = np.random.default_rng(args.seed + 1)
                 t_e, share = time_estimates(robot, contacts, snr, rng, opts, dense)
-                t_u, loc = time_tracks(robot, contacts[: args.tracks], snr, rng, opts, args.steps)
+                t_u, loc, agree = time_tracks(robot, contacts[: args.tracks], snr, rng, opts,
+                                              args.steps)
                 print(f"{name:8s} {label:9s} {'clean' if snr is None else '20 dB':5s} | "
                       f"{np.median(t_e):11.3f} {np.percentile(t_e, 95):6.3f} {100 * share:5.1f}% "
-                      f"| {np.median(t_u):9.3f} {np.percentile(t_u, 95):6.3f} {100 * loc:5.1f}%")
+                      f"| {np.median(t_u):9.3f} {np.percentile(t_u, 95):6.3f} {100 * loc:5.1f}% "
+                      f"{100 * agree:5.1f}%")
 
 
 if __name__ == "__main__":

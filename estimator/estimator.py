@@ -295,6 +295,8 @@ class ContactEstimator:
         self._steps_since_global = 0
         self.last_event = ""
         self.last_fallback = ""
+        self._minima: tuple[tuple[int, float, float], ...] = ()  # the last judged's polished
+        self._watch: tuple[tuple[int, float, float], ...] = ()  # the last global's, tracked
 
     def estimate(self, q, tau_ext, method: str | None = None) -> ContactEstimate | None:
         """Global search with no memory. None when |tau_ext| is below the onset threshold
@@ -332,45 +334,119 @@ class ContactEstimator:
             return None
         meas = self._measure(q, tau_ext)
         prev = self.last
-        # "uncertain" alone (a wide basin at this noise) keeps tracking locally; a valley or
-        # a rival elsewhere needs the global view every step.
         self.last_fallback = ""
-        if prev is not None and prev.ambiguity in ("valley", "rival"):
-            self.last_fallback = "ambiguous"
-        elif self.recheck_every > 0 and self._steps_since_global >= self.recheck_every:
+        if prev is not None and prev.ambiguity and not self._windowed:
+            # The cone model's and nlopt's local steps judge no ambiguity: a valley or a
+            # rival elsewhere needs the global view every step ("uncertain" alone tracks).
+            if prev.ambiguity in ("valley", "rival"):
+                self.last_fallback = "ambiguous"
+        if (prev is not None and self.recheck_every > 0
+                and self._steps_since_global >= self.recheck_every):
             self.last_fallback = "recheck"
         est = None
-        tau = None
         if prev is not None and not self.last_fallback:
-            if self.force_model == "cone":  # its own local step, on its own grid
-                cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
-                point, at_edge, evals = cone.cone_local(
-                    self.robot, cm, meas, self._cone_grid, prev.s, self.local_window,
-                    self.friction,
-                )
-                tau = cone.cone_torque(cm, point)
-            elif self.local_method == "nlopt":
-                point, at_edge, evals = search.local_nlopt_search(
-                    self.robot, meas, prev.s, prev.phi, self.local_window
-                )
+            if prev.ambiguity and self._windowed:
+                est, self.last_fallback = self._local_judged(meas, prev, t0)
             else:
-                point, at_edge, evals = search.local_search(
-                    self.robot, meas, self._grid, prev.s, self.local_window
-                )
-            tol_rival, _ = self._tolerances(meas.tau_norm)
-            jumped = point.cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
-            if not (at_edge or jumped):
-                est = self._make(meas, point, "local", evals, t0, tau=tau)
+                est, self.last_fallback = self._local_step(meas, prev, t0)
+            if est is not None:
                 self._steps_since_global += 1
                 self.last_event = "local"
-            else:
-                self.last_fallback = "edge" if at_edge else "jump"
         if est is None:
             est = self._global(meas, self.method, t0)
+            self._watch = self._minima if est is not None else ()
             self._steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
         self.last = est
         return est
+
+    @property
+    def _windowed(self) -> bool:
+        """Whether an ambiguous estimate tracks locally (the normal model's profile step)."""
+        return self.force_model == "normal" and self.local_method == "profile"
+
+    def _jumped(self, meas: Measurement, prev: ContactEstimate, cost: float) -> bool:
+        """The local cost jumped: the contact moved too far or changed."""
+        tol_rival, _ = self._tolerances(meas.tau_norm)
+        return cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
+
+    def _local_step(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The tracking step of an unambiguous estimate: the window around it (widened by
+        the half-width of its interval). Returns (estimate or None, fallback reason)."""
+        window = self.local_window + self.robot.total_length * max(
+            prev.s - prev.interval[0], prev.interval[1] - prev.s, 0.0)
+        tau = None
+        if self.force_model == "cone":  # its own local step, on its own grid
+            cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
+            point, at_edge, evals = cone.cone_local(
+                self.robot, cm, meas, self._cone_grid, prev.s, window, self.friction,
+            )
+            tau = cone.cone_torque(cm, point)
+        elif self.local_method == "nlopt":
+            point, at_edge, evals = search.local_nlopt_search(
+                self.robot, meas, prev.s, prev.phi, window
+            )
+        else:
+            point, at_edge, evals, (s_w, cost_w) = search.local_search(
+                self.robot, meas, self._grid, prev.s, window
+            )
+            if not (at_edge or self._jumped(meas, prev, point.cost)):
+                # A basin that spreads (in arc, which bounds the distance) to half the
+                # ambiguity distance may be "uncertain" now: judged as the global search
+                # judges it, on this same sample.
+                if self._may_be_ambiguous(meas, point, s_w, cost_w):
+                    return self._local_judged(meas, prev, t0)
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        return self._make(meas, point, "local", evals, t0, tau=tau), ""
+
+    def _may_be_ambiguous(self, meas: Measurement, point: search.Point, s_w, cost_w) -> bool:
+        """Whether a local step's answer may be ambiguous now: its basin in the window
+        spreads (in arc, which bounds the distance) to half the ambiguity distance, or a
+        minimum the last global search polished far from it (a rival then out of the
+        tolerance) comes within twice the tolerance of its cost."""
+        tol_rival = self._fit(meas, point, None)[3]
+        L = self.robot.total_length
+        spread = np.abs(s_w[cost_w <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        if spread * L >= 0.49 * self.ambiguity_distance:
+            return True
+        return any(
+            abs(s - point.s) * L >= 0.49 * self.ambiguity_distance
+            and search.point_at(self.robot, meas, k, t).cost <= point.cost + 2.0 * tol_rival
+            for k, t, s in self._watch)
+
+    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
+        basin): the profile in windows of +- ``local_window`` around the best's interval,
+        each valley and each candidate, polished and judged as the global search judges
+        the whole profile, so that the answer carries the same kind, candidates and
+        valleys as long as every sample within reach of the best lies inside the windows.
+
+        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
+        could extend the best's basin (within reach of the best's level, or falling
+        outward to within the jump margin of it), "basin" where a candidate's window shows
+        that, "jump" where the cost jumped."""
+        spans = [(min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])),
+                 *prev.valleys, *((c.s, c.s) for c in prev.candidates),
+                 *((s, s) for _, _, s in self._watch)]
+        ranges = search.window_ranges(self._grid, spans, self.robot.total_length,
+                                      self.local_window)
+        prof = search.windowed_profile(meas, self._grid, ranges)
+        best, polished, evals = search.polish_minima(self.robot, prof, self.n_polish)
+        if best is None:
+            return None, "edge"
+        if self._jumped(meas, prev, best.cost):
+            return None, "jump"
+        _, _, _, tol_rival, tol_flat = self._fit(meas, best, None)
+        open_edge = search.open_window_edge(
+            prof, ranges, best, reach=tol_rival + tol_flat,
+            margin=4.0 * tol_rival + 1e-6)
+        if open_edge:
+            return None, open_edge
+        evals += sum(b - a for a, b in ranges)
+        return self._judge(meas, "local", best, polished, prof, None, evals, None, t0), ""
 
     def profile(self, q, tau_ext, force_model: str | None = None):
         """The profile (best cost over phi at each grid s) as a search.ProfileGrid: of the
@@ -494,6 +570,12 @@ class ContactEstimator:
             best = best_d
         if best is None:  # no sample of the backbone makes any torque
             return None
+        return self._judge(meas, method, best, polished, prof, cm, evals, samples, t0)
+
+    def _judge(self, meas, method, best, polished, prof, cm, evals, samples, t0):
+        """The estimate of a searched profile: the deeper basins between its samples (normal
+        model), the ambiguity analysis on the samples within reach, the fit test, the
+        reasons. ``prof`` is the whole profile, or the tracking windows' (the rest invalid)."""
         dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, best, cm)
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
@@ -501,7 +583,7 @@ class ContactEstimator:
             while True:
                 more = ambiguity.unpolished_minima(
                     self.robot, prof, [best, *polished], best.cost + tol_rival,
-                    exclude_idx=keep_idx, floor=best.cost if method == "profile" else None)
+                    exclude_idx=keep_idx, floor=best.cost if method != "direct" else None)
                 deeper = min(more, key=lambda p: p.cost, default=best)
                 if deeper.cost >= best.cost:
                     break
@@ -533,6 +615,7 @@ class ContactEstimator:
             tau = cone.cone_torque(cm, best)
         method = "cone" if cm is not None else method
         reasons = self._global_reasons(meas, best, amb, fit_p, dof)
+        self._minima = tuple((p.segment, p.t, p.s) for p in polished)
         return self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau,
                           reasons)
 

@@ -213,10 +213,18 @@ def profile_search(robot: RobotModel, meas: Measurement, grid, n_polish: int):
     Returns (best Point, polished Points best first, ProfileGrid, evaluations).
     """
     prof = sample_profile(meas, grid)
-    evals = len(prof.s)
+    best, points, evals = polish_minima(robot, prof, n_polish)
+    return best, points, prof, evals + len(prof.s)
+
+
+def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
+    """Polish the best ``n_polish`` grid minima of a sampled profile (valid samples only).
+
+    Returns (best Point or None, polished Points best first, evaluations of the polish).
+    """
     idx = grid_minima(prof)
     if len(idx) == 0:
-        return None, [], prof, evals
+        return None, [], 0
     idx = idx[prof.cost[idx].argsort()[:n_polish]]
     k = prof.segment[idx]
     n = len(prof.s)
@@ -224,10 +232,40 @@ def profile_search(robot: RobotModel, meas: Measurement, grid, n_polish: int):
     hi_i = np.minimum(idx + 1, n - 1)
     lo = np.where(prof.segment[lo_i] == k, prof.t[lo_i], prof.t[idx])
     hi = np.where(prof.segment[hi_i] == k, prof.t[hi_i], prof.t[idx])
-    points, ev = polish(robot, meas, k, lo, hi)
-    evals += ev
+    points, evals = polish(robot, prof.meas, k, lo, hi)
     points.sort(key=lambda p: p.cost)
-    return points[0], points, prof, evals
+    return points[0], points, evals
+
+
+def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[int, int]]:
+    """The grid's samples within ``half`` [m] of arc of the spans (s_lo, s_hi), as sorted,
+    merged index ranges [i0, i1) (overlapping or touching windows merge into one)."""
+    pad = half / total_length
+    s_all = grid.s
+    out: list[list[int]] = []
+    for lo, hi in sorted(spans):
+        i0 = int(np.searchsorted(s_all, lo - pad, side="left"))
+        i1 = int(np.searchsorted(s_all, hi + pad, side="right"))
+        if i1 - i0 < 3:  # at least the three samples a minimum needs
+            i0, i1 = max(min(i0, len(s_all) - 3), 0), min(max(i1, i0 + 3), len(s_all))
+        if out and i0 <= out[-1][1]:
+            out[-1][1] = max(out[-1][1], i1)
+        else:
+            out.append([i0, i1])
+    return [(a, b) for a, b in out]
+
+
+def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> ProfileGrid:
+    """The profile on the grid's samples in the index ``ranges`` (window_ranges), as a
+    ProfileGrid over the whole grid whose other samples are invalid (cost WORST_COST): the
+    searches and the ambiguity analysis see only the windows, and no run of samples bridges
+    the gap between two of them."""
+    n = len(grid.s)
+    cols = np.concatenate([np.arange(a, b) for a, b in ranges])
+    cost = np.full(n, WORST_COST)
+    valid = np.zeros(n, dtype=bool)
+    cost[cols], valid[cols] = profile_on_grid(meas, grid.design[:, cols])
+    return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
 
 def near_profile(prof: ProfileGrid, best: Point, reach: float,
@@ -282,14 +320,34 @@ def _extra_fields(prof: ProfileGrid, src_i: np.ndarray) -> dict:
     return extra
 
 
+def open_window_edge(prof: ProfileGrid, ranges: list[tuple[int, int]], best: Point,
+                     reach: float, margin: float) -> str:
+    """Whether a window of a windowed profile may cut off a stretch that matters: an inner
+    edge sample (not an end of the grid) within ``reach`` of the best's cost (a run of the
+    ambiguity analysis may go on beyond it), or one that falls outward to within ``margin``
+    of it (a basin beyond the window may be deeper than the best). Returns "edge" for the
+    best's own window, "basin" for another window, "" when every window is closed."""
+    n = len(prof.s)
+    cost, valid = prof.cost, prof.valid
+    i_best = int(np.searchsorted(prof.s, best.s))
+    for a, b in ranges:
+        for edge, inner, inside in ((a, a + 1, a > 0), (b - 1, b - 2, b < n)):
+            if not (inside and valid[edge]):
+                continue
+            c = float(cost[edge])
+            if c <= best.cost + reach or (c < float(cost[inner]) and c <= best.cost + margin):
+                return "edge" if a <= i_best <= b else "basin"
+    return ""
+
+
 def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, window: float):
     """Tracking step: the profile on the global grid's samples within +- ``window`` [m] of
     arc around s_prev, refined by the parabola through the best sample and its neighbours.
 
     The grid holds both ends of every segment, so the window crosses segment boundaries
-    and the parabola never straddles one. Returns (Point, at_edge, evaluations);
+    and the parabola never straddles one. Returns (Point, at_edge, evaluations, window);
     ``at_edge`` is True when the best sample is on an inner edge of the window (the
-    contact may have left it).
+    contact may have left it); ``window`` is (s (n,), cost (n,)) of the window's samples.
     """
     s_all = grid.s
     half = window / robot.total_length
@@ -326,7 +384,12 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
         at_vertex = _point_at(robot, meas, *vertex)
         if at_vertex.cost <= point.cost:
             point = at_vertex
-    return point, at_edge, n + (2 if vertex else 1)
+    return point, at_edge, n + (2 if vertex else 1), (s_all[i0:i1], cost)
+
+
+def point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
+    """The profile's Point at offset t [m] of segment k (phi and amplitude in closed form)."""
+    return _point_at(robot, meas, k, t)
 
 
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
