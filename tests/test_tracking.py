@@ -1,10 +1,13 @@
 """update(): detection with hysteresis, local tracking of a moving contact, fallbacks."""
 
+from collections import Counter
+
 import numpy as np
 import pytest
 
-from conftest import LWR7, PLANAR4
+from conftest import LWR7, PANDA, PLANAR4, MujocoTruth
 from estimator import ContactDetector, ContactEstimator, DetectionThresholds, RobotModel
+from estimator.ambiguity import rival_tolerance
 
 
 @pytest.fixture(scope="module")
@@ -92,13 +95,84 @@ def test_paper_style_nlopt_tracking_follows_too(which):
     assert e.method == "local"
 
 
-def test_tracking_stays_global_on_a_valley(lwr):
-    """A flat valley (link3: only A1, A2 respond) needs the global view at every step."""
-    est = ContactEstimator(lwr)
-    q = np.array([0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1])
-    s = 0.5 * (lwr.segments[2].s_start + lwr.segments[2].s_end)
-    first = est.update(q, _tau(lwr, q, s, 0.3, 10.0))
-    assert first.ambiguity == "valley" and est.last_event == "onset"
-    second = est.update(q, _tau(lwr, q, s + 0.001, 0.3, 10.0))
-    assert est.last_event == "global" and est.last_fallback == "ambiguous"
-    assert second.ambiguity == "valley" and second.valleys
+def _agrees(robot, local, glob, options) -> bool:
+    """A local answer is as honest as the global one on the same sample: the same ambiguity
+    kind, a best cost within the global answer's rival tolerance of the global best's (the
+    margin within which the analysis calls two explanations equal), and the global best
+    inside the reported set (within the ambiguity distance of the best or a candidate, or
+    inside a valley or the interval)."""
+    tol = rival_tolerance(glob.tau_norm, glob.noise_std, options.confidence,
+                          options.cost_tol, options.model_error)[0]
+    if local.ambiguity != glob.ambiguity or local.cost > glob.cost + tol:
+        return False
+    near = [local.point, *(c.point for c in local.candidates)]
+    spans = [local.interval, *local.valleys]
+    return (any(np.linalg.norm(p - glob.point) < options.ambiguity_distance for p in near)
+            or any(lo - 1e-9 <= glob.s <= hi + 1e-9 for lo, hi in spans))
+
+
+def _slide(truth, robot, q, g, frac0, phi0, steps, rng, snr_db):
+    """update() on a contact that MuJoCo makes, sliding 1 mm and 0.5 deg a step along geom
+    g; returns [(event, local answer, global estimate() of the same sample)]."""
+    half = truth.m.geom_size[g][1]
+    c0 = truth.contact(q, g, frac0, phi0, 20.0)
+    sigma = float(np.sqrt(np.mean(c0.tau**2)) / 10 ** (snr_db / 20)) if snr_db else 0.0
+    est, ref = ContactEstimator(robot, noise_std=sigma), ContactEstimator(robot, noise_std=sigma)
+    out = []
+    for i in range(steps):
+        frac = frac0 + i * 1e-3 / (2 * half)
+        tau = truth.contact(q, g, frac, phi0 + np.radians(0.5) * i, 20.0).tau
+        if sigma:
+            tau = tau + rng.normal(0.0, sigma, tau.shape)
+        e = est.update(q, tau)
+        out.append((est.last_event, e, ref.estimate(q, tau) if e is not None else None))
+    return out
+
+
+@pytest.mark.parametrize("path, links, snr_db", [
+    (LWR7, ("link1", "link2", "link3"), None),  # flat valleys
+    (LWR7, ("link1", "link2", "link3"), 20.0),
+    (PANDA, None, 20.0),  # rivals within the noise
+])
+def test_ambiguous_answers_track_locally_and_agree_with_the_global_search(path, links, snr_db):
+    """Valleys and rivals no longer force a global search every step: the local step judges
+    the windows around the best, the valleys and the candidates as the global search judges
+    the whole profile. On seeded MuJoCo tracks, every local answer agrees with estimate()
+    on the same sample, and most steps are local."""
+    truth, robot = MujocoTruth(path), RobotModel.from_mjcf(path)
+    rng = np.random.default_rng(3)
+    geoms = [g for g in truth.cyl
+             if links is None or truth.m.body(truth.m.geom_bodyid[g]).name in links]
+    events, checked = [], 0
+    for _ in range(6):
+        q, g = truth.random_q(rng), int(rng.choice(geoms))
+        track = _slide(truth, robot, q, g, rng.uniform(0.1, 0.4), rng.uniform(-np.pi, np.pi),
+                       30, rng, snr_db)
+        for event, e, glob in track:
+            events.append(event)
+            if event == "local" and glob is not None and e.ambiguity:
+                checked += 1
+                assert _agrees(robot, e, glob, ContactEstimator(robot).options), (
+                    f"{truth.geom_name(g)}: local {e.ambiguity!r} s={e.s:.4f} cost={e.cost:.3g}"
+                    f" vs global {glob.ambiguity!r} s={glob.s:.4f} cost={glob.cost:.3g}")
+    assert checked >= 40  # enough ambiguous local answers to mean something
+    contact = [ev for ev in events if ev]  # link1's own joint axis: no torque, no contact
+    assert events.count("local") >= 0.5 * len(contact), Counter(events)
+
+
+def test_the_issue_rival_tracks_locally_with_its_rival(panda_truth):
+    """Issue 10's case (panda_link3, an exact rival on panda_link4 12 cm away), sliding:
+    the local steps keep reporting the rival, as the global search does."""
+    robot = RobotModel.from_mjcf(PANDA)
+    q = np.array([-1.4744, 0.9467, -1.6707, -0.5763, -2.5339, 3.0946, -1.944])
+    k, t = robot.locate(0.3751)
+    seg = robot.segments[int(k)]
+    g = next(g for g in panda_truth.cyl if panda_truth.geom_name(g) == seg.geom)
+    half = panda_truth.m.geom_size[g][1]
+    track = _slide(panda_truth, robot, q, g, float(t) / seg.length, -1.1515, 10, None, None)
+    assert half > 0 and track[0][0] == "onset" and track[0][1].ambiguity == "rival"
+    local = [(e, glob) for event, e, glob in track if event == "local"]
+    assert len(local) >= 5
+    for e, glob in local:
+        assert _agrees(robot, e, glob, ContactEstimator(robot).options)
+        assert e.ambiguity == "rival" and "rival" in e.codes
