@@ -232,6 +232,59 @@ def analyze(
     )
 
 
+def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point, *,
+                 tol_rival: float, tol_flat: float, distance: float,
+                 max_candidates: int) -> AmbiguityResult | None:
+    """``analyze`` for a tracking window that holds the best's basin alone: the basin at
+    the noise level (its far ends "interval_end" candidates: "uncertain"), judged on the
+    window's samples ``prof`` (consecutive grid samples) as analyze judges them.
+
+    None where this cannot judge and the caller must run the whole analysis: the basin
+    reaches an end of the window (it may go on beyond), a flat valley spans the distance
+    inside it, or another stretch within the tolerance lies far from the best (a rival)."""
+    state = meas.state
+    seg, cost = prof.segment, prof.cost
+    z = state.R_world_segment[:, :, 2]
+    P = state.origin[seg] + prof.t[:, None] * z[seg]  # [m] (n, 3)
+    i_best = int(_nearest(prof, [best])[0])
+    level = min(best.cost, float(cost[i_best]))
+    ok = prof.valid & (cost <= level + tol_rival)
+    ok[i_best] = True
+    ends = state.origin + robot.lengths[:, None] * z
+    gap = ends[:-1] - state.origin[1:]
+    joined = np.concatenate((np.einsum("ij,ij->i", gap, gap) < JOIN_GAP**2, [False]))
+    link = ((seg[1:] == seg[:-1]) | joined[seg[:-1]]) & ok[1:] & ok[:-1]  # (n-1,) i -- i+1
+    breaks = (~link).nonzero()[0]  # the run around i_best: between two breaks
+    b0 = int(breaks[breaks < i_best].max(initial=-1)) + 1
+    b1 = int(breaks[breaks >= i_best].min(initial=len(seg) - 1))
+    if b0 == 0 or b1 == len(seg) - 1:
+        return None
+    dist = np.linalg.norm(P - P[i_best] + (P[i_best] - (state.origin[best.segment]
+                                                         + best.t * z[best.segment])), axis=1)
+    outside = ok.copy()
+    outside[b0 : b1 + 1] = False
+    if (outside & (dist >= distance)).any():
+        return None
+    floor = np.full(len(robot.segments), np.inf)
+    np.minimum.at(floor, seg[b0 : b1 + 1], cost[b0 : b1 + 1])
+    flat = np.zeros(len(seg), dtype=bool)
+    flat[b0 : b1 + 1] = cost[b0 : b1 + 1] <= floor[seg[b0 : b1 + 1]] + tol_flat
+    flat_brk = (~(flat[1:] & flat[:-1])).nonzero()[0]
+    starts = np.concatenate(([0], flat_brk + 1))
+    stops = np.concatenate((flat_brk, [len(seg) - 1]))
+    keep = flat[starts]
+    if (np.linalg.norm(P[stops[keep]] - P[starts[keep]], axis=1) >= distance).any():
+        return None
+    interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
+    cands = [(prof.point(robot, i), "interval_end") for i in (b0, b1) if dist[i] >= distance]
+    if not cands:
+        return AmbiguityResult((), (), interval, "", "", ())
+    text = (f"uncertain: within the noise the torques fit along "
+            f"{np.linalg.norm(P[b1] - P[b0]) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}")
+    return AmbiguityResult(_select(robot, cands, max_candidates), (), interval, text,
+                           "uncertain", (("uncertain", text),))
+
+
 # [m] A point this close to a joint axis lies on it (model geometry, exact to rounding).
 ON_AXIS = 1e-6
 

@@ -345,7 +345,7 @@ class ContactEstimator:
             self.last_fallback = "recheck"
         est = None
         if prev is not None and not self.last_fallback:
-            if prev.ambiguity and self._windowed:
+            if prev.ambiguity in ("valley", "rival") and self._windowed:
                 est, self.last_fallback = self._local_judged(meas, prev, t0)
             else:
                 est, self.last_fallback = self._local_step(meas, prev, t0)
@@ -387,35 +387,45 @@ class ContactEstimator:
                 self.robot, meas, prev.s, prev.phi, window
             )
         else:
-            point, at_edge, evals, (s_w, cost_w) = search.local_search(
-                self.robot, meas, self._grid, prev.s, window
-            )
-            if not (at_edge or self._jumped(meas, prev, point.cost)):
-                # A basin that spreads (in arc, which bounds the distance) to half the
-                # ambiguity distance may be "uncertain" now: judged as the global search
-                # judges it, on this same sample.
-                if self._may_be_ambiguous(meas, point, s_w, cost_w):
-                    return self._local_judged(meas, prev, t0)
+            return self._local_profile(meas, prev, window, t0)
         if at_edge:
             return None, "edge"
         if self._jumped(meas, prev, point.cost):
             return None, "jump"
         return self._make(meas, point, "local", evals, t0, tau=tau), ""
 
-    def _may_be_ambiguous(self, meas: Measurement, point: search.Point, s_w, cost_w) -> bool:
-        """Whether a local step's answer may be ambiguous now: its basin in the window
-        spreads (in arc, which bounds the distance) to half the ambiguity distance, or a
-        minimum the last global search polished far from it (a rival then out of the
-        tolerance) comes within twice the tolerance of its cost."""
-        tol_rival = self._fit(meas, point, None)[3]
-        L = self.robot.total_length
-        spread = np.abs(s_w[cost_w <= point.cost + tol_rival] - point.s).max(initial=0.0)
-        if spread * L >= 0.49 * self.ambiguity_distance:
-            return True
-        return any(
-            abs(s - point.s) * L >= 0.49 * self.ambiguity_distance
-            and search.point_at(self.robot, meas, k, t).cost <= point.cost + 2.0 * tol_rival
-            for k, t, s in self._watch)
+    def _local_profile(self, meas: Measurement, prev: ContactEstimate, window: float, t0):
+        """The profile's tracking step: the window around the previous estimate (its
+        interval's middle), judged with the one-basin analysis (ambiguity.window_basin) where
+        the basin spreads to half the ambiguity distance; where that cannot judge (a valley,
+        another stretch within the tolerance) or a minimum the last global search polished
+        outside the window comes within twice the tolerance (a rival then out of it), the
+        windowed step judges (_local_judged). Returns (estimate or None, fallback reason)."""
+        lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
+        point, at_edge, evals, win = search.local_search(
+            self.robot, meas, self._grid, 0.5 * (lo + hi),
+            self.local_window + 0.5 * (hi - lo) * self.robot.total_length)
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
+        L, distance = self.robot.total_length, self.ambiguity_distance
+        if any(not (win.s[0] <= s <= win.s[-1])  # inside: the window's analysis sees it
+               and search.point_at(self.robot, meas, k, t).cost <= point.cost + 2.0 * tol_rival
+               for k, t, s in self._watch):
+            return self._local_judged(meas, prev, t0)
+        spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
+            return self._make(meas, point, "local", evals, t0), ""
+        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+                                     tol_flat=tol_flat, distance=distance,
+                                     max_candidates=self.max_candidates)
+        if amb is None:
+            return self._local_judged(meas, prev, t0)
+        reasons = self._global_reasons(meas, point, amb, fit_p, dof)
+        return self._make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
+                          reasons=reasons), ""
 
     def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float):
         """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain

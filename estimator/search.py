@@ -347,7 +347,7 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     The grid holds both ends of every segment, so the window crosses segment boundaries
     and the parabola never straddles one. Returns (Point, at_edge, evaluations, window);
     ``at_edge`` is True when the best sample is on an inner edge of the window (the
-    contact may have left it); ``window`` is (s (n,), cost (n,)) of the window's samples.
+    contact may have left it); ``window`` is the window's samples as a ProfileGrid.
     """
     s_all = grid.s
     half = window / robot.total_length
@@ -355,7 +355,7 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     i1 = int(np.searchsorted(s_all, s_prev + half, side="right"))
     i0, i1 = min(i0, len(s_all) - 3), max(i1, i0 + 3)
     k, t = grid.segment[i0:i1], grid.t[i0:i1]
-    cost = profile_on_grid(meas, grid.design[:, i0:i1])[0]
+    cost, valid = profile_on_grid(meas, grid.design[:, i0:i1])
     n = len(cost)
     i = int(cost.argmin())
     at_edge = (i == 0 and i0 > 0) or (i == n - 1 and i1 < len(s_all))
@@ -384,7 +384,8 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
         at_vertex = _point_at(robot, meas, *vertex)
         if at_vertex.cost <= point.cost:
             point = at_vertex
-    return point, at_edge, n + (2 if vertex else 1), (s_all[i0:i1], cost)
+    return point, at_edge, n + (2 if vertex else 1), ProfileGrid(meas, s_all[i0:i1], k, t,
+                                                                  cost, valid)
 
 
 def point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
