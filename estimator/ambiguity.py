@@ -236,18 +236,22 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
                  tol_rival: float, tol_flat: float, distance: float,
                  max_candidates: int) -> AmbiguityResult | None:
     """``analyze`` for a tracking window that holds the best's basin alone: the basin at
-    the noise level (its far ends "interval_end" candidates: "uncertain"), judged on the
-    window's samples ``prof`` (consecutive grid samples) as analyze judges them.
+    the noise level and the flat valleys inside it (their far ends "valley_end"
+    candidates: "valley"; else the basin's far ends "interval_end": "uncertain"), judged on
+    the window's samples ``prof`` (consecutive grid samples) as analyze judges them, the
+    best lending its cost to its nearest sample.
 
     None where this cannot judge and the caller must run the whole analysis: the basin
-    reaches an end of the window (it may go on beyond), a flat valley spans the distance
-    inside it, or another stretch within the tolerance lies far from the best (a rival)."""
+    reaches an end of the window (it may go on beyond), or another stretch within the
+    tolerance lies far from the best (a rival)."""
     state = meas.state
     seg, cost = prof.segment, prof.cost
     z = state.R_world_segment[:, :, 2]
     P = state.origin[seg] + prof.t[:, None] * z[seg]  # [m] (n, 3)
     i_best = int(_nearest(prof, [best])[0])
-    level = min(best.cost, float(cost[i_best]))
+    cost = cost.copy()
+    cost[i_best] = min(best.cost, float(cost[i_best]))
+    level = float(cost[i_best])
     ok = prof.valid & (cost <= level + tol_rival)
     ok[i_best] = True
     ends = state.origin + robot.lengths[:, None] * z
@@ -273,16 +277,30 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     starts = np.concatenate(([0], flat_brk + 1))
     stops = np.concatenate((flat_brk, [len(seg) - 1]))
     keep = flat[starts]
-    if (np.linalg.norm(P[stops[keep]] - P[starts[keep]], axis=1) >= distance).any():
-        return None
+    span = np.linalg.norm(P[stops[keep]] - P[starts[keep]], axis=1)  # [m]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
-    cands = [(prof.point(robot, i), "interval_end") for i in (b0, b1) if dist[i] >= distance]
-    if not cands:
-        return AmbiguityResult((), (), interval, "", "", ())
-    text = (f"uncertain: within the noise the torques fit along "
-            f"{np.linalg.norm(P[b1] - P[b0]) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}")
-    return AmbiguityResult(_select(robot, cands, max_candidates), (), interval, text,
-                           "uncertain", (("uncertain", text),))
+    cands: list[tuple[Point, str]] = []
+    valleys, parts = [], []
+    for i0, i1, length in zip(starts[keep].tolist(), stops[keep].tolist(), span.tolist(),
+                              strict=True):
+        if length < distance:
+            continue
+        valleys.append((float(prof.s[i0]), float(prof.s[i1])))
+        cands.extend((prof.point(robot, i), "valley_end") for i in (i0, i1)
+                     if dist[i] >= distance)
+        parts.append(("valley",
+            f"flat valley: the torques fit equally well along {length * 100:.0f} cm of "
+            f"{_bodies(robot, seg[i0 : i1 + 1])} (too few joints respond there to fix the "
+            f"point)"))
+    if not valleys and (dist[b0] >= distance or dist[b1] >= distance):
+        cands = [(prof.point(robot, i), "interval_end") for i in (b0, b1)
+                 if dist[i] >= distance]
+        parts.append(("uncertain",
+            f"uncertain: within the noise the torques fit along "
+            f"{np.linalg.norm(P[b1] - P[b0]) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}"))
+    kind = "valley" if valleys else "uncertain" if cands else ""
+    return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
+                           "; ".join(text for _, text in parts), kind, tuple(parts))
 
 
 # [m] A point this close to a joint axis lies on it (model geometry, exact to rounding).

@@ -345,7 +345,7 @@ class ContactEstimator:
             self.last_fallback = "recheck"
         est = None
         if prev is not None and not self.last_fallback:
-            if prev.ambiguity in ("valley", "rival") and self._windowed:
+            if prev.ambiguity == "rival" and self._windowed:
                 est, self.last_fallback = self._local_judged(meas, prev, t0)
             else:
                 est, self.last_fallback = self._local_step(meas, prev, t0)
