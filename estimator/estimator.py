@@ -111,7 +111,8 @@ class ContactEstimate(Candidate):
     """(s_lo, s_hi) of flat stretches of the profile at the best level."""
     interval: tuple[float, float] = (0.0, 0.0)
     """(s_lo, s_hi): the stretch around the best s that fits within the noise tolerance
-    (a confidence interval of s; for a tracking step, just (s, s))."""
+    (a confidence interval of s; for a tracking step whose basin spans less than half the
+    ambiguity distance, just (s, s))."""
     tau_explained: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(0)))
     """[N m] (nv,) Joint torques the estimated force makes."""
     tau_norm: float = 0.0
@@ -135,12 +136,14 @@ class ContactEstimate(Candidate):
     / sigma^2) with sigma the ``noise_std`` option (the sensor noise) and p the fitted numbers
     (3; 2 on a planar arm). Below 0.001 the torques are not explained by a normal force at
     one point within the noise (friction, several contacts, a wrong model). nan when
-    ``noise_std`` is 0 or for a tracking step."""
+    ``noise_std`` is 0 or for a tracking step whose basin spans less than half the
+    ambiguity distance (the plain local step)."""
 
     reasons: tuple[Reason, ...] = ()
     """Every reason to doubt this estimate, machine-readable (``codes``), gravest ambiguity
-    first; empty when the estimate stands as it is. Filled for global searches; a tracking
-    step carries "implausible_force" only."""
+    first; empty when the estimate stands as it is. Filled for global searches and for
+    tracking steps of an ambiguous contact (judged as the global search judges); the plain
+    local step (an unambiguous basin) carries "implausible_force" only."""
 
     @property
     def codes(self) -> tuple[str, ...]:
@@ -232,9 +235,9 @@ class ContactEstimator:
     """Estimates the contact point and force from q and tau_ext (Likar & Zlajpah 2014).
 
     ``estimate`` is a global search with no memory; ``update`` tracks: a global search on
-    contact onset (and whenever the last estimate had a valley or a rival), a local step on the
-    profile afterwards, and a new global search when the cost jumps or the minimum leaves
-    the local window.
+    contact onset, a local step on the profile afterwards (an ambiguous estimate's windows
+    judged as the global search judges the whole profile), and a new global search when
+    the cost jumps or the minimum or a window's stretch within reach leaves the windows.
 
     Args:
         robot: the robot model.
@@ -320,9 +323,24 @@ class ContactEstimator:
 
         ``last_event`` says what happened: "onset", "release", "global" (a fallback to the
         global search), "local" or "" (no contact). For a fallback, ``last_fallback`` says
-        why: "ambiguous" (the last estimate had a valley or a rival), "recheck"
-        (``recheck_every``), "edge" (the local minimum was on the window's edge) or "jump"
-        (the local cost jumped: the contact moved too far or changed).
+        why: "ambiguous" (the last estimate had a valley or a rival, and the cone model's or
+        nlopt's local step judges no ambiguity), "recheck" (``recheck_every``), "edge" (the
+        local minimum was on the window's edge, or the best's basin reaches it), "basin" (a
+        window around a candidate, a valley or a minimum of the last global search has a
+        stretch within reach of the best at its edge, or falls outward there: the
+        stretch or a deeper basin may go on beyond it) or "jump" (the local cost jumped:
+        the contact moved too far or changed).
+
+        The local step of the profile method: the window of ``local_window`` around the
+        previous estimate's interval; where its basin spreads to half the ambiguity distance,
+        the basin and its flat valleys judged on the window's samples
+        (ambiguity.window_basin); for a rival (or where that cannot judge, or a minimum the
+        last global search polished outside the window comes within twice the tolerance of
+        the best), windows around the interval, every valley, every candidate and the last
+        global search's polished minima, searched and judged as the global search judges the
+        whole profile. The answer then carries the kind, candidates and valleys the global
+        search would report, as long as no new stretch within the tolerance appears outside
+        the windows (``recheck_every`` bounds how long such a stretch goes unseen).
         """
         t0 = time.perf_counter()
         q, tau_ext = self._check(q, tau_ext)
