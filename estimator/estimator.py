@@ -389,8 +389,10 @@ class ContactEstimator:
         return cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
 
     def _local_step(self, meas: Measurement, prev: ContactEstimate, t0: float):
-        """The tracking step of an unambiguous estimate: the window around it (widened by
-        the half-width of its interval). Returns (estimate or None, fallback reason)."""
+        """The tracking step of an estimate with no valley or rival (or of the cone model
+        and nlopt: any estimate): the window around it (widened by the half-width of its
+        interval; the profile's own step: _local_profile). Returns (estimate or None,
+        fallback reason)."""
         window = self.local_window + self.robot.total_length * max(
             prev.s - prev.interval[0], prev.interval[1] - prev.s, 0.0)
         tau = None
@@ -405,24 +407,26 @@ class ContactEstimator:
                 self.robot, meas, prev.s, prev.phi, window
             )
         else:
-            return self._local_profile(meas, prev, window, t0)
+            return self._local_profile(meas, prev, t0)
         if at_edge:
             return None, "edge"
         if self._jumped(meas, prev, point.cost):
             return None, "jump"
         return self._make(meas, point, "local", evals, t0, tau=tau), ""
 
-    def _local_profile(self, meas: Measurement, prev: ContactEstimate, window: float, t0):
+    def _local_profile(self, meas: Measurement, prev: ContactEstimate, t0: float):
         """The profile's tracking step: the window around the previous estimate (its
-        interval's middle), judged with the one-basin analysis (ambiguity.window_basin) where
-        the basin spreads to half the ambiguity distance; where that cannot judge (a valley,
-        another stretch within the tolerance) or a minimum the last global search polished
-        outside the window comes within twice the tolerance (a rival then out of it), the
-        windowed step judges (_local_judged). Returns (estimate or None, fallback reason)."""
+        interval's middle; the interval's width and ``local_window`` on each side: a wide
+        noise basin's minimum moves widely from step to step), judged with the one-basin
+        analysis (ambiguity.window_basin) where the basin spreads to half the ambiguity
+        distance; where that cannot judge (another stretch within the tolerance) or a
+        minimum the last global search polished outside the window comes within twice the
+        tolerance (a rival then out of it), the windowed step judges (_local_judged).
+        Returns (estimate or None, fallback reason)."""
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self._grid, 0.5 * (lo + hi),
-            self.local_window + 0.5 * (hi - lo) * self.robot.total_length)
+            self.local_window + (hi - lo) * self.robot.total_length)
         if at_edge:
             return None, "edge"
         if self._jumped(meas, prev, point.cost):
@@ -447,8 +451,9 @@ class ContactEstimator:
 
     def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float):
         """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
-        basin): the profile in windows of +- ``local_window`` around the best's interval,
-        each valley and each candidate, polished and judged as the global search judges
+        basin): the profile in windows of +- ``local_window`` around the best's interval
+        (widened by its width on each side), each valley, each candidate and each minimum
+        the last global search polished, polished and judged as the global search judges
         the whole profile, so that the answer carries the same kind, candidates and
         valleys as long as every sample within reach of the best lies inside the windows.
 
@@ -456,7 +461,8 @@ class ContactEstimator:
         could extend the best's basin (within reach of the best's level, or falling
         outward to within the jump margin of it), "basin" where a candidate's window shows
         that, "jump" where the cost jumped."""
-        spans = [(min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])),
+        lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
+        spans = [(2.0 * lo - hi, 2.0 * hi - lo),  # a wide noise basin moves widely: its width
                  *prev.valleys, *((c.s, c.s) for c in prev.candidates),
                  *((s, s) for _, _, s in self._watch)]
         ranges = search.window_ranges(self._grid, spans, self.robot.total_length,
