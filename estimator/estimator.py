@@ -26,6 +26,8 @@ from .options import (
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.
 TINY_TORQUE = 1e-100
+# The grid minima a tracked contact watches for rivals (ContactEstimator._watch_list).
+MAX_WATCHED = 16
 _EMPTY_SAMPLES = np.zeros((0, 2))
 _EMPTY_SAMPLES.setflags(write=False)
 
@@ -329,7 +331,8 @@ class ContactEstimator:
         window around a candidate, a valley or a minimum of the last global search has a
         stretch within reach of the best at its edge, or falls outward there: the
         stretch or a deeper basin may go on beyond it) or "jump" (the local cost jumped:
-        the contact moved too far or changed).
+        the contact moved too far or changed; for an ambiguous estimate, the cost rose by
+        more than twice the rival tolerance: a rival outside the windows may have appeared).
 
         The local step of the profile method: the window of ``local_window`` around the
         previous estimate's interval; where its basin spreads to half the ambiguity distance,
@@ -432,6 +435,8 @@ class ContactEstimator:
         if self._jumped(meas, prev, point.cost):
             return None, "jump"
         dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
+        if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
+            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
         L, distance = self.robot.total_length, self.ambiguity_distance
         if any(not (win.s[0] <= s <= win.s[-1])  # inside: the window's analysis sees it
                and search.point_at(self.robot, meas, k, t).cost <= point.cost + 2.0 * tol_rival
@@ -474,6 +479,8 @@ class ContactEstimator:
         if self._jumped(meas, prev, best.cost):
             return None, "jump"
         _, _, _, tol_rival, tol_flat = self._fit(meas, best, None)
+        if best.cost > prev.cost + 2.0 * tol_rival:
+            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
         open_edge = search.open_window_edge(
             prof, ranges, best, reach=tol_rival + tol_flat,
             margin=4.0 * tol_rival + 1e-6)
@@ -649,9 +656,26 @@ class ContactEstimator:
             tau = cone.cone_torque(cm, best)
         method = "cone" if cm is not None else method
         reasons = self._global_reasons(meas, best, amb, fit_p, dof)
-        self._minima = tuple((p.segment, p.t, p.s) for p in polished)
+        self._minima = self._watch_list(prof, best, polished, tol_rival,
+                                        (amb.interval, *amb.valleys))
         return self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau,
                           reasons)
+
+    def _watch_list(self, prof, best, polished, tol_rival: float, spans):
+        """(segment, t, s) of the polished minima and of the grid minima within the jump
+        margin of the best outside ``spans`` (the interval and the valleys, which the
+        tracking windows cover; at most MAX_WATCHED, best first): where a rival may appear
+        while tracking (update() watches them until the next global search)."""
+        idx = search.grid_minima(prof)
+        s_idx = prof.s[idx]
+        inside = np.zeros(len(idx), dtype=bool)
+        for lo, hi in spans:
+            inside |= (s_idx >= lo) & (s_idx <= hi)
+        idx = idx[~inside & (prof.cost[idx] <= best.cost + 4.0 * tol_rival + 1e-6)]
+        idx = idx[prof.cost[idx].argsort()[:MAX_WATCHED]]
+        return (*((p.segment, p.t, p.s) for p in polished),
+                *zip(prof.segment[idx].tolist(), prof.t[idx].tolist(), prof.s[idx].tolist(),
+                     strict=True))
 
     def _fit(self, meas: Measurement, best: search.Point, cm):
         """(dof, fit p-value, noise [N m], tol_rival, tol_flat) of the best point: the fit

@@ -133,6 +133,7 @@ def _slide(truth, robot, q, g, frac0, phi0, steps, rng, snr_db):
     (LWR7, ("link1", "link2", "link3"), None),  # flat valleys
     (LWR7, ("link1", "link2", "link3"), 20.0),
     (PANDA, None, 20.0),  # rivals within the noise
+    (PLANAR4, None, 20.0),  # noise basins wider than local_window: the windows widen
 ])
 def test_ambiguous_answers_track_locally_and_agree_with_the_global_search(path, links, snr_db):
     """Valleys and rivals no longer force a global search every step: the local step judges
