@@ -12,7 +12,14 @@ from . import ambiguity, cone, search
 from .detection import ContactDetector, DetectionThresholds
 from .errors import EstimatorError, check_choice, check_int, check_real, check_vector
 from .model import RobotModel
-from .objective import Measurement, best_over_phi, cost_at, measure, predicted_torque
+from .objective import (
+    Measurement,
+    best_over_phi,
+    cost_at,
+    measure,
+    predicted_torque,
+    profile_cost,
+)
 from .options import (
     FORCE_MODELS,
     MAX_CONE_SAMPLES,
@@ -302,6 +309,7 @@ class ContactEstimator:
         self.last_fallback = ""
         self._minima: tuple[tuple[int, float, float], ...] = ()  # the last judged's polished
         self._watch: tuple[tuple[int, float, float], ...] = ()  # the last global's, tracked
+        self._watch_arrays: tuple[np.ndarray, ...] = ()  # (k, t, s) of _watch
 
     def estimate(self, q, tau_ext, method: str | None = None) -> ContactEstimate | None:
         """Global search with no memory. None when |tau_ext| is below the onset threshold
@@ -376,6 +384,7 @@ class ContactEstimator:
         if est is None:
             est = self._global(meas, self.method, t0)
             self._watch = self._minima if est is not None else ()
+            self._watch_arrays = tuple(np.array(a) for a in zip(*self._watch, strict=True))
             self._steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
         self.last = est
@@ -438,10 +447,11 @@ class ContactEstimator:
         if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
             return None, "jump"  # the fit got worse beyond the noise: the landscape changed
         L, distance = self.robot.total_length, self.ambiguity_distance
-        if any(not (win.s[0] <= s <= win.s[-1])  # inside: the window's analysis sees it
-               and search.point_at(self.robot, meas, k, t).cost <= point.cost + 2.0 * tol_rival
-               for k, t, s in self._watch):
-            return self._local_judged(meas, prev, t0)
+        if self._watch:
+            k_w, t_w, s_w = self._watch_arrays
+            out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
+            if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
+                return self._local_judged(meas, prev, t0)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             return self._make(meas, point, "local", evals, t0), ""
