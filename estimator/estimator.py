@@ -12,7 +12,14 @@ from . import ambiguity, cone, multi, pair, search
 from .detection import ContactDetector, DetectionThresholds
 from .errors import EstimatorError, check_choice, check_int, check_real, check_vector
 from .model import RobotModel
-from .objective import Measurement, best_over_phi, cost_at, measure, predicted_torque
+from .objective import (
+    Measurement,
+    best_over_phi,
+    cost_at,
+    measure,
+    predicted_torque,
+    profile_cost,
+)
 from .options import (
     FORCE_MODELS,
     MAX_CONE_SAMPLES,
@@ -26,6 +33,8 @@ from .options import (
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.
 TINY_TORQUE = 1e-100
+# The grid minima a tracked contact watches for rivals (ContactEstimator._watch_list).
+MAX_WATCHED = 16
 _EMPTY_SAMPLES = np.zeros((0, 2))
 _EMPTY_SAMPLES.setflags(write=False)
 
@@ -133,7 +142,8 @@ class ContactEstimate(Candidate):
     """(s_lo, s_hi) of flat stretches of the profile at the best level."""
     interval: tuple[float, float] = (0.0, 0.0)
     """(s_lo, s_hi): the stretch around the best s that fits within the noise tolerance
-    (a confidence interval of s; for a tracking step, just (s, s))."""
+    (a confidence interval of s; for a tracking step whose basin spans less than half the
+    ambiguity distance, just (s, s))."""
     tau_explained: np.ndarray = field(default_factory=lambda: _frozen(np.zeros(0)))
     """[N m] (nv,) Joint torques the estimated force makes."""
     tau_norm: float = 0.0
@@ -158,12 +168,14 @@ class ContactEstimate(Candidate):
     / sigma^2) with sigma the ``noise_std`` option (the sensor noise) and p the fitted numbers
     (3; 2 on a planar arm). Below 0.001 the torques are not explained by a normal force at
     one point within the noise (friction, several contacts, a wrong model). nan when
-    ``noise_std`` is 0 or for a tracking step."""
+    ``noise_std`` is 0 or for a tracking step whose basin spans less than half the
+    ambiguity distance (the plain local step)."""
 
     reasons: tuple[Reason, ...] = ()
     """Every reason to doubt this estimate, machine-readable (``codes``), gravest ambiguity
-    first; empty when the estimate stands as it is. Filled for global searches; a tracking
-    step carries "implausible_force" only."""
+    first; empty when the estimate stands as it is. Filled for global searches and for
+    tracking steps of an ambiguous contact (judged as the global search judges); the plain
+    local step (an unambiguous basin) carries "implausible_force" only."""
 
     contacts: tuple[Contact, ...] = ()
     """The contacts the torques are explained with, one or two (``max_contacts=2``), the
@@ -277,9 +289,9 @@ class ContactEstimator:
     """Estimates the contact point and force from q and tau_ext (Likar & Zlajpah 2014).
 
     ``estimate`` is a global search with no memory; ``update`` tracks: a global search on
-    contact onset (and whenever the last estimate had a valley or a rival), a local step on the
-    profile afterwards, and a new global search when the cost jumps or the minimum leaves
-    the local window.
+    contact onset, a local step on the profile afterwards (an ambiguous estimate's windows
+    judged as the global search judges the whole profile), and a new global search when
+    the cost jumps or the minimum or a window's stretch within reach leaves the windows.
 
     Args:
         robot: the robot model.
@@ -342,6 +354,9 @@ class ContactEstimator:
         self._steps_since_global = 0
         self.last_event = ""
         self.last_fallback = ""
+        self._minima: tuple[tuple[int, float, float], ...] = ()  # the last judged's polished
+        self._watch: tuple[tuple[int, float, float], ...] = ()  # the last global's, tracked
+        self._watch_arrays: tuple[np.ndarray, ...] = ()  # (k, t, s) of _watch
 
     def estimate(self, q, tau_ext, method: str | None = None) -> ContactEstimate | None:
         """Global search with no memory. None when |tau_ext| is below the onset threshold
@@ -365,9 +380,25 @@ class ContactEstimator:
 
         ``last_event`` says what happened: "onset", "release", "global" (a fallback to the
         global search), "local" or "" (no contact). For a fallback, ``last_fallback`` says
-        why: "ambiguous" (the last estimate had a valley or a rival), "recheck"
-        (``recheck_every``), "edge" (the local minimum was on the window's edge) or "jump"
-        (the local cost jumped: the contact moved too far or changed).
+        why: "ambiguous" (the last estimate had a valley or a rival, and the cone model's or
+        nlopt's local step judges no ambiguity), "recheck" (``recheck_every``), "edge" (the
+        local minimum was on the window's edge, or the best's basin reaches it), "basin" (a
+        window around a candidate, a valley or a minimum of the last global search has a
+        stretch within reach of the best at its edge, or falls outward there: the
+        stretch or a deeper basin may go on beyond it) or "jump" (the local cost jumped:
+        the contact moved too far or changed; for an ambiguous estimate, the cost rose by
+        more than twice the rival tolerance: a rival outside the windows may have appeared).
+
+        The local step of the profile method: the window of ``local_window`` around the
+        previous estimate's interval; where its basin spreads to half the ambiguity distance,
+        the basin and its flat valleys judged on the window's samples
+        (ambiguity.window_basin); for a rival (or where that cannot judge, or a minimum the
+        last global search polished outside the window comes within twice the tolerance of
+        the best), windows around the interval, every valley, every candidate and the last
+        global search's polished minima, searched and judged as the global search judges the
+        whole profile. The answer then carries the kind, candidates and valleys the global
+        search would report, as long as no new stretch within the tolerance appears outside
+        the windows (``recheck_every`` bounds how long such a stretch goes unseen).
 
         With ``max_contacts=2`` a tracked pair takes a local step on both coordinates
         (estimator.multi.track); ``last_event`` is also "second_onset" (a second contact
@@ -386,12 +417,14 @@ class ContactEstimator:
             return None
         meas = self._measure(q, tau_ext)
         prev = self.last
-        # "uncertain" alone (a wide basin at this noise) keeps tracking locally; a valley or
-        # a rival elsewhere needs the global view every step.
         self.last_fallback = ""
-        if prev is not None and prev.ambiguity in ("valley", "rival"):
-            self.last_fallback = "ambiguous"
-        elif self.recheck_every > 0 and self._steps_since_global >= self.recheck_every:
+        if prev is not None and prev.ambiguity and not self._windowed:
+            # The cone model's and nlopt's local steps judge no ambiguity: a valley or a
+            # rival elsewhere needs the global view every step ("uncertain" alone tracks).
+            if prev.ambiguity in ("valley", "rival"):
+                self.last_fallback = "ambiguous"
+        if (prev is not None and self.recheck_every > 0
+                and self._steps_since_global >= self.recheck_every):
             self.last_fallback = "recheck"
         if not self.last_fallback and prev is not None and len(prev.contacts) == 2:
             est, self.last_fallback = multi.track(self, meas, prev, t0)
@@ -400,41 +433,136 @@ class ContactEstimator:
                 self.last = est
                 return est
         est = None
-        tau = None
         if prev is not None and not self.last_fallback:
-            if self.force_model == "cone":  # its own local step, on its own grid
-                cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
-                point, at_edge, evals = cone.cone_local(
-                    self.robot, cm, meas, self._cone_grid, prev.s, self.local_window,
-                    self.friction,
-                )
-                tau = cone.cone_torque(cm, point)
-            elif self.local_method == "nlopt":
-                point, at_edge, evals = search.local_nlopt_search(
-                    self.robot, meas, prev.s, prev.phi, self.local_window
-                )
+            if prev.ambiguity == "rival" and self._windowed:
+                est, self.last_fallback = self._local_judged(meas, prev, t0)
             else:
-                point, at_edge, evals = search.local_search(
-                    self.robot, meas, self._grid, prev.s, self.local_window
-                )
-            tol_rival, _ = self._tolerances(meas.tau_norm)
-            jumped = point.cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
-            if self.options.max_contacts == 2 and not multi.fit_test(self, meas, point.cost, 1)[0]:
-                self.last_fallback = "second"  # one contact no longer explains the torques
-            elif not (at_edge or jumped):
-                est = self._make(meas, point, "local", evals, t0, tau=tau)
+                est, self.last_fallback = self._local_step(meas, prev, t0)
+            if (est is not None and self.options.max_contacts == 2
+                    and not multi.fit_test(self, meas, est.cost, 1)[0]):
+                est, self.last_fallback = None, "second"  # one contact no longer fits
+            if est is not None:
                 self._steps_since_global += 1
                 self.last_event = "local"
-            else:
-                self.last_fallback = "edge" if at_edge else "jump"
         if est is None:
             est = self._global(meas, self.method, t0)
+            self._watch = self._minima if est is not None else ()
+            self._watch_arrays = tuple(np.array(a) for a in zip(*self._watch, strict=True))
             self._steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
             if prev is not None and est is not None and len(est.contacts) != len(prev.contacts):
                 self.last_event = "second_onset" if len(est.contacts) == 2 else "second_release"
         self.last = est
         return est
+
+    @property
+    def _windowed(self) -> bool:
+        """Whether an ambiguous estimate tracks locally (the normal model's profile step)."""
+        return self.force_model == "normal" and self.local_method == "profile"
+
+    def _jumped(self, meas: Measurement, prev: ContactEstimate, cost: float) -> bool:
+        """The local cost jumped: the contact moved too far or changed."""
+        tol_rival, _ = self._tolerances(meas.tau_norm)
+        return cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
+
+    def _local_step(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The tracking step of an estimate with no valley or rival (or of the cone model
+        and nlopt: any estimate): the window around it (widened by the half-width of its
+        interval; the profile's own step: _local_profile). Returns (estimate or None,
+        fallback reason)."""
+        window = self.local_window + self.robot.total_length * max(
+            prev.s - prev.interval[0], prev.interval[1] - prev.s, 0.0)
+        tau = None
+        if self.force_model == "cone":  # its own local step, on its own grid
+            cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
+            point, at_edge, evals = cone.cone_local(
+                self.robot, cm, meas, self._cone_grid, prev.s, window, self.friction,
+            )
+            tau = cone.cone_torque(cm, point)
+        elif self.local_method == "nlopt":
+            point, at_edge, evals = search.local_nlopt_search(
+                self.robot, meas, prev.s, prev.phi, window
+            )
+        else:
+            return self._local_profile(meas, prev, t0)
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        return self._make(meas, point, "local", evals, t0, tau=tau), ""
+
+    def _local_profile(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The profile's tracking step: the window around the previous estimate (its
+        interval's middle; the interval's width and ``local_window`` on each side: a wide
+        noise basin's minimum moves widely from step to step), judged with the one-basin
+        analysis (ambiguity.window_basin) where the basin spreads to half the ambiguity
+        distance; where that cannot judge (another stretch within the tolerance) or a
+        minimum the last global search polished outside the window comes within twice the
+        tolerance (a rival then out of it), the windowed step judges (_local_judged).
+        Returns (estimate or None, fallback reason)."""
+        lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
+        point, at_edge, evals, win = search.local_search(
+            self.robot, meas, self._grid, 0.5 * (lo + hi),
+            self.local_window + (hi - lo) * self.robot.total_length)
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
+        if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
+            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
+        L, distance = self.robot.total_length, self.ambiguity_distance
+        if self._watch:
+            k_w, t_w, s_w = self._watch_arrays
+            out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
+            if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
+                return self._local_judged(meas, prev, t0)
+        spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
+            return self._make(meas, point, "local", evals, t0), ""
+        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+                                     tol_flat=tol_flat, distance=distance,
+                                     max_candidates=self.max_candidates)
+        if amb is None:
+            return self._local_judged(meas, prev, t0)
+        reasons = self._global_reasons(meas, point, amb, fit_p, dof)
+        return self._make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
+                          reasons=reasons), ""
+
+    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
+        basin): the profile in windows of +- ``local_window`` around the best's interval
+        (widened by its width on each side), each valley, each candidate and each minimum
+        the last global search polished, polished and judged as the global search judges
+        the whole profile, so that the answer carries the same kind, candidates and
+        valleys as long as every sample within reach of the best lies inside the windows.
+
+        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
+        could extend the best's basin (within reach of the best's level, or falling
+        outward to within the jump margin of it), "basin" where a candidate's window shows
+        that, "jump" where the cost jumped."""
+        lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
+        spans = [(2.0 * lo - hi, 2.0 * hi - lo),  # a wide noise basin moves widely: its width
+                 *prev.valleys, *((c.s, c.s) for c in prev.candidates),
+                 *((s, s) for _, _, s in self._watch)]
+        ranges = search.window_ranges(self._grid, spans, self.robot.total_length,
+                                      self.local_window)
+        prof = search.windowed_profile(meas, self._grid, ranges)
+        best, polished, evals = search.polish_minima(self.robot, prof, self.n_polish)
+        if best is None:
+            return None, "edge"
+        if self._jumped(meas, prev, best.cost):
+            return None, "jump"
+        _, _, _, tol_rival, tol_flat = self._fit(meas, best, None)
+        if best.cost > prev.cost + 2.0 * tol_rival:
+            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
+        open_edge = search.open_window_edge(
+            prof, ranges, best, reach=tol_rival + tol_flat,
+            margin=4.0 * tol_rival + 1e-6)
+        if open_edge:
+            return None, open_edge
+        evals += sum(b - a for a, b in ranges)
+        return self._judge(meas, "local", best, polished, prof, None, evals, None, t0), ""
 
     def profile(self, q, tau_ext, force_model: str | None = None):
         """The profile (best cost over phi at each grid s) as a search.ProfileGrid: of the
@@ -558,6 +686,12 @@ class ContactEstimator:
             best = best_d
         if best is None:  # no sample of the backbone makes any torque
             return None
+        return self._judge(meas, method, best, polished, prof, cm, evals, samples, t0)
+
+    def _judge(self, meas, method, best, polished, prof, cm, evals, samples, t0):
+        """The estimate of a searched profile: the deeper basins between its samples (normal
+        model), the ambiguity analysis on the samples within reach, the fit test, the
+        reasons. ``prof`` is the whole profile, or the tracking windows' (the rest invalid)."""
         dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, best, cm)
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
@@ -565,7 +699,7 @@ class ContactEstimator:
             while True:
                 more = ambiguity.unpolished_minima(
                     self.robot, prof, [best, *polished], best.cost + tol_rival,
-                    exclude_idx=keep_idx, floor=best.cost if method == "profile" else None)
+                    exclude_idx=keep_idx, floor=best.cost if method != "direct" else None)
                 deeper = min(more, key=lambda p: p.cost, default=best)
                 if deeper.cost >= best.cost:
                     break
@@ -597,10 +731,29 @@ class ContactEstimator:
             tau = cone.cone_torque(cm, best)
         method = "cone" if cm is not None else method
         reasons = self._global_reasons(meas, best, amb, fit_p, dof)
-        est = self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau, reasons)
+        self._minima = self._watch_list(prof, best, polished, tol_rival,
+                                        (amb.interval, *amb.valleys))
+        est = self._make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau,
+                         reasons)
         if self.options.max_contacts == 2:  # one contact, or two (estimator.multi's test)
             return multi.select(self, meas, est, t0)
         return est
+
+    def _watch_list(self, prof, best, polished, tol_rival: float, spans):
+        """(segment, t, s) of the polished minima and of the grid minima within the jump
+        margin of the best outside ``spans`` (the interval and the valleys, which the
+        tracking windows cover; at most MAX_WATCHED, best first): where a rival may appear
+        while tracking (update() watches them until the next global search)."""
+        idx = search.grid_minima(prof)
+        s_idx = prof.s[idx]
+        inside = np.zeros(len(idx), dtype=bool)
+        for lo, hi in spans:
+            inside |= (s_idx >= lo) & (s_idx <= hi)
+        idx = idx[~inside & (prof.cost[idx] <= best.cost + 4.0 * tol_rival + 1e-6)]
+        idx = idx[prof.cost[idx].argsort()[:MAX_WATCHED]]
+        return (*((p.segment, p.t, p.s) for p in polished),
+                *zip(prof.segment[idx].tolist(), prof.t[idx].tolist(), prof.s[idx].tolist(),
+                     strict=True))
 
     def _fit(self, meas: Measurement, best: search.Point, cm):
         """(dof, fit p-value, noise [N m], tol_rival, tol_flat) of the best point: the fit

@@ -227,7 +227,7 @@ def track(est, meas: Measurement, prev, t0: float):
     if np.linalg.norm(P[0] - P[1]) < est.ambiguity_distance:
         return None, "merged"
     strong = max((pp.first, pp.second), key=lambda p: p.amplitude)
-    one, _, ev = search.local_search(est.robot, meas, est._grid, strong.s, est.local_window)
+    one, _, ev, _ = search.local_search(est.robot, meas, est._grid, strong.s, est.local_window)
     if fit_test(est, meas, one.cost, 1)[0]:
         est.last_event = "second_release"
         return est._make(meas, one, "local", evals + ev, t0), ""
