@@ -172,6 +172,20 @@ TOUCH_NEXT = Control("touch_step", "Next touch", BUTTON)
 PROJECTOR = Control("projector", "Projector display", CHECKBOX)
 FRAME = Control("frame", "Frame the arm", BUTTON)
 
+# ---------------------------------------------------------------------------- two contacts
+SECOND_ON = Control("second_on", "Second contact", CHECKBOX)
+"""Adds a second simulated contact (its own handle and force); the estimator then runs
+with ``max_contacts=2``."""
+TWO_CONTACTS = Control("two_contacts", "Two-contact estimator", CHECKBOX)
+"""``max_contacts=2`` with one simulated contact too (a single contact should stay one)."""
+MAGNITUDE2 = Control("magnitude2", "|F₂| (N)", SLIDER, 0.0, MAX_FORCE, 0.5)
+PHI2 = Control("phi2", "φ₂ (deg)", SLIDER, -180.0, 180.0, 1.0)
+T_FRACTION2 = Control("t_fraction2", "Along link₂ (0-1)", SLIDER, 0.0, 1.0, 0.01)
+SEGMENT2_KEY = "segment2"
+"""The second contact's link dropdown."""
+DRAG2_KEY = "drag2"
+"""The second contact's gizmo: a world point [m] (3,)."""
+
 # ---------------------------------------------------------------------------- log replay
 LOG_SPEED_RANGE = (0.05, 10.0)
 """[x real time] The log replay's speed, as the slider offers it and the session clamps it."""

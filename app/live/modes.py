@@ -54,13 +54,16 @@ __all__ = [
 ]
 
 CONTACT_KEYS = frozenset(
-    c.key for c in (C.MAGNITUDE, C.PHI, C.TILT, C.T_FRACTION, C.RANDOM)
-) | {C.SEGMENT_KEY, C.DRAG_KEY, C.TURN_KEY}
-"""Inputs that set the contact (sliders, the gizmo's drag and the arrow's turn)."""
+    c.key for c in (C.MAGNITUDE, C.PHI, C.TILT, C.T_FRACTION, C.RANDOM, C.SECOND_ON,
+                    C.MAGNITUDE2, C.PHI2, C.T_FRACTION2)
+) | {C.SEGMENT_KEY, C.DRAG_KEY, C.TURN_KEY, C.SEGMENT2_KEY, C.DRAG2_KEY}
+"""Inputs that set the contacts (sliders, the gizmos' drags, the arrow's turn, the second
+contact's switch and controls)."""
 POSE_KEYS = frozenset({C.JOINT_KEY, C.RANDOM_POSE.key})
 """Inputs that set the pose (every ``("joint", i)`` slider and the random pose)."""
 SETTINGS_KEYS = frozenset(
-    c.key for c in (C.METHOD, C.FORCE_MODEL, C.BUDGET, C.TRACKING, C.NOISE_ON, C.SNR)
+    c.key for c in (C.METHOD, C.FORCE_MODEL, C.BUDGET, C.TRACKING, C.NOISE_ON, C.SNR,
+                    C.TWO_CONTACTS)
 )
 """The estimator and noise settings a recorded touch does not use (Landscape still does)."""
 IGNORABLE = CONTACT_KEYS | POSE_KEYS | SETTINGS_KEYS
@@ -119,6 +122,13 @@ class Frame:
     """Why the simulation failed (the view then says ERROR)."""
     timings: dict[str, float] = field(default_factory=dict)
     """[s] Time of the mode's stages (sim)."""
+    truths: tuple[Truth, ...] = ()
+    """Every simulated contact (static mode: the first is ``truth``, the second contact's
+    follows while it is on)."""
+    second: ContactSpec | None = None
+    """The second contact in link coordinates (static mode, while it is on)."""
+    two_note: str = ""
+    """Why the two-contact estimator cannot run with these settings ("" where it can)."""
 
 
 class Mode(Protocol):
@@ -157,24 +167,28 @@ class StaticMode:
 
     def frame(self, settings: Settings, now: float) -> Frame:
         s = self.session
-        robot, sim = s.robot, s.sim
         t0 = time.perf_counter()
         q = s.q.copy()
-        c = s.contact
-        truth, tau_true, error = None, np.zeros(robot.nv), ""
-        try:  # MuJoCo poses the cylinder and gives the torques (mj_applyFT)
-            truth = radial_contact(sim, robot, q, c.segment, c.t, c.phi, c.magnitude, tilt=c.tilt)
-            tau_true = truth.tau
+        second = s.second if s.second_on else None
+        truths, error = [], ""
+        try:  # MuJoCo poses the cylinders and gives the torques (mj_applyFT: linear, summed)
+            for c in (s.contact,) if second is None else (s.contact, second):
+                truths.append(radial_contact(s.sim, s.robot, q, c.segment, c.t, c.phi,
+                                             c.magnitude, tilt=c.tilt))
         except (SimError, ValueError) as exc:
-            error = str(exc)
+            truths, error = [], str(exc)
+        tau_true = sum((tr.tau for tr in truths), np.zeros(s.robot.nv))
         timings = {"sim": time.perf_counter() - t0}
         tau, sigma = tau_true.copy(), 0.0
-        if settings.noise_on and truth is not None:
+        if settings.noise_on and truths:
             tau, sigma = add_noise(tau_true, snr_db=settings.snr_db, rng=s.rng)
+        note = s.two_refusal(settings)
+        extra = {"max_contacts": 2} if s.wants_two(settings) and not note else {}
         return Frame(
             mode=self.name, q=q, tau_true=tau_true, tau=tau, sigma=float(sigma),
-            noise_on=settings.noise_on, options=estimator_options(settings, float(sigma)),
-            time=now - s.t0, truth=truth, contact=c, error=error, timings=timings,
+            noise_on=settings.noise_on, options=estimator_options(settings, float(sigma), **extra),
+            time=now - s.t0, truth=truths[0] if truths else None, contact=s.contact,
+            error=error, timings=timings, truths=tuple(truths), second=second, two_note=note,
         )
 
 

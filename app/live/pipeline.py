@@ -18,7 +18,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from app.live import heatmap
+from app.live import heatmap, pairmap
 from app.live.modes import Frame
 from app.live.records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, View
 from app.metrics import contact_errors
@@ -61,11 +61,14 @@ class EstimatorCache:
 
 def estimate_status(est: ContactEstimate) -> tuple[str, str]:
     """(status, reason) of an estimate: LOCATED or AMBIGUOUS (kind), and why; a note when
-    the normal-force model does not explain the torques within the sensor noise."""
+    the normal-force model does not explain the torques within the sensor noise. With
+    ``max_contacts=2`` the reason starts with how one or two contacts were chosen
+    (``selection``)."""
     status = f"AMBIGUOUS ({est.ambiguity})" if est.ambiguous else "LOCATED"
-    reasons = [est.reason] if est.ambiguous else []
+    reasons = [est.selection] if est.selection else []
+    reasons += [est.reason] if est.ambiguous else []
     for r in est.reasons:  # the structured reasons beyond the ambiguity kinds
-        if r.code == "model_rejected":
+        if r.code == "model_rejected" and len(est.contacts) == 1 and not est.selection:
             reasons.append(
                 f"the torques are not those of one normal force within the sensor noise "
                 f"(residual {est.residual_angle_deg:.1f} deg, fit p = {est.fit_pvalue:.1g}): a "
@@ -82,6 +85,20 @@ def _same_but_noise(a: EstimatorOptions, b: EstimatorOptions) -> bool:
         return False
     x, y = a.noise_std, b.noise_std
     return (x == 0 and y == 0) or (x > 0 and y > 0 and 0.5 <= y / x <= 2.0)
+
+
+def _errors_per_contact(est, truths) -> tuple:
+    """Per estimated contact, its errors against the nearest true contact (by surface
+    point); () without an estimate."""
+    if est is None:
+        return ()
+    if not truths:
+        return tuple(None for _ in est.contacts)
+    out = []
+    for c in est.contacts:
+        near = min(truths, key=lambda t: float(np.linalg.norm(t.surface_point - c.surface_point)))
+        out.append(contact_errors(c, near))
+    return tuple(out)
 
 
 class Pipeline:
@@ -141,11 +158,29 @@ class Pipeline:
                 land, image = self._landscape(est_obj, frame, est, settings, timings)
             except (EstimatorError, ValueError) as exc:
                 status, reason, est = "ERROR", str(exc), None
-        errors = contact_errors(est, frame.truth)
+        if len(frame.truths) > 1 or (est is not None and len(est.contacts) > 1):
+            per_contact = _errors_per_contact(est, frame.truths)
+            errors = per_contact[0] if per_contact else None
+        else:
+            errors = contact_errors(est, frame.truth)
+            per_contact = () if est is None else (errors,)
         history = self._history_of(frame, settings, errors, event)
+        pm = self._pair_map(frame, est, settings, timings)
         return self._view(frame, est, timings, message, status=status, reason=reason,
                           event=event, errors=errors, threshold=threshold, landscape=land,
-                          image=image, history=history)
+                          image=image, history=history, contact_errors=per_contact,
+                          pair_map=pm, truths=frame.truths, second=frame.second,
+                          max_contacts=frame.options.max_contacts, two_note=frame.two_note)
+
+    def _pair_map(self, frame: Frame, est, settings: Settings, timings):
+        """The (s1, s2) landscape when two contacts are estimated (Landscape on)."""
+        if est is None or len(est.contacts) < 2 or not settings.landscape:
+            return None
+        t0 = time.perf_counter()
+        pm = pairmap.pair_map(self.robot, frame.q, frame.tau,
+                              frame.options.ambiguity_distance)
+        timings["pair_landscape"] = time.perf_counter() - t0
+        return pm
 
     def _estimate(self, est_obj: ContactEstimator, frame: Frame, settings: Settings):
         if frame.recorded:
@@ -172,10 +207,10 @@ class Pipeline:
                 f"not detected: |τ_ext| = {norm:.3g} N m (tared); a contact starts above "
                 f"{threshold:.3g} N m"
             )
-        if truth is None or truth.magnitude == 0.0:
+        if truth is None or max(t.magnitude for t in frame.truths or (truth,)) == 0.0:
             why = "the arm moves freely" if frame.mode == "moving" else "no force is applied"
             return "NO CONTACT", f"{why} (|τ_ext| = {norm:.3g} N m)"
-        if norm <= NO_TORQUE * truth.magnitude:
+        if norm <= NO_TORQUE * max(t.magnitude for t in frame.truths or (truth,)):
             return "NO CONTACT", (
                 "this force makes no joint torque at this configuration: it cannot be "
                 "located (e.g. a radial force on a link whose only joints turn about its "

@@ -76,6 +76,23 @@ class Settings:
     """[dB] Signal-to-noise ratio of that noise (sigma = rms(tau) / 10^(snr/20))."""
     landscape: bool = True
     """Compute the objective landscape (heat map and profile) on every change."""
+    two_contacts: bool = False
+    """Run the estimator with ``max_contacts=2`` even with one simulated contact (it is on
+    anyway while the second contact is): one contact should stay one."""
+
+
+@dataclass(frozen=True, eq=False)  # holds arrays
+class PairMap:
+    """The pair profile over (s1, s2) (:func:`app.live.pairmap.pair_map`): how well two
+    normal forces at s1 and s2 explain the torques, on the estimator's coarse pair grid."""
+
+    s: np.ndarray
+    """(n,) Backbone coordinates of both axes, uniform in [0, 1]."""
+    cost: np.ndarray
+    """(n, n) Pair profile, 1 - cos in [0, 1], symmetric; 1 where the two points are
+    closer than the estimator's separation (one contact patch)."""
+    samples: int
+    """Samples of the estimator's pair grid the map was resampled from."""
 
 
 @dataclass(frozen=True)
@@ -219,3 +236,16 @@ class View:
     """The recorded touch shown (replay mode only)."""
     log: LogInfo | None = None
     """Where the log replay stands (log mode only)."""
+    truths: tuple[Truth, ...] = ()
+    """Every simulated contact (the first is ``truth``; two with the second contact on)."""
+    second: ContactSpec | None = None
+    """The second contact in link coordinates (None: off, or not the static mode)."""
+    max_contacts: int = 1
+    """The estimator's ``max_contacts`` for this view (2: the one-vs-two test ran)."""
+    contact_errors: tuple[tuple[float, float, float] | None, ...] = ()
+    """Per estimated contact (``estimate.contacts`` order), (location [mm], direction [deg],
+    amplitude [%]) against the nearest true contact (by surface point), or None."""
+    pair_map: PairMap | None = None
+    """The (s1, s2) landscape when two contacts are estimated (and Landscape is on)."""
+    two_note: str = ""
+    """Why the two-contact estimator cannot run here ("" where it can)."""

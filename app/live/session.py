@@ -64,7 +64,7 @@ from app.robots import ROBOTS, resolve_robot
 from app.sim import ObstacleScenario, SimError, StaticSim
 from app.snapping import Snap, contact_frame, snap_to_cylinders, wrap_angle
 from app.truth import Truth
-from estimator import EstimatorError, RobotModel
+from estimator import ContactEstimator, EstimatorError, RobotModel
 from estimator.options import EstimatorOptions
 
 __all__ = [
@@ -225,6 +225,14 @@ def log_torque_table(view: View) -> str:
 
 
 # ---------------------------------------------------------------------------- helpers
+def _refusal(make) -> str:
+    """The EstimatorError message of ``make()`` ("" when it succeeds)."""
+    try:
+        make()
+    except EstimatorError as exc:
+        return str(exc)
+    return ""
+
 
 
 def _finite(x, name: str) -> float:
@@ -310,6 +318,10 @@ class Session:
         self.settings = self.default_settings
         self.q = self.home.copy()
         self.contact = self._default_contact(nseg)
+        self.second = self._default_second(nseg)
+        """The second contact (simulated while :attr:`second_on`)."""
+        self.second_on = False
+        self._two_robot = _refusal(lambda: ContactEstimator(self.robot, max_contacts=2))
         self.pipeline = Pipeline(self.robot, self._mj)
         """Frames to views, with the estimators cached by their options (all modes)."""
         self.observability: Observability | None = None
@@ -372,6 +384,53 @@ class Session:
         phi = 0.0 if self.robot.is_planar else 0.6
         return ContactSpec(segment=k, t=0.5 * self._lengths[k], phi=phi, magnitude=20.0)
 
+    def _default_second(self, nseg: int) -> ContactSpec:
+        k = nseg - 1  # the last link: with the default first one, a pair located noise-free
+        phi = -math.pi if self.robot.is_planar else 1.5
+        return ContactSpec(segment=k, t=0.5 * self._lengths[k], phi=phi, magnitude=15.0)
+
+    # ------------------------------------------------------------------ two contacts
+    def two_refusal(self, settings: Settings | None = None) -> str:
+        """Why the two-contact estimator (``max_contacts=2``) cannot run on this robot with
+        these settings (default: the session's), in the estimator's words; "" where it can."""
+        if self._two_robot:
+            return self._two_robot
+        st = self.settings if settings is None else settings
+        if st.force_model == "normal":
+            return ""
+        return _refusal(lambda: EstimatorOptions(max_contacts=2, force_model=st.force_model))
+
+    def wants_two(self, settings: Settings | None = None) -> bool:
+        """Whether the estimator is asked for two contacts: the second contact is on, or the
+        Two-contact estimator setting is."""
+        st = self.settings if settings is None else settings
+        return self.second_on or st.two_contacts
+
+    def set_second_on(self, on) -> None:
+        """Switch the second contact on or off.
+
+        Raises:
+            ValueError: switched on where the two-contact estimator cannot run (the
+                message says why).
+        """
+        if not isinstance(on, (bool, np.bool_)):
+            raise ValueError(f"second contact: expected true or false, got {on!r}")
+        why = self.two_refusal()
+        if on and why:
+            raise ValueError(f"second contact unavailable: {why}")
+        self.second_on = bool(on)
+
+    def set_second(self, *, segment2=None, t_fraction2=None, phi2=None, magnitude2=None) -> None:
+        """Change parts of the second contact (as :meth:`set_contact` the first)."""
+        self.second = self._changed(self.second, segment=segment2, t_fraction=t_fraction2,
+                                    phi=phi2, magnitude=magnitude2)
+
+    def drag_second(self, point) -> Snap:
+        """Move the second contact to the surface point nearest ``point`` (world [m])."""
+        snap = self.snap(point)
+        self.second = replace(self.second, segment=snap.segment, t=snap.t, phi=snap.phi)
+        return snap
+
     # ------------------------------------------------------------------ commands
     def set_q(self, q) -> None:
         """Set the configuration [rad] (nq,), clamped to the joint limits."""
@@ -407,7 +466,12 @@ class Session:
         self, *, segment=None, t=None, t_fraction=None, phi=None, magnitude=None, tilt=None
     ) -> None:
         """Change parts of the contact; values are clamped to what the arm allows."""
-        c = self.contact
+        self.contact = self._changed(self.contact, segment=segment, t=t, t_fraction=t_fraction,
+                                     phi=phi, magnitude=magnitude, tilt=tilt)
+
+    def _changed(self, c: ContactSpec, *, segment=None, t=None, t_fraction=None, phi=None,
+                 magnitude=None, tilt=None) -> ContactSpec:
+        """``c`` with the given parts changed, clamped to what the arm allows."""
         if segment is not None:
             k = int(segment)
             if not 0 <= k < len(self.robot.segments):
@@ -429,7 +493,7 @@ class Session:
             c = replace(c, magnitude=float(np.clip(m, 0.0, MAX_FORCE)))
         if tilt is not None:
             c = replace(c, tilt=float(np.clip(_finite(tilt, "tilt"), -math.pi / 2, math.pi / 2)))
-        self.contact = c
+        return c
 
     def turn_force(self, point) -> float:
         """Turn the force within the plane normal to its link so that it points from
@@ -490,6 +554,8 @@ class Session:
         self.stop_log()
         self.q = self.home.copy()
         self.contact = self._default_contact(len(self.robot.segments))
+        self.second = self._default_second(len(self.robot.segments))
+        self.second_on = False
         self.settings = self.default_settings
         self.rng = np.random.default_rng(self.seed)
         self.pipeline.reset()
@@ -501,6 +567,11 @@ class Session:
         # The estimator's own checks (an EstimatorError is a ValueError): method, force
         # model (one of METHODS, FORCE_MODELS) and their pair.
         EstimatorOptions(method=s.method, force_model=s.force_model)
+        if not isinstance(s.two_contacts, (bool, np.bool_)):
+            raise ValueError(f"two-contact estimator: expected true or false, got "
+                             f"{s.two_contacts!r}")
+        if s.two_contacts and self._two_robot:
+            raise ValueError(f"two-contact estimator unavailable: {self._two_robot}")
         lo, hi = DIRECT_BUDGET_RANGE
         budget = int(np.clip(int(round(_finite(s.direct_maxeval, "DIRECT budget"))), lo, hi))
         snr = float(np.clip(_finite(s.snr_db, "SNR"), *SNR_RANGE))
@@ -511,6 +582,7 @@ class Session:
             tracking=bool(s.tracking),
             noise_on=bool(s.noise_on),
             landscape=bool(s.landscape),
+            two_contacts=bool(s.two_contacts),
         )
         if s.tracking != self.settings.tracking:
             self.pipeline.clear_history()
@@ -519,9 +591,12 @@ class Session:
 
     CONTACT_KEYS = (C.SEGMENT_KEY, C.T_FRACTION.key, C.PHI.key, C.MAGNITUDE.key, C.TILT.key)
     """The keys :meth:`set_contact` takes, in the order it applies them."""
+    SECOND_KEYS = (C.SEGMENT2_KEY, C.T_FRACTION2.key, C.PHI2.key, C.MAGNITUDE2.key)
+    """The keys :meth:`set_second` takes."""
     SETTINGS_KEYS = tuple(
         c.key
-        for c in (C.METHOD, C.FORCE_MODEL, C.BUDGET, C.TRACKING, C.NOISE_ON, C.SNR, C.LANDSCAPE)
+        for c in (C.METHOD, C.FORCE_MODEL, C.BUDGET, C.TRACKING, C.NOISE_ON, C.SNR, C.LANDSCAPE,
+                  C.TWO_CONTACTS)
     )
     """The keys :meth:`configure` takes (the fields of :class:`Settings`)."""
 
@@ -555,7 +630,9 @@ class Session:
         :class:`Settings`, ``"drag"`` (a world point [m]), ``"segment"``, ``"t_fraction"``
         (0..1 along the link), ``"phi"`` [rad], ``"magnitude"`` [N], ``"tilt"`` [rad],
         ``"turn"`` (the force arrow's tail handle, a world point [m]), ``"random"`` (True),
-        ``"moving"`` (True: play the scenario, False: stop),
+        ``"moving"`` (True: play the scenario, False: stop), ``"second_on"`` (the second
+        contact), ``"drag2"``, ``"segment2"``, ``"t_fraction2"``, ``"phi2"``,
+        ``"magnitude2"`` (the second contact's, as the first's),
         ``"speed"``, ``"loop"``, ``"mode"`` (one of :data:`MODES`), ``"touch"`` (index of a
         replayed touch; starts the replay), ``"touch_step"`` (+-n: next / previous touch),
         ``"touch_log"`` (True: the touch shown as a log), the timeline's ``"log_seek"``,
@@ -633,6 +710,13 @@ class Session:
             attempt(self.set_contact, **contact)
         if changes.get("random"):
             attempt(self.random_contact)
+        if C.SECOND_ON.key in changes:
+            attempt(self.set_second_on, changes[C.SECOND_ON.key])
+        if C.DRAG2_KEY in changes:
+            attempt(self.drag_second, changes[C.DRAG2_KEY])
+        second = {k: changes[k] for k in self.SECOND_KEYS if k in changes}
+        if second:
+            attempt(self.set_second, **second)
         if problems:
             self.message = "; ".join(problems)
         return problems
