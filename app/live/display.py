@@ -23,7 +23,7 @@ import numpy as np
 
 from app.live import heatmap
 
-__all__ = ["Headline", "PALETTE", "headline", "landscape_svg", "status_html"]
+__all__ = ["Headline", "PALETTE", "headline", "landscape_svg", "pair_svg", "status_html"]
 
 PALETTE = {
     "blue": "#0072B2",
@@ -74,7 +74,17 @@ class Headline:
     """A smaller line under it (the replay: which link was touched, which estimated)."""
 
 
-def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "") -> Headline:
+_WHY_PAIR = {
+    "rival": "rival pair: another pair of points explains the torques as well (pink arrows)",
+    "valley": "two contacts, but too few joints respond: one could be anywhere along the "
+    "cyan stretch",
+    "uncertain": "two contacts, but within the noise a long stretch (cyan) fits equally well",
+}
+"""The two-contact lines of the ambiguity codes (an estimate with two contacts)."""
+
+
+def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "",
+             contacts: int = 0) -> Headline:
     """The strip's word and line for a view's status, reason and the estimate's codes.
 
     Args:
@@ -82,6 +92,9 @@ def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "") 
         reason: the view's reason sentence (used for NO CONTACT and ERROR).
         codes: the estimate's reason codes (empty without an estimate).
         where: LOCATED's line (e.g. "on link5, 3 mm and 2° from the truth").
+        contacts: with the two-contact estimator, the contacts the estimate holds (1 or 2:
+            the line says "two contacts" or "one contact explains the torques"); 0: the
+            single-contact estimator.
     """
     if status in ("NO CONTACT", "ERROR"):
         return Headline(status, reason)
@@ -90,7 +103,14 @@ def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "") 
         return Headline("MODEL DOES NOT FIT", _WHY[code])
     if status.startswith("AMBIGUOUS"):
         code = next((c for c in codes if c in _WHY), "")
+        if contacts == 2 and code in _WHY_PAIR:
+            return Headline("AMBIGUOUS", _WHY_PAIR[code])
         return Headline("AMBIGUOUS", _WHY.get(code, reason))
+    if contacts == 2:
+        return Headline("LOCATED", "two contacts" + (f" {where}" if where else ""))
+    if contacts == 1:
+        return Headline("LOCATED", "one contact explains the torques"
+                        + (f": {where}" if where else ""))
     return Headline("LOCATED", where)
 
 
@@ -323,3 +343,111 @@ def landscape_svg(
         parts += _legend(land, marks)
     parts.append("</svg>")
     return "".join(parts)
+
+
+# ---------------------------------------------------------------------------- the pair map
+PAIR_X, PAIR_Y, PAIR_S = 78, 40, 320  # [svg px] the pair map's left, top and side
+PAIR_BAND = 18  # [svg px] the link bands along both axes
+PAIR_H = PAIR_Y + PAIR_S + PAIR_BAND + 62
+CANDIDATE_HEX = "#fa9fd2"  # rival pairs: the 3D view's faint pink
+
+
+def _pair_xy(s1: float, s2: float) -> tuple[float, float]:
+    """[svg px] Where (s1, s2) lies on the pair map (s1 right, s2 up)."""
+    return PAIR_X + PAIR_S * float(s1), PAIR_Y + PAIR_S * (1.0 - float(s2))
+
+
+def _pair_bands(links: list[tuple[str, float, float]]) -> list[str]:
+    """Link bands under the map (s1) and left of it (s2, names turned), with s ticks."""
+    names = [name for name, _, _ in links]
+    prefix = os.path.commonprefix(names) if len(names) > 1 else ""
+    prefix = prefix[: prefix.rfind("_") + 1] if "_" in prefix else ""
+    out, yb, xb = [], PAIR_Y + PAIR_S + 2, PAIR_X - 2 - PAIR_BAND
+    for i, (name, lo, hi) in enumerate(links):
+        shade = "#e4e4e4" if i % 2 else "#cfcfcf"
+        x0, x1 = PAIR_X + PAIR_S * lo, PAIR_X + PAIR_S * hi
+        y0, y1 = _pair_xy(0, hi)[1], _pair_xy(0, lo)[1]
+        tip = f"<title>{html.escape(name)}</title>"
+        out.append(f'<rect x="{x0:.1f}" y="{yb}" width="{x1 - x0:.1f}" height="{PAIR_BAND}" '
+                   f'fill="{shade}">{tip}</rect>')
+        out.append(f'<rect x="{xb}" y="{y0:.1f}" width="{PAIR_BAND}" height="{y1 - y0:.1f}" '
+                   f'fill="{shade}">{tip}</rect>')
+        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * len(n)]
+        if fits:
+            out.append(_text((x0 + x1) / 2, yb + PAIR_BAND - 5, fits[0], size=11))
+            cx, cy = xb + PAIR_BAND - 5, (y0 + y1) / 2
+            out.append(f'<text x="{cx:.1f}" y="{cy:.1f}" font-size="11" text-anchor="middle" '
+                       f'fill="#222" transform="rotate(-90 {cx:.1f} {cy:.1f})">'
+                       f"{html.escape(fits[0])}</text>")
+    for v in (0.0, 0.5, 1.0):
+        x, y = _pair_xy(v, v)
+        out.append(_text(x, yb + PAIR_BAND + 13, f"{v:g}", size=11))
+        out.append(_text(xb - 4, y + 4, f"{v:g}", size=11, anchor="end"))
+    return out
+
+
+def _pair_mark(s1: float, s2: float, kind: str) -> str:
+    """A marker at the pair (s1, s2), drawn in the half s1 < s2."""
+    a, b = sorted((float(s1), float(s2)))
+    x, y = _pair_xy(a, b)
+    if kind == "true":  # white ring, black rim (the heat map's minima are dark)
+        return (f'<circle cx="{x:.1f}" cy="{y:.1f}" r="7" fill="none" stroke="#141414" '
+                f'stroke-width="4"/><circle cx="{x:.1f}" cy="{y:.1f}" r="7" fill="none" '
+                'stroke="#ffffff" stroke-width="2"/>')
+    colour, r, w = ((ESTIMATE_HEX, 7, 3) if kind == "estimate" else (CANDIDATE_HEX, 5, 2))
+    return (f'<path d="M{x - r:.1f},{y - r:.1f}L{x + r:.1f},{y + r:.1f}M{x - r:.1f},'
+            f'{y + r:.1f}L{x + r:.1f},{y - r:.1f}" stroke="{colour}" stroke-width="{w}"/>')
+
+
+def pair_svg(
+    image: np.ndarray,
+    links: list[tuple[str, float, float]],
+    *,
+    true_pairs: tuple[tuple[float, float], ...] = (),
+    estimate: tuple[float, float] | None = None,
+    rivals: tuple[tuple[float, float], ...] = (),
+) -> str:
+    """The (s1, s2) landscape of two contacts as one inline SVG (HTML).
+
+    Args:
+        image: (n, n, 3) uint8 pair map (:func:`app.live.pairmap.pair_image`: s1 left to
+            right, s2 bottom to top), on the heat map's colour scale.
+        links: (name, s_lo, s_hi) per link along the backbone (both axes).
+        true_pairs: the true pair (s1, s2) (empty: none drawn).
+        estimate: the estimated pair (s1, s2).
+        rivals: the rival pairs (s1, s2).
+    """
+    parts = [f'<svg id="tc-pair-landscape" viewBox="0 0 {W} {PAIR_H}" width="100%" '
+             'font-family="sans-serif" role="img" aria-label="two-contact landscape over '
+             '(s1, s2)">',
+             _text(L, 14, "Two contacts: cost(s₁, s₂), the best forces at both points",
+                   size=12, anchor="start", weight="600"),
+             _text(L, 30, "symmetric: marked where s₁ < s₂; the diagonal band is one contact",
+                   size=11, anchor="start", fill="#555"),
+             f'<image x="{PAIR_X}" y="{PAIR_Y}" width="{PAIR_S}" height="{PAIR_S}" '
+             'preserveAspectRatio="none" style="image-rendering:pixelated" '
+             f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>']
+    parts += _pair_bands(links)
+    for lo in (b for _, b, _ in links[1:]):  # link boundaries across the map
+        x, y = _pair_xy(lo, lo)
+        parts.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{PAIR_Y}" y2="{PAIR_Y + PAIR_S}" '
+                     'stroke="#ebebeb" stroke-opacity="0.5"/>')
+        parts.append(f'<line x1="{PAIR_X}" x2="{PAIR_X + PAIR_S}" y1="{y:.1f}" y2="{y:.1f}" '
+                     'stroke="#ebebeb" stroke-opacity="0.5"/>')
+    parts += [_pair_mark(a, b, "rival") for a, b in rivals]
+    parts += [_pair_mark(a, b, "true") for a, b in true_pairs]
+    if estimate is not None:
+        parts.append(_pair_mark(*estimate, "estimate"))
+    y = PAIR_Y + PAIR_S + PAIR_BAND + 30
+    parts.append(_text(PAIR_X + PAIR_S / 2, y, "s₁ (base 0 → tip 1); s₂ up", size=11))
+    x = L
+    for colour, label in (("#ffffff", "true pair"), (ESTIMATE_HEX, "estimate"),
+                          (CANDIDATE_HEX, "rival pairs")):
+        stroke = ' stroke="#141414"' if colour == "#ffffff" else ""
+        parts.append(f'<rect x="{x}" y="{y + 12}" width="14" height="10" fill="{colour}"'
+                     f"{stroke}/>")
+        parts.append(_text(x + 18, y + 21, label, size=11, anchor="start"))
+        x += 40 + 6.2 * len(label)
+    parts.append("</svg>")
+    return "".join(parts)
+

@@ -17,7 +17,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from app.live import display
+from app.live import controls as C
+from app.live import display, pairmap
 from app.live.controls import (
     BUDGET,
     DRAG_KEY,
@@ -104,6 +105,8 @@ class Inputs:
         """A drag of the contact handle is in progress (the handle is left alone)."""
         self.turning = False
         """True while the person holds the force arrow's tail handle."""
+        self.dragging2 = False
+        """A drag of the second contact's handle is in progress."""
 
     def put(self, key, value) -> None:
         with self._lock:
@@ -216,14 +219,20 @@ def _headline(view: View, texts: dict[str, str]) -> display.Headline:
     est = view.estimate
     codes = est.codes if est is not None else ()
     where = f"on {est.body}" if est is not None else ""  # the body: the figure's link names
-    if view.errors is not None:
+    count = 0 if view.max_contacts == 1 or est is None else len(est.contacts)
+    if count == 2:
+        where = "on " + " and ".join(c.body for c in est.contacts)
+        locs = [f"{e[0]:.0f}" for e in view.contact_errors if e is not None]
+        if len(locs) == 2:
+            where += f": {locs[0]} and {locs[1]} mm from the nearest truth"
+    elif view.errors is not None:
         where += (
             f": {texts['Location error (mm)']} mm and {texts['Direction error (deg)']}° "
             "from the truth"
         )
     rp = view.replay
     if rp is None:
-        return display.headline(view.status, view.reason, codes, where)
+        return display.headline(view.status, view.reason, codes, where, count)
     detail = f"touch {rp.index + 1}/{rp.count}: {rp.true_body} touched"
     if est is not None and rp.estimated_link == rp.true_link:
         where, detail = f"on {est.body}, the touched link (right)", ""
@@ -237,6 +246,27 @@ def _headline(view: View, texts: dict[str, str]) -> display.Headline:
     if h.word == "LOCATED" and not detail:
         return h
     return display.Headline(h.word, h.why, detail)
+
+
+def _two_line(why: str) -> str:
+    """The second contact folder's first line: what it does, or why it is off."""
+    if why:
+        return f"**Unavailable here:** {why}"
+    return ("A second push with its own gizmo; both true forces are black, the estimates "
+            "orange (labelled estimate 1 / 2), rival pairs pink.")
+
+
+def _pair_figure(view: View, links) -> str:
+    """The (s1, s2) landscape of a view with two estimated contacts (its SVG)."""
+    est = view.estimate
+    a, b = est.contacts[0], est.contacts[1]
+    truths = view.truths
+    return display.pair_svg(
+        pairmap.pair_image(view.pair_map), links,
+        true_pairs=((truths[0].s, truths[1].s),) if len(truths) == 2 else (),
+        estimate=(a.s, b.s),
+        rivals=tuple((x.s, y.s) for x, y in est.rival_pairs),
+    )
 
 
 def _log_intro(info) -> str:
@@ -510,6 +540,29 @@ class Panel:
             )
             self._click(add(gui, RANDOM), RANDOM)
             self._click(add(gui, RESET, color="gray"), RESET)
+        self._second_folder(gui, session)
+
+    def _second_folder(self, gui, session: Session) -> None:
+        """The second contact: its switch, link, place, direction and |F| (its gizmo is in
+        the scene); a line saying why it is off where the estimator refuses two."""
+        robot, c = session.robot, session.second
+        why = session.two_refusal()
+        with gui.add_folder("Second contact"):
+            self.two_why = gui.add_markdown(_two_line(why))
+            self.second_on = self._on(
+                add(gui, C.SECOND_ON, session.second_on, disabled=bool(why),
+                    hint="A second push (its own gizmo): both are simulated, the estimator "
+                    "runs with max_contacts=2"), C.SECOND_ON)
+            link = Control(C.SEGMENT2_KEY, "Link₂", DROPDOWN, options=self._segment_options)
+            self.segment2 = self._on(add(gui, link, self._segment_options[c.segment]), link,
+                                     lambda v: self._segment_options.index(v))
+            self.t_fraction2 = self._on(
+                add(gui, C.T_FRACTION2, round(c.t / robot.segments[c.segment].length, 2)),
+                C.T_FRACTION2)
+            self.phi2 = self._on(add(gui, C.PHI2, round(math.degrees(c.phi))), C.PHI2,
+                                 math.radians)
+            self.magnitude2 = self._on(add(gui, C.MAGNITUDE2, c.magnitude), C.MAGNITUDE2)
+        self._two_why = why
 
     def _estimator_folder(self, gui, session: Session, moving_available: bool) -> None:
         """The panel's estimator part."""
@@ -557,6 +610,12 @@ class Panel:
             self.landscape_on = self._on(
                 add(gui, LANDSCAPE, st.landscape, hint="Compute the heat map and profile"),
                 LANDSCAPE,
+            )
+            self.two_contacts = self._on(
+                add(gui, C.TWO_CONTACTS, st.two_contacts, disabled=bool(session.two_refusal()),
+                    hint="max_contacts=2 with one simulated contact too: one should stay one "
+                    "(on anyway while the second contact is)"),
+                C.TWO_CONTACTS,
             )
 
     def _errors_folder(self, gui, session: Session, moving_available: bool) -> None:
@@ -786,6 +845,15 @@ class Panel:
             (self.noise_on, st.noise_on),
             (self.snr, st.snr_db),
             (self.landscape_on, st.landscape),
+            (self.two_contacts, st.two_contacts),
+            (self.second_on, session.second_on),
+        ]
+        c2 = session.second
+        pairs += [
+            (self.magnitude2, round(c2.magnitude * 2) / 2),
+            (self.phi2, float(round(math.degrees(c2.phi)))),
+            (self.segment2, self._segment_options[c2.segment]),
+            (self.t_fraction2, round(c2.t / session.robot.segments[c2.segment].length, 2)),
         ]
         return pairs
 
@@ -809,10 +877,21 @@ class Panel:
     def disable_ignored(self, ignored: frozenset) -> None:
         """Disable the controls the current mode ignores (:attr:`app.live.modes.Mode.ignored`),
         enable the other ones any mode may ignore."""
+        refused = {C.SECOND_ON.key, C.TWO_CONTACTS.key} if self._two_why else set()
         for uuid, handle in self._handles.items():
             key = self._keys[uuid]
             if ignores(IGNORABLE, key):
-                self.set_disabled(handle, ignores(ignored, key))
+                self.set_disabled(handle, ignores(ignored, key) or key in refused)
+
+    def _show_two_why(self, view: View) -> None:
+        """The second contact's why-not line and switches, when the refusal changes (the
+        cone model switched on or off)."""
+        why = view.two_note if view.mode == "static" else self._two_why
+        if why == self._two_why:
+            return
+        self._two_why = why
+        self.two_why.content = _two_line(why)
+        self.disable_ignored(self.session.ignored)
 
     def show(self, view: View, *, update_ms: float | None = None) -> None:
         """Readouts, heat map and plots of a view."""
@@ -821,12 +900,16 @@ class Panel:
         for label, who in (("True link", truth), ("Est. link", view.estimate)):
             if who is not None:
                 texts[label] = _link_name(self.session.robot, who.segment)
+        est = view.estimate
+        if est is not None and len(est.contacts) > 1:
+            texts["Est. link 2"] = _link_name(self.session.robot, est.contacts[1].segment)
         for label, text in texts.items():
             self.readouts[label].value = text
         if update_ms is not None:
             self.update_time.value = f"{update_ms:.1f}"
         self._show_strip(view, texts)
         self._show_figure(view)
+        self._show_two_why(view)
         note = ""
         if view.replay is not None:
             note = f"{view.replay.note}  \nSource: `{view.replay.source_file}`"
@@ -880,5 +963,5 @@ class Panel:
             true_s=tr.s if tr is not None and rp is None else None,
             est_s=est.s if est is not None else None,
             true_span=rp.true_span if rp is not None else None,
-        )
+        ) + (_pair_figure(view, self._links) if view.pair_map is not None else "")
         self._figure_key = view.update_id

@@ -151,6 +151,12 @@ def _distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(p - a - t * d))
 
 
+def _visible(node, on: bool) -> None:
+    """Show or hide a scene node, sending a message only when that changes."""
+    if node.visible != on:
+        node.visible = on
+
+
 def _arrows(points_end: np.ndarray, forces: np.ndarray, implausible: bool = False) -> np.ndarray:
     """(N, 2, 3) arrows that end at the given points, pointing along the forces; a tail
     that would reach below the ground is shortened to stay above it. ``implausible``: the
@@ -200,6 +206,7 @@ class ArmScene:
         self._add_handles(scene, prefix)
         self._add_forces(scene, prefix)
         self._add_markers(scene, prefix)
+        self._add_second(scene, prefix)
         self.highlight: str | None = None
         """The body shown as touched (Franka replay); None: no highlight."""
         self._candidates = None
@@ -381,6 +388,35 @@ class ArmScene:
             anchor="top-right",
         )
 
+    def _add_second(self, scene, prefix: str) -> None:
+        """The second contact's handle, true force and point, the second estimate's arrow
+        and point, and the "estimate 1 / 2" labels (hidden until two contacts show)."""
+        self.handle2 = scene.add_transform_controls(
+            f"{prefix}/second_contact_handle", scale=HANDLE_SCALE, disable_rotations=True,
+            depth_test=False, line_width=3.0, visible=False,
+        )
+        self.true_arrow2 = scene.add_arrows(
+            f"{prefix}/true_force_2", np.zeros((1, 2, 3)), TRUE_RGB, **TRUE_ARROW, visible=False
+        )
+        self.true_point2 = scene.add_icosphere(
+            f"{prefix}/true_contact_point_2", radius=TRUE_POINT_RADIUS, color=TRUE_RGB,
+            cast_shadow=False, receive_shadow=False, visible=False,
+        )
+        self.est_arrow2 = scene.add_arrows(
+            f"{prefix}/estimated_force_2", np.zeros((1, 2, 3)), ESTIMATE_RGB, **EST_ARROW,
+            visible=False,
+        )
+        self.est_point2 = scene.add_icosphere(
+            f"{prefix}/estimated_backbone_point_2", radius=EST_POINT_RADIUS, color=ESTIMATE_RGB,
+            visible=False, cast_shadow=False, receive_shadow=False,
+        )
+        self.est_labels = [
+            scene.add_label(f"{prefix}/estimate_label_{i + 1}", f"estimate {i + 1}",
+                            visible=False, font_screen_scale=REPLAY_LABEL_SCALE,
+                            anchor="top-left")
+            for i in range(2)
+        ]
+
     # ------------------------------------------------------------------ pieces
     def _link_opacity(self, g: int, locatable: bool) -> float:
         base = float(self._rgba.get(g, np.ones(4))[3])
@@ -456,8 +492,13 @@ class ArmScene:
         for label in [*self._labels.values(), self._base_label]:
             if label is not None:
                 label.font_screen_scale = k * LABEL_SCALE
-        for label in (self.touched_label, self.estimate_label):
+        for label in (self.touched_label, self.estimate_label, *self.est_labels):
             label.font_screen_scale = k * REPLAY_LABEL_SCALE
+        for handle, radii in ((self.true_arrow2, TRUE_ARROW), (self.est_arrow2, EST_ARROW)):
+            for name, v in _scaled(radii, k).items():
+                setattr(handle, name, v)
+        self.est_point2.radius = k * EST_POINT_RADIUS
+        self.true_point2.radius = k * TRUE_POINT_RADIUS
         self.backbone.thickness = 0.004 * k
         self.valleys.thickness = 0.014 * k
 
@@ -559,10 +600,42 @@ class ArmScene:
             sleeve.visible = True
 
     # ------------------------------------------------------------------ the update
-    def show(self, view: View, *, dragging: bool = False, turning: bool = False) -> None:
+    def _show_second(self, view: View, dragging2: bool) -> None:
+        """The second true contact (and its handle) and the second estimated contact; the
+        "estimate 1 / 2" labels while two contacts are estimated. Nodes that stay hidden
+        are not touched (the single-contact drag sends nothing more)."""
+        trs = view.truths
+        tr = trs[1] if len(trs) > 1 else None
+        on = tr is not None and tr.magnitude > 0
+        if on:
+            self.true_arrow2.points = _arrows(tr.surface_point[None],
+                                              tr.force[None]).astype(np.float32)
+            self.true_point2.position = tr.surface_point
+            if not dragging2:
+                self.handle2.position = tr.surface_point
+        _visible(self.true_arrow2, on)
+        _visible(self.true_point2, tr is not None)
+        _visible(self.handle2, view.mode == "static" and view.second is not None)
+        est = view.estimate
+        two = est is not None and len(est.contacts) > 1
+        if two:
+            c = est.contacts[1]
+            implausible = c.amplitude > 0 and "implausible_force" in est.codes
+            self.est_arrow2.points = _arrows(c.surface_point[None], c.force[None],
+                                             implausible).astype(np.float32)
+            self.est_point2.position = c.point
+            for label, cc in zip(self.est_labels, est.contacts, strict=False):
+                label.position = cc.surface_point
+        _visible(self.est_arrow2, two)
+        _visible(self.est_point2, two)
+        for label in self.est_labels:
+            _visible(label, two)
+
+    def show(self, view: View, *, dragging: bool = False, turning: bool = False,
+             dragging2: bool = False) -> None:
         """Update every node from a view. ``dragging``: leave the handle where the person holds
         it (it snaps onto the surface when the drag ends); ``turning``: likewise for the
-        arrow's tail handle."""
+        arrow's tail handle; ``dragging2``: for the second contact's handle."""
         if self._shown_q is None or not np.array_equal(self._shown_q, view.q):
             for g, mesh in self._meshes.items():
                 mesh.position = view.geom_pos[g]
@@ -611,3 +684,4 @@ class ArmScene:
             self.valleys.visible = False
         self._show_sleeves(view)
         self._show_post(view.obstacle)
+        self._show_second(view, dragging2)

@@ -36,17 +36,21 @@ import viser
 
 from app.live.controls import (
     BUDGET,
+    DRAG2_KEY,
     FRAME,
     LANDSCAPE,
     LOOP,
     MAGNITUDE,
+    MAGNITUDE2,
     METHOD,
     NOISE_ON,
     PHI,
+    PHI2,
     PROJECTOR,
     SNR,
     SPEED,
     T_FRACTION,
+    T_FRACTION2,
     TILT,
     TRACKING,
 )
@@ -254,6 +258,18 @@ class ContactApp:
                 inputs.dragging = False
                 inputs.put("drag_end", True)
 
+        handle2 = scene.handle2
+        self.gate.add_gizmo(handle2, owner.scene._owner_id)
+
+        @handle2.on_update
+        async def _(event) -> None:
+            if event.phase == "start":
+                inputs.dragging2 = True
+            inputs.put(DRAG2_KEY, np.array(handle2.position, dtype=float))
+            if event.phase == "end":
+                inputs.dragging2 = False
+                inputs.put("drag_end", True)
+
         tip = scene.tip_handle
 
         @tip.on_update
@@ -333,7 +349,8 @@ class ContactApp:
                 b.scene.set_projector(bool(projector))
             if first or s.observability is not None:
                 b.scene.show_observability(s.observability.status if s.observability else None)
-            b.scene.show(view, dragging=b.inputs.dragging, turning=b.inputs.turning)
+            b.scene.show(view, dragging=b.inputs.dragging, turning=b.inputs.turning,
+                         dragging2=b.inputs.dragging2)
             t3 = time.perf_counter()
             # Controls follow the state unless this batch came from those controls alone. A
             # sync can also have run between another control's message and its apply (viser
@@ -540,7 +557,7 @@ _TRACKING_EVENTS = ("onset", "release", "global", "local")
 _SELF_SYNCED = {
     c.key
     for c in (PHI, MAGNITUDE, TILT, T_FRACTION, METHOD, BUDGET, TRACKING, NOISE_ON, SNR,
-              LANDSCAPE, SPEED, LOOP)
+              LANDSCAPE, SPEED, LOOP, MAGNITUDE2, PHI2, T_FRACTION2)
 }
 
 

@@ -103,6 +103,13 @@ READOUT_LABELS = (
     "Location error (mm)",
     "Direction error (deg)",
     "Amplitude error (%)",
+    "Contacts",
+    "True link 2",
+    "Est. link 2",
+    "Est. s 2",
+    "Est. |F| 2 (N)",
+    "Location error 2 (mm)",
+    "Direction error 2 (deg)",
     "Cost",
     "Residual angle (deg)",
     "Evaluations",
@@ -127,7 +134,11 @@ READOUT_HINTS = {
     "arccos(1 - cost)",
     "Evaluations": "Objective evaluations the search spent",
     "Noise σ (N m)": "Standard deviation of the noise on each joint torque",
-    "Event": "Tracking: onset (global search), local (tracking step), global (fallback), release",
+    "Event": "Tracking: onset (global search), local (tracking step), global (fallback), "
+    "release; two contacts: second_onset, second_release",
+    "Contacts": "How many contacts the estimate explains the torques with, and how the "
+    "one-vs-two test chose (two-contact estimator only)",
+    "Location error 2 (mm)": "The second estimated contact against the nearest true one",
 }
 """Hover hints of the readouts."""
 
@@ -172,6 +183,7 @@ def readouts(view: View) -> dict[str, str]:
         out["Location error (mm)"] = f"{loc:.1f}"
         out["Direction error (deg)"] = f"{ang:.1f}"
         out["Amplitude error (%)"] = f"{amp:+.1f}"
+    _second_readouts(view, out)
     if not view.noise_on:
         out["Noise σ (N m)"] = "off"
     else:
@@ -191,6 +203,28 @@ def readouts(view: View) -> dict[str, str]:
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
     return out
+
+
+def _second_readouts(view: View, out: dict[str, str]) -> None:
+    """The two-contact readouts: how many contacts, the second truth and estimate."""
+    e = view.estimate
+    if view.max_contacts == 1:
+        out["Contacts"] = "1 (single-contact estimator)"
+    elif e is not None:
+        n = len(e.contacts)
+        out["Contacts"] = f"{n} of at most 2" + (f": {e.selection}" if e.selection else "")
+    if len(view.truths) > 1:
+        tr = view.truths[1]
+        out["True link 2"] = f"{tr.body} (segment {tr.segment}), |F| {tr.magnitude:.2f} N"
+    if e is not None and len(e.contacts) > 1:
+        c = e.contacts[1]
+        out["Est. link 2"] = f"{c.body} (segment {c.segment})"
+        out["Est. s 2"] = f"{c.s:.4f}"
+        out["Est. |F| 2 (N)"] = f"{c.amplitude:.2f}"
+        err = view.contact_errors[1] if len(view.contact_errors) > 1 else None
+        if err is not None:
+            out["Location error 2 (mm)"] = f"{err[0]:.1f}"
+            out["Direction error 2 (deg)"] = f"{err[1]:.1f}"
 
 
 LOG_READOUT_LABELS = ("Log time (s)", "Log sample", "Detection")
