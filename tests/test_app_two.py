@@ -274,3 +274,37 @@ def test_panel_disables_the_two_contact_controls_on_planar4():
     finally:
         app.close()
 
+
+
+# ---------------------------------------------------------------------------- recordings
+def test_a_recording_holds_both_contacts_and_the_pair_landscape(tmp_path):
+    """Two steps: two contacts (both truths, both estimates, the pair image), then one
+    (the second's entities cleared). Read back from the file alone."""
+    from test_recording import read
+
+    from app.recording import RunRecorder
+
+    s = Session("lwr7", snr_db=None)
+    _set_pair(s, (4, 0.6), (6, 1.5))
+    v = s.step({"second_on": True}).view
+    path = tmp_path / "two.rrd"
+    with RunRecorder(path, s.robot) as rec:
+        rec.log_step(1, q=v.q, tau_measured=v.tau_measured, estimate=v.estimate,
+                     truth=v.truths[0], second_truth=v.truths[1], pair_landscape=True)
+        w = s.step({"second_on": False}).view
+        rec.log_step(2, q=w.q, tau_measured=w.tau_measured, estimate=w.estimate,
+                     truth=w.truth, pair_landscape=True)
+    rows = read(path)
+    arrows = [r for r in rows["/world/estimate/contacts"] if r.get("step") == 1]
+    labels = arrows[0]["Arrows3D:labels"]
+    assert [x.split(":")[0] for x in labels] == ["estimate 1", "estimate 2"]
+    image = [r for r in rows["/pair_landscape/cost"] if r.get("step") == 1]
+    assert image, "no pair image at step 1"
+    s2 = [r for r in rows["/plots/s/estimate_2"] if r.get("step") == 1]
+    assert s2[0]["Scalars:scalars"] == [pytest.approx(v.estimate.contacts[1].s)]
+    loc2 = [r for r in rows["/plots/error/location_2_mm"] if r.get("step") == 1]
+    assert loc2[0]["Scalars:scalars"][0] <= 1.0  # noise-free: within 1 mm of a truth
+    assert [r for r in rows["/world/truth/second"] if r.get("step") == 1]
+    # Step 2: one contact: the second truth and the pair entities cleared.
+    for entity in ("/world/truth/second", "/world/estimate/contacts", "/pair_landscape"):
+        assert any(r.get("step") == 2 for r in rows[entity]), entity

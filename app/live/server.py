@@ -455,6 +455,8 @@ class ContactApp:
                 truth=view.truth,
                 landscape=view.landscape if view.landscape is not None else False,
                 event=view.event if view.event in _TRACKING_EVENTS else None,
+                second_truth=view.truths[1] if len(view.truths) > 1 else None,
+                pair_landscape=view.pair_map is not None,
             )
         except Exception:  # a recorder failure must not stop the app
             self.errors.append(traceback.format_exc())
@@ -553,7 +555,7 @@ class ContactApp:
         return next(iter(self.bindings.values()))
 
 
-_TRACKING_EVENTS = ("onset", "release", "global", "local")
+_TRACKING_EVENTS = ("onset", "release", "global", "local", "second_onset", "second_release")
 _SELF_SYNCED = {
     c.key
     for c in (PHI, MAGNITUDE, TILT, T_FRACTION, METHOD, BUDGET, TRACKING, NOISE_ON, SNR,

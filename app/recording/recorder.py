@@ -75,7 +75,7 @@ from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
 from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
 from estimator.errors import check_vector
-from estimator.options import FORCE_MODELS
+from estimator.options import FORCE_MODELS, EstimatorOptions
 
 __all__ = ["FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder"]
 
@@ -113,6 +113,9 @@ _ESTIMATE_ENTITIES = (
 )
 # ContactEstimate.ambiguity kinds, least to most grave ("" = none).
 _GRAVITY = {"": -1, "uncertain": 0, "ambiguous": 0, "rival": 1, "valley": 2}
+_SECOND_TRUTH_ENTITIES = ("world/truth/second", "plots/s/true_2")
+_CONTACTS_ENTITIES = ("world/estimate/contacts", "plots/s/estimate_2",
+                      "plots/error/location_2_mm", "pair_landscape")
 _TRUTH_ENTITIES = (
     "world/truth", "landscape/truth", "profile/truth",
     "plots/s/true", "plots/phi/true", "plots/force/true", "plots/error",
@@ -267,9 +270,13 @@ class RunRecorder:
                 origin="landscape", name="cost(s, phi)",
                 visual_bounds=rrb.VisualBounds2D(x_range=[0, n_s], y_range=[0, n_phi]),
             ),
-            rrb.Spatial2DView(
-                origin="profile", name="profile: best cost over phi",
-                visual_bounds=rrb.VisualBounds2D(x_range=[0, n_s], y_range=[-0.05 * h, 1.05 * h]),
+            rrb.Tabs(
+                rrb.Spatial2DView(
+                    origin="profile", name="profile: best cost over phi",
+                    visual_bounds=rrb.VisualBounds2D(x_range=[0, n_s],
+                                                     y_range=[-0.05 * h, 1.05 * h]),
+                ),
+                rrb.Spatial2DView(origin="pair_landscape", name="two contacts: cost(s1, s2)"),
             ),
         )
         right = rrb.Vertical(
@@ -416,6 +423,8 @@ class RunRecorder:
         truth: Truth | None = None,
         landscape: Landscape | bool | None = None,
         event: str | None = None,
+        second_truth: Truth | None = None,
+        pair_landscape: bool = False,
     ) -> None:
         """Log one step.
 
@@ -431,6 +440,9 @@ class RunRecorder:
                 one from (q, tau_measured) when there is an estimate; False logs none.
             event: the estimator's ``last_event`` ("onset", "release", "global" are logged
                 as text; "local" and "" are not; anything else is logged verbatim).
+            second_truth: a second true contact (two pushes), if any; None clears it.
+            pair_landscape: log the (s1, s2) pair profile as an image
+                (``pair_landscape``) when the estimate holds two contacts.
         """
         if self._closed:
             raise RecordingError(f"log_step: the recorder of {self.path} is closed")
@@ -440,10 +452,11 @@ class RunRecorder:
             raise RecordingError(
                 f"estimate: expected a ContactEstimate or None, got {type(estimate).__name__}"
             )
-        if truth is not None and not isinstance(truth, Truth):
-            raise RecordingError(
-                f"truth: expected an app.truth.Truth or None, got {type(truth).__name__}"
-            )
+        for name, tr in (("truth", truth), ("second_truth", second_truth)):
+            if tr is not None and not isinstance(tr, Truth):
+                raise RecordingError(
+                    f"{name}: expected an app.truth.Truth or None, got {type(tr).__name__}"
+                )
         rec = self.rec
         rec.set_time("step", sequence=int(step))
         if sim_time is not None:
@@ -466,6 +479,7 @@ class RunRecorder:
             self._log_truth(truth)
             if estimate is not None:
                 self._log_errors(estimate, truth)
+        self._log_contacts(q, tau, estimate, (truth, second_truth), pair_landscape)
         self._log_events(event, estimate)
         self.steps_logged += 1
         if time.monotonic() - self._last_flush >= self.flush_interval:
@@ -652,6 +666,63 @@ class RunRecorder:
             rec.log("plots/error/direction_deg", rr.Scalars(errors[1]))
         if errors is not None:
             rec.log("plots/error/amplitude_pct", rr.Scalars(errors[2]))
+
+    def _log_contacts(self, q, tau, e: ContactEstimate | None, truths, pair_landscape) -> None:
+        """Two contacts: the second truth, both estimated contacts ("estimate 1 / 2"), the
+        second's s and its location error against the nearest truth, the pair landscape;
+        each cleared when absent."""
+        rec, k = self.rec, self.force_scale
+        second = truths[1]
+        if second is None:
+            for path in _SECOND_TRUTH_ENTITIES:
+                rec.log(path, rr.Clear(recursive=True))
+        else:
+            p = second.surface_point
+            rec.log("world/truth/second", rr.Arrows3D(
+                origins=[p - k * second.force], vectors=[k * second.force], colors=_TRUE_COLOR,
+                radii=0.006, labels=[f"true 2: {second.magnitude:.1f} N"], show_labels=False))
+            rec.log("plots/s/true_2", rr.Scalars(second.s))
+        two = e is not None and len(e.contacts) > 1
+        if not two:
+            for path in _CONTACTS_ENTITIES:
+                rec.log(path, rr.Clear(recursive=True))
+            return
+        P = np.array([c.surface_point for c in e.contacts])
+        F = np.array([c.force for c in e.contacts])
+        names = [f"estimate {i + 1}: {c.amplitude:.1f} N" for i, c in enumerate(e.contacts)]
+        rec.log("world/estimate/contacts", rr.Arrows3D(
+            origins=P - k * F, vectors=k * F, colors=_EST_COLOR, radii=0.006, labels=names))
+        rec.log("plots/s/estimate_2", rr.Scalars(e.contacts[1].s))
+        known = [t for t in truths if t is not None]
+        if known:
+            c = e.contacts[1]
+            d = min(location_error_mm(c.surface_point, t.surface_point) for t in known)
+            rec.log("plots/error/location_2_mm", rr.Scalars(d))
+        if pair_landscape:
+            self._log_pair(q, tau, e, known)
+
+    def _log_pair(self, q, tau, e: ContactEstimate, truths) -> None:
+        """The pair profile image (s1 right, s2 up, the app's colours) with the true and
+        estimated pairs marked (where s1 < s2) and the rival pairs."""
+        from app.live import pairmap  # numpy only: the app's pair map helper
+
+        pm = pairmap.pair_map(self.robot, q, tau, EstimatorOptions().ambiguity_distance)
+        n = len(pm.s)
+        self.rec.log("pair_landscape/cost", rr.Image(pairmap.pair_image(pm)))
+
+        def xy(pairs):
+            return [[n * min(a, b), n * (1.0 - max(a, b))] for a, b in pairs]
+
+        marks = (("truth", [(truths[0].s, truths[1].s)] if len(truths) > 1 else [], _TRUE_COLOR),
+                 ("estimate", [(e.contacts[0].s, e.contacts[1].s)], _EST_COLOR),
+                 ("rivals", [(a.s, b.s) for a, b in e.rival_pairs], _RIVAL_COLOR[:3]))
+        for name, pairs, colour in marks:
+            path = f"pair_landscape/{name}"
+            if pairs:
+                self.rec.log(path, rr.Points2D(xy(pairs), colors=colour, radii=_MARKER,
+                                               draw_order=50.0))
+            else:
+                self.rec.log(path, rr.Clear(recursive=False))
 
     def _log_events(self, event: str | None, e: ContactEstimate | None) -> None:
         if event == "onset" and e is not None:
