@@ -308,3 +308,25 @@ def test_a_recording_holds_both_contacts_and_the_pair_landscape(tmp_path):
     # Step 2: one contact: the second truth and the pair entities cleared.
     for entity in ("/world/truth/second", "/world/estimate/contacts", "/pair_landscape"):
         assert any(r.get("step") == 2 for r in rows[entity]), entity
+
+
+def test_the_two_push_recording_says_when_the_second_arrives_and_leaves(tmp_path):
+    """``python -m app.recording two`` (40 steps, 60 dB): the estimator's second_onset and
+    second_release are in the text log, two contacts in the middle half only."""
+    from test_recording import read
+
+    from app.recording.cli import main
+
+    path = tmp_path / "two.rrd"
+    assert main(["two", "--out", str(path), "--steps", "40", "--quiet"]) == 0
+    rows = read(path)
+    events = [r["TextLog:text"][0] for r in rows["/events"]]
+    assert any(t.startswith("second contact onset: link5") and "link7" in t
+               for t in events), events
+    assert any(t.startswith("second contact released: one contact explains the torques, "
+                            "link5") for t in events), events
+    two = sorted(r["step"] for r in rows["/plots/s/estimate_2"]
+                 if r.get("Scalars:scalars") is not None)
+    assert two == list(range(10, 30))  # steps 40 // 4 to 40 - 40 // 4 (exclusive)
+    assert {r["step"] for r in rows["/pair_landscape/cost"]
+            if r.get("Image:buffer") is not None} == set(two)

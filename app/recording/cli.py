@@ -12,6 +12,11 @@ Scenarios (each step: ``ContactEstimator.update`` on the measured torques, then
   Torques from MuJoCo (:class:`app.sim.StaticSim`) plus noise.
 * ``planar``: the planar4 arm swaying slowly; a 15 N in-plane contact sweeps each link in
   turn, base to tip, pushing from alternate sides. Torques from MuJoCo plus noise.
+* ``two``: the lwr7 arm at a fixed pose, two pushes: a 20 N push on link5 holds throughout;
+  a second of 15 N arrives on link7 after a quarter of the run, slides along it while its
+  direction turns, and leaves for the last quarter. Torques: the two forces' mj_applyFT
+  torques summed, plus noise; the estimator runs with ``max_contacts=2`` and the
+  recording holds both contacts and the (s1, s2) pair landscape.
 
 Noise (``--snr-db``): white, with one sigma for the whole run, ``sigma = rms / 10^(dB/20)``
 where rms is taken over the run's noise-free contact torques (as ``add_noise`` does for a
@@ -42,11 +47,11 @@ from app.sim.observed import momentum_observer
 from app.truth import Truth, from_world, radial_contact
 from estimator import ContactEstimator, RobotModel
 
-SCENARIOS = ("slide", "sweep", "planar")
-DEFAULT_SNR_DB = {"slide": None, "sweep": 20.0, "planar": 20.0}
+SCENARIOS = ("slide", "sweep", "planar", "two")
+DEFAULT_SNR_DB = {"slide": None, "sweep": 20.0, "planar": 20.0, "two": 60.0}
 """[dB] Noise added when --snr-db is not given (None: none; the slide's observer adds its own
 lag error)."""
-DEFAULT_STEPS = {"slide": None, "sweep": 200, "planar": 200}
+DEFAULT_STEPS = {"slide": None, "sweep": 200, "planar": 200, "two": 120}
 """Recorded steps when --steps is not given (slide: the whole run, about 300 steps)."""
 OBSERVER_NOISE_STD = 0.02
 """[N m] Noise level the slide's estimator assumes without added noise: the observer's
@@ -55,6 +60,9 @@ SWEEP_Q = (0.4, 0.7, 0.3, -1.1, 0.5, 0.9, 0.2)
 """[rad] The lwr7 pose of the sweep: every link away from the joint axes."""
 PLANAR_Q = (0.5, -0.7, 0.9, -0.6)
 """[rad] The planar4 pose the planar scenario sways about."""
+TWO_Q = (0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1)
+"""[rad] The lwr7 pose of the two-push scenario (the app's home pose: a pair on link5 and
+link7 is located there)."""
 
 
 @dataclass(frozen=True)
@@ -66,6 +74,7 @@ class Sample:
     truth: Truth | None
     sim_time: float | None = None  # [s]
     tau_measured: np.ndarray | None = None  # [N m] (nv,) if the source gives one (observer)
+    second: Truth | None = None  # a second true contact (the two-push scenario)
 
 
 def _sigma(taus: list[np.ndarray], snr_db: float | None) -> float:
@@ -133,6 +142,28 @@ def planar_samples(steps: int) -> tuple[RobotModel, list[Sample]]:
     return robot, out[:steps]
 
 
+def two_samples(steps: int) -> tuple[RobotModel, list[Sample]]:
+    """lwr7 at TWO_Q: 20 N on link5 throughout; 15 N on link7 in the middle half, sliding
+    from 10 % to 90 % of the link while its direction turns half a turn."""
+    robot = RobotModel.from_mjcf(resolve_robot("lwr7"))
+    sim = StaticSim("lwr7")
+    q = np.array(TWO_Q)
+    ka, kb = 4, 6
+    La, Lb = robot.segments[ka].length, robot.segments[kb].length
+    first = radial_contact(sim, robot, q, ka, 0.5 * La, 0.6, 20.0)
+    on, off = steps // 4, steps - steps // 4
+    out = []
+    for i in range(steps):
+        second = None
+        if on <= i < off:
+            x = (i - on) / max(off - on - 1, 1)
+            second = radial_contact(sim, robot, q, kb, (0.1 + 0.8 * x) * Lb,
+                                    1.0 + np.pi * x, 15.0)
+        tau = first.tau + (second.tau if second is not None else 0.0)
+        out.append(Sample(q=q, tau_clean=tau, truth=first, second=second))
+    return robot, out
+
+
 class StopRequest:
     """A signal handler for SIGINT / SIGTERM: while :func:`record` writes (``recording``),
     it asks the run to end after the current step; otherwise it interrupts at once."""
@@ -176,12 +207,16 @@ def record(
         robot, samples, post = slide_samples(every, n, progress)
     elif scenario == "sweep":
         robot, samples = sweep_samples(n)
-    else:
+    elif scenario == "planar":
         robot, samples = planar_samples(n)
+    else:
+        robot, samples = two_samples(n)
     sigma = _sigma([smp.tau_clean for smp in samples], snr_db)
     rng = np.random.default_rng(seed)
     noise_std = math.hypot(sigma, OBSERVER_NOISE_STD) if scenario == "slide" else sigma
-    estimator = ContactEstimator(robot, noise_std=noise_std, keep_samples=True)
+    two = scenario == "two"
+    estimator = ContactEstimator(robot, noise_std=noise_std, keep_samples=True,
+                                 max_contacts=2 if two else 1)
     name = f"{scenario} ({robot.name}, {'no added noise' if sigma == 0 else f'{snr_db:g} dB'})"
     done = 0
     with RunRecorder(out, robot, recording_name=name, landscape_shape=landscape_shape) as rec:
@@ -200,7 +235,8 @@ def record(
                 tau, _ = add_noise(tau, sigma=sigma, rng=rng)
             est = estimator.update(smp.q, tau)
             rec.log_step(i, q=smp.q, tau_measured=tau, estimate=est, sim_time=smp.sim_time,
-                         truth=smp.truth, event=estimator.last_event)
+                         truth=smp.truth, event=estimator.last_event,
+                         second_truth=smp.second, pair_landscape=two)
             done = i + 1
             if stop:
                 break
@@ -234,7 +270,8 @@ def parser() -> argparse.ArgumentParser:
         "scenario", choices=SCENARIOS,
         help="slide: lwr7 pushing into a post and sliding along it (momentum observer); "
         "sweep: lwr7 at a fixed pose, a contact moved from base to flange; "
-        "planar: planar4 arm, a contact sweeping each link",
+        "planar: planar4 arm, a contact sweeping each link; two: lwr7, a push on link5 "
+        "held and a second sliding along link7 (two-contact estimator)",
     )
     p.add_argument("--out", type=Path, default=None,
                    help="the .rrd file to write (default: recordings/SCENARIO.rrd)")
@@ -243,12 +280,12 @@ def parser() -> argparse.ArgumentParser:
         "--snr-db", type=_snr, default=None,
         help="noise: signal-to-noise ratio in dB over the run's contact torques "
         "(sigma = rms / 10^(dB/20)); 'inf' for none (default: 20 for sweep and planar, "
-        "none for slide)",
+        "60 for two, none for slide)",
     )
     p.add_argument(
         "--steps", type=_positive, default=None,
-        help="number of recorded steps (default: sweep and planar 200; slide the whole run, "
-        "about 300 at --every 30)",
+        help="number of recorded steps (default: sweep and planar 200, two 120; slide the "
+        "whole run, about 300 at --every 30)",
     )
     p.add_argument(
         "--every", type=_positive, default=30,

@@ -734,6 +734,12 @@ class RunRecorder:
             self.log_event("contact onset")
         elif event == "release":
             self.log_event("contact released")
+        elif event == "second_onset" and e is not None:
+            self.log_event("second contact onset: " + " and ".join(
+                f"{c.body} (s = {c.s:.3f}, {c.amplitude:.1f} N)" for c in e.contacts))
+        elif event == "second_release" and e is not None:
+            self.log_event(f"second contact released: one contact explains the torques, "
+                           f"{e.body} (s = {e.s:.3f})")
         elif event == "global" and not self._ambiguity:
             # After an ambiguous estimate the estimator searches globally every step: only
             # a switch from tracking is news.
