@@ -422,8 +422,8 @@ def pair_svg(
              '(s1, s2)">',
              _text(L, 14, "Two contacts: cost(s₁, s₂), the best forces at both points",
                    size=12, anchor="start", weight="600"),
-             _text(L, 30, "symmetric: marked where s₁ < s₂; the diagonal band is one contact",
-                   size=11, anchor="start", fill="#555"),
+             _text(L, 30, "log₁₀ cost, 1e-8 dark to 1 bright; marked where s₁ < s₂; "
+                   "diagonal: one point", size=11, anchor="start", fill="#555"),
              f'<image x="{PAIR_X}" y="{PAIR_Y}" width="{PAIR_S}" height="{PAIR_S}" '
              'preserveAspectRatio="none" style="image-rendering:pixelated" '
              f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>']

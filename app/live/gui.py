@@ -396,7 +396,8 @@ class Panel:
                 "Heat map: dark = the torques are explained (0°), bright = not (180°, √ "
                 "scale). Black dots: samples the search evaluated; white ring: true "
                 "contact (replay: white bars over the touched link); orange ×: estimate; "
-                "pink ×: rivals."
+                "pink ×: rivals. Two contacts estimated: the (s₁, s₂) map below it (the "
+                "best pair of forces at each pair of points)."
             )
         with self.figure_panel.add_tab("Errors over time"):
             self._errors_folder(gui, session, moving_available)

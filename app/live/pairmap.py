@@ -21,6 +21,9 @@ __all__ = ["PAIR_MAP_SIZE", "pair_image", "pair_map"]
 
 PAIR_MAP_SIZE = 160
 """Pixels per axis of the resampled map (the pair grid holds about 128 samples)."""
+LOG_FLOOR = -8.0
+"""[log10 cost] The image's darkest level (the profile plot's floor): two forces explain
+most torques to within a few degrees, so the map is coloured by log10 cost, not by angle."""
 
 
 def pair_map(robot: RobotModel, q, tau_ext, separation: float, n: int = PAIR_MAP_SIZE) -> PairMap:
@@ -42,6 +45,7 @@ def pair_map(robot: RobotModel, q, tau_ext, separation: float, n: int = PAIR_MAP
 
 
 def pair_image(pm: PairMap) -> np.ndarray:
-    """(n, n, 3) uint8 viridis image of the map (the heat map's colour scale): s1 left to
-    right, s2 bottom to top."""
-    return np.ascontiguousarray(heatmap.cost_colours(pm.cost.T)[::-1])
+    """(n, n, 3) uint8 viridis image of the map, log10 cost from LOG_FLOOR (dark) to 0
+    (bright): s1 left to right, s2 bottom to top."""
+    level = np.log10(np.clip(pm.cost.T, 10.0**LOG_FLOOR, 1.0))
+    return np.ascontiguousarray(heatmap.colormap(level, LOG_FLOOR, 0.0)[::-1])

@@ -17,6 +17,10 @@ What is drawn:
   candidates and a cyan line along the backbone where the contact could be (flat valleys
   and the interval of s within the noise: the set of explanations). The colours stay clear
   of the handle's red / green / blue axes, drawn at the same spot;
+* the second contact (the "Second contact" switch): its own handle, its true force
+  (near-black) and, when two contacts are estimated, the second estimated force (orange)
+  with "estimate 1" / "estimate 2" labels at both; rival pairs' members are among the pink
+  candidates;
 * the post of the moving-arm scenario;
 * in the Franka replay: the touched link in its own colour with a "touched: link k" label,
   the other links dimmed, and an "estimate: link j" label at the estimated force (there is

@@ -17,7 +17,11 @@ One frame, whatever the mode::
       -> View
 
 Static: contact (segment, t, phi, |F|, tilt) --snapping.contact_frame--> world point and
-force --StaticSim.torques (MuJoCo mj_applyFT)--> tau_ext --add_noise(snr_db)--> tau.
+force --StaticSim.torques (MuJoCo mj_applyFT)--> tau_ext --add_noise(snr_db)--> tau. With
+the second contact on, both are simulated and their torques summed (mj_applyFT is linear),
+and the estimator runs with ``max_contacts=2`` (also when only the Two-contact estimator
+setting is on); where the estimator refuses two (fewer than 7 joints, the cone model) the
+switches are refused with its reason (:meth:`Session.two_refusal`).
 Moving: the obstacle scenario's momentum-observer output, plus the noise the settings ask
 for. Replay (``--robot panda``): a recorded touch of ``app.franka.replay.replay_items``
 (pose ``touch.q``, measurement ``touch.delta_tau_mean``, its estimate); only the touched
