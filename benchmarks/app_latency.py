@@ -14,12 +14,13 @@ update is: apply the input (snap onto the cylinders) -> MuJoCo torques + noise -
   total      all of the above (one drag event's update)
 
 Runs: drags along the arm (default settings: profile search, 40 dB noise), the same in
-tracking mode, with DIRECT (1000 evaluations), and joint-slider moves (the arm's pose
-changes too); then the round trip of a drag message from a raw websocket client to the
-readout coming back to it. Then, if /usr/bin/chromium exists, again with a headless
-Chromium page connected, plus the round trip from the input to the browser showing the
-new "Update #" readout (Playwright polling, so an upper bound; under SwiftShader the
-page's own rendering dominates it).
+tracking mode, with DIRECT (1000 evaluations), joint-slider moves (the arm's pose
+changes too), and drags of the first contact with the second contact on (the two-contact
+estimator and the (s1, s2) map on every update); then the round trip of a drag message
+from a raw websocket client to the readout coming back to it. Then, if /usr/bin/chromium
+exists, again with a headless Chromium page connected, plus the round trip from the input
+to the browser showing the new "Update #" readout (Playwright polling, so an upper bound;
+under SwiftShader the page's own rendering dominates it).
 
     .venv/bin/python -m benchmarks.app_latency [--events 300] [--no-browser]
 """
@@ -104,6 +105,12 @@ def runs(app: ContactApp, n: int, drive=None) -> dict[str, np.ndarray]:
     out["joint slider (arm pose changes)"] = measure(
         app, lambda i: {("joint", 1): q0[1] + 0.3 * math.sin(i / 20)}, n, drive
     )
+    s.set_q(q0)
+    s.set_second_on(True)  # the pair search, its ambiguity and the (s1, s2) map each update
+    out["drag, second contact on (max_contacts=2)"] = measure(
+        app, lambda i: {"drag": path[i]}, n // 3, drive
+    )
+    s.set_second_on(False)
     return out
 
 
