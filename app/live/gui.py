@@ -766,7 +766,8 @@ class Panel:
         """Disable or enable a control (presenter mode: for the browsers that drive)."""
         uuid = handle._impl.uuid
         if self.presenter is None:
-            handle.disabled = disabled
+            if handle.disabled != disabled:  # an unchanged prop still costs viser's setter
+                handle.disabled = disabled
         elif self.actual_disabled.get(uuid) != disabled:
             self.actual_disabled[uuid] = disabled
             self.presenter.restate_drivers()
@@ -866,7 +867,8 @@ class Panel:
     def sync_controls(self, session: Session) -> None:
         """Write the session's state into the controls (after snaps, resets, random...)."""
         for handle, value in self._control_values(session):
-            handle.value = value
+            if handle.value != value:  # viser skips an equal value too, after its setter
+                handle.value = value
         self._moving = session.moving
         self.play.label = "Stop moving arm" if session.moving else "Play moving arm"
         if session.mode in self._mode_keys:
@@ -905,7 +907,9 @@ class Panel:
         if est is not None and len(est.contacts) > 1:
             texts["Est. link 2"] = _link_name(self.session.robot, est.contacts[1].segment)
         for label, text in texts.items():
-            self.readouts[label].value = text
+            box = self.readouts[label]
+            if box.value != text:  # viser skips an equal value too, after its setter
+                box.value = text
         if update_ms is not None:
             self.update_time.value = f"{update_ms:.1f}"
         self._show_strip(view, texts)
