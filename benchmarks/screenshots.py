@@ -6,6 +6,7 @@ fades in under software WebGL) and writes PNGs:
 
     docs/app-1280x720.png   docs/app-1600x1000.png   docs/replay.png
     docs/moving.png         docs/errors.png         docs/phone.png
+    docs/two.png            (two contacts: noise off, the second contact on)
 
     .venv/bin/python -m benchmarks.screenshots [--out docs]
 
@@ -71,6 +72,20 @@ def _shoot(browser, url: str, size: tuple[int, int], path: Path, before=None) ->
     print(f"wrote {path}")
 
 
+def shoot_two(browser, out: Path) -> None:
+    """Two contacts (noise off: the default pair is located), the figure panel scrolled to
+    the (s1, s2) map."""
+    app, th = _start(robot="lwr7", snr_db=None)
+    try:
+        app.shared().inputs.put("second_on", True)
+        def scroll(page) -> None:
+            page.wait_for_selector("#tc-pair-landscape").scroll_into_view_if_needed()
+
+        _shoot(browser, app.url, (1600, 1000), out / "two.png", before=scroll)
+    finally:
+        _stop(app, th)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, default=Path("docs"), help="folder for the PNGs")
@@ -98,6 +113,7 @@ def main(argv=None) -> None:
             )
         finally:
             _stop(app, th)
+        shoot_two(browser, args.out)
         try:
             app, th = _start(robot="panda", replay=True)
         except Exception as exc:  # no franka_contacts data: no replay picture
