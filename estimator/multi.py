@@ -31,6 +31,13 @@ from .objective import Measurement
 
 _KIND_ORDER = ("valley", "rival", "uncertain")
 
+PAIR_RECHECK = 10
+"""[steps] A tracked pair goes back to the global search after this many local steps (or
+``recheck_every``, when that is smaller and set). A local pair step judges no ambiguity: with
+seven torques for six unknowns a pair can slide into a rival pair's basin and drift to a
+wrong pair with nothing flagged (seen on the ``two`` recording: 167 mm, unflagged, with no
+recheck); the recheck bounds how long that can go unseen."""
+
 
 def fitted_numbers(robot, contacts: int) -> int:
     """Numbers one fit determines: per contact its s and its force (1 or 2 components)."""
@@ -208,13 +215,21 @@ def _ambiguity_reasons(contacts, rival_pairs):
 
 def track(est, meas: Measurement, prev, t0: float):
     """Tracking step on a tracked pair: (estimate, "") after a local step, or (None, why)
-    when the global search must run: "edge" (a contact left its box), "jump" (the cost
-    jumped), "merged" (the two came within ``ambiguity_distance``). A pair whose weaker
-    contact no longer matters (one contact alone fits a local one-contact step around the
-    stronger) is a release of that contact: the one-contact estimate, event
-    "second_release"."""
+    when the global search must run: "ambiguous" (the last answer had a rival pair or a
+    valley: a local pair step judges no ambiguity), "recheck" (:data:`PAIR_RECHECK` local
+    steps since the last global search), "edge" (a contact left its box), "jump" (the cost
+    jumped, or a contact leapt by more than half ``ambiguity_distance`` in one step: the
+    pair may have slid into a rival pair's basin), "merged" (the two came within
+    ``ambiguity_distance``). A pair whose weaker contact no longer matters (one contact
+    alone fits a local one-contact step around the stronger) is a release of that contact:
+    the one-contact estimate, event "second_release"."""
     from . import search
 
+    if prev.ambiguous:  # a rival pair or a valley: only the global search judges it
+        return None, "ambiguous"
+    every = min(PAIR_RECHECK, est.recheck_every or PAIR_RECHECK)
+    if est._steps_since_global >= every:
+        return None, "recheck"
     first, second = sorted(prev.contacts, key=lambda c: c.s)
     pp, at_edge, evals = pair.local_step(est.robot, meas, _Pair(first, second),
                                          est.local_window)
@@ -226,6 +241,9 @@ def track(est, meas: Measurement, prev, t0: float):
         return None, "jump"
     if np.linalg.norm(P[0] - P[1]) < est.ambiguity_distance:
         return None, "merged"
+    moved = float(np.linalg.norm(P - np.array([first.point, second.point]), axis=1).max())
+    if moved > 0.5 * est.ambiguity_distance:  # a leap within one step: a rival pair's basin?
+        return None, "jump"
     strong = max((pp.first, pp.second), key=lambda p: p.amplitude)
     one, _, ev, _ = search.local_search(est.robot, meas, est._grid, strong.s, est.local_window)
     if fit_test(est, meas, one.cost, 1)[0]:

@@ -241,3 +241,31 @@ def test_tracking_a_pair_local_steps_and_the_second_contact_s_onset_and_release(
     assert events[0] == "onset" and events[6] == "second_release" and events[9] == "second_onset"
     assert "local" in events[1:6], events
     assert max(errors) < 1e-3, errors
+
+
+def test_a_tracked_pair_that_drifts_to_a_rival_pair_is_flagged():
+    """The ``two`` recording's scenario (lwr7, 20 N on link5 held, 15 N sliding along link7,
+    60 dB): local pair steps once slid into a rival pair's basin and drifted to link4 + link6,
+    167 mm from the truth, with nothing flagged. Every tracked answer more than 2 cm from the
+    nearest true contact must now be flagged (a rival pair), so no confident wrong pair."""
+    from app.recording.cli import _sigma, two_samples
+    from app.sim import add_noise
+
+    robot, samples = two_samples(120)
+    sigma = _sigma([s.tau_clean for s in samples], 60.0)
+    rng = np.random.default_rng(0)
+    est = ContactEstimator(robot, noise_std=sigma, max_contacts=2)
+    wrong, pairs = [], 0
+    for i, smp in enumerate(samples):
+        tau, _ = add_noise(smp.tau_clean, sigma=sigma, rng=rng)
+        e = est.update(smp.q, tau)
+        if e is None:
+            continue
+        pairs += len(e.contacts) == 2
+        truths = [t for t in (smp.truth, smp.second) if t is not None]
+        err = max(min(np.linalg.norm(c.surface_point - t.surface_point) for t in truths)
+                  for c in e.contacts)
+        if err > 0.02 and not e.ambiguous:
+            wrong.append((i, est.last_event, round(1e3 * err, 1)))
+    assert pairs >= 40, pairs  # the pair is tracked (60 steps with two pushes)
+    assert wrong == [], wrong
