@@ -37,19 +37,9 @@ import numpy as np
 
 from app.live.server import ContactApp
 from app.snapping import contact_frame
+from benchmarks.chromium import CHROMIUM, launch
 
 STAGES = ("apply", "sim", "estimate", "landscape", "scene", "gui", "total")
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 
 
 def drag_path(session, n: int) -> list[np.ndarray]:
@@ -158,7 +148,7 @@ def browser_runs(app: ContactApp, n: int, shots: Path | None) -> None:
     loop.start()
     b = app.shared()
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = launch(p)
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         t0 = time.perf_counter()
         page.goto(app.url)
@@ -231,9 +221,9 @@ def main(argv=None) -> int:
             report(title, times)
         websocket_round_trip(app)
     finally:
-        if args.no_browser or not Path(CHROMIUM).exists():
+        if args.no_browser or not CHROMIUM.exists():
             app.close()
-    if args.no_browser or not Path(CHROMIUM).exists():
+    if args.no_browser or not CHROMIUM.exists():
         if not args.no_browser:
             print(f"\n{CHROMIUM} not found: browser runs skipped")
         return 0

@@ -20,17 +20,8 @@ import threading
 import time
 from pathlib import Path
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+from benchmarks.chromium import launch
+
 SETTLE_S = 6.0  # [s] the first frame under SwiftShader takes 3-4 s, then the fade-in
 
 
@@ -94,7 +85,7 @@ def main(argv=None) -> None:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        browser = launch(pw)
         app, th = _start(robot="lwr7")
         try:
             for size in ((1280, 720), (1600, 1000)):

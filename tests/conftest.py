@@ -14,7 +14,8 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 LWR7 = REPO / "assets" / "lwr7" / "lwr7.xml"
 PLANAR4 = REPO / "assets" / "planar4" / "planar4.xml"
-CHROMIUM = Path("/usr/bin/chromium")
+from benchmarks.chromium import CHROMIUM as CHROMIUM  # noqa: E402  (one definition)
+
 CHROMIUM_MISSING = (
     "browser tests need Debian's chromium at /usr/bin/chromium, which is missing or not "
     "executable: "

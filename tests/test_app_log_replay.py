@@ -24,6 +24,7 @@ from app.live.logmode import LogReplayMode, load_timeline  # noqa: E402
 from app.live.session import LOG_UNKNOWN, Session, log_readouts, log_torque_table  # noqa: E402
 from app.sim import ObstacleScenario  # noqa: E402
 from app.sim.observed import momentum_observer  # noqa: E402
+from benchmarks.chromium import launch
 from conftest import LWR7, REPO  # noqa: E402
 from estimator import RobotModel  # noqa: E402
 
@@ -277,10 +278,9 @@ def test_browser_the_timeline_slider_moves_the_arm_and_the_estimate(csv_log, log
     slider's track moves the arm to that sample's logged pose and shows its estimate."""
     from playwright.sync_api import sync_playwright
     from test_app_cli import _finish, _read_until, _start
-    from test_browser import ARGS, VIEWPORT, click_slider, readout, shot, wait_readout
+    from test_browser import VIEWPORT, click_slider, readout, shot, wait_readout
 
     from benchmarks.app_load import free_port
-    from conftest import CHROMIUM
 
     port = free_port()
     proc = _start("app", "--log", str(csv_log), "--robot", "lwr7", "--port", str(port))
@@ -288,7 +288,7 @@ def test_browser_the_timeline_slider_moves_the_arm_and_the_estimate(csv_log, log
         lines = _read_until(proc, "open http")
         assert "log replay of run.csv" in "".join(lines)
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+            browser = launch(p)
             page = browser.new_page(viewport=VIEWPORT)
             page.goto(f"http://127.0.0.1:{port}")
             wait_readout(page, "Log sample", lambda v: v.startswith("0 of"), timeout=60)

@@ -21,6 +21,7 @@ from app.live import display, pairmap
 from app.live.gui import _headline
 from app.live.records import ContactSpec
 from app.live.session import Session, readouts
+from benchmarks.chromium import launch
 from benchmarks.pair_truth import PairTruth
 from conftest import LWR7, PANDA
 from estimator import ContactEstimator, EstimatorOptions
@@ -211,7 +212,7 @@ def test_the_headline_words_for_one_and_two_contacts():
 @pytest.mark.browser
 def test_ticking_second_contact_shows_two_estimates_and_the_pair_map():
     from playwright.sync_api import sync_playwright
-    from test_browser import ARGS, CHROMIUM, _row_xpath, readout
+    from test_browser import _row_xpath, readout
 
     from app.live.server import ContactApp
 
@@ -220,7 +221,7 @@ def test_ticking_second_contact_shows_two_estimates_and_the_pair_map():
     th.start()
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+            browser = launch(p)
             page = browser.new_page(viewport={"width": 1600, "height": 1000})
             page.goto(app.url)
             page.wait_for_selector("#tc-status", timeout=30000)

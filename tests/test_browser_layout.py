@@ -10,7 +10,9 @@ import time
 
 import numpy as np
 import pytest
-from test_browser import ARGS, CHROMIUM, button, canvas_box, row, shot, show_tab, type_into
+from test_browser import button, canvas_box, row, shot, show_tab, type_into
+
+from benchmarks.chromium import launch
 
 # Skipped (or, with TORQUE_CONTACT_REQUIRE_BROWSER=1, failed) without Chromium: see conftest.
 pytestmark = [pytest.mark.browser]
@@ -23,7 +25,7 @@ def browser():
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        b = launch(p)
         yield b
         b.close()
 

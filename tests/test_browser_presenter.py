@@ -10,8 +10,6 @@ import time
 import numpy as np
 import pytest
 from test_browser import (
-    ARGS,
-    CHROMIUM,
     VIEWPORT,
     _project,
     _row_xpath,
@@ -24,6 +22,8 @@ from test_browser import (
     wait_arm_rendered,
     wait_readout,
 )
+
+from benchmarks.chromium import launch
 
 # Skipped (or, with TORQUE_CONTACT_REQUIRE_BROWSER=1, failed) without Chromium: see conftest.
 pytestmark = [pytest.mark.browser]
@@ -69,7 +69,7 @@ def test_presenter_drags_viewers_follow_and_a_viewers_drag_changes_nothing():
     b = app.shared()
     try:
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+            browser = launch(pw)
             pages = []
             for url in (app.control_url, app.url, app.url):
                 pg = browser.new_page(viewport=VIEWPORT)

@@ -1,0 +1,27 @@
+"""Debian's Chromium, as every headless-browser run of the project starts it (the browser
+tests, ``benchmarks.app_latency``, ``benchmarks.screenshots``): Playwright drives it with
+``executable_path`` (``playwright install`` cannot download here)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+CHROMIUM = Path("/usr/bin/chromium")
+"""Debian's ``chromium`` package (``scripts/test.sh`` installs it)."""
+
+CHROMIUM_ARGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+"""Headless, no GPU (SwiftShader renders), nothing fetched from the network."""
+
+
+def launch(playwright):
+    """A headless Chromium from a started ``sync_playwright()``."""
+    return playwright.chromium.launch(executable_path=str(CHROMIUM), args=list(CHROMIUM_ARGS))
