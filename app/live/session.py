@@ -691,6 +691,18 @@ class Session:
             except (TypeError, ValueError, SimError, EstimatorError) as exc:
                 problems.append(str(exc))
 
+        self._apply_modes(changes, attempt)
+        ignored = self.ignored  # the current mode's: dropped (the panel disables them)
+        changes = {k: v for k, v in changes.items() if not ignores(ignored, k)}
+        self._apply_pose(changes, attempt)
+        self._apply_contacts(changes, attempt)
+        if problems:
+            self.message = "; ".join(problems)
+        return problems
+
+    def _apply_modes(self, changes: dict, attempt) -> None:
+        """:meth:`apply`'s mode part: reset, mode, the moving arm, the replays' touches, the
+        log's timeline, speed and loop (never ignored: they choose what plays)."""
         if changes.get("reset"):
             attempt(self.reset)
         if "mode" in changes:
@@ -709,36 +721,38 @@ class Session:
         if any(k in changes for k in LOG_KEYS):
             attempt(self.log_command, changes)
         if "speed" in changes:
-            try:
-                speed = _finite(changes["speed"], "speed")
-                self.moving_speed = float(np.clip(speed, *SPEED_RANGE))
-            except ValueError as exc:
-                problems.append(str(exc))
+            attempt(self._set_speed, changes["speed"])
         if "loop" in changes:
             self.moving_loop = bool(changes["loop"])
-        ignored = self.ignored  # the current mode's: dropped (the panel disables them)
-        changes = {k: v for k, v in changes.items() if not ignores(ignored, k)}
+
+    def _set_speed(self, value) -> None:
+        self.moving_speed = float(np.clip(_finite(value, "speed"), *SPEED_RANGE))
+
+    def _apply_pose(self, changes: dict, attempt) -> None:
+        """:meth:`apply`'s pose and settings part: random pose, joints, estimator settings."""
         if changes.get("random_pose"):
             attempt(self.random_pose)
         joints = {
             k[1]: v for k, v in changes.items() if isinstance(k, tuple) and k[0] == JOINT_KEY
         }
         if joints:
-
-            def set_joints():
-                q = self.q.copy()
-                for i, v in joints.items():
-                    if not 0 <= int(i) < self.robot.nq:
-                        raise ValueError(
-                            f"joint index: expected 0..{self.robot.nq - 1}, got {i}"
-                        )
-                    q[int(i)] = _finite(v, f"joint {self.joints[int(i)].name}")
-                self.set_q(q)
-
-            attempt(set_joints)
+            attempt(self._set_joints, joints)
         settings = {k: changes[k] for k in self.SETTINGS_KEYS if k in changes}
         if settings:
             attempt(self.configure, **settings)
+
+    def _set_joints(self, joints: dict) -> None:
+        """Joint index -> angle [rad], checked, applied at once."""
+        q = self.q.copy()
+        for i, v in joints.items():
+            if not 0 <= int(i) < self.robot.nq:
+                raise ValueError(f"joint index: expected 0..{self.robot.nq - 1}, got {i}")
+            q[int(i)] = _finite(v, f"joint {self.joints[int(i)].name}")
+        self.set_q(q)
+
+    def _apply_contacts(self, changes: dict, attempt) -> None:
+        """:meth:`apply`'s contact part: the first contact (drag, turn, fields, random) and
+        the second (on/off, drag, fields)."""
         if "drag" in changes:
             attempt(self.drag_contact, changes["drag"])
         if "turn" in changes:
@@ -755,9 +769,6 @@ class Session:
         second = {k: changes[k] for k in self.SECOND_KEYS if k in changes}
         if second:
             attempt(self.set_second, **second)
-        if problems:
-            self.message = "; ".join(problems)
-        return problems
 
     # ------------------------------------------------------------------ estimator
 
