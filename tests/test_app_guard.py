@@ -397,3 +397,21 @@ def test_the_gate_lets_through_only_values_a_control_takes(gated, k, value, extr
     if gate.admit(0, drag, loud=False):
         p = np.asarray(pos, dtype=float)
         assert p.shape == (3,) and np.all(np.isfinite(p)) and np.max(np.abs(p)) <= REACH
+
+
+@pytest.mark.parametrize(
+    "control, value",
+    [
+        (Control("segment", "Link", DROPDOWN, options=("link1", "link2")), "no such link"),
+        (Control("magnitude", "|F| (N)", SLIDER, 0.0, 100.0, 0.5), "pwned"),
+        (Control("tracking", "Tracking", CHECKBOX), "hacked"),
+    ],
+)
+def test_a_refusal_shown_to_every_browser_does_not_quote_the_senders_value(control, value):
+    """The shared panel's note of a refusal says what was expected, not what came: one
+    browser's text must never reach the others (the server's log keeps the whole line)."""
+    with pytest.raises(Refused) as info:
+        control.check(value)
+    assert value in str(info.value)  # the log line names it
+    shared = info.value.shared()
+    assert value not in shared and shared.startswith(f"{control.label}: expected")

@@ -32,6 +32,14 @@ KINDS = (SLIDER, DROPDOWN, CHECKBOX, BUTTON)
 class Refused(ValueError):
     """A value a control cannot take; the message says what was expected and what came."""
 
+    def shared(self) -> str:
+        """The message without what came (its ", got ..." part): what a shared panel shows
+        every browser, so that one browser's value never reaches the others (the server's
+        log keeps the whole message)."""
+        text = str(self)
+        cut = text.rfind(", got ")
+        return text if cut < 0 else text[:cut]
+
 
 @dataclass(frozen=True)
 class Control:

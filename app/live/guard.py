@@ -206,7 +206,7 @@ class Gate:
             if loud:
                 self._put_back(client_id, handle)
                 if inputs is not None:
-                    inputs.put("note", f"refused {exc}")
+                    inputs.put("note", f"refused a value: {exc.shared()}")
             raise
         if note:
             updates["value"] = value  # every browser (and viser's handle) gets this one
