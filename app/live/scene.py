@@ -155,6 +155,19 @@ def _distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(p - a - t * d))
 
 
+def _add_trimesh(scene, name: str, mesh: trimesh.Trimesh, **kwargs):
+    """A trimesh as a viser mesh (float32 vertices [m], uint32 faces), casting and receiving
+    no shadows; ``kwargs`` (color, opacity, position, visible) as ``add_mesh_simple``'s."""
+    return scene.add_mesh_simple(
+        name,
+        np.asarray(mesh.vertices, np.float32),
+        np.asarray(mesh.faces, np.uint32),
+        cast_shadow=False,
+        receive_shadow=False,
+        **kwargs,
+    )
+
+
 def _visible(node, on: bool) -> None:
     """Show or hide a scene node, sending a message only when that changes."""
     if node.visible != on:
@@ -236,14 +249,12 @@ class ArmScene:
                 continue
             rgba = np.array(m.geom_rgba[g], dtype=float)
             self._rgba[g] = rgba
-            self._meshes[g] = scene.add_mesh_simple(
+            self._meshes[g] = _add_trimesh(
+                scene,
                 f"{prefix}/arm/{self._geom_names[g]}",
-                vertices=np.asarray(mesh.vertices, dtype=np.float32),
-                faces=np.asarray(mesh.faces, dtype=np.uint32),
+                mesh,
                 color=tuple(int(round(255 * c)) for c in rgba[:3]),
                 opacity=self._link_opacity(g, True),
-                cast_shadow=False,
-                receive_shadow=False,
             )
 
     def _add_labels(self, scene, session: Session, prefix: str) -> None:
@@ -304,16 +315,8 @@ class ArmScene:
         )
         tube = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=32)
         self.sleeves = [
-            scene.add_mesh_simple(
-                f"{prefix}/valley_sleeve/{i}",
-                np.asarray(tube.vertices, np.float32),
-                np.asarray(tube.faces, np.uint32),
-                color=VALLEY_RGB,
-                opacity=SLEEVE_OPACITY,
-                cast_shadow=False,
-                receive_shadow=False,
-                visible=False,
-            )
+            _add_trimesh(scene, f"{prefix}/valley_sleeve/{i}", tube, color=VALLEY_RGB,
+                         opacity=SLEEVE_OPACITY, visible=False)
             for i in range(MAX_SLEEVES)
         ]
 
@@ -361,15 +364,8 @@ class ArmScene:
             receive_shadow=False,
         )
         ring = trimesh.creation.torus(major_radius=1.0, minor_radius=COLLAR_MINOR)
-        self.est_collar = scene.add_mesh_simple(
-            f"{prefix}/estimate_collar",
-            np.asarray(ring.vertices, np.float32),
-            np.asarray(ring.faces, np.uint32),
-            color=ESTIMATE_RGB,
-            cast_shadow=False,
-            receive_shadow=False,
-            visible=False,
-        )
+        self.est_collar = _add_trimesh(scene, f"{prefix}/estimate_collar", ring,
+                                       color=ESTIMATE_RGB, visible=False)
         self.true_point = scene.add_icosphere(
             f"{prefix}/true_contact_point",
             radius=TRUE_POINT_RADIUS,
@@ -520,16 +516,8 @@ class ArmScene:
         x, y, r, h = obstacle
         if self.post is None:
             mesh = trimesh.creation.cylinder(radius=r, height=h, sections=40)
-            self.post = self.scene.add_mesh_simple(
-                f"{self.prefix}/obstacle",
-                np.asarray(mesh.vertices, np.float32),
-                np.asarray(mesh.faces, np.uint32),
-                color=(140, 140, 155),
-                opacity=0.9,
-                position=(x, y, h / 2),
-                cast_shadow=False,
-                receive_shadow=False,
-            )
+            self.post = _add_trimesh(self.scene, f"{self.prefix}/obstacle", mesh,
+                                     color=(140, 140, 155), opacity=0.9, position=(x, y, h / 2))
         self.post.visible = True
 
     def _show_replay(self, view: View) -> None:

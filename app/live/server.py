@@ -93,6 +93,22 @@ class Binding:
     """(apply, session stages..., scene, gui, total) per update [s], for benchmarks."""
 
 
+def _follow_drag(handle, inputs: Inputs, key, held: str) -> None:
+    """A contact handle's drags into ``inputs``: its position under ``key``, the
+    ``inputs.<held>`` flag True while it is held (the scene then leaves it where the person
+    holds it), and a "drag_end" on release. async: phases arrive in order (viser runs async
+    callbacks on its loop)."""
+
+    @handle.on_update
+    async def _(event) -> None:
+        if event.phase == "start":
+            setattr(inputs, held, True)
+        inputs.put(key, np.array(handle.position, dtype=float))
+        if event.phase == "end":
+            setattr(inputs, held, False)
+            inputs.put("drag_end", True)
+
+
 class ContactApp:
     """The browser app.
 
@@ -244,31 +260,11 @@ class ContactApp:
             gate=self.gate,
             presenter=self.presenter if client_id is None else None,
         )
-        handle = scene.handle
-        self.gate.add_gizmo(handle, owner.scene._owner_id)
         self.gate.add_gizmo(scene.tip_handle, owner.scene._owner_id)
-
-        @handle.on_update
-        async def _(event) -> None:
-            # async: phases arrive in order (viser runs async callbacks on its loop).
-            if event.phase == "start":
-                inputs.dragging = True
-            inputs.put("drag", np.array(handle.position, dtype=float))
-            if event.phase == "end":
-                inputs.dragging = False
-                inputs.put("drag_end", True)
-
-        handle2 = scene.handle2
-        self.gate.add_gizmo(handle2, owner.scene._owner_id)
-
-        @handle2.on_update
-        async def _(event) -> None:
-            if event.phase == "start":
-                inputs.dragging2 = True
-            inputs.put(DRAG2_KEY, np.array(handle2.position, dtype=float))
-            if event.phase == "end":
-                inputs.dragging2 = False
-                inputs.put("drag_end", True)
+        for handle, key, held in ((scene.handle, "drag", "dragging"),
+                                  (scene.handle2, DRAG2_KEY, "dragging2")):
+            self.gate.add_gizmo(handle, owner.scene._owner_id)
+            _follow_drag(handle, inputs, key, held)
 
         tip = scene.tip_handle
 
