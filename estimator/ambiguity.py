@@ -110,15 +110,12 @@ def analyze(
     them (with ``refine=False``)."""
     state = meas.state
     z = state.R_world_segment[:, :, 2]
-    P = state.origin[prof.segment] + prof.t[:, None] * z[prof.segment]  # [m] (K, 3)
+    seg = prof.segment
+    P = state.origin[seg] + prof.t[:, None] * z[seg]  # [m] (K, 3)
     best_xyz = state.origin[best.segment] + best.t * z[best.segment]
     # Consecutive samples are connected inside a segment, and across a boundary when the
     # two segments meet (within JOIN_GAP) at this q.
-    ends = state.origin + robot.lengths[:, None] * z
-    gap = ends[:-1] - state.origin[1:]
-    joined = np.concatenate((np.einsum("ij,ij->i", gap, gap) < JOIN_GAP**2, [False]))
-    seg = prof.segment
-    link = (seg[1:] == seg[:-1]) | joined[seg[:-1]]  # (K-1,) sample i -- i+1
+    link = (seg[1:] == seg[:-1]) | joined_segments(robot, state)[seg[:-1]]  # (K-1,) i -- i+1
 
     def runs(mask: np.ndarray) -> list[tuple[int, int]]:
         """Maximal [i0, i1] stretches of connected samples where mask holds."""
@@ -126,6 +123,10 @@ def analyze(
         starts = (mask & ~np.concatenate(([False], joint))).nonzero()[0]
         ends = (mask & ~np.concatenate((joint, [False]))).nonzero()[0]
         return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+    def span(i0: int, i1: int) -> float:
+        """[m] Straight distance between samples i0 and i1."""
+        return math.dist(P[i0].tolist(), P[i1].tolist())
 
     # A basin narrower than the grid (noise-free, a sharp minimum) may have no sample within
     # the tolerance although its polished minimum fits exactly: each polished point lends
@@ -151,10 +152,12 @@ def analyze(
     def as_point(i: int) -> Point:
         return prof.point(robot, i)
 
-    def far(i: int) -> bool:
-        return bool(dist[i] >= distance)
+    d = P - best_xyz
+    dist = np.sqrt((d * d).sum(axis=1))  # [m] (K,) from the best point
+    dist_l = dist.tolist()
 
-    dist = np.linalg.norm(P - best_xyz, axis=1)  # [m] (K,) from the best point
+    def far(i: int) -> bool:
+        return dist_l[i] >= distance
 
     # 1. The best's own basin at the noise level: where the contact can be.
     ok = prof.valid & (cost <= level + tol_rival)
@@ -162,7 +165,7 @@ def analyze(
     ok_runs = runs(ok)
     b0, b1 = next((r for r in ok_runs if r[0] <= i_best <= r[1]), (i_best, i_best))
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
-    if float(dist.max()) < 0.49 * distance:
+    if max(dist_l) < 0.49 * distance:
         # Every sample is within half the distance of the best (with a margin for rounding):
         # no run reaches a far sample (no rival, no interval end) and no flat stretch spans
         # the distance (no valley). The usual unambiguous answer, without the steps below.
@@ -170,14 +173,11 @@ def analyze(
 
     # 2. Flat valleys inside the basin: stretches where the profile stays within tol_flat
     # of its own minimum on that segment (noise may tilt the basin so that the best lies
-    # just beside the valley, never inside it).
-    in_basin = np.zeros(len(seg), dtype=bool)
-    in_basin[b0 : b1 + 1] = ok[b0 : b1 + 1]
-    floor = np.full(len(robot.segments), np.inf)
-    np.minimum.at(floor, seg[in_basin], cost[in_basin])
-    flat = in_basin & (cost <= floor[seg] + tol_flat)
-    for i0, i1 in runs(flat):
-        if np.linalg.norm(P[i1] - P[i0]) < distance:
+    # just beside the valley, never inside it). The basin is the run [b0, b1]: every
+    # sample of it is within the tolerance.
+    for i0, i1 in _flat_runs(seg, cost, link, b0, b1, tol_flat):
+        length = span(i0, i1)
+        if length < distance:
             continue
         valleys.append((float(prof.s[i0]), float(prof.s[i1])))
         for i in (i0, i1):
@@ -185,7 +185,7 @@ def analyze(
                 cands.append((as_point(i), "valley_end"))
         reasons.append(("valley",
             f"flat valley: the torques fit equally well along "
-            f"{np.linalg.norm(P[i1] - P[i0]) * 100:.0f} cm of {_bodies(robot, seg[i0 : i1 + 1])} "
+            f"{length * 100:.0f} cm of {_bodies(robot, seg[i0 : i1 + 1])} "
             f"(too few joints respond there to fix the point)"
         ))
     if not valleys and (far(b0) or far(b1)):
@@ -194,7 +194,7 @@ def analyze(
                 cands.append((as_point(i), "interval_end"))
         reasons.append(("uncertain",
             f"uncertain: within the noise the torques fit along "
-            f"{np.linalg.norm(P[b1] - P[b0]) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}"
+            f"{span(b0, b1) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}"
         ))
 
     # 3. Rival minima elsewhere, within the noise tolerance.
@@ -202,17 +202,17 @@ def analyze(
     for i0, i1 in ok_runs:
         # A run that starts within ``distance`` of the best (across a gap the join test
         # does not bridge) can still reach far from it: its far part is the rival.
-        far_i = i0 + (dist[i0 : i1 + 1] >= distance).nonzero()[0]
-        if i0 == b0 or len(far_i) == 0:
+        if i0 == b0 or max(dist_l[i0 : i1 + 1]) < distance:
             continue
+        far_i = i0 + (dist[i0 : i1 + 1] >= distance).nonzero()[0]
         i_min = int(far_i[cost[far_i].argmin()])
         inside = [p for p, i in zip(polished, near, strict=True)
-                  if i0 <= i <= i1 and dist[i] >= distance]
+                  if i0 <= i <= i1 and dist_l[i] >= distance]
         p = min(inside, key=lambda p: p.cost) if inside else as_point(i_min)
         cands.append((p, "minimum"))
         flat_here = runs(prof.valid & (cost <= p.cost + tol_flat))
         for j0, j1 in flat_here:
-            if j0 <= i_min <= j1 and np.linalg.norm(P[j1] - P[j0]) >= distance:
+            if j0 <= i_min <= j1 and span(j0, j1) >= distance:
                 valleys.append((float(prof.s[j0]), float(prof.s[j1])))
                 cands.extend([(as_point(j0), "valley_end"), (as_point(j1), "valley_end")])
         rivals.append(p)
@@ -230,6 +230,37 @@ def analyze(
         _select(robot, cands, max_candidates), tuple(valleys), interval,
         "; ".join(text for _, text in reasons), kind, tuple(reasons),
     )
+
+
+def joined_segments(robot: RobotModel, state) -> np.ndarray:
+    """(nseg,) bool: segment k's end meets segment k + 1's start within JOIN_GAP at this q
+    (False for the last). Kept on the state: each estimate asks it of one state."""
+    cached = state.__dict__.get("_joined")
+    if cached is not None:
+        return cached
+    z = state.R_world_segment[:, :, 2]
+    gap = state.origin[:-1] + robot.lengths[:-1, None] * z[:-1] - state.origin[1:]
+    joined = np.zeros(len(state.origin), dtype=bool)
+    joined[:-1] = (gap * gap).sum(axis=1) < JOIN_GAP**2
+    object.__setattr__(state, "_joined", joined)
+    return joined
+
+
+def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1: int,
+               tol_flat: float) -> list[tuple[int, int]]:
+    """The runs of connected samples in [b0, b1] whose cost is within ``tol_flat`` of the
+    floor of their own segment's samples in [b0, b1] (index pairs into the whole profile)."""
+    c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
+    if sg[0] == sg[-1]:  # the usual basin: one segment
+        flat = c <= float(c.min()) + tol_flat
+    else:
+        first = np.flatnonzero(np.concatenate(([True], sg[1:] != sg[:-1])))
+        floor = np.minimum.reduceat(c, first)  # per segment, in order
+        flat = c <= np.repeat(floor, np.diff(np.append(first, len(c)))) + tol_flat
+    joint = flat[:-1] & flat[1:] & link[b0:b1]
+    starts = (flat & ~np.concatenate(([False], joint))).nonzero()[0] + b0
+    ends = (flat & ~np.concatenate((joint, [False]))).nonzero()[0] + b0
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
 def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point, *,
@@ -510,9 +541,10 @@ def unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: flo
 
 
 def _bodies(robot: RobotModel, segs: np.ndarray) -> str:
+    """The bodies of segments ``segs`` (ordered by s) in order, each named once."""
     names: list[str] = []
-    for k in segs:
-        b = robot.segments[int(k)].body
+    for k in dict.fromkeys(np.asarray(segs).tolist()):
+        b = robot.segments[k].body
         if not names or names[-1] != b:
             names.append(b)
     return ", ".join(names)
