@@ -253,10 +253,13 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
         flat = c <= float(c.min()) + tol_flat
+        if np.count_nonzero(flat) < 2:  # the floor's sample alone: a run of no length
+            return [(b0 + int(c.argmin()), b0 + int(c.argmin()))]
     else:
-        first = np.flatnonzero(np.concatenate(([True], sg[1:] != sg[:-1])))
-        floor = np.minimum.reduceat(c, first)  # per segment, in order
-        flat = c <= np.repeat(floor, np.diff(np.append(first, len(c)))) + tol_flat
+        flat = np.empty(len(c), dtype=bool)
+        cuts = [0, *(np.flatnonzero(sg[1:] != sg[:-1]) + 1).tolist(), len(c)]
+        for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
+            np.less_equal(c[a:b], float(c[a:b].min()) + tol_flat, out=flat[a:b])
     joint = flat[:-1] & flat[1:] & link[b0:b1]
     starts = (flat & ~np.concatenate(([False], joint))).nonzero()[0] + b0
     ends = (flat & ~np.concatenate((joint, [False]))).nonzero()[0] + b0
