@@ -145,10 +145,6 @@ def analyze(
             cost[i] = p.cost
     level = min(best.cost, float(cost[i_best]))
 
-    cands: list[tuple[Point, str]] = []
-    valleys: list[tuple[float, float]] = []
-    reasons: list[tuple[str, str]] = []
-
     def as_point(i: int) -> Point:
         return prof.point(robot, i)
 
@@ -171,31 +167,9 @@ def analyze(
         # the distance (no valley). The usual unambiguous answer, without the steps below.
         return AmbiguityResult((), (), interval, "", "", ())
 
-    # 2. Flat valleys inside the basin: stretches where the profile stays within tol_flat
-    # of its own minimum on that segment (noise may tilt the basin so that the best lies
-    # just beside the valley, never inside it). The basin is the run [b0, b1]: every
-    # sample of it is within the tolerance.
-    for i0, i1 in _flat_runs(seg, cost, link, b0, b1, tol_flat):
-        length = span(i0, i1)
-        if length < distance:
-            continue
-        valleys.append((float(prof.s[i0]), float(prof.s[i1])))
-        for i in (i0, i1):
-            if far(i):
-                cands.append((as_point(i), "valley_end"))
-        reasons.append(("valley",
-            f"flat valley: the torques fit equally well along "
-            f"{length * 100:.0f} cm of {_bodies(robot, seg[i0 : i1 + 1])} "
-            f"(too few joints respond there to fix the point)"
-        ))
-    if not valleys and (far(b0) or far(b1)):
-        for i in (b0, b1):
-            if far(i):
-                cands.append((as_point(i), "interval_end"))
-        reasons.append(("uncertain",
-            f"uncertain: within the noise the torques fit along "
-            f"{span(b0, b1) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}"
-        ))
+    # 2. Flat valleys inside the basin, else the basin's far ends.
+    cands, valleys, reasons = _basin_kinds(robot, prof, cost, link, b0, b1, span, far,
+                                           tol_flat, distance)
 
     # 3. Rival minima elsewhere, within the noise tolerance.
     rivals: list[Point] = []
@@ -226,6 +200,103 @@ def analyze(
     kinds = {k for _, k in cands}
     kind = ("valley" if valleys else "rival" if "minimum" in kinds
             else "uncertain" if kinds else "")
+    return AmbiguityResult(
+        _select(robot, cands, max_candidates), tuple(valleys), interval,
+        "; ".join(text for _, text in reasons), kind, tuple(reasons),
+    )
+
+
+def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
+                 b0: int, b1: int, span, far, tol_flat: float, distance: float):
+    """analyze's step 2 on the best's basin, the run [b0, b1] of ``prof`` (every sample of
+    it within the tolerance; ``cost`` with the polished points' costs lent): flat valleys
+    inside it, stretches where the profile stays within tol_flat of its own minimum on
+    that segment (noise may tilt the basin so that the best lies just beside the valley,
+    never inside it), their far ends "valley_end" candidates; else the basin's far ends
+    "interval_end" (uncertain). ``span(i0, i1)`` [m] and ``far(i)`` measure on ``prof``'s
+    samples. Returns (candidates, valleys, (code, sentence) parts), lists to extend."""
+    seg = prof.segment
+    cands: list[tuple[Point, str]] = []
+    valleys: list[tuple[float, float]] = []
+    reasons: list[tuple[str, str]] = []
+    for i0, i1 in _flat_runs(seg, cost, link, b0, b1, tol_flat):
+        length = span(i0, i1)
+        if length < distance:
+            continue
+        valleys.append((float(prof.s[i0]), float(prof.s[i1])))
+        for i in (i0, i1):
+            if far(i):
+                cands.append((prof.point(robot, i), "valley_end"))
+        reasons.append(("valley",
+            f"flat valley: the torques fit equally well along "
+            f"{length * 100:.0f} cm of {_bodies(robot, seg[i0 : i1 + 1])} "
+            f"(too few joints respond there to fix the point)"
+        ))
+    if not valleys and (far(b0) or far(b1)):
+        for i in (b0, b1):
+            if far(i):
+                cands.append((prof.point(robot, i), "interval_end"))
+        reasons.append(("uncertain",
+            f"uncertain: within the noise the torques fit along "
+            f"{span(b0, b1) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}"
+        ))
+    return cands, valleys, reasons
+
+
+def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point,
+               polished: list[Point], nearest: np.ndarray, *, tol_rival: float,
+               tol_flat: float, distance: float, max_candidates: int):
+    """``analyze``'s answer, read off the whole profile without reducing it, where every
+    sample within the tolerance forms one run: the best's basin, and no rival. None where
+    that does not hold (or where search.near_profile would see another sample as the
+    best's): the caller runs the whole analysis.
+
+    ``nearest``: the samples of ``prof`` nearest [best, *polished] (nearest_samples). The
+    same samples are within the tolerance as on the reduced profile (each point lends its
+    cost to its nearest sample; near_profile keeps every sample within reach of the best
+    level and those nearest samples), and the same run is the basin, so the answer is the
+    one analyze gives there (tests/test_fast_paths.py compares them)."""
+    seg, t, valid = prof.segment, prof.t, prof.valid
+    cost = prof.cost.copy()
+    idx = nearest.tolist()
+    for p, i in zip([best, *polished], idx, strict=True):
+        if p.cost < cost[i]:
+            cost[i] = p.cost
+    i_best = idx[0]
+    lo, hi = seg.searchsorted(best.segment, "left"), seg.searchsorted(best.segment, "right")
+    i_near = int(lo + np.abs(t[lo:hi] - best.t).argmin())  # near_profile's nearest sample
+    level = min(best.cost, float(cost[i_best]))
+    if i_near != i_best or level + tol_rival > min(best.cost, float(prof.cost[i_near])) + (
+            tol_rival + tol_flat):
+        return None
+    ok = valid & (cost <= level + tol_rival)
+    ok[i_best] = True
+    inside = ok.nonzero()[0]
+    b0, b1 = int(inside[0]), int(inside[-1])
+    if b1 - b0 + 1 != len(inside):  # more than one stretch: a rival may be among them
+        return None
+    link = (seg[b0 + 1 : b1 + 1] == seg[b0:b1]) | joined_segments(robot, meas.state)[seg[b0:b1]]
+    if not link.all():  # two segments that do not meet: two runs
+        return None
+    state = meas.state
+    z = state.R_world_segment[:, :, 2]
+    sb = seg[b0 : b1 + 1]
+    P = state.origin[sb] + t[b0 : b1 + 1, None] * z[sb]  # [m] (b1 - b0 + 1, 3)
+    d = P - (state.origin[best.segment] + best.t * z[best.segment])
+    dist = np.sqrt((d * d).sum(axis=1)).tolist()  # [m] from the best point
+
+    def span(i0: int, i1: int) -> float:
+        return math.dist(P[i0 - b0].tolist(), P[i1 - b0].tolist())
+
+    def far(i: int) -> bool:
+        return dist[i - b0] >= distance
+
+    full_link = np.zeros(len(seg) - 1, dtype=bool)  # _flat_runs reads link[b0:b1] only
+    full_link[b0:b1] = link
+    cands, valleys, reasons = _basin_kinds(robot, prof, cost, full_link, b0, b1, span, far,
+                                           tol_flat, distance)
+    interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
+    kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(
         _select(robot, cands, max_candidates), tuple(valleys), interval,
         "; ".join(text for _, text in reasons), kind, tuple(reasons),

@@ -716,14 +716,23 @@ class ContactEstimator:
         else:
             best_idx = int(keep_idx[0])
             keep_idx = keep_idx[1:]
-        near, src = search.near_profile_with_source(prof, best, tol_rival + tol_flat,
-                                                    keep_idx=keep_idx)
-        amb = ambiguity.analyze(
-            self.robot, meas, near, best, polished, tol_rival=tol_rival, tol_flat=tol_flat,
-            distance=self.ambiguity_distance, max_candidates=self.max_candidates,
-            refine=False, nearest=ambiguity.nearest_on_near(near, src, best_idx, keep_idx,
-                                                            [best, *polished]),
-        )
+        amb = None
+        if cm is None:  # one basin and nothing else within the tolerance: read off directly
+            amb = ambiguity.lone_basin(
+                self.robot, meas, prof, best, polished,
+                np.concatenate(([best_idx], keep_idx)).astype(np.intp), tol_rival=tol_rival,
+                tol_flat=tol_flat, distance=self.ambiguity_distance,
+                max_candidates=self.max_candidates)
+        if amb is None:
+            near, src = search.near_profile_with_source(prof, best, tol_rival + tol_flat,
+                                                        keep_idx=keep_idx)
+            amb = ambiguity.analyze(
+                self.robot, meas, near, best, polished, tol_rival=tol_rival,
+                tol_flat=tol_flat, distance=self.ambiguity_distance,
+                max_candidates=self.max_candidates, refine=False,
+                nearest=ambiguity.nearest_on_near(near, src, best_idx, keep_idx,
+                                                  [best, *polished]),
+            )
         tau = None
         if cm is not None:
             amb, _ = cone.circumference(self.robot, cm, best, amb, tol=tol_rival,

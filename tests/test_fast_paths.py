@@ -46,6 +46,7 @@ def test_ambiguity_on_the_near_profile_equals_the_whole_profile(case):
     robot, contacts = case
     grid = search.make_grid(robot, 0.002)
     rng = np.random.default_rng(71)
+    taken = judged = 0
     for q, tau in contacts:
         for snr in (None, 20.0):
             tau_in, sigma = (tau, 0.0) if snr is None else snr_noise(tau, snr, rng)
@@ -65,6 +66,18 @@ def test_ambiguity_on_the_near_profile_equals_the_whole_profile(case):
                 assert len(near.s) <= len(prof.s)
                 _same(whole, ambiguity.analyze(robot, meas, near, best, more, refine=False,
                                                **kw))
+                # One basin and nothing else within the tolerance: read off the whole
+                # profile directly, the same answer (None: the full analysis runs).
+                lone = ambiguity.lone_basin(robot, meas, prof, best, more,
+                                            ambiguity.nearest_samples(prof, [best, *more]),
+                                            **kw)
+                if lone is not None:
+                    _same(whole, lone)
+                    taken += 1
+                judged += 1
+    # The fast path must be the usual case, not a branch the test never reaches (on this
+    # sample 48-100 % of the answers per robot, panda lowest: a third is a margin below).
+    assert taken >= judged / 3
 
 
 def test_every_global_minimum_is_found_against_a_dense_scan(case):
