@@ -492,6 +492,36 @@ _WINDOW = np.arange(-2, 3)[None, :]
 _BELOW = 1e-9
 
 
+_SECANT_A = np.array([1, 3, 0, 4])  # the secants' first columns ...
+_SECANT_B = np.array([2, 2, 1, 3])  # ... their second ...
+_SECANT_C = np.array([3, 1, 2, 2])  # ... and the column they are extended to
+_SECANTS: dict[int, tuple] = {}
+
+
+def _secant_table(seg: np.ndarray, t: np.ndarray):
+    """Per sample i of a grid (segments ``seg``, offsets ``t`` [m]): the clipped window
+    i - 2 .. i + 2 (K, 5); the four secants' (T_c - T_b, h = T_b - T_a, inf where 0: a
+    clipped index at the grid's ends gives no slope) as (K, 2, 4) [m]; whether sample i
+    has a neighbour of its own segment below and above (K,) bool. Kept for the grids' own
+    (read-only, never changed) arrays, which every profile of a grid shares."""
+    hit = _SECANTS.get(id(t))
+    if hit is not None and hit[0] is t and hit[1] is seg:
+        return hit[2]
+    n = len(t)
+    i = np.arange(n)
+    win = np.minimum(np.maximum(i[:, None] + _WINDOW, 0), n - 1)
+    T, S = t[win], seg[win]
+    h = T[:, _SECANT_B] - T[:, _SECANT_A]
+    steps = np.stack([T[:, _SECANT_C] - T[:, _SECANT_B], np.where(h == 0.0, np.inf, h)],
+                     axis=1)
+    out = (win, steps, (i > 0) & (S[:, 1] == S[:, 2]), (i < n - 1) & (S[:, 3] == S[:, 2]))
+    if not (t.flags.writeable or seg.flags.writeable):
+        if len(_SECANTS) > 64:  # many grids come and go: start over
+            _SECANTS.clear()
+        _SECANTS[id(t)] = (t, seg, out)
+    return out
+
+
 def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: float,
                        exclude_idx=None, floor: float | None = None):
     """The grid minima the search did not polish and whose basin may reach ``limit``,
@@ -520,22 +550,19 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         threshold = np.where(cost[idx] > limit, threshold, deeper)
     if len(idx) == 0:
         return []
-    # The +-2 neighbours of each minimum (clipped at the grid's ends), gathered once.
-    w = np.minimum(np.maximum(idx[:, None] + _WINDOW, 0), n - 1)  # (M, 5)
-    S, T = seg[w], t[w]
+    # The +-2 neighbours of each minimum (clipped at the grid's ends) and the secants'
+    # offsets there, read from the grid's own table.
+    win, steps, has_lo, has_hi = _secant_table(seg, t)
+    w = win[idx]  # (M, 5)
     R = np.sqrt(2.0 * np.maximum(cost[w], 0.0))
-
-    def extend(a, b, c):  # value at T[:, c] of the line through columns a, b (b between)
-        h = T[:, b] - T[:, a]
-        h = np.where(h == 0.0, np.inf, h)  # a clipped index at the grid's ends: no bound
-        return R[:, b] + (R[:, b] - R[:, a]) * (T[:, c] - T[:, b]) / h
-
-    has_lo = (idx > 0) & (S[:, 1] == S[:, 2])
-    has_hi = (idx < n - 1) & (S[:, 3] == S[:, 2])
-    inner = np.minimum(extend(1, 2, 3), extend(3, 2, 1))
-    last = extend(0, 1, 2)  # a segment's last sample: bracket [t[i-1], t[i]]
-    first = extend(4, 3, 2)
-    bound = np.where(has_lo & has_hi, inner, np.where(has_lo, last, first))
+    # The four secants, through columns (a, b) extended to column c, as extend(a, b, c):
+    # (1, 2, 3) and (3, 2, 1) bound an inner minimum (the lower of the two), (0, 1, 2) a
+    # segment's last sample (bracket [t[i-1], t[i]]), (4, 3, 2) a segment's first.
+    Rb = R[:, _SECANT_B]
+    ext = Rb + (Rb - R[:, _SECANT_A]) * steps[idx, 0] / steps[idx, 1]  # (M, 4)
+    has_lo, has_hi = has_lo[idx], has_hi[idx]
+    bound = np.where(has_lo & has_hi, np.minimum(ext[:, 0], ext[:, 1]),
+                     np.where(has_lo, ext[:, 2], ext[:, 3]))
     keep = ~(bound > threshold)  # nan (no bound) polishes
     if not keep.any():  # no basin reaches the limit: no nearest lookups
         return []
@@ -545,9 +572,10 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     keep &= ~done[idx]
     if not keep.any():
         return []
-    lo = np.where(has_lo, T[:, 1], T[:, 2])[keep]
-    hi = np.where(has_hi, T[:, 3], T[:, 2])[keep]
-    return polish(robot, prof.meas, S[keep, 2], lo, hi)[0]
+    T = t[w[keep]]
+    lo = np.where(has_lo[keep], T[:, 1], T[:, 2])
+    hi = np.where(has_hi[keep], T[:, 3], T[:, 2])
+    return polish(robot, prof.meas, seg[idx[keep]], lo, hi)[0]
 
 
 def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
