@@ -168,8 +168,8 @@ def analyze(
         return AmbiguityResult((), (), interval, "", "", ())
 
     # 2. Flat valleys inside the basin, else the basin's far ends.
-    cands, valleys, reasons = _basin_kinds(robot, prof, cost, link, b0, b1, span, far,
-                                           tol_flat, distance)
+    cands, valleys, reasons = _basin_kinds(robot, prof, cost, link[b0:b1], b0, b1, span,
+                                           far, tol_flat, distance)
 
     # 3. Rival minima elsewhere, within the noise tolerance.
     rivals: list[Point] = []
@@ -209,7 +209,8 @@ def analyze(
 def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
                  b0: int, b1: int, span, far, tol_flat: float, distance: float):
     """analyze's step 2 on the best's basin, the run [b0, b1] of ``prof`` (every sample of
-    it within the tolerance; ``cost`` with the polished points' costs lent): flat valleys
+    it within the tolerance; ``cost`` with the polished points' costs lent; ``link``
+    (b1 - b0,) bool: samples i and i + 1 connected, for i in [b0, b1)): flat valleys
     inside it, stretches where the profile stays within tol_flat of its own minimum on
     that segment (noise may tilt the basin so that the best lies just beside the valley,
     never inside it), their far ends "valley_end" candidates; else the basin's far ends
@@ -275,25 +276,32 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
     b0, b1 = int(inside[0]), int(inside[-1])
     if b1 - b0 + 1 != len(inside):  # more than one stretch: a rival may be among them
         return None
-    link = (seg[b0 + 1 : b1 + 1] == seg[b0:b1]) | joined_segments(robot, meas.state)[seg[b0:b1]]
-    if not link.all():  # two segments that do not meet: two runs
-        return None
     state = meas.state
-    z = state.R_world_segment[:, :, 2]
-    sb = seg[b0 : b1 + 1]
-    P = state.origin[sb] + t[b0 : b1 + 1, None] * z[sb]  # [m] (b1 - b0 + 1, 3)
-    d = P - (state.origin[best.segment] + best.t * z[best.segment])
-    dist = np.sqrt((d * d).sum(axis=1)).tolist()  # [m] from the best point
+    if seg[b0] == seg[b1]:  # the usual basin: one segment, every pair linked
+        link = np.ones(b1 - b0, dtype=bool)
+    else:
+        link = (seg[b0 + 1 : b1 + 1] == seg[b0:b1]) | joined_segments(robot, state)[seg[b0:b1]]
+        if not link.all():  # two segments that do not meet: two runs
+            return None
+    # Positions [m] of the few samples asked about, in scalar arithmetic (the products and
+    # sums analyze computes per component): o + t z of the sample's segment.
+    origin, z = state.origin.tolist(), state.R_world_segment[:, :, 2].tolist()
+
+    def at(i: int) -> list[float]:
+        k, ti = int(seg[i]), float(t[i])
+        return [o + ti * d for o, d in zip(origin[k], z[k], strict=True)]
+
+    best_xyz = [o + best.t * d for o, d in zip(origin[best.segment], z[best.segment],
+                                              strict=True)]
 
     def span(i0: int, i1: int) -> float:
-        return math.dist(P[i0 - b0].tolist(), P[i1 - b0].tolist())
+        return math.dist(at(i0), at(i1))
 
     def far(i: int) -> bool:
-        return dist[i - b0] >= distance
+        d = [a - b for a, b in zip(at(i), best_xyz, strict=True)]
+        return math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) >= distance
 
-    full_link = np.zeros(len(seg) - 1, dtype=bool)  # _flat_runs reads link[b0:b1] only
-    full_link[b0:b1] = link
-    cands, valleys, reasons = _basin_kinds(robot, prof, cost, full_link, b0, b1, span, far,
+    cands, valleys, reasons = _basin_kinds(robot, prof, cost, link, b0, b1, span, far,
                                            tol_flat, distance)
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     kind = "valley" if valleys else "uncertain" if cands else ""
@@ -319,8 +327,9 @@ def joined_segments(robot: RobotModel, state) -> np.ndarray:
 
 def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1: int,
                tol_flat: float) -> list[tuple[int, int]]:
-    """The runs of connected samples in [b0, b1] whose cost is within ``tol_flat`` of the
-    floor of their own segment's samples in [b0, b1] (index pairs into the whole profile)."""
+    """The runs of connected samples in [b0, b1] (``link`` (b1 - b0,) bool: i and i + 1
+    connected) whose cost is within ``tol_flat`` of the floor of their own segment's
+    samples in [b0, b1] (index pairs into the whole profile)."""
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
         flat = c <= float(c.min()) + tol_flat
@@ -331,7 +340,7 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
         cuts = [0, *(np.flatnonzero(sg[1:] != sg[:-1]) + 1).tolist(), len(c)]
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
             np.less_equal(c[a:b], float(c[a:b].min()) + tol_flat, out=flat[a:b])
-    joint = flat[:-1] & flat[1:] & link[b0:b1]
+    joint = flat[:-1] & flat[1:] & link
     starts = (flat & ~np.concatenate(([False], joint))).nonzero()[0] + b0
     ends = (flat & ~np.concatenate((joint, [False]))).nonzero()[0] + b0
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
