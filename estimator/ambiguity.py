@@ -333,18 +333,20 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
         flat = c <= float(c.min()) + tol_flat
-        if np.count_nonzero(flat) < 2:  # the floor's sample alone: a run of no length
-            return [(b0 + int(c.argmin()), b0 + int(c.argmin()))]
     else:
         flat = np.empty(len(c), dtype=bool)
         cuts = [0, *(np.flatnonzero(sg[1:] != sg[:-1]) + 1).tolist(), len(c)]
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
             np.less_equal(c[a:b], float(c[a:b].min()) + tol_flat, out=flat[a:b])
-    joint = flat[:-1] & flat[1:] & link
-    starts = (flat & ~np.concatenate(([False], joint))).nonzero()[0] + b0
-    ends = (flat & ~np.concatenate((joint, [False]))).nonzero()[0] + b0
-    return list(zip(starts.tolist(), ends.tolist(), strict=True))
-
+    # The flat samples are few (each segment's floor, and a valley's stretch): grouped in
+    # scalar arithmetic.
+    runs: list[tuple[int, int]] = []
+    for i in flat.nonzero()[0].tolist():
+        if runs and runs[-1][1] == i - 1 + b0 and link[i - 1]:
+            runs[-1] = (runs[-1][0], i + b0)
+        else:
+            runs.append((i + b0, i + b0))
+    return runs
 
 def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point, *,
                  tol_rival: float, tol_flat: float, distance: float,
