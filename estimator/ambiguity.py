@@ -184,11 +184,11 @@ def analyze(
                   if i0 <= i <= i1 and dist_l[i] >= distance]
         p = min(inside, key=lambda p: p.cost) if inside else as_point(i_min)
         cands.append((p, "minimum"))
-        flat_here = runs(prof.valid & (cost <= p.cost + tol_flat))
-        for j0, j1 in flat_here:
-            if j0 <= i_min <= j1 and span(j0, j1) >= distance:
-                valleys.append((float(prof.s[j0]), float(prof.s[j1])))
-                cands.extend([(as_point(j0), "valley_end"), (as_point(j1), "valley_end")])
+        flat_here = _run_around(i_min, p.cost + tol_flat, cost, prof.valid, link)
+        if flat_here is not None and span(*flat_here) >= distance:
+            j0, j1 = flat_here
+            valleys.append((float(prof.s[j0]), float(prof.s[j1])))
+            cands.extend([(as_point(j0), "valley_end"), (as_point(j1), "valley_end")])
         rivals.append(p)
     if rivals:
         bodies = list(dict.fromkeys(robot.segments[p.segment].body for p in rivals))
@@ -204,6 +204,24 @@ def analyze(
         _select(robot, cands, max_candidates), tuple(valleys), interval,
         "; ".join(text for _, text in reasons), kind, tuple(reasons),
     )
+
+
+def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
+                link: np.ndarray) -> tuple[int, int] | None:
+    """The maximal run [j0, j1] of connected valid samples with cost <= ``level`` that
+    holds sample i, or None where sample i is not one of them: grown from i in scalar
+    arithmetic (such a run is a few samples; a valley's, a few dozen)."""
+    def inside(j: int) -> bool:
+        return bool(valid[j]) and float(cost[j]) <= level
+
+    if not inside(i):
+        return None
+    j0, j1 = i, i
+    while j0 > 0 and link[j0 - 1] and inside(j0 - 1):
+        j0 -= 1
+    while j1 < len(cost) - 1 and link[j1] and inside(j1 + 1):
+        j1 += 1
+    return j0, j1
 
 
 def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
