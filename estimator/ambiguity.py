@@ -519,6 +519,12 @@ _WINDOW = np.arange(-2, 3)[None, :]
 # A basin's bound this far (relative) below sqrt(2 * the best's cost) may hold a deeper
 # minimum: far above rounding, far below any cost difference that matters (2e-9 of the cost).
 _BELOW = 1e-9
+# [cost] The cost's own rounding (1 - sqrt(cos^2) near cos = 1, a few ulps of 1 and the
+# closed form's cancellations): a basin is deeper than the best only by more than this, so a
+# noise-free plateau at cost 0 (a flat valley) is not polished minimum by minimum for
+# differences of rounding (seen up to 2e-14 on such plateaus; 1e-12 is 1e-4 of the smallest
+# rival tolerance, cost_tol). In r = sqrt(2 cost) it is sqrt(2 COST_ROUND) = 1.4e-6.
+COST_ROUND = 1e-12
 
 
 _SECANT_A = np.array([1, 3, 0, 4])  # the secants' first columns ...
@@ -575,7 +581,8 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         # ... but its basin may still fall below the best between its samples: polished
         # where the bound falls below sqrt(2 floor), by more than rounding (a plateau at the
         # best's level, flat to rounding, has nothing deeper to show).
-        deeper = math.sqrt(2.0 * max(floor, 0.0)) * (1.0 - _BELOW)
+        deeper = (math.sqrt(2.0 * max(floor, 0.0)) * (1.0 - _BELOW)
+                  - math.sqrt(2.0 * COST_ROUND))
         threshold = np.where(cost[idx] > limit, threshold, deeper)
     if len(idx) == 0:
         return []

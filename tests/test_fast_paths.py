@@ -1,9 +1,13 @@
 """The fast paths of the search give the answers of the plain ones, on every link of the
 three robots, noise-free and at 20 dB (truth from MuJoCo's mj_applyFT)."""
 
+import re
+
+import mujoco
 import numpy as np
 import pytest
 
+from app.truth import project
 from conftest import LWR7, PLANAR4, REPO, MujocoTruth, snr_noise
 from estimator import ContactEstimator, RobotModel, ambiguity, search
 from estimator.objective import best_over_phi, cost_at, measure
@@ -107,6 +111,48 @@ def test_a_basin_deeper_than_the_best_between_two_samples_is_found(name):
         tau_in, sigma = snr_noise(tau, 20.0, rng)
         e = ContactEstimator(robot, noise_std=sigma).estimate(q, tau_in)
         assert e.cost <= float(np.min(dense.profile(q, tau_in).cost)) + 1e-9
+
+
+
+@pytest.mark.parametrize("name", ["lwr7", "panda"])
+def test_a_noise_free_flat_valley_is_not_polished_minimum_by_minimum(name):
+    """Noise-free pushes on links 1-2 lie in flat valleys at cost 0 to rounding: the grid
+    minima along such a plateau differ by rounding only, so none inside the best's valley is
+    polished as "deeper than the best" (17-69 per estimate were, before COST_ROUND: the
+    slowest 5 % of noise-free estimates); the answer is still the valley, and the true
+    point lies in it (truth: MuJoCo's mj_applyFT)."""
+    robot = RobotModel.from_mjcf(ROBOTS[name])
+    truth = MujocoTruth(ROBOTS[name])
+    grid = search.make_grid(robot, 0.002)
+    rng = np.random.default_rng(76)
+    first = [g for g in truth.cyl
+             if re.search(r"link[12]$", mujoco.mj_id2name(truth.m, mujoco.mjtObj.mjOBJ_BODY,
+                                                           truth.m.geom_bodyid[g]))]
+    seen = 0
+    for _ in range(200):
+        q = truth.random_q(rng)
+        c = truth.contact(q, first[rng.integers(len(first))], rng.uniform(0.1, 0.9),
+                          rng.uniform(-np.pi, np.pi), 20.0)
+        if np.linalg.norm(c.tau) < 1e-2:
+            continue
+        e = ContactEstimator(robot).estimate(q, c.tau)
+        if e is None or not e.valleys or e.cost > ambiguity.COST_ROUND:
+            continue
+        seen += 1
+        meas = measure(robot.backbone(q), c.tau, robot.lengths)
+        best, polished, prof, _ = search.profile_search(robot, meas, grid, 4)
+        more = ambiguity.unpolished_minima(robot, prof, [best, *polished],
+                                           best.cost + 1e-8, floor=best.cost)
+        assert e.ambiguity == "valley"
+        # A rival's sharp basin elsewhere (or at the valley's end) may be polished, not a
+        # member of the plateau: none inside the valley by more than two grid steps.
+        lo, hi = next(v for v in e.valleys if v[0] <= e.s <= v[1])
+        pad = 0.004 / robot.total_length
+        assert not [p.s for p in more if lo + pad < p.s < hi - pad]
+        s_true = project(robot, q, c.axis_point, body=c.body).s
+        assert any(lo - 1e-3 <= s_true <= hi + 1e-3 for lo, hi in e.valleys), (s_true,
+                                                                               e.valleys)
+    assert seen >= 5  # valleys are the rule on these links
 
 
 def test_rank_one_closed_form_matches_a_brute_force_over_phi():
