@@ -7,10 +7,13 @@ Prints, per robot, for all links and for links 4-7 (lwr7, panda): the median and
 of ``estimate()`` with default options, the share of contacts where it found the global
 minimum of the profile (its cost no worse than that of a dense scan every 0.1 mm, exact in
 phi; normal model only), and the median and p95 time of ``update()`` on slowly sliding
-contacts (every step counted, global fallbacks included) with the share of local steps and
-the share of local answers that agree with a global ``estimate()`` of the same sample (the
-same ambiguity kind, the best within the rival tolerance of the global best's cost, the global
-best inside the reported set: near the best or a candidate, or inside a valley or interval).
+contacts while the arm moves slowly (every step counted, global fallbacks included; each
+estimate() and update() computes the kinematics of a new q, as on a moving arm;
+``--static-arm`` holds q still, which lets the model reuse its last state) with the share
+of local steps and the share of local answers that agree with a global ``estimate()`` of the
+same sample (the same ambiguity kind, the best within the rival tolerance of the global
+best's cost, the global best inside the reported set: near the best or a candidate, or
+inside a valley or interval).
 ``--force-model cone`` runs the friction-cone model on pushes tilted within its cone instead.
 
 Truth: MuJoCo's mj_applyFT of a force at a random point of a random cylinder's surface at a
@@ -85,10 +88,14 @@ def noisy(tau, rng, snr_db=20.0):
 def time_estimates(robot, contacts, snr_db, rng, opts, dense):
     """Median/p95 [ms] of estimate() and the share that found the dense scan's minimum."""
     times, found = [], []
-    for q, tau, _ in contacts:
+    ContactEstimator(robot, **opts).estimate(*contacts[0][:2])  # the robot's own caches
+    for i, (q, tau, _) in enumerate(contacts):
         tau_in, sigma = noisy(tau, rng, snr_db) if snr_db else (tau, 0.0)
         est = ContactEstimator(robot, noise_std=sigma, **opts)
-        est.estimate(q, tau_in)  # warm the caches of this instance
+        # Warm this instance's caches on another contact (another q): the timed call computes
+        # the kinematics of a new configuration, as on an arm that moves.
+        q_w, tau_w, _ = contacts[i - 1]
+        est.estimate(q_w, tau_w)
         t0 = time.perf_counter()
         e = est.estimate(q, tau_in)
         times.append(time.perf_counter() - t0)
@@ -115,25 +122,31 @@ def agrees(local, glob, options) -> bool:
             or any(lo - 1e-9 <= glob.s <= hi + 1e-9 for lo, hi in spans))
 
 
-def time_tracks(robot, contacts, snr_db, rng, opts, steps):
+def time_tracks(robot, twin, contacts, snr_db, rng, opts, steps, static=False):
     """update() on contacts sliding 1 mm and 0.5 deg a step, each from a random point of the
-    contact's link (the model's own torques: the tracks time the estimator, not MuJoCo).
-    Returns (times [ms], local share, share of the local answers that agree with estimate()
-    where that finds a contact)."""
+    contact's link (the model's own torques: the tracks time the estimator, not MuJoCo),
+    while the arm moves slowly (every joint by up to 2e-4 rad a step, about 0.2 rad/s at
+    1 kHz), or holds still with ``static`` (the same q every step: the kinematics are
+    reused). ``twin``: another model of the same robot for the torques and the reference
+    estimates, so that the timed estimator's model sees only its own calls. Returns (times
+    [ms], local share, share of the local answers that agree with estimate() where that
+    finds a contact)."""
     times, local, agree, judged = [], 0, 0, 0
-    for q, _, body in contacts:
+    for q0, _, body in contacts:
         seg = rng.choice([sg for sg in robot.segments if sg.body == body])
         s0 = seg.s_start + rng.uniform(0.1, 0.9) * (seg.s_end - seg.s_start)
         phi0 = rng.uniform(-np.pi, np.pi)
         s_dir = 1.0 if s0 < 0.5 else -1.0
-        tau0 = robot.point_jacobian(q, s0).T @ (15.0 * robot.direction(q, s0, phi0))
+        dq = np.zeros_like(q0) if static else rng.uniform(-2e-4, 2e-4, q0.shape)
+        tau0 = twin.point_jacobian(q0, s0).T @ (15.0 * twin.direction(q0, s0, phi0))
         sigma = float(np.sqrt(np.mean(tau0**2)) / 10 ** (snr_db / 20)) if snr_db else 0.0
         est = ContactEstimator(robot, noise_std=sigma, **opts)
-        ref = ContactEstimator(robot, noise_std=sigma, **opts)
+        ref = ContactEstimator(twin, noise_std=sigma, **opts)
         for i in range(steps):
+            q = q0 + i * dq
             s = s0 + s_dir * i * 1e-3 / robot.total_length
             phi = phi0 + np.radians(0.5) * i
-            tau = robot.point_jacobian(q, s).T @ (15.0 * robot.direction(q, s, phi))
+            tau = twin.point_jacobian(q, s).T @ (15.0 * twin.direction(q, s, phi))
             if sigma:
                 tau = tau + rng.normal(0.0, sigma, tau.shape)
             t0 = time.perf_counter()
@@ -156,28 +169,32 @@ def main(argv=None):
     ap.add_argument("--robots", default="lwr7,panda,planar4")
     ap.add_argument("--force-model", choices=FORCE_MODELS, default="normal")
     ap.add_argument("--no-brute", action="store_true", help="skip the dense global-minimum check")
+    ap.add_argument("--static-arm", action="store_true",
+                    help="hold the arm still during the update() tracks (default: it moves)")
     args = ap.parse_args(argv)
     opts = {} if args.force_model == "normal" else dict(force_model="cone")
     tilt = 0.0 if args.force_model == "normal" else np.radians(20.0)
     print(f"estimate(): {args.n} MuJoCo contacts per row, {np.degrees(tilt):.0f} deg off the "
-          f"normal, 20 N; update(): {args.tracks} tracks x {args.steps} steps; "
+          f"normal, 20 N; update(): {args.tracks} tracks x {args.steps} steps, the arm "
+          f"{'still' if args.static_arm else 'moving'}; "
           f"force_model={args.force_model!r}, other options default")
     print(f"{'robot':8s} {'links':9s} {'noise':5s} | {'estimate ms':>11s} {'p95':>6s} "
           f"{'global':>6s} | {'update ms':>9s} {'p95':>6s} {'local':>6s} {'agree':>6s}")
     for name in args.robots.split(","):
         robot = RobotModel.from_mjcf(ROBOTS[name])
+        twin = RobotModel.from_mjcf(ROBOTS[name])
         # The dense scan is of the normal model's profile: the cone model is checked against
         # its own brute force in tests/test_cone.py instead.
         brute = not args.no_brute and args.force_model == "normal"
-        dense = ContactEstimator(robot, grid_spacing=1e-4) if brute else None
+        dense = ContactEstimator(twin, grid_spacing=1e-4) if brute else None
         sets = [("all", None)] + ([("4-7", (4, 5, 6, 7))] if robot.nv >= 7 else [])
         for label, links in sets:
             contacts = make_contacts(name, args.n, args.seed, links, tilt)
             for snr in (None, 20.0):
                 rng = np.random.default_rng(args.seed + 1)
                 t_e, share = time_estimates(robot, contacts, snr, rng, opts, dense)
-                t_u, loc, agree = time_tracks(robot, contacts[: args.tracks], snr, rng, opts,
-                                              args.steps)
+                t_u, loc, agree = time_tracks(robot, twin, contacts[: args.tracks], snr, rng,
+                                              opts, args.steps, args.static_arm)
                 print(f"{name:8s} {label:9s} {'clean' if snr is None else '20 dB':5s} | "
                       f"{np.median(t_e):11.3f} {np.percentile(t_e, 95):6.3f} {100 * share:5.1f}% "
                       f"| {np.median(t_u):9.3f} {np.percentile(t_u, 95):6.3f} {100 * loc:5.1f}% "
