@@ -11,7 +11,8 @@ time of ``estimate()``, the evaluations, the share of contacts where it found th
 minimum (noise-free: within 1 mm of the truth, whose cost is 0), and the location and
 direction errors at 0 dB and 20 dB noise; the experimental friction-cone model is timed on
 the same (normal) pushes. ``scipy.optimize.direct`` runs on the same
-objective as an independent DIRECT. ``update()`` is timed on slowly moving contacts.
+objective as an independent DIRECT. ``update()`` is timed on slowly moving contacts on a
+slowly moving arm.
 """
 
 from __future__ import annotations
@@ -170,24 +171,30 @@ def main(argv=None):
     for name, times, *_ in rows[1:]:
         print(f"profile is {np.median(times) / base:.0f}x faster than {name}")
 
-    # update(): slowly moving contacts (1 mm and 0.5 deg per step), noise-free.
+    # update(): slowly moving contacts (1 mm and 0.5 deg per step) on a slowly moving arm
+    # (every joint by up to 2e-4 rad a step: each step's kinematics are new), noise-free; the
+    # torques and the true points from a twin model, so that the timed model sees only its
+    # own calls.
     est = ContactEstimator(robot)
+    twin = RobotModel.from_mjcf(LWR7)
     times, n_local, errs = [], 0, []
-    for q, _, _, _ in contacts[: max(1, args.n // 30)]:
+    for q0, _, _, _ in contacts[: max(1, args.n // 30)]:
         est.reset()
         s0 = rng.uniform(0.62, 0.9)
         phi0 = rng.uniform(-np.pi, np.pi)
+        dq = rng.uniform(-2e-4, 2e-4, q0.shape)
         for i in range(args.track_steps):
+            q = q0 + i * dq
             s = min(s0 + i * 1e-3 / robot.total_length, 1.0)
             phi = phi0 + np.radians(0.5) * i
-            tau = robot.point_jacobian(q, s).T @ (15.0 * robot.direction(q, s, phi))
+            tau = twin.point_jacobian(q, s).T @ (15.0 * twin.direction(q, s, phi))
             t0 = time.perf_counter()
             e = est.update(q, tau)
             dt = time.perf_counter() - t0
             if est.last_event == "local":
                 times.append(dt)
                 n_local += 1
-            errs.append(np.linalg.norm(e.point - robot.point(q, s)))
+            errs.append(np.linalg.norm(e.point - twin.point(q, s)))
     med, p95 = stats(times)
     print(f"update() local step: median {med * 1e3:.3f} ms, p95 {p95 * 1e3:.3f} ms over "
           f"{n_local} local steps of {len(errs)}; location error median "
