@@ -134,29 +134,27 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, 
     """
     k = np.asarray(k)
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    T = lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS)[None]
-    cost = bracket_profile(meas, k, T)
-    rows = np.arange(len(k))
-    i = cost.argmin(axis=1)
-    j = np.minimum(np.maximum(i, 1), _ZOOM_POINTS - 2)
-    c0, c1, c2 = cost[rows, j - 1], cost[rows, j], cost[rows, j + 1]
-    h = T[:, 1] - T[:, 0]
-    denom = c0 - 2.0 * c1 + c2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        shift = np.where(denom > 0, np.minimum(np.maximum(0.5 * h * (c0 - c2) / denom, -h), h),
-                         0.0)
-    t_par = np.minimum(np.maximum(T[rows, j] + shift, lo), hi)
-    points, evals = [], T.size
+    cost = bracket_profile(meas, k, lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS))
+    points, evals = [], cost.size
     # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
-    # numpy calls on arrays of four).
-    for kk, tp, cb, tb in zip(k.tolist(), t_par.tolist(), cost[rows, i].tolist(),
-                              T[rows, i].tolist(), strict=True):
-        best = _point_at(robot, meas, kk, tp)
+    # numpy calls on arrays of four); offsets as the bracket's samples, lo + (hi - lo) u.
+    u = _unit_list(_ZOOM_POINTS)
+    for kk, a, b, row, i in zip(k.tolist(), lo.tolist(), hi.tolist(), cost.tolist(),
+                                cost.argmin(axis=1).tolist(), strict=True):
+        d = b - a
+        j = min(max(i, 1), _ZOOM_POINTS - 2)
+        c0, c1, c2 = row[j - 1], row[j], row[j + 1]
+        h = (a + d * u[1]) - (a + d * u[0])
+        denom = c0 - 2.0 * c1 + c2
+        shift = min(max(0.5 * h * (c0 - c2) / denom, -h), h) if denom > 0 else 0.0
+        t = min(max((a + d * u[j]) + shift, a), b)
+        c, phi, amp = _profile_at(meas, kk, t)
         evals += 1
-        if best.cost > cb:  # the vertex is worse than the best sample: keep that
-            best = _point_at(robot, meas, kk, tb)
+        if c > row[i]:  # the vertex is worse than the best sample: keep that
+            t = a + d * u[i]
+            c, phi, amp = _profile_at(meas, kk, t)
             evals += 1
-        points.append(best)
+        points.append(Point(kk, t, robot.s_of(kk, t), phi, amp, c))
     return points, evals
 
 
@@ -396,23 +394,32 @@ def point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
     """One profile point with its phi and amplitude in scalar arithmetic (the tracking step's
     and the candidates' hot path): the same closed forms as objective.best_over_phi."""
+    cost, phi, amp = _profile_at(meas, k, t)
+    return Point(k, t, robot.s_of(k, t), phi, amp, cost)
+
+
+def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:
+    """(cost, phi [rad], amplitude [N]) of the profile at offset t [m] of segment k, in
+    scalar arithmetic: objective.best_over_phi's closed forms."""
     c0, c1, c2 = meas.coeff_lists[k]
-    va, vb, Gaa, Gab, Gbb = (a + t * (b + t * c) for a, b, c in zip(c0, c1, c2, strict=True))
-    gmax = max(Gaa, Gbb)
+    va = c0[0] + t * (c1[0] + t * c2[0])
+    vb = c0[1] + t * (c1[1] + t * c2[1])
+    Gaa = c0[2] + t * (c1[2] + t * c2[2])
+    Gab = c0[3] + t * (c1[3] + t * c2[3])
+    Gbb = c0[4] + t * (c1[4] + t * c2[4])
+    gmax = Gaa if Gaa > Gbb else Gbb
+    if not gmax > NOTHING_TOL * meas.scale:
+        return WORST_COST, 0.0, 0.0
     det = Gaa * Gbb - Gab * Gab
-    if gmax > NOTHING_TOL * meas.scale and det > RANK_TOL * gmax * gmax:
+    if det > RANK_TOL * gmax * gmax:
         w0 = (Gbb * va - Gab * vb) / det
         w1 = (Gaa * vb - Gab * va) / det
         cost = 1.0 - math.sqrt(min(max(va * w0 + vb * w1, 0.0), 1.0))
-        phi, amp = math.atan2(w1, w0), meas.tau_norm * math.hypot(w0, w1)
-    elif gmax > NOTHING_TOL * meas.scale:  # rank one: the single-direction form
-        tr = Gaa + Gbb
-        g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
-        cost = 1.0 - math.sqrt(min(max((g0 * g0 + g1 * g1) / (tr * tr * tr), 0.0), 1.0))
-        phi, amp = math.atan2(g1, g0), meas.tau_norm * math.hypot(g0, g1) / (tr * tr)
-    else:
-        cost, phi, amp = WORST_COST, 0.0, 0.0
-    return Point(k, t, robot.s_of(k, t), phi, amp, cost)
+        return cost, math.atan2(w1, w0), meas.tau_norm * math.hypot(w0, w1)
+    tr = Gaa + Gbb  # rank one: the single-direction form
+    g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
+    cost = 1.0 - math.sqrt(min(max((g0 * g0 + g1 * g1) / (tr * tr * tr), 0.0), 1.0))
+    return cost, math.atan2(g1, g0), meas.tau_norm * math.hypot(g0, g1) / (tr * tr)
 
 
 def local_nlopt_search(
@@ -461,6 +468,13 @@ def local_nlopt_search(
 def _unit_grid(n: int, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a deliberate cache)
     if n not in _cache:
         _cache[n] = np.linspace(0.0, 1.0, n)
+    return _cache[n]
+
+
+def _unit_list(n: int, _cache: dict = {}) -> list[float]:  # noqa: B006 (a deliberate cache)
+    """_unit_grid(n) as a list of Python floats."""
+    if n not in _cache:
+        _cache[n] = _unit_grid(n).tolist()
     return _cache[n]
 
 
