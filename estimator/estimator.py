@@ -45,13 +45,6 @@ def _frozen(a) -> np.ndarray:
     return a
 
 
-def _owned(values: list[float]) -> np.ndarray:
-    """A read-only float array of a list of Python floats (a fresh array: no copy)."""
-    a = np.array(values)
-    a.setflags(write=False)
-    return a
-
-
 REASON_CODES = ("valley", "rival", "uncertain", "coaxial", "model_rejected",
                 "implausible_force")
 """Every code a Reason can carry, gravest ambiguity first (ContactEstimate.reasons)."""
@@ -824,15 +817,17 @@ class ContactEstimator:
             force = p.amplitude * u + f_z * R[:, 2] + f_c * np.cross(R[:, 2], u)
             return float(np.arctan2(s, c)), _frozen(point), _frozen(surface), _frozen(force)
         # Three-vectors in scalar arithmetic: the same products and sums as numpy's, per
-        # component, at a fraction of the calls.
+        # component, at a fraction of the calls; the three are slices of one read-only array.
         c, s = math.cos(p.phi), math.sin(p.phi)
+        (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = R.tolist()  # rows: world x, y, z
+        o0, o1, o2 = meas.state.origin[k].tolist()
         t, r, f = p.t, float(self.robot.radii[k]), p.amplitude
-        u = [c * x + s * y for x, y, _ in R.tolist()]
-        point = [o + t * z for o, (_, _, z) in zip(meas.state.origin[k].tolist(), R.tolist(),
-                                                   strict=True)]
-        surface = [a - r * b for a, b in zip(point, u, strict=True)]
-        force = [f * b for b in u]
-        return (float(np.arctan2(s, c)), _owned(point), _owned(surface), _owned(force))
+        u0, u1, u2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+        p0, p1, p2 = o0 + t * z0, o1 + t * z1, o2 + t * z2
+        out = np.array([p0, p1, p2, p0 - r * u0, p1 - r * u1, p2 - r * u2,
+                        f * u0, f * u1, f * u2])  # point [m], surface point [m], force [N]
+        out.setflags(write=False)
+        return float(np.arctan2(s, c)), out[0:3], out[3:6], out[6:9]
 
     def _candidate(self, meas: Measurement, p: search.Point, kind: str) -> Candidate:
         phi, point, surface, force = self._explain(meas, p)
@@ -851,8 +846,10 @@ class ContactEstimator:
                 f"max_force {self.max_force:.0f} N (a lever arm near a joint axis)",
                 (self.robot.segments[p.segment].body,)))
         cands = tuple(self._candidate(meas, q, kind) for q, kind in amb.candidates) if amb else ()
-        if tau is None:
-            tau = predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude)
+        # A fresh array (the normal force's torque) or a copy (the caller's), read-only.
+        tau = (predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude) if tau is None
+               else np.array(tau, dtype=float))
+        tau.setflags(write=False)
         return ContactEstimate(
             s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind="minimum",
@@ -863,7 +860,7 @@ class ContactEstimator:
             candidates=cands,
             valleys=amb.valleys if amb else (),
             interval=amb.interval if amb else (p.s, p.s),
-            tau_explained=_frozen(tau),
+            tau_explained=tau,
             tau_norm=meas.tau_norm,
             evaluations=int(evals),
             solve_time=time.perf_counter() - t0,

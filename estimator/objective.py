@@ -255,6 +255,6 @@ def cost_and_gradient(
 
 def predicted_torque(state: BackboneState, k: int, t: float, phi: float, amplitude: float):
     """[N m] (nv,) Joint torques of a radial force of the given amplitude at (k, t, phi)."""
-    c, s = np.cos(phi), np.sin(phi)
+    c, s = math.cos(phi), math.sin(phi)  # Python floats: numpy's values, without its calls
     P = np.array([c, s, -t * s, t * c])
     return amplitude * (P @ state.E[k])
