@@ -20,11 +20,10 @@ from .errors import EstimatorError, ModelError, check_vector
 
 # Joint axes closer than this (sin of the angle between them) count as parallel.
 _PARALLEL_TOL = 1e-9
-# [o]_x flattened row-major: entries (0,1), (0,2), (1,2), (1,0), (2,0), (2,1) hold -o2, o1,
-# -o0, o2, -o1, o0.
-_SKEW_AT = np.array([1, 2, 5, 3, 6, 7])
-_SKEW_OF = np.array([2, 1, 0, 2, 1, 0])
-_SKEW_SIGN = np.array([-1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
+# (3, 9) o -> [o]_x flattened row-major: entries (0,1), (0,2), (1,2), (1,0), (2,0), (2,1) hold
+# -o2, o1, -o0, o2, -o1, o0 (each a single signed component: the product is exact).
+_SKEW_MAP = np.zeros((3, 9))
+_SKEW_MAP[[2, 1, 0, 2, 1, 0], [1, 2, 5, 3, 6, 7]] = [-1.0, 1.0, -1.0, 1.0, -1.0, 1.0]
 
 
 @dataclass(frozen=True)
@@ -177,12 +176,13 @@ class RobotModel:
                     jm = model.joints[j]
                     mask[k, jm.idx_v : jm.idx_v + jm.nv] = 1.0
         self._support_mask = mask
+        self._support_rows = mask[:, None, :]  # (nseg, 1, nv): E's rows masked at once
         # Segment placements as arrays for vectorized composition.
         # Several segments may ride one joint (the Panda: 21 on 7): read each joint's pose once.
         self._joint_list = sorted({int(seg.joint_id) for seg in self.segments})
-        self._seg_joint_index = np.array(
-            [self._joint_list.index(int(seg.joint_id)) for seg in self.segments]
-        )
+        index = [self._joint_list.index(int(seg.joint_id)) for seg in self.segments]
+        # None: segment k rides the k-th joint of _joint_list (one segment per joint).
+        self._seg_joint_index = None if index == list(range(len(index))) else np.array(index)
         self._T_joint_seg = np.array([seg.T_joint_segment.homogeneous for seg in self.segments])
         self.joint_names = tuple(model.names[j] for j in range(1, model.njoints))
         self.lower = np.array(model.lowerPositionLimit, dtype=float)  # [rad] (nq,)
@@ -287,7 +287,7 @@ class RobotModel:
         n = W[:, 0] / np.linalg.norm(W[:, 0])
         if np.any(np.linalg.norm(np.cross(W.T, n), axis=1) > _PARALLEL_TOL):
             return None
-        _, R = self._frames(q0, self._T_joint_seg)
+        R = self._frames(q0, self._T_joint_seg)[:, :3, :3]
         if np.any(np.abs(R[:, :, 2] @ n) > 1e-9):  # a segment leaves the plane
             return None
         return n
@@ -304,7 +304,8 @@ class RobotModel:
             return self._T_joint_seg
         T = self._T_joint_seg.copy()
         R_world_joint = np.array([self.data.oMi[j].rotation for j in self._joint_list])
-        for k, i in enumerate(self._seg_joint_index):
+        index = range(len(T)) if self._seg_joint_index is None else self._seg_joint_index
+        for k, i in enumerate(index):
             n = R_world_joint[i].T @ self.plane_normal
             z = T[k, :3, 2]
             T[k, :3, :3] = np.stack([np.cross(n, z), n, z], axis=1)
@@ -315,15 +316,15 @@ class RobotModel:
         """Return q as a finite (nq,) array or raise EstimatorError."""
         return check_vector("q", q, self.nq)
 
-    def _frames(self, q: np.ndarray, T_joint_frame: np.ndarray):
-        """Segment origins (nseg, 3) and frames (nseg, 3, 3) (T_joint_frame's, in the joint's
-        frame: the geom's or the planar one), world; fills data.J."""
-        data = self.data
-        pin.computeJointJacobians(self.model, data, q)
-        oMi = data.oMi
+    def _frames(self, q: np.ndarray, T_joint_frame: np.ndarray) -> np.ndarray:
+        """(nseg, 4, 4) World placements of T_joint_frame's frames (the geom's or the planar
+        one, in the joint's frame); fills data.J."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        oMi = self.data.oMi.tolist()  # one call for the placements' wrappers (read at once)
         T_world_joint = np.array([oMi[j].homogeneous for j in self._joint_list])
-        T = T_world_joint[self._seg_joint_index] @ T_joint_frame  # (nseg, 4, 4) world <- start
-        return T[:, :3, 3], T[:, :3, :3]
+        if self._seg_joint_index is not None:  # several segments on one joint
+            T_world_joint = T_world_joint[self._seg_joint_index]
+        return T_world_joint @ T_joint_frame  # (nseg, 4, 4) world <- segment start
 
     def _jacobian(self) -> np.ndarray:
         """(6, nv) data.J as a 2-D array (eigenpy hands a one-joint robot's 6 x 1 as (6,))."""
@@ -341,18 +342,21 @@ class RobotModel:
     def backbone_checked(self, q: np.ndarray) -> BackboneState:
         """:meth:`backbone` of a q that is already a finite float (nq,) array of its own
         (check_q's answer), kept as the state's ``q``."""
-        o, R = self._frames(q, self._T_joint_frame)
-        J = self._jacobian()
+        T = self._frames(q, self._T_joint_frame)
+        o, R = T[:, :3, 3], T[:, :3, :3]
+        nseg, nv = len(T), self.nv
+        J = self._jacobian()  # data.J itself (column-major), overwritten by the next call
         V, W = J[:3], J[3:]  # (3, nv) each
-        S = np.zeros((len(o), 9))  # [o]_x: S @ w = o x w, one scatter of o's components
-        S[:, _SKEW_AT] = o[:, _SKEW_OF] * _SKEW_SIGN
-        S = S.reshape(-1, 3, 3)
+        S = o @ _SKEW_MAP  # (nseg, 9): [o]_x row-major, S @ w = o x w
         Rxy = R[:, :, :2].transpose(0, 2, 1)  # (nseg, 2, 3): x and y as rows
         # Rows a_x, a_y: x^T (V + W x o) = x^T (V - [o]_x W); rows b_x, b_y: x^T W.
-        E = np.concatenate([Rxy @ (V - S @ W), Rxy @ W], axis=1)
-        E *= self._support_mask[:, None, :]
+        E = np.empty((nseg, 4, nv))
+        np.matmul(Rxy, V - (S.reshape(3 * nseg, 3) @ W).reshape(nseg, 3, nv), out=E[:, :2])
+        np.matmul(Rxy, W, out=E[:, 2:])
+        E *= self._support_rows
+        J = np.array(J, order="C")  # the state's own copy, row-major as numpy's default
         return BackboneState(
-            q=q, origin=o, R_world_segment=R, E=E, V_world=V.copy(), W_world=W.copy(),
+            q=q, origin=o, R_world_segment=R, E=E, V_world=J[:3], W_world=J[3:],
             support=self._support_mask,
         )
 
