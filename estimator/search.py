@@ -223,13 +223,16 @@ def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
     idx = grid_minima(prof)
     if len(idx) == 0:
         return None, [], 0
-    idx = idx[prof.cost[idx].argsort()[:n_polish]]
-    k = prof.segment[idx]
-    n = len(prof.s)
-    lo_i = np.maximum(idx - 1, 0)
-    hi_i = np.minimum(idx + 1, n - 1)
-    lo = np.where(prof.segment[lo_i] == k, prof.t[lo_i], prof.t[idx])
-    hi = np.where(prof.segment[hi_i] == k, prof.t[hi_i], prof.t[idx])
+    sel = idx[prof.cost[idx].argsort()[:n_polish]].tolist()
+    # Each minimum's bracket: its neighbours on its own segment (itself at a segment's end),
+    # gathered in one lookup and read as Python numbers.
+    last = len(prof.s) - 1
+    near = [j for i in sel for j in (max(i - 1, 0), i, min(i + 1, last))]
+    seg, t = prof.segment[near].tolist(), prof.t[near].tolist()
+    k, lo, hi = seg[1::3], [], []
+    for m, kk in enumerate(k):
+        lo.append(t[3 * m] if seg[3 * m] == kk else t[3 * m + 1])
+        hi.append(t[3 * m + 2] if seg[3 * m + 2] == kk else t[3 * m + 1])
     points, evals = polish(robot, prof.meas, k, lo, hi)
     points.sort(key=lambda p: p.cost)
     return points[0], points, evals
