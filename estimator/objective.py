@@ -37,6 +37,9 @@ RANK_TOL = 1e-10
 # max(G11, G22) < NOTHING_TOL * scale: the candidate makes no torque at all.
 NOTHING_TOL = 1e-10
 WORST_COST = 1.0
+# profile_cost evaluates at most this many points in Python floats (numpy's per-call cost
+# exceeds a few points' arithmetic).
+SCALAR_POINTS = 8
 _TINY = float(np.finfo(float).tiny)
 
 
@@ -207,8 +210,39 @@ def profile_cost(meas: Measurement, k: np.ndarray, t: np.ndarray):
 
     Same values as ``best_over_phi(...)[0]``. Returns (cost, valid).
     """
+    if (type(k) is np.ndarray and type(t) is np.ndarray and k.ndim == 1
+            and k.shape == t.shape and len(k) <= SCALAR_POINTS):
+        cost, valid = [], []
+        for kk, tt in zip(k.tolist(), t.tolist(), strict=True):
+            c = _cost_scalar(meas, kk, tt)
+            cost.append(WORST_COST if c is None else c)
+            valid.append(c is not None)
+        return np.array(cost, dtype=float), np.array(valid, dtype=bool)
     cost, valid, _, _ = _solve(meas, k, t, want_w=False)
     return cost, valid
+
+
+def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
+    """profile_cost at one point in Python floats: _solve_pieces' operations in its order
+    (IEEE arithmetic: the same value), at a fraction of numpy's per-call cost. None where
+    the point makes no torque."""
+    c0, c1, c2 = meas.coeff_lists[k]
+    va = c0[0] + t * (c1[0] + t * c2[0])
+    vb = c0[1] + t * (c1[1] + t * c2[1])
+    Gaa = c0[2] + t * (c1[2] + t * c2[2])
+    Gab = c0[3] + t * (c1[3] + t * c2[3])
+    Gbb = c0[4] + t * (c1[4] + t * c2[4])
+    gmax = Gaa if Gaa > Gbb else Gbb
+    if not gmax > NOTHING_TOL * meas.scale:
+        return None
+    det = Gaa * Gbb - Gab * Gab
+    if det > RANK_TOL * gmax * gmax:
+        cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
+    else:  # rank one: the single-direction form
+        tr = Gaa + Gbb
+        g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
+        cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
+    return 1.0 - math.sqrt(min(max(cos2, 0.0), 1.0))
 
 
 def cost_at(meas: Measurement, k: np.ndarray, t: np.ndarray, phi: np.ndarray) -> np.ndarray:

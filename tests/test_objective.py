@@ -109,3 +109,24 @@ def test_public_objective_function_agrees_with_the_estimate():
     assert f(e.s, e.phi) == pytest.approx(e.cost, abs=1e-12)
     for s, phi in [(0.3, 0.0), (0.95, -2.0)]:
         assert f(s, phi) >= e.cost
+
+
+def test_few_points_in_python_floats_give_numpys_values_bit_for_bit(robot):
+    """profile_cost on up to SCALAR_POINTS points (Python floats) equals the vectorized path
+    (the same points padded past the threshold) exactly, valid flags and dtypes included,
+    with the base's on-axis points (no torque) and the planar arm's rank-one G among them."""
+    from estimator.objective import SCALAR_POINTS
+
+    rng = np.random.default_rng(7)
+    n = len(robot.segments)
+    for _ in range(40):
+        _, _, meas = _meas(robot, rng)
+        k = rng.integers(0, n, SCALAR_POINTS)
+        t = rng.uniform(0, 1, SCALAR_POINTS) * robot.lengths[k]
+        t[::3] = 0.0  # segment starts: on a joint axis for the first links
+        for m in range(SCALAR_POINTS + 1):
+            cost, valid = profile_cost(meas, k[:m], t[:m])
+            pad = 2 * SCALAR_POINTS  # beyond the threshold: numpy's path
+            ref_cost, ref_valid = profile_cost(meas, np.resize(k[:m], pad), np.resize(t[:m], pad))
+            assert cost.dtype == np.float64 and valid.dtype == np.bool_
+            assert np.array_equal(cost, ref_cost[:m]) and np.array_equal(valid, ref_valid[:m])
