@@ -25,8 +25,7 @@ this q, the candidate explains nothing and gets the worst cost, 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -63,10 +62,17 @@ class Measurement:
     scale: float
     """Largest max(G11, G22) over the backbone: the reference for 'explains nothing'."""
 
-    @cached_property
-    def coeff_lists(self) -> list:
-        """``coeffs`` as nested lists of Python floats (the scalar hot paths index them)."""
-        return self.coeffs.tolist()
+    _rows: dict = field(default_factory=dict, init=False, repr=False)
+    """Segment -> coeff_row(segment), filled on first use."""
+
+    def coeff_row(self, k: int) -> list[float]:
+        """``coeffs[k]`` flattened as 15 Python floats, index ``5 p + j`` for power p of t and
+        piece j (va, vb, Gaa, Gab, Gbb): the scalar hot paths index them (converted on a
+        segment's first use: a search touches a few segments)."""
+        row = self._rows.get(k)
+        if row is None:
+            row = self._rows[k] = self.coeffs[k].ravel().tolist()
+        return row
 
 
 def _coefficient_maps() -> tuple[np.ndarray, np.ndarray]:
@@ -226,12 +232,12 @@ def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
     """profile_cost at one point in Python floats: _solve_pieces' operations in its order
     (IEEE arithmetic: the same value), at a fraction of numpy's per-call cost. None where
     the point makes no torque."""
-    c0, c1, c2 = meas.coeff_lists[k]
-    va = c0[0] + t * (c1[0] + t * c2[0])
-    vb = c0[1] + t * (c1[1] + t * c2[1])
-    Gaa = c0[2] + t * (c1[2] + t * c2[2])
-    Gab = c0[3] + t * (c1[3] + t * c2[3])
-    Gbb = c0[4] + t * (c1[4] + t * c2[4])
+    c = meas.coeff_row(k)
+    va = c[0] + t * (c[5] + t * c[10])
+    vb = c[1] + t * (c[6] + t * c[11])
+    Gaa = c[2] + t * (c[7] + t * c[12])
+    Gab = c[3] + t * (c[8] + t * c[13])
+    Gbb = c[4] + t * (c[9] + t * c[14])
     gmax = Gaa if Gaa > Gbb else Gbb
     if not gmax > NOTHING_TOL * meas.scale:
         return None

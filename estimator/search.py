@@ -404,12 +404,12 @@ def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
 def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:
     """(cost, phi [rad], amplitude [N]) of the profile at offset t [m] of segment k, in
     scalar arithmetic: objective.best_over_phi's closed forms."""
-    c0, c1, c2 = meas.coeff_lists[k]
-    va = c0[0] + t * (c1[0] + t * c2[0])
-    vb = c0[1] + t * (c1[1] + t * c2[1])
-    Gaa = c0[2] + t * (c1[2] + t * c2[2])
-    Gab = c0[3] + t * (c1[3] + t * c2[3])
-    Gbb = c0[4] + t * (c1[4] + t * c2[4])
+    c = meas.coeff_row(k)
+    va = c[0] + t * (c[5] + t * c[10])
+    vb = c[1] + t * (c[6] + t * c[11])
+    Gaa = c[2] + t * (c[7] + t * c[12])
+    Gab = c[3] + t * (c[8] + t * c[13])
+    Gbb = c[4] + t * (c[9] + t * c[14])
     gmax = Gaa if Gaa > Gbb else Gbb
     if not gmax > NOTHING_TOL * meas.scale:
         return WORST_COST, 0.0, 0.0
