@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -183,14 +183,7 @@ class ContactEstimate(Candidate):
 
     def __post_init__(self):
         if not self.contacts:  # one contact: it is this estimate
-            one = Contact(
-                s=self.s, phi=self.phi, body=self.body, segment=self.segment, point=self.point,
-                surface_point=self.surface_point, force=self.force, cost=self.cost,
-                amplitude=self.amplitude, tau_explained=self.tau_explained,
-                ambiguous=self.ambiguous, ambiguity=self.ambiguity, candidates=self.candidates,
-                interval=self.interval,
-            )
-            object.__setattr__(self, "contacts", (one,))
+            object.__setattr__(self, "contacts", (_own_contact(vars(self)),))
 
     @property
     def codes(self) -> tuple[str, ...]:
@@ -229,6 +222,31 @@ class Landscape:
     profile_normal: np.ndarray | None = None
     """(ns,) The normal model's profile at the same s (= ``profile`` for the normal model),
     so that the two models can be compared on the same torques."""
+
+
+_FIELD_COUNT = {cls: len(fields(cls)) for cls in (Candidate, Contact, ContactEstimate)}
+# The fields a one-contact estimate's Contact takes from the estimate (kind: "minimum").
+_CONTACT_FIELDS = ("s", "phi", "body", "segment", "point", "surface_point", "force", "cost",
+                   "amplitude", "tau_explained", "ambiguous", "ambiguity", "candidates",
+                   "interval")
+
+
+def _result(cls, values: dict):
+    """``cls(**values)`` for a frozen result dataclass given every one of its fields: the
+    values go straight into the instance's __dict__ (the generated __init__ sets each through
+    object.__setattr__, the larger part of a small result's cost). With a field missing
+    (defaults, ContactEstimate's own Contact), through the class's __init__."""
+    if len(values) != _FIELD_COUNT[cls]:
+        return cls(**values)
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
+def _own_contact(values: dict) -> Contact:
+    """The Contact of a one-contact estimate with these field values: its own fields'."""
+    return _result(Contact, {**{name: values[name] for name in _CONTACT_FIELDS},
+                             "kind": "minimum"})
 
 
 def _torque_norm(tau_ext: np.ndarray) -> float:
@@ -831,10 +849,10 @@ class ContactEstimator:
 
     def _candidate(self, meas: Measurement, p: search.Point, kind: str) -> Candidate:
         phi, point, surface, force = self._explain(meas, p)
-        return Candidate(
+        return _result(Candidate, dict(
             s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind=kind,
-        )
+        ))
 
     def _make(self, meas, p, method, evals, t0, amb=None, samples=None, noise=None,
               fit_p=float("nan"), tau=None, reasons=()):
@@ -850,7 +868,7 @@ class ContactEstimator:
         tau = (predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude) if tau is None
                else np.array(tau, dtype=float))
         tau.setflags(write=False)
-        return ContactEstimate(
+        values = dict(
             s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind="minimum",
             amplitude=p.amplitude,
@@ -870,3 +888,5 @@ class ContactEstimator:
             fit_pvalue=float(fit_p),
             reasons=tuple(reasons),
         )
+        return _result(ContactEstimate, {**values, "contacts": (_own_contact(values),),
+                                         "rival_pairs": (), "selection": ""})

@@ -114,3 +114,35 @@ def test_rank_one_closed_form_matches_a_brute_force_over_phi():
             p = search._point_at(robot, meas, int(k[i]), float(t[i]))
             assert p.cost == pytest.approx(cost[i], abs=1e-14)
             assert p.phi == pytest.approx(phi_best[i], abs=1e-12)
+
+
+def test_results_filled_directly_are_those_the_dataclasses_build():
+    """The estimator fills its results' fields directly (estimator._result): every field is
+    there, equal to what the dataclass's own __init__ makes of the same values (its
+    __post_init__'s Contact included), frozen, and the arrays read-only; on global
+    estimates with candidates and on tracking steps."""
+    import dataclasses
+
+    from estimator.estimator import Contact, ContactEstimate
+
+    robot = RobotModel.from_mjcf(LWR7)
+    rng = np.random.default_rng(75)
+    seen = set()
+    for q, tau in _contacts(LWR7, 6, seed=76):
+        tau_n, sigma = snr_noise(tau, 20.0, rng)
+        est = ContactEstimator(robot, noise_std=sigma)
+        for e in (est.estimate(q, tau_n), est.update(q, tau_n), est.update(q, tau_n)):
+            seen.add((e.method, bool(e.candidates)))
+            for obj in (e, *e.contacts, *e.candidates):
+                assert set(vars(obj)) == {f.name for f in dataclasses.fields(obj)}
+                with pytest.raises(dataclasses.FrozenInstanceError):
+                    obj.s = 0.0
+                assert not (obj.point.flags.writeable or obj.force.flags.writeable
+                            or obj.surface_point.flags.writeable)
+            built = ContactEstimate(**{f.name: getattr(e, f.name)
+                                       for f in dataclasses.fields(e) if f.name != "contacts"})
+            assert type(e.contacts[0]) is Contact and len(e.contacts) == 1
+            for f in dataclasses.fields(Contact):
+                assert getattr(e.contacts[0], f.name) is getattr(built.contacts[0], f.name)
+            assert not e.tau_explained.flags.writeable
+    assert {("profile", True), ("local", False)} <= seen
