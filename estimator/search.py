@@ -49,6 +49,17 @@ class Point:
     """[N] Friction-cone model only: the force along the segment axis z and along z x u."""
 
 
+def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
+                  cost: float) -> Point:
+    """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part) with its fields set
+    in its __dict__: the frozen dataclass's __init__ sets each through object.__setattr__,
+    the larger part of a scalar profile point's cost."""
+    p = object.__new__(Point)
+    p.__dict__.update(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude, cost=cost,
+                      tangential=(0.0, 0.0))
+    return p
+
+
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
 class ProfileGrid:
     """The profile sampled on the global grid (phi eliminated at every sample)."""
@@ -154,7 +165,7 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, 
             t = a + d * u[i]
             c, phi, amp = _profile_at(meas, kk, t)
             evals += 1
-        points.append(Point(kk, t, robot.s_of(kk, t), phi, amp, c))
+        points.append(_normal_point(kk, t, robot.s_of(kk, t), phi, amp, c))
     return points, evals
 
 
@@ -398,7 +409,7 @@ def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
     """One profile point with its phi and amplitude in scalar arithmetic (the tracking step's
     and the candidates' hot path): the same closed forms as objective.best_over_phi."""
     cost, phi, amp = _profile_at(meas, k, t)
-    return Point(k, t, robot.s_of(k, t), phi, amp, cost)
+    return _normal_point(k, t, robot.s_of(k, t), phi, amp, cost)
 
 
 def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:

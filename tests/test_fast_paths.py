@@ -117,10 +117,11 @@ def test_rank_one_closed_form_matches_a_brute_force_over_phi():
 
 
 def test_results_filled_directly_are_those_the_dataclasses_build():
-    """The estimator fills its results' fields directly (estimator._result): every field is
-    there, equal to what the dataclass's own __init__ makes of the same values (its
-    __post_init__'s Contact included), frozen, and the arrays read-only; on global
-    estimates with candidates and on tracking steps."""
+    """The estimator fills its results' and the search's Points' fields directly
+    (estimator._result, search._normal_point): every field is there, equal to what the
+    dataclass's own __init__ makes of the same values (its __post_init__'s Contact
+    included), frozen, and the arrays read-only; on global estimates with candidates, on
+    tracking steps, on polished and scalar profile points."""
     import dataclasses
 
     from estimator.estimator import Contact, ContactEstimate
@@ -146,3 +147,11 @@ def test_results_filled_directly_are_those_the_dataclasses_build():
                 assert getattr(e.contacts[0], f.name) is getattr(built.contacts[0], f.name)
             assert not e.tau_explained.flags.writeable
     assert {("profile", True), ("local", False)} <= seen
+    meas = measure(robot.backbone(q), tau, robot.lengths)
+    for p in (search._point_at(robot, meas, 3, 0.05),
+              *search.polish(robot, meas, np.array([2, 4]), np.array([0.0, 0.01]),
+                             np.array([0.02, 0.03]))[0]):
+        built = search.Point(**{f.name: getattr(p, f.name) for f in dataclasses.fields(p)})
+        assert vars(p) == vars(built) and p.tangential == (0.0, 0.0)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            p.cost = 0.0
