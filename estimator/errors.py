@@ -46,9 +46,10 @@ def check_vector(name: str, x, size: int, error: type[Exception] = EstimatorErro
     for a float.
     """
     if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (size,):
-        # The hot path (a float64 vector of the right shape): a copy, checked finite.
+        # The hot path (a float64 vector of the right shape): a copy, checked finite (a few
+        # entries as Python floats: fewer calls than numpy's isfinite and all).
         arr = x.copy()
-        if np.isfinite(arr).all():
+        if all(map(math.isfinite, arr.tolist())) if size <= 64 else np.isfinite(arr).all():
             return arr
     what = f"real numbers (a float or integer array) of shape ({size},)"
     if isinstance(x, np.ma.MaskedArray):

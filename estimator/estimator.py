@@ -649,7 +649,7 @@ class ContactEstimator:
     def _check(self, q, tau_ext):
         q = self.robot.check_q(q)
         tau_ext = check_vector("tau_ext", tau_ext, self.robot.nv)
-        if np.abs(tau_ext).max() > MAX_TORQUE:
+        if max(map(abs, tau_ext.tolist())) > MAX_TORQUE:  # nv Python floats: fewer calls
             raise EstimatorError(
                 f"tau_ext: expected joint torques of magnitude <= {MAX_TORQUE:g} N m, "
                 f"got {np.max(np.abs(tau_ext)):.3g} N m"

@@ -97,7 +97,7 @@ _H_TO_COEFFS, _E_TO_COEFFS = _coefficient_maps()
 
 def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> Measurement:
     """Precompute H, e, the polynomial coefficients and the scale. tau_ext must be nonzero."""
-    tau_norm = math.sqrt(float(tau_ext @ tau_ext))  # np.linalg.norm's own sum, for one vector
+    tau_norm = math.sqrt(float(tau_ext.dot(tau_ext)))  # np.linalg.norm's own sum (a dot)
     m = tau_ext / tau_norm
     E = state.E
     H = E @ E.transpose(0, 2, 1)
