@@ -190,6 +190,7 @@ class RobotModel:
         self.plane_normal = self._find_plane_normal()
         self.is_planar = self.plane_normal is not None
         self._T_joint_frame = self._force_frames()
+        self._last_state: BackboneState | None = None  # backbone_checked's last answer
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -341,7 +342,22 @@ class RobotModel:
 
     def backbone_checked(self, q: np.ndarray) -> BackboneState:
         """:meth:`backbone` of a q that is already a finite float (nq,) array of its own
-        (check_q's answer), kept as the state's ``q``."""
+        (check_q's answer), kept as the state's ``q``.
+
+        The last state is kept: a q with the same bits as its ``q`` (an arm at rest while
+        the contact moves) gets that state again. Its arrays are read-only."""
+        last = self._last_state
+        if last is not None and last.q.tobytes() == q.tobytes():
+            return last
+        state = self._backbone(q)
+        for a in (q, state.origin, state.R_world_segment, state.E, state.V_world,
+                  state.W_world):
+            a.setflags(write=False)
+        self._last_state = state
+        return state
+
+    def _backbone(self, q: np.ndarray) -> BackboneState:
+        """The state at q (backbone_checked's work)."""
         T = self._frames(q, self._T_joint_frame)
         o, R = T[:, :3, 3], T[:, :3, :3]
         nseg, nv = len(T), self.nv

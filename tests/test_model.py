@@ -129,3 +129,26 @@ def test_unreadable_file_is_a_clear_error(tmp_path):
     f.write_text("this is not MJCF")
     with pytest.raises(ModelError, match=r"expected an MJCF \(XML\) file, got one that does not"):
         RobotModel.from_mjcf(f)
+
+
+def test_a_repeated_configuration_gets_the_kept_state_and_any_other_its_own(robot):
+    """backbone(q) keeps its last state: the same bits of q get that state again (read-only,
+    so no caller can change it for the next), a q one ulp away, or another q in between,
+    gets the state a fresh model computes (every field bit for bit)."""
+    fresh = RobotModel.from_mjcf(robot.source)
+    rng = np.random.default_rng(8)
+    q = rng.uniform(-1, 1, robot.nq)
+    st = robot.backbone(q)
+    assert robot.backbone(q.copy()) is st
+    for a in (st.q, st.origin, st.R_world_segment, st.E, st.V_world, st.W_world):
+        assert not a.flags.writeable
+    with pytest.raises(ValueError):
+        st.E[0, 0, 0] = 1.0
+    q_next = q.copy()
+    q_next[-1] = np.nextafter(q_next[-1], np.inf)
+    for q_new in (q_next, rng.uniform(-1, 1, robot.nq), q):
+        st_new = robot.backbone(q_new)
+        ref = fresh.backbone(q_new)
+        assert st_new is not st  # one kept state: q again after another is computed anew
+        for name in ("q", "origin", "R_world_segment", "E", "V_world", "W_world"):
+            assert np.array_equal(getattr(st_new, name), getattr(ref, name))
