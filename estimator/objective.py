@@ -99,17 +99,31 @@ def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> M
     """Precompute H, e, the polynomial coefficients and the scale. tau_ext must be nonzero."""
     tau_norm = math.sqrt(float(tau_ext.dot(tau_ext)))  # np.linalg.norm's own sum (a dot)
     m = tau_ext / tau_norm
+    H, coeffs_H, scale = _gram(state, lengths)
+    e = state.E @ m
+    coeffs = (coeffs_H + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
+    return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
+
+
+def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """What a measurement takes from the state alone, kept on it (the robot hands a repeated
+    q's state again, its arrays read-only): H (nseg, 4, 4), H's part of the coefficients
+    (nseg, 15) and the scale (the coefficients of Gaa and Gbb are H's alone)."""
+    kept = state.__dict__.get("_gram")
+    if kept is not None and kept[0] is lengths:
+        return kept[1]
     E = state.E
     H = E @ E.transpose(0, 2, 1)
-    e = E @ m
-    coeffs = (H.reshape(-1, 16) @ _H_TO_COEFFS + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
+    H.setflags(write=False)
+    coeffs_H = H.reshape(-1, 16) @ _H_TO_COEFFS
     # max(Gaa, Gbb) is largest at a segment end (each is a convex quadratic in t).
     L = lengths
-    g = coeffs[:, :, 2] + coeffs[:, :, 4]  # (nseg, 3) powers of t of Gaa + Gbb
+    g = coeffs_H[:, 2:15:5] + coeffs_H[:, 4:15:5]  # (nseg, 3) powers of t of Gaa + Gbb
     g0 = g[:, 0]
     gL = g0 + L * g[:, 1] + L * L * g[:, 2]
-    scale = max(float(np.maximum(g0, gL).max()), _TINY)
-    return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
+    out = H, coeffs_H, max(float(np.maximum(g0, gL).max()), _TINY)
+    state.__dict__["_gram"] = (lengths, out)
+    return out
 
 
 def quadratic_pieces(meas: Measurement, k: np.ndarray, t: np.ndarray):

@@ -130,3 +130,20 @@ def test_few_points_in_python_floats_give_numpys_values_bit_for_bit(robot):
             ref_cost, ref_valid = profile_cost(meas, np.resize(k[:m], pad), np.resize(t[:m], pad))
             assert cost.dtype == np.float64 and valid.dtype == np.bool_
             assert np.array_equal(cost, ref_cost[:m]) and np.array_equal(valid, ref_valid[:m])
+
+
+def test_measurements_of_a_kept_state_equal_those_of_a_fresh_one(robot):
+    """measure keeps H, its coefficients and the scale on the state (a repeated q's): the
+    next torque at that q gets every array and the scale of a fresh model's measurement,
+    bit for bit."""
+    fresh = RobotModel.from_mjcf(robot.source)
+    rng = np.random.default_rng(9)
+    q = rng.uniform(-1.5, 1.5, robot.nq)
+    for _ in range(3):
+        tau = rng.normal(size=robot.nv)
+        meas = measure(robot.backbone(q), tau, robot.lengths)
+        ref = measure(fresh.backbone(q.copy()), tau, fresh.lengths)
+        fresh.backbone(rng.uniform(-1.5, 1.5, robot.nq))  # the fresh model keeps nothing of q
+        for name in ("m", "H", "e", "coeffs"):
+            assert np.array_equal(getattr(meas, name), getattr(ref, name))
+        assert meas.scale == ref.scale and meas.tau_norm == ref.tau_norm
