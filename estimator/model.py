@@ -58,6 +58,9 @@ class BackboneState:
     axis point at offset t [m] is ``J_lin(t) = J_lin - [t z]_x J_ang`` (method.md), so the
     torque of a unit radial force is bilinear in (cos phi, sin phi) x (1, t):
     ``tau_u = cos(phi) (a_x + t b_y) + sin(phi) (a_y - t b_x)``.
+
+    Its arrays are read-only: the robot hands the same state again for a repeated q
+    (RobotModel.backbone_checked).
     """
 
     q: np.ndarray
