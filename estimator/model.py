@@ -352,16 +352,15 @@ class RobotModel:
         last = self._last_state
         if last is not None and last.q.tobytes() == q.tobytes():
             return last
-        state = self._backbone(q)
-        for a in (q, state.origin, state.R_world_segment, state.E, state.V_world,
-                  state.W_world):
-            a.setflags(write=False)
-        self._last_state = state
+        q.setflags(write=False)
+        self._last_state = state = self._backbone(q)
         return state
 
     def _backbone(self, q: np.ndarray) -> BackboneState:
-        """The state at q (backbone_checked's work)."""
+        """The state at q (backbone_checked's work), its arrays read-only (views of read-only
+        arrays are)."""
         T = self._frames(q, self._T_joint_frame)
+        T.setflags(write=False)
         o, R = T[:, :3, 3], T[:, :3, :3]
         nseg, nv = len(T), self.nv
         J = self._jacobian()  # data.J itself (column-major), overwritten by the next call
@@ -373,7 +372,9 @@ class RobotModel:
         np.matmul(Rxy, V - (S.reshape(3 * nseg, 3) @ W).reshape(nseg, 3, nv), out=E[:, :2])
         np.matmul(Rxy, W, out=E[:, 2:])
         E *= self._support_rows
+        E.setflags(write=False)
         J = np.array(J, order="C")  # the state's own copy, row-major as numpy's default
+        J.setflags(write=False)
         return BackboneState(
             q=q, origin=o, R_world_segment=R, E=E, V_world=J[:3], W_world=J[3:],
             support=self._support_mask,
