@@ -136,8 +136,9 @@ def _points(robot: RobotModel, meas: Measurement, k: np.ndarray, t: np.ndarray) 
     ]
 
 
-def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-    """Minimize the profile on brackets [lo, hi] of segments k, all at once.
+def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
+    """Minimize the profile on brackets [lo, hi] [m] of segments k ((M,) arrays or lists
+    each), all at once.
 
     One dense round of _ZOOM_POINTS samples per bracket, then a parabola through the best
     sample and its neighbours; the parabola's vertex is kept only where it is no worse.
