@@ -182,8 +182,13 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     regular = det > RANK_TOL * gmax * gmax
     all_regular = bool(regular.all())
     if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
-        cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
-        cost = 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
+        cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
+        return np.where(valid, cost, WORST_COST), valid, None, None
+    if not want_w and bool((regular | ~valid).all()):
+        # Only samples that make no torque (the worst cost) are not regular: the full form
+        # alone, its quotient there (0 / 0 on a joint axis) silenced.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
         return np.where(valid, cost, WORST_COST), valid, None, None
     with np.errstate(divide="ignore", invalid="ignore"):
         if all_regular:
@@ -208,6 +213,12 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
             w0 = np.where(regular, w0, g0 / tr2)
             w1 = np.where(regular, w1, g1 / tr2)
     return cost, valid, w0, w1
+
+
+def _full_form(va, vb, Gaa, Gab, Gbb, det):
+    """1 - sqrt(v^T G^-1 v), clipped to [0, 1]: the profile's cost where G is regular."""
+    cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
+    return 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
 
 
 def best_over_phi(meas: Measurement, k: np.ndarray, t: np.ndarray):

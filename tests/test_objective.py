@@ -147,3 +147,23 @@ def test_measurements_of_a_kept_state_equal_those_of_a_fresh_one(robot):
         for name in ("m", "H", "e", "coeffs"):
             assert np.array_equal(getattr(meas, name), getattr(ref, name))
         assert meas.scale == ref.scale and meas.tau_norm == ref.tau_norm
+
+
+def test_profile_cost_equals_best_over_phi_on_whole_grids():
+    """profile_cost (the search's branches: all regular, regular wherever a torque is made,
+    rank one somewhere) gives best_over_phi's cost bit for bit on the whole grid of each
+    robot: the LWR's base link makes no torque, the Panda has rank-one stretches, the
+    planar arm is rank one everywhere."""
+    from conftest import REPO
+    from estimator.search import make_grid
+
+    for path in (LWR7, REPO / "assets" / "panda" / "panda.xml", PLANAR4):
+        robot = RobotModel.from_mjcf(path)
+        grid = make_grid(robot, 0.002)
+        rng = np.random.default_rng(10)
+        for _ in range(5):
+            _, _, meas = _meas(robot, rng)
+            cost, valid = profile_cost(meas, grid.segment, grid.t)
+            ref_cost, _, _, ref_valid = best_over_phi(meas, grid.segment, grid.t)
+            assert np.array_equal(cost, ref_cost) and np.array_equal(valid, ref_valid)
+            assert not valid.all() or path != LWR7
