@@ -233,8 +233,8 @@ def analyze(
 
 
 def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point, *,
-                 tol_rival: float, tol_flat: float, distance: float,
-                 max_candidates: int) -> AmbiguityResult | None:
+                 tol_rival: float, tol_flat: float, distance: float, max_candidates: int,
+                 grid_ends: tuple[bool, bool] = (False, False)) -> AmbiguityResult | None:
     """``analyze`` for a tracking window that holds the best's basin alone: the basin at
     the noise level and the flat valleys inside it (their far ends "valley_end"
     candidates: "valley"; else the basin's far ends "interval_end": "uncertain"), judged on
@@ -242,65 +242,125 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     best lending its cost to its nearest sample.
 
     None where this cannot judge and the caller must run the whole analysis: the basin
-    reaches an end of the window (it may go on beyond), or another stretch within the
-    tolerance lies far from the best (a rival)."""
-    state = meas.state
+    reaches an end of the window (it may go on beyond; not where that end is the grid's
+    own: ``grid_ends`` says which are), or another stretch within the tolerance lies far
+    from the best (a rival)."""
     seg, cost = prof.segment, prof.cost
-    z = state.R_world_segment[:, :, 2]
-    P = state.origin[seg] + prof.t[:, None] * z[seg]  # [m] (n, 3)
     i_best = int(_nearest(prof, [best])[0])
-    cost = cost.copy()
-    cost[i_best] = min(best.cost, float(cost[i_best]))
-    level = float(cost[i_best])
+    level = min(best.cost, float(cost[i_best]))
     ok = prof.valid & (cost <= level + tol_rival)
     ok[i_best] = True
-    ends = state.origin + robot.lengths[:, None] * z
-    gap = ends[:-1] - state.origin[1:]
-    joined = np.concatenate((np.einsum("ij,ij->i", gap, gap) < JOIN_GAP**2, [False]))
-    link = ((seg[1:] == seg[:-1]) | joined[seg[:-1]]) & ok[1:] & ok[:-1]  # (n-1,) i -- i+1
-    breaks = (~link).nonzero()[0]  # the run around i_best: between two breaks
-    b0 = int(breaks[breaks < i_best].max(initial=-1)) + 1
-    b1 = int(breaks[breaks >= i_best].min(initial=len(seg) - 1))
-    if b0 == 0 or b1 == len(seg) - 1:
+    basin = _window_run(robot, meas.state, seg, ok, i_best, grid_ends)
+    if basin is None:
         return None
-    dist = np.linalg.norm(P - P[i_best] + (P[i_best] - (state.origin[best.segment]
-                                                         + best.t * z[best.segment])), axis=1)
-    outside = ok.copy()
-    outside[b0 : b1 + 1] = False
-    if (outside & (dist >= distance)).any():
-        return None
-    floor = np.full(len(robot.segments), np.inf)
-    np.minimum.at(floor, seg[b0 : b1 + 1], cost[b0 : b1 + 1])
-    flat = np.zeros(len(seg), dtype=bool)
-    flat[b0 : b1 + 1] = cost[b0 : b1 + 1] <= floor[seg[b0 : b1 + 1]] + tol_flat
+    b0, b1 = basin
+    # The flat stretches inside the basin: within tol_flat of the basin's floor on their
+    # own segment (the best lending its cost to its sample); the basin's samples are sorted
+    # by segment, so each segment's share is one slice.
+    cb = cost[b0 : b1 + 1].copy()
+    cb[i_best - b0] = level
+    sb = seg[b0 : b1 + 1]
+    cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
+    floor = np.empty(len(cb))
+    for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
+        floor[a:b] = cb[a:b].min()
+    flat = cb <= floor + tol_flat
     flat_brk = (~(flat[1:] & flat[:-1])).nonzero()[0]
     starts = np.concatenate(([0], flat_brk + 1))
-    stops = np.concatenate((flat_brk, [len(seg) - 1]))
+    stops = np.concatenate((flat_brk, [len(cb) - 1]))
     keep = flat[starts]
-    span = np.linalg.norm(P[stops[keep]] - P[starts[keep]], axis=1)  # [m]
+    starts, stops = starts[keep] + b0, stops[keep] + b0
+    # Positions [m] only where a distance is asked: the stretches within the tolerance
+    # outside the basin, the basin's ends and the flat stretches' ends.
+    outside = ok.copy()
+    outside[b0 : b1 + 1] = False
+    out_i = outside.nonzero()[0]
+    m, r = len(out_i), len(starts)
+    idx = np.concatenate((out_i, [b0, b1], starts, stops))
+    P, dist = _window_distances(meas.state, prof, best, idx)
+    if (dist[:m] >= distance).any():
+        return None
+    ends_d = dist[m : m + 2].tolist()  # b0, b1
+    P0, P1 = P[m], P[m + 1]
+    span = np.linalg.norm(P[m + 2 + r :] - P[m + 2 : m + 2 + r], axis=1)  # [m]
+    run_d = dist[m + 2 :]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
     valleys, parts = [], []
-    for i0, i1, length in zip(starts[keep].tolist(), stops[keep].tolist(), span.tolist(),
-                              strict=True):
+    for j, (i0, i1, length) in enumerate(zip(starts.tolist(), stops.tolist(), span.tolist(),
+                                             strict=True)):
         if length < distance:
             continue
         valleys.append((float(prof.s[i0]), float(prof.s[i1])))
-        cands.extend((prof.point(robot, i), "valley_end") for i in (i0, i1)
-                     if dist[i] >= distance)
+        cands.extend((prof.point(robot, i), "valley_end")
+                     for i, d in ((i0, run_d[j]), (i1, run_d[r + j])) if d >= distance)
         parts.append(("valley",
             f"flat valley: the torques fit equally well along {length * 100:.0f} cm of "
-            f"{_bodies(robot, seg[i0 : i1 + 1])} (too few joints respond there to fix the "
-            f"point)"))
-    if not valleys and (dist[b0] >= distance or dist[b1] >= distance):
-        cands = [(prof.point(robot, i), "interval_end") for i in (b0, b1)
-                 if dist[i] >= distance]
+            f"{_bodies(robot, _runs_of(seg[i0 : i1 + 1]))} (too few joints respond there "
+            f"to fix the point)"))
+    if not valleys and (ends_d[0] >= distance or ends_d[1] >= distance):
+        cands = [(prof.point(robot, i), "interval_end") for i, d in zip((b0, b1), ends_d,
+                                                                        strict=True)
+                 if d >= distance]
         parts.append(("uncertain",
             f"uncertain: within the noise the torques fit along "
-            f"{np.linalg.norm(P[b1] - P[b0]) * 100:.0f} cm of {_bodies(robot, seg[b0 : b1 + 1])}"))
+            f"{np.linalg.norm(P1 - P0) * 100:.0f} cm of {_bodies(robot, _runs_of(sb))}"))
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
+
+
+def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_best: int,
+                grid_ends: tuple[bool, bool]) -> tuple[int, int] | None:
+    """[b0, b1]: the run of connected samples where ``ok`` holds around i_best (connected
+    as in analyze: within a segment, or across a boundary where the segments meet within
+    JOIN_GAP), or None where it reaches an end of the window that is not an end of the grid
+    (``grid_ends``: the first, the last sample)."""
+    n = len(seg)
+    # Candidate ends: the nearest samples that fail ``ok`` on either side.
+    bad = (~ok).nonzero()[0]
+    k = int(bad.searchsorted(i_best))
+    lo = int(bad[k - 1]) + 1 if k > 0 else 0
+    hi = int(bad[k]) - 1 if k < len(bad) else n - 1
+    # A segment boundary inside [lo, hi] that the join test does not bridge ends it sooner.
+    cut = (seg[lo + 1 : hi + 1] != seg[lo:hi]).nonzero()[0] + lo  # boundary i -- i + 1
+    for i in cut.tolist():
+        if not _joined(robot, state, int(seg[i])):
+            if i < i_best:
+                lo = i + 1
+            elif hi > i:
+                hi = i
+    if (lo == 0 and not grid_ends[0]) or (hi == n - 1 and not grid_ends[1]):
+        return None
+    return lo, hi
+
+
+def _joined(robot: RobotModel, state, k: int) -> bool:
+    """Whether segment k's end meets segment k + 1's start within JOIN_GAP (analyze's join
+    test, for one boundary, in scalar arithmetic)."""
+    if k + 1 >= len(robot.segments):
+        return False
+    length = float(robot.lengths[k])
+    g = [o + length * z - o1 for o, z, o1 in zip(state.origin[k].tolist(),
+                                                  state.R_world_segment[k, :, 2].tolist(),
+                                                  state.origin[k + 1].tolist(), strict=True)]
+    return g[0] * g[0] + g[1] * g[1] + g[2] * g[2] < JOIN_GAP**2
+
+
+def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
+    """([m] (M, 3) backbone points of samples ``idx``, [m] (M,) their distances from the
+    best point)."""
+    k = prof.segment[idx]
+    z = state.R_world_segment[k, :, 2]
+    P = state.origin[k] + prof.t[idx][:, None] * z
+    zb = state.R_world_segment[best.segment, :, 2]
+    best_xyz = state.origin[best.segment] + best.t * zb
+    return P, np.linalg.norm(P - best_xyz, axis=1)
+
+
+def _runs_of(segs: np.ndarray) -> list[int]:
+    """The segments of a sorted run of samples, each once, in order."""
+    return dict.fromkeys(segs.tolist()).keys()
 
 
 # [m] A point this close to a joint axis lies on it (model geometry, exact to rounding).
