@@ -520,9 +520,12 @@ class ContactEstimator:
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             return self._make(meas, point, "local", evals, t0), ""
+        grid_s = self._grid.s
         amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
                                      tol_flat=tol_flat, distance=distance,
-                                     max_candidates=self.max_candidates)
+                                     max_candidates=self.max_candidates,
+                                     grid_ends=(bool(win.s[0] <= grid_s[0]),
+                                                bool(win.s[-1] >= grid_s[-1])))
         if amb is None:
             return self._local_judged(meas, prev, t0)
         reasons = self._global_reasons(meas, point, amb, fit_p, dof)
