@@ -242,12 +242,14 @@ def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[i
     merged index ranges [i0, i1) (overlapping or touching windows merge into one)."""
     pad = half / total_length
     s_all = grid.s
+    n = len(s_all)
+    spans = np.array(sorted(spans), dtype=float).reshape(-1, 2)
+    starts = s_all.searchsorted(spans[:, 0] - pad, side="left").tolist()
+    stops = s_all.searchsorted(spans[:, 1] + pad, side="right").tolist()
     out: list[list[int]] = []
-    for lo, hi in sorted(spans):
-        i0 = int(np.searchsorted(s_all, lo - pad, side="left"))
-        i1 = int(np.searchsorted(s_all, hi + pad, side="right"))
+    for i0, i1 in zip(starts, stops, strict=True):
         if i1 - i0 < 3:  # at least the three samples a minimum needs
-            i0, i1 = max(min(i0, len(s_all) - 3), 0), min(max(i1, i0 + 3), len(s_all))
+            i0, i1 = max(min(i0, n - 3), 0), min(max(i1, i0 + 3), n)
         if out and i0 <= out[-1][1]:
             out[-1][1] = max(out[-1][1], i1)
         else:
@@ -261,10 +263,16 @@ def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> 
     searches and the ambiguity analysis see only the windows, and no run of samples bridges
     the gap between two of them."""
     n = len(grid.s)
-    cols = np.concatenate([np.arange(a, b) for a, b in ranges])
+    # The ranges' columns of the design side by side (slices: no index gather).
+    design = np.concatenate([grid.design[:, a:b] for a, b in ranges], axis=1)
+    win_cost, win_valid = profile_on_grid(meas, design)
     cost = np.full(n, WORST_COST)
     valid = np.zeros(n, dtype=bool)
-    cost[cols], valid[cols] = profile_on_grid(meas, grid.design[:, cols])
+    i = 0
+    for a, b in ranges:
+        cost[a:b] = win_cost[i : i + b - a]
+        valid[a:b] = win_valid[i : i + b - a]
+        i += b - a
     return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
 
