@@ -434,10 +434,7 @@ class ContactEstimator:
                 return est
         est = None
         if prev is not None and not self.last_fallback:
-            if prev.ambiguity == "rival" and self._windowed:
-                est, self.last_fallback = self._local_judged(meas, prev, t0)
-            else:
-                est, self.last_fallback = self._local_step(meas, prev, t0)
+            est, self.last_fallback = self._local_step(meas, prev, t0)
             if (est is not None and self.options.max_contacts == 2
                     and not multi.fit_test(self, meas, est.cost, 1)[0]):
                 est, self.last_fallback = None, "second"  # one contact no longer fits
@@ -499,24 +496,40 @@ class ContactEstimator:
         distance; where that cannot judge (another stretch within the tolerance) or a
         minimum the last global search polished outside the window comes within twice the
         tolerance (a rival then out of it), the windowed step judges (_local_judged).
-        Returns (estimate or None, fallback reason)."""
+
+        A rival's step takes this path only where the rival has gone: every sample of the
+        windowed step's other windows (around the interval, the candidates, the watched
+        minima) more than twice the tolerance above the window's best and no window open
+        (search.open_window_edge); otherwise, and wherever this step would fall back, the
+        windowed step judges. Returns (estimate or None, fallback reason)."""
+        rival = prev.ambiguity == "rival"
+
+        def judged_or(fallback: str):
+            return self._local_judged(meas, prev, t0) if rival else (None, fallback)
+
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self._grid, 0.5 * (lo + hi),
             self.local_window + (hi - lo) * self.robot.total_length)
         if at_edge:
-            return None, "edge"
+            return judged_or("edge")
         if self._jumped(meas, prev, point.cost):
-            return None, "jump"
+            return judged_or("jump")
         dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
         if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
-            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
+            # the fit got worse beyond the noise: the landscape changed
+            return judged_or("jump")
         L, distance = self.robot.total_length, self.ambiguity_distance
         if self._watch:
             k_w, t_w, s_w = self._watch_arrays
             out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
             if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
                 return self._local_judged(meas, prev, t0)
+        windows = None
+        if rival:
+            windows = self._judged_windows(meas, prev)
+            if not self._rival_gone(windows, win, point, tol_rival, tol_flat):
+                return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             return self._make(meas, point, "local", evals, t0), ""
@@ -527,30 +540,56 @@ class ContactEstimator:
                                      grid_ends=(bool(win.s[0] <= grid_s[0]),
                                                 bool(win.s[-1] >= grid_s[-1])))
         if amb is None:
-            return self._local_judged(meas, prev, t0)
+            return self._local_judged(meas, prev, t0, windows)
         reasons = self._global_reasons(meas, point, amb, fit_p, dof)
         return self._make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
                           reasons=reasons), ""
 
-    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float):
-        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
-        basin): the profile in windows of +- ``local_window`` around the best's interval
-        (widened by its width on each side), each valley, each candidate and each minimum
-        the last global search polished, polished and judged as the global search judges
-        the whole profile, so that the answer carries the same kind, candidates and
-        valleys as long as every sample within reach of the best lies inside the windows.
+    def _rival_gone(self, windows, win: search.ProfileGrid, point: search.Point,
+                    tol_rival: float, tol_flat: float) -> bool:
+        """Whether the windowed step's windows (``windows``: _judged_windows) hold no rival
+        of ``point`` (the local window ``win``'s best) within twice the rival tolerance: no
+        sample outside ``win`` within it, no basin narrower than the grid (an exact rival's,
+        ambiguity.unpolished_minima) that reaches it half the ambiguity distance of arc or
+        more away, and no window open (a stretch within reach, or a deeper basin, may go on
+        beyond its edge: search.open_window_edge)."""
+        ranges, prof = windows
+        limit = point.cost + 2.0 * tol_rival
+        out = prof.valid & ((prof.s < win.s[0]) | (prof.s > win.s[-1]))
+        if (prof.cost[out] <= limit).any():
+            return False
+        reach = 0.49 * self.ambiguity_distance / self.robot.total_length
+        sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit)
+        if any(p.cost <= limit and abs(p.s - point.s) >= reach for p in sharp):
+            return False
+        return not search.open_window_edge(prof, ranges, point, reach=tol_rival + tol_flat,
+                                           margin=4.0 * tol_rival + 1e-6)
 
-        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
-        could extend the best's basin (within reach of the best's level, or falling
-        outward to within the jump margin of it), "basin" where a candidate's window shows
-        that, "jump" where the cost jumped."""
+    def _judged_windows(self, meas: Measurement, prev: ContactEstimate):
+        """(index ranges, windowed ProfileGrid) of the windowed step: +- ``local_window``
+        around the best's interval (widened by its width on each side), each valley, each
+        candidate and each minimum the last global search polished."""
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         spans = [(2.0 * lo - hi, 2.0 * hi - lo),  # a wide noise basin moves widely: its width
                  *prev.valleys, *((c.s, c.s) for c in prev.candidates),
                  *((s, s) for _, _, s in self._watch)]
         ranges = search.window_ranges(self._grid, spans, self.robot.total_length,
                                       self.local_window)
-        prof = search.windowed_profile(meas, self._grid, ranges)
+        return ranges, search.windowed_profile(meas, self._grid, ranges)
+
+    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float,
+                      windows=None):
+        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
+        basin): the profile in the windows of _judged_windows (``windows`` where the caller
+        has them), polished and judged as the global search judges the whole profile, so
+        that the answer carries the same kind, candidates and valleys as long as every
+        sample within reach of the best lies inside the windows.
+
+        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
+        could extend the best's basin (within reach of the best's level, or falling
+        outward to within the jump margin of it), "basin" where a candidate's window shows
+        that, "jump" where the cost jumped."""
+        ranges, prof = windows if windows is not None else self._judged_windows(meas, prev)
         best, polished, evals = search.polish_minima(self.robot, prof, self.n_polish)
         if best is None:
             return None, "edge"
