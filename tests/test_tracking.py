@@ -5,9 +5,17 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from conftest import LWR7, PANDA, PLANAR4, MujocoTruth
-from estimator import ContactDetector, ContactEstimator, DetectionThresholds, RobotModel
+from conftest import LWR7, PANDA, PLANAR4, MujocoTruth, snr_noise
+from estimator import (
+    ContactDetector,
+    ContactEstimator,
+    DetectionThresholds,
+    RobotModel,
+    ambiguity,
+    search,
+)
 from estimator.ambiguity import rival_tolerance
+from estimator.objective import measure
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +142,7 @@ def _slide(truth, robot, q, g, frac0, phi0, steps, rng, snr_db):
     (LWR7, ("link1", "link2", "link3"), 20.0),
     (PANDA, None, 20.0),  # rivals within the noise
     (PLANAR4, None, 20.0),  # noise basins wider than local_window: the windows widen
+    (LWR7, ("link7",), 20.0),  # noise basins that reach the tip: judged on the window
 ])
 def test_ambiguous_answers_track_locally_and_agree_with_the_global_search(path, links, snr_db):
     """Valleys and rivals no longer force a global search every step: the local step judges
@@ -177,3 +186,38 @@ def test_the_issue_rival_tracks_locally_with_its_rival(panda_truth):
     for e, glob in local:
         assert _agrees(robot, e, glob, ContactEstimator(robot).options)
         assert e.ambiguity == "rival" and "rival" in e.codes
+
+
+def test_a_basin_that_reaches_the_tip_is_judged_on_its_window():
+    """ambiguity.window_basin on a tracking window that ends at the grid's own end (the
+    tip): with ``grid_ends`` saying so it gives the whole profile's analysis (estimate()'s
+    path) exactly, the basin closed by the end of the arm; without, it cannot judge (None:
+    the basin might go on beyond the window)."""
+    truth, robot = MujocoTruth(LWR7), RobotModel.from_mjcf(LWR7)
+    g = next(g for g in truth.cyl if truth.m.body(truth.m.geom_bodyid[g]).name == "link7")
+    grid = search.make_grid(robot, 0.002)
+    rng = np.random.default_rng(12)
+    judged = 0
+    for _ in range(12):
+        q = truth.random_q(rng)
+        c = truth.contact(q, g, rng.uniform(0.5, 0.9), rng.uniform(-np.pi, np.pi), 20.0)
+        tau, sigma = snr_noise(c.tau, 20.0, rng)
+        meas = measure(robot.backbone(q), tau, robot.lengths)
+        best, polished, prof, _ = search.profile_search(robot, meas, grid, 4)
+        tol_r, tol_f = ambiguity.rival_tolerance(meas.tau_norm, sigma, 0.95, 1e-8)
+        kw = dict(tol_rival=tol_r, tol_flat=tol_f, distance=0.02, max_candidates=8)
+        whole = ambiguity.analyze(robot, meas, prof, best, polished, **kw)
+        if whole.kind not in ("uncertain", "") or whole.interval[1] < grid.s[-1]:
+            continue  # a rival, or a basin that stops short of the tip
+        lo, hi = whole.interval
+        _, _, _, win = search.local_search(robot, meas, grid, 0.5 * (lo + hi),
+                                           0.05 + (hi - lo) * robot.total_length)
+        assert win.s[-1] == grid.s[-1] and win.s[0] > 0.0  # the window ends at the tip
+        amb = ambiguity.window_basin(robot, meas, win, best, grid_ends=(False, True), **kw)
+        assert amb is not None
+        assert (amb.kind, amb.interval, amb.valleys) == (whole.kind, whole.interval, ())
+        assert [(p.segment, p.t, p.cost, k) for p, k in amb.candidates] == [
+            (p.segment, p.t, p.cost, k) for p, k in whole.candidates]
+        assert ambiguity.window_basin(robot, meas, win, best, **kw) is None
+        judged += 1
+    assert judged >= 3
