@@ -355,7 +355,8 @@ def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
     P = state.origin[k] + prof.t[idx][:, None] * z
     zb = state.R_world_segment[best.segment, :, 2]
     best_xyz = state.origin[best.segment] + best.t * zb
-    return P, np.linalg.norm(P - best_xyz, axis=1)
+    d = P - best_xyz
+    return P, np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm's own sum, less its calls
 
 
 def _runs_of(segs: np.ndarray) -> list[int]:

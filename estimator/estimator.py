@@ -521,15 +521,15 @@ class ContactEstimator:
             # the fit got worse beyond the noise: the landscape changed
             return judged_or("jump")
         L, distance = self.robot.total_length, self.ambiguity_distance
+        windows = None
+        if rival:  # before the watched minima: a rival that stays is judged whatever they say
+            windows = self._judged_windows(meas, prev)
+            if not self._rival_gone(windows, win, point, tol_rival, tol_flat):
+                return self._local_judged(meas, prev, t0, windows)
         if self._watch:
             k_w, t_w, s_w = self._watch_arrays
             out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
             if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
-                return self._local_judged(meas, prev, t0)
-        windows = None
-        if rival:
-            windows = self._judged_windows(meas, prev)
-            if not self._rival_gone(windows, win, point, tol_rival, tol_flat):
                 return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
