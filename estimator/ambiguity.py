@@ -246,7 +246,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     own: ``grid_ends`` says which are), or another stretch within the tolerance lies far
     from the best (a rival)."""
     seg, cost = prof.segment, prof.cost
-    i_best = int(_nearest(prof, [best])[0])
+    i_best = _window_nearest(prof, best)
     level = min(best.cost, float(cost[i_best]))
     ok = prof.valid & (cost <= level + tol_rival)
     ok[i_best] = True
@@ -282,7 +282,8 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
         return None
     ends_d = dist[m : m + 2].tolist()  # b0, b1
     P0, P1 = P[m], P[m + 1]
-    span = np.linalg.norm(P[m + 2 + r :] - P[m + 2 : m + 2 + r], axis=1)  # [m]
+    d = P[m + 2 + r :] - P[m + 2 : m + 2 + r]
+    span = np.sqrt(np.add.reduce(d * d, axis=1))  # [m] np.linalg.norm's own sum
     run_d = dist[m + 2 :]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
@@ -308,6 +309,24 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
+
+
+def _window_nearest(prof: ProfileGrid, p: Point) -> int:
+    """_nearest's answer for one point of a window of consecutive grid samples: the point's
+    own segment has a sample next to its place in s (two, where segments meet), so only the
+    two samples on either side of that place are looked at, in the same order and with the
+    same tie rules."""
+    j = int(prof.s.searchsorted(p.s))
+    a, b = max(j - 2, 0), min(j + 2, len(prof.s))
+    best_i, best_gap = a, math.inf
+    for i, k, t, ok in zip(range(a, b), prof.segment[a:b].tolist(), prof.t[a:b].tolist(),
+                           prof.valid[a:b].tolist(), strict=True):
+        gap = (abs(t - p.t) if k == p.segment else math.inf) + (0.0 if ok else 1e-12)
+        if gap < best_gap:
+            best_i, best_gap = i, gap
+    if not math.isfinite(best_gap):  # not a point of this window's segments: the full search
+        return int(_nearest(prof, [p])[0])
+    return best_i
 
 
 def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_best: int,

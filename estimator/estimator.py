@@ -529,7 +529,8 @@ class ContactEstimator:
         if self._watch:
             k_w, t_w, s_w = self._watch_arrays
             out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
-            if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
+            if out.any() and (profile_cost(meas, k_w[out], t_w[out])[0]
+                              <= point.cost + 2.0 * tol_rival).any():
                 return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
