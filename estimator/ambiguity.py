@@ -282,8 +282,8 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
         return None
     ends_d = dist[m : m + 2].tolist()  # b0, b1
     P0, P1 = P[m], P[m + 1]
-    d = P[m + 2 + r :] - P[m + 2 : m + 2 + r]
-    span = np.sqrt(np.add.reduce(d * d, axis=1))  # [m] np.linalg.norm's own sum
+    chord = P[m + 2 + r :] - P[m + 2 : m + 2 + r]  # [m] (r, 3) across each flat stretch
+    span = np.sqrt(np.add.reduce(chord * chord, axis=1))  # [m] np.linalg.norm's own sum
     run_d = dist[m + 2 :]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
@@ -380,7 +380,7 @@ def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
 
 def _runs_of(segs: np.ndarray) -> list[int]:
     """The segments of a sorted run of samples, each once, in order."""
-    return dict.fromkeys(segs.tolist()).keys()
+    return list(dict.fromkeys(segs.tolist()))
 
 
 # [m] A point this close to a joint axis lies on it (model geometry, exact to rounding).
