@@ -504,22 +504,17 @@ class ContactEstimator:
         (search.open_window_edge); otherwise, and wherever this step would fall back, the
         windowed step judges. Returns (estimate or None, fallback reason)."""
         rival = prev.ambiguity == "rival"
-
-        def judged_or(fallback: str):
-            return self._local_judged(meas, prev, t0) if rival else (None, fallback)
-
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self._grid, 0.5 * (lo + hi),
             self.local_window + (hi - lo) * self.robot.total_length)
-        if at_edge:
-            return judged_or("edge")
-        if self._jumped(meas, prev, point.cost):
-            return judged_or("jump")
-        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
-        if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
-            # the fit got worse beyond the noise: the landscape changed
-            return judged_or("jump")
+        fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
+        if not fallback:
+            dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
+            if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
+                fallback = "jump"  # the fit got worse beyond the noise: the landscape changed
+        if fallback:
+            return self._local_judged(meas, prev, t0) if rival else (None, fallback)
         L, distance = self.robot.total_length, self.ambiguity_distance
         windows = None
         if rival:  # before the watched minima: a rival that stays is judged whatever they say
@@ -529,8 +524,7 @@ class ContactEstimator:
         if self._watch:
             k_w, t_w, s_w = self._watch_arrays
             out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
-            if out.any() and (profile_cost(meas, k_w[out], t_w[out])[0]
-                              <= point.cost + 2.0 * tol_rival).any():
+            if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
                 return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
