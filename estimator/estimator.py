@@ -501,9 +501,15 @@ class ContactEstimator:
         A rival's step takes this path only where the rival has gone: every sample of the
         windowed step's other windows (around the interval, the candidates, the watched
         minima) more than twice the tolerance above the window's best and no window open
-        (search.open_window_edge); otherwise, and wherever this step would fall back, the
-        windowed step judges. Returns (estimate or None, fallback reason)."""
+        (search.open_window_edge); otherwise (a first look on those windows alone:
+        _rival_stays), and wherever this step would fall back, the windowed step judges.
+        Returns (estimate or None, fallback reason)."""
         rival = prev.ambiguity == "rival"
+        windows = None
+        if rival:
+            windows = self._judged_windows(meas, prev)
+            if self._rival_stays(meas, prev, windows):
+                return self._local_judged(meas, prev, t0, windows)
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self._grid, 0.5 * (lo + hi),
@@ -516,11 +522,9 @@ class ContactEstimator:
         if fallback:
             return self._local_judged(meas, prev, t0) if rival else (None, fallback)
         L, distance = self.robot.total_length, self.ambiguity_distance
-        windows = None
-        if rival:  # before the watched minima: a rival that stays is judged whatever they say
-            windows = self._judged_windows(meas, prev)
-            if not self._rival_gone(windows, win, point, tol_rival, tol_flat):
-                return self._local_judged(meas, prev, t0, windows)
+        # Before the watched minima: a rival that stays is judged whatever they say.
+        if rival and not self._rival_gone(windows, win, point, tol_rival, tol_flat):
+            return self._local_judged(meas, prev, t0, windows)
         if self._watch:
             k_w, t_w, s_w = self._watch_arrays
             out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
@@ -540,6 +544,23 @@ class ContactEstimator:
         reasons = self._global_reasons(meas, point, amb, fit_p, dof)
         return self._make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
                           reasons=reasons), ""
+
+    def _rival_stays(self, meas: Measurement, prev: ContactEstimate, windows) -> bool:
+        """A first look, before the local window is searched: a sample of the windowed
+        step's windows (``windows``: _judged_windows) outside the one that holds the best
+        within twice the rival tolerance (the noise option's) of that window's best sample.
+        True sends the step to the windowed judge at once; False is no verdict (the rival
+        may still be there: _rival_gone decides)."""
+        ranges, prof = windows
+        i = int(prof.s.searchsorted(prev.s))
+        a, b = next(((a, b) for a, b in ranges if a <= i < b), ranges[0])
+        inside = prof.cost[a:b][prof.valid[a:b]]
+        if len(inside) == 0:
+            return False
+        outside = prof.valid.copy()
+        outside[a:b] = False
+        limit = float(inside.min()) + 2.0 * self._tolerances(meas.tau_norm)[0]
+        return bool((prof.cost[outside] <= limit).any())
 
     def _rival_gone(self, windows, win: search.ProfileGrid, point: search.Point,
                     tol_rival: float, tol_flat: float) -> bool:
