@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -41,13 +41,6 @@ _EMPTY_SAMPLES.setflags(write=False)
 
 def _frozen(a) -> np.ndarray:
     a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
-
-
-def _owned(values: list[float]) -> np.ndarray:
-    """A read-only float array of a list of Python floats (a fresh array: no copy)."""
-    a = np.array(values)
     a.setflags(write=False)
     return a
 
@@ -190,14 +183,7 @@ class ContactEstimate(Candidate):
 
     def __post_init__(self):
         if not self.contacts:  # one contact: it is this estimate
-            one = Contact(
-                s=self.s, phi=self.phi, body=self.body, segment=self.segment, point=self.point,
-                surface_point=self.surface_point, force=self.force, cost=self.cost,
-                amplitude=self.amplitude, tau_explained=self.tau_explained,
-                ambiguous=self.ambiguous, ambiguity=self.ambiguity, candidates=self.candidates,
-                interval=self.interval,
-            )
-            object.__setattr__(self, "contacts", (one,))
+            object.__setattr__(self, "contacts", (_own_contact(vars(self)),))
 
     @property
     def codes(self) -> tuple[str, ...]:
@@ -236,6 +222,31 @@ class Landscape:
     profile_normal: np.ndarray | None = None
     """(ns,) The normal model's profile at the same s (= ``profile`` for the normal model),
     so that the two models can be compared on the same torques."""
+
+
+_FIELD_COUNT = {cls: len(fields(cls)) for cls in (Candidate, Contact, ContactEstimate)}
+# The fields a one-contact estimate's Contact takes from the estimate (kind: "minimum").
+_CONTACT_FIELDS = ("s", "phi", "body", "segment", "point", "surface_point", "force", "cost",
+                   "amplitude", "tau_explained", "ambiguous", "ambiguity", "candidates",
+                   "interval")
+
+
+def _result(cls, values: dict):
+    """``cls(**values)`` for a frozen result dataclass given every one of its fields: the
+    values go straight into the instance's __dict__ (the generated __init__ sets each through
+    object.__setattr__, the larger part of a small result's cost). With a field missing
+    (defaults, ContactEstimate's own Contact), through the class's __init__."""
+    if len(values) != _FIELD_COUNT[cls]:
+        return cls(**values)
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
+def _own_contact(values: dict) -> Contact:
+    """The Contact of a one-contact estimate with these field values: its own fields'."""
+    return _result(Contact, {**{name: values[name] for name in _CONTACT_FIELDS},
+                             "kind": "minimum"})
 
 
 def _torque_norm(tau_ext: np.ndarray) -> float:
@@ -392,11 +403,12 @@ class ContactEstimator:
         The local step of the profile method: the window of ``local_window`` around the
         previous estimate's interval; where its basin spreads to half the ambiguity distance,
         the basin and its flat valleys judged on the window's samples
-        (ambiguity.window_basin); for a rival (or where that cannot judge, or a minimum the
-        last global search polished outside the window comes within twice the tolerance of
-        the best), windows around the interval, every valley, every candidate and the last
-        global search's polished minima, searched and judged as the global search judges the
-        whole profile. The answer then carries the kind, candidates and valleys the global
+        (ambiguity.window_basin; for a rival, only where it has gone: nothing within twice
+        the tolerance in the windows below); where that cannot judge, or a minimum the last
+        global search polished outside the window comes within twice the tolerance of the
+        best, windows around the interval, every valley, every candidate and the last global
+        search's polished minima, searched and judged as the global search judges the whole
+        profile. The answer then carries the kind, candidates and valleys the global
         search would report, as long as no new stretch within the tolerance appears outside
         the windows (``recheck_every`` bounds how long such a stretch goes unseen).
 
@@ -434,10 +446,7 @@ class ContactEstimator:
                 return est
         est = None
         if prev is not None and not self.last_fallback:
-            if prev.ambiguity == "rival" and self._windowed:
-                est, self.last_fallback = self._local_judged(meas, prev, t0)
-            else:
-                est, self.last_fallback = self._local_step(meas, prev, t0)
+            est, self.last_fallback = self._local_step(meas, prev, t0)
             if (est is not None and self.options.max_contacts == 2
                     and not multi.fit_test(self, meas, est.cost, 1)[0]):
                 est, self.last_fallback = None, "second"  # one contact no longer fits
@@ -499,55 +508,116 @@ class ContactEstimator:
         distance; where that cannot judge (another stretch within the tolerance) or a
         minimum the last global search polished outside the window comes within twice the
         tolerance (a rival then out of it), the windowed step judges (_local_judged).
+
+        A rival's step takes this path only where the rival has gone: every sample of the
+        windowed step's other windows (around the interval, the candidates, the watched
+        minima) more than twice the tolerance above the window's best and no window open
+        (search.open_window_edge); otherwise (a first look on those windows alone:
+        _rival_stays), and wherever this step would fall back, the windowed step judges.
         Returns (estimate or None, fallback reason)."""
+        rival = prev.ambiguity == "rival"
+        windows = None
+        if rival:
+            windows = self._judged_windows(meas, prev)
+            if self._rival_stays(meas, prev, windows):
+                return self._local_judged(meas, prev, t0, windows)
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self._grid, 0.5 * (lo + hi),
             self.local_window + (hi - lo) * self.robot.total_length)
-        if at_edge:
-            return None, "edge"
-        if self._jumped(meas, prev, point.cost):
-            return None, "jump"
-        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
-        if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
-            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
+        fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
+        if not fallback:
+            dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, None)
+            if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
+                fallback = "jump"  # the fit got worse beyond the noise: the landscape changed
+        if fallback:
+            return self._local_judged(meas, prev, t0) if rival else (None, fallback)
         L, distance = self.robot.total_length, self.ambiguity_distance
+        # Before the watched minima: a rival that stays is judged whatever they say.
+        if rival and not self._rival_gone(windows, win, point, tol_rival, tol_flat):
+            return self._local_judged(meas, prev, t0, windows)
         if self._watch:
             k_w, t_w, s_w = self._watch_arrays
             out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
             if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
-                return self._local_judged(meas, prev, t0)
+                return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             return self._make(meas, point, "local", evals, t0), ""
+        grid_s = self._grid.s
         amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
                                      tol_flat=tol_flat, distance=distance,
-                                     max_candidates=self.max_candidates)
+                                     max_candidates=self.max_candidates,
+                                     grid_ends=(bool(win.s[0] <= grid_s[0]),
+                                                bool(win.s[-1] >= grid_s[-1])))
         if amb is None:
-            return self._local_judged(meas, prev, t0)
+            return self._local_judged(meas, prev, t0, windows)
         reasons = self._global_reasons(meas, point, amb, fit_p, dof)
         return self._make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
                           reasons=reasons), ""
 
-    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float):
-        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
-        basin): the profile in windows of +- ``local_window`` around the best's interval
-        (widened by its width on each side), each valley, each candidate and each minimum
-        the last global search polished, polished and judged as the global search judges
-        the whole profile, so that the answer carries the same kind, candidates and
-        valleys as long as every sample within reach of the best lies inside the windows.
+    def _rival_stays(self, meas: Measurement, prev: ContactEstimate, windows) -> bool:
+        """A first look, before the local window is searched: a sample of the windowed
+        step's windows (``windows``: _judged_windows) outside the one that holds the best
+        within twice the rival tolerance (the noise option's) of that window's best sample.
+        True sends the step to the windowed judge at once; False is no verdict (the rival
+        may still be there: _rival_gone decides)."""
+        ranges, prof = windows
+        i = int(prof.s.searchsorted(prev.s))
+        a, b = next(((a, b) for a, b in ranges if a <= i < b), ranges[0])
+        inside = prof.cost[a:b][prof.valid[a:b]]
+        if len(inside) == 0:
+            return False
+        outside = prof.valid.copy()
+        outside[a:b] = False
+        limit = float(inside.min()) + 2.0 * self._tolerances(meas.tau_norm)[0]
+        return bool((prof.cost[outside] <= limit).any())
 
-        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
-        could extend the best's basin (within reach of the best's level, or falling
-        outward to within the jump margin of it), "basin" where a candidate's window shows
-        that, "jump" where the cost jumped."""
+    def _rival_gone(self, windows, win: search.ProfileGrid, point: search.Point,
+                    tol_rival: float, tol_flat: float) -> bool:
+        """Whether the windowed step's windows (``windows``: _judged_windows) hold no rival
+        of ``point`` (the local window ``win``'s best) within twice the rival tolerance: no
+        sample outside ``win`` within it, no basin narrower than the grid (an exact rival's,
+        ambiguity.unpolished_minima) that reaches it half the ambiguity distance of arc or
+        more away, and no window open (a stretch within reach, or a deeper basin, may go on
+        beyond its edge: search.open_window_edge)."""
+        ranges, prof = windows
+        limit = point.cost + 2.0 * tol_rival
+        out = prof.valid & ((prof.s < win.s[0]) | (prof.s > win.s[-1]))
+        if (prof.cost[out] <= limit).any():
+            return False
+        reach = 0.49 * self.ambiguity_distance / self.robot.total_length
+        sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit)
+        if any(p.cost <= limit and abs(p.s - point.s) >= reach for p in sharp):
+            return False
+        return not search.open_window_edge(prof, ranges, point, reach=tol_rival + tol_flat,
+                                           margin=4.0 * tol_rival + 1e-6)
+
+    def _judged_windows(self, meas: Measurement, prev: ContactEstimate):
+        """(index ranges, windowed ProfileGrid) of the windowed step: +- ``local_window``
+        around the best's interval (widened by its width on each side), each valley, each
+        candidate and each minimum the last global search polished."""
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         spans = [(2.0 * lo - hi, 2.0 * hi - lo),  # a wide noise basin moves widely: its width
                  *prev.valleys, *((c.s, c.s) for c in prev.candidates),
                  *((s, s) for _, _, s in self._watch)]
         ranges = search.window_ranges(self._grid, spans, self.robot.total_length,
                                       self.local_window)
-        prof = search.windowed_profile(meas, self._grid, ranges)
+        return ranges, search.windowed_profile(meas, self._grid, ranges)
+
+    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float,
+                      windows=None):
+        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
+        basin): the profile in the windows of _judged_windows (``windows`` where the caller
+        has them), polished and judged as the global search judges the whole profile, so
+        that the answer carries the same kind, candidates and valleys as long as every
+        sample within reach of the best lies inside the windows.
+
+        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
+        could extend the best's basin (within reach of the best's level, or falling
+        outward to within the jump margin of it), "basin" where a candidate's window shows
+        that, "jump" where the cost jumped."""
+        ranges, prof = windows if windows is not None else self._judged_windows(meas, prev)
         best, polished, evals = search.polish_minima(self.robot, prof, self.n_polish)
         if best is None:
             return None, "edge"
@@ -638,7 +708,7 @@ class ContactEstimator:
     def _check(self, q, tau_ext):
         q = self.robot.check_q(q)
         tau_ext = check_vector("tau_ext", tau_ext, self.robot.nv)
-        if np.abs(tau_ext).max() > MAX_TORQUE:
+        if max(map(abs, tau_ext.tolist())) > MAX_TORQUE:  # nv Python floats: fewer calls
             raise EstimatorError(
                 f"tau_ext: expected joint torques of magnitude <= {MAX_TORQUE:g} N m, "
                 f"got {np.max(np.abs(tau_ext)):.3g} N m"
@@ -833,22 +903,24 @@ class ContactEstimator:
             force = p.amplitude * u + f_z * R[:, 2] + f_c * np.cross(R[:, 2], u)
             return float(np.arctan2(s, c)), _frozen(point), _frozen(surface), _frozen(force)
         # Three-vectors in scalar arithmetic: the same products and sums as numpy's, per
-        # component, at a fraction of the calls.
+        # component, at a fraction of the calls; the three are slices of one read-only array.
         c, s = math.cos(p.phi), math.sin(p.phi)
+        (x0, y0, z0), (x1, y1, z1), (x2, y2, z2) = R.tolist()  # rows: world x, y, z
+        o0, o1, o2 = meas.state.origin[k].tolist()
         t, r, f = p.t, float(self.robot.radii[k]), p.amplitude
-        u = [c * x + s * y for x, y, _ in R.tolist()]
-        point = [o + t * z for o, (_, _, z) in zip(meas.state.origin[k].tolist(), R.tolist(),
-                                                   strict=True)]
-        surface = [a - r * b for a, b in zip(point, u, strict=True)]
-        force = [f * b for b in u]
-        return (float(np.arctan2(s, c)), _owned(point), _owned(surface), _owned(force))
+        u0, u1, u2 = c * x0 + s * y0, c * x1 + s * y1, c * x2 + s * y2
+        p0, p1, p2 = o0 + t * z0, o1 + t * z1, o2 + t * z2
+        out = np.array([p0, p1, p2, p0 - r * u0, p1 - r * u1, p2 - r * u2,
+                        f * u0, f * u1, f * u2])  # point [m], surface point [m], force [N]
+        out.setflags(write=False)
+        return float(np.arctan2(s, c)), out[0:3], out[3:6], out[6:9]
 
     def _candidate(self, meas: Measurement, p: search.Point, kind: str) -> Candidate:
         phi, point, surface, force = self._explain(meas, p)
-        return Candidate(
+        return _result(Candidate, dict(
             s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind=kind,
-        )
+        ))
 
     def _make(self, meas, p, method, evals, t0, amb=None, samples=None, noise=None,
               fit_p=float("nan"), tau=None, reasons=()):
@@ -860,9 +932,11 @@ class ContactEstimator:
                 f"max_force {self.max_force:.0f} N (a lever arm near a joint axis)",
                 (self.robot.segments[p.segment].body,)))
         cands = tuple(self._candidate(meas, q, kind) for q, kind in amb.candidates) if amb else ()
-        if tau is None:
-            tau = predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude)
-        return ContactEstimate(
+        # A fresh array (the normal force's torque) or a copy (the caller's), read-only.
+        tau = (predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude) if tau is None
+               else np.array(tau, dtype=float))
+        tau.setflags(write=False)
+        values = dict(
             s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind="minimum",
             amplitude=p.amplitude,
@@ -872,7 +946,7 @@ class ContactEstimator:
             candidates=cands,
             valleys=amb.valleys if amb else (),
             interval=amb.interval if amb else (p.s, p.s),
-            tau_explained=_frozen(tau),
+            tau_explained=tau,
             tau_norm=meas.tau_norm,
             evaluations=int(evals),
             solve_time=time.perf_counter() - t0,
@@ -882,3 +956,5 @@ class ContactEstimator:
             fit_pvalue=float(fit_p),
             reasons=tuple(reasons),
         )
+        return _result(ContactEstimate, {**values, "contacts": (_own_contact(values),),
+                                         "rival_pairs": (), "selection": ""})

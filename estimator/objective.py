@@ -25,8 +25,7 @@ this q, the candidate explains nothing and gets the worst cost, 1.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import cached_property
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,6 +36,9 @@ RANK_TOL = 1e-10
 # max(G11, G22) < NOTHING_TOL * scale: the candidate makes no torque at all.
 NOTHING_TOL = 1e-10
 WORST_COST = 1.0
+# profile_cost evaluates at most this many points in Python floats (numpy's per-call cost
+# exceeds a few points' arithmetic).
+SCALAR_POINTS = 8
 _TINY = float(np.finfo(float).tiny)
 
 
@@ -60,10 +62,17 @@ class Measurement:
     scale: float
     """Largest max(G11, G22) over the backbone: the reference for 'explains nothing'."""
 
-    @cached_property
-    def coeff_lists(self) -> list:
-        """``coeffs`` as nested lists of Python floats (the scalar hot paths index them)."""
-        return self.coeffs.tolist()
+    _rows: dict = field(default_factory=dict, init=False, repr=False)
+    """Segment -> coeff_row(segment), filled on first use."""
+
+    def coeff_row(self, k: int) -> list[float]:
+        """``coeffs[k]`` flattened as 15 Python floats, index ``5 p + j`` for power p of t and
+        piece j (va, vb, Gaa, Gab, Gbb): the scalar hot paths index them (converted on a
+        segment's first use: a search touches a few segments)."""
+        row = self._rows.get(k)
+        if row is None:
+            row = self._rows[k] = self.coeffs[k].ravel().tolist()
+        return row
 
 
 def _coefficient_maps() -> tuple[np.ndarray, np.ndarray]:
@@ -88,19 +97,33 @@ _H_TO_COEFFS, _E_TO_COEFFS = _coefficient_maps()
 
 def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> Measurement:
     """Precompute H, e, the polynomial coefficients and the scale. tau_ext must be nonzero."""
-    tau_norm = math.sqrt(float(tau_ext @ tau_ext))  # np.linalg.norm's own sum, for one vector
+    tau_norm = math.sqrt(float(tau_ext.dot(tau_ext)))  # np.linalg.norm's own sum (a dot)
     m = tau_ext / tau_norm
+    H, coeffs_H, scale = _gram(state, lengths)
+    e = state.E @ m
+    coeffs = (coeffs_H + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
+    return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
+
+
+def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """What a measurement takes from the state alone, kept on it (the robot hands a repeated
+    q's state again, its arrays read-only): H (nseg, 4, 4), H's part of the coefficients
+    (nseg, 15) and the scale (the coefficients of Gaa and Gbb are H's alone)."""
+    kept = state.__dict__.get("_gram")
+    if kept is not None and kept[0] is lengths:
+        return kept[1]
     E = state.E
     H = E @ E.transpose(0, 2, 1)
-    e = E @ m
-    coeffs = (H.reshape(-1, 16) @ _H_TO_COEFFS + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
+    H.setflags(write=False)
+    coeffs_H = H.reshape(-1, 16) @ _H_TO_COEFFS
     # max(Gaa, Gbb) is largest at a segment end (each is a convex quadratic in t).
     L = lengths
-    g = coeffs[:, :, 2] + coeffs[:, :, 4]  # (nseg, 3) powers of t of Gaa + Gbb
+    g = coeffs_H[:, 2:15:5] + coeffs_H[:, 4:15:5]  # (nseg, 3) powers of t of Gaa + Gbb
     g0 = g[:, 0]
     gL = g0 + L * g[:, 1] + L * L * g[:, 2]
-    scale = max(float(np.maximum(g0, gL).max()), _TINY)
-    return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
+    out = H, coeffs_H, max(float(np.maximum(g0, gL).max()), _TINY)
+    state.__dict__["_gram"] = (lengths, out)
+    return out
 
 
 def quadratic_pieces(meas: Measurement, k: np.ndarray, t: np.ndarray):
@@ -159,8 +182,13 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     regular = det > RANK_TOL * gmax * gmax
     all_regular = bool(regular.all())
     if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
-        cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
-        cost = 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
+        cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
+        return np.where(valid, cost, WORST_COST), valid, None, None
+    if not want_w and bool((regular | ~valid).all()):
+        # Only samples that make no torque (the worst cost) are not regular: the full form
+        # alone, its quotient there (0 / 0 on a joint axis) silenced.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
         return np.where(valid, cost, WORST_COST), valid, None, None
     with np.errstate(divide="ignore", invalid="ignore"):
         if all_regular:
@@ -187,6 +215,12 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     return cost, valid, w0, w1
 
 
+def _full_form(va, vb, Gaa, Gab, Gbb, det):
+    """1 - sqrt(v^T G^-1 v), clipped to [0, 1]: the profile's cost where G is regular."""
+    cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
+    return 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
+
+
 def best_over_phi(meas: Measurement, k: np.ndarray, t: np.ndarray):
     """Profile: the best cost over phi at each (segment k, offset t), phi eliminated exactly.
 
@@ -207,8 +241,39 @@ def profile_cost(meas: Measurement, k: np.ndarray, t: np.ndarray):
 
     Same values as ``best_over_phi(...)[0]``. Returns (cost, valid).
     """
+    if (type(k) is np.ndarray and type(t) is np.ndarray and k.ndim == 1
+            and k.shape == t.shape and len(k) <= SCALAR_POINTS):
+        cost, valid = [], []
+        for kk, tt in zip(k.tolist(), t.tolist(), strict=True):
+            c = _cost_scalar(meas, kk, tt)
+            cost.append(WORST_COST if c is None else c)
+            valid.append(c is not None)
+        return np.array(cost, dtype=float), np.array(valid, dtype=bool)
     cost, valid, _, _ = _solve(meas, k, t, want_w=False)
     return cost, valid
+
+
+def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
+    """profile_cost at one point in Python floats: _solve_pieces' operations in its order
+    (IEEE arithmetic: the same value), at a fraction of numpy's per-call cost. None where
+    the point makes no torque."""
+    c = meas.coeff_row(k)
+    va = c[0] + t * (c[5] + t * c[10])
+    vb = c[1] + t * (c[6] + t * c[11])
+    Gaa = c[2] + t * (c[7] + t * c[12])
+    Gab = c[3] + t * (c[8] + t * c[13])
+    Gbb = c[4] + t * (c[9] + t * c[14])
+    gmax = Gaa if Gaa > Gbb else Gbb
+    if not gmax > NOTHING_TOL * meas.scale:
+        return None
+    det = Gaa * Gbb - Gab * Gab
+    if det > RANK_TOL * gmax * gmax:
+        cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
+    else:  # rank one: the single-direction form
+        tr = Gaa + Gbb
+        g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
+        cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
+    return 1.0 - math.sqrt(min(max(cos2, 0.0), 1.0))
 
 
 def cost_at(meas: Measurement, k: np.ndarray, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -255,6 +320,6 @@ def cost_and_gradient(
 
 def predicted_torque(state: BackboneState, k: int, t: float, phi: float, amplitude: float):
     """[N m] (nv,) Joint torques of a radial force of the given amplitude at (k, t, phi)."""
-    c, s = np.cos(phi), np.sin(phi)
+    c, s = math.cos(phi), math.sin(phi)  # Python floats: numpy's values, without its calls
     P = np.array([c, s, -t * s, t * c])
     return amplitude * (P @ state.E[k])

@@ -49,6 +49,17 @@ class Point:
     """[N] Friction-cone model only: the force along the segment axis z and along z x u."""
 
 
+def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
+                  cost: float) -> Point:
+    """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part) with its fields set
+    in its __dict__: the frozen dataclass's __init__ sets each through object.__setattr__,
+    the larger part of a scalar profile point's cost."""
+    p = object.__new__(Point)
+    p.__dict__.update(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude, cost=cost,
+                      tangential=(0.0, 0.0))
+    return p
+
+
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
 class ProfileGrid:
     """The profile sampled on the global grid (phi eliminated at every sample)."""
@@ -125,8 +136,9 @@ def _points(robot: RobotModel, meas: Measurement, k: np.ndarray, t: np.ndarray) 
     ]
 
 
-def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, hi: np.ndarray):
-    """Minimize the profile on brackets [lo, hi] of segments k, all at once.
+def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
+    """Minimize the profile on brackets [lo, hi] [m] of segments k ((M,) arrays or lists
+    each), all at once.
 
     One dense round of _ZOOM_POINTS samples per bracket, then a parabola through the best
     sample and its neighbours; the parabola's vertex is kept only where it is no worse.
@@ -134,29 +146,27 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray, 
     """
     k = np.asarray(k)
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    T = lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS)[None]
-    cost = bracket_profile(meas, k, T)
-    rows = np.arange(len(k))
-    i = cost.argmin(axis=1)
-    j = np.minimum(np.maximum(i, 1), _ZOOM_POINTS - 2)
-    c0, c1, c2 = cost[rows, j - 1], cost[rows, j], cost[rows, j + 1]
-    h = T[:, 1] - T[:, 0]
-    denom = c0 - 2.0 * c1 + c2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        shift = np.where(denom > 0, np.minimum(np.maximum(0.5 * h * (c0 - c2) / denom, -h), h),
-                         0.0)
-    t_par = np.minimum(np.maximum(T[rows, j] + shift, lo), hi)
-    points, evals = [], T.size
+    cost = bracket_profile(meas, k, lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS))
+    points, evals = [], cost.size
     # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
-    # numpy calls on arrays of four).
-    for kk, tp, cb, tb in zip(k.tolist(), t_par.tolist(), cost[rows, i].tolist(),
-                              T[rows, i].tolist(), strict=True):
-        best = _point_at(robot, meas, kk, tp)
+    # numpy calls on arrays of four); offsets as the bracket's samples, lo + (hi - lo) u.
+    u = _unit_list(_ZOOM_POINTS)
+    for kk, a, b, row, i in zip(k.tolist(), lo.tolist(), hi.tolist(), cost.tolist(),
+                                cost.argmin(axis=1).tolist(), strict=True):
+        d = b - a
+        j = min(max(i, 1), _ZOOM_POINTS - 2)
+        c0, c1, c2 = row[j - 1], row[j], row[j + 1]
+        h = (a + d * u[1]) - (a + d * u[0])
+        denom = c0 - 2.0 * c1 + c2
+        shift = min(max(0.5 * h * (c0 - c2) / denom, -h), h) if denom > 0 else 0.0
+        t = min(max((a + d * u[j]) + shift, a), b)
+        c, phi, amp = _profile_at(meas, kk, t)
         evals += 1
-        if best.cost > cb:  # the vertex is worse than the best sample: keep that
-            best = _point_at(robot, meas, kk, tb)
+        if c > row[i]:  # the vertex is worse than the best sample: keep that
+            t = a + d * u[i]
+            c, phi, amp = _profile_at(meas, kk, t)
             evals += 1
-        points.append(best)
+        points.append(_normal_point(kk, t, robot.s_of(kk, t), phi, amp, c))
     return points, evals
 
 
@@ -225,13 +235,16 @@ def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
     idx = grid_minima(prof)
     if len(idx) == 0:
         return None, [], 0
-    idx = idx[prof.cost[idx].argsort()[:n_polish]]
-    k = prof.segment[idx]
-    n = len(prof.s)
-    lo_i = np.maximum(idx - 1, 0)
-    hi_i = np.minimum(idx + 1, n - 1)
-    lo = np.where(prof.segment[lo_i] == k, prof.t[lo_i], prof.t[idx])
-    hi = np.where(prof.segment[hi_i] == k, prof.t[hi_i], prof.t[idx])
+    sel = idx[prof.cost[idx].argsort()[:n_polish]].tolist()
+    # Each minimum's bracket: its neighbours on its own segment (itself at a segment's end),
+    # gathered in one lookup and read as Python numbers.
+    last = len(prof.s) - 1
+    near = [j for i in sel for j in (max(i - 1, 0), i, min(i + 1, last))]
+    seg, t = prof.segment[near].tolist(), prof.t[near].tolist()
+    k, lo, hi = seg[1::3], [], []
+    for m, kk in enumerate(k):
+        lo.append(t[3 * m] if seg[3 * m] == kk else t[3 * m + 1])
+        hi.append(t[3 * m + 2] if seg[3 * m + 2] == kk else t[3 * m + 1])
     points, evals = polish(robot, prof.meas, k, lo, hi)
     points.sort(key=lambda p: p.cost)
     return points[0], points, evals
@@ -242,12 +255,14 @@ def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[i
     merged index ranges [i0, i1) (overlapping or touching windows merge into one)."""
     pad = half / total_length
     s_all = grid.s
+    n = len(s_all)
+    spans = np.array(sorted(spans), dtype=float).reshape(-1, 2)
+    starts = s_all.searchsorted(spans[:, 0] - pad, side="left").tolist()
+    stops = s_all.searchsorted(spans[:, 1] + pad, side="right").tolist()
     out: list[list[int]] = []
-    for lo, hi in sorted(spans):
-        i0 = int(np.searchsorted(s_all, lo - pad, side="left"))
-        i1 = int(np.searchsorted(s_all, hi + pad, side="right"))
+    for i0, i1 in zip(starts, stops, strict=True):
         if i1 - i0 < 3:  # at least the three samples a minimum needs
-            i0, i1 = max(min(i0, len(s_all) - 3), 0), min(max(i1, i0 + 3), len(s_all))
+            i0, i1 = max(min(i0, n - 3), 0), min(max(i1, i0 + 3), n)
         if out and i0 <= out[-1][1]:
             out[-1][1] = max(out[-1][1], i1)
         else:
@@ -261,10 +276,16 @@ def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> 
     searches and the ambiguity analysis see only the windows, and no run of samples bridges
     the gap between two of them."""
     n = len(grid.s)
-    cols = np.concatenate([np.arange(a, b) for a, b in ranges])
+    # The ranges' columns of the design side by side (slices: no index gather).
+    design = np.concatenate([grid.design[:, a:b] for a, b in ranges], axis=1)
+    win_cost, win_valid = profile_on_grid(meas, design)
     cost = np.full(n, WORST_COST)
     valid = np.zeros(n, dtype=bool)
-    cost[cols], valid[cols] = profile_on_grid(meas, grid.design[:, cols])
+    i = 0
+    for a, b in ranges:
+        cost[a:b] = win_cost[i : i + b - a]
+        valid[a:b] = win_valid[i : i + b - a]
+        i += b - a
     return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
 
@@ -396,23 +417,32 @@ def point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
     """One profile point with its phi and amplitude in scalar arithmetic (the tracking step's
     and the candidates' hot path): the same closed forms as objective.best_over_phi."""
-    c0, c1, c2 = meas.coeff_lists[k]
-    va, vb, Gaa, Gab, Gbb = (a + t * (b + t * c) for a, b, c in zip(c0, c1, c2, strict=True))
-    gmax = max(Gaa, Gbb)
+    cost, phi, amp = _profile_at(meas, k, t)
+    return _normal_point(k, t, robot.s_of(k, t), phi, amp, cost)
+
+
+def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:
+    """(cost, phi [rad], amplitude [N]) of the profile at offset t [m] of segment k, in
+    scalar arithmetic: objective.best_over_phi's closed forms."""
+    c = meas.coeff_row(k)
+    va = c[0] + t * (c[5] + t * c[10])
+    vb = c[1] + t * (c[6] + t * c[11])
+    Gaa = c[2] + t * (c[7] + t * c[12])
+    Gab = c[3] + t * (c[8] + t * c[13])
+    Gbb = c[4] + t * (c[9] + t * c[14])
+    gmax = Gaa if Gaa > Gbb else Gbb
+    if not gmax > NOTHING_TOL * meas.scale:
+        return WORST_COST, 0.0, 0.0
     det = Gaa * Gbb - Gab * Gab
-    if gmax > NOTHING_TOL * meas.scale and det > RANK_TOL * gmax * gmax:
+    if det > RANK_TOL * gmax * gmax:
         w0 = (Gbb * va - Gab * vb) / det
         w1 = (Gaa * vb - Gab * va) / det
         cost = 1.0 - math.sqrt(min(max(va * w0 + vb * w1, 0.0), 1.0))
-        phi, amp = math.atan2(w1, w0), meas.tau_norm * math.hypot(w0, w1)
-    elif gmax > NOTHING_TOL * meas.scale:  # rank one: the single-direction form
-        tr = Gaa + Gbb
-        g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
-        cost = 1.0 - math.sqrt(min(max((g0 * g0 + g1 * g1) / (tr * tr * tr), 0.0), 1.0))
-        phi, amp = math.atan2(g1, g0), meas.tau_norm * math.hypot(g0, g1) / (tr * tr)
-    else:
-        cost, phi, amp = WORST_COST, 0.0, 0.0
-    return Point(k, t, robot.s_of(k, t), phi, amp, cost)
+        return cost, math.atan2(w1, w0), meas.tau_norm * math.hypot(w0, w1)
+    tr = Gaa + Gbb  # rank one: the single-direction form
+    g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
+    cost = 1.0 - math.sqrt(min(max((g0 * g0 + g1 * g1) / (tr * tr * tr), 0.0), 1.0))
+    return cost, math.atan2(g1, g0), meas.tau_norm * math.hypot(g0, g1) / (tr * tr)
 
 
 def local_nlopt_search(
@@ -461,6 +491,13 @@ def local_nlopt_search(
 def _unit_grid(n: int, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a deliberate cache)
     if n not in _cache:
         _cache[n] = np.linspace(0.0, 1.0, n)
+    return _cache[n]
+
+
+def _unit_list(n: int, _cache: dict = {}) -> list[float]:  # noqa: B006 (a deliberate cache)
+    """_unit_grid(n) as a list of Python floats."""
+    if n not in _cache:
+        _cache[n] = _unit_grid(n).tolist()
     return _cache[n]
 
 

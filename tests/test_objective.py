@@ -109,3 +109,61 @@ def test_public_objective_function_agrees_with_the_estimate():
     assert f(e.s, e.phi) == pytest.approx(e.cost, abs=1e-12)
     for s, phi in [(0.3, 0.0), (0.95, -2.0)]:
         assert f(s, phi) >= e.cost
+
+
+def test_few_points_in_python_floats_give_numpys_values_bit_for_bit(robot):
+    """profile_cost on up to SCALAR_POINTS points (Python floats) equals the vectorized path
+    (the same points padded past the threshold) exactly, valid flags and dtypes included,
+    with the base's on-axis points (no torque) and the planar arm's rank-one G among them."""
+    from estimator.objective import SCALAR_POINTS
+
+    rng = np.random.default_rng(7)
+    n = len(robot.segments)
+    for _ in range(40):
+        _, _, meas = _meas(robot, rng)
+        k = rng.integers(0, n, SCALAR_POINTS)
+        t = rng.uniform(0, 1, SCALAR_POINTS) * robot.lengths[k]
+        t[::3] = 0.0  # segment starts: on a joint axis for the first links
+        for m in range(SCALAR_POINTS + 1):
+            cost, valid = profile_cost(meas, k[:m], t[:m])
+            pad = 2 * SCALAR_POINTS  # beyond the threshold: numpy's path
+            ref_cost, ref_valid = profile_cost(meas, np.resize(k[:m], pad), np.resize(t[:m], pad))
+            assert cost.dtype == np.float64 and valid.dtype == np.bool_
+            assert np.array_equal(cost, ref_cost[:m]) and np.array_equal(valid, ref_valid[:m])
+
+
+def test_measurements_of_a_kept_state_equal_those_of_a_fresh_one(robot):
+    """measure keeps H, its coefficients and the scale on the state (a repeated q's): the
+    next torque at that q gets every array and the scale of a fresh model's measurement,
+    bit for bit."""
+    fresh = RobotModel.from_mjcf(robot.source)
+    rng = np.random.default_rng(9)
+    q = rng.uniform(-1.5, 1.5, robot.nq)
+    for _ in range(3):
+        tau = rng.normal(size=robot.nv)
+        meas = measure(robot.backbone(q), tau, robot.lengths)
+        ref = measure(fresh.backbone(q.copy()), tau, fresh.lengths)
+        fresh.backbone(rng.uniform(-1.5, 1.5, robot.nq))  # the fresh model keeps nothing of q
+        for name in ("m", "H", "e", "coeffs"):
+            assert np.array_equal(getattr(meas, name), getattr(ref, name))
+        assert meas.scale == ref.scale and meas.tau_norm == ref.tau_norm
+
+
+def test_profile_cost_equals_best_over_phi_on_whole_grids():
+    """profile_cost (the search's branches: all regular, regular wherever a torque is made,
+    rank one somewhere) gives best_over_phi's cost bit for bit on the whole grid of each
+    robot: the LWR's base link makes no torque, the Panda has rank-one stretches, the
+    planar arm is rank one everywhere."""
+    from conftest import REPO
+    from estimator.search import make_grid
+
+    for path in (LWR7, REPO / "assets" / "panda" / "panda.xml", PLANAR4):
+        robot = RobotModel.from_mjcf(path)
+        grid = make_grid(robot, 0.002)
+        rng = np.random.default_rng(10)
+        for _ in range(5):
+            _, _, meas = _meas(robot, rng)
+            cost, valid = profile_cost(meas, grid.segment, grid.t)
+            ref_cost, _, _, ref_valid = best_over_phi(meas, grid.segment, grid.t)
+            assert np.array_equal(cost, ref_cost) and np.array_equal(valid, ref_valid)
+            assert not valid.all() or path != LWR7
