@@ -18,7 +18,7 @@ from .objective import (
     cost_at,
     measure,
     predicted_torque,
-    profile_cost,
+    profile_on_grid,
 )
 from .options import (
     FORCE_MODELS,
@@ -33,6 +33,11 @@ from .options import (
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.
 TINY_TORQUE = 1e-100
+# Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
+# follows the lowest of them (ContactEstimator._watched_rival).
+WATCH_REACH = 2
+_WATCH_AROUND = np.arange(-WATCH_REACH, WATCH_REACH + 1)[None, :]
+_WATCH_WALK = 8  # rounds of following a watched basin downhill per step, at most
 # The grid minima a tracked contact watches for rivals (ContactEstimator._watch_list).
 MAX_WATCHED = 16
 _EMPTY_SAMPLES = np.zeros((0, 2))
@@ -366,8 +371,8 @@ class ContactEstimator:
         self.last_event = ""
         self.last_fallback = ""
         self._minima: tuple[tuple[int, float, float], ...] = ()  # the last judged's polished
-        self._watch: tuple[tuple[int, float, float], ...] = ()  # the last global's, tracked
-        self._watch_arrays: tuple[np.ndarray, ...] = ()  # (k, t, s) of _watch
+        # The last global search's watched minima, as grid indices that follow their basins.
+        self._watch_idx: np.ndarray = np.zeros(0, dtype=np.intp)
 
     def estimate(self, q, tau_ext, method: str | None = None) -> ContactEstimate | None:
         """Global search with no memory. None when |tau_ext| is below the onset threshold
@@ -455,8 +460,7 @@ class ContactEstimator:
                 self.last_event = "local"
         if est is None:
             est = self._global(meas, self.method, t0)
-            self._watch = self._minima if est is not None else ()
-            self._watch_arrays = tuple(np.array(a) for a in zip(*self._watch, strict=True))
+            self._watch_idx = self._grid_samples(self._minima if est is not None else ())
             self._steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
             if prev is not None and est is not None and len(est.contacts) != len(prev.contacts):
@@ -536,11 +540,8 @@ class ContactEstimator:
         # Before the watched minima: a rival that stays is judged whatever they say.
         if rival and not self._rival_gone(windows, win, point, tol_rival, tol_flat):
             return self._local_judged(meas, prev, t0, windows)
-        if self._watch:
-            k_w, t_w, s_w = self._watch_arrays
-            out = (s_w < win.s[0]) | (s_w > win.s[-1])  # inside: the window's analysis sees it
-            if (out & (profile_cost(meas, k_w, t_w)[0] <= point.cost + 2.0 * tol_rival)).any():
-                return self._local_judged(meas, prev, t0, windows)
+        if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
+            return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             return self._make(meas, point, "local", evals, t0), ""
@@ -593,6 +594,70 @@ class ContactEstimator:
         return not search.open_window_edge(prof, ranges, point, reach=tol_rival + tol_flat,
                                            margin=4.0 * tol_rival + 1e-6)
 
+    def _grid_samples(self, points) -> np.ndarray:
+        """(M,) int: the grid sample nearest each (segment, t [m], s) of ``points`` on its
+        own segment (the watched minima's places on the grid)."""
+        grid = self._grid
+        out = []
+        for k, t, _ in points:
+            lo, hi = grid.segment.searchsorted(k, "left"), grid.segment.searchsorted(k, "right")
+            out.append(int(lo + np.abs(grid.t[lo:hi] - t).argmin()))
+        return np.array(out, dtype=np.intp)
+
+    def _watched_rival(self, meas: Measurement, win: search.ProfileGrid, limit: float) -> bool:
+        """Whether a minimum the last global search watched, outside the local window
+        ``win``, may now reach ``limit``: on the grid's samples within WATCH_REACH of it on
+        its own segment, the lowest within the limit, or the secant bound of the basin there
+        (a basin narrower than the grid: an exact rival's, as ambiguity.unpolished_minima
+        bounds it) falling to sqrt(2 limit). Each watched minimum moves to that lowest
+        sample, and on downhill while the lowest is at its neighbourhood's edge: it follows
+        its basin as the arm and the contact move (an exact rival's basin can move several
+        millimetres a step while the contact moves one)."""
+        grid, idx = self._grid, self._watch_idx
+        s_w = grid.s[idx]
+        out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
+        threshold = math.sqrt(2.0 * max(limit, 0.0))
+        found = False
+        todo = out
+        for _ in range(_WATCH_WALK):
+            if len(todo) == 0:
+                break
+            c, ok, col = self._watched_samples(meas, idx[todo])
+            again = []
+            for w, cw, okw, colw in zip(todo.tolist(), c, ok, col, strict=True):
+                here = [j for j in range(len(colw)) if okw[j]]
+                if not here:
+                    continue
+                j = min(here, key=lambda j: cw[j])
+                idx[w] = colw[j]
+                if cw[j] <= limit or _secant_bound(cw, grid.t[colw].tolist(), okw, j) <= threshold:
+                    found = True
+                elif j in (0, len(colw) - 1) and self._goes_on(colw[j], j == 0):
+                    again.append(w)  # downhill beyond the neighbourhood: follow it
+            todo = np.array(again, dtype=np.intp)
+        return found
+
+    def _watched_samples(self, meas: Measurement, centre: np.ndarray):
+        """Per watched minimum (grid index ``centre``): the costs, own-segment validity and
+        grid indices of the samples within WATCH_REACH of it (clipped repeats dropped), as
+        lists."""
+        grid = self._grid
+        n = len(grid.s)
+        cols = np.minimum(np.maximum(centre[:, None] + _WATCH_AROUND, 0), n - 1)  # (W, m)
+        flat = cols.ravel()
+        cost, valid = profile_on_grid(meas, grid.design[:, flat])
+        own = valid & (grid.segment[flat] == np.repeat(grid.segment[centre], cols.shape[1]))
+        m = cols.shape[1]
+        own = own.reshape(-1, m)
+        own[:, 1:] &= cols[:, 1:] != cols[:, :-1]  # a clipped index repeats: once
+        return cost.reshape(-1, m).tolist(), own.tolist(), cols.tolist()
+
+    def _goes_on(self, i: int, down: bool) -> bool:
+        """Whether grid sample i has a neighbour of its own segment on that side."""
+        seg = self._grid.segment
+        j = i - 1 if down else i + 1
+        return 0 <= j < len(seg) and seg[j] == seg[i]
+
     def _judged_windows(self, meas: Measurement, prev: ContactEstimate):
         """(index ranges, windowed ProfileGrid) of the windowed step: +- ``local_window``
         around the best's interval (widened by its width on each side), each valley, each
@@ -600,7 +665,7 @@ class ContactEstimator:
         lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
         spans = [(2.0 * lo - hi, 2.0 * hi - lo),  # a wide noise basin moves widely: its width
                  *prev.valleys, *((c.s, c.s) for c in prev.candidates),
-                 *((s, s) for _, _, s in self._watch)]
+                 *((s, s) for s in self._grid.s[self._watch_idx].tolist())]
         ranges = search.window_ranges(self._grid, spans, self.robot.total_length,
                                       self.local_window)
         return ranges, search.windowed_profile(meas, self._grid, ranges)
@@ -958,3 +1023,27 @@ class ContactEstimator:
         )
         return _result(ContactEstimate, {**values, "contacts": (_own_contact(values),),
                                          "rival_pairs": (), "selection": ""})
+
+
+def _secant_bound(c: list, t: list, ok: list, j: int) -> float:
+    """A lower bound of r = sqrt(2 cost) across the brackets of sample j (the lowest of a
+    watched minimum's neighbourhood: costs ``c``, offsets ``t`` [m], ``ok`` on its own
+    segment): the secants through j and a neighbour (or through the two neighbours on one
+    side, where j has one side only) extended across j, as ambiguity.unpolished_minima
+    bounds a basin; inf where the neighbourhood holds too few samples."""
+    r = [math.sqrt(2.0 * max(x, 0.0)) for x in c]
+
+    def ext(a: int, b: int, d: int) -> float:  # the line through a, b at t[d]
+        h = t[b] - t[a]
+        return r[b] + (r[b] - r[a]) * (t[d] - t[b]) / h if h != 0.0 else r[b]
+
+    m = len(c)
+    lo = j > 0 and ok[j - 1]
+    hi = j < m - 1 and ok[j + 1]
+    if lo and hi:
+        return min(ext(j - 1, j, j + 1), ext(j + 1, j, j - 1))
+    if lo and j > 1 and ok[j - 2]:
+        return ext(j - 2, j - 1, j)
+    if hi and j < m - 2 and ok[j + 2]:
+        return ext(j + 2, j + 1, j)
+    return math.inf
