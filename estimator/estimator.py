@@ -18,7 +18,7 @@ from .objective import (
     cost_at,
     measure,
     predicted_torque,
-    profile_on_grid,
+    profile_cost,
 )
 from .options import (
     FORCE_MODELS,
@@ -36,7 +36,7 @@ TINY_TORQUE = 1e-100
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (ContactEstimator._watched_rival).
 WATCH_REACH = 2
-_WATCH_AROUND = np.arange(-WATCH_REACH, WATCH_REACH + 1)[None, :]
+_WATCH_AROUND = np.arange(-WATCH_REACH, WATCH_REACH + 1)
 _WATCH_WALK = 8  # rounds of following a watched basin downhill per step, at most
 # The grid minima a tracked contact watches for rivals (ContactEstimator._watch_list).
 MAX_WATCHED = 16
@@ -373,6 +373,7 @@ class ContactEstimator:
         self._minima: tuple[tuple[int, float, float], ...] = ()  # the last judged's polished
         # The last global search's watched minima, as grid indices that follow their basins.
         self._watch_idx: np.ndarray = np.zeros(0, dtype=np.intp)
+        self._watch_turn = 0  # which watched minimum a tracking step follows next
 
     def estimate(self, q, tau_ext, method: str | None = None) -> ContactEstimate | None:
         """Global search with no memory. None when |tau_ext| is below the onset threshold
@@ -606,51 +607,41 @@ class ContactEstimator:
 
     def _watched_rival(self, meas: Measurement, win: search.ProfileGrid, limit: float) -> bool:
         """Whether a minimum the last global search watched, outside the local window
-        ``win``, may now reach ``limit``: on the grid's samples within WATCH_REACH of it on
-        its own segment, the lowest within the limit, or the secant bound of the basin there
-        (a basin narrower than the grid: an exact rival's, as ambiguity.unpolished_minima
-        bounds it) falling to sqrt(2 limit). Each watched minimum moves to that lowest
-        sample, and on downhill while the lowest is at its neighbourhood's edge: it follows
-        its basin as the arm and the contact move (an exact rival's basin can move several
-        millimetres a step while the contact moves one)."""
+        ``win``, may now reach ``limit``: every watched minimum's sample within the limit;
+        and one of them in turn (each every so many steps as there are), followed to the
+        lowest of the grid's samples within WATCH_REACH of it on its segment (downhill
+        beyond, while that is at the neighbourhood's edge) and judged there by that sample
+        and the secant bound of its basin (a basin narrower than the grid, an exact rival's,
+        as ambiguity.unpolished_minima bounds it) against sqrt(2 limit). The watched
+        minima so follow their basins as the arm and the contact move: an exact rival's
+        basin can move several millimetres a step while the contact moves one."""
         grid, idx = self._grid, self._watch_idx
         s_w = grid.s[idx]
         out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
+        if len(out) == 0:
+            return False
+        if (profile_cost(meas, grid.segment[idx[out]], grid.t[idx[out]])[0] <= limit).any():
+            return True
+        w = int(out[self._watch_turn % len(out)])
+        self._watch_turn += 1
         threshold = math.sqrt(2.0 * max(limit, 0.0))
-        found = False
-        todo = out
+        n, seg, t_all = len(grid.s), grid.segment, grid.t
         for _ in range(_WATCH_WALK):
-            if len(todo) == 0:
-                break
-            c, ok, col = self._watched_samples(meas, idx[todo])
-            again = []
-            for w, cw, okw, colw in zip(todo.tolist(), c, ok, col, strict=True):
-                here = [j for j in range(len(colw)) if okw[j]]
-                if not here:
-                    continue
-                j = min(here, key=lambda j: cw[j])
-                idx[w] = colw[j]
-                if cw[j] <= limit or _secant_bound(cw, grid.t[colw].tolist(), okw, j) <= threshold:
-                    found = True
-                elif j in (0, len(colw) - 1) and self._goes_on(colw[j], j == 0):
-                    again.append(w)  # downhill beyond the neighbourhood: follow it
-            todo = np.array(again, dtype=np.intp)
-        return found
-
-    def _watched_samples(self, meas: Measurement, centre: np.ndarray):
-        """Per watched minimum (grid index ``centre``): the costs, own-segment validity and
-        grid indices of the samples within WATCH_REACH of it (clipped repeats dropped), as
-        lists."""
-        grid = self._grid
-        n = len(grid.s)
-        cols = np.minimum(np.maximum(centre[:, None] + _WATCH_AROUND, 0), n - 1)  # (W, m)
-        flat = cols.ravel()
-        cost, valid = profile_on_grid(meas, grid.design[:, flat])
-        own = valid & (grid.segment[flat] == np.repeat(grid.segment[centre], cols.shape[1]))
-        m = cols.shape[1]
-        own = own.reshape(-1, m)
-        own[:, 1:] &= cols[:, 1:] != cols[:, :-1]  # a clipped index repeats: once
-        return cost.reshape(-1, m).tolist(), own.tolist(), cols.tolist()
+            col = np.minimum(np.maximum(idx[w] + _WATCH_AROUND, 0), n - 1)  # (m,)
+            k = seg[col]
+            c, ok = profile_cost(meas, k, t_all[col])
+            own = (ok & (k == seg[idx[w]])).tolist()
+            col, c = col.tolist(), c.tolist()
+            here = [j for j in range(len(col)) if own[j] and (j == 0 or col[j] != col[j - 1])]
+            if not here:
+                return False
+            j = min(here, key=lambda j: c[j])
+            idx[w] = col[j]
+            if c[j] <= limit or _secant_bound(c, t_all, col, own, j) <= threshold:
+                return True
+            if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
+                return False  # a minimum inside its neighbourhood: followed
+        return False  # still downhill after the walk: followed on the next turn
 
     def _goes_on(self, i: int, down: bool) -> bool:
         """Whether grid sample i has a neighbour of its own segment on that side."""
@@ -1025,17 +1016,17 @@ class ContactEstimator:
                                          "rival_pairs": (), "selection": ""})
 
 
-def _secant_bound(c: list, t: list, ok: list, j: int) -> float:
+def _secant_bound(c: list, t_all: np.ndarray, col: list, ok: list, j: int) -> float:
     """A lower bound of r = sqrt(2 cost) across the brackets of sample j (the lowest of a
-    watched minimum's neighbourhood: costs ``c``, offsets ``t`` [m], ``ok`` on its own
-    segment): the secants through j and a neighbour (or through the two neighbours on one
-    side, where j has one side only) extended across j, as ambiguity.unpolished_minima
-    bounds a basin; inf where the neighbourhood holds too few samples."""
-    r = [math.sqrt(2.0 * max(x, 0.0)) for x in c]
-
+    watched minimum's neighbourhood: costs ``c`` at the grid's samples ``col``, offsets
+    ``t_all`` [m], ``ok`` on its own segment): the secants through j and a neighbour (or
+    through the two neighbours on one side, where j has one side only) extended across j,
+    as ambiguity.unpolished_minima bounds a basin; inf where the neighbourhood holds too
+    few samples."""
     def ext(a: int, b: int, d: int) -> float:  # the line through a, b at t[d]
-        h = t[b] - t[a]
-        return r[b] + (r[b] - r[a]) * (t[d] - t[b]) / h if h != 0.0 else r[b]
+        ra, rb = math.sqrt(2.0 * max(c[a], 0.0)), math.sqrt(2.0 * max(c[b], 0.0))
+        ta, tb, td = float(t_all[col[a]]), float(t_all[col[b]]), float(t_all[col[d]])
+        return rb + (rb - ra) * (td - tb) / (tb - ta) if tb != ta else rb
 
     m = len(c)
     lo = j > 0 and ok[j - 1]

@@ -188,6 +188,36 @@ def test_the_issue_rival_tracks_locally_with_its_rival(panda_truth):
         assert e.ambiguity == "rival" and "rival" in e.codes
 
 
+
+def test_a_rival_that_appears_while_the_arm_moves_is_reported_by_the_local_steps(panda_truth):
+    """Noise-free, on a slowly moving Panda (every joint by up to 2e-4 rad a step), a push
+    sliding along panda_link3: after a few steps an exact rival appears on panda_link4
+    7-12 cm away, and its basin (narrower than the grid) drifts 4-5 mm a step. The watched
+    minima follow their basins, so the local steps report the rival as the global search
+    does: at most a step or two late (one watched minimum is followed per step), where a
+    fixed watch missed it on 17 steps in a row (the tracks of benchmarks.mix, seed 0)."""
+    robot = RobotModel.from_mjcf(PANDA)
+    q0 = np.array([-1.7417025007965012, 0.4812427491550904, 0.6823234750145196,
+                   -1.2936911162666207, -0.5392336352592721, 3.36708516634026,
+                   2.2289987632581942])
+    dq = np.array([-5.92e-06, 1.923e-04, 1.847e-04, 8.99e-05, 1.65e-05, -8.92e-05, -1.357e-04])
+    k, t0 = robot.locate(0.3828651040629465)
+    seg = robot.segments[int(k)]
+    g = next(g for g in panda_truth.cyl if panda_truth.geom_name(g) == seg.geom)
+    est, ref = ContactEstimator(robot), ContactEstimator(RobotModel.from_mjcf(PANDA))
+    hidden, rival = [], 0
+    for i in range(24):
+        q = q0 + i * dq
+        frac = (float(t0) + i * 1e-3) / seg.length
+        tau = panda_truth.contact(q, g, frac, -1.3797324654074306 + np.radians(0.5) * i,
+                                  15.0).tau
+        e, glob = est.update(q, tau), ref.estimate(q, tau)
+        rival += glob.ambiguity == "rival"
+        if est.last_event == "local" and glob.ambiguity == "rival" and e.ambiguity != "rival":
+            hidden.append(i)
+    assert rival >= 10, rival  # the rival is there for most of the track
+    assert len(hidden) <= 2, hidden
+
 def test_a_basin_that_reaches_the_tip_is_judged_on_its_window():
     """ambiguity.window_basin on a tracking window that ends at the grid's own end (the
     tip): with ``grid_ends`` saying so it gives the whole profile's analysis (estimate()'s
