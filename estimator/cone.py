@@ -48,11 +48,27 @@ PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
 POLISH_ROUNDS = 3  # zoom rounds (9 x 9, x 1/4 each) in (t, phi) around each polished minimum
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
-N_AZIMUTH = 12  # samples of the tangential part's azimuth on the cone's surface
-_AZIMUTH = np.linspace(-np.pi, np.pi, N_AZIMUTH, endpoint=False)
-_COS_AZ, _SIN_AZ = np.cos(_AZIMUTH), np.sin(_AZIMUTH)
+N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
+N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
+AZIMUTH_ROUNDS = (128, 32, 8, 2)  # steps [table entries] of its zoom rounds, offsets -2..2 each
+_TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
 _ZOOM = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])  # steps of a zoom round
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
+
+
+def _factors(angles: np.ndarray) -> np.ndarray:
+    """(n, 3, 1) complex exp(-i (a, a, 2 a)) of angles (n,): they turn the surface search's
+    coefficients (see _on_surface) by a."""
+    a = np.asarray(angles, float)[:, None, None]
+    return np.exp(-1j * a * np.array([1.0, 1.0, 2.0])[:, None])
+
+
+_COARSE = np.arange(N_AZIMUTH) * (N_TABLE // N_AZIMUTH)  # table entries of the coarse samples
+_COARSE_FACTORS = _factors(_COARSE * _TABLE_STEP)
+_ROUND_FACTORS = [_factors(step * _TABLE_STEP * _ZOOM) for step in AZIMUTH_ROUNDS]
+_NO_TURN = np.ones((1, 3, 1))
+_PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
+_TURN = np.ascontiguousarray(_factors(np.arange(N_TABLE) * _TABLE_STEP)[..., 0].T)  # (3, N_TABLE)
 
 
 def _gamma(r: float) -> np.ndarray:
@@ -111,8 +127,8 @@ class ConeMeasurement:
     scale: float
     """Largest diagonal of Q: the reference for 'makes no torque'."""
     table: np.ndarray
-    """(nseg, 3, 54) Per segment: powers of t (1, t, t^2) x (H00, H01, H02, H11, H12, H22,
-    e0, e1, e2) x basis (1, c, s, c^2, cs, s^2), flattened last two."""
+    """(3, 9, nseg, 6) Powers of t (1, t, t^2) x (H00, H01, H02, H11, H12, H22, e0, e1, e2)
+    x segment x basis (1, c, s, c^2, cs, s^2)."""
 
 
 def cone_measure(robot: RobotModel, state: BackboneState, tau_ext: np.ndarray):
@@ -131,7 +147,7 @@ def cone_measure(robot: RobotModel, state: BackboneState, tau_ext: np.ndarray):
     table = np.zeros((len(radii), 162))
     table[:, _H_TGT] = np.add.reduceat(X[:, _H_SRC], _H_STARTS, axis=1)
     table[:, _E_TGT] = (G @ qv[..., None])[..., 0][:, _E_SRC]
-    table = table.reshape(-1, 3, 54)
+    table = np.ascontiguousarray(table.reshape(-1, 3, 9, 6).transpose(1, 2, 0, 3))
     return ConeMeasurement(state, tau_norm, Q, qv, R6, radii, scale, table)
 
 
@@ -148,24 +164,32 @@ def _basis(phi: np.ndarray) -> np.ndarray:
     return np.stack([np.ones_like(c), c, s, c * c, c * s, s * s], axis=-1)
 
 
+_PHI_BASIS = np.ascontiguousarray(_basis(_PHI).T)  # (6, N_PHI)
+
+
 def _t_table(cm: ConeMeasurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """(..., 9, 6) The table at offsets t of segments k: H and e as quadratic forms in phi."""
-    T = cm.table[k]  # (..., 3, 54)
+    """(9, ..., 6) The table at offsets t of segments k: H and e as quadratic forms in phi."""
+    T = cm.table[:, :, k]  # (3, 9, ..., 6)
     t = np.asarray(t, dtype=float)[..., None]
-    return (T[..., 0, :] + t * (T[..., 1, :] + t * T[..., 2, :])).reshape(*t.shape[:-1], 9, 6)
+    return T[0] + t * (T[1] + t * T[2])
+
+
+def _at(cm: ConeMeasurement, k, t, phi) -> np.ndarray:
+    """(9, ...) (H00, H01, H02, H11, H12, H22, e0, e1, e2) at the points (k, t, phi) (...)."""
+    return np.einsum("i...j,...j->i...", _t_table(cm, k, t), _basis(phi))
 
 
 def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
-    """The best force in the cone from V = (..., 9): (H00, H01, H02, H11, H12, H22, e0, e1,
+    """The best force in the cone from V = (9, ...): (H00, H01, H02, H11, H12, H22, e0, e1,
     e2) at each point.
 
     The cone's surface is searched only where the least-squares force leaves the cone and
     its cost (a lower bound of the cone's) is <= ``cap`` (a number, or one per point: a
     point whose bound is above the best already known need not be solved); elsewhere that
     lower bound is returned.
-    Returns (cost (...), w (..., 3) the force over |tau_ext|, exact (...) bool).
+    Returns (cost (...), w (3, ...) the force over |tau_ext|, exact (...) bool).
     """
-    A, B, C, D, E, F, e0, e1, e2 = np.moveaxis(V, -1, 0)
+    A, B, C, D, E, F, e0, e1, e2 = V
     tr = A + D + F
     valid = tr > NOTHING_TOL * scale
     ridge = _RIDGE * tr + 1e-300
@@ -173,25 +197,25 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
     c00, c01, c02 = D * F - E * E, C * E - B * F, B * E - C * D
     c11, c12, c22 = A * F - C * C, B * C - A * E, A * D - B * B
     det = A * c00 + B * c01 + C * c02
+    w = np.empty((3, *A.shape))
     with np.errstate(divide="ignore", invalid="ignore"):
-        w0 = (c00 * e0 + c01 * e1 + c02 * e2) / det
-        w1 = (c01 * e0 + c11 * e1 + c12 * e2) / det
-        w2 = (c02 * e0 + c12 * e1 + c22 * e2) / det
-    cos = np.sqrt(np.clip(e0 * w0 + e1 * w1 + e2 * w2, 0.0, 1.0))
-    inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
-    cost = np.where(valid, 1.0 - cos, WORST_COST)
-    w = np.stack([w0, w1, w2], axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
+        w0, w1, w2 = w
+        np.divide(c00 * e0 + c01 * e1 + c02 * e2, det, out=w0)
+        np.divide(c01 * e0 + c11 * e1 + c12 * e2, det, out=w1)
+        np.divide(c02 * e0 + c12 * e1 + c22 * e2, det, out=w2)
+        cos = np.sqrt(np.clip(e0 * w0 + e1 * w1 + e2 * w2, 0.0, 1.0))
+        inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
+        cost = np.where(valid, 1.0 - cos, WORST_COST)
         # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
         # short of it, and the cone model never fits worse than the normal one.
         r_axis = np.where(inside & (e0 > 0), e0 / np.sqrt(A), 0.0)
     axis = r_axis > cos
     if axis.any():
         cost = np.where(axis, 1.0 - np.minimum(r_axis, 1.0), cost)
-        w[axis] = 0.0
-        w[axis, 0] = (e0 / A)[axis]
+        w[:, axis] = 0.0
+        w[0, axis] = (e0 / A)[axis]
     exact = inside | ~valid
-    w[~valid] = 0.0
+    w[:, ~valid] = 0.0
     _fill_surface(V, cost, w, exact, mu, cap)
     return cost, w, exact
 
@@ -201,74 +225,76 @@ def _fill_surface(V, cost, w, exact, mu: float, cap):
     bound is <= cap (see _solve); cost, w, exact are _solve's fresh arrays."""
     out = np.flatnonzero((~exact & (cost <= cap)).ravel())
     if out.size:
-        Vo = V.reshape(-1, 9)[out]
-        wo = w.reshape(-1, 3)[out]
-        Vo[:, [0, 3, 5]] += (_RIDGE * (Vo[:, 0] + Vo[:, 3] + Vo[:, 5]) + 1e-300)[:, None]
-        cos_b, w_b = _on_surface(*Vo.T, np.arctan2(wo[:, 2], wo[:, 1]), mu)
+        Vo = V.reshape(9, -1)[:, out]
+        wo = w.reshape(3, -1)[:, out]
+        Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
+        cos_b, w_b = _on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
         cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
-        w.reshape(-1, 3)[out] = w_b
+        w.reshape(3, -1)[:, out] = w_b
         exact.ravel()[out] = True
 
 
-def _on_surface(A, B, C, D, E, F, e0, e1, e2, a0, mu):
-    """Best force on the cone's surface: max over the azimuth a of
-    (e . W) / sqrt(W^T H W), W = (1, mu cos a, mu sin a), each argument (M,).
+def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
+    r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
+    n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
 
-    N_AZIMUTH samples and the least-squares force's own azimuth a0, three zoom rounds of five
-    around the best (step / 4 each) and a parabola's vertex: five evaluations of (M, n)
-    arrays, the sines of the steps by the addition theorem. Returns (cos (M,), w (M, 3))."""
-    P = [x[:, None] for x in (A, B, C, D, E, F, e0, e1, e2)]
+    n and d are trigonometric polynomials of degree 1 and 2 in a:
 
-    def ratio(ca, sa):  # (M, n) cos and sin of the azimuths
-        A, B, C, D, E, F, e0, e1, e2 = P
-        num = e0 + mu * (e1 * ca + e2 * sa)
-        den = A + mu * (2 * (B * ca + C * sa) + mu * (D * ca * ca + 2 * E * ca * sa
-                                                      + F * sa * sa))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where((num > 0) & (den > 0), num / np.sqrt(den), 0.0), num, den
+        n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
+        d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
+               Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
 
-    def around(a, steps):  # cos and sin of a[:, None] + steps[None, :]
-        ca, sa, cz, sz = np.cos(a)[:, None], np.sin(a)[:, None], np.cos(steps), np.sin(steps)
-        return ca * cz - sa * sz, sa * cz + ca * sz
+    so turning Z by a table angle is one complex product, and the values at a round's five
+    offsets one broadcast product. The search maximises n |n| / d (monotone in n / sqrt(d)
+    where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0 (M,),
+    AZIMUTH_ROUNDS zoom rounds of five around the best on the table of N_TABLE azimuths, and
+    the vertex of the parabola through the last round's best three, kept where it is better.
+    Returns (cos (M,), w (3, M))."""
+    A, B, C, D, E, F, e0, e1, e2 = Vo
+    m2 = mu * mu
+    d0 = A + 0.5 * m2 * (D + F)
+    Z = np.empty((3, len(A)), complex)
+    Z[0].real, Z[0].imag = mu * e1, mu * e2
+    Z[1].real, Z[1].imag = 2 * mu * B, 2 * mu * C
+    Z[2].real, Z[2].imag = 0.5 * m2 * (D - F), m2 * E
 
-    M = len(a0)
-    rows = np.arange(M)
-    ca = np.concatenate([np.cos(a0)[:, None], np.broadcast_to(_COS_AZ, (M, N_AZIMUTH))], axis=1)
-    sa = np.concatenate([np.sin(a0)[:, None], np.broadcast_to(_SIN_AZ, (M, N_AZIMUTH))], axis=1)
-    r = ratio(ca, sa)[0]
-    j = np.argmax(r, axis=1)
-    a_best = np.where(j == 0, a0, _AZIMUTH[np.maximum(j - 1, 0)])
-    r_best = r[rows, j]
-    h = np.pi / N_AZIMUTH
-    for _ in range(3):
-        r = ratio(*around(a_best, h * _ZOOM))[0]
-        j = np.argmax(r, axis=1)
-        better = r[rows, j] > r_best
-        a_best = np.where(better, a_best + h * _ZOOM[j], a_best)
-        r_best = np.where(better, r[rows, j], r_best)
-        h *= 0.25
-    # The parabola through the best and its neighbours at the last step.
-    h *= 2.0
-    r3 = ratio(*around(a_best, h * _ZOOM[1:4]))[0]
-    denom = r3[:, 0] - 2 * r3[:, 1] + r3[:, 2]
+    def scores(Zt, factors):  # (n, M) n |n| / d at the angles of factors (n, 3, 1) past Zt's
+        v = (factors * Zt).real
+        n = e0 + v[:, 0]
+        return n * np.abs(n) / (d0 + v[:, 1] + v[:, 2])
+
+    rows = np.arange(len(A))
+    sc = scores(Z, _COARSE_FACTORS)
+    j = np.argmax(sc, axis=0)
+    base, r = _COARSE[j], sc[j, rows]
+    i0 = np.rint(a0 / _TABLE_STEP).astype(np.intp) & (N_TABLE - 1)
+    base = np.where(scores(Z * _TURN[:, i0], _NO_TURN)[0] > r, i0, base)
+    for step, factors in zip(AZIMUTH_ROUNDS, _ROUND_FACTORS, strict=True):
+        sc = scores(Z * _TURN[:, base], factors)
+        j = np.argmax(sc, axis=0)
+        base = (base + step * (j - 2)) & (N_TABLE - 1)
+    jc = np.clip(j, 1, 3)
+    y0, y1, y2 = sc[jc - 1, rows], sc[jc, rows], sc[jc + 1, rows]
+    den = y0 - 2 * y1 + y2
     with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(denom < 0, np.clip(0.5 * h * (r3[:, 0] - r3[:, 2]) / denom, -h, h), 0.0)
-    a = a_best + x
-    r, num, den = (v[:, 0] for v in ratio(np.cos(a)[:, None], np.sin(a)[:, None]))
-    keep = r >= r_best
-    if not keep.all():
-        a = np.where(keep, a, a_best)
-        r, num, den = (v[:, 0] for v in ratio(np.cos(a)[:, None], np.sin(a)[:, None]))
+        x = np.where(den < 0, np.clip(0.5 * (y0 - y2) / den, -1.0, 1.0), 0.0)
+    a = np.stack([base, base + step * (jc - j + x)]) * _TABLE_STEP  # (2, M) best, vertex
+    c, s = np.cos(a), np.sin(a)
+    n = e0 + mu * (e1 * c + e2 * s)
+    d = d0 + Z[1].real * c + Z[1].imag * s + Z[2].real * (c * c - s * s) + 2 * Z[2].imag * c * s
+    k = (n[1] * np.abs(n[1]) / d[1] > n[0] * np.abs(n[0]) / d[0]).astype(np.intp)
+    n, d, c, s = n[k, rows], d[k, rows], c[k, rows], s[k, rows]
     with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.where(r > 0, num / den, 0.0)
+        r = np.where(n > 0, n / np.sqrt(d), 0.0)
+        lam = np.where(n > 0, n / d, 0.0)
         # The normal force (the cone's axis) is feasible too: a sampled surface search that
         # falls short of it keeps it (the cone model never fits worse than the normal one).
         r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
-    w = lam[:, None] * np.stack([np.ones_like(a), mu * np.cos(a), mu * np.sin(a)], axis=1)
+    w = lam * np.stack([np.ones_like(c), mu * c, mu * s])
     axis = r_axis > r
     if axis.any():
-        w[axis] = 0.0
-        w[axis, 0] = e0[axis] / A[axis]
+        w[:, axis] = 0.0
+        w[0, axis] = e0[axis] / A[axis]
         r = np.where(axis, r_axis, r)
     return np.minimum(r, 1.0), w
 
@@ -282,16 +308,15 @@ def best_in_cone(cm: ConeMeasurement, k, t, phi, mu: float):
         force: (..., 3) [N] least-squares force components (f_n, f_z, f_c).
     """
     k, t, phi = np.broadcast_arrays(np.asarray(k), np.asarray(t, float), np.asarray(phi, float))
-    V = np.einsum("...ij,...j->...i", _t_table(cm, k, t), _basis(phi))
-    cost, w, _ = _solve(V, mu, cm.scale)
-    return cost, cm.tau_norm * w
+    cost, w, _ = _solve(_at(cm, k, t, phi), mu, cm.scale)
+    return cost, cm.tau_norm * np.moveaxis(w, 0, -1)
 
 
 def cost_grid(cm: ConeMeasurement, k: np.ndarray, t: np.ndarray, phi: np.ndarray, mu: float):
     """(n_phi, n_s) cost of the best force in the cone at every (phi, s) of a grid, s given
     as (segment k, offset t) (n_s,): best_in_cone without repeating the table per phi."""
-    V = np.einsum("kij,pj->pki", _t_table(cm, k, t), _basis(phi))
-    return _solve(np.ascontiguousarray(V), mu, cm.scale)[0]
+    V = np.einsum("ikj,pj->ipk", _t_table(cm, k, t), _basis(phi))
+    return _solve(V, mu, cm.scale)[0]
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -341,10 +366,8 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     """
     k, t = grid.segment, grid.t
     K = len(k)
-    TT = _t_table(cm, k, t)  # (K, 9, 6)
-    phi = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)
-    V = (TT.reshape(-1, 6) @ _basis(phi).T).reshape(K, 9, N_PHI).transpose(0, 2, 1)
-    V = np.ascontiguousarray(V)
+    TT = _t_table(cm, k, t)  # (9, K, 6)
+    V = TT @ _PHI_BASIS  # (9, K, N_PHI)
     cost, w, exact = _solve(V, mu, cm.scale, cap=-np.inf)  # (K, N_PHI): bounds, inside exact
     cap = np.inf
     if reach is not None:
@@ -352,19 +375,20 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
         # lowest bounds.
         low = np.argsort(cost.ravel())[:8]
         ub = min(float(np.min(cost[exact], initial=np.inf)),
-                 float(_solve(V.reshape(-1, 9)[low], mu, cm.scale)[0].min()))
+                 float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
-    _fill_surface(V, cost, w, exact, mu, cap)
+    _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
     rows = np.arange(K)
     j = np.argmin(cost, axis=1)
-    c, p, f = cost[rows, j], phi[j], w[rows, j]
+    c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
     r = np.flatnonzero(c <= cap)  # the s whose phi is refined
-    cr, pr, fr, TTr = c[r], p[r], f[r], TT[r]
+    cr, pr, fr, TTr = c[r], p[r], f[r], TT[:, r]
 
     def at(ph):  # (R, n) phi; a point worse than its row's best so far need not be exact
-        V = np.einsum("kij,knj->kni", TTr, _basis(ph))
-        return _solve(V, mu, cm.scale, cap=cr[:, None])[:2]
+        V = np.einsum("irj,rnj->irn", TTr, _basis(ph))
+        cost, w, _ = _solve(V, mu, cm.scale, cap=cr[:, None])
+        return cost, w.transpose(1, 2, 0)
 
     h = 2 * np.pi / N_PHI
     for _ in range(PHI_ROUNDS):
@@ -390,6 +414,18 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     return prof, evals
 
 
+def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray:
+    """(K, 1) An upper bound of each grid s's best over phi (V (9, K, N_PHI) and _solve's
+    cost and exact of the least squares): the least of its exact points and of the normal
+    force alone at every phi (in the cone, so no better than the cone's best there). A point
+    whose lower bound is above it cannot be that s's best, and its surface need not be
+    searched; a margin keeps the bound's rounding off that decision."""
+    A, e0 = V[0], V[6]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        normal = np.where((e0 > 0) & (A > 0), 1.0 - e0 / np.sqrt(A), WORST_COST)
+    return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
+
+
 def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
     """Zoom in (t, phi) around profile samples idx: POLISH_ROUNDS rounds of a 9 x 9 grid
     shrinking x 1/4. Returns (Points, evaluations)."""
@@ -405,15 +441,15 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
         T = np.clip(t[:, None, None] + ht * off[None, :, None], 0.0, L[:, None, None])
         P = p[:, None, None] + hp * off[None, None, :]
         T, P = np.broadcast_arrays(T, P)
-        V = np.einsum("...ij,...j->...i", _t_table(cm, k[:, None, None], T), _basis(P))
-        c2, f2, _ = _solve(V, mu, cm.scale, cap=c[:, None, None])  # (M, 9, 9)
+        c2, f2, _ = _solve(_at(cm, k[:, None, None], T, P), mu, cm.scale,
+                           cap=c[:, None, None])  # (M, 9, 9)
         evals += c2.size
         i = np.argmin(c2.reshape(len(idx), -1), axis=1)
         cb = c2.reshape(len(idx), -1)[rows, i]
         better = cb <= c
         t = np.where(better, T.reshape(len(idx), -1)[rows, i], t)
         p = np.where(better, P.reshape(len(idx), -1)[rows, i], p)
-        f = np.where(better[:, None], f2.reshape(len(idx), -1, 3)[rows, i], f)
+        f = np.where(better[:, None], f2.reshape(3, len(idx), -1)[:, rows, i].T, f)
         c = np.minimum(c, cb)
         ht, hp = ht / 4, hp / 4
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
@@ -464,8 +500,8 @@ def circumference(robot: RobotModel, cm: ConeMeasurement, best: Point, amb, *, t
     atan(mu) of it. Returns (AmbiguityResult, (phi_lo, phi_hi) [rad]) ."""
     phi = best.phi + np.linspace(-np.pi, np.pi, CIRCLE, endpoint=False)
     V = _t_table(cm, best.segment, best.t) @ _basis(phi).T  # (9, CIRCLE)
-    cost, w, _ = _solve(V.T, mu, cm.scale, cap=best.cost + tol)
-    f = cm.tau_norm * w
+    cost, w, _ = _solve(V, mu, cm.scale, cap=best.cost + tol)
+    f = cm.tau_norm * w.T
     ok = cost <= best.cost + tol
     mid = CIRCLE // 2  # phi[mid] == best.phi
     ok[mid] = True
