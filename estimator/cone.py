@@ -377,34 +377,20 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
         ub = min(float(np.min(cost[exact], initial=np.inf)),
                  float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
+    bound = cost.copy()
     _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
     rows = np.arange(K)
     j = np.argmin(cost, axis=1)
     c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
     r = np.flatnonzero(c <= cap)  # the s whose phi is refined
-    cr, pr, fr, TTr = c[r], p[r], f[r], TT[:, r]
-
-    def at(ph):  # (R, n) phi; a point worse than its row's best so far need not be exact
-        V = np.einsum("irj,rnj->irn", TTr, _basis(ph))
-        cost, w, _ = _solve(V, mu, cm.scale, cap=cr[:, None])
-        return cost, w.transpose(1, 2, 0)
-
     h = 2 * np.pi / N_PHI
-    for _ in range(PHI_ROUNDS):
-        c2, f2 = at(pr[:, None] + h * _ZOOM[None, 1:4:2])  # (R, 2): p - h, p + h
-        denom = c2[:, 0] - 2 * cr + c2[:, 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(denom > 0, np.clip(0.5 * h * (c2[:, 0] - c2[:, 1]) / denom, -h, h), 0.0)
-        c_v, f_v = at((pr + x)[:, None])
-        cand_c = np.column_stack([cr, c2, c_v])  # (R, 4)
-        cand_p = np.column_stack([pr, pr - h, pr + h, pr + x])
-        cand_f = np.concatenate([fr[:, None], f2, f_v], axis=1)  # (R, 4, 3)
-        pick = np.argmin(cand_c, axis=1)
-        rr = np.arange(len(r))
-        cr, pr, fr = cand_c[rr, pick], cand_p[rr, pick], cand_f[rr, pick]
-        evals += 3 * len(r)
-        h *= 0.25
+    # The neighbours of each refined s's best sample, as an evaluation capped at its cost
+    # returns them: exact where their bound is below it, the bound elsewhere.
+    nb = (r[:, None], (j[r, None] + np.array([-1, 1])) % N_PHI)
+    side = np.where(bound[nb] <= c[r, None], cost[nb], bound[nb])  # (R, 2) at p -+ h
+    cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], side, h, mu, cm.scale)
+    evals += (3 * PHI_ROUNDS - 2) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
     ok = exact.all(axis=1)
     ok[r] = True
@@ -412,6 +398,38 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     prof = ConeProfile(meas=meas, s=grid.s, segment=k, t=t, cost=c, valid=c < WORST_COST,
                        cone=cm, best_phi=p, forces=cm.tau_norm * f, exact=ok)
     return prof, evals
+
+
+def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
+    """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS rounds of
+    a parabola through the best point and its neighbours at -+ h / 4^round [rad] and an
+    evaluation at its vertex, the best of the four kept. The first round's neighbours are the
+    samples ``side`` (R, 2) (bounds where not exact, as an evaluation would return them: a
+    point above its s's best so far need not be exact).
+    TT (9, R, 6), c (R,), p [rad] (R,), w (R, 3). Returns (cost, phi, w) at the best."""
+    rows = np.arange(len(c))
+
+    def at(phi):  # (R, n) phi -> cost (R, n), w (R, n, 3)
+        cost, wn, _ = _solve(np.einsum("irj,rnj->irn", TT, _basis(phi)), mu, scale,
+                             cap=c[:, None])
+        return cost, wn.transpose(1, 2, 0)
+
+    for k in range(PHI_ROUNDS):
+        if k:
+            c2, f2 = at(p[:, None] + h * _ZOOM[None, 1:4:2])  # (R, 2): p - h, p + h
+        else:
+            c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
+        denom = c2[:, 0] - 2 * c + c2[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(denom > 0, np.clip(0.5 * h * (c2[:, 0] - c2[:, 1]) / denom, -h, h), 0.0)
+        c_v, f_v = at((p + x)[:, None])
+        cand_c = np.column_stack([c, c2, c_v])  # (R, 4)
+        cand_p = np.column_stack([p, p - h, p + h, p + x])
+        cand_f = np.concatenate([w[:, None], f2, f_v], axis=1)  # (R, 4, 3)
+        pick = np.argmin(cand_c, axis=1)
+        c, p, w = cand_c[rows, pick], cand_p[rows, pick], cand_f[rows, pick]
+        h *= 0.25
+    return c, p, w
 
 
 def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray:
