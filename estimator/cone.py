@@ -50,25 +50,31 @@ N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
 N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
 N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
-AZIMUTH_ROUNDS = (128, 32, 8, 2)  # steps [table entries] of its zoom rounds, offsets -2..2 each
+AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
 _TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
 _ZOOM = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])  # steps of a zoom round
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
+_CHUNK = 1024  # points per matrix product of the surface search
+_TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
 
 
-def _factors(angles: np.ndarray) -> np.ndarray:
-    """(n, 3, 1) complex exp(-i (a, a, 2 a)) of angles (n,): they turn the surface search's
-    coefficients (see _on_surface) by a."""
-    a = np.asarray(angles, float)[:, None, None]
-    return np.exp(-1j * a * np.array([1.0, 1.0, 2.0])[:, None])
+def _offset_basis(offsets: np.ndarray) -> np.ndarray:
+    """(6, 2 n) (Re, Im) of (Z_n, Z_1, Z_2) -> n - e0 (first n columns) and d - d0 (last n)
+    at angles ``offsets`` (n,) [rad] past theirs: Re(Z e^{-i k a}) = Re Z cos ka + Im Z sin ka."""
+    c, s, c2, s2 = np.cos(offsets), np.sin(offsets), np.cos(2 * offsets), np.sin(2 * offsets)
+    k = len(offsets)
+    B = np.zeros((6, 2 * k))
+    B[0, :k], B[1, :k] = c, s
+    B[2, k:], B[3, k:], B[4, k:], B[5, k:] = c, s, c2, s2
+    return B
 
 
 _COARSE = np.arange(N_AZIMUTH) * (N_TABLE // N_AZIMUTH)  # table entries of the coarse samples
-_COARSE_FACTORS = _factors(_COARSE * _TABLE_STEP)
-_ROUND_FACTORS = [_factors(step * _TABLE_STEP * _ZOOM) for step in AZIMUTH_ROUNDS]
-_NO_TURN = np.ones((1, 3, 1))
+_COARSE_BASIS = _offset_basis(_COARSE * _TABLE_STEP)
+_ROUND_BASES = [_offset_basis(step * _TABLE_STEP * np.arange(-4.0, 5.0)) for step in AZIMUTH_ROUNDS]
+_TURN = np.exp(-1j * np.arange(N_TABLE)[:, None] * _TABLE_STEP * _TURNS)  # (N_TABLE, 3)
+_COS, _SIN = _TURN[:, 0].real.copy(), -_TURN[:, 0].imag  # cos, sin of the table's azimuths
 _PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
-_TURN = np.ascontiguousarray(_factors(np.arange(N_TABLE) * _TABLE_STEP)[..., 0].T)  # (3, N_TABLE)
 
 
 def _gamma(r: float) -> np.ndarray:
@@ -244,46 +250,52 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
                Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
 
-    so turning Z by a table angle is one complex product, and the values at a round's five
-    offsets one broadcast product. The search maximises n |n| / d (monotone in n / sqrt(d)
-    where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0 (M,),
-    AZIMUTH_ROUNDS zoom rounds of five around the best on the table of N_TABLE azimuths, and
-    the vertex of the parabola through the last round's best three, kept where it is better.
-    Returns (cos (M,), w (3, M))."""
-    A, B, C, D, E, F, e0, e1, e2 = Vo
-    m2 = mu * mu
-    d0 = A + 0.5 * m2 * (D + F)
-    Z = np.empty((3, len(A)), complex)
-    Z[0].real, Z[0].imag = mu * e1, mu * e2
-    Z[1].real, Z[1].imag = 2 * mu * B, 2 * mu * C
-    Z[2].real, Z[2].imag = 0.5 * m2 * (D - F), m2 * E
+    so turning the Z by a table angle is one complex product per point, and the values at a
+    round's offsets one small matrix product. The search maximises n |n| / d (monotone in
+    n / sqrt(d) where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0
+    (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
+    (AZIMUTH_ROUNDS), and the vertex of the parabola through the last round's best three,
+    kept where it is better. Returns (cos (M,), w (3, M))."""
+    if len(a0) > _CHUNK:  # keeps each matrix product on one thread (BLAS splits big ones)
+        parts = [_on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
+                 for i in range(0, len(a0), _CHUNK)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], 1)
+    Wz = Vo.T @ _surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
+    Z = Wz[:, :6].view(complex)  # (M, 3)
+    d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
+    rows = np.arange(len(a0))
 
-    def scores(Zt, factors):  # (n, M) n |n| / d at the angles of factors (n, 3, 1) past Zt's
-        v = (factors * Zt).real
-        n = e0 + v[:, 0]
-        return n * np.abs(n) / (d0 + v[:, 1] + v[:, 2])
+    def scores(Zf, B):  # (M, n) n |n| / d, n and d at the offsets of B (6, 2 n) past Zf's
+        v = Zf @ B  # Zf (M, 6): the Z as (Re, Im), turned
+        k = B.shape[1] // 2
+        n, d = n0 + v[:, :k], d0 + v[:, k:]
+        return n * np.abs(n) / d, n, d
 
-    rows = np.arange(len(A))
-    sc = scores(Z, _COARSE_FACTORS)
-    j = np.argmax(sc, axis=0)
-    base, r = _COARSE[j], sc[j, rows]
-    i0 = np.rint(a0 / _TABLE_STEP).astype(np.intp) & (N_TABLE - 1)
-    base = np.where(scores(Z * _TURN[:, i0], _NO_TURN)[0] > r, i0, base)
-    for step, factors in zip(AZIMUTH_ROUNDS, _ROUND_FACTORS, strict=True):
-        sc = scores(Z * _TURN[:, base], factors)
-        j = np.argmax(sc, axis=0)
-        base = (base + step * (j - 2)) & (N_TABLE - 1)
-    jc = np.clip(j, 1, 3)
-    y0, y1, y2 = sc[jc - 1, rows], sc[jc, rows], sc[jc + 1, rows]
+    sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
+    j = np.argmax(sc, axis=1)
+    base, r = _COARSE[j], sc[rows, j]
+    i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
+    Z0 = Z * _TURN[i0]
+    n, d = n0[:, 0] + Z0[:, 0].real, d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real
+    base = np.where(n * np.abs(n) / d > r, i0, base)
+    for step, B in zip(AZIMUTH_ROUNDS, _ROUND_BASES, strict=True):
+        sc, n, d = scores((Z * _TURN[base]).view(float), B)
+        j = np.argmax(sc, axis=1)
+        base = (base + step * (j - 4)) & (N_TABLE - 1)
+    jc = np.clip(j, 1, 7)
+    y0, y1, y2 = sc[rows, jc - 1], sc[rows, jc], sc[rows, jc + 1]
     den = y0 - 2 * y1 + y2
     with np.errstate(divide="ignore", invalid="ignore"):
         x = np.where(den < 0, np.clip(0.5 * (y0 - y2) / den, -1.0, 1.0), 0.0)
-    a = np.stack([base, base + step * (jc - j + x)]) * _TABLE_STEP  # (2, M) best, vertex
-    c, s = np.cos(a), np.sin(a)
-    n = e0 + mu * (e1 * c + e2 * s)
-    d = d0 + Z[1].real * c + Z[1].imag * s + Z[2].real * (c * c - s * s) + 2 * Z[2].imag * c * s
-    k = (n[1] * np.abs(n[1]) / d[1] > n[0] * np.abs(n[0]) / d[0]).astype(np.intp)
-    n, d, c, s = n[k, rows], d[k, rows], c[k, rows], s[k, rows]
+    a_v = (base + AZIMUTH_ROUNDS[-1] * (jc - j + x)) * _TABLE_STEP
+    c, s = np.cos(a_v), np.sin(a_v)
+    P = Wz[:, :6] * np.stack([c, s, c, s, c * c - s * s, 2 * c * s], axis=1)
+    n_v, d_v = n0[:, 0] + P[:, 0] + P[:, 1], d0[:, 0] + P[:, 2:].sum(axis=1)
+    n, d = n[rows, j], d[rows, j]
+    better = n_v * np.abs(n_v) / d_v > n * np.abs(n) / d
+    n, d = np.where(better, n_v, n), np.where(better, d_v, d)
+    c, s = np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
+    A, e0 = Vo[0], Vo[6]
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.where(n > 0, n / np.sqrt(d), 0.0)
         lam = np.where(n > 0, n / d, 0.0)
@@ -297,6 +309,21 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         w[0, axis] = e0[axis] / A[axis]
         r = np.where(axis, r_axis, r)
     return np.minimum(r, 1.0), w
+
+
+def _surface_map(mu: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a cache)
+    """(9, 8) V's rows -> (Re Z_n, Im Z_n, Re Z_1, Im Z_1, Re Z_2, Im Z_2, d0, e0) of
+    _on_surface."""
+    if mu not in _cache:
+        m2 = mu * mu
+        L = np.zeros((9, 8))
+        L[7, 0], L[8, 1] = mu, mu
+        L[1, 2], L[2, 3] = 2 * mu, 2 * mu
+        L[3, 4], L[5, 4], L[4, 5] = 0.5 * m2, -0.5 * m2, m2
+        L[0, 6], L[3, 6], L[5, 6] = 1.0, 0.5 * m2, 0.5 * m2
+        L[6, 7] = 1.0
+        _cache[mu] = L
+    return _cache[mu]
 
 
 def best_in_cone(cm: ConeMeasurement, k, t, phi, mu: float):
