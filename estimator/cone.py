@@ -54,6 +54,9 @@ AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets
 _TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
 _ZOOM = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])  # steps of a zoom round
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
+# Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
+# torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
+_D_FLOOR = 1e-9
 _CHUNK = 1024  # points per matrix product of the surface search
 _TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
 
@@ -209,7 +212,13 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
         np.divide(c00 * e0 + c01 * e1 + c02 * e2, det, out=w0)
         np.divide(c01 * e0 + c11 * e1 + c12 * e2, det, out=w1)
         np.divide(c02 * e0 + c12 * e1 + c22 * e2, det, out=w2)
-        cos = np.sqrt(np.clip(e0 * w0 + e1 * w1 + e2 * w2, 0.0, 1.0))
+        # The cosine the force w makes, e . w / sqrt(w^T H w): sqrt(e . w) in exact arithmetic,
+        # but where H is nearly singular (a link with few joints) the solve's rounding can
+        # push e . w past the cosine of any torque there.
+        ew = e0 * w0 + e1 * w1 + e2 * w2
+        wHw = (A * w0 * w0 + D * w1 * w1 + F * w2 * w2
+               + 2 * (B * w0 * w1 + C * w0 * w2 + E * w1 * w2))
+        cos = np.where(wHw > 0, np.clip(ew / np.sqrt(wHw), 0.0, 1.0), 0.0)
         inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
         cost = np.where(valid, 1.0 - cos, WORST_COST)
         # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
@@ -263,12 +272,13 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     Wz = Vo.T @ _surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
     Z = Wz[:, :6].view(complex)  # (M, 3)
     d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
+    floor = _D_FLOOR * d0[:, 0]
     rows = np.arange(len(a0))
 
     def scores(Zf, B):  # (M, n) n |n| / d, n and d at the offsets of B (6, 2 n) past Zf's
         v = Zf @ B  # Zf (M, 6): the Z as (Re, Im), turned
         k = B.shape[1] // 2
-        n, d = n0 + v[:, :k], d0 + v[:, k:]
+        n, d = n0 + v[:, :k], np.maximum(d0 + v[:, k:], floor[:, None])
         return n * np.abs(n) / d, n, d
 
     sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
@@ -276,7 +286,7 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     base, r = _COARSE[j], sc[rows, j]
     i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
     Z0 = Z * _TURN[i0]
-    n, d = n0[:, 0] + Z0[:, 0].real, d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real
+    n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
     base = np.where(n * np.abs(n) / d > r, i0, base)
     for step, B in zip(AZIMUTH_ROUNDS, _ROUND_BASES, strict=True):
         sc, n, d = scores((Z * _TURN[base]).view(float), B)
@@ -290,7 +300,7 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     a_v = (base + AZIMUTH_ROUNDS[-1] * (jc - j + x)) * _TABLE_STEP
     c, s = np.cos(a_v), np.sin(a_v)
     P = Wz[:, :6] * np.stack([c, s, c, s, c * c - s * s, 2 * c * s], axis=1)
-    n_v, d_v = n0[:, 0] + P[:, 0] + P[:, 1], d0[:, 0] + P[:, 2:].sum(axis=1)
+    n_v, d_v = n0[:, 0] + P[:, 0] + P[:, 1], np.maximum(d0[:, 0] + P[:, 2:].sum(axis=1), floor)
     n, d = n[rows, j], d[rows, j]
     better = n_v * np.abs(n_v) / d_v > n * np.abs(n) / d
     n, d = np.where(better, n_v, n), np.where(better, d_v, d)
@@ -483,11 +493,12 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     rows = np.arange(len(idx))
     evals = 0
     for _ in range(POLISH_ROUNDS):
-        T = np.clip(t[:, None, None] + ht * off[None, :, None], 0.0, L[:, None, None])
-        P = p[:, None, None] + hp * off[None, None, :]
-        T, P = np.broadcast_arrays(T, P)
-        c2, f2, _ = _solve(_at(cm, k[:, None, None], T, P), mu, cm.scale,
-                           cap=c[:, None, None])  # (M, 9, 9)
+        T = np.clip(t[:, None] + ht * off, 0.0, L[:, None])  # (M, 9)
+        P = p[:, None] + hp * off
+        # The grid is a product: the table at its 9 offsets t, times the basis at its 9 phi.
+        V = np.einsum("imtj,mpj->imtp", _t_table(cm, k[:, None], T), _basis(P))
+        c2, f2, _ = _solve(V, mu, cm.scale, cap=c[:, None, None])  # (M, 9, 9)
+        T, P = np.broadcast_arrays(T[:, :, None], P[:, None, :])
         evals += c2.size
         i = np.argmin(c2.reshape(len(idx), -1), axis=1)
         cb = c2.reshape(len(idx), -1)[rows, i]
