@@ -206,3 +206,42 @@ def test_cone_landscape_and_profile_are_the_cone_models(robot, lwr7_truth):
     assert prof.cost.min() <= est.estimate(q, c.tau).cost + 1e-6
     with pytest.raises(EstimatorError, match="force_model"):
         est.landscape(q, c.tau, force_model="magic")
+
+
+@pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
+def test_cone_cost_is_the_cosine_its_own_force_makes(path):
+    """On every link, the first ones (one or two joints respond: H nearly singular) included,
+    and with noise: the cost best_in_cone reports is 1 - cos(angle between tau_ext and the
+    torque its force makes), that torque from MuJoCo's mj_jac at the surface point (an
+    independent path). A least-squares fit whose rounding claims a better cosine than its
+    own force makes (cost 0 with forces of kN) fails this."""
+    import mujoco
+
+    from conftest import MujocoTruth
+
+    robot = RobotModel.from_mjcf(path)
+    truth = MujocoTruth(path)
+    m, d = truth.m, truth.d
+    rng = np.random.default_rng(27)
+    for _ in range(6):
+        q, k, phi, frac, c = _tilted(truth, rng, range(len(truth.cyl)), TILT)
+        tau = c.tau + rng.normal(0, 0.05 * np.sqrt(np.mean(c.tau**2)), c.tau.shape)
+        cm = cone_measure(robot, robot.backbone(q), tau)
+        st = robot.backbone(q)
+        for k in range(len(truth.cyl)):
+            g = truth.cyl[k]
+            R = d.geom_xmat[g].reshape(3, 3)
+            t = rng.uniform(0.0, robot.lengths[k], 8)
+            phis = rng.uniform(-np.pi, np.pi, 8)
+            cost, f = best_in_cone(cm, np.full(8, k), t, phis, 0.5)
+            for i in range(8):
+                u = np.cos(phis[i]) * R[:, 0] + np.sin(phis[i]) * R[:, 1]
+                F = f[i, 0] * u + f[i, 1] * R[:, 2] + f[i, 2] * np.cross(R[:, 2], u)
+                p = st.origin[k] + t[i] * R[:, 2] - robot.radii[k] * u
+                jacp = np.zeros((3, m.nv))
+                mujoco.mj_jac(m, d, jacp, None, p, m.geom_bodyid[g])
+                torque = jacp.T @ F
+                if cost[i] >= 1.0:  # no force there makes torque
+                    continue
+                cos = torque @ tau / (np.linalg.norm(torque) * np.linalg.norm(tau))
+                assert abs((1.0 - cost[i]) - cos) < 1e-5, (k, cost[i], 1.0 - cos)
