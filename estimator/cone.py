@@ -57,7 +57,7 @@ _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
 _D_FLOOR = 1e-9
-_CHUNK = 1024  # points per matrix product of the surface search
+_CHUNK = 1300  # points per matrix product of the surface search (BLAS threads from ~1400)
 _TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
 
 
@@ -188,6 +188,11 @@ def _at(cm: ConeMeasurement, k, t, phi) -> np.ndarray:
     return np.einsum("i...j,...j->i...", _t_table(cm, k, t), _basis(phi))
 
 
+# The searches divide by zero and take roots of rounding where nothing makes torque and mask
+# those points after: the public functions below ignore those floating-point warnings once.
+_quiet = np.errstate(divide="ignore", invalid="ignore")
+
+
 def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
     """The best force in the cone from V = (9, ...): (H00, H01, H02, H11, H12, H22, e0, e1,
     e2) at each point.
@@ -207,23 +212,22 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
     c11, c12, c22 = A * F - C * C, B * C - A * E, A * D - B * B
     det = A * c00 + B * c01 + C * c02
     w = np.empty((3, *A.shape))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w0, w1, w2 = w
-        np.divide(c00 * e0 + c01 * e1 + c02 * e2, det, out=w0)
-        np.divide(c01 * e0 + c11 * e1 + c12 * e2, det, out=w1)
-        np.divide(c02 * e0 + c12 * e1 + c22 * e2, det, out=w2)
-        # The cosine the force w makes, e . w / sqrt(w^T H w): sqrt(e . w) in exact arithmetic,
-        # but where H is nearly singular (a link with few joints) the solve's rounding can
-        # push e . w past the cosine of any torque there.
-        ew = e0 * w0 + e1 * w1 + e2 * w2
-        wHw = (A * w0 * w0 + D * w1 * w1 + F * w2 * w2
-               + 2 * (B * w0 * w1 + C * w0 * w2 + E * w1 * w2))
-        cos = np.where(wHw > 0, np.clip(ew / np.sqrt(wHw), 0.0, 1.0), 0.0)
-        inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
-        cost = np.where(valid, 1.0 - cos, WORST_COST)
-        # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
-        # short of it, and the cone model never fits worse than the normal one.
-        r_axis = np.where(inside & (e0 > 0), e0 / np.sqrt(A), 0.0)
+    w0, w1, w2 = w
+    np.divide(c00 * e0 + c01 * e1 + c02 * e2, det, out=w0)
+    np.divide(c01 * e0 + c11 * e1 + c12 * e2, det, out=w1)
+    np.divide(c02 * e0 + c12 * e1 + c22 * e2, det, out=w2)
+    # The cosine the force w makes, e . w / sqrt(w^T H w): sqrt(e . w) in exact arithmetic,
+    # but where H is nearly singular (a link with few joints) the solve's rounding can
+    # push e . w past the cosine of any torque there.
+    ew = e0 * w0 + e1 * w1 + e2 * w2
+    wHw = (A * w0 * w0 + D * w1 * w1 + F * w2 * w2
+           + 2 * (B * w0 * w1 + C * w0 * w2 + E * w1 * w2))
+    cos = np.where(wHw > 0, np.minimum(np.maximum(ew / np.sqrt(wHw), 0.0), 1.0), 0.0)
+    inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
+    cost = np.where(valid, 1.0 - cos, WORST_COST)
+    # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
+    # short of it, and the cone model never fits worse than the normal one.
+    r_axis = np.where(inside & (e0 > 0), e0 / np.sqrt(A), 0.0)
     axis = r_axis > cos
     if axis.any():
         cost = np.where(axis, 1.0 - np.minimum(r_axis, 1.0), cost)
@@ -292,11 +296,10 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         sc, n, d = scores((Z * _TURN[base]).view(float), B)
         j = np.argmax(sc, axis=1)
         base = (base + step * (j - 4)) & (N_TABLE - 1)
-    jc = np.clip(j, 1, 7)
+    jc = np.minimum(np.maximum(j, 1), 7)
     y0, y1, y2 = sc[rows, jc - 1], sc[rows, jc], sc[rows, jc + 1]
     den = y0 - 2 * y1 + y2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(den < 0, np.clip(0.5 * (y0 - y2) / den, -1.0, 1.0), 0.0)
+    x = np.where(den < 0, np.minimum(np.maximum(0.5 * (y0 - y2) / den, -1.0), 1.0), 0.0)
     a_v = (base + AZIMUTH_ROUNDS[-1] * (jc - j + x)) * _TABLE_STEP
     c, s = np.cos(a_v), np.sin(a_v)
     P = Wz[:, :6] * np.stack([c, s, c, s, c * c - s * s, 2 * c * s], axis=1)
@@ -306,12 +309,11 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     n, d = np.where(better, n_v, n), np.where(better, d_v, d)
     c, s = np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
     A, e0 = Vo[0], Vo[6]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.where(n > 0, n / np.sqrt(d), 0.0)
-        lam = np.where(n > 0, n / d, 0.0)
-        # The normal force (the cone's axis) is feasible too: a sampled surface search that
-        # falls short of it keeps it (the cone model never fits worse than the normal one).
-        r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
+    r = np.where(n > 0, n / np.sqrt(d), 0.0)
+    lam = np.where(n > 0, n / d, 0.0)
+    # The normal force (the cone's axis) is feasible too: a sampled surface search that
+    # falls short of it keeps it (the cone model never fits worse than the normal one).
+    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
     w = lam * np.stack([np.ones_like(c), mu * c, mu * s])
     axis = r_axis > r
     if axis.any():
@@ -336,6 +338,7 @@ def _surface_map(mu: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a c
     return _cache[mu]
 
 
+@_quiet
 def best_in_cone(cm: ConeMeasurement, k, t, phi, mu: float):
     """The best force in the cone at surface points (segment k, offset t, normal angle phi).
 
@@ -349,6 +352,7 @@ def best_in_cone(cm: ConeMeasurement, k, t, phi, mu: float):
     return cost, cm.tau_norm * np.moveaxis(w, 0, -1)
 
 
+@_quiet
 def cost_grid(cm: ConeMeasurement, k: np.ndarray, t: np.ndarray, phi: np.ndarray, mu: float):
     """(n_phi, n_s) cost of the best force in the cone at every (phi, s) of a grid, s given
     as (segment k, offset t) (n_s,): best_in_cone without repeating the table per phi."""
@@ -391,6 +395,7 @@ def _as_point(robot, k, t, phi, f, cost) -> Point:
                  tangential=(float(f[1]), float(f[2])))
 
 
+@_quiet
 def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     """The cone model's profile on ``grid``: N_PHI samples of phi at every s, then
     PHI_ROUNDS parabola rounds in phi at every s.
@@ -457,8 +462,8 @@ def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
         else:
             c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
         denom = c2[:, 0] - 2 * c + c2[:, 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(denom > 0, np.clip(0.5 * h * (c2[:, 0] - c2[:, 1]) / denom, -h, h), 0.0)
+        x = 0.5 * h * (c2[:, 0] - c2[:, 1]) / denom
+        x = np.where(denom > 0, np.minimum(np.maximum(x, -h), h), 0.0)
         c_v, f_v = at((p + x)[:, None])
         cand_c = np.column_stack([c, c2, c_v])  # (R, 4)
         cand_p = np.column_stack([p, p - h, p + h, p + x])
@@ -476,11 +481,11 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
     whose lower bound is above it cannot be that s's best, and its surface need not be
     searched; a margin keeps the bound's rounding off that decision."""
     A, e0 = V[0], V[6]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        normal = np.where((e0 > 0) & (A > 0), 1.0 - e0 / np.sqrt(A), WORST_COST)
+    normal = np.where((e0 > 0) & (A > 0), 1.0 - e0 / np.sqrt(A), WORST_COST)
     return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
 
 
+@_quiet
 def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
     """Zoom in (t, phi) around profile samples idx: POLISH_ROUNDS rounds of a 9 x 9 grid
     shrinking x 1/4. Returns (Points, evaluations)."""
@@ -513,6 +518,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     return pts, evals
 
 
+@_quiet
 def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: float,
                 reach=None):
     """Global search of the cone model: the profile on the grid (exact within ``reach``, see
@@ -529,6 +535,7 @@ def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: fl
     return points[0], points, prof, evals + ev
 
 
+@_quiet
 def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev: float,
                window: float, mu: float):
     """Tracking step of the cone model: the profile on the grid's samples within +- window
@@ -547,6 +554,7 @@ def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev:
     return point, at_edge, evals + ev
 
 
+@_quiet
 def circumference(robot: RobotModel, cm: ConeMeasurement, best: Point, amb, *, tol: float,
                   distance: float, mu: float):
     """Ambiguity around the circumference: the arc of phi at the best's (segment, t) where
