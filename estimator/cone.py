@@ -23,12 +23,28 @@ c^2, cs, s^2) gives H and e anywhere by two small matrix products, the way the n
 model's (3, 5) table does.
 
 At each point the best force in the cone is the least-squares one w = H^-1 e when it lies
-inside the cone (cos^2 = e . w); otherwise the best lies on the cone's surface,
-w = lam (1, mu cos a, mu sin a), where cos(a) = e.w / sqrt(w^T H w) is maximised over the
-azimuth a of the tangential part (a few samples and parabola steps, started at the
-least-squares force's own azimuth). Five numbers are fitted (s, phi, f_n, f_z, f_c), so on a
-7-joint arm two equations are left to test the fit: the model explains more and locates
-less sharply than the normal one.
+inside the cone; its cost is 1 - cos, cos = e . w / sqrt(w^T H w), the cosine its own force
+makes (sqrt(e . w) in exact arithmetic, but on a link with one or two joints H is nearly
+singular and the solve's rounding can push e . w to 1: a perfect fit with forces of kN that
+its torque does not have). Otherwise the best lies on the cone's surface,
+w = lam (1, mu cos a, mu sin a), where n(a) / sqrt(d(a)), n = e . W, d = W^T H W, is maximised
+over the azimuth a of the tangential part (_on_surface): n and d are trigonometric
+polynomials of degree 1 and 2, so the values at many azimuths of many points are a few
+small matrix products; N_AZIMUTH samples and the least-squares force's own azimuth, zoom
+rounds on a table of N_TABLE azimuths and a parabola's vertex. Five numbers are fitted
+(s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are left to test the fit: the
+model explains more and locates less sharply than the normal one.
+
+What a global estimate computes (cone_search), and what it skips on valid bounds: the
+least-squares cost is a lower bound of the cone's at its point (the cone with mu = inf), the
+normal force's alone an upper bound (it lies in the cone). The profile solves the least
+squares at N_PHI samples of phi at every grid s in one call; the surface is searched only at
+samples whose bound is within the ambiguity's reach of the best upper bound (cone_profile's
+``reach``) and not above their s's upper bound (the least of its exact samples and of the
+normal force at its every phi: such a sample cannot be its s's best). Only the s within
+reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
+neighbours), and in every evaluation a point whose bound is above its s's best so far stays
+a bound. Then N_POLISH minima are polished in (t, phi) and the best's circumference scanned.
 """
 
 from __future__ import annotations
