@@ -430,10 +430,12 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     cap = np.inf
     if reach is not None:
         # An upper bound of the best: the best exact point, or the exact cost at the few
-        # lowest bounds.
-        low = np.argsort(cost.ravel())[:8]
-        ub = min(float(np.min(cost[exact], initial=np.inf)),
-                 float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
+        # lowest bounds. (Those not below the best exact point cannot lower it: skipped.)
+        ub = float(np.min(cost[exact], initial=np.inf))
+        low = np.argpartition(cost.ravel(), 8)[:8]
+        low = low[cost.ravel()[low] < ub]
+        if low.size:
+            ub = min(ub, float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
     bound = cost.copy()
     _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
