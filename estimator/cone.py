@@ -186,7 +186,10 @@ def _gamma_table(radii: np.ndarray, _cache: dict = {}) -> np.ndarray:  # noqa: B
 def _basis(phi: np.ndarray) -> np.ndarray:
     """(..., 6) (1, c, s, c^2, cs, s^2) of phi."""
     c, s = np.cos(phi), np.sin(phi)
-    return np.stack([np.ones_like(c), c, s, c * c, c * s, s * s], axis=-1)
+    out = np.empty((*np.shape(c), 6))
+    out[..., 0], out[..., 1], out[..., 2] = 1.0, c, s
+    out[..., 3], out[..., 4], out[..., 5] = c * c, c * s, s * s
+    return out
 
 
 _PHI_BASIS = np.ascontiguousarray(_basis(_PHI).T)  # (6, N_PHI)
@@ -330,7 +333,8 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     # The normal force (the cone's axis) is feasible too: a sampled surface search that
     # falls short of it keeps it (the cone model never fits worse than the normal one).
     r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
-    w = lam * np.stack([np.ones_like(c), mu * c, mu * s])
+    w = np.empty((3, len(lam)))
+    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
     axis = r_axis > r
     if axis.any():
         w[:, axis] = 0.0
