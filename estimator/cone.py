@@ -73,6 +73,7 @@ _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
 _D_FLOOR = 1e-9
+_ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 _CHUNK = 1300  # points per matrix product of the surface search (BLAS threads from ~1400)
 _TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
 
@@ -232,16 +233,22 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
     det = A * c00 + B * c01 + C * c02
     w = np.empty((3, *A.shape))
     w0, w1, w2 = w
-    np.divide(c00 * e0 + c01 * e1 + c02 * e2, det, out=w0)
-    np.divide(c01 * e0 + c11 * e1 + c12 * e2, det, out=w1)
-    np.divide(c02 * e0 + c12 * e1 + c22 * e2, det, out=w2)
-    # The cosine the force w makes, e . w / sqrt(w^T H w): sqrt(e . w) in exact arithmetic,
-    # but where H is nearly singular (a link with few joints) the solve's rounding can
-    # push e . w past the cosine of any torque there.
+    inv = 1.0 / det
+    np.multiply(c00 * e0 + c01 * e1 + c02 * e2, inv, out=w0)
+    np.multiply(c01 * e0 + c11 * e1 + c12 * e2, inv, out=w1)
+    np.multiply(c02 * e0 + c12 * e1 + c22 * e2, inv, out=w2)
     ew = e0 * w0 + e1 * w1 + e2 * w2
-    wHw = (A * w0 * w0 + D * w1 * w1 + F * w2 * w2
-           + 2 * (B * w0 * w1 + C * w0 * w2 + E * w1 * w2))
-    cos = np.where(wHw > 0, np.minimum(np.maximum(ew / np.sqrt(wHw), 0.0), 1.0), 0.0)
+    cos = np.sqrt(np.minimum(np.maximum(ew, 0.0), 1.0))
+    # Where H is nearly singular (a link with one or two joints) the solve's rounding can push
+    # e . w past the cosine of any torque there: the cosine the force w makes,
+    # e . w / sqrt(w^T H w), instead (equal in exact arithmetic).
+    ill = (det < _ILL * (A * D * F)).nonzero()
+    if ill[0].size:
+        a, b, c, d, e, f, v0, v1, v2 = (x[ill] for x in (A, B, C, D, E, F, w0, w1, w2))
+        wHw = a * v0 * v0 + d * v1 * v1 + f * v2 * v2 + 2 * (b * v0 * v1 + c * v0 * v2
+                                                             + e * v1 * v2)
+        cos[ill] = np.where(wHw > 0, np.minimum(np.maximum(ew[ill] / np.sqrt(wHw), 0.0), 1.0),
+                            0.0)
     inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
     cost = np.where(valid, 1.0 - cos, WORST_COST)
     # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
