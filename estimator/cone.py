@@ -68,7 +68,7 @@ N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface
 N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
 AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
 _TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
-_ZOOM = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])  # steps of a zoom round
+_SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
@@ -487,7 +487,7 @@ def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
 
     for k in range(PHI_ROUNDS):
         if k:
-            c2, f2 = at(p[:, None] + h * _ZOOM[None, 1:4:2])  # (R, 2): p - h, p + h
+            c2, f2 = at(p[:, None] + h * _SIDES)  # (R, 2): p - h, p + h
         else:
             c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
         denom = c2[:, 0] - 2 * c + c2[:, 1]
