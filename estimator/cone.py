@@ -23,12 +23,28 @@ c^2, cs, s^2) gives H and e anywhere by two small matrix products, the way the n
 model's (3, 5) table does.
 
 At each point the best force in the cone is the least-squares one w = H^-1 e when it lies
-inside the cone (cos^2 = e . w); otherwise the best lies on the cone's surface,
-w = lam (1, mu cos a, mu sin a), where cos(a) = e.w / sqrt(w^T H w) is maximised over the
-azimuth a of the tangential part (a few samples and parabola steps, started at the
-least-squares force's own azimuth). Five numbers are fitted (s, phi, f_n, f_z, f_c), so on a
-7-joint arm two equations are left to test the fit: the model explains more and locates
-less sharply than the normal one.
+inside the cone; its cost is 1 - cos, cos = e . w / sqrt(w^T H w), the cosine its own force
+makes (sqrt(e . w) in exact arithmetic, but on a link with one or two joints H is nearly
+singular and the solve's rounding can push e . w to 1: a perfect fit with forces of kN that
+its torque does not have). Otherwise the best lies on the cone's surface,
+w = lam (1, mu cos a, mu sin a), where n(a) / sqrt(d(a)), n = e . W, d = W^T H W, is maximised
+over the azimuth a of the tangential part (_on_surface): n and d are trigonometric
+polynomials of degree 1 and 2, so the values at many azimuths of many points are a few
+small matrix products; N_AZIMUTH samples and the least-squares force's own azimuth, zoom
+rounds on a table of N_TABLE azimuths and a parabola's vertex. Five numbers are fitted
+(s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are left to test the fit: the
+model explains more and locates less sharply than the normal one.
+
+What a global estimate computes (cone_search), and what it skips on valid bounds: the
+least-squares cost is a lower bound of the cone's at its point (the cone with mu = inf), the
+normal force's alone an upper bound (it lies in the cone). The profile solves the least
+squares at N_PHI samples of phi at every grid s in one call; the surface is searched only at
+samples whose bound is within the ambiguity's reach of the best upper bound (cone_profile's
+``reach``) and not above their s's upper bound (the least of its exact samples and of the
+normal force at its every phi: such a sample cannot be its s's best). Only the s within
+reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
+neighbours), and in every evaluation a point whose bound is above its s's best so far stays
+a bound. Then N_POLISH minima are polished in (t, phi) and the best's circumference scanned.
 """
 
 from __future__ import annotations
@@ -48,11 +64,37 @@ PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
 POLISH_ROUNDS = 3  # zoom rounds (9 x 9, x 1/4 each) in (t, phi) around each polished minimum
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
-N_AZIMUTH = 12  # samples of the tangential part's azimuth on the cone's surface
-_AZIMUTH = np.linspace(-np.pi, np.pi, N_AZIMUTH, endpoint=False)
-_COS_AZ, _SIN_AZ = np.cos(_AZIMUTH), np.sin(_AZIMUTH)
-_ZOOM = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])  # steps of a zoom round
+N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
+N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
+AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
+_TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
+_SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
+# Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
+# torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
+_D_FLOOR = 1e-9
+_ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
+_CHUNK = 1300  # points per matrix product of the surface search (BLAS threads from ~1400)
+_TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
+
+
+def _offset_basis(offsets: np.ndarray) -> np.ndarray:
+    """(6, 2 n) (Re, Im) of (Z_n, Z_1, Z_2) -> n - e0 (first n columns) and d - d0 (last n)
+    at angles ``offsets`` (n,) [rad] past theirs: Re(Z e^{-i k a}) = Re Z cos ka + Im Z sin ka."""
+    c, s, c2, s2 = np.cos(offsets), np.sin(offsets), np.cos(2 * offsets), np.sin(2 * offsets)
+    k = len(offsets)
+    B = np.zeros((6, 2 * k))
+    B[0, :k], B[1, :k] = c, s
+    B[2, k:], B[3, k:], B[4, k:], B[5, k:] = c, s, c2, s2
+    return B
+
+
+_COARSE = np.arange(N_AZIMUTH) * (N_TABLE // N_AZIMUTH)  # table entries of the coarse samples
+_COARSE_BASIS = _offset_basis(_COARSE * _TABLE_STEP)
+_ROUND_BASES = [_offset_basis(step * _TABLE_STEP * np.arange(-4.0, 5.0)) for step in AZIMUTH_ROUNDS]
+_TURN = np.exp(-1j * np.arange(N_TABLE)[:, None] * _TABLE_STEP * _TURNS)  # (N_TABLE, 3)
+_COS, _SIN = _TURN[:, 0].real.copy(), -_TURN[:, 0].imag  # cos, sin of the table's azimuths
+_PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
 
 
 def _gamma(r: float) -> np.ndarray:
@@ -111,8 +153,8 @@ class ConeMeasurement:
     scale: float
     """Largest diagonal of Q: the reference for 'makes no torque'."""
     table: np.ndarray
-    """(nseg, 3, 54) Per segment: powers of t (1, t, t^2) x (H00, H01, H02, H11, H12, H22,
-    e0, e1, e2) x basis (1, c, s, c^2, cs, s^2), flattened last two."""
+    """(3, 9, nseg, 6) Powers of t (1, t, t^2) x (H00, H01, H02, H11, H12, H22, e0, e1, e2)
+    x segment x basis (1, c, s, c^2, cs, s^2)."""
 
 
 def cone_measure(robot: RobotModel, state: BackboneState, tau_ext: np.ndarray):
@@ -131,7 +173,7 @@ def cone_measure(robot: RobotModel, state: BackboneState, tau_ext: np.ndarray):
     table = np.zeros((len(radii), 162))
     table[:, _H_TGT] = np.add.reduceat(X[:, _H_SRC], _H_STARTS, axis=1)
     table[:, _E_TGT] = (G @ qv[..., None])[..., 0][:, _E_SRC]
-    table = table.reshape(-1, 3, 54)
+    table = np.ascontiguousarray(table.reshape(-1, 3, 9, 6).transpose(1, 2, 0, 3))
     return ConeMeasurement(state, tau_norm, Q, qv, R6, radii, scale, table)
 
 
@@ -145,27 +187,43 @@ def _gamma_table(radii: np.ndarray, _cache: dict = {}) -> np.ndarray:  # noqa: B
 def _basis(phi: np.ndarray) -> np.ndarray:
     """(..., 6) (1, c, s, c^2, cs, s^2) of phi."""
     c, s = np.cos(phi), np.sin(phi)
-    return np.stack([np.ones_like(c), c, s, c * c, c * s, s * s], axis=-1)
+    out = np.empty((*np.shape(c), 6))
+    out[..., 0], out[..., 1], out[..., 2] = 1.0, c, s
+    out[..., 3], out[..., 4], out[..., 5] = c * c, c * s, s * s
+    return out
+
+
+_PHI_BASIS = np.ascontiguousarray(_basis(_PHI).T)  # (6, N_PHI)
 
 
 def _t_table(cm: ConeMeasurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """(..., 9, 6) The table at offsets t of segments k: H and e as quadratic forms in phi."""
-    T = cm.table[k]  # (..., 3, 54)
+    """(9, ..., 6) The table at offsets t of segments k: H and e as quadratic forms in phi."""
+    T = cm.table[:, :, k]  # (3, 9, ..., 6)
     t = np.asarray(t, dtype=float)[..., None]
-    return (T[..., 0, :] + t * (T[..., 1, :] + t * T[..., 2, :])).reshape(*t.shape[:-1], 9, 6)
+    return T[0] + t * (T[1] + t * T[2])
+
+
+def _at(cm: ConeMeasurement, k, t, phi) -> np.ndarray:
+    """(9, ...) (H00, H01, H02, H11, H12, H22, e0, e1, e2) at the points (k, t, phi) (...)."""
+    return np.einsum("i...j,...j->i...", _t_table(cm, k, t), _basis(phi))
+
+
+# The searches divide by zero and take roots of rounding where nothing makes torque and mask
+# those points after: the public functions below ignore those floating-point warnings once.
+_quiet = np.errstate(divide="ignore", invalid="ignore")
 
 
 def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
-    """The best force in the cone from V = (..., 9): (H00, H01, H02, H11, H12, H22, e0, e1,
+    """The best force in the cone from V = (9, ...): (H00, H01, H02, H11, H12, H22, e0, e1,
     e2) at each point.
 
     The cone's surface is searched only where the least-squares force leaves the cone and
     its cost (a lower bound of the cone's) is <= ``cap`` (a number, or one per point: a
     point whose bound is above the best already known need not be solved); elsewhere that
     lower bound is returned.
-    Returns (cost (...), w (..., 3) the force over |tau_ext|, exact (...) bool).
+    Returns (cost (...), w (3, ...) the force over |tau_ext|, exact (...) bool).
     """
-    A, B, C, D, E, F, e0, e1, e2 = np.moveaxis(V, -1, 0)
+    A, B, C, D, E, F, e0, e1, e2 = V
     tr = A + D + F
     valid = tr > NOTHING_TOL * scale
     ridge = _RIDGE * tr + 1e-300
@@ -173,25 +231,36 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
     c00, c01, c02 = D * F - E * E, C * E - B * F, B * E - C * D
     c11, c12, c22 = A * F - C * C, B * C - A * E, A * D - B * B
     det = A * c00 + B * c01 + C * c02
-    with np.errstate(divide="ignore", invalid="ignore"):
-        w0 = (c00 * e0 + c01 * e1 + c02 * e2) / det
-        w1 = (c01 * e0 + c11 * e1 + c12 * e2) / det
-        w2 = (c02 * e0 + c12 * e1 + c22 * e2) / det
-    cos = np.sqrt(np.clip(e0 * w0 + e1 * w1 + e2 * w2, 0.0, 1.0))
+    w = np.empty((3, *A.shape))
+    w0, w1, w2 = w
+    inv = 1.0 / det
+    np.multiply(c00 * e0 + c01 * e1 + c02 * e2, inv, out=w0)
+    np.multiply(c01 * e0 + c11 * e1 + c12 * e2, inv, out=w1)
+    np.multiply(c02 * e0 + c12 * e1 + c22 * e2, inv, out=w2)
+    ew = e0 * w0 + e1 * w1 + e2 * w2
+    cos = np.sqrt(np.minimum(np.maximum(ew, 0.0), 1.0))
+    # Where H is nearly singular (a link with one or two joints) the solve's rounding can push
+    # e . w past the cosine of any torque there: the cosine the force w makes,
+    # e . w / sqrt(w^T H w), instead (equal in exact arithmetic).
+    ill = (det < _ILL * (A * D * F)).nonzero()
+    if ill[0].size:
+        a, b, c, d, e, f, v0, v1, v2 = (x[ill] for x in (A, B, C, D, E, F, w0, w1, w2))
+        wHw = a * v0 * v0 + d * v1 * v1 + f * v2 * v2 + 2 * (b * v0 * v1 + c * v0 * v2
+                                                             + e * v1 * v2)
+        cos[ill] = np.where(wHw > 0, np.minimum(np.maximum(ew[ill] / np.sqrt(wHw), 0.0), 1.0),
+                            0.0)
     inside = valid & (w0 > 0) & (w1 * w1 + w2 * w2 <= mu * mu * w0 * w0)
     cost = np.where(valid, 1.0 - cos, WORST_COST)
-    w = np.stack([w0, w1, w2], axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
-        # short of it, and the cone model never fits worse than the normal one.
-        r_axis = np.where(inside & (e0 > 0), e0 / np.sqrt(A), 0.0)
+    # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
+    # short of it, and the cone model never fits worse than the normal one.
+    r_axis = np.where(inside & (e0 > 0), e0 / np.sqrt(A), 0.0)
     axis = r_axis > cos
     if axis.any():
         cost = np.where(axis, 1.0 - np.minimum(r_axis, 1.0), cost)
-        w[axis] = 0.0
-        w[axis, 0] = (e0 / A)[axis]
+        w[:, axis] = 0.0
+        w[0, axis] = (e0 / A)[axis]
     exact = inside | ~valid
-    w[~valid] = 0.0
+    w[:, ~valid] = 0.0
     _fill_surface(V, cost, w, exact, mu, cap)
     return cost, w, exact
 
@@ -201,78 +270,102 @@ def _fill_surface(V, cost, w, exact, mu: float, cap):
     bound is <= cap (see _solve); cost, w, exact are _solve's fresh arrays."""
     out = np.flatnonzero((~exact & (cost <= cap)).ravel())
     if out.size:
-        Vo = V.reshape(-1, 9)[out]
-        wo = w.reshape(-1, 3)[out]
-        Vo[:, [0, 3, 5]] += (_RIDGE * (Vo[:, 0] + Vo[:, 3] + Vo[:, 5]) + 1e-300)[:, None]
-        cos_b, w_b = _on_surface(*Vo.T, np.arctan2(wo[:, 2], wo[:, 1]), mu)
+        Vo = V.reshape(9, -1)[:, out]
+        wo = w.reshape(3, -1)[:, out]
+        Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
+        cos_b, w_b = _on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
         cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
-        w.reshape(-1, 3)[out] = w_b
+        w.reshape(3, -1)[:, out] = w_b
         exact.ravel()[out] = True
 
 
-def _on_surface(A, B, C, D, E, F, e0, e1, e2, a0, mu):
-    """Best force on the cone's surface: max over the azimuth a of
-    (e . W) / sqrt(W^T H W), W = (1, mu cos a, mu sin a), each argument (M,).
+def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
+    r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
+    n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
 
-    N_AZIMUTH samples and the least-squares force's own azimuth a0, three zoom rounds of five
-    around the best (step / 4 each) and a parabola's vertex: five evaluations of (M, n)
-    arrays, the sines of the steps by the addition theorem. Returns (cos (M,), w (M, 3))."""
-    P = [x[:, None] for x in (A, B, C, D, E, F, e0, e1, e2)]
+    n and d are trigonometric polynomials of degree 1 and 2 in a:
 
-    def ratio(ca, sa):  # (M, n) cos and sin of the azimuths
-        A, B, C, D, E, F, e0, e1, e2 = P
-        num = e0 + mu * (e1 * ca + e2 * sa)
-        den = A + mu * (2 * (B * ca + C * sa) + mu * (D * ca * ca + 2 * E * ca * sa
-                                                      + F * sa * sa))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return np.where((num > 0) & (den > 0), num / np.sqrt(den), 0.0), num, den
+        n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
+        d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
+               Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
 
-    def around(a, steps):  # cos and sin of a[:, None] + steps[None, :]
-        ca, sa, cz, sz = np.cos(a)[:, None], np.sin(a)[:, None], np.cos(steps), np.sin(steps)
-        return ca * cz - sa * sz, sa * cz + ca * sz
+    so turning the Z by a table angle is one complex product per point, and the values at a
+    round's offsets one small matrix product. The search maximises n |n| / d (monotone in
+    n / sqrt(d) where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0
+    (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
+    (AZIMUTH_ROUNDS), and the vertex of the parabola through the last round's best three,
+    kept where it is better. Returns (cos (M,), w (3, M))."""
+    if len(a0) > _CHUNK:  # keeps each matrix product on one thread (BLAS splits big ones)
+        parts = [_on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
+                 for i in range(0, len(a0), _CHUNK)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], 1)
+    Wz = Vo.T @ _surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
+    Z = Wz[:, :6].view(complex)  # (M, 3)
+    d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
+    floor = _D_FLOOR * d0[:, 0]
+    rows = np.arange(len(a0))
 
-    M = len(a0)
-    rows = np.arange(M)
-    ca = np.concatenate([np.cos(a0)[:, None], np.broadcast_to(_COS_AZ, (M, N_AZIMUTH))], axis=1)
-    sa = np.concatenate([np.sin(a0)[:, None], np.broadcast_to(_SIN_AZ, (M, N_AZIMUTH))], axis=1)
-    r = ratio(ca, sa)[0]
-    j = np.argmax(r, axis=1)
-    a_best = np.where(j == 0, a0, _AZIMUTH[np.maximum(j - 1, 0)])
-    r_best = r[rows, j]
-    h = np.pi / N_AZIMUTH
-    for _ in range(3):
-        r = ratio(*around(a_best, h * _ZOOM))[0]
-        j = np.argmax(r, axis=1)
-        better = r[rows, j] > r_best
-        a_best = np.where(better, a_best + h * _ZOOM[j], a_best)
-        r_best = np.where(better, r[rows, j], r_best)
-        h *= 0.25
-    # The parabola through the best and its neighbours at the last step.
-    h *= 2.0
-    r3 = ratio(*around(a_best, h * _ZOOM[1:4]))[0]
-    denom = r3[:, 0] - 2 * r3[:, 1] + r3[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = np.where(denom < 0, np.clip(0.5 * h * (r3[:, 0] - r3[:, 2]) / denom, -h, h), 0.0)
-    a = a_best + x
-    r, num, den = (v[:, 0] for v in ratio(np.cos(a)[:, None], np.sin(a)[:, None]))
-    keep = r >= r_best
-    if not keep.all():
-        a = np.where(keep, a, a_best)
-        r, num, den = (v[:, 0] for v in ratio(np.cos(a)[:, None], np.sin(a)[:, None]))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.where(r > 0, num / den, 0.0)
-        # The normal force (the cone's axis) is feasible too: a sampled surface search that
-        # falls short of it keeps it (the cone model never fits worse than the normal one).
-        r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
-    w = lam[:, None] * np.stack([np.ones_like(a), mu * np.cos(a), mu * np.sin(a)], axis=1)
+    def scores(Zf, B):  # (M, n) n |n| / d, n and d at the offsets of B (6, 2 n) past Zf's
+        v = Zf @ B  # Zf (M, 6): the Z as (Re, Im), turned
+        k = B.shape[1] // 2
+        n, d = n0 + v[:, :k], np.maximum(d0 + v[:, k:], floor[:, None])
+        return n * np.abs(n) / d, n, d
+
+    sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
+    j = np.argmax(sc, axis=1)
+    base, r = _COARSE[j], sc[rows, j]
+    i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
+    Z0 = Z * _TURN[i0]
+    n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
+    base = np.where(n * np.abs(n) / d > r, i0, base)
+    for step, B in zip(AZIMUTH_ROUNDS, _ROUND_BASES, strict=True):
+        sc, n, d = scores((Z * _TURN[base]).view(float), B)
+        j = np.argmax(sc, axis=1)
+        base = (base + step * (j - 4)) & (N_TABLE - 1)
+    jc = np.minimum(np.maximum(j, 1), 7)
+    y0, y1, y2 = sc[rows, jc - 1], sc[rows, jc], sc[rows, jc + 1]
+    den = y0 - 2 * y1 + y2
+    x = np.where(den < 0, np.minimum(np.maximum(0.5 * (y0 - y2) / den, -1.0), 1.0), 0.0)
+    a_v = (base + AZIMUTH_ROUNDS[-1] * (jc - j + x)) * _TABLE_STEP
+    c, s = np.cos(a_v), np.sin(a_v)
+    P = Wz[:, :6] * np.stack([c, s, c, s, c * c - s * s, 2 * c * s], axis=1)
+    n_v, d_v = n0[:, 0] + P[:, 0] + P[:, 1], np.maximum(d0[:, 0] + P[:, 2:].sum(axis=1), floor)
+    n, d = n[rows, j], d[rows, j]
+    better = n_v * np.abs(n_v) / d_v > n * np.abs(n) / d
+    n, d = np.where(better, n_v, n), np.where(better, d_v, d)
+    c, s = np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
+    A, e0 = Vo[0], Vo[6]
+    r = np.where(n > 0, n / np.sqrt(d), 0.0)
+    lam = np.where(n > 0, n / d, 0.0)
+    # The normal force (the cone's axis) is feasible too: a sampled surface search that
+    # falls short of it keeps it (the cone model never fits worse than the normal one).
+    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
+    w = np.empty((3, len(lam)))
+    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
     axis = r_axis > r
     if axis.any():
-        w[axis] = 0.0
-        w[axis, 0] = e0[axis] / A[axis]
+        w[:, axis] = 0.0
+        w[0, axis] = e0[axis] / A[axis]
         r = np.where(axis, r_axis, r)
     return np.minimum(r, 1.0), w
 
 
+def _surface_map(mu: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a cache)
+    """(9, 8) V's rows -> (Re Z_n, Im Z_n, Re Z_1, Im Z_1, Re Z_2, Im Z_2, d0, e0) of
+    _on_surface."""
+    if mu not in _cache:
+        m2 = mu * mu
+        L = np.zeros((9, 8))
+        L[7, 0], L[8, 1] = mu, mu
+        L[1, 2], L[2, 3] = 2 * mu, 2 * mu
+        L[3, 4], L[5, 4], L[4, 5] = 0.5 * m2, -0.5 * m2, m2
+        L[0, 6], L[3, 6], L[5, 6] = 1.0, 0.5 * m2, 0.5 * m2
+        L[6, 7] = 1.0
+        _cache[mu] = L
+    return _cache[mu]
+
+
+@_quiet
 def best_in_cone(cm: ConeMeasurement, k, t, phi, mu: float):
     """The best force in the cone at surface points (segment k, offset t, normal angle phi).
 
@@ -282,16 +375,16 @@ def best_in_cone(cm: ConeMeasurement, k, t, phi, mu: float):
         force: (..., 3) [N] least-squares force components (f_n, f_z, f_c).
     """
     k, t, phi = np.broadcast_arrays(np.asarray(k), np.asarray(t, float), np.asarray(phi, float))
-    V = np.einsum("...ij,...j->...i", _t_table(cm, k, t), _basis(phi))
-    cost, w, _ = _solve(V, mu, cm.scale)
-    return cost, cm.tau_norm * w
+    cost, w, _ = _solve(_at(cm, k, t, phi), mu, cm.scale)
+    return cost, cm.tau_norm * np.moveaxis(w, 0, -1)
 
 
+@_quiet
 def cost_grid(cm: ConeMeasurement, k: np.ndarray, t: np.ndarray, phi: np.ndarray, mu: float):
     """(n_phi, n_s) cost of the best force in the cone at every (phi, s) of a grid, s given
     as (segment k, offset t) (n_s,): best_in_cone without repeating the table per phi."""
-    V = np.einsum("kij,pj->pki", _t_table(cm, k, t), _basis(phi))
-    return _solve(np.ascontiguousarray(V), mu, cm.scale)[0]
+    V = np.einsum("ikj,pj->ipk", _t_table(cm, k, t), _basis(phi))
+    return _solve(V, mu, cm.scale)[0]
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -329,6 +422,7 @@ def _as_point(robot, k, t, phi, f, cost) -> Point:
                  tangential=(float(f[1]), float(f[2])))
 
 
+@_quiet
 def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     """The cone model's profile on ``grid``: N_PHI samples of phi at every s, then
     PHI_ROUNDS parabola rounds in phi at every s.
@@ -341,46 +435,33 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     """
     k, t = grid.segment, grid.t
     K = len(k)
-    TT = _t_table(cm, k, t)  # (K, 9, 6)
-    phi = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)
-    V = (TT.reshape(-1, 6) @ _basis(phi).T).reshape(K, 9, N_PHI).transpose(0, 2, 1)
-    V = np.ascontiguousarray(V)
+    TT = _t_table(cm, k, t)  # (9, K, 6)
+    V = TT @ _PHI_BASIS  # (9, K, N_PHI)
     cost, w, exact = _solve(V, mu, cm.scale, cap=-np.inf)  # (K, N_PHI): bounds, inside exact
     cap = np.inf
     if reach is not None:
         # An upper bound of the best: the best exact point, or the exact cost at the few
-        # lowest bounds.
-        low = np.argsort(cost.ravel())[:8]
-        ub = min(float(np.min(cost[exact], initial=np.inf)),
-                 float(_solve(V.reshape(-1, 9)[low], mu, cm.scale)[0].min()))
+        # lowest bounds. (Those not below the best exact point cannot lower it: skipped.)
+        ub = float(np.min(cost[exact], initial=np.inf))
+        low = np.argpartition(cost.ravel(), 8)[:8]
+        low = low[cost.ravel()[low] < ub]
+        if low.size:
+            ub = min(ub, float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
-    _fill_surface(V, cost, w, exact, mu, cap)
+    bound = cost.copy()
+    _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
     rows = np.arange(K)
     j = np.argmin(cost, axis=1)
-    c, p, f = cost[rows, j], phi[j], w[rows, j]
+    c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
     r = np.flatnonzero(c <= cap)  # the s whose phi is refined
-    cr, pr, fr, TTr = c[r], p[r], f[r], TT[r]
-
-    def at(ph):  # (R, n) phi; a point worse than its row's best so far need not be exact
-        V = np.einsum("kij,knj->kni", TTr, _basis(ph))
-        return _solve(V, mu, cm.scale, cap=cr[:, None])[:2]
-
     h = 2 * np.pi / N_PHI
-    for _ in range(PHI_ROUNDS):
-        c2, f2 = at(pr[:, None] + h * _ZOOM[None, 1:4:2])  # (R, 2): p - h, p + h
-        denom = c2[:, 0] - 2 * cr + c2[:, 1]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(denom > 0, np.clip(0.5 * h * (c2[:, 0] - c2[:, 1]) / denom, -h, h), 0.0)
-        c_v, f_v = at((pr + x)[:, None])
-        cand_c = np.column_stack([cr, c2, c_v])  # (R, 4)
-        cand_p = np.column_stack([pr, pr - h, pr + h, pr + x])
-        cand_f = np.concatenate([fr[:, None], f2, f_v], axis=1)  # (R, 4, 3)
-        pick = np.argmin(cand_c, axis=1)
-        rr = np.arange(len(r))
-        cr, pr, fr = cand_c[rr, pick], cand_p[rr, pick], cand_f[rr, pick]
-        evals += 3 * len(r)
-        h *= 0.25
+    # The neighbours of each refined s's best sample, as an evaluation capped at its cost
+    # returns them: exact where their bound is below it, the bound elsewhere.
+    nb = (r[:, None], (j[r, None] + np.array([-1, 1])) % N_PHI)
+    side = np.where(bound[nb] <= c[r, None], cost[nb], bound[nb])  # (R, 2) at p -+ h
+    cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], side, h, mu, cm.scale)
+    evals += (3 * PHI_ROUNDS - 2) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
     ok = exact.all(axis=1)
     ok[r] = True
@@ -390,6 +471,50 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     return prof, evals
 
 
+def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
+    """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS rounds of
+    a parabola through the best point and its neighbours at -+ h / 4^round [rad] and an
+    evaluation at its vertex, the best of the four kept. The first round's neighbours are the
+    samples ``side`` (R, 2) (bounds where not exact, as an evaluation would return them: a
+    point above its s's best so far need not be exact).
+    TT (9, R, 6), c (R,), p [rad] (R,), w (R, 3). Returns (cost, phi, w) at the best."""
+    rows = np.arange(len(c))
+
+    def at(phi):  # (R, n) phi -> cost (R, n), w (R, n, 3)
+        cost, wn, _ = _solve(np.einsum("irj,rnj->irn", TT, _basis(phi)), mu, scale,
+                             cap=c[:, None])
+        return cost, wn.transpose(1, 2, 0)
+
+    for k in range(PHI_ROUNDS):
+        if k:
+            c2, f2 = at(p[:, None] + h * _SIDES)  # (R, 2): p - h, p + h
+        else:
+            c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
+        denom = c2[:, 0] - 2 * c + c2[:, 1]
+        x = 0.5 * h * (c2[:, 0] - c2[:, 1]) / denom
+        x = np.where(denom > 0, np.minimum(np.maximum(x, -h), h), 0.0)
+        c_v, f_v = at((p + x)[:, None])
+        cand_c = np.column_stack([c, c2, c_v])  # (R, 4)
+        cand_p = np.column_stack([p, p - h, p + h, p + x])
+        cand_f = np.concatenate([w[:, None], f2, f_v], axis=1)  # (R, 4, 3)
+        pick = np.argmin(cand_c, axis=1)
+        c, p, w = cand_c[rows, pick], cand_p[rows, pick], cand_f[rows, pick]
+        h *= 0.25
+    return c, p, w
+
+
+def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray:
+    """(K, 1) An upper bound of each grid s's best over phi (V (9, K, N_PHI) and _solve's
+    cost and exact of the least squares): the least of its exact points and of the normal
+    force alone at every phi (in the cone, so no better than the cone's best there). A point
+    whose lower bound is above it cannot be that s's best, and its surface need not be
+    searched; a margin keeps the bound's rounding off that decision."""
+    A, e0 = V[0], V[6]
+    normal = np.where((e0 > 0) & (A > 0), 1.0 - e0 / np.sqrt(A), WORST_COST)
+    return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
+
+
+@_quiet
 def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
     """Zoom in (t, phi) around profile samples idx: POLISH_ROUNDS rounds of a 9 x 9 grid
     shrinking x 1/4. Returns (Points, evaluations)."""
@@ -402,18 +527,19 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     rows = np.arange(len(idx))
     evals = 0
     for _ in range(POLISH_ROUNDS):
-        T = np.clip(t[:, None, None] + ht * off[None, :, None], 0.0, L[:, None, None])
-        P = p[:, None, None] + hp * off[None, None, :]
-        T, P = np.broadcast_arrays(T, P)
-        V = np.einsum("...ij,...j->...i", _t_table(cm, k[:, None, None], T), _basis(P))
+        T = np.clip(t[:, None] + ht * off, 0.0, L[:, None])  # (M, 9)
+        P = p[:, None] + hp * off
+        # The grid is a product: the table at its 9 offsets t, times the basis at its 9 phi.
+        V = np.einsum("imtj,mpj->imtp", _t_table(cm, k[:, None], T), _basis(P))
         c2, f2, _ = _solve(V, mu, cm.scale, cap=c[:, None, None])  # (M, 9, 9)
+        T, P = np.broadcast_arrays(T[:, :, None], P[:, None, :])
         evals += c2.size
         i = np.argmin(c2.reshape(len(idx), -1), axis=1)
         cb = c2.reshape(len(idx), -1)[rows, i]
         better = cb <= c
         t = np.where(better, T.reshape(len(idx), -1)[rows, i], t)
         p = np.where(better, P.reshape(len(idx), -1)[rows, i], p)
-        f = np.where(better[:, None], f2.reshape(len(idx), -1, 3)[rows, i], f)
+        f = np.where(better[:, None], f2.reshape(3, len(idx), -1)[:, rows, i].T, f)
         c = np.minimum(c, cb)
         ht, hp = ht / 4, hp / 4
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
@@ -421,6 +547,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     return pts, evals
 
 
+@_quiet
 def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: float,
                 reach=None):
     """Global search of the cone model: the profile on the grid (exact within ``reach``, see
@@ -437,6 +564,7 @@ def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: fl
     return points[0], points, prof, evals + ev
 
 
+@_quiet
 def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev: float,
                window: float, mu: float):
     """Tracking step of the cone model: the profile on the grid's samples within +- window
@@ -455,6 +583,7 @@ def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev:
     return point, at_edge, evals + ev
 
 
+@_quiet
 def circumference(robot: RobotModel, cm: ConeMeasurement, best: Point, amb, *, tol: float,
                   distance: float, mu: float):
     """Ambiguity around the circumference: the arc of phi at the best's (segment, t) where
@@ -464,8 +593,8 @@ def circumference(robot: RobotModel, cm: ConeMeasurement, best: Point, amb, *, t
     atan(mu) of it. Returns (AmbiguityResult, (phi_lo, phi_hi) [rad]) ."""
     phi = best.phi + np.linspace(-np.pi, np.pi, CIRCLE, endpoint=False)
     V = _t_table(cm, best.segment, best.t) @ _basis(phi).T  # (9, CIRCLE)
-    cost, w, _ = _solve(V.T, mu, cm.scale, cap=best.cost + tol)
-    f = cm.tau_norm * w
+    cost, w, _ = _solve(V, mu, cm.scale, cap=best.cost + tol)
+    f = cm.tau_norm * w.T
     ok = cost <= best.cost + tol
     mid = CIRCLE // 2  # phi[mid] == best.phi
     ok[mid] = True
