@@ -141,6 +141,11 @@ def test_status_strip_stays_on_screen_with_the_panel_collapsed_and_on_a_phone(
     assert app.errors == []
 
 
+def _legend_words(text: str) -> list[str]:
+    """The model names a figure's text holds ("normal model", "cone model")."""
+    return [w for w in ("normal model", "cone model") if w in text]
+
+
 def test_a_moving_arm_settings_change_takes_effect_while_it_plays(browser, running):
     app = running()
     page = _open(browser, app, (1280, 720))
@@ -166,13 +171,15 @@ def test_a_moving_arm_settings_change_takes_effect_while_it_plays(browser, runni
             page.wait_for_timeout(100)
         assert b.session.settings.force_model == "cone"
         assert b.last_view.mode == "moving" and b.last_view.landscape.force_model == "cone"
-        # The figure compares the two models on the same torques.
+        # The figure compares the two models on the same torques (the normal model's legend
+        # shows before the switch too: wait for both).
         end = time.time() + 15
-        while time.time() < end and "normal model" not in page.locator(
-            "#tc-landscape"
-        ).text_content():
+        while time.time() < end and not {"normal model", "cone model"} <= set(
+            _legend_words(page.locator("#tc-landscape").text_content())
+        ):
             page.wait_for_timeout(100)
-        assert "cone model" in page.locator("#tc-landscape").text_content()
+        text = page.locator("#tc-landscape").text_content()
+        assert "cone model" in text and "normal model" in text
         # Stopped: the scenario time clears.
         button(page, "Stop moving arm").click()
         end = time.time() + 15
