@@ -603,7 +603,8 @@ _BELOW = 1e-9
 # closed form's cancellations): a basin is deeper than the best only by more than this, so a
 # noise-free plateau at cost 0 (a flat valley) is not polished minimum by minimum for
 # differences of rounding (seen up to 2e-14 on such plateaus; 1e-12 is 1e-4 of the smallest
-# rival tolerance, cost_tol). In r = sqrt(2 cost) it is sqrt(2 COST_ROUND) = 1.4e-6.
+# rival tolerance, cost_tol). In r = sqrt(2 cost) it is COST_ROUND / r, at most
+# sqrt(2 COST_ROUND) = 1.4e-6 near r = 0 (a plateau at cost 0).
 COST_ROUND = 1e-12
 
 
@@ -661,8 +662,11 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         # ... but its basin may still fall below the best between its samples: polished
         # where the bound falls below sqrt(2 floor), by more than rounding (a plateau at the
         # best's level, flat to rounding, has nothing deeper to show).
-        deeper = (math.sqrt(2.0 * max(floor, 0.0)) * (1.0 - _BELOW)
-                  - math.sqrt(2.0 * COST_ROUND))
+        r_floor = math.sqrt(2.0 * max(floor, 0.0))
+        # The cost's rounding in r: COST_ROUND / r where r is large (dr = dcost / r), at most
+        # sqrt(2 COST_ROUND) where r is near 0.
+        r_round = min(math.sqrt(2.0 * COST_ROUND), COST_ROUND / max(r_floor, 1e-300))
+        deeper = r_floor * (1.0 - _BELOW) - r_round
         threshold = np.where(cost[idx] > limit, threshold, deeper)
     if len(idx) == 0:
         return []

@@ -389,10 +389,14 @@ def _report(out, path, summaries, n_tracks, n_steps, snr_db, command, seed, t_st
 - Location error: estimated vs true surface point (`app.metrics`); angle error: estimated
   vs true force direction; "within 3 %": |s_est - s_true| <= 0.03, the paper's accuracy target.
 - Local steps: share of `update` calls that took the local step (the others are the
-  onset's global search and fallbacks). `update` falls back to the global search
-  whenever the previous estimate was ambiguous; at {snr_db:g} dB nearly every estimate on
-  these links is flagged "uncertain" (its basin is wider than 2 cm at this noise), so the
-  trackers pay a global search per step there.
+  onset's global search and fallbacks). At {snr_db:g} dB nearly every estimate on these
+  links is "uncertain" (its basin is wider than 2 cm at this noise): the default tracker
+  judges it on its window as the global search would, the DIRECT tracker (the paper's
+  combined method, whose local step judges no ambiguity) falls back to a global search.
+- Each track holds q still (the contact slides, the arm does not): the model reuses the
+  kinematics of a repeated q, which the estimators' times here include. On a moving arm
+  every call computes them anew (about 0.03 ms more): `python -m benchmarks.mix` times
+  that case.
 
 ## Per step on the first track (like the paper's Fig. 9)
 
