@@ -253,16 +253,20 @@ def profile_cost(meas: Measurement, k: np.ndarray, t: np.ndarray):
     return cost, valid
 
 
+def pieces_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float, float, float]:
+    """(va, vb, Gaa, Gab, Gbb) at offset t [m] of segment k in Python floats: the
+    coefficients' polynomials in t as quadratic_pieces evaluates them (the scalar paths)."""
+    c = meas.coeff_row(k)
+    return (c[0] + t * (c[5] + t * c[10]), c[1] + t * (c[6] + t * c[11]),
+            c[2] + t * (c[7] + t * c[12]), c[3] + t * (c[8] + t * c[13]),
+            c[4] + t * (c[9] + t * c[14]))
+
+
 def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
     """profile_cost at one point in Python floats: _solve_pieces' operations in its order
     (IEEE arithmetic: the same value), at a fraction of numpy's per-call cost. None where
     the point makes no torque."""
-    c = meas.coeff_row(k)
-    va = c[0] + t * (c[5] + t * c[10])
-    vb = c[1] + t * (c[6] + t * c[11])
-    Gaa = c[2] + t * (c[7] + t * c[12])
-    Gab = c[3] + t * (c[8] + t * c[13])
-    Gbb = c[4] + t * (c[9] + t * c[14])
+    va, vb, Gaa, Gab, Gbb = pieces_at(meas, k, t)
     gmax = Gaa if Gaa > Gbb else Gbb
     if not gmax > NOTHING_TOL * meas.scale:
         return None

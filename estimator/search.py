@@ -24,6 +24,7 @@ from .objective import (
     bracket_profile,
     cost_and_gradient,
     cost_at,
+    pieces_at,
     profile_cost,
     profile_on_grid,
 )
@@ -424,12 +425,7 @@ def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
 def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:
     """(cost, phi [rad], amplitude [N]) of the profile at offset t [m] of segment k, in
     scalar arithmetic: objective.best_over_phi's closed forms."""
-    c = meas.coeff_row(k)
-    va = c[0] + t * (c[5] + t * c[10])
-    vb = c[1] + t * (c[6] + t * c[11])
-    Gaa = c[2] + t * (c[7] + t * c[12])
-    Gab = c[3] + t * (c[8] + t * c[13])
-    Gbb = c[4] + t * (c[9] + t * c[14])
+    va, vb, Gaa, Gab, Gbb = pieces_at(meas, k, t)
     gmax = Gaa if Gaa > Gbb else Gbb
     if not gmax > NOTHING_TOL * meas.scale:
         return WORST_COST, 0.0, 0.0
