@@ -569,7 +569,8 @@ def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev:
                window: float, mu: float):
     """Tracking step of the cone model: the profile on the grid's samples within +- window
     [m] of arc around the previous s, then the (t, phi) polish of the best sample.
-    Returns (Point, at_edge, evaluations) like search.local_search."""
+    Returns (Point, at_edge, evaluations, the window's ConeProfile, whether the window
+    reaches the grid's (first, last) sample), like search.local_search."""
     half = window / robot.total_length
     i0 = int(np.searchsorted(grid.s, s_prev - half, side="left"))
     i1 = int(np.searchsorted(grid.s, s_prev + half, side="right"))
@@ -580,7 +581,7 @@ def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev:
     at_edge = (i == 0 and i0 > 0) or (i == len(sub.s) - 1 and i1 < len(grid.s))
     spacing = float(np.max(np.diff(grid.t)[np.diff(grid.segment) == 0]))
     (point,), ev = polish_2d(robot, cm, prof, np.array([i]), spacing, mu)
-    return point, at_edge, evals + ev
+    return point, at_edge, evals + ev, prof, (i0 == 0, i1 >= len(grid.s))
 
 
 @_quiet

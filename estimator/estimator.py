@@ -397,8 +397,8 @@ class ContactEstimator:
 
         ``last_event`` says what happened: "onset", "release", "global" (a fallback to the
         global search), "local" or "" (no contact). For a fallback, ``last_fallback`` says
-        why: "ambiguous" (the last estimate had a valley or a rival, and the cone model's or
-        nlopt's local step judges no ambiguity), "recheck" (``recheck_every``), "edge" (the
+        why: "ambiguous" (the last estimate was ambiguous, and the cone model's or nlopt's
+        local step watches nothing outside its window), "recheck" (``recheck_every``), "edge" (the
         local minimum was on the window's edge, or the best's basin reaches it), "basin" (a
         window around a candidate, a valley or a minimum of the last global search has a
         stretch within reach of the best at its edge, or falls outward there: the
@@ -437,10 +437,10 @@ class ContactEstimator:
         prev = self.last
         self.last_fallback = ""
         if prev is not None and prev.ambiguity and not self._windowed:
-            # The cone model's and nlopt's local steps judge no ambiguity: a valley or a
-            # rival elsewhere needs the global view every step ("uncertain" alone tracks).
-            if prev.ambiguity in ("valley", "rival"):
-                self.last_fallback = "ambiguous"
+            # The cone model's and nlopt's local steps watch nothing outside their window:
+            # an ambiguous answer (a valley, a rival, an uncertain basin, whose rivals may
+            # lie anywhere) needs the global view every step.
+            self.last_fallback = "ambiguous"
         if (prev is not None and self.recheck_every > 0
                 and self._steps_since_global >= self.recheck_every):
             self.last_fallback = "recheck"
@@ -486,14 +486,9 @@ class ContactEstimator:
         fallback reason)."""
         window = self.local_window + self.robot.total_length * max(
             prev.s - prev.interval[0], prev.interval[1] - prev.s, 0.0)
-        tau = None
         if self.force_model == "cone":  # its own local step, on its own grid
-            cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
-            point, at_edge, evals = cone.cone_local(
-                self.robot, cm, meas, self._cone_grid, prev.s, window, self.friction,
-            )
-            tau = cone.cone_torque(cm, point)
-        elif self.local_method == "nlopt":
+            return self._local_cone(meas, prev, window, t0)
+        if self.local_method == "nlopt":
             point, at_edge, evals = search.local_nlopt_search(
                 self.robot, meas, prev.s, prev.phi, window
             )
@@ -503,7 +498,34 @@ class ContactEstimator:
             return None, "edge"
         if self._jumped(meas, prev, point.cost):
             return None, "jump"
-        return self._make(meas, point, "local", evals, t0, tau=tau), ""
+        return self._make(meas, point, "local", evals, t0), ""
+
+    def _local_cone(self, meas: Measurement, prev: ContactEstimate, window: float, t0: float):
+        """The cone model's tracking step (cone.cone_local), judged on its window as the
+        global search judges the whole profile: the basin at the noise level and its flat
+        valleys (ambiguity.window_basin: an "uncertain" interval keeps its ends as
+        candidates), then the circumference. Falls back ("basin") where the window cannot
+        judge: the basin reaches its edge, or another stretch within the tolerance lies in
+        it far from the best."""
+        cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
+        point, at_edge, evals, win, ends = cone.cone_local(
+            self.robot, cm, meas, self._cone_grid, prev.s, window, self.friction,
+        )
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        dof, fit_p, noise, tol_rival, tol_flat = self._fit(meas, point, cm)
+        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+                                     tol_flat=tol_flat, distance=self.ambiguity_distance,
+                                     max_candidates=self.max_candidates, grid_ends=ends)
+        if amb is None:
+            return None, "basin"
+        amb, _ = cone.circumference(self.robot, cm, point, amb, tol=tol_rival,
+                                    distance=self.ambiguity_distance, mu=self.friction)
+        reasons = self._global_reasons(meas, point, amb, fit_p, dof)
+        return self._make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
+                          cone.cone_torque(cm, point), reasons), ""
 
     def _local_profile(self, meas: Measurement, prev: ContactEstimate, t0: float):
         """The profile's tracking step: the window around the previous estimate (its

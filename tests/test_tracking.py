@@ -218,6 +218,41 @@ def test_a_rival_that_appears_while_the_arm_moves_is_reported_by_the_local_steps
     assert rival >= 10, rival  # the rival is there for most of the track
     assert len(hidden) <= 2, hidden
 
+
+@pytest.mark.parametrize("opts", [dict(force_model="cone"), dict(local_method="nlopt")])
+def test_tracking_without_a_watch_never_answers_an_ambiguous_contact_locally(opts):
+    """The cone model's and nlopt's local steps watch nothing outside their window, so
+    after an ambiguous answer (at 20 dB on the LWR's links 4-7 nearly every one is
+    "uncertain") the next step is a global search ("ambiguous"); a local answer they do
+    give (after an unambiguous one) agrees with estimate() on the same sample. Before, an
+    uncertain answer tracked locally and dropped its interval: the mix's agree column read
+    0 % at 20 dB for the cone."""
+    truth, robot = MujocoTruth(LWR7), RobotModel.from_mjcf(LWR7)
+    rng = np.random.default_rng(5)
+    geoms = [g for g in truth.cyl
+             if truth.m.body(truth.m.geom_bodyid[g]).name in ("link4", "link5", "link6", "link7")]
+    ambiguous = 0
+    for _ in range(3):
+        q, g = truth.random_q(rng), int(rng.choice(geoms))
+        half = truth.m.geom_size[g][1]
+        frac0, phi0 = rng.uniform(0.2, 0.5), rng.uniform(-np.pi, np.pi)
+        sigma = float(np.sqrt(np.mean(truth.contact(q, g, frac0, phi0, 20.0).tau**2)) / 10)
+        est = ContactEstimator(robot, noise_std=sigma, **opts)
+        ref = ContactEstimator(robot, noise_std=sigma, **opts)
+        prev = None
+        for i in range(10):
+            tau = truth.contact(q, g, frac0 + i * 1e-3 / (2 * half), phi0, 20.0).tau
+            tau = tau + rng.normal(0.0, sigma, tau.shape)
+            e = est.update(q, tau)
+            if prev is not None and prev.ambiguity:
+                ambiguous += 1
+                assert est.last_event == "global" and est.last_fallback == "ambiguous"
+            elif est.last_event == "local":
+                assert _agrees(robot, e, ref.estimate(q, tau), est.options)
+            prev = e
+    assert ambiguous >= 10  # the ambiguous answers this test is about do occur
+
+
 def test_a_basin_that_reaches_the_tip_is_judged_on_its_window():
     """ambiguity.window_basin on a tracking window that ends at the grid's own end (the
     tip): with ``grid_ends`` saying so it gives the whole profile's analysis (estimate()'s
