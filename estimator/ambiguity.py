@@ -26,7 +26,7 @@ import numpy as np
 
 from .model import RobotModel
 from .objective import Measurement
-from .search import Point, ProfileGrid, grid_minima, polish
+from .search import Point, ProfileGrid, grid_minima, polish, segment_nearest
 
 # [m] Segments whose ends are closer than this form one continuous stretch of backbone
 # (the Panda model leaves 1 mm between the cylinders that meet at a joint).
@@ -282,8 +282,7 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
         if p.cost < cost[i]:
             cost[i] = p.cost
     i_best = idx[0]
-    lo, hi = seg.searchsorted(best.segment, "left"), seg.searchsorted(best.segment, "right")
-    i_near = int(lo + np.abs(t[lo:hi] - best.t).argmin())  # near_profile's nearest sample
+    i_near = segment_nearest(seg, t, best.segment, best.t)  # near_profile's nearest sample
     level = min(best.cost, float(cost[i_best]))
     if i_near != i_best or level + tol_rival > min(best.cost, float(prof.cost[i_near])) + (
             tol_rival + tol_flat):
@@ -431,7 +430,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
                      for i, d in ((i0, run_d[j]), (i1, run_d[r + j])) if d >= distance)
         parts.append(("valley",
             f"flat valley: the torques fit equally well along {length * 100:.0f} cm of "
-            f"{_bodies(robot, _runs_of(seg[i0 : i1 + 1]))} (too few joints respond there "
+            f"{_bodies(robot, seg[i0 : i1 + 1])} (too few joints respond there "
             f"to fix the point)"))
     if not valleys and (ends_d[0] >= distance or ends_d[1] >= distance):
         cands = [(prof.point(robot, i), "interval_end") for i, d in zip((b0, b1), ends_d,
@@ -439,7 +438,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
                  if d >= distance]
         parts.append(("uncertain",
             f"uncertain: within the noise the torques fit along "
-            f"{np.linalg.norm(P1 - P0) * 100:.0f} cm of {_bodies(robot, _runs_of(sb))}"))
+            f"{np.linalg.norm(P1 - P0) * 100:.0f} cm of {_bodies(robot, sb)}"))
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
@@ -477,8 +476,9 @@ def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_bes
     hi = int(bad[k]) - 1 if k < len(bad) else n - 1
     # A segment boundary inside [lo, hi] that the join test does not bridge ends it sooner.
     cut = (seg[lo + 1 : hi + 1] != seg[lo:hi]).nonzero()[0] + lo  # boundary i -- i + 1
+    joined = joined_segments(robot, state) if len(cut) else None
     for i in cut.tolist():
-        if not _joined(robot, state, int(seg[i])):
+        if not joined[int(seg[i])]:
             if i < i_best:
                 lo = i + 1
             elif hi > i:
@@ -486,18 +486,6 @@ def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_bes
     if (lo == 0 and not grid_ends[0]) or (hi == n - 1 and not grid_ends[1]):
         return None
     return lo, hi
-
-
-def _joined(robot: RobotModel, state, k: int) -> bool:
-    """Whether segment k's end meets segment k + 1's start within JOIN_GAP (analyze's join
-    test, for one boundary, in scalar arithmetic)."""
-    if k + 1 >= len(robot.segments):
-        return False
-    length = float(robot.lengths[k])
-    g = [o + length * z - o1 for o, z, o1 in zip(state.origin[k].tolist(),
-                                                  state.R_world_segment[k, :, 2].tolist(),
-                                                  state.origin[k + 1].tolist(), strict=True)]
-    return g[0] * g[0] + g[1] * g[1] + g[2] * g[2] < JOIN_GAP**2
 
 
 def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
@@ -510,11 +498,6 @@ def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
     best_xyz = state.origin[best.segment] + best.t * zb
     d = P - best_xyz
     return P, np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm's own sum, less its calls
-
-
-def _runs_of(segs: np.ndarray) -> list[int]:
-    """The segments of a sorted run of samples, each once, in order."""
-    return list(dict.fromkeys(segs.tolist()))
 
 
 # [m] A point this close to a joint axis lies on it (model geometry, exact to rounding).

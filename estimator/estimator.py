@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -229,28 +229,15 @@ class Landscape:
     so that the two models can be compared on the same torques."""
 
 
-_FIELD_COUNT = {cls: len(fields(cls)) for cls in (Candidate, Contact, ContactEstimate)}
 # The fields a one-contact estimate's Contact takes from the estimate (kind: "minimum").
 _CONTACT_FIELDS = ("s", "phi", "body", "segment", "point", "surface_point", "force", "cost",
                    "amplitude", "tau_explained", "ambiguous", "ambiguity", "candidates",
                    "interval")
 
 
-def _result(cls, values: dict):
-    """``cls(**values)`` for a frozen result dataclass given every one of its fields: the
-    values go straight into the instance's __dict__ (the generated __init__ sets each through
-    object.__setattr__, the larger part of a small result's cost). With a field missing
-    (defaults, ContactEstimate's own Contact), through the class's __init__."""
-    if len(values) != _FIELD_COUNT[cls]:
-        return cls(**values)
-    obj = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
-
-
 def _own_contact(values: dict) -> Contact:
     """The Contact of a one-contact estimate with these field values: its own fields'."""
-    return _result(Contact, {**{name: values[name] for name in _CONTACT_FIELDS},
+    return search.filled(Contact, {**{name: values[name] for name in _CONTACT_FIELDS},
                              "kind": "minimum"})
 
 
@@ -621,11 +608,8 @@ class ContactEstimator:
         """(M,) int: the grid sample nearest each (segment, t [m], s) of ``points`` on its
         own segment (the watched minima's places on the grid)."""
         grid = self._grid
-        out = []
-        for k, t, _ in points:
-            lo, hi = grid.segment.searchsorted(k, "left"), grid.segment.searchsorted(k, "right")
-            out.append(int(lo + np.abs(grid.t[lo:hi] - t).argmin()))
-        return np.array(out, dtype=np.intp)
+        return np.array([search.segment_nearest(grid.segment, grid.t, k, t) for k, t, _ in points],
+                        dtype=np.intp)
 
     def _watched_rival(self, meas: Measurement, win: search.ProfileGrid, limit: float) -> bool:
         """Whether a minimum the last global search watched, outside the local window
@@ -995,7 +979,7 @@ class ContactEstimator:
 
     def _candidate(self, meas: Measurement, p: search.Point, kind: str) -> Candidate:
         phi, point, surface, force = self._explain(meas, p)
-        return _result(Candidate, dict(
+        return search.filled(Candidate, dict(
             s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind=kind,
         ))
@@ -1034,7 +1018,7 @@ class ContactEstimator:
             fit_pvalue=float(fit_p),
             reasons=tuple(reasons),
         )
-        return _result(ContactEstimate, {**values, "contacts": (_own_contact(values),),
+        return search.filled(ContactEstimate, {**values, "contacts": (_own_contact(values),),
                                          "rival_pairs": (), "selection": ""})
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import NamedTuple
 
@@ -50,15 +50,36 @@ class Point:
     """[N] Friction-cone model only: the force along the segment axis z and along z x u."""
 
 
+_FIELD_COUNT: dict[type, int] = {}
+
+
+def filled(cls, values: dict):
+    """``cls(**values)`` for a frozen dataclass given every one of its fields: the values go
+    straight into the instance's __dict__ (the generated __init__ sets each through
+    object.__setattr__, the larger part of a small result's cost). With a field missing
+    (defaults), through the class's __init__."""
+    n = _FIELD_COUNT.get(cls)
+    if n is None:
+        n = _FIELD_COUNT[cls] = len(fields(cls))
+    if len(values) != n:
+        return cls(**values)
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    return obj
+
+
 def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
                   cost: float) -> Point:
-    """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part) with its fields set
-    in its __dict__: the frozen dataclass's __init__ sets each through object.__setattr__,
-    the larger part of a scalar profile point's cost."""
-    p = object.__new__(Point)
-    p.__dict__.update(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude, cost=cost,
-                      tangential=(0.0, 0.0))
-    return p
+    """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part), filled."""
+    return filled(Point, dict(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude,
+                              cost=cost, tangential=(0.0, 0.0)))
+
+
+def segment_nearest(segment: np.ndarray, t_all: np.ndarray, k: int, t: float) -> int:
+    """The index of the sample of segment k nearest offset t [m] (the first of a tie), among
+    samples ordered by s (``segment`` (K,) int, ``t_all`` (K,) [m])."""
+    lo, hi = segment.searchsorted(k, "left"), segment.searchsorted(k, "right")
+    return int(lo + np.abs(t_all[lo:hi] - t).argmin())
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -311,8 +332,7 @@ def near_profile_with_source(prof: ProfileGrid, best: Point, reach: float,
     """near_profile, and (K',) int: the index in ``prof`` each of its samples comes from (a
     breaker: the sample after it), non-decreasing."""
     seg, t, cost = prof.segment, prof.t, prof.cost
-    lo, hi = seg.searchsorted(best.segment, "left"), seg.searchsorted(best.segment, "right")
-    i_best = int(lo + np.abs(t[lo:hi] - best.t).argmin())
+    i_best = segment_nearest(seg, t, best.segment, best.t)
     keep = prof.valid & (cost <= min(best.cost, float(cost[i_best])) + reach)
     keep[i_best] = True
     if keep_idx is not None:  # the nearest samples of polished minima (they lend their cost)

@@ -177,7 +177,7 @@ def test_rank_one_closed_form_matches_a_brute_force_over_phi():
 
 def test_results_filled_directly_are_those_the_dataclasses_build():
     """The estimator fills its results' and the search's Points' fields directly
-    (estimator._result, search._normal_point): every field is there, equal to what the
+    (search.filled): every field is there, equal to what the
     dataclass's own __init__ makes of the same values (its __post_init__'s Contact
     included), frozen, and the arrays read-only; on global estimates with candidates, on
     tracking steps, on polished and scalar profile points."""
