@@ -175,6 +175,19 @@ def running():
         app.close()
 
 
+@pytest.fixture(scope="module")
+def browser():
+    """One headless Chromium per test module (benchmarks.chromium.launch: Debian's binary)."""
+    from playwright.sync_api import sync_playwright
+
+    from benchmarks.chromium import launch
+
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
+
+
 @pytest.fixture(scope="session")
 def lwr7_truth():
     return MujocoTruth(LWR7)

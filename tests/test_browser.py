@@ -16,7 +16,6 @@ import time
 import numpy as np
 import pytest
 
-from benchmarks.chromium import launch
 from conftest import REPO
 
 ARTIFACTS = REPO / "test-artifacts"
@@ -37,16 +36,6 @@ def app():
     app.stop()
     th.join(5)
     app.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
 
 
 def _open(browser, app):

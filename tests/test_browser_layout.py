@@ -12,22 +12,10 @@ import numpy as np
 import pytest
 from test_browser import button, canvas_box, row, shot, show_tab, type_into
 
-from benchmarks.chromium import launch
-
 # Skipped (or, with TORQUE_CONTACT_REQUIRE_BROWSER=1, failed) without Chromium: see conftest.
 pytestmark = [pytest.mark.browser]
 SIZES = [(1280, 720), (1600, 1000)]
 OLD_HEATMAP_AREA = 300 * 110  # [px^2] the heat map's size before the docked figure
-
-
-@pytest.fixture(scope="module")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
 
 
 def _open(browser, app, size):
