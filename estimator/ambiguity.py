@@ -132,7 +132,6 @@ def analyze(
     # the tolerance although its polished minimum fits exactly: each polished point lends
     # its cost to its nearest sample, so that every polished minimum within the tolerance
     # forms a run of its own.
-    cost = prof.cost.copy()
     if refine:
         limit = best.cost + tol_rival
         polished = [*polished, *_unpolished_minima(robot, prof, [best, *polished], limit)]
@@ -140,9 +139,7 @@ def analyze(
     if nearest is None:
         nearest = _nearest(prof, [best, *polished])
     i_best, *near = nearest.tolist()
-    for p, i in zip([best, *polished], [i_best, *near], strict=True):
-        if p.cost < cost[i]:
-            cost[i] = p.cost
+    cost = _lent_costs(prof, [best, *polished], [i_best, *near])
     level = min(best.cost, float(cost[i_best]))
 
     def as_point(i: int) -> Point:
@@ -205,6 +202,15 @@ def analyze(
         "; ".join(text for _, text in reasons), kind, tuple(reasons),
     )
 
+
+def _lent_costs(prof: ProfileGrid, points: list[Point], idx: list[int]) -> np.ndarray:
+    """(K,) ``prof.cost`` with each point's cost lent to its nearest sample ``idx`` where it
+    is lower (a basin narrower than the grid then has a sample at its floor)."""
+    cost = prof.cost.copy()
+    for p, i in zip(points, idx, strict=True):
+        if p.cost < cost[i]:
+            cost[i] = p.cost
+    return cost
 
 def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
                 link: np.ndarray) -> tuple[int, int] | None:
@@ -276,11 +282,8 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
     level and those nearest samples), and the same run is the basin, so the answer is the
     one analyze gives there (tests/test_fast_paths.py compares them)."""
     seg, t, valid = prof.segment, prof.t, prof.valid
-    cost = prof.cost.copy()
     idx = nearest.tolist()
-    for p, i in zip([best, *polished], idx, strict=True):
-        if p.cost < cost[i]:
-            cost[i] = p.cost
+    cost = _lent_costs(prof, [best, *polished], idx)
     i_best = idx[0]
     i_near = segment_nearest(seg, t, best.segment, best.t)  # near_profile's nearest sample
     level = min(best.cost, float(cost[i_best]))
