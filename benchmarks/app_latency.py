@@ -37,7 +37,7 @@ import numpy as np
 
 from app.live.server import ContactApp
 from app.snapping import contact_frame
-from benchmarks.chromium import CHROMIUM, launch
+from testsupport.chromium import CHROMIUM, launch
 
 STAGES = ("apply", "sim", "estimate", "landscape", "scene", "gui", "total")
 
@@ -109,7 +109,7 @@ def websocket_round_trip(app: ContactApp, n: int = 100) -> None:
     back on that client: server loop + viser's ~60 Hz message frames, no browser."""
     import asyncio
 
-    from benchmarks.app_load import RawClient
+    from testsupport.raw_client import RawClient
 
     loop = threading.Thread(target=app.run, daemon=True)
     loop.start()

@@ -3,7 +3,7 @@
     python -m benchmarks.pair                 # lwr7 and panda, 100 cases a row (~3-5 min)
     python -m benchmarks.pair --n 40 --robots panda
 
-Truth is MuJoCo alone (benchmarks.pair_truth: two mj_applyFT forces). A *double* is two
+Truth is MuJoCo alone (testsupport.pair_truth: two mj_applyFT forces). A *double* is two
 pushes of 10-30 N along the inward normal at random points of the cylinders of the moving
 links (each cylinder chosen in proportion to its length), 5 cm or more apart, at a random
 pose (80 % of the joint ranges); a *single* is one such push. Rows:
@@ -46,9 +46,9 @@ import time
 
 import numpy as np
 
-from benchmarks.pair_truth import PairTruth, pair_distance
-from benchmarks.stress import ROBOTS
 from estimator import ContactEstimator, RobotModel
+from testsupport.pair_truth import PairTruth, pair_distance
+from testsupport.stress_truth import ROBOTS
 
 PEER = ("contact particle filter (peer, 7-DOF arm, two contacts): 8.7-9.6 s an update, "
         "37-90 mm error")

@@ -20,7 +20,7 @@ import threading
 import time
 from pathlib import Path
 
-from benchmarks.chromium import launch
+from testsupport.chromium import launch
 
 SETTLE_S = 6.0  # [s] the first frame under SwiftShader takes 3-4 s, then the fade-in
 

@@ -32,7 +32,7 @@ find_python() {
 version_of() { "$1" --version 2>&1 | head -n 1 || true; }
 
 # Top-level modules that a complete install provides (checked without importing them).
-MODULES="estimator app benchmarks numpy pinocchio nlopt mujoco viser rerun trimesh matplotlib \
+MODULES="estimator app benchmarks testsupport numpy pinocchio nlopt mujoco viser rerun trimesh matplotlib \
 tqdm pytest hypothesis scipy playwright"
 venv_complete() {
   [ -x .venv/bin/python ] && is_py311 .venv/bin/python || return 1

@@ -11,24 +11,15 @@ import mujoco
 import numpy as np
 import pytest
 
+from testsupport.chromium import CHROMIUM as CHROMIUM  # (one definition)
+from testsupport.chromium import MISSING as CHROMIUM_MISSING
+from testsupport.chromium import usable as chromium_usable
+
 REPO = Path(__file__).resolve().parents[1]
 LWR7 = REPO / "assets" / "lwr7" / "lwr7.xml"
 PLANAR4 = REPO / "assets" / "planar4" / "planar4.xml"
-from benchmarks.chromium import CHROMIUM as CHROMIUM  # noqa: E402  (one definition)
-
-CHROMIUM_MISSING = (
-    "browser tests need Debian's chromium at /usr/bin/chromium, which is missing or not "
-    "executable: "
-    "`bash scripts/test.sh` installs it as root or with sudo, or run `sudo apt-get install "
-    "chromium` once (never `playwright install`)"
-)
 PANDA = REPO / "assets" / "panda" / "panda.xml"
 CYLINDRICAL = (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
-
-
-def chromium_usable() -> bool:
-    """/usr/bin/chromium is an executable file (scripts/test.sh checks the same, `-x`)."""
-    return CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -177,10 +168,10 @@ def running():
 
 @pytest.fixture(scope="module")
 def browser():
-    """One headless Chromium per test module (benchmarks.chromium.launch: Debian's binary)."""
+    """One headless Chromium per test module (testsupport.chromium.launch: Debian's binary)."""
     from playwright.sync_api import sync_playwright
 
-    from benchmarks.chromium import launch
+    from testsupport.chromium import launch
 
     with sync_playwright() as p:
         b = launch(p)

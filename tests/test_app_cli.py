@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.app_load import free_port
 from conftest import REPO
+from testsupport.raw_client import free_port
 
 RERUN = Path(sys.executable).with_name("rerun")
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}

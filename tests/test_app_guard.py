@@ -1,6 +1,6 @@
 """The server's boundary (app.live.guard) and presenter mode (app.live.presenter), as browsers meet
 them: a real viser server in-process, raw websocket clients that speak viser's protocol
-(benchmarks.app_load.RawClient), one of them sending what no browser would."""
+(testsupport.raw_client.RawClient), one of them sending what no browser would."""
 
 import asyncio
 import logging
@@ -28,7 +28,7 @@ from app.live.controls import (
 )
 from app.live.presenter import Presenter
 from app.live.server import ContactApp
-from benchmarks.app_load import RawClient
+from testsupport.raw_client import RawClient
 
 
 @dataclass

@@ -24,9 +24,9 @@ from app.live.logmode import LogReplayMode, load_timeline  # noqa: E402
 from app.live.session import LOG_UNKNOWN, Session, log_readouts, log_torque_table  # noqa: E402
 from app.sim import ObstacleScenario  # noqa: E402
 from app.sim.observed import momentum_observer  # noqa: E402
-from benchmarks.chromium import launch
 from conftest import LWR7, REPO  # noqa: E402
 from estimator import RobotModel  # noqa: E402
+from testsupport.chromium import launch  # noqa: E402
 
 REST = 600  # samples of the still rest before the run (0.6 s at 1 kHz: one 0.5 s tare window)
 BIAS = np.array([0.3, -0.2, 0.1, 0.25, -0.1, 0.05, 0.15])  # [N m] (7,) an offset to tare
@@ -280,7 +280,7 @@ def test_browser_the_timeline_slider_moves_the_arm_and_the_estimate(csv_log, log
     from test_app_cli import _finish, _read_until, _start
     from test_browser import VIEWPORT, click_slider, readout, shot, wait_readout
 
-    from benchmarks.app_load import free_port
+    from testsupport.raw_client import free_port
 
     port = free_port()
     proc = _start("app", "--log", str(csv_log), "--robot", "lwr7", "--port", str(port))

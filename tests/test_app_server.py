@@ -1,5 +1,5 @@
 """The app's server without a browser: a real viser server in-process, driven by raw
-websocket clients that speak viser's protocol (benchmarks.app_load.RawClient), and the
+websocket clients that speak viser's protocol (testsupport.raw_client.RawClient), and the
 command line as a subprocess."""
 
 import asyncio
@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from app.live.server import ContactApp
-from benchmarks.app_load import RawClient, free_port
 from conftest import REPO
+from testsupport.raw_client import RawClient, free_port
 
 
 async def _connected(app, n=1):

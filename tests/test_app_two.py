@@ -1,7 +1,7 @@
 """Two contacts in the app: the second contact, the two-contact estimator, what the view says.
 
 Session level (no browser): the second contact's torques against MuJoCo's own sum of two
-mj_applyFT forces (benchmarks/pair_truth, no app code), the view's contacts against
+mj_applyFT forces (testsupport/pair_truth, no app code), the view's contacts against
 ``ContactEstimator(max_contacts=2)`` on the same torques, recovery where the independent
 exact-pair scan finds no rival, a single contact kept as one, the refusals on planar4 and
 with the cone. One browser test ticks "Second contact" and looks for the two estimates
@@ -21,11 +21,11 @@ from app.live import display, pairmap
 from app.live.gui import _headline
 from app.live.records import ContactSpec
 from app.live.session import Session, readouts
-from benchmarks.chromium import launch
-from benchmarks.pair_truth import PairTruth
 from conftest import LWR7, PANDA
 from estimator import ContactEstimator, EstimatorOptions
 from estimator.pair import pair_distance
+from testsupport.chromium import launch
+from testsupport.pair_truth import PairTruth
 
 # (robot, MJCF, first (segment, phi), second (segment, phi)): pairs that are LOCATED
 # noise-free at the home pose (both contacts on links where enough joints respond).

@@ -23,7 +23,7 @@ from test_browser import (
     wait_readout,
 )
 
-from benchmarks.chromium import launch
+from testsupport.chromium import launch
 
 # Skipped (or, with TORQUE_CONTACT_REQUIRE_BROWSER=1, failed) without Chromium: see conftest.
 pytestmark = [pytest.mark.browser]

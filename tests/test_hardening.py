@@ -2,7 +2,7 @@
 input, what was expected and what came; a documented "no contact" answer where the torque
 is nothing; no state spoiled by a refused sample. Each case below failed before (an
 OverflowError, a silent wrong answer, NaN, a foreign exception); the property tests at the
-end run benchmarks/fuzz.py's generated examples (fewer than its 10,000)."""
+end run testsupport/fuzz.py's generated examples (fewer than its 10,000)."""
 
 import dataclasses
 import math
@@ -15,7 +15,6 @@ import scipy.stats
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from benchmarks import fuzz
 from conftest import LWR7, REPO
 from estimator import (
     ContactEstimator,
@@ -28,6 +27,7 @@ from estimator import (
 )
 from estimator.ambiguity import chi2_sf
 from estimator.options import MAX_PROFILE_SAMPLES
+from testsupport import fuzz
 
 ROBOT = RobotModel.from_mjcf(LWR7)
 EST = ContactEstimator(ROBOT)
@@ -340,7 +340,7 @@ CONTEXTS = {name: fuzz.make_context(name) for name in fuzz.ROBOTS}
 
 
 SUITE_EXAMPLES = {"lwr7": 150, "planar4": 40, "panda": 40}
-"""Generated examples per entry point in the suite (benchmarks/fuzz.py runs 10,000)."""
+"""Generated examples per entry point in the suite (benchmarks/fuzz.py runs 10,000 of them)."""
 
 
 @pytest.mark.parametrize("robot", fuzz.ROBOTS)

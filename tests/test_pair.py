@@ -1,5 +1,5 @@
 """Two contacts at once (max_contacts=2): MuJoCo truth with two mj_applyFT forces, judged by
-an independent scan (benchmarks.pair_truth: MuJoCo Jacobians, SVD least squares on a 5 mm
+an independent scan (testsupport.pair_truth: MuJoCo Jacobians, SVD least squares on a 5 mm
 axis grid of pairs, scipy polish), never by the estimator's own pair search."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.pair_truth import PairTruth, pair_distance
 from conftest import LWR7, PANDA, PLANAR4, snr_noise
 from estimator import Candidate, Contact, ContactEstimator, EstimatorError, RobotModel
+from testsupport.pair_truth import PairTruth, pair_distance
 
 # [m] An exact explanation this far from the estimate must be flagged: the estimator's 2 cm
 # plus 5 mm (as tests/test_rivals.py).

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from benchmarks.stress import BIAS, MU, ROBOTS, Truth
 from estimator import RobotModel
+from testsupport.stress_truth import BIAS, MU, ROBOTS, Truth
 
 REPO = ROBOTS["lwr7"].parents[2]
 

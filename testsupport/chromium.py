@@ -4,10 +4,19 @@ tests, ``benchmarks.app_latency``, ``benchmarks.screenshots``): Playwright drive
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 CHROMIUM = Path("/usr/bin/chromium")
 """Debian's ``chromium`` package (``scripts/test.sh`` installs it)."""
+
+MISSING = (
+    "browser tests need Debian's chromium at /usr/bin/chromium, which is missing or not "
+    "executable: "
+    "`bash scripts/test.sh` installs it as root or with sudo, or run `sudo apt-get install "
+    "chromium` once (never `playwright install`)"
+)
+"""Why a browser test cannot run here, and how to make it run."""
 
 CHROMIUM_ARGS = (
     "--headless",
@@ -25,3 +34,8 @@ CHROMIUM_ARGS = (
 def launch(playwright):
     """A headless Chromium from a started ``sync_playwright()``."""
     return playwright.chromium.launch(executable_path=str(CHROMIUM), args=list(CHROMIUM_ARGS))
+
+
+def usable() -> bool:
+    """/usr/bin/chromium is an executable file (scripts/test.sh checks the same, ``-x``)."""
+    return CHROMIUM.is_file() and os.access(CHROMIUM, os.X_OK)
