@@ -128,9 +128,6 @@ class Presenter:
                 self.handed = None
         self.wake.set()
 
-    def is_presenter(self, cid: int) -> bool:
-        return cid in self.presenters
-
     def may_drive(self, cid: int) -> bool:
         return cid in self.presenters or self.handed == EVERYONE or self.handed == cid
 
