@@ -136,6 +136,11 @@ def test_presenter_drags_viewers_follow_and_a_viewers_drag_changes_nothing():
             assert b.session.contact == after
             assert readout(v2, "True s") == want and readout(presenter, "True s") == want
             browser.close()
+        # What real pages sent (drags, a typed number, cameras): far under the server's cap.
+        from app.live.guard import MAX_MESSAGE
+
+        print(f"\nlargest incoming message: {app.gate.largest_incoming} B")
+        assert 0 < app.gate.largest_incoming <= MAX_MESSAGE // 8
     finally:
         app.stop()
         th.join(5)

@@ -23,6 +23,20 @@ retrieved" from the event loop (``viser/infra/_infra.py`` runs each incoming mes
 un-awaited task) or as "connection handler failed" from websockets: :meth:`Gate.install`
 turns both into one line as well.
 
+Before any of that, the size of a message: viser 1.1.1 starts its websockets server with
+``max_size=50 * 1024 * 1024`` (``viser/infra/_infra.py``, ``start_server``: "to allow large
+messages, e.g. via client.get_render()", which this app never calls), so a browser could
+make the server buffer and decode 50 MB per message. :func:`capped_server` starts viser's
+server with :data:`MAX_MESSAGE` instead: websockets reads a frame's length from its header
+and closes the connection (code 1009, one log line) before buffering a byte of a larger
+payload. Every connection is checked for that cap when it opens (:meth:`Gate._on_connect`
+lowers it there if viser's start ever bypasses :func:`capped_server`), and the largest
+message received so far is kept (:attr:`Gate.largest_incoming`).
+
+A refused message changes nothing anyone sees: no update of the session (no new noise
+sample, no new estimate), no note in the shared Reason readout; the sender's own control or
+gizmo is put back (a message to that browser only) and the server logs one line.
+
 The wrapping uses viser 1.1.1 internals (``ViserServer._websock_server``, the connections'
 ``_handle_incoming_message``, ``_live_connections``); ``tests/test_app_guard.py`` fails if
 they change.
@@ -36,13 +50,23 @@ import math
 import threading
 import warnings
 
+import viser
 from viser import _messages
+from websockets.exceptions import ConnectionClosed
+from websockets.frames import CloseCode
 
 from app.live.controls import Control, Refused, _short
 
-__all__ = ["Gate", "REACH"]
+__all__ = ["Gate", "MAX_MESSAGE", "REACH", "capped_server"]
 
 REACH = 10.0  # [m] a gizmo position farther than this from the origin is refused
+MAX_MESSAGE = 4 * 1024
+"""[bytes] The largest message a browser may send. The largest a real browser sends this
+app is a camera message of 231 B (measured in Chromium, presenter and viewer pages: gizmo
+drags, sliders, number boxes, buttons, the presenter's menu, orbiting; then a gizmo update
+128 B, a GUI value 90 B); tests/test_browser_presenter.py checks that a real browser's
+largest stays under an eighth of this. 4 KiB leaves room for longer dropdown options and is
+12,800 times below viser's 50 MB."""
 log = logging.getLogger("app.live.guard")
 
 _GIZMO_MESSAGES = (
@@ -52,6 +76,41 @@ _GIZMO_MESSAGES = (
 )
 
 
+_SERVE_LOCK = threading.Lock()
+
+
+def capped_server(max_message: int = MAX_MESSAGE, **kwargs) -> viser.ViserServer:
+    """``viser.ViserServer(**kwargs)`` whose websockets server takes messages of at most
+    ``max_message`` bytes (viser 1.1.1 passes ``max_size=50 MB`` to
+    ``websockets.asyncio.server.serve`` inside its server thread; that call is given
+    ``max_message`` instead while the server starts: ``ViserServer`` returns only once it
+    listens). Raises RuntimeError if viser started its server some other way."""
+    import websockets.asyncio.server as ws_server
+
+    used = []
+    with _SERVE_LOCK:
+        serve = ws_server.serve
+
+        def capped(*args, **kw):
+            kw["max_size"] = max_message
+            used.append(kw["max_size"])
+            return serve(*args, **kw)
+
+        ws_server.serve = capped
+        try:
+            server = viser.ViserServer(**kwargs)
+        finally:
+            ws_server.serve = serve
+    if not used:
+        server.stop()
+        raise RuntimeError(
+            "capped_server: viser did not start its websockets server through "
+            "websockets.asyncio.server.serve (expected viser 1.1.1's start_server): the cap "
+            "on incoming messages would not apply"
+        )
+    return server
+
+
 class Gate:
     """Checks each incoming message of one viser server (see the module docstring).
 
@@ -59,9 +118,11 @@ class Gate:
         server: the viser server (not started elsewhere yet: messages are gated from the
             first connection on).
         presenter: who may drive (presenter mode), or None: everyone may.
+        max_message: [bytes] the cap on an incoming message (the server's, from
+            :func:`capped_server`; a connection above it is lowered to it).
     """
 
-    def __init__(self, server, presenter=None):
+    def __init__(self, server, presenter=None, max_message: int = MAX_MESSAGE):
         self.server = server
         self.presenter = presenter
         self.refused = 0
@@ -76,13 +137,18 @@ class Gate:
         """client id -> viser's connection (``queue_message`` reaches that browser only)."""
         self.paths: dict[int, str] = {}
         """client id -> the path its websocket asked for (carries a presenter's key)."""
+        self.max_message = int(max_message)
+        """[bytes] The cap on an incoming message (as :func:`capped_server` was given)."""
+        self.largest_incoming = 0
+        """[bytes] The largest message received so far (any connection)."""
         self.install()
 
     # ------------------------------------------------------------------ registration
     def add_control(self, handle, control: Control, inputs=None) -> None:
         """Accept values for ``handle`` (a viser GUI input) as ``control`` defines them;
-        ``inputs`` (an :class:`app.live.gui.Inputs`) gets a ``"note"`` when a value was refused
-        or clamped, so the session's readouts say why."""
+        ``inputs`` (an :class:`app.live.gui.Inputs`) gets a ``"note"`` when a value was
+        clamped (a change everyone sees), so the session's readouts say why. A refused value
+        gets none: it changes nothing."""
         with self._lock:
             self._controls[handle._impl.uuid] = (control, handle, inputs)
 
@@ -137,11 +203,37 @@ class Gate:
         path = ""
         if live is not None and getattr(live, "request", None) is not None:
             path = live.request.path
+        if live is not None:
+            self._limit(live, cid)
         with self._lock:
             self.connections[cid] = conn
             self.paths[cid] = path
         if self.presenter is not None:
             self.presenter.joined(cid, path)
+
+    def _limit(self, live, cid: int) -> None:
+        """Hold one websocket connection to :attr:`max_message` (already so when the server
+        came from :func:`capped_server`), count the size of what it receives, and say in
+        one line when it was closed for a message over the cap."""
+        protocol = live.protocol
+        if protocol.max_message_size is None or protocol.max_message_size > self.max_message:
+            protocol.max_message_size = self.max_message
+        recv = live.recv
+
+        async def counted(*args, **kwargs):
+            try:
+                raw = await recv(*args, **kwargs)
+            except ConnectionClosed as exc:
+                if exc.sent is not None and exc.sent.code == CloseCode.MESSAGE_TOO_BIG:
+                    self.refused += 1
+                    log.warning("closed the connection of client %s: a message over %d bytes "
+                                "(%s)", cid, self.max_message, exc.sent.reason[:80])
+                raise
+            if len(raw) > self.largest_incoming:
+                self.largest_incoming = len(raw)
+            return raw
+
+        live.recv = counted  # viser's consumer calls connection.recv() for each message
 
     def _on_disconnect(self, conn) -> None:
         cid = conn.client_id
@@ -202,11 +294,9 @@ class Gate:
             if self.presenter is not None:
                 self.presenter.check_may_change(client_id, control)
             value, note = control.check(updates["value"])
-        except Refused as exc:
-            if loud:
+        except Refused:
+            if loud:  # the sender's control only: nothing reaches the session or the others
                 self._put_back(client_id, handle)
-                if inputs is not None:
-                    inputs.put("note", f"refused a value: {exc.shared()}")
             raise
         if note:
             updates["value"] = value  # every browser (and viser's handle) gets this one

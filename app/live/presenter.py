@@ -23,8 +23,11 @@ connecting), or the page would drop them; they are sent twice, half a second apa
 margin for the two message streams of a connection reaching the page in either order.
 
 A presenter's panel has a *Presenter* folder of its own (``client.gui``): "Who drives"
-hands control to everyone or to one viewer (by number, which each viewer's line shows), and
-"Presenter only" takes it back.
+hands control to everyone or to one viewer, and "Presenter only" takes it back. A viewer is
+named by a number it keeps while it stays: 1, 2, 3, ... in order of arrival, never reused
+and never renumbered when another leaves; its own line says "You are viewer N", and the
+menu's "Viewer N" is that browser. A viewer that leaves drops out of the menu (if it drove,
+control goes back to the presenters).
 """
 
 from __future__ import annotations
@@ -73,8 +76,9 @@ class Presenter:
         self._key = key.encode()
         self._lock = threading.Lock()
         self.presenters: set[int] = set()
-        self.viewers: list[int] = []
-        """Viewers in order of arrival (client ids)."""
+        self.viewers: dict[int, int] = {}
+        """client id -> viewer number (1, 2, 3, ... in order of arrival; never reused)."""
+        self._next_number = 1
         self.handed: int | str | None = None
         """None: presenters only; EVERYONE; or the client id of the viewer handed control."""
         self._pending: dict[int, list] = {}  # cid -> [backlog_last, sends_left, next_time]
@@ -111,7 +115,8 @@ class Presenter:
             if self.is_key_path(path):
                 self.presenters.add(cid)
             else:
-                self.viewers.append(cid)
+                self.viewers[cid] = self._next_number
+                self._next_number += 1
             self._backlog[cid] = backlog
             self._pending[cid] = [backlog, 2, 0.0]
         self.wake.set()
@@ -119,8 +124,7 @@ class Presenter:
     def left(self, cid: int) -> None:
         with self._lock:
             self.presenters.discard(cid)
-            if cid in self.viewers:
-                self.viewers.remove(cid)
+            self.viewers.pop(cid, None)
             self._pending.pop(cid, None)
             self._backlog.pop(cid, None)
             self.menus.pop(cid, None)
@@ -142,17 +146,14 @@ class Presenter:
             raise Refused(f"{what}: client {cid} is a viewer (the presenter drives)")
 
     def viewer_number(self, cid: int) -> int | None:
-        """1-based number of a viewer (what its line shows), None for a presenter."""
-        try:
-            return self.viewers.index(cid) + 1
-        except ValueError:
-            return None
+        """The number of a viewer (what its line shows), None for a presenter."""
+        return self.viewers.get(cid)
 
     # ------------------------------------------------------------------ handing over
     def choices(self) -> tuple[str, ...]:
         with self._lock:
             return (PRESENTER_ONLY, EVERYONE) + tuple(
-                f"Viewer {i + 1}" for i in range(len(self.viewers))
+                f"Viewer {n}" for n in sorted(self.viewers.values())
             )
 
     def hand_over(self, choice: str) -> None:
@@ -160,9 +161,9 @@ class Presenter:
         with self._lock:
             if choice == EVERYONE:
                 self.handed = EVERYONE
-            elif choice.startswith("Viewer "):
-                k = int(choice.split()[1]) - 1
-                self.handed = self.viewers[k] if 0 <= k < len(self.viewers) else None
+            elif choice.startswith("Viewer "):  # by its number: None if it has left
+                by_number = {n: cid for cid, n in self.viewers.items()}
+                self.handed = by_number.get(_number(choice))
             else:
                 self.handed = None
             for cid in self._pending.keys() | set(self._backlog):
@@ -273,6 +274,12 @@ class Presenter:
                     other.value = menu.value
 
         return menu
+
+
+def _number(choice: str) -> int | None:
+    """N of "Viewer N" (None for anything else)."""
+    tail = choice[len("Viewer "):]
+    return int(tail) if tail.isascii() and tail.isdigit() else None
 
 
 def _menu_control(choices: tuple[str, ...]) -> Control:

@@ -32,7 +32,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-import viser
 
 from app.live.controls import (
     BUDGET,
@@ -54,7 +53,7 @@ from app.live.controls import (
     TILT,
     TRACKING,
 )
-from app.live.guard import Gate
+from app.live.guard import MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
 from app.live.presenter import Presenter
@@ -179,11 +178,12 @@ class ContactApp:
             probe.start_replay()
         self.moving_available = _moving_available(probe)
         check_host(host)  # an address not on this machine: fail now, not hang in viser
-        self.server = viser.ViserServer(host=host, port=port, verbose=verbose)
+        # Incoming messages capped far below viser's 50 MB (app.live.guard.MAX_MESSAGE).
+        self.server = capped_server(MAX_MESSAGE, host=host, port=port, verbose=verbose)
         self.host, self.port = host, self.server.get_port()
         if self.presenter is not None:
             self.presenter.server, self.presenter.wake = self.server, self._wake
-        self.gate = Gate(self.server, self.presenter)
+        self.gate = Gate(self.server, self.presenter, MAX_MESSAGE)
         sc = self.server.scene
         sc.configure_environment_map(None)  # faster first frame under software GL
         sc.configure_default_lights(enabled=True, cast_shadow=False)
