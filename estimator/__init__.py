@@ -8,19 +8,19 @@ shared/reference/method.md)::
     est = ContactEstimator(robot, noise_std=0.05)   # or (robot, EstimatorOptions(...))
     e = est.estimate(q, tau_ext)   # global search, no memory; None when no contact
     e = est.update(q, tau_ext)     # tracking: global on onset, local afterwards
+
+The modules, lowest first: errors, options, model, objective, results (the result
+dataclasses and ReasonCode), search, ambiguity, cone, pair, reasons (the reason rules),
+multi (one contact or two), judge (the global search and the results), tracker
+(``update``'s state and steps), estimator (ContactEstimator). Each imports only modules
+before it.
 """
 
 from .detection import ContactDetector as ContactDetector
 from .detection import DetectionThresholds as DetectionThresholds
 from .errors import EstimatorError as EstimatorError
 from .errors import ModelError as ModelError
-from .estimator import REASON_CODES as REASON_CODES
-from .estimator import Candidate as Candidate
-from .estimator import Contact as Contact
-from .estimator import ContactEstimate as ContactEstimate
 from .estimator import ContactEstimator as ContactEstimator
-from .estimator import Landscape as Landscape
-from .estimator import Reason as Reason
 from .model import BackboneState as BackboneState
 from .model import RobotModel as RobotModel
 from .model import Segment as Segment
@@ -30,6 +30,14 @@ from .options import FORCE_MODELS as FORCE_MODELS
 from .options import LOCAL_METHODS as LOCAL_METHODS
 from .options import METHODS as METHODS
 from .options import EstimatorOptions as EstimatorOptions
+from .results import REASON_CODES as REASON_CODES
+from .results import Candidate as Candidate
+from .results import Contact as Contact
+from .results import ContactEstimate as ContactEstimate
+from .results import Landscape as Landscape
+from .results import PairLandscape as PairLandscape
+from .results import Reason as Reason
+from .results import ReasonCode as ReasonCode
 
 __all__ = [
     "BackboneState",
@@ -47,8 +55,10 @@ __all__ = [
     "METHODS",
     "ModelError",
     "MomentumObserver",
+    "PairLandscape",
     "REASON_CODES",
     "Reason",
+    "ReasonCode",
     "RobotModel",
     "Segment",
     "tau_ext_from_dynamics",

@@ -19,7 +19,6 @@ Two kinds of ambiguity (method.md, "What can and cannot be located"):
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +26,8 @@ import numpy as np
 from .model import RobotModel
 from .objective import Measurement
 from .search import Point, ProfileGrid, grid_minima, polish, segment_nearest
+from .tolerance import chi2_sf as chi2_sf  # the ambiguity tolerances' statistics, re-exported
+from .tolerance import rival_tolerance as rival_tolerance
 
 # [m] Segments whose ends are closer than this form one continuous stretch of backbone
 # (the Panda model leaves 1 mm between the cylinders that meet at a joint).
@@ -50,58 +51,9 @@ class AmbiguityResult:
     """(code, sentence) per kind found: "valley", "uncertain", "rival"."""
 
 
-def chi2_sf(x: float, dof: int) -> float:
-    """P(X > x) for X ~ chi-square with ``dof`` degrees of freedom (closed forms, no scipy).
-
-    Even dof 2m: exp(-x/2) sum_{i<m} (x/2)^i / i!; odd dof 2m+1: erfc(sqrt(x/2)) +
-    exp(-x/2) sum_{i<m} (x/2)^(i+1/2) / Gamma(i+3/2).
-    """
-    if dof < 1:
-        raise ValueError(f"dof: expected >= 1, got {dof}")
-    if x <= 0:
-        return 1.0
-    if math.isinf(x):
-        return 0.0
-    h = 0.5 * x
-    if dof % 2 == 0:  # terms in log space: (x/2)^i alone would overflow for large x
-        log_h = math.log(h)
-        return min(1.0, sum(math.exp(-h + i * log_h - math.lgamma(i + 1)) for i in range(dof // 2)))
-    total = math.erfc(math.sqrt(h))
-    for i in range(dof // 2):
-        total += math.exp(-h + (i + 0.5) * math.log(h) - math.lgamma(i + 1.5))
-    return min(1.0, total)
-
-
-def rival_tolerance(tau_norm: float, noise_std: float, confidence: float, tol_abs: float,
-                    model_error: float = 0.0):
-    """(tol_rival, tol_flat): cost margins for a rival minimum and for a flat valley.
-
-    ``model_error`` [rad] is the angle by which the model's own error (friction, shells
-    that are not cylinders, link lengths, a contact patch) turns a true contact's torque
-    away from its best explanation at the true point: the truth's cost can exceed the
-    best's by 1 - cos(model_error) whatever the noise, so that much is added to the rival
-    tolerance (not to the flatness of valleys, which is a matter of rounding).
-    """
-    chi2_2 = -2.0 * np.log1p(-confidence)  # chi-square quantile, 2 dof, closed form
-    tol_noise = 0.5 * chi2_2 * (noise_std / tau_norm) ** 2
-    tol_model = 1.0 - math.cos(model_error)
-    return tol_abs + tol_noise + tol_model, tol_abs + 1e-3 * tol_noise
-
-
-def analyze(
-    robot: RobotModel,
-    meas: Measurement,
-    prof: ProfileGrid,
-    best: Point,
-    polished: list[Point],
-    *,
-    tol_rival: float,
-    tol_flat: float,
-    distance: float,
-    max_candidates: int,
-    refine: bool = True,
-    nearest=None,
-) -> AmbiguityResult:
+def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point,
+            polished: list[Point], *, tol_rival: float, tol_flat: float, distance: float,
+            max_candidates: int, refine: bool = True, nearest=None) -> AmbiguityResult:
     """Find rival minima and flat valleys on the sampled profile around the best point.
 
     ``refine``: polish the grid minima the search left that may reach the tolerance (the
@@ -116,13 +68,6 @@ def analyze(
     # Consecutive samples are connected inside a segment, and across a boundary when the
     # two segments meet (within JOIN_GAP) at this q.
     link = (seg[1:] == seg[:-1]) | joined_segments(robot, state)[seg[:-1]]  # (K-1,) i -- i+1
-
-    def runs(mask: np.ndarray) -> list[tuple[int, int]]:
-        """Maximal [i0, i1] stretches of connected samples where mask holds."""
-        joint = mask[:-1] & mask[1:] & link  # i and i+1 in one run
-        starts = (mask & ~np.concatenate(([False], joint))).nonzero()[0]
-        ends = (mask & ~np.concatenate((joint, [False]))).nonzero()[0]
-        return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
     def span(i0: int, i1: int) -> float:
         """[m] Straight distance between samples i0 and i1."""
@@ -142,9 +87,6 @@ def analyze(
     cost = _lent_costs(prof, [best, *polished], [i_best, *near])
     level = min(best.cost, float(cost[i_best]))
 
-    def as_point(i: int) -> Point:
-        return prof.point(robot, i)
-
     d = P - best_xyz
     dist = np.sqrt((d * d).sum(axis=1))  # [m] (K,) from the best point
     dist_l = dist.tolist()
@@ -155,7 +97,7 @@ def analyze(
     # 1. The best's own basin at the noise level: where the contact can be.
     ok = prof.valid & (cost <= level + tol_rival)
     ok[i_best] = True
-    ok_runs = runs(ok)
+    ok_runs = _runs(ok, link)
     b0, b1 = next((r for r in ok_runs if r[0] <= i_best <= r[1]), (i_best, i_best))
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     if max(dist_l) < 0.49 * distance:
@@ -169,6 +111,45 @@ def analyze(
                                            far, tol_flat, distance)
 
     # 3. Rival minima elsewhere, within the noise tolerance.
+    rivals = _rival_runs(robot, prof, cost, link, ok_runs, b0, dist, polished, near, cands,
+                         valleys, span, distance, tol_flat)
+    if rivals:
+        reasons.append(_rival_part(robot, rivals, best, tol_rival))
+    kinds = {k for _, k in cands}
+    kind = ("valley" if valleys else "rival" if "minimum" in kinds
+            else "uncertain" if kinds else "")
+    return AmbiguityResult(
+        _select(robot, cands, max_candidates), tuple(valleys), interval,
+        "; ".join(text for _, text in reasons), kind, tuple(reasons),
+    )
+
+
+def _runs(mask: np.ndarray, link: np.ndarray) -> list[tuple[int, int]]:
+    """Maximal [i0, i1] stretches of connected samples (``link`` (K-1,): i -- i+1) where
+    ``mask`` (K,) holds."""
+    joint = mask[:-1] & mask[1:] & link  # i and i+1 in one run
+    starts = (mask & ~np.concatenate(([False], joint))).nonzero()[0]
+    ends = (mask & ~np.concatenate((joint, [False]))).nonzero()[0]
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def _rival_part(robot: RobotModel, rivals: list[Point], best: Point, tol_rival: float):
+    """The ("rival", sentence) part of rival minima."""
+    bodies = list(dict.fromkeys(robot.segments[p.segment].body for p in rivals))
+    return ("rival", f"rival minima on {', '.join(bodies)} (best rival cost "
+                     f"{min(p.cost for p in rivals):.2e} vs {best.cost:.2e}, within the noise "
+                     f"tolerance {tol_rival:.1e})")
+
+
+def _rival_runs(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
+                ok_runs, b0: int, dist: np.ndarray, polished: list[Point], near: list[int],
+                cands: list, valleys: list, span, distance: float, tol_flat: float):
+    """The rival minima of analyze's step 3: each run within the tolerance other than the
+    best's (``b0`` its start) that reaches ``distance`` [m] from the best (``dist`` (K,)),
+    its lowest far point (a polished one where the run holds one) appended to ``cands``,
+    and its flat stretch (a valley, with its ends) to ``valleys`` and ``cands``. Returns
+    the rivals' Points."""
+    dist_l = dist.tolist()
     rivals: list[Point] = []
     for i0, i1 in ok_runs:
         # A run that starts within ``distance`` of the best (across a gap the join test
@@ -179,28 +160,16 @@ def analyze(
         i_min = int(far_i[cost[far_i].argmin()])
         inside = [p for p, i in zip(polished, near, strict=True)
                   if i0 <= i <= i1 and dist_l[i] >= distance]
-        p = min(inside, key=lambda p: p.cost) if inside else as_point(i_min)
+        p = min(inside, key=lambda p: p.cost) if inside else prof.point(robot, i_min)
         cands.append((p, "minimum"))
         flat_here = _run_around(i_min, p.cost + tol_flat, cost, prof.valid, link)
         if flat_here is not None and span(*flat_here) >= distance:
             j0, j1 = flat_here
             valleys.append((float(prof.s[j0]), float(prof.s[j1])))
-            cands.extend([(as_point(j0), "valley_end"), (as_point(j1), "valley_end")])
+            cands.extend([(prof.point(robot, j0), "valley_end"),
+                          (prof.point(robot, j1), "valley_end")])
         rivals.append(p)
-    if rivals:
-        bodies = list(dict.fromkeys(robot.segments[p.segment].body for p in rivals))
-        reasons.append(("rival",
-            f"rival minima on {', '.join(bodies)} (best rival cost "
-            f"{min(p.cost for p in rivals):.2e} vs {best.cost:.2e}, within the noise "
-            f"tolerance {tol_rival:.1e})"
-        ))
-    kinds = {k for _, k in cands}
-    kind = ("valley" if valleys else "rival" if "minimum" in kinds
-            else "uncertain" if kinds else "")
-    return AmbiguityResult(
-        _select(robot, cands, max_candidates), tuple(valleys), interval,
-        "; ".join(text for _, text in reasons), kind, tuple(reasons),
-    )
+    return rivals
 
 
 def _lent_costs(prof: ProfileGrid, points: list[Point], idx: list[int]) -> np.ndarray:
@@ -501,70 +470,6 @@ def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
     best_xyz = state.origin[best.segment] + best.t * zb
     d = P - best_xyz
     return P, np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm's own sum, less its calls
-
-
-# [m] A point this close to a joint axis lies on it (model geometry, exact to rounding).
-ON_AXIS = 1e-6
-
-
-def coaxial_boundary(robot: RobotModel, meas: Measurement, best: Point, distance: float):
-    """The link boundary near the best point where both links' cylinders sit on the axis of
-    the joint between them, or None.
-
-    There a radial force crosses that joint's axis, so it makes no torque on it: the same
-    force at the boundary is explained by the parent link and by the child link alike
-    (link k or k + 1). Returns (parent body, child body, 1-based joint) when the best point
-    is within ``distance`` of such a boundary.
-    """
-    coaxial = _coaxial_joints(robot, meas.state)
-    state = meas.state
-    segs = robot.segments
-    for a in (best.segment - 1, best.segment):
-        j = coaxial.get(a)
-        if j is None:
-            continue
-        b = a + 1
-        # Scalar arithmetic on 3-vectors: the point's distance to the two boundary ends.
-        o, z = state.origin, state.R_world_segment[:, :, 2]
-        best_xyz = [p + best.t * d for p, d in zip(o[best.segment].tolist(),
-                                                   z[best.segment].tolist(), strict=True)]
-        end_a = [p + robot.lengths[a] * d for p, d in zip(o[a].tolist(), z[a].tolist(),
-                                                          strict=True)]
-        ea = [p - x for p, x in zip(end_a, best_xyz, strict=True)]
-        eb = [p - x for p, x in zip(o[b].tolist(), best_xyz, strict=True)]
-        if min(math.sqrt(ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]),
-               math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2])) < distance:
-            return segs[a].body, segs[b].body, j + 1
-    return None
-
-
-_COAXIAL: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def _coaxial_joints(robot: RobotModel, state) -> dict[int, int]:
-    """{a: j}: the boundaries between segment a and a + 1 (two bodies) where all four ends
-    of the two cylinders lie on the axis of joint j (0-based), the child's own joint.
-
-    Whether a point fixed to the parent or to the child lies on the axis of the joint
-    between them does not depend on q (the axis is fixed in both bodies), so it is read once
-    per robot, from the first state seen."""
-    found = _COAXIAL.get(robot)
-    if found is None:
-        found = {}
-        z = state.R_world_segment[:, :, 2]
-        segs = robot.segments
-        for a in range(len(segs) - 1):
-            b = a + 1
-            if segs[a].body == segs[b].body:
-                continue
-            ends = np.array([state.origin[a], state.origin[a] + robot.lengths[a] * z[a],
-                             state.origin[b], state.origin[b] + robot.lengths[b] * z[b]])
-            j = int(np.flatnonzero(state.support[b])[-1])  # the child's own joint (0-based)
-            v = state.V_world[:, j] + np.cross(state.W_world[:, j], ends)  # [m/rad] (4, 3)
-            if np.max(np.linalg.norm(v, axis=1)) <= ON_AXIS:
-                found[a] = j
-        _COAXIAL[robot] = found
-    return found
 
 
 def _select(robot: RobotModel, cands: list[tuple[Point, str]], n: int):

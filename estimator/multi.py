@@ -25,11 +25,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import ambiguity, pair
+from . import ambiguity, pair, search
+from . import reasons as rules
 from .errors import EstimatorError
 from .objective import Measurement
-
-_KIND_ORDER = ("valley", "rival", "uncertain")
+from .results import AMBIGUITY_KINDS, Candidate, Contact, ContactEstimate, frozen
 
 PAIR_RECHECK = 10
 """[steps] A tracked pair goes back to the global search after this many local steps (or
@@ -78,7 +78,7 @@ def select(est, meas: Measurement, single, t0: float):
     ok1, p1 = fit_test(est, meas, single.cost, 1)
     if ok1:
         return replace(single, selection=f"one contact: it fits ({_says(p1, single.cost)})")
-    polished, evals = pair.pair_search(est.robot, meas, est._pair_grid, est.ambiguity_distance)
+    polished, evals = pair.pair_search(est.robot, meas, est.pair_grid, est.ambiguity_distance)
     if polished is None:
         return replace(single, selection="one contact: no pair of points makes any torque")
     best = polished.pair(est.robot, meas, 0)
@@ -109,7 +109,7 @@ def _global_two(est, meas, best, polished, evals, t0, p2, text):
     noise = _noise(est, meas, best.cost)
     tol_rival, tol_flat = ambiguity.rival_tolerance(
         meas.tau_norm, noise, est.confidence, est.cost_tol, est.model_error)
-    amb = pair.analyze(est.robot, meas, est._grid, best, polished, tol_rival, tol_flat,
+    amb = pair.analyze(est.robot, meas, est.grid, best, polished, tol_rival, tol_flat,
                        est.ambiguity_distance, est.max_candidates)
     return make_two(est, meas, best, amb, "pair", evals + amb.evaluations, t0, p2, noise, text)
 
@@ -117,48 +117,41 @@ def _global_two(est, meas, best, polished, evals, t0, p2, text):
 def make_two(est, meas, pp, amb, method, evals, t0, p2=float("nan"), noise=None, text=""):
     """The ContactEstimate of the pair ``pp`` (with its PairAmbiguity ``amb``, or None for a
     tracking step): the stronger contact's fields on top, both in ``contacts``."""
-    from .estimator import Candidate, Contact, ContactEstimate, Reason
-
     members = (pp.first, pp.second)
-    P_best = np.array([est._explain(meas, p)[1] for p in members])
-    contacts, rival_pairs, reasons = [], [], []
+    P_best = np.array([est.explain(meas, p)[1] for p in members])
+    contacts, rival_pairs = [], []
     for i, p in enumerate(members):
         cands, kinds = [], []
         if amb is not None:
             cands, kinds = _contact_candidates(est, meas, amb, members, P_best, i)
-        phi, point, surface, force = est._explain(meas, p)
-        kind = next((k for k in _KIND_ORDER if k in kinds), "")
+        phi, point, surface, force = est.explain(meas, p)
+        kind = next((str(k) for k in AMBIGUITY_KINDS if k in kinds), "")
         contacts.append(Contact(
             s=p.s, phi=phi, body=est.robot.segments[p.segment].body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=pp.cost, kind="minimum",
-            amplitude=p.amplitude, tau_explained=_frozen(pp.tau[i]), ambiguous=bool(kind),
+            amplitude=p.amplitude, tau_explained=frozen(pp.tau[i]), ambiguous=bool(kind),
             ambiguity=kind, candidates=tuple(cands),
             interval=amb.intervals[i] if amb is not None else (p.s, p.s)))
-        if p.amplitude > est.max_force:
-            reasons.append(Reason("implausible_force", f"implausible force: {p.amplitude:.0f} N "
-                                  f"exceeds max_force {est.max_force:.0f} N", (contacts[-1].body,)))
     if amb is not None:
-        rival_pairs = [tuple(est._candidate(meas, x, "minimum") for x in (r.first, r.second))
+        rival_pairs = [tuple(est.candidate(meas, x, "minimum") for x in (r.first, r.second))
                        for r in amb.rivals]
-        reasons += _ambiguity_reasons(contacts, rival_pairs)
+    reasons = rules.two_contacts(contacts, rival_pairs, est.max_force, judged=amb is not None)
     contacts.sort(key=lambda c: -c.amplitude)
     top = contacts[0]
     kinds = [c.ambiguity for c in contacts if c.ambiguity]
-    gravest = min(kinds, key=_KIND_ORDER.index) if kinds else ""
-    order = ("valley", "rival", "uncertain", "coaxial", "model_rejected", "implausible_force")
-    reasons.sort(key=lambda r: order.index(r.code))
+    gravest = min(kinds, key=AMBIGUITY_KINDS.index) if kinds else ""
     cands: tuple[Candidate, ...] = tuple(x for c in contacts for x in c.candidates)
     return ContactEstimate(
         s=top.s, phi=top.phi, body=top.body, segment=top.segment, point=top.point,
         surface_point=top.surface_point, force=top.force, cost=pp.cost, kind="minimum",
         amplitude=top.amplitude, ambiguous=bool(gravest), ambiguity=gravest,
-        reason="; ".join(r.detail for r in reasons if r.code in _KIND_ORDER),
+        reason="; ".join(r.detail for r in reasons if r.code in AMBIGUITY_KINDS),
         candidates=cands[: est.max_candidates],
         valleys=tuple(v for v in (amb.valleys if amb is not None else ()) if v is not None),
-        interval=top.interval, tau_explained=_frozen(pp.tau[0] + pp.tau[1]),
+        interval=top.interval, tau_explained=frozen(pp.tau[0] + pp.tau[1]),
         tau_norm=meas.tau_norm, evaluations=int(evals), solve_time=time.perf_counter() - t0,
         method=method, noise_std=est.noise_std if noise is None else float(noise),
-        fit_pvalue=float(p2), reasons=tuple(reasons), contacts=tuple(contacts),
+        fit_pvalue=float(p2), reasons=reasons, contacts=tuple(contacts),
         rival_pairs=tuple(rival_pairs), selection=text,
     )
 
@@ -172,48 +165,30 @@ def _contact_candidates(est, meas, amb, members, P_best, i):
     seg_interval, seg_valley = amb.segments[i]
     if valley is not None:
         kinds.append("valley")
-        cands += [est._candidate(meas, pair.member(robot, meas, k, s, other), "valley_end")
+        cands += [est.candidate(meas, pair.member(robot, meas, k, s, other), "valley_end")
                   for k, s in zip(seg_valley, valley, strict=True)]
     lo, hi = amb.intervals[i]
     if valley is None and (hi - lo) * robot.total_length >= est.ambiguity_distance:
         kinds.append("uncertain")
-        cands += [est._candidate(meas, pair.member(robot, meas, k, s, other), "interval_end")
+        cands += [est.candidate(meas, pair.member(robot, meas, k, s, other), "interval_end")
                   for k, s in zip(seg_interval, (lo, hi), strict=True)]
     if amb.along:
         kinds.append(amb.along)
         end_kind = "valley_end" if amb.along == "valley" else "interval_end"
-        cands += [est._candidate(meas, (e.first, e.second)[i], end_kind) for e in amb.along_ends]
+        cands += [est.candidate(meas, (e.first, e.second)[i], end_kind) for e in amb.along_ends]
     for r in amb.rivals:
         kinds.append("rival")
         rm = (r.first, r.second)
-        P_r = np.array([est._explain(meas, x)[1] for x in rm])
+        P_r = np.array([est.explain(meas, x)[1] for x in rm])
         swap = (np.linalg.norm(P_r[0] - P_best[1]) + np.linalg.norm(P_r[1] - P_best[0])
                 < np.linalg.norm(P_r[0] - P_best[0]) + np.linalg.norm(P_r[1] - P_best[1]))
         x = rm[1 - i] if swap else rm[i]
         if np.linalg.norm(P_r[1 - i if swap else i] - P_best[i]) >= est.ambiguity_distance:
-            cands.append(est._candidate(meas, x, "minimum"))
+            cands.append(est.candidate(meas, x, "minimum"))
     return cands, kinds
 
 
-def _ambiguity_reasons(contacts, rival_pairs):
-    """Reasons for the kinds found on the two contacts and the rival pairs."""
-    from .estimator import Reason
-
-    out = []
-    for code, what in (("valley", "a flat valley"), ("uncertain", "a wide basin")):
-        hit = [c for c in contacts if c.ambiguity == code or
-               (code == "valley" and any(x.kind == "valley_end" for x in c.candidates))]
-        if hit:
-            out.append(Reason(code, f"{what} along contact {' and '.join(c.body for c in hit)}",
-                              tuple(dict.fromkeys(c.body for c in hit))))
-    if rival_pairs:
-        names = ", ".join(f"{a.body} + {b.body}" for a, b in rival_pairs)
-        bodies = tuple(dict.fromkeys(x.body for p in rival_pairs for x in p))
-        out.append(Reason("rival", f"rival pairs explain the torques as well: {names}", bodies))
-    return out
-
-
-def track(est, meas: Measurement, prev, t0: float):
+def track(tracker, meas: Measurement, prev, t0: float):
     """Tracking step on a tracked pair: (estimate, "") after a local step, or (None, why)
     when the global search must run: "ambiguous" (the last answer had a rival pair or a
     valley: a local pair step judges no ambiguity), "recheck" (:data:`PAIR_RECHECK` local
@@ -222,18 +197,18 @@ def track(est, meas: Measurement, prev, t0: float):
     pair may have slid into a rival pair's basin), "merged" (the two came within
     ``ambiguity_distance``). A pair whose weaker contact no longer matters (one contact
     alone fits a local one-contact step around the stronger) is a release of that contact:
-    the one-contact estimate, event "second_release"."""
-    from . import search
-
+    the one-contact estimate, event "second_release". ``tracker``: the estimator's
+    estimator.tracker.Tracker (its judge makes the estimates; its ``last_event`` is set)."""
+    est = tracker.judge
     if prev.ambiguous:  # a rival pair or a valley: only the global search judges it
         return None, "ambiguous"
     every = min(PAIR_RECHECK, est.recheck_every or PAIR_RECHECK)
-    if est._steps_since_global >= every:
+    if tracker.steps_since_global >= every:
         return None, "recheck"
     first, second = sorted(prev.contacts, key=lambda c: c.s)
     pp, at_edge, evals = pair.local_step(est.robot, meas, _Pair(first, second),
                                          est.local_window)
-    tol_rival, _ = est._tolerances(meas.tau_norm)
+    tol_rival, _ = est.tolerances(meas.tau_norm)
     P = pair.pair_points(est.robot, meas, pp)
     if at_edge:
         return None, "edge"
@@ -245,11 +220,11 @@ def track(est, meas: Measurement, prev, t0: float):
     if moved > 0.5 * est.ambiguity_distance:  # a leap within one step: a rival pair's basin?
         return None, "jump"
     strong = max((pp.first, pp.second), key=lambda p: p.amplitude)
-    one, _, ev, _ = search.local_search(est.robot, meas, est._grid, strong.s, est.local_window)
+    one, _, ev, _ = search.local_search(est.robot, meas, est.grid, strong.s, est.local_window)
     if fit_test(est, meas, one.cost, 1)[0]:
-        est.last_event = "second_release"
-        return est._make(meas, one, "local", evals + ev, t0), ""
-    est.last_event = "local"
+        tracker.last_event = "second_release"
+        return est.make(meas, one, "local", evals + ev, t0), ""
+    tracker.last_event = "local"
     return make_two(est, meas, pp, None, "pair_local", evals + ev, t0), ""
 
 
@@ -257,8 +232,3 @@ class _Pair(NamedTuple):
     first: object
     second: object
 
-
-def _frozen(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a

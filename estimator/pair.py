@@ -345,6 +345,15 @@ def _continuations(robot: RobotModel, k: np.ndarray, s: np.ndarray, lo: np.ndarr
     return np.array(ks, dtype=int).reshape(-1, 2), np.array(ss).reshape(-1, 2)
 
 
+def grid_landscape(robot: RobotModel, meas: Measurement, grid: Grid,
+                   separation: float) -> np.ndarray:
+    """(K, K) The pair profile on ``grid`` (grid_profile), pairs whose points are closer
+    than ``separation`` [m] excluded (cost 1): what pair_search searches."""
+    P = points_at(robot, meas, grid.segment, grid.s)
+    apart = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
+    return grid_profile(meas, grid, apart)
+
+
 def pair_search(robot: RobotModel, meas: Measurement, grid: Grid, separation: float,
                 n_seeds: int = N_SEEDS):
     """Global two-contact search: the pair profile on ``grid``, its best ``n_seeds`` local
@@ -354,9 +363,7 @@ def pair_search(robot: RobotModel, meas: Measurement, grid: Grid, separation: fl
     Returns (Polished, best first, deduplicated at ``separation``; evaluations); None for
     the first when no pair makes any torque.
     """
-    P = points_at(robot, meas, grid.segment, grid.s)
-    sep = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
-    C = grid_profile(meas, grid, sep)
+    C = grid_landscape(robot, meas, grid, separation)
     evals = C.size // 2
     spacing = float(np.max(np.diff(grid.s)))  # in s
     idx = seeds(C, grid, n_seeds, SEED_RADIUS * spacing)

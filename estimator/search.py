@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import cached_property
 from typing import NamedTuple
 
@@ -28,6 +28,7 @@ from .objective import (
     profile_cost,
     profile_on_grid,
 )
+from .results import filled
 
 # Polish: samples per bracket (one dense round, then a parabola through the best three).
 _ZOOM_POINTS = 33
@@ -48,24 +49,6 @@ class Point:
     cost: float
     tangential: tuple[float, float] = (0.0, 0.0)
     """[N] Friction-cone model only: the force along the segment axis z and along z x u."""
-
-
-_FIELD_COUNT: dict[type, int] = {}
-
-
-def filled(cls, values: dict):
-    """``cls(**values)`` for a frozen dataclass given every one of its fields: the values go
-    straight into the instance's __dict__ (the generated __init__ sets each through
-    object.__setattr__, the larger part of a small result's cost). With a field missing
-    (defaults), through the class's __init__."""
-    n = _FIELD_COUNT.get(cls)
-    if n is None:
-        n = _FIELD_COUNT[cls] = len(fields(cls))
-    if len(values) != n:
-        return cls(**values)
-    obj = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
 
 
 def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
@@ -428,11 +411,6 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
             point = at_vertex
     return point, at_edge, n + (2 if vertex else 1), ProfileGrid(meas, s_all[i0:i1], k, t,
                                                                   cost, valid)
-
-
-def point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
-    """The profile's Point at offset t [m] of segment k (phi and amplitude in closed form)."""
-    return _point_at(robot, meas, k, t)
 
 
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:

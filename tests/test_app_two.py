@@ -330,4 +330,4 @@ def test_the_two_push_recording_says_when_the_second_arrives_and_leaves(tmp_path
                  if r.get("Scalars:scalars") is not None)
     assert two == list(range(10, 30))  # steps 40 // 4 to 40 - 40 // 4 (exclusive)
     assert {r["step"] for r in rows["/pair_landscape/cost"]
-            if r.get("Image:buffer") is not None} == set(two)
+            if r.get("DepthImage:buffer") is not None} == set(two)

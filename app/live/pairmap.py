@@ -1,10 +1,8 @@
 """The (s1, s2) landscape of two contacts: the estimator's pair profile, as a map and an image.
 
-The estimator has no public call for the pair profile on its coarse grid, so this module
-calls :mod:`estimator.pair` itself (``make_pair_grid``, ``points_at``, ``grid_profile``:
-the same grid, the same separation and the same cost as the search of
-``ContactEstimator(max_contacts=2)``) and resamples it onto a uniform s axis for the heat
-map. No viser here.
+The numbers are the estimator's public call, ``ContactEstimator.pair_landscape`` (the same
+grid, separation and cost as the search of ``max_contacts=2``), resampled onto a uniform s
+axis for the heat map; this module adds the app's colours. No viser here.
 """
 
 from __future__ import annotations
@@ -13,9 +11,7 @@ import numpy as np
 
 from app.live import heatmap
 from app.live.records import PairMap
-from estimator import RobotModel
-from estimator import pair as pair_math
-from estimator.objective import measure
+from estimator import ContactEstimator, RobotModel
 
 __all__ = ["PAIR_MAP_SIZE", "pair_image", "pair_map"]
 
@@ -30,18 +26,10 @@ def pair_map(robot: RobotModel, q, tau_ext, separation: float, n: int = PAIR_MAP
     """The pair profile at (q [rad] (nq,), tau_ext [N m] (nv,), nonzero) on the estimator's
     coarse pair grid, pairs closer than ``separation`` [m] excluded (cost 1), resampled to
     ``n`` x ``n`` uniform s (each pixel takes its nearest grid sample)."""
-    meas = measure(robot.backbone(q), np.asarray(tau_ext, dtype=float), robot.lengths)
-    grid = pair_math.make_pair_grid(robot)
-    P = pair_math.points_at(robot, meas, grid.segment, grid.s)
-    apart = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
-    C = pair_math.grid_profile(meas, grid, apart)  # (K, K)
-    s = np.linspace(0.0, 1.0, n)
-    j = np.clip(np.searchsorted(grid.s, s), 1, len(grid.s) - 1)
-    j = np.where(np.abs(grid.s[j - 1] - s) <= np.abs(grid.s[j] - s), j - 1, j)
-    cost = C[j][:, j]
-    s.setflags(write=False)
-    cost.setflags(write=False)
-    return PairMap(s=s, cost=cost, samples=len(grid.s))
+    # A fresh estimator per call (a few grids, well under the map's own cost): one shared
+    # by the app's threads would refuse concurrent calls.
+    pl = ContactEstimator(robot, ambiguity_distance=separation).pair_landscape(q, tau_ext, n=n)
+    return PairMap(s=pl.s, cost=pl.cost, samples=pl.samples)
 
 
 def pair_image(pm: PairMap) -> np.ndarray:

@@ -75,7 +75,7 @@ from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
 from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
 from estimator.errors import check_vector
-from estimator.options import FORCE_MODELS, EstimatorOptions
+from estimator.options import FORCE_MODELS
 
 __all__ = ["FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder"]
 
@@ -702,13 +702,13 @@ class RunRecorder:
             self._log_pair(q, tau, e, known)
 
     def _log_pair(self, q, tau, e: ContactEstimate, truths) -> None:
-        """The pair profile image (s1 right, s2 up, the app's colours) with the true and
+        """The pair profile image (s1 right, s2 up, log10 cost in viridis) with the true and
         estimated pairs marked (where s1 < s2) and the rival pairs."""
-        from app.live import pairmap  # numpy only: the app's pair map helper
-
-        pm = pairmap.pair_map(self.robot, q, tau, EstimatorOptions().ambiguity_distance)
-        n = len(pm.s)
-        self.rec.log("pair_landscape/cost", rr.Image(pairmap.pair_image(pm)))
+        pm = ContactEstimator(self.robot).pair_landscape(q, tau, n=160)  # 160 x 160 cells
+        n = len(pm.s)  # coloured as landscape/cost: 8 + log10 cost, 1e-8 dark .. 1 bright
+        depth = (8.0 + np.log10(np.clip(pm.cost.T, 1e-8, 1.0)))[::-1].astype(np.float16)
+        self.rec.log("pair_landscape/cost", rr.DepthImage(
+            depth, meter=1.0, colormap="viridis", depth_range=(0.0, 8.0)))
 
         def xy(pairs):
             return [[n * min(a, b), n * (1.0 - max(a, b))] for a, b in pairs]

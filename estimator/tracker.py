@@ -1,0 +1,375 @@
+"""The tracker: ``ContactEstimator.update``'s state and its tracking steps.
+
+``Tracker`` owns what a tracked contact remembers between steps: the contact detector (onset
+and release with hysteresis), the last answer, the steps since the last global search, and
+the watch state (the grid minima the last global search left outside the tracked windows,
+followed as the arm moves, so that a rival appearing there sends the step to the judged
+windows or the global search). The steps themselves: the local window of the profile (its
+basin judged on the window, ambiguity.window_basin), the windowed step that judges every
+window as the global search judges the whole profile, the cone model's and nlopt's local
+steps, and, for a tracked pair, estimator.multi.track. Estimates are made by the judge
+(estimator.judge).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import ambiguity, cone, multi, search
+from . import reasons as rules
+from .detection import ContactDetector
+from .judge import Judge, torque_norm
+from .objective import Measurement, profile_cost
+from .results import ContactEstimate
+
+# Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
+# follows the lowest of them (Tracker._watched_rival).
+WATCH_REACH = 2
+_WATCH_AROUND = np.arange(-WATCH_REACH, WATCH_REACH + 1)
+_WATCH_WALK = 8  # rounds of following a watched basin downhill per step, at most
+
+
+class Tracker:
+    """The tracking state and steps of one ContactEstimator (``update``).
+
+    Args:
+        judge: the estimator's judge (robot, options, grids; makes the estimates).
+        detector: the estimator's contact detector.
+    """
+
+    def __init__(self, judge: Judge, detector: ContactDetector):
+        self.judge = judge
+        self.robot = judge.robot
+        self.options = judge.options
+        self.grid = judge.grid
+        self.detector = detector
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the tracked contact (the next step starts with a global search)."""
+        self.detector.reset()
+        self.last: ContactEstimate | None = None
+        """The last answer (None: no contact)."""
+        self.steps_since_global = 0
+        """Tracking steps since the last global search."""
+        self.last_event = ""
+        """What the last step did (ContactEstimator.update)."""
+        self.last_fallback = ""
+        """Why the last step fell back to the global search ("" where it did not)."""
+        # The last global search's watched minima, as grid indices that follow their basins.
+        self._watch_idx: np.ndarray = np.zeros(0, dtype=np.intp)
+        self._watch_turn = 0  # which watched minimum a tracking step follows next
+
+    def step(self, q: np.ndarray, tau_ext: np.ndarray, t0: float) -> ContactEstimate | None:
+        """The tracking step of checked (q [rad] (nq,), tau_ext [N m] (nv,)), started at
+        ``t0`` (time.perf_counter): ContactEstimator.update says what it does."""
+        tau_norm = torque_norm(tau_ext)
+        active = self.detector.update(tau_norm)
+        if not active or tau_norm == 0.0:
+            self.last_event = "release" if self.detector.release else ""
+            self.last = None
+            return None
+        meas = self.judge.measured(q, tau_ext)
+        prev = self.last
+        self.last_fallback = ""
+        if prev is not None and prev.ambiguity and not self._windowed:
+            # The cone model's and nlopt's local steps watch nothing outside their window:
+            # an ambiguous answer (a valley, a rival, an uncertain basin, whose rivals may
+            # lie anywhere) needs the global view every step.
+            self.last_fallback = "ambiguous"
+        if (prev is not None and self.options.recheck_every > 0
+                and self.steps_since_global >= self.options.recheck_every):
+            self.last_fallback = "recheck"
+        if not self.last_fallback and prev is not None and len(prev.contacts) == 2:
+            est, self.last_fallback = multi.track(self, meas, prev, t0)
+            if est is not None:
+                self.steps_since_global += 1
+                self.last = est
+                return est
+        est = None
+        if prev is not None and not self.last_fallback:
+            est, self.last_fallback = self._local_step(meas, prev, t0)
+            if (est is not None and self.options.max_contacts == 2
+                    and not multi.fit_test(self.judge, meas, est.cost, 1)[0]):
+                est, self.last_fallback = None, "second"  # one contact no longer fits
+            if est is not None:
+                self.steps_since_global += 1
+                self.last_event = "local"
+        if est is None:
+            est, minima = self.judge.global_search(meas, self.options.method, t0)
+            self._watch_idx = self._grid_samples(minima)
+            self.steps_since_global = 0
+            self.last_event = "onset" if prev is None else "global"
+            if prev is not None and est is not None and len(est.contacts) != len(prev.contacts):
+                self.last_event = "second_onset" if len(est.contacts) == 2 else "second_release"
+        self.last = est
+        return est
+
+    @property
+    def _windowed(self) -> bool:
+        """Whether an ambiguous estimate tracks locally (the normal model's profile step)."""
+        return self.options.force_model == "normal" and self.options.local_method == "profile"
+
+    def _jumped(self, meas: Measurement, prev: ContactEstimate, cost: float) -> bool:
+        """The local cost jumped: the contact moved too far or changed."""
+        tol_rival, _ = self.judge.tolerances(meas.tau_norm)
+        return cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
+
+    def _local_step(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The tracking step of an estimate with no valley or rival (or of the cone model
+        and nlopt: any estimate): the window around it (widened by the half-width of its
+        interval; the profile's own step: _local_profile). Returns (estimate or None,
+        fallback reason)."""
+        window = self.options.local_window + self.robot.total_length * max(
+            prev.s - prev.interval[0], prev.interval[1] - prev.s, 0.0)
+        if self.options.force_model == "cone":  # its own local step, on its own grid
+            return self._local_cone(meas, prev, window, t0)
+        if self.options.local_method == "nlopt":
+            point, at_edge, evals = search.local_nlopt_search(
+                self.robot, meas, prev.s, prev.phi, window
+            )
+        else:
+            return self._local_profile(meas, prev, t0)
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        return self.judge.make(meas, point, "local", evals, t0), ""
+
+    def _local_cone(self, meas: Measurement, prev: ContactEstimate, window: float, t0: float):
+        """The cone model's tracking step (cone.cone_local), judged on its window as the
+        global search judges the whole profile: the basin at the noise level and its flat
+        valleys (ambiguity.window_basin: an "uncertain" interval keeps its ends as
+        candidates), then the circumference. Falls back ("basin") where the window cannot
+        judge: the basin reaches its edge, or another stretch within the tolerance lies in
+        it far from the best."""
+        cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
+        point, at_edge, evals, win, ends = cone.cone_local(
+            self.robot, cm, meas, self.judge.cone_grid, prev.s, window, self.options.friction,
+        )
+        if at_edge:
+            return None, "edge"
+        if self._jumped(meas, prev, point.cost):
+            return None, "jump"
+        dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, cm)
+        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+                                     tol_flat=tol_flat, distance=self.options.ambiguity_distance,
+                                     max_candidates=self.options.max_candidates, grid_ends=ends)
+        if amb is None:
+            return None, "basin"
+        amb, _ = cone.circumference(self.robot, cm, point, amb, tol=tol_rival,
+                                    distance=self.options.ambiguity_distance,
+                                    mu=self.options.friction)
+        why = rules.one_contact(self.robot, meas, point, amb, fit_p, dof,
+                                self.options.ambiguity_distance)
+        return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
+                          cone.cone_torque(cm, point), why), ""
+
+    def _local_profile(self, meas: Measurement, prev: ContactEstimate, t0: float):
+        """The profile's tracking step: the window around the previous estimate (its
+        interval's middle; the interval's width and ``local_window`` on each side: a wide
+        noise basin's minimum moves widely from step to step), judged with the one-basin
+        analysis (ambiguity.window_basin) where the basin spreads to half the ambiguity
+        distance; where that cannot judge (another stretch within the tolerance) or a
+        minimum the last global search polished outside the window comes within twice the
+        tolerance (a rival then out of it), the windowed step judges (_local_judged).
+
+        A rival's step takes this path only where the rival has gone: every sample of the
+        windowed step's other windows (around the interval, the candidates, the watched
+        minima) more than twice the tolerance above the window's best and no window open
+        (search.open_window_edge); otherwise (a first look on those windows alone:
+        _rival_stays), and wherever this step would fall back, the windowed step judges.
+        Returns (estimate or None, fallback reason)."""
+        rival = prev.ambiguity == "rival"
+        windows = None
+        if rival:
+            windows = self._judged_windows(meas, prev)
+            if self._rival_stays(meas, prev, windows):
+                return self._local_judged(meas, prev, t0, windows)
+        lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
+        point, at_edge, evals, win = search.local_search(
+            self.robot, meas, self.grid, 0.5 * (lo + hi),
+            self.options.local_window + (hi - lo) * self.robot.total_length)
+        fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
+        if not fallback:
+            dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, None)
+            if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
+                fallback = "jump"  # the fit got worse beyond the noise: the landscape changed
+        if fallback:
+            return self._local_judged(meas, prev, t0) if rival else (None, fallback)
+        L, distance = self.robot.total_length, self.options.ambiguity_distance
+        # Before the watched minima: a rival that stays is judged whatever they say.
+        if rival and not self._rival_gone(windows, win, point, tol_rival, tol_flat):
+            return self._local_judged(meas, prev, t0, windows)
+        if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
+            return self._local_judged(meas, prev, t0, windows)
+        spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
+            return self.judge.make(meas, point, "local", evals, t0), ""
+        grid_s = self.grid.s
+        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+                                     tol_flat=tol_flat, distance=distance,
+                                     max_candidates=self.options.max_candidates,
+                                     grid_ends=(bool(win.s[0] <= grid_s[0]),
+                                                bool(win.s[-1] >= grid_s[-1])))
+        if amb is None:
+            return self._local_judged(meas, prev, t0, windows)
+        why = rules.one_contact(self.robot, meas, point, amb, fit_p, dof,
+                                self.options.ambiguity_distance)
+        return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
+                          reasons=why), ""
+
+    def _rival_stays(self, meas: Measurement, prev: ContactEstimate, windows) -> bool:
+        """A first look, before the local window is searched: a sample of the windowed
+        step's windows (``windows``: _judged_windows) outside the one that holds the best
+        within twice the rival tolerance (the noise option's) of that window's best sample.
+        True sends the step to the windowed judge at once; False is no verdict (the rival
+        may still be there: _rival_gone decides)."""
+        ranges, prof = windows
+        i = int(prof.s.searchsorted(prev.s))
+        a, b = next(((a, b) for a, b in ranges if a <= i < b), ranges[0])
+        inside = prof.cost[a:b][prof.valid[a:b]]
+        if len(inside) == 0:
+            return False
+        outside = prof.valid.copy()
+        outside[a:b] = False
+        limit = float(inside.min()) + 2.0 * self.judge.tolerances(meas.tau_norm)[0]
+        return bool((prof.cost[outside] <= limit).any())
+
+    def _rival_gone(self, windows, win: search.ProfileGrid, point: search.Point,
+                    tol_rival: float, tol_flat: float) -> bool:
+        """Whether the windowed step's windows (``windows``: _judged_windows) hold no rival
+        of ``point`` (the local window ``win``'s best) within twice the rival tolerance: no
+        sample outside ``win`` within it, no basin narrower than the grid (an exact rival's,
+        ambiguity.unpolished_minima) that reaches it half the ambiguity distance of arc or
+        more away, and no window open (a stretch within reach, or a deeper basin, may go on
+        beyond its edge: search.open_window_edge)."""
+        ranges, prof = windows
+        limit = point.cost + 2.0 * tol_rival
+        out = prof.valid & ((prof.s < win.s[0]) | (prof.s > win.s[-1]))
+        if (prof.cost[out] <= limit).any():
+            return False
+        reach = 0.49 * self.options.ambiguity_distance / self.robot.total_length
+        sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit)
+        if any(p.cost <= limit and abs(p.s - point.s) >= reach for p in sharp):
+            return False
+        return not search.open_window_edge(prof, ranges, point, reach=tol_rival + tol_flat,
+                                           margin=4.0 * tol_rival + 1e-6)
+
+    def _grid_samples(self, points) -> np.ndarray:
+        """(M,) int: the grid sample nearest each (segment, t [m], s) of ``points`` on its
+        own segment (the watched minima's places on the grid)."""
+        grid = self.grid
+        return np.array([search.segment_nearest(grid.segment, grid.t, k, t) for k, t, _ in points],
+                        dtype=np.intp)
+
+    def _watched_rival(self, meas: Measurement, win: search.ProfileGrid, limit: float) -> bool:
+        """Whether a minimum the last global search watched, outside the local window
+        ``win``, may now reach ``limit``: every watched minimum's sample within the limit;
+        and one of them in turn (each every so many steps as there are), followed to the
+        lowest of the grid's samples within WATCH_REACH of it on its segment (downhill
+        beyond, while that is at the neighbourhood's edge) and judged there by that sample
+        and the secant bound of its basin (a basin narrower than the grid, an exact rival's,
+        as ambiguity.unpolished_minima bounds it) against sqrt(2 limit). The watched
+        minima so follow their basins as the arm and the contact move: an exact rival's
+        basin can move several millimetres a step while the contact moves one."""
+        grid, idx = self.grid, self._watch_idx
+        s_w = grid.s[idx]
+        out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
+        if len(out) == 0:
+            return False
+        if (profile_cost(meas, grid.segment[idx[out]], grid.t[idx[out]])[0] <= limit).any():
+            return True
+        w = int(out[self._watch_turn % len(out)])
+        self._watch_turn += 1
+        threshold = math.sqrt(2.0 * max(limit, 0.0))
+        n, seg, t_all = len(grid.s), grid.segment, grid.t
+        for _ in range(_WATCH_WALK):
+            col = np.minimum(np.maximum(idx[w] + _WATCH_AROUND, 0), n - 1)  # (m,)
+            k = seg[col]
+            c, ok = profile_cost(meas, k, t_all[col])
+            own = (ok & (k == seg[idx[w]])).tolist()
+            col, c = col.tolist(), c.tolist()
+            here = [j for j in range(len(col)) if own[j] and (j == 0 or col[j] != col[j - 1])]
+            if not here:
+                return False
+            j = min(here, key=lambda j: c[j])
+            idx[w] = col[j]
+            if c[j] <= limit or _secant_bound(c, t_all, col, own, j) <= threshold:
+                return True
+            if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
+                return False  # a minimum inside its neighbourhood: followed
+        return False  # still downhill after the walk: followed on the next turn
+
+    def _goes_on(self, i: int, down: bool) -> bool:
+        """Whether grid sample i has a neighbour of its own segment on that side."""
+        seg = self.grid.segment
+        j = i - 1 if down else i + 1
+        return 0 <= j < len(seg) and seg[j] == seg[i]
+
+    def _judged_windows(self, meas: Measurement, prev: ContactEstimate):
+        """(index ranges, windowed ProfileGrid) of the windowed step: +- ``local_window``
+        around the best's interval (widened by its width on each side), each valley, each
+        candidate and each minimum the last global search polished."""
+        lo, hi = min(prev.s, prev.interval[0]), max(prev.s, prev.interval[1])
+        spans = [(2.0 * lo - hi, 2.0 * hi - lo),  # a wide noise basin moves widely: its width
+                 *prev.valleys, *((c.s, c.s) for c in prev.candidates),
+                 *((s, s) for s in self.grid.s[self._watch_idx].tolist())]
+        ranges = search.window_ranges(self.grid, spans, self.robot.total_length,
+                                      self.options.local_window)
+        return ranges, search.windowed_profile(meas, self.grid, ranges)
+
+    def _local_judged(self, meas: Measurement, prev: ContactEstimate, t0: float,
+                      windows=None):
+        """The tracking step of an ambiguous estimate (a valley, a rival, an uncertain
+        basin): the profile in the windows of _judged_windows (``windows`` where the caller
+        has them), polished and judged as the global search judges the whole profile, so
+        that the answer carries the same kind, candidates and valleys as long as every
+        sample within reach of the best lies inside the windows.
+
+        Returns (estimate or None, fallback reason): "edge" where a window's edge sample
+        could extend the best's basin (within reach of the best's level, or falling
+        outward to within the jump margin of it), "basin" where a candidate's window shows
+        that, "jump" where the cost jumped."""
+        ranges, prof = windows if windows is not None else self._judged_windows(meas, prev)
+        best, polished, evals = search.polish_minima(self.robot, prof, self.options.n_polish)
+        if best is None:
+            return None, "edge"
+        if self._jumped(meas, prev, best.cost):
+            return None, "jump"
+        _, _, _, tol_rival, tol_flat = self.judge.fit(meas, best, None)
+        if best.cost > prev.cost + 2.0 * tol_rival:
+            return None, "jump"  # the fit got worse beyond the noise: the landscape changed
+        open_edge = search.open_window_edge(
+            prof, ranges, best, reach=tol_rival + tol_flat,
+            margin=4.0 * tol_rival + 1e-6)
+        if open_edge:
+            return None, open_edge
+        evals += sum(b - a for a, b in ranges)
+        return self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0)[0], ""
+
+
+def _secant_bound(c: list, t_all: np.ndarray, col: list, ok: list, j: int) -> float:
+    """A lower bound of r = sqrt(2 cost) across the brackets of sample j (the lowest of a
+    watched minimum's neighbourhood: costs ``c`` at the grid's samples ``col``, offsets
+    ``t_all`` [m], ``ok`` on its own segment): the secants through j and a neighbour (or
+    through the two neighbours on one side, where j has one side only) extended across j,
+    as ambiguity.unpolished_minima bounds a basin; inf where the neighbourhood holds too
+    few samples."""
+    def ext(a: int, b: int, d: int) -> float:  # the line through a, b at t[d]
+        ra, rb = math.sqrt(2.0 * max(c[a], 0.0)), math.sqrt(2.0 * max(c[b], 0.0))
+        ta, tb, td = float(t_all[col[a]]), float(t_all[col[b]]), float(t_all[col[d]])
+        return rb + (rb - ra) * (td - tb) / (tb - ta) if tb != ta else rb
+
+    m = len(c)
+    lo = j > 0 and ok[j - 1]
+    hi = j < m - 1 and ok[j + 1]
+    if lo and hi:
+        return min(ext(j - 1, j, j + 1), ext(j + 1, j, j - 1))
+    if lo and j > 1 and ok[j - 2]:
+        return ext(j - 2, j - 1, j)
+    if hi and j < m - 2 and ok[j + 2]:
+        return ext(j + 2, j + 1, j)
+    return math.inf
