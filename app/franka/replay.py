@@ -72,7 +72,7 @@ def replay_items(
     Returns:
         The items. The estimate is made on ``touch.delta_tau_mean`` at ``touch.q`` with
         ``noise_std`` = the touch's rest noise propagated to the block mean (see
-        app/franka/report.py) and the glove label as the detector.
+        app/franka/report/) and the glove label as the detector.
 
     Raises:
         FrankaDataError: the data is missing or malformed.
