@@ -239,11 +239,22 @@ def load_log(args: argparse.Namespace):
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["analyze"]:  # `torque-contact analyze ...`: app/analyze/cli.py
-        from app.analyze.cli import main as analyze_main
+    from app.recording.stop import install
 
-        return analyze_main(argv[1:])
+    # First: SIGINT / SIGTERM while starting are remembered, not lost in an import (the
+    # server's own handlers take over once it runs).
+    stop = install()
+    try:
+        return _main(stop, sys.argv[1:] if argv is None else argv)
+    finally:
+        stop.restore()
+
+
+def _main(stop, argv: list[str]) -> int:
+    if argv[:1] == ["analyze"]:  # `torque-contact analyze ...`: app/analyze/cli.py
+        from app.analyze.cli import run as analyze_run
+
+        return analyze_run(stop, argv[1:])
     try:
         args = parse_args(argv)
         args.timeline = load_log(args) if args.log is not None else None
@@ -261,6 +272,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"torque-contact: {exc}", file=sys.stderr)
         return 1
 
+    if stop:  # a signal while starting: stop before serving (a recording has no step)
+        app.close()
+        if args.record is not None:
+            args.record.unlink(missing_ok=True)
+        print(f"torque-contact: {stop.name} while starting: stopped, no recording written",
+              file=sys.stderr)
+        return stop.exit_code
+
     def on_signal(signum, frame):
         # Ask the loop to end between two steps (a KeyboardInterrupt raised at any point
         # could land inside the Rerun writer and leave its file unfinished); a second
@@ -270,6 +289,8 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    if stop:  # one came between the check above and these handlers
+        app.stop()
     _announce(args, app)
     try:
         app.run()

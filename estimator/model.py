@@ -8,6 +8,7 @@ cylinder does not start where the previous one ended) are not counted in ``s``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -254,6 +255,7 @@ class RobotModel:
         path = Path(path)
         if not path.is_file():
             raise ModelError(f"robot model: expected a URDF file, but {str(path)!r} does not exist")
+        _check_urdf_sizes(path)
         try:
             model = pin.buildModelFromUrdf(str(path))
             dirs = [str(d) for d in (*package_dirs, path.parent)]  # relative mesh paths too
@@ -446,6 +448,26 @@ class MeshCylinder:
     """[m]"""
 
 
+def _check_urdf_sizes(path: Path) -> None:
+    """ModelError for a collision cylinder / capsule with a non-finite or non-positive
+    size (urdfdom drops such an element with a warning: the link would vanish)."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return  # Pinocchio's own parse reports it
+    for link in root.iter("link"):
+        for geom in link.findall("collision/geometry/*"):
+            for attr in ("radius", "length"):
+                text = geom.get(attr)
+                try:
+                    ok = text is None or (math.isfinite(float(text)) and float(text) > 0)
+                except ValueError:
+                    ok = False
+                if not ok:
+                    raise ModelError(f"{path}: link {link.get('name')!r}: {geom.tag} {attr}="
+                                     f"{text!r}: expected a finite size > 0 [m]")
+
+
 def _cylinder_segments(model: pin.Model, geom_model: pin.GeometryModel, path: Path) -> list[dict]:
     """One segment dict per cylinder/capsule geom on a moving body, in kinematic order."""
     segments = []
@@ -455,8 +477,9 @@ def _cylinder_segments(model: pin.Model, geom_model: pin.GeometryModel, path: Pa
             continue
         half = float(go.geometry.halfLength)
         radius = float(go.geometry.radius)
-        if not (half > 0 and radius > 0):
-            raise ModelError(f"{path}: geom {go.name!r} has non-positive size")
+        if not (0 < half < math.inf and 0 < radius < math.inf):
+            raise ModelError(f"{path}: geom {go.name!r}: expected a finite size > 0 [m], got "
+                             f"radius {radius:g}, half-length {half:g}")
         segments.append(_segment(model, go, go.placement, half, radius, len(segments)))
     segments.sort(key=lambda seg: seg["order"])
     return segments

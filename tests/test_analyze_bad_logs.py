@@ -91,32 +91,43 @@ def test_time_going_backwards_is_refused(tmp_path):
     assert_nothing_written(tmp_path)
 
 
-def test_header_stamps_going_backwards_are_refused_in_a_bag(tmp_path):
+def test_a_bag_received_out_of_stamp_order_is_read_in_stamp_order(tmp_path):
+    """Receive order is not stamp order (a valid bag): the samples come sorted by stamp."""
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
+
+    from app.analyze.baglog import read_bag
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
     JS, Header = ts.types["sensor_msgs/msg/JointState"], ts.types["std_msgs/msg/Header"]
     Time = ts.types["builtin_interfaces/msg/Time"]
     t, q, qd, tau = samples()
+    q = q + np.arange(N)[:, None] * 1e-4  # each sample's q tells which message it was
+    order = list(range(N))
+    order[100:130] = order[100:130][::-1]  # 30 messages received in reverse
     with Writer(tmp_path / "bag", version=8) as w:
         conn = w.add_connection("/joint_states", JS.__msgtype__, typestore=ts)
-        for k in range(N):
-            ms = 100 if k == 120 else k  # received in order, stamped out of order
-            msg = JS(header=Header(stamp=Time(sec=1, nanosec=ms * 10**6),
-                                   frame_id=""), name=list(NAMES), position=q[k],
-                     velocity=qd[k], effort=tau[k])
-            w.write(conn, 10**9 + k * 10**6, ts.serialize_cdr(msg, JS.__msgtype__))
-    with pytest.raises(LogError, match=r"sample 120: expected time not to go backwards, found "
-                                       r"t = 1\.1 s after t = 1\.119 s"):
-        analyze_to(tmp_path, tmp_path / "bag")
-    assert_nothing_written(tmp_path)
+        for i, k in enumerate(order):
+            msg = JS(header=Header(stamp=Time(sec=1, nanosec=k * 10**6), frame_id=""),
+                     name=list(NAMES), position=q[k], velocity=qd[k], effort=tau[k])
+            w.write(conn, 10**9 + i * 10**6, ts.serialize_cdr(msg, JS.__msgtype__))
+    chunks = list(read_bag(tmp_path / "bag", NAMES)[1])
+    got_t = np.concatenate([c.t for c in chunks])
+    got_q = np.concatenate([c.q for c in chunks])
+    assert np.allclose(got_t, 1.0 + t, rtol=0, atol=1e-9)  # [s] sorted by stamp
+    assert np.array_equal(got_q, q)  # and each stamp with its own message's values
+    result = analyze_to(tmp_path, tmp_path / "bag")
+    assert result.samples == N
 
 
 def test_truncated_csv_says_so(tmp_path):
     path = write_csv(tmp_path / "cut.csv", NAMES, [samples()])
     text = path.read_text()
     path.write_text(text[: len(text) // 2])  # cut mid-row
+    with pytest.raises(LogError, match=r"cut\.csv: last line \(.*\): expected it to end with a "
+                                       r"line break, it does not: a truncated file\?"):
+        analyze_to(tmp_path, path)
+    path.write_text(text[: len(text) // 2].rsplit(",", 1)[0] + "\n")  # a row cut short
     with pytest.raises(LogError, match=r"expected at least 22 fields, found \d+ \(a truncated"):
         analyze_to(tmp_path, path)
     assert_nothing_written(tmp_path)
@@ -150,8 +161,9 @@ def test_command_line_reports_a_bad_log_and_goes_on_with_the_good_one(tmp_path, 
     rc = main([str(good), str(bad), "--robot", "lwr7", "--out", str(tmp_path / "out"),
                "--tare", "none", "--no-progress"])
     out, err = capsys.readouterr()
-    assert rc == 1
+    assert rc == 2  # bad input
     assert "bad.csv: " in err and "expected finite effort values" in err
+    assert err.strip().splitlines()[-1].endswith("1 of 2 logs could not be analyzed: bad.csv")
     assert "good.csv: 200 samples" in out
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [
         "good-estimates.csv", "good.rrd"]

@@ -8,11 +8,15 @@ velocities from ``.../measured_joint_states``; ``.../measured_joint_states`` alo
 effort = measured tau_J); otherwise the bag's only JointState topic. With two topics, each
 effort message is paired with the latest state message before it (messages in time order).
 
-Sample times are the messages' header stamps (the bag's receive time where a stamp is 0).
+Sample times are the messages' header stamps (the bag's receive time where a stamp is 0);
+messages are read in stamp order even where the bag received them in another
+(:data:`REORDER`). Each JointState array holds one value per joint name (velocity may be
+empty).
 """
 
 from __future__ import annotations
 
+import heapq
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -160,32 +164,67 @@ def _stream(path: Path, topics: BagTopics, robot_names) -> Iterator[Chunk]:
             reader.close()
 
 
+REORDER = 4096
+"""Messages a bag's receive order may run ahead of its header stamps (they are read back
+in stamp order; further apart, a LogError)."""
+
+
+@dataclass(frozen=True)
+class _Msg:
+    """Where a message came from, for messages about it."""
+
+    topic: str
+    index: int  # in receive order
+    t: float  # [s] its stamp
+    n_names: int
+
+
+def _by_stamp(messages, typestore, path: Path):
+    """(t, index, topic, msg) in header-stamp order (the bag's receive time where a stamp is
+    0), through a heap of :data:`REORDER` messages."""
+    heap: list = []
+    last = -np.inf
+    for index, (conn, t_ns, raw) in enumerate(messages):
+        msg = typestore.deserialize_cdr(raw, conn.msgtype)
+        stamp = msg.header.stamp
+        t = stamp.sec + 1e-9 * stamp.nanosec if (stamp.sec or stamp.nanosec) else 1e-9 * t_ns
+        heapq.heappush(heap, (t, index, conn.topic, msg))
+        if len(heap) > REORDER:
+            item = heapq.heappop(heap)
+            if item[0] < last:
+                raise LogError(f"{path}, topic {item[2]}, message {item[1]}: expected header "
+                               f"stamps at most {REORDER} messages out of receive order, found "
+                               f"t = {item[0]:.6g} s after t = {last:.6g} s")
+            last = item[0]
+            yield item
+    while heap:
+        yield heapq.heappop(heap)
+
+
 def _pair(messages, typestore, topics: BagTopics, robot_names, path: Path):
-    """(t, q, qd, effort) rows from the messages: each effort with the state of the same
-    stamp (in whichever order the storage gives the two), else the latest before it."""
+    """(t, q, qd, effort) rows from the messages in stamp order: each effort with the state
+    of the same stamp (in whichever order the two come), else the latest before it."""
     order: dict[tuple, np.ndarray] = {}  # the message's name list -> robot order
     state = None  # (t, q, qd) of the latest state message
     pending = None  # (t, effort) waiting for a state message of its stamp
-    for conn, t_ns, raw in messages:
-        msg = typestore.deserialize_cdr(raw, conn.msgtype)
+    for t, index, topic, msg in _by_stamp(messages, typestore, path):
         names = tuple(msg.name)
         idx = order.get(names)
         if idx is None:
-            idx = order[names] = match_joints(names, robot_names, f"{path}, topic {conn.topic}")
-        stamp = msg.header.stamp
-        t = stamp.sec + 1e-9 * stamp.nanosec if (stamp.sec or stamp.nanosec) else 1e-9 * t_ns
-        if conn.topic == topics.state:
-            new = (t, _field(msg.position, idx, "position", conn.topic, path),
-                   _field(msg.velocity, idx, "velocity", conn.topic, path)
+            idx = order[names] = match_joints(names, robot_names, f"{path}, topic {topic}")
+        info = _Msg(topic, index, t, len(names))
+        if topic == topics.state:
+            new = (t, _field(msg.position, idx, "position", info, path),
+                   _field(msg.velocity, idx, "velocity", info, path)
                    if len(msg.velocity) else None)
             if pending is not None and pending[0] != t and state is not None:
                 yield pending[0], state[1], state[2], pending[1]
                 pending = None
             state = new
-        if conn.topic == topics.effort:
+        if topic == topics.effort:
             if pending is not None and state is not None:
                 yield pending[0], state[1], state[2], pending[1]
-            pending = (t, _field(msg.effort, idx, "effort", conn.topic, path))
+            pending = (t, _field(msg.effort, idx, "effort", info, path))
         if pending is not None and state is not None and state[0] == pending[0]:
             yield pending[0], state[1], state[2], pending[1]
             pending = None
@@ -193,9 +232,12 @@ def _pair(messages, typestore, topics: BagTopics, robot_names, path: Path):
         yield pending[0], state[1], state[2], pending[1]
 
 
-def _field(values, idx: np.ndarray, what: str, topic: str, path: Path) -> np.ndarray:
+def _field(values, idx: np.ndarray, what: str, msg: _Msg, path: Path) -> np.ndarray:
+    """The message's ``what`` values in robot order: one per name (ROS's JointState rule),
+    LogError otherwise."""
     values = np.asarray(values, dtype=float)
-    if len(values) <= int(idx.max()):
-        raise LogError(f"{path}, topic {topic}: expected {what} values for the joints, found "
-                       f"{len(values)} values")
+    if len(values) != msg.n_names:
+        raise LogError(f"{path}, topic {msg.topic}, message {msg.index} (t = {msg.t:.6g} s): "
+                       f"expected {msg.n_names} {what} values (one per joint name), found "
+                       f"{len(values)}")
     return values[idx]

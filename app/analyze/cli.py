@@ -1,23 +1,36 @@
 """``torque-contact analyze LOG... --robot ROBOT`` (or ``python -m app.analyze``): where and
 when a recorded arm was touched, and where the answer is ambiguous.
 
-Exit codes: 0 all logs analyzed; 1 a log or the robot could not be (the reason is printed,
-no output of that log is left behind); 2 bad arguments.
+Outputs: ``<name>-estimates.<csv|parquet>`` and ``<name>.rrd`` per log in ``--out``, where
+``<name>`` is the log's file name without its suffix; logs whose names would collide
+(``run.csv``, ``run.mcap``, ``run/``) keep their suffix (``run_csv``, ``run_mcap``, ``run``),
+and a leading dot is dropped (no hidden files). An output that exists already is an error
+unless ``--force``. Each is written to a temporary file beside it and renamed into place
+when its log is done; a log that fails, or a signal (SIGINT, SIGTERM: workers stopped, their
+temporary files removed), leaves nothing of that log behind.
+
+Exit codes (the same for ``torque-contact --log`` and ``python -m app.recording``): 0 done;
+2 bad input (an argument, a log or the robot that cannot be read, an output in the way; each
+named in one line; in a batch, the good logs are analyzed and reported and the bad ones are
+named at the end); 128 + N stopped by signal N.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
+from app.recording.stop import SIGNALS, Stopped, StopRequest, install
 from estimator import EstimatorError
 from estimator.options import FORCE_MODELS, METHODS
 
 from .csvlog import CONVENTIONS, layout_with
+from .logs import LogError
 from .pipeline import EFFORTS, AnalysisOptions, LogResult, analyze_log, cached_robot
 from .robot import ERD_PREFIX, ERD_ROBOTS, MeshFit
 from .source import LogSource, log_source
@@ -28,10 +41,16 @@ __all__ = [
     "analysis_options",
     "build_parser",
     "main",
+    "output_stems",
+    "run",
     "source_of",
     "summary",
 ]
 
+BAD_INPUT = 2
+"""Exit code of bad input: an argument, a log, the robot, an output in the way (argparse's
+own code for a bad argument; ``torque-contact --log`` and ``python -m app.recording`` use it
+too)."""
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 
@@ -75,7 +94,10 @@ def build_parser() -> argparse.ArgumentParser:
     add_estimation_arguments(p)
     g = p.add_argument_group("outputs")
     g.add_argument("--out", type=Path, default=Path("."),
-                   help="folder for <log>-estimates.<csv|parquet> and <log>.rrd")
+                   help="folder for <log>-estimates.<csv|parquet> and <log>.rrd (created if "
+                   "missing)")
+    g.add_argument("--force", action="store_true",
+                   help="overwrite outputs that exist already (default: refuse, name them)")
     g.add_argument("--table-format", choices=("csv", "parquet"), default="csv")
     g.add_argument("--no-table", action="store_true", help="write no table")
     g.add_argument("--no-recording", action="store_true", help="write no Rerun recording")
@@ -167,14 +189,56 @@ def analysis_options(args, **outputs) -> AnalysisOptions:
     )
 
 
-def _options(args, label: str, many: bool) -> AnalysisOptions:
-    stem = label.rsplit(".", 1)[0] if not Path(label).is_dir() else label
+def _options(args, stem: str, many: bool) -> AnalysisOptions:
     return analysis_options(
         args,
         table=None if args.no_table else args.out / f"{stem}-estimates.{args.table_format}",
         recording=None if args.no_recording else args.out / f"{stem}.rrd",
         record_rate=args.record_rate, progress=not (args.no_progress or many),
     )
+
+
+def output_stems(sources: list[LogSource]) -> list[str]:
+    """One distinct, visible output name per log: the label without its suffix; where two
+    would collide, the label with its suffix as ``_<suffix>``; then a number."""
+    def plain(s: LogSource) -> str:
+        label = s.label.lstrip(".") or "log"
+        return label if s.path.is_dir() else (label.rsplit(".", 1)[0] or label)
+
+    def full(s: LogSource) -> str:
+        return (s.label.lstrip(".") or "log").replace(".", "_")
+
+    first = [plain(s) for s in sources]
+    stems = [full(s) if first.count(first[i]) > 1 else first[i] for i, s in enumerate(sources)]
+    seen: dict[str, int] = {}
+    out = []
+    for stem in stems:
+        n = seen.get(stem, 0) + 1
+        seen[stem] = n
+        out.append(stem if n == 1 and stems.count(stem) == 1 else f"{stem}-{n}")
+    return out
+
+
+def _outputs_in_the_way(jobs, force: bool) -> str | None:
+    """A one-line error for outputs that exist (without --force) or are folders."""
+    paths = [p for _, o in jobs for p in (o.table, o.recording) if p is not None]
+    blocked = [p for p in paths if p.exists() and (p.is_dir() or not force)]
+    if blocked:
+        dirs = [p for p in blocked if p.is_dir()]
+        what = "folders" if dirs else "files that exist already (--force overwrites them)"
+        return f"outputs: expected new files, found {what}: {', '.join(map(str, blocked))}"
+    return None
+
+
+def _check_out(out: Path) -> str | None:
+    """A one-line error when ``--out`` is not a folder that can be made."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out}: expected a folder, it is a file"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        return f"--out {out}: expected a folder, cannot make it ({exc.strerror})"
+    return None
 
 
 def _tare_line(windows, show: int = 4) -> str:
@@ -203,46 +267,134 @@ def summary(r: LogResult, fits: tuple[MeshFit, ...] = ()) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line (installs its own signal handlers; :func:`run` takes installed ones)."""
+    stop = install()
+    try:
+        return run(stop, argv)
+    finally:
+        stop.restore()
+
+
+def _fail(message: str) -> int:
+    print(f"torque-contact analyze: {message}", file=sys.stderr)
+    return BAD_INPUT
+
+
+def run(stop: StopRequest, argv: list[str] | None = None) -> int:
+    """The command line with ``stop`` handling SIGINT and SIGTERM (see the module docstring
+    for the exit codes)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs: expected >= 1, got {args.jobs}")
     try:
-        fits = cached_robot(args.robot, tuple(args.package_dir)).fits
-        sources = [source_of(p, args) for p in args.logs]
+        with stop.interruptible():
+            fits = cached_robot(args.robot, tuple(args.package_dir)).fits
+            sources = [source_of(p, args) for p in args.logs]
     except EstimatorError as exc:
-        print(f"torque-contact analyze: {exc}", file=sys.stderr)
-        return 1
-    labels = [s.label for s in sources]
-    if len(set(labels)) < len(labels):
-        parser.error(f"logs: expected distinct file names (outputs are named after them), got "
-                     f"{labels}")
+        return _fail(str(exc))
+    except Stopped:
+        return _stopped(stop, [], [])
+    error = _check_out(args.out)
     many = len(sources) > 1 and args.jobs > 1
-    jobs = [(s, _options(args, s.label, many)) for s in sources]
-    failed = 0
-    for label, result in _map(jobs, args.jobs):
-        if isinstance(result, EstimatorError):
-            print(f"torque-contact analyze: {label}: {result}", file=sys.stderr)
-            failed += 1
-        else:
-            print(summary(result, fits), flush=True)
-    return 1 if failed else 0
+    stems = output_stems(sources)
+    jobs = [(s, _options(args, stem, many)) for s, stem in zip(sources, stems, strict=True)]
+    error = error or _outputs_in_the_way(jobs, args.force)
+    if error:
+        return _fail(error)
+    done: list[str] = []
+    failed: list[str] = []
+    try:
+        for label, result in _map(jobs, args.jobs, stop):
+            if isinstance(result, EstimatorError):
+                print(f"torque-contact analyze: {label}: {result}", file=sys.stderr)
+                failed.append(label)
+            else:
+                print(summary(result, fits), flush=True)
+                done.append(label)
+    except Stopped:
+        return _stopped(stop, done, [s.label for s, _ in jobs if s.label not in done])
+    if failed:
+        return _fail(f"{len(failed)} of {len(jobs)} logs could not be analyzed: "
+                     f"{', '.join(failed)}")
+    return 0
 
 
-def _map(jobs, n_jobs: int):
-    """(label, LogResult or the EstimatorError it raised) per job, in order of completion."""
+def _stopped(stop: StopRequest, done: list[str], left: list[str]) -> int:
+    finished = f"finished: {', '.join(done)}; " if done else ""
+    print(f"torque-contact analyze: {stop.name}: stopped; {finished}nothing written of "
+          f"{', '.join(left) or 'any log'}", file=sys.stderr)
+    return stop.exit_code
+
+
+def _map(jobs, n_jobs: int, stop: StopRequest):
+    """(label, LogResult or the EstimatorError it raised) per job, in order of completion.
+    A signal raises Stopped here (after stopping the workers and removing their temporary
+    files)."""
     if n_jobs == 1 or len(jobs) == 1:
         for src, opts in jobs:
-            yield src.label, _safe(src, opts)
+            with stop.interruptible():
+                result = _safe(src, opts)
+            yield src.label, result
         return
-    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool:
+    # The workers start with SIGINT and SIGTERM blocked (the mask is inherited), so that a
+    # Ctrl-C while they import cannot print a traceback; _worker_init unblocks them.
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    pool = ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)),
+                               mp_context=get_context("spawn"), initializer=_worker_init)
+    try:
         futures = {pool.submit(_safe, src, opts): src.label for src, opts in jobs}
-        for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+    try:
+        with stop.interruptible():
+            for fut in as_completed(futures):
+                yield futures[fut], _result(fut)
+    except BaseException:
+        _stop_workers(pool, jobs)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor, jobs) -> None:
+    """SIGTERM to the workers (their handler removes their temporary files), then remove
+    what a worker that died before its cleanup left."""
+    procs = getattr(pool, "_processes", None) or {}  # no public API before Python 3.14
+    for proc in list(procs.values()):
+        if proc.is_alive():
+            proc.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+    for _, opts in jobs:
+        for path in (opts.table, opts.recording):
+            if path is not None:
+                for tmp in path.parent.glob(f".{path.name}.*.partial"):
+                    tmp.unlink(missing_ok=True)
+
+
+def _result(fut):
+    """A worker's LogResult or EstimatorError; a worker that died (BrokenProcessPool) or was
+    stopped as a LogError."""
+    try:
+        return fut.result()
+    except Stopped as exc:
+        return LogError(f"its worker was stopped by {exc}")
+    except Exception as exc:  # BrokenProcessPool: a worker killed
+        return LogError(f"its worker died ({type(exc).__name__}: {exc})")
+
+
+def _worker_init() -> None:
+    """A worker: SIGINT / SIGTERM raise Stopped (its analysis removes its temporary files)."""
+    stop = install()
+    stop._interruptible = 1
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
 
 
 def _safe(src: LogSource, opts: AnalysisOptions):
+    """analyze_log's result or the EstimatorError it raised; any other exception (a defect)
+    as a LogError naming its type, so that a batch goes on."""
     try:
         return analyze_log(src, opts)
     except EstimatorError as exc:
         return exc
+    except Exception as exc:
+        return LogError(f"unexpected {type(exc).__name__} (a defect, please report it): {exc}")

@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import math
 import re
+import string
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -63,11 +64,40 @@ class CsvLayout:
                 raise LogError(f"CsvLayout.{name}: expected a positive unit scale, got {value!r}")
         for name in ("q", "qd", "effort"):
             tpl = getattr(self, name)
-            if tpl is not None and not re.search(r"\{(name|j|k)\}", tpl):
-                raise LogError(
-                    f"CsvLayout.{name}: expected a template with {{name}}, {{j}} or {{k}}, "
-                    f"got {tpl!r}"
-                )
+            if tpl is not None:
+                _template_fields(tpl, f"CsvLayout.{name}")
+        if not isinstance(self.time, str) or not self.time:
+            raise LogError(f"CsvLayout.time: expected a column name, got {self.time!r}")
+
+
+def _template_fields(tpl, where: str) -> set[str]:
+    """The fields of a column template: {"name"} or a non-empty subset of {"j", "k"}.
+
+    Raises:
+        LogError: another field ({0}, {x}, {k.y}), a format spec on {name}, a lone brace,
+            no field, or {name} mixed with {j} / {k}.
+    """
+    expected = (f"{where}: expected a template whose fields are {{name}}, or {{j}} and/or "
+                f"{{k}} (a format spec such as {{k:02d}} allowed), got {tpl!r}")
+    if not isinstance(tpl, str):
+        raise LogError(expected)
+    try:
+        parts = list(string.Formatter().parse(tpl))
+    except ValueError:
+        raise LogError(expected) from None
+    fields = [(f, spec, conv) for _, f, spec, conv in parts if f is not None]
+    names = {f for f, _, _ in fields}
+    if not names or not (names == {"name"} or names <= {"j", "k"}):
+        raise LogError(expected)
+    for f, spec, conv in fields:
+        if conv is not None or (f == "name" and spec):
+            raise LogError(expected)
+    if names <= {"j", "k"}:
+        try:
+            tpl.format(j=0, k=1)
+        except (ValueError, TypeError, IndexError, KeyError):
+            raise LogError(expected) from None
+    return names
 
 
 CONVENTIONS: dict[str, CsvLayout] = {
@@ -81,10 +111,15 @@ CONVENTIONS: dict[str, CsvLayout] = {
 
 def _columns(template: str, header: list[str], robot_names, where: str) -> list[int] | None:
     """Header indices of a template's columns in robot joint order; None if none is there."""
-    if "{name}" in template:
-        head, tail = template.split("{name}", 1)
-        pattern = re.compile(re.escape(head) + r"(.+)" + re.escape(tail) + "$")
-        found = {m.group(1): i for i, c in enumerate(header) if (m := pattern.match(c))}
+    if _template_fields(template, where) == {"name"}:
+        pieces = [(lit, f) for lit, f, _, _ in string.Formatter().parse(template)]
+        pattern = re.compile("".join(
+            re.escape(lit) + ("(.+)" if f is not None else "") for lit, f in pieces) + "$")
+        found = {}
+        for i, c in enumerate(header):
+            m = pattern.match(c)
+            if m and len(set(m.groups())) == 1:  # {name} twice: the same name
+                found.setdefault(m.group(1), i)
         if not found:
             return None
         names = list(found)
@@ -122,10 +157,11 @@ def read_csv(
     path = Path(path)
     if not path.is_file():
         raise LogError(f"log {str(path)!r}: expected a CSV file, it does not exist")
-    f = path.open(newline="", encoding="utf-8")
+    _check_last_line(path)
+    f = path.open(newline="", encoding="utf-8-sig")  # a byte order mark is not the header's
     try:
-        reader = csv.reader(f)
-        header = next(reader, None)
+        reader = csv.reader(_Lines(f, path))
+        header = _next(reader, path)
         if not header:
             raise LogError(f"{path}: expected a header row with {layout.time!r}, found none")
         header = [c.strip() for c in header]
@@ -139,6 +175,62 @@ def read_csv(
         yield from chunked(rows, len(robot_names), SampleChecker(str(path)))
     finally:
         f.close()
+
+
+def _check_last_line(path: Path) -> None:
+    """LogError when the file's last line has no line break: a file cut while it was
+    written (its last number may be cut short and still parse)."""
+    with path.open("rb") as f:
+        size = f.seek(0, 2)
+        if size == 0:
+            return
+        f.seek(max(0, size - 4096))
+        tail = f.read()
+    if tail.endswith((b"\n", b"\r")):
+        return
+    last = tail.rsplit(b"\n", 1)[-1][:40].decode("utf-8", "replace")
+    raise LogError(f"{path}: last line ({last!r}...): expected it to end with a line break, it "
+                   "does not: a truncated file? (its last value may be cut; add the line "
+                   "break if the row is complete)")
+
+
+class _Lines:
+    """The file's lines, counted, with a byte that is not UTF-8 as a LogError naming its
+    line."""
+
+    def __init__(self, f, path: Path):
+        self.f, self.path, self.line = f, path, 0
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> str:
+        try:
+            text = next(self.f)
+        except UnicodeDecodeError:
+            raise LogError(_not_utf8(self.path)) from None
+        self.line += 1
+        return text
+
+
+def _not_utf8(path: Path) -> str:
+    """The message for a file that is not UTF-8: the first bad line and byte."""
+    with path.open("rb") as f:
+        for n, line in enumerate(f, start=1):
+            try:
+                line.decode("utf-8-sig" if n == 1 else "utf-8")
+            except UnicodeDecodeError as exc:
+                return (f"{path}, line {n}: expected UTF-8 text, found byte "
+                        f"0x{line[exc.start]:02x} at column {exc.start + 1}")
+    return f"{path}: expected UTF-8 text, found bytes that are not"
+
+
+def _next(reader, path: Path):
+    """The reader's next row (None at the end), a CSV syntax error as a LogError."""
+    try:
+        return next(reader, None)
+    except csv.Error as exc:
+        raise LogError(f"{path}, line {reader.line_num}: expected a CSV row, {exc}") from None
 
 
 def _layout_columns(header, robot_names, layout: CsvLayout, where: str):
@@ -160,7 +252,7 @@ def _rows(reader, cols, select, layout: CsvLayout, path: Path):
     i_t, i_q, i_qd, i_tau = cols
     width = 1 + max([i_t, *i_q, *i_tau, *(i_qd or [])])
     a, s = layout.angle_scale, layout.torque_scale
-    for row in reader:
+    while (row := _next(reader, path)) is not None:
         if not row:
             continue
         if select is not None and (len(row) <= select[0] or row[select[0]] != select[1]):

@@ -18,7 +18,9 @@ import numpy as np
 
 from estimator.errors import EstimatorError
 
-__all__ = ["CHUNK", "Chunk", "LogError", "SampleChecker", "atomic_output", "match_joints"]
+__all__ = [
+    "CHUNK", "LIMITS", "Chunk", "LogError", "SampleChecker", "atomic_output", "match_joints",
+]
 
 CHUNK = 4096
 """Samples per chunk a reader yields (bounded memory: ~1 MB for a 7-joint arm)."""
@@ -83,8 +85,16 @@ def match_joints(log_names: Sequence[str], robot_names: Sequence[str], where: st
     )
 
 
+LIMITS = {"time": 9.2e9, "position": 1e4, "velocity": 1e4, "effort": 1e6}
+"""Largest magnitude of a sample's values: time [s] (Rerun's nanosecond timeline; epoch
+seconds fit, epoch milliseconds or nanoseconds need their unit), position [rad], velocity
+[rad/s], effort [N m] (beyond any arm: a unit or scale error)."""
+_UNITS = {"time": "s", "position": "rad", "velocity": "rad/s", "effort": "N m"}
+
+
 class SampleChecker:
-    """Rejects NaN samples and time that goes backwards, across the chunks of one log."""
+    """Rejects NaN samples, values beyond :data:`LIMITS` and time that goes backwards,
+    across the chunks of one log."""
 
     def __init__(self, where: str):
         self.where = where
@@ -103,6 +113,15 @@ class SampleChecker:
                     f"{self.where}: sample {self.count + k} (t = {float(chunk.t[k]):.6g} s): "
                     f"expected finite {what} values, found {a[k].tolist()}"
                 )
+            big = np.any(np.abs(a) > LIMITS[what], axis=1)
+            if np.any(big):
+                k = int(np.flatnonzero(big)[0])
+                hint = (" (epoch milliseconds or nanoseconds? give the time unit: --time-unit)"
+                        if what == "time" else " (a unit or scale error?)")
+                raise LogError(
+                    f"{self.where}: sample {self.count + k}: expected |{what}| <= "
+                    f"{LIMITS[what]:g} {_UNITS[what]}, found {_short(a[k])}{hint}"
+                )
         t = np.concatenate([[self.t_last], chunk.t])
         back = np.flatnonzero(np.diff(t) < 0)
         if len(back):
@@ -115,6 +134,12 @@ class SampleChecker:
         if len(chunk):
             self.t_last = float(chunk.t[-1])
         return chunk
+
+
+def _short(values: np.ndarray) -> str:
+    """A sample's values for a message: ``[1e+300, 0.5]``, at most 8 of them."""
+    v = [f"{x:.6g}" for x in np.asarray(values).tolist()[:8]]
+    return "[" + ", ".join(v) + (", ...]" if len(values) > 8 else "]")
 
 
 def stack_rows(rows: list, nq: int) -> Chunk:

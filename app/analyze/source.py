@@ -38,7 +38,13 @@ class LogSource:
 
     @property
     def label(self) -> str:
-        return self.name or self.path.name
+        """``name``, else the file or folder name (that of the resolved path for ``.``,
+        ``..``: never empty)."""
+        if self.name:
+            return self.name
+        if self.path.name in ("", ".", ".."):
+            return self.path.resolve().name or "log"
+        return self.path.name
 
     def chunks(self, robot_names: tuple[str, ...]) -> Iterator[Chunk]:
         """Checked chunks of samples, joints in ``robot_names`` order (LogError on bad data)."""

@@ -2,6 +2,10 @@
 
 import sys
 
-from .cli import main
+from .stop import install
 
-sys.exit(main())
+stop = install()  # first: a signal during the imports below is remembered, not lost
+
+from .cli import run  # noqa: E402
+
+sys.exit(run(stop))

@@ -22,17 +22,23 @@ Noise (``--snr-db``): white, with one sigma for the whole run, ``sigma = rms / 1
 where rms is taken over the run's noise-free contact torques (as ``add_noise`` does for a
 single vector, MATLAB's awgn 'measured'); the estimator is told that sigma.
 
-SIGINT (Ctrl-C) and SIGTERM while recording end the run after the current step: the file
-is closed with its footer (``rerun rrd verify`` accepts it) and holds every step so far;
-the exit code is 128 + the signal's number. Before recording starts they stop at once.
+SIGINT (Ctrl-C) and SIGTERM at any moment (:mod:`app.recording.stop`, installed as the
+command's first instruction): while recording, the run ends after the current step and the
+file is closed with its footer (``rerun rrd verify`` accepts it), holding every step so far;
+before the first step, the command says so in one line and leaves no file. Either way the
+exit code is 128 + the signal's number. A kill -9 (or a crash) leaves a file without its
+footer that reads back every step but those of the last ``flush_interval`` (0.1 s).
+
+Exit codes: 0 recorded; 2 bad input (arguments, an output path that cannot be written);
+128 + N stopped by signal N.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,7 +46,8 @@ import numpy as np
 from tqdm import tqdm
 
 from app.argtypes import int_in
-from app.recording import RunRecorder
+from app.recording.recorder import RunRecorder
+from app.recording.stop import Stopped, StopRequest, install
 from app.robots import REPO_ROOT, resolve_robot
 from app.sim import ObstacleScenario, Post, StaticSim, add_noise
 from app.sim.observed import momentum_observer
@@ -164,23 +171,6 @@ def two_samples(steps: int) -> tuple[RobotModel, list[Sample]]:
     return robot, out
 
 
-class StopRequest:
-    """A signal handler for SIGINT / SIGTERM: while :func:`record` writes (``recording``),
-    it asks the run to end after the current step; otherwise it interrupts at once."""
-
-    def __init__(self):
-        self.signum: int | None = None
-        self.recording = False
-
-    def __call__(self, signum, frame) -> None:
-        self.signum = signum
-        if not self.recording:
-            raise KeyboardInterrupt
-
-    def __bool__(self) -> bool:
-        return self.signum is not None
-
-
 def record(
     scenario: str,
     out: Path,
@@ -194,7 +184,9 @@ def record(
     stop: StopRequest | None = None,
 ) -> dict:
     """Simulate, estimate and record one scenario; returns a summary (steps recorded, sigma,
-    file). A set ``stop`` ends the run after the current step (the file is complete)."""
+    file). A set ``stop`` ends the run after the current step (the file is complete); a
+    signal before the first step raises :class:`~app.recording.stop.Stopped` and leaves no
+    file."""
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario: expected one of {SCENARIOS}, got {scenario!r}")
     if steps is not None and steps < 1:
@@ -202,15 +194,8 @@ def record(
     if every < 1:
         raise ValueError(f"every: expected >= 1, got {every}")
     n = steps if steps is not None else DEFAULT_STEPS[scenario]
-    post = None
-    if scenario == "slide":
-        robot, samples, post = slide_samples(every, n, progress)
-    elif scenario == "sweep":
-        robot, samples = sweep_samples(n)
-    elif scenario == "planar":
-        robot, samples = planar_samples(n)
-    else:
-        robot, samples = two_samples(n)
+    with stop.interruptible() if stop is not None else nullcontext():
+        robot, samples, post = _samples(scenario, n, every, progress)
     sigma = _sigma([smp.tau_clean for smp in samples], snr_db)
     rng = np.random.default_rng(seed)
     noise_std = math.hypot(sigma, OBSERVER_NOISE_STD) if scenario == "slide" else sigma
@@ -218,10 +203,10 @@ def record(
     estimator = ContactEstimator(robot, noise_std=noise_std, keep_samples=True,
                                  max_contacts=2 if two else 1)
     name = f"{scenario} ({robot.name}, {'no added noise' if sigma == 0 else f'{snr_db:g} dB'})"
+    stop = stop if stop is not None else StopRequest()  # a request that never comes
+    stop.check()
     done = 0
     with RunRecorder(out, robot, recording_name=name, landscape_shape=landscape_shape) as rec:
-        if stop is not None:
-            stop.recording = True
         if post is not None:
             rec.log_obstacle("post", center=post.pos, radius=post.radius, length=post.height)
         rec.log_event(
@@ -240,9 +225,21 @@ def record(
             done = i + 1
             if stop:
                 break
-    if stop is not None:
-        stop.recording = False
+    if done == 0:  # a signal before the first step: no file
+        Path(out).unlink(missing_ok=True)
+        stop.check()
     return {"file": Path(out), "steps": done, "sigma": sigma}
+
+
+def _samples(scenario: str, n: int | None, every: int, progress: bool):
+    """(robot, samples, post or None) of a scenario."""
+    if scenario == "slide":
+        return slide_samples(every, n, progress)
+    if scenario == "sweep":
+        return (*sweep_samples(n), None)
+    if scenario == "planar":
+        return (*planar_samples(n), None)
+    return (*two_samples(n), None)
 
 
 def _snr(text: str) -> float:
@@ -302,26 +299,43 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parser().parse_args(argv)
+    """The command line (installs its own signal handlers; :func:`run` takes installed ones)."""
+    stop = install()
+    try:
+        return run(stop, argv)
+    finally:
+        stop.restore()
+
+
+def run(stop: StopRequest, argv: list[str] | None = None) -> int:
+    """The command line with ``stop`` already handling SIGINT and SIGTERM."""
+    try:
+        stop.check()  # a signal during the imports
+        args = parser().parse_args(argv)
+    except Stopped:
+        print(f"{stop.name}: stopped before recording: no file written", file=sys.stderr)
+        return stop.exit_code
     out = args.out or REPO_ROOT / "recordings" / f"{args.scenario}.rrd"
     snr = args.snr_db if args.snr_db is not None else DEFAULT_SNR_DB[args.scenario]
-    stop = StopRequest()
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
+    if out.is_dir() or (out.parent.exists() and not out.parent.is_dir()):
+        print(f"python -m app.recording: --out {out}: expected a .rrd file path, it is "
+              f"{'a folder' if out.is_dir() else 'under a file'}", file=sys.stderr)
+        return 2
     try:
         summary = record(
             args.scenario, out, seed=args.seed, snr_db=snr, steps=args.steps, every=args.every,
             landscape_shape=tuple(args.landscape), progress=not args.quiet, stop=stop,
         )
-    except KeyboardInterrupt:  # before recording (or the recorder closed the file on the way)
-        held = f"{out} holds the steps recorded so far" if out.exists() else "no file written"
-        print(f"interrupted: {held}", file=sys.stderr)
-        return 128 + (stop.signum or signal.SIGINT)
+    except Stopped:
+        print(f"{stop.name}: stopped before the first step: no file written", file=sys.stderr)
+        return stop.exit_code
+    except OSError as exc:
+        print(f"python -m app.recording: --out {out}: cannot write it: {exc}", file=sys.stderr)
+        return 2
     if stop:
-        name = signal.Signals(stop.signum).name
-        print(f"{name}: stopped after {summary['steps']} steps; {summary['file']} is complete",
-              file=sys.stderr)
-        return 128 + stop.signum
+        print(f"{stop.name}: stopped after {summary['steps']} steps; {summary['file']} is "
+              "complete", file=sys.stderr)
+        return stop.exit_code
     size = summary["file"].stat().st_size
     print(f"wrote {summary['file']} ({summary['steps']} steps, noise sigma "
           f"{summary['sigma']:.4g} N m, {size / 1e6:.2f} MB)")

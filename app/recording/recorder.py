@@ -186,7 +186,7 @@ class RunRecorder:
         landscape_shape: tuple[int, int] = (128, 256),
         force_scale: float = FORCE_SCALE,
         force_model: str = "normal",
-        flush_interval: float = 1.0,
+        flush_interval: float = 0.1,
         recording_id: str | None = None,
     ):
         if not isinstance(robot, RobotModel):
