@@ -30,6 +30,9 @@ class Stopped(BaseException):  # noqa: N818 (not an error: a request, like Keybo
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
 
+    def __reduce__(self):  # from a worker process to its parent
+        return Stopped, (self.signum,)
+
 
 class StopRequest:
     """The handler of SIGINT and SIGTERM (see the module docstring)."""
