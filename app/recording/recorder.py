@@ -2,8 +2,11 @@ r"""Rerun recordings of a contact-estimation run: one ``.rrd`` file per run.
 
 :class:`RunRecorder` writes the file as it goes (``RecordingStream.save``) with a blueprint
 embedded, so that the stock viewer (``rerun FILE.rrd``) opens it laid out, and flushes every
-``flush_interval`` seconds, so that a run stopped by Ctrl-C, a crash or ``kill -9`` leaves a
-file that reads back up to its last flushed step. Each stream has one ``_log_*`` method.
+``flush_interval`` seconds (0.1 s), so that a run stopped by a crash or ``kill -9`` leaves a
+file without its footer that reads back every step up to its last flush (``RrdReader``,
+the viewer); :meth:`~RunRecorder.close` writes the footer and compacts the file
+(:func:`compact`). Each stream has one ``_log_*`` method; the blueprint and the static
+streams are :mod:`app.recording.layout`'s.
 
 Timelines: ``step`` (sequence: the caller's step number) and ``sim_time`` (duration [s],
 when the caller gives one).
@@ -61,6 +64,10 @@ the angle between true and estimated force; the amplitude error is
 from __future__ import annotations
 
 import math
+import os
+import shutil
+import subprocess
+import sys
 import time
 import uuid
 from datetime import timedelta
@@ -68,8 +75,6 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
-import trimesh
 
 from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
@@ -77,31 +82,25 @@ from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscap
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS, EstimatorOptions
 
-__all__ = ["FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder"]
+from .layout import (
+    EST_COLOR,
+    LINE,
+    MARKER,
+    RIVAL_COLOR,
+    SAMPLE_COLOR,
+    SAMPLE_MARKER,
+    TRUE_COLOR,
+    VALLEY_COLOR,
+    StaticLayout,
+)
+
+__all__ = ["COMPACT_AFTER", "FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder", "compact"]
 
 FORCE_SCALE = 0.005
 """[m / N] Arrow length per newton: 20 N draws 10 cm."""
 LEVELS = ("CRITICAL", "ERROR", "WARN", "INFO", "DEBUG", "TRACE")
 """Text log levels the viewer knows."""
 
-_TRUE_COLOR = (40, 190, 80)
-_EST_COLOR = (230, 60, 40)
-_RIVAL_COLOR = (90, 110, 255, 110)
-_SAMPLE_COLOR = (255, 255, 255, 90)
-_BOUNDARY_COLOR = (255, 255, 255, 120)
-_VALLEY_COLOR = (255, 170, 0)
-_SEGMENT_COLORS = (  # one per segment, cycling
-    (237, 130, 33), (242, 196, 15), (92, 184, 92), (51, 153, 219), (143, 89, 204),
-    (232, 77, 61), (153, 153, 158), (26, 188, 156),
-)
-# Joint colours in the torque plots (measured: lines; explained: points of the same colour).
-_JOINT_COLORS = (
-    (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-    (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
-)
-_MARKER = rr.components.Radius.ui_points(5.0)
-_SAMPLE_MARKER = rr.components.Radius.ui_points(1.5)
-_LINE = rr.components.Radius.ui_points(1.5)
 # Estimate entities cleared on a step without an estimate (so nothing stale stays shown);
 # the landscape image and profile curve are cleared when there is no landscape to show.
 _ESTIMATE_ENTITIES = (
@@ -122,6 +121,39 @@ _TRUTH_ENTITIES = (
 )
 
 
+COMPACT_AFTER = 1.0
+"""[s] Wall time open after which :meth:`RunRecorder.close` compacts the file (the batcher
+flushes every ``flush_interval`` too: ~10 chunks per entity and second)."""
+RERUN = Path(sys.executable).with_name("rerun")
+"""The rerun command of this environment (``rerun rrd optimize`` compacts a file)."""
+
+
+def compact(path: Path) -> bool:
+    """Rewrite a closed recording with its chunks merged (``rerun rrd optimize``): the same
+    rows, a fraction of the size that frequent flushes cost (0.1 s flushes: ~3x; compacted,
+    below a 1 s flush's file). The compacted file replaces the original only once written
+    whole (a kill leaves the original); without the rerun command, or if it fails, the
+    original stays as it is. Returns whether it was compacted."""
+    if not RERUN.exists():
+        return False
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.compact")
+    try:
+        # Through a pipe: a killed parent leaves no child writing on.
+        with tmp.open("wb") as out, subprocess.Popen(
+            [str(RERUN), "rrd", "optimize", str(path)], stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+        ) as child:
+            shutil.copyfileobj(child.stdout, out, 1 << 20)
+        if child.returncode != 0 or tmp.stat().st_size == 0:
+            return False
+        os.replace(tmp, path)
+        return True
+    except (OSError, subprocess.SubprocessError):
+        return False
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 class RecordingError(ValueError):
     """Bad input to the recorder: the message says what was expected and what came."""
 
@@ -132,24 +164,8 @@ def _vec(name: str, x, size: int) -> np.ndarray:
     return a
 
 
-def _cylinder_mesh(radius: float, length: float, color, sections: int = 32) -> rr.Mesh3D:
-    """A closed cylinder spanning z in [0, length] of the segment frame (smooth side, flat caps)."""
-    mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=sections)
-    mesh.apply_translation([0.0, 0.0, 0.5 * length])
-    v = mesh.vertices[mesh.faces].reshape(-1, 3)  # unshared: one vertex per face corner
-    face_n = np.repeat(mesh.face_normals, 3, axis=0)
-    radial = np.column_stack([v[:, 0], v[:, 1], np.zeros(len(v))])
-    side = np.abs(face_n[:, 2]) < 0.5
-    normals = np.where(side[:, None], radial / max(radius, 1e-12), face_n)
-    return rr.Mesh3D(
-        vertex_positions=v,
-        triangle_indices=np.arange(len(v)).reshape(-1, 3),
-        vertex_normals=normals,
-        albedo_factor=(*color, 255),
-    )
 
-
-class RunRecorder:
+class RunRecorder(StaticLayout):
     """Writes one contact-estimation run to a Rerun ``.rrd`` file, step by step.
 
     Static data (arm meshes, segment boundaries, series styles, a description) is logged
@@ -236,180 +252,15 @@ class RunRecorder:
         self.rec = rr.RecordingStream(
             application_id, recording_id=recording_id or str(uuid.uuid4()), batcher_config=batcher
         )
-        self._last_flush = time.monotonic()
+        self.flushes = 0
+        """Flushes so far (each cuts every entity's rows into a chunk of its own)."""
+        self._opened = self._last_flush = time.monotonic()
         self.rec.save(self.path, default_blueprint=self.blueprint())
         if recording_name:
             self.rec.send_recording_name(recording_name)
         self._log_static()
         self.rec.set_time("step", sequence=0)  # events logged before the first step go at 0
         self.rec.flush()
-
-    # ------------------------------------------------------------------ layout
-    def blueprint(self) -> rrb.Blueprint:
-        """The layout the viewer opens with: 3D arm and text log | landscape and profile |
-        time series (s, errors, torques; phi, |F|, amplitude error and the search in tabs)."""
-        n_phi, n_s = self.landscape_shape
-        h = 0.5 * n_phi
-        L = self.robot.total_length
-        left = rrb.Vertical(
-            rrb.Spatial3DView(
-                origin="world", name="arm and contact",
-                eye_controls=rrb.EyeControls3D(
-                    position=(1.1 * L, -1.6 * L, 1.0 * L), look_target=(0.0, 0.0, 0.35 * L),
-                    eye_up=(0.0, 0.0, 1.0),
-                ),
-            ),
-            rrb.Tabs(
-                rrb.TextLogView(origin="events", name="events"),
-                rrb.TextDocumentView(origin="info", name="about"),
-            ),
-            row_shares=[3, 1],
-        )
-        middle = rrb.Vertical(
-            rrb.Spatial2DView(
-                origin="landscape", name="cost(s, phi)",
-                visual_bounds=rrb.VisualBounds2D(x_range=[0, n_s], y_range=[0, n_phi]),
-            ),
-            rrb.Tabs(
-                rrb.Spatial2DView(
-                    origin="profile", name="profile: best cost over phi",
-                    visual_bounds=rrb.VisualBounds2D(x_range=[0, n_s],
-                                                     y_range=[-0.05 * h, 1.05 * h]),
-                ),
-                rrb.Spatial2DView(origin="pair_landscape", name="two contacts: cost(s1, s2)"),
-            ),
-        )
-        right = rrb.Vertical(
-            rrb.TimeSeriesView(origin="plots/s", name="s: true, estimate"),
-            rrb.TimeSeriesView(
-                origin="plots/error", contents=["$origin/location_mm", "$origin/direction_deg"],
-                name="location error [mm], direction error [deg]",
-            ),
-            rrb.TimeSeriesView(
-                origin="plots/torque", name="tau_ext measured (lines), explained (dots)"
-            ),
-            rrb.Tabs(
-                rrb.TimeSeriesView(origin="plots/phi", name="phi [rad]"),
-                rrb.TimeSeriesView(origin="plots/force", name="|F| [N]"),
-                rrb.TimeSeriesView(origin="plots/error/amplitude_pct", name="amplitude error [%]"),
-                rrb.TimeSeriesView(origin="plots/search/cost", name="cost"),
-                rrb.TimeSeriesView(origin="plots/search/evaluations", name="evaluations"),
-                rrb.TimeSeriesView(origin="plots/search/solve_time_ms", name="solve time [ms]"),
-            ),
-        )
-        return rrb.Blueprint(
-            rrb.Horizontal(left, middle, right, column_shares=[4, 3, 3]),
-            rrb.BlueprintPanel(state="collapsed"),
-            rrb.SelectionPanel(state="collapsed"),
-            rrb.TimePanel(state="expanded", timeline="step"),
-        )
-
-    # ------------------------------------------------------------------ pixel maps
-    def _x(self, s) -> np.ndarray:
-        return np.asarray(s, dtype=float) * (self.landscape_shape[1] - 1) + 0.5
-
-    def _y(self, phi) -> np.ndarray:
-        phi = (np.asarray(phi, dtype=float) + np.pi) % (2.0 * np.pi)
-        return phi * self.landscape_shape[0] / (2.0 * np.pi) + 0.5
-
-    def _y_profile(self, cost) -> np.ndarray:
-        return 0.5 * self.landscape_shape[0] * (1.0 - np.asarray(cost, dtype=float))
-
-    # ------------------------------------------------------------------ static streams
-    def _log_static(self) -> None:
-        self._log_arm_geometry()
-        self._log_boundaries()
-        self._log_series_styles()
-        self._log_info()
-
-    def _log_arm_geometry(self) -> None:
-        rec = self.rec
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        for seg in self.robot.segments:
-            color = _SEGMENT_COLORS[seg.index % len(_SEGMENT_COLORS)]
-            rec.log(f"world/arm/segment_{seg.index}/cylinder",
-                    _cylinder_mesh(seg.radius, seg.length, color), static=True)
-        rec.log(
-            "world/arm/backbone",
-            rr.LineStrips3D.from_fields(colors=[(20, 20, 20)], radii=[_LINE]), static=True,
-        )
-
-    def _log_boundaries(self) -> None:
-        n_phi, _ = self.landscape_shape
-        x = self._x(self.robot.s_bounds)
-        strips = [[[xi, 0.0], [xi, float(n_phi)]] for xi in x]
-        self.rec.log(
-            "landscape/boundaries",
-            rr.LineStrips2D(strips, colors=_BOUNDARY_COLOR, radii=_LINE, draw_order=20.0),
-            static=True,
-        )
-        h = 0.5 * n_phi
-        labels = [seg.body for seg in self.robot.segments] + [""]
-        self.rec.log(
-            "profile/boundaries",
-            rr.LineStrips2D(
-                [[[xi, -0.05 * h], [xi, 1.05 * h]] for xi in x],
-                colors=(128, 128, 128), radii=_LINE, labels=labels, show_labels=False,
-            ),
-            static=True,
-        )
-
-    def _log_series_styles(self) -> None:
-        rec = self.rec
-        styles = {
-            "plots/s/true": ("s true", _TRUE_COLOR),
-            "plots/s/estimate": ("s estimate", _EST_COLOR),
-            "plots/phi/true": ("phi true", _TRUE_COLOR),
-            "plots/phi/estimate": ("phi estimate", _EST_COLOR),
-            "plots/force/true": ("|F| true", _TRUE_COLOR),
-            "plots/force/estimate": ("|F| estimate", _EST_COLOR),
-            "plots/error/location_mm": ("location error [mm]", (230, 120, 20)),
-            "plots/error/direction_deg": ("direction error [deg]", (120, 60, 220)),
-            "plots/error/amplitude_pct": ("amplitude error [%]", (20, 160, 200)),
-            "plots/search/cost": ("cost (1 - cos)", (200, 200, 60)),
-            "plots/search/evaluations": ("evaluations", (160, 160, 160)),
-            "plots/search/solve_time_ms": ("solve time [ms]", (100, 200, 200)),
-        }
-        for path, (name, color) in styles.items():
-            rec.log(path, rr.SeriesLines(names=name, colors=color), static=True)
-        nv = self.robot.nv
-        names = list(self.robot.joint_names)
-        colors = [_JOINT_COLORS[j % len(_JOINT_COLORS)] for j in range(nv)]
-        rec.log(
-            "plots/torque/measured",
-            rr.SeriesLines(names=[f"{n} measured" for n in names], colors=colors),
-            static=True,
-        )
-        rec.log(
-            "plots/torque/explained",
-            rr.SeriesPoints(
-                names=[f"{n} explained" for n in names], colors=colors,
-                markers=["circle"] * nv, marker_sizes=[2.0] * nv,
-            ),
-            static=True,
-        )
-
-    def _log_info(self) -> None:
-        r = self.robot
-        n_phi, n_s = self.landscape_shape
-        lines = [
-            f"# {r.name}: {r.nv} joints, {len(r.segments)} backbone segments, "
-            f"{r.total_length:.3f} m backbone, {'planar' if r.is_planar else 'spatial'}",
-            "",
-            "| segment | body | s range | radius [m] |",
-            "|---|---|---|---|",
-            *[
-                f"| {g.index} | {g.body} | {g.s_start:.3f} - {g.s_end:.3f} | {g.radius:.3f} |"
-                for g in r.segments
-            ],
-            "",
-            f"Landscape: {n_phi} x {n_s} image, x = s (0 left, 1 right), y = phi (-pi top, "
-            "+pi bottom); cost = 1 - cos(angle between measured and explained torque).",
-            "Green: truth. Red: estimate. Blue: rival explanations. White dots: the search's "
-            f"samples. Arrows end at the contact, {self.force_scale * 1000:.0f} mm per N.",
-        ]
-        self.rec.log("info", rr.TextDocument("\n".join(lines), media_type="text/markdown"),
-                     static=True)
 
     # ------------------------------------------------------------------ per step
     def log_step(
@@ -537,24 +388,24 @@ class RunRecorder:
             ),
         )
         curve = np.column_stack([self._x(landscape.s), self._y_profile(landscape.profile)])
-        self.rec.log("profile/curve", rr.LineStrips2D([curve], colors=(230, 230, 230), radii=_LINE))
+        self.rec.log("profile/curve", rr.LineStrips2D([curve], colors=(230, 230, 230), radii=LINE))
         if landscape.force_model != "normal" and landscape.profile_normal is not None:
             normal = np.column_stack([self._x(landscape.s),
                                       self._y_profile(landscape.profile_normal)])
             self.rec.log("profile/normal", rr.LineStrips2D(
-                [normal], colors=(120, 170, 255), radii=_LINE, labels=["normal model"]))
+                [normal], colors=(120, 170, 255), radii=LINE, labels=["normal model"]))
         else:
             self.rec.log("profile/normal", rr.Clear(recursive=False))
 
     def _log_estimate_3d(self, state: BackboneState, e: ContactEstimate) -> None:
         rec, k = self.rec, self.force_scale
         rec.log("world/estimate/point",
-                rr.Points3D([e.surface_point], colors=_EST_COLOR, radii=0.012))
+                rr.Points3D([e.surface_point], colors=EST_COLOR, radii=0.012))
         rec.log(
             "world/estimate/force",
             rr.Arrows3D(
                 origins=[e.surface_point - k * e.force], vectors=[k * e.force],
-                colors=_EST_COLOR, radii=0.006, labels=[f"estimate {e.amplitude:.1f} N"],
+                colors=EST_COLOR, radii=0.006, labels=[f"estimate {e.amplitude:.1f} N"],
             ),
         )
         if e.candidates:
@@ -562,7 +413,7 @@ class RunRecorder:
             P = np.array([c.surface_point for c in e.candidates])
             rec.log(
                 "world/estimate/candidates",
-                rr.Arrows3D(origins=P - k * F, vectors=k * F, colors=_RIVAL_COLOR, radii=0.003),
+                rr.Arrows3D(origins=P - k * F, vectors=k * F, colors=RIVAL_COLOR, radii=0.003),
             )
         else:
             rec.log("world/estimate/candidates", rr.Clear(recursive=False))
@@ -572,7 +423,7 @@ class RunRecorder:
         ]
         rec.log(
             "world/estimate/interval",
-            rr.LineStrips3D(strips, colors=[_EST_COLOR] + [_VALLEY_COLOR] * len(e.valleys),
+            rr.LineStrips3D(strips, colors=[EST_COLOR] + [VALLEY_COLOR] * len(e.valleys),
                             radii=0.004),
         )
 
@@ -590,7 +441,7 @@ class RunRecorder:
         if len(e.samples):
             pts = np.column_stack([self._x(e.samples[:, 0]), self._y(e.samples[:, 1])])
             rec.log("landscape/samples",
-                    rr.Points2D(pts, colors=_SAMPLE_COLOR, radii=_SAMPLE_MARKER, draw_order=30.0))
+                    rr.Points2D(pts, colors=SAMPLE_COLOR, radii=SAMPLE_MARKER, draw_order=30.0))
         else:
             rec.log("landscape/samples", rr.Clear(recursive=False))
         if e.candidates:
@@ -599,7 +450,7 @@ class RunRecorder:
                 rr.Points2D(
                     np.column_stack([self._x([c.s for c in e.candidates]),
                                      self._y([c.phi for c in e.candidates])]),
-                    colors=_RIVAL_COLOR[:3], radii=_MARKER, labels=[c.kind for c in e.candidates],
+                    colors=RIVAL_COLOR[:3], radii=MARKER, labels=[c.kind for c in e.candidates],
                     show_labels=False, draw_order=40.0,
                 ),
             )
@@ -607,25 +458,25 @@ class RunRecorder:
             rec.log("landscape/candidates", rr.Clear(recursive=False))
         rec.log(
             "landscape/estimate",
-            rr.Points2D([[self._x(e.s), self._y(e.phi)]], colors=_EST_COLOR, radii=_MARKER,
+            rr.Points2D([[self._x(e.s), self._y(e.phi)]], colors=EST_COLOR, radii=MARKER,
                         labels=["estimate"], show_labels=False, draw_order=50.0),
         )
         h = 0.5 * self.landscape_shape[0]
         xe = float(self._x(e.s))
-        rec.log("profile/estimate", rr.LineStrips2D([[[xe, 0.0], [xe, h]]], colors=_EST_COLOR,
-                                                    radii=_LINE, labels=["estimate"],
+        rec.log("profile/estimate", rr.LineStrips2D([[[xe, 0.0], [xe, h]]], colors=EST_COLOR,
+                                                    radii=LINE, labels=["estimate"],
                                                     show_labels=False))
         lo, hi = e.interval
         y0 = float(self._y_profile(0.0)) + 0.02 * h
         rec.log(
             "profile/interval",
             rr.LineStrips2D([[[self._x(lo) - 0.5, y0], [self._x(hi) + 0.5, y0]]],
-                            colors=_EST_COLOR, radii=rr.components.Radius.ui_points(3.0)),
+                            colors=EST_COLOR, radii=rr.components.Radius.ui_points(3.0)),
         )
         if e.valleys:
             rec.log("profile/valleys", rr.LineStrips2D(
                 [[[self._x(a), y0 + 0.03 * h], [self._x(b), y0 + 0.03 * h]] for a, b in e.valleys],
-                colors=_VALLEY_COLOR, radii=rr.components.Radius.ui_points(3.0)))
+                colors=VALLEY_COLOR, radii=rr.components.Radius.ui_points(3.0)))
         else:
             rec.log("profile/valleys", rr.Clear(recursive=False))
 
@@ -640,19 +491,19 @@ class RunRecorder:
 
     def _log_truth(self, truth: Truth) -> None:
         rec, k, p = self.rec, self.force_scale, truth.surface_point
-        rec.log("world/truth/point", rr.Points3D([p], colors=_TRUE_COLOR, radii=0.012))
+        rec.log("world/truth/point", rr.Points3D([p], colors=TRUE_COLOR, radii=0.012))
         rec.log(
             "world/truth/force",
             rr.Arrows3D(origins=[p - k * truth.force], vectors=[k * truth.force],
-                        colors=_TRUE_COLOR, radii=0.006,
+                        colors=TRUE_COLOR, radii=0.006,
                         labels=[f"true {truth.magnitude:.1f} N"], show_labels=False),
         )
         x = float(self._x(truth.s))
-        rec.log("landscape/truth", rr.Points2D([[x, self._y(truth.phi)]], colors=_TRUE_COLOR,
-                                               radii=_MARKER, draw_order=45.0))
+        rec.log("landscape/truth", rr.Points2D([[x, self._y(truth.phi)]], colors=TRUE_COLOR,
+                                               radii=MARKER, draw_order=45.0))
         h = 0.5 * self.landscape_shape[0]
-        rec.log("profile/truth", rr.LineStrips2D([[[x, 0.0], [x, h]]], colors=_TRUE_COLOR,
-                                                 radii=_LINE, labels=["truth"], show_labels=False))
+        rec.log("profile/truth", rr.LineStrips2D([[[x, 0.0], [x, h]]], colors=TRUE_COLOR,
+                                                 radii=LINE, labels=["truth"], show_labels=False))
         rec.log("plots/s/true", rr.Scalars(truth.s))
         rec.log("plots/phi/true", rr.Scalars(truth.phi))
         rec.log("plots/force/true", rr.Scalars(truth.magnitude))
@@ -679,7 +530,7 @@ class RunRecorder:
         else:
             p = second.surface_point
             rec.log("world/truth/second", rr.Arrows3D(
-                origins=[p - k * second.force], vectors=[k * second.force], colors=_TRUE_COLOR,
+                origins=[p - k * second.force], vectors=[k * second.force], colors=TRUE_COLOR,
                 radii=0.006, labels=[f"true 2: {second.magnitude:.1f} N"], show_labels=False))
             rec.log("plots/s/true_2", rr.Scalars(second.s))
         two = e is not None and len(e.contacts) > 1
@@ -691,7 +542,7 @@ class RunRecorder:
         F = np.array([c.force for c in e.contacts])
         names = [f"estimate {i + 1}: {c.amplitude:.1f} N" for i, c in enumerate(e.contacts)]
         rec.log("world/estimate/contacts", rr.Arrows3D(
-            origins=P - k * F, vectors=k * F, colors=_EST_COLOR, radii=0.006, labels=names))
+            origins=P - k * F, vectors=k * F, colors=EST_COLOR, radii=0.006, labels=names))
         rec.log("plots/s/estimate_2", rr.Scalars(e.contacts[1].s))
         known = [t for t in truths if t is not None]
         if known:
@@ -713,13 +564,13 @@ class RunRecorder:
         def xy(pairs):
             return [[n * min(a, b), n * (1.0 - max(a, b))] for a, b in pairs]
 
-        marks = (("truth", [(truths[0].s, truths[1].s)] if len(truths) > 1 else [], _TRUE_COLOR),
-                 ("estimate", [(e.contacts[0].s, e.contacts[1].s)], _EST_COLOR),
-                 ("rivals", [(a.s, b.s) for a, b in e.rival_pairs], _RIVAL_COLOR[:3]))
+        marks = (("truth", [(truths[0].s, truths[1].s)] if len(truths) > 1 else [], TRUE_COLOR),
+                 ("estimate", [(e.contacts[0].s, e.contacts[1].s)], EST_COLOR),
+                 ("rivals", [(a.s, b.s) for a, b in e.rival_pairs], RIVAL_COLOR[:3]))
         for name, pairs, colour in marks:
             path = f"pair_landscape/{name}"
             if pairs:
-                self.rec.log(path, rr.Points2D(xy(pairs), colors=colour, radii=_MARKER,
+                self.rec.log(path, rr.Points2D(xy(pairs), colors=colour, radii=MARKER,
                                                draw_order=50.0))
             else:
                 self.rec.log(path, rr.Clear(recursive=False))
@@ -790,15 +641,19 @@ class RunRecorder:
         """Write everything logged so far to the file (blocks until written)."""
         self.rec.flush()
         self.steps_flushed = self.steps_logged
+        self.flushes += 1
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        """Flush, write the footer and close the file. Idempotent."""
+        """Flush, write the footer and close the file; then, if it was open longer than
+        :data:`COMPACT_AFTER`, compact it (:func:`compact`). Idempotent."""
         if self._closed:
             return
         self._closed = True
         self.flush()
         self.rec.disconnect()
+        if time.monotonic() - self._opened > COMPACT_AFTER:
+            compact(self.path)
 
     def __enter__(self) -> RunRecorder:
         return self
