@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .logs import Chunk, LogError, SampleChecker, chunked, match_joints
+from .logs import LIMITS, Chunk, LogError, SampleChecker, chunked, match_joints
 
 __all__ = ["JOINT_STATE", "BagTopics", "read_bag", "select_topics"]
 
@@ -240,4 +240,9 @@ def _field(values, idx: np.ndarray, what: str, msg: _Msg, path: Path) -> np.ndar
         raise LogError(f"{path}, topic {msg.topic}, message {msg.index} (t = {msg.t:.6g} s): "
                        f"expected {msg.n_names} {what} values (one per joint name), found "
                        f"{len(values)}")
+    if what == "velocity" and not np.all(np.abs(values[idx]) <= LIMITS["velocity"]):
+        # (velocities are dropped where a message has none: check them here)
+        raise LogError(f"{path}, topic {msg.topic}, message {msg.index} (t = {msg.t:.6g} s): "
+                       f"expected finite velocity values <= {LIMITS['velocity']:g} rad/s, "
+                       f"found {values[idx].tolist()}")
     return values[idx]
