@@ -9,14 +9,15 @@ import numpy as np
 import pytest
 
 from app.live import display
+from app.live.records import Status
 
 pytest.importorskip("mujoco")
 
 
 def test_each_reason_code_gives_its_word_and_one_line():
-    h = display.headline("AMBIGUOUS (valley)", "flat valley: ...", ("valley",))
+    h = display.headline(Status.AMBIGUOUS, "flat valley: ...", ("valley",))
     assert h.word == "AMBIGUOUS" and "cyan" in h.why
-    h = display.headline("AMBIGUOUS (rival)", "rival minima", ("rival", "model_rejected"))
+    h = display.headline(Status.AMBIGUOUS, "rival minima", ("rival", "model_rejected"))
     assert h.word == "MODEL DOES NOT FIT"  # a rejected model outranks the ambiguity
     h = display.headline("LOCATED", "", ("implausible_force",))
     assert h.word == "MODEL DOES NOT FIT" and "implausibly large" in h.why

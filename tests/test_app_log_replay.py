@@ -20,7 +20,8 @@ from test_analyze_logs import read_table, write_log  # noqa: E402
 
 from app.analyze import AnalysisOptions, LogError, analyze_log, log_source  # noqa: E402
 from app.live import controls as C  # noqa: E402
-from app.live.logmode import LogReplayMode, load_timeline  # noqa: E402
+from app.live.logmode import load_timeline  # noqa: E402
+from app.live.modes import LogReplayMode  # noqa: E402
 from app.live.session import LOG_UNKNOWN, Session, log_readouts, log_torque_table  # noqa: E402
 from app.sim import ObstacleScenario  # noqa: E402
 from app.sim.observed import momentum_observer  # noqa: E402
@@ -203,7 +204,7 @@ def test_other_modes_and_back_and_a_session_without_a_log(log, timeline):
     out = s.step({"log_step": 1})  # a timeline input brings the log back, where it was
     assert out.events == ("log_started",) and out.view.log.index == 901
     s.step({"mode": "moving"})
-    assert s.mode == "moving" and not s._log_on
+    assert s.mode == "moving" and s.log is not None and not s.log.active
     s.step({"reset": True})
     assert s.mode == "static"
     plain = Session("lwr7")

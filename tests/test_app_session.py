@@ -134,7 +134,7 @@ def test_unobservable_links_are_stated(lwr):
     # link2 (segment 1): two joints respond to three unknowns -> a flat valley.
     lwr.apply({"segment": 1})
     v = lwr.update()
-    assert v.status == "AMBIGUOUS (valley)" and v.reason
+    assert v.status_text == "AMBIGUOUS (valley)" and v.reason
     assert len(v.valley_lines) >= 1
     obs = lwr.probe_observability()
     assert obs.status[:3] == ("no torque", "valley", "valley")
@@ -346,7 +346,7 @@ def test_replay_selecting_a_touch_poses_the_arm_and_draws_replay_items_estimate(
     for label in ("True s", "True |F| (N)", "Location error (mm)", "Direction error (deg)"):
         assert r[label] == REPLAY_UNKNOWN
     want_status = f"AMBIGUOUS ({want.ambiguity})" if want.ambiguous else "LOCATED"
-    assert v.status == want_status and v.reason.startswith(want.reason)
+    assert v.status_text == want_status and v.reason.startswith(want.reason)
     # Real touches the normal-force model cannot explain within the rest noise say so.
     assert ("not those of one normal force" in v.reason) == (not want.model_fits)
     assert v.landscape is not None and v.image is not None  # landscape of that measurement
@@ -366,7 +366,7 @@ def test_replay_previous_and_next_wrap_and_the_ambiguous_kind_is_read_out(franka
     assert s.replay_index == 1
     v = s.update()
     want = franka_items[1].estimate
-    assert want.ambiguous and v.status == f"AMBIGUOUS ({want.ambiguity})"
+    assert want.ambiguous and v.status_text == f"AMBIGUOUS ({want.ambiguity})"
     assert readouts(v)["Reason"] == want.reason
     # Pose inputs do nothing in the replay; bad indices are stated.
     s.apply({("joint", 0): 0.3, "random_pose": True})

@@ -19,7 +19,7 @@ import pytest
 
 from app.live import display, pairmap
 from app.live.gui import _headline
-from app.live.records import ContactSpec
+from app.live.records import ContactSpec, Status
 from app.live.session import Session, readouts
 from benchmarks.chromium import launch
 from benchmarks.pair_truth import PairTruth
@@ -203,7 +203,7 @@ def test_the_headline_words_for_one_and_two_contacts():
         "two contacts on link4 and link6")
     assert display.headline("LOCATED", "", (), "on link5", contacts=1).why == (
         "one contact explains the torques: on link5")
-    h = display.headline("AMBIGUOUS (rival)", "", ("rival",), contacts=2)
+    h = display.headline(Status.AMBIGUOUS, "", ("rival",), contacts=2)
     assert h.word == "AMBIGUOUS" and h.why.startswith("rival pair")
     assert display.headline("LOCATED", "", (), "on link5").why == "on link5"
 

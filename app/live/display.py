@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.live import heatmap
+from app.live.records import Status
 
 __all__ = ["Headline", "PALETTE", "headline", "landscape_svg", "pair_svg", "status_html"]
 
@@ -66,8 +67,8 @@ _WHY = {
 class Headline:
     """The status strip's content."""
 
-    word: str
-    """LOCATED, AMBIGUOUS, NO CONTACT, MODEL DOES NOT FIT or ERROR."""
+    word: Status | str
+    """LOCATED, AMBIGUOUS, NO CONTACT, MODEL DOES NOT FIT or ERROR ("": nothing yet)."""
     why: str
     """One line: where (LOCATED) or why not."""
     detail: str = ""
@@ -83,12 +84,12 @@ _WHY_PAIR = {
 """The two-contact lines of the ambiguity codes (an estimate with two contacts)."""
 
 
-def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "",
+def headline(status: Status, reason: str, codes: tuple[str, ...], where: str = "",
              contacts: int = 0) -> Headline:
     """The strip's word and line for a view's status, reason and the estimate's codes.
 
     Args:
-        status: the view's status ("LOCATED", "AMBIGUOUS (rival)", "NO CONTACT", "ERROR").
+        status: the view's status (LOCATED, AMBIGUOUS, NO CONTACT, ERROR).
         reason: the view's reason sentence (used for NO CONTACT and ERROR).
         codes: the estimate's reason codes (empty without an estimate).
         where: LOCATED's line (e.g. "on link5, 3 mm and 2° from the truth").
@@ -96,22 +97,23 @@ def headline(status: str, reason: str, codes: tuple[str, ...], where: str = "",
             the line says "two contacts" or "one contact explains the torques"); 0: the
             single-contact estimator.
     """
-    if status in ("NO CONTACT", "ERROR"):
+    status = Status(status)
+    if status in (Status.NO_CONTACT, Status.ERROR):
         return Headline(status, reason)
     if "model_rejected" in codes or "implausible_force" in codes:
         code = "model_rejected" if "model_rejected" in codes else "implausible_force"
-        return Headline("MODEL DOES NOT FIT", _WHY[code])
-    if status.startswith("AMBIGUOUS"):
+        return Headline(Status.MODEL_DOES_NOT_FIT, _WHY[code])
+    if status == Status.AMBIGUOUS:
         code = next((c for c in codes if c in _WHY), "")
         if contacts == 2 and code in _WHY_PAIR:
-            return Headline("AMBIGUOUS", _WHY_PAIR[code])
-        return Headline("AMBIGUOUS", _WHY.get(code, reason))
+            return Headline(Status.AMBIGUOUS, _WHY_PAIR[code])
+        return Headline(Status.AMBIGUOUS, _WHY.get(code, reason))
     if contacts == 2:
-        return Headline("LOCATED", "two contacts" + (f" {where}" if where else ""))
+        return Headline(Status.LOCATED, "two contacts" + (f" {where}" if where else ""))
     if contacts == 1:
-        return Headline("LOCATED", "one contact explains the torques"
+        return Headline(Status.LOCATED, "one contact explains the torques"
                         + (f": {where}" if where else ""))
-    return Headline("LOCATED", where)
+    return Headline(Status.LOCATED, where)
 
 
 def status_html(h: Headline, left: int = 0, right: int = 0, copy: bool = False) -> str:

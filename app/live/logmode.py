@@ -6,11 +6,9 @@ plain MCAP), turns its efforts into tau_ext and removes the tare exactly as
 ``tau - tare.bias(t)``), and keeps the samples in memory, at most ``max_samples`` of them
 (a longer log keeps every ``stride``-th sample, so memory stays bounded on any length).
 
-:class:`LogReplayMode` is a :class:`app.live.modes.Mode`: each frame is the sample at the
+:class:`app.live.modes.LogReplayMode` plays a timeline: each frame is the sample at the
 timeline's position (the logged pose, the tared tau_ext, the noise level of
 ``--noise-std``); :class:`app.live.pipeline.Pipeline` estimates it like any other frame.
-The timeline plays at the log's own rate times a speed, or stands still; seeking or
-stepping back starts tracking over.
 """
 
 from __future__ import annotations
@@ -28,12 +26,9 @@ from app.analyze.pipeline import (
     tau_ext_stream,
 )
 from app.analyze.source import LogSource
-from app.live import controls as C
-from app.live.modes import CONTACT_KEYS, POSE_KEYS, Frame, estimator_options
-from app.live.records import LogInfo, Settings
 from estimator import RobotModel
 
-__all__ = ["MAX_SAMPLES", "LogReplayMode", "LogTimeline", "franka_timeline", "load_timeline"]
+__all__ = ["MAX_SAMPLES", "LogTimeline", "franka_timeline", "load_timeline"]
 
 MAX_SAMPLES = 500_000
 """Samples a timeline keeps at most (about 60 MB for a 7-joint arm)."""
@@ -134,100 +129,3 @@ def franka_timeline(robot: RobotModel, index: int, data=None) -> LogTimeline:
         raise LogError(str(exc)) from exc
     tl = load_timeline(lg.source, lg.options(noise_std=sigma), robot)
     return replace(tl, touched=f"panda_link{lg.link}", noise_source="measured at rest")
-
-
-class LogReplayMode:
-    """A log on a timeline: the frame of the sample at :attr:`index`.
-
-    Args:
-        session: the session (its ``t0``).
-        timeline: the log's samples.
-    """
-
-    name = "log"
-    ignored = CONTACT_KEYS | POSE_KEYS | {C.NOISE_ON.key, C.SNR.key}
-    """The contact and the pose are the log's; so is the noise (``--noise-std``)."""
-
-    def __init__(self, session, timeline: LogTimeline):
-        self.session = session
-        self.timeline = timeline
-        self.index = 0
-        """Position on the timeline, 0..len(timeline) - 1."""
-        self.playing = False
-        self.speed = 1.0
-        """[x real time] Play speed, in :data:`app.live.controls.LOG_SPEED_RANGE`."""
-        self._anchor: tuple[float, float] | None = None  # (wall time, log time) of play start
-        self._restart = True
-
-    # ------------------------------------------------------------------ timeline
-    def seek(self, index) -> None:
-        """Go to timeline position ``index`` (clamped); tracking starts over.
-
-        Raises:
-            ValueError: not an integer.
-        """
-        if isinstance(index, bool) or not isinstance(index, (int, float, np.integer)):
-            raise ValueError(f"log position: expected a sample index, got {index!r}")
-        if not np.isfinite(index):
-            raise ValueError(f"log position: expected a finite sample index, got {index!r}")
-        new = int(np.clip(round(index), 0, len(self.timeline) - 1))
-        if new != self.index + 1:  # anything but the next sample breaks tracking
-            self._restart = True
-        self.index = new
-        self._anchor = None
-
-    def step(self, delta: int) -> None:
-        """``delta`` samples forward (negative: back); pauses."""
-        self.playing = False
-        self.seek(self.index + int(delta))
-
-    def play(self, on: bool) -> None:
-        """Play from the current position (from the start when at the end) or pause."""
-        if on and self.index >= len(self.timeline) - 1:
-            self.seek(0)
-        self.playing = bool(on)
-        self._anchor = None
-
-    def set_speed(self, speed: float) -> None:
-        lo, hi = C.LOG_SPEED_RANGE
-        self.speed = float(np.clip(speed, lo, hi))
-        self._anchor = None
-
-    def _advance(self, now: float) -> None:
-        """While playing: the sample at log time ``anchor + (now - wall anchor) x speed``."""
-        if not self.playing:
-            return
-        t = self.timeline.t
-        if self._anchor is None:
-            self._anchor = (now, float(t[self.index]))
-            return
-        wall, t0 = self._anchor
-        target = t0 + (now - wall) * self.speed
-        new = int(np.searchsorted(t, target, side="right")) - 1
-        new = min(max(new, self.index), len(t) - 1)
-        if new == len(t) - 1:
-            self.playing = False
-        self.index = new
-
-    # ------------------------------------------------------------------ frames
-    def info(self) -> LogInfo:
-        tl, i = self.timeline, self.index
-        return LogInfo(
-            label=tl.label, index=i, count=len(tl), sample=i * tl.stride, samples=tl.samples,
-            time=float(tl.t[i]), span=(float(tl.t[0]), float(tl.t[-1])), playing=self.playing,
-            speed=self.speed, effort=tl.effort, tare=tl.tare, touched=tl.touched,
-            noise_source=tl.noise_source,
-        )
-
-    def frame(self, settings: Settings, now: float) -> Frame:
-        self._advance(now)
-        tl, i = self.timeline, self.index
-        tau = np.array(tl.tau[i])
-        restart, self._restart = self._restart, False
-        sigma = tl.options.noise_std
-        return Frame(
-            mode=self.name, q=np.array(tl.q[i]), tau_true=tau.copy(), tau=tau, sigma=sigma,
-            noise_on=True,  # the log's own noise, as --noise-std states it
-            options=estimator_options(settings, sigma, min_torque=tl.options.min_torque),
-            time=float(tl.t[i]), restart=restart, log=self.info(),
-        )

@@ -20,7 +20,7 @@ import numpy as np
 
 from app.live import heatmap, pairmap
 from app.live.modes import Frame
-from app.live.records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, View
+from app.live.records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, Status, View
 from app.metrics import contact_errors
 from estimator import ContactEstimate, ContactEstimator, EstimatorError, RobotModel
 from estimator.options import EstimatorOptions
@@ -59,12 +59,13 @@ class EstimatorCache:
         return len(self._items)
 
 
-def estimate_status(est: ContactEstimate) -> tuple[str, str]:
-    """(status, reason) of an estimate: LOCATED or AMBIGUOUS (kind), and why; a note when
+def estimate_status(est: ContactEstimate) -> tuple[Status, str]:
+    """(status, reason) of an estimate: LOCATED or AMBIGUOUS (its kind is the estimate's
+    ``ambiguity``), and why; a note when
     the normal-force model does not explain the torques within the sensor noise. With
     ``max_contacts=2`` the reason starts with how one or two contacts were chosen
     (``selection``)."""
-    status = f"AMBIGUOUS ({est.ambiguity})" if est.ambiguous else "LOCATED"
+    status = Status.AMBIGUOUS if est.ambiguous else Status.LOCATED
     reasons = [est.selection] if est.selection else []
     reasons += [est.reason] if est.ambiguous else []
     for r in est.reasons:  # the structured reasons beyond the ambiguity kinds
@@ -146,7 +147,7 @@ class Pipeline:
         error becomes an "ERROR" status with its message."""
         timings = dict(frame.timings)
         est = land = image = None
-        status, reason, event, threshold = "ERROR", frame.error, "", 0.0
+        status, reason, event, threshold = Status.ERROR, frame.error, "", 0.0
         if not frame.error:
             try:
                 t0 = time.perf_counter()
@@ -157,7 +158,7 @@ class Pipeline:
                 status, reason = self._status(est, frame, threshold, settings)
                 land, image = self._landscape(est_obj, frame, est, settings, timings)
             except (EstimatorError, ValueError) as exc:
-                status, reason, est = "ERROR", str(exc), None
+                status, reason, est = Status.ERROR, str(exc), None
         if len(frame.truths) > 1 or (est is not None and len(est.contacts) > 1):
             per_contact = _errors_per_contact(est, frame.truths)
             errors = per_contact[0] if per_contact else None
@@ -170,7 +171,8 @@ class Pipeline:
                           event=event, errors=errors, threshold=threshold, landscape=land,
                           image=image, history=history, contact_errors=per_contact,
                           pair_map=pm, truths=frame.truths, second=frame.second,
-                          max_contacts=frame.options.max_contacts, two_note=frame.two_note)
+                          max_contacts=frame.options.max_contacts, two_note=frame.two_note,
+                          ambiguity=est.ambiguity if status == Status.AMBIGUOUS else "")
 
     def _pair_map(self, frame: Frame, est, settings: Settings, timings):
         """The (s1, s2) landscape when two contacts are estimated (Landscape on)."""
@@ -199,24 +201,24 @@ class Pipeline:
         norm = float(np.linalg.norm(frame.tau))
         truth = frame.truth
         if frame.recorded:
-            return "NO CONTACT", (
+            return Status.NO_CONTACT, (
                 f"the estimator found no explanation of these torques (|Δτ| = {norm:.3g} N m)"
             )
         if frame.mode == "log":
-            return "NO CONTACT", (
+            return Status.NO_CONTACT, (
                 f"not detected: |τ_ext| = {norm:.3g} N m (tared); a contact starts above "
                 f"{threshold:.3g} N m"
             )
         if truth is None or max(t.magnitude for t in frame.truths or (truth,)) == 0.0:
             why = "the arm moves freely" if frame.mode == "moving" else "no force is applied"
-            return "NO CONTACT", f"{why} (|τ_ext| = {norm:.3g} N m)"
+            return Status.NO_CONTACT, f"{why} (|τ_ext| = {norm:.3g} N m)"
         if norm <= NO_TORQUE * max(t.magnitude for t in frame.truths or (truth,)):
-            return "NO CONTACT", (
+            return Status.NO_CONTACT, (
                 "this force makes no joint torque at this configuration: it cannot be "
                 "located (e.g. a radial force on a link whose only joints turn about its "
                 "own axis, or the fixed base)"
             )
-        return "NO CONTACT", (
+        return Status.NO_CONTACT, (
             f"|τ_ext| = {norm:.3g} N m is below the detection threshold {threshold:.3g} N m"
             + (
                 " set by the noise, which grows with the torque (SNR): a larger force does "

@@ -1,37 +1,33 @@
 """The records of the app: what a person sets, what a mode measures, what a view shows.
 
-No viser and no MuJoCo here: plain frozen dataclasses and the ranges of the inputs (the
-truth of a simulated contact is :class:`app.truth.Truth`), shared
-by :mod:`app.live.session`, :mod:`app.live.modes`, :mod:`app.live.pipeline` and
-:mod:`app.live.controls`.
+No viser and no MuJoCo here: plain frozen dataclasses (the truth of a simulated contact is
+:class:`app.truth.Truth`), shared by :mod:`app.live.session`, :mod:`app.live.modes`,
+:mod:`app.live.pipeline` and :mod:`app.live.gui`. :class:`Settings` is made from the control
+table (:func:`app.live.controls.settings_controls`: one field per setting control).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
+from enum import StrEnum
 
 import numpy as np
 
+from app.live import controls as C
+from app.live.controls import (  # noqa: F401  (the ranges, re-exported)
+    DIRECT_BUDGET_RANGE,
+    MAX_FORCE,
+    SNR_RANGE,
+    TILT_LIMIT_DEG,
+)
 from app.truth import Truth
 from estimator import ContactEstimate, Landscape
 
-HOME_POSES: dict[str, tuple[float, ...]] = {
-    # Bent poses where most links can be located (a straight arm is singular).
-    "lwr7": (0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1),
-    "planar4": (0.5, 0.7, -0.9, 0.8),
-    "panda": (0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8),
-}
-"""[rad] Start configuration per known robot; other robots start mid-range, bent."""
-
-TILT_LIMIT_DEG = 80.0  # [deg] the tilt slider's range and the arrow handle's limit
 MODES = ("static", "moving", "replay", "log")
 """What a session shows: a simulated contact the person sets, the moving-arm scenario, the
 replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data), or
 the replay of a recorded log (``--log FILE``, :mod:`app.live.logmode`)."""
 LANDSCAPE_SIZE = (96, 256)  # (n_phi, n_s) of the heat map grid
-MAX_FORCE = 100.0  # [N] largest force the magnitude control offers
-SNR_RANGE = (-10.0, 60.0)  # [dB] the noise control's range
-DIRECT_BUDGET_RANGE = (20, 5000)  # DIRECT evaluations
 MOVING_NOISE_STD = 0.03  # [N m] the momentum observer's residual without contact (test_sim)
 MOVING_MIN_TORQUE = 0.5  # [N m] moving arm: below this the observer's lag is not a contact
 ERROR_HISTORY = 600  # points kept for the error plot
@@ -56,29 +52,96 @@ class ContactSpec:
     (0: radial, as the method assumes; anything else breaks its assumption)."""
 
 
-@dataclass(frozen=True)
-class Settings:
-    """How the torques are measured and estimated."""
+class Status(StrEnum):
+    """What a view says of its estimate (the status strip's word; a str, its text)."""
 
-    method: str = "profile"
-    """Global search: "profile" (phi eliminated exactly) or "direct" (the paper's DIRECT)."""
-    force_model: str = "normal"
-    """"normal" (the paper's: only the normal force acts) or "cone" (experimental: the force
-    may lean off the normal within a friction cone of coefficient 0.5)."""
-    direct_maxeval: int = 1000
-    """Evaluation budget of DIRECT."""
-    tracking: bool = False
-    """True: ContactEstimator.update (global on onset, local steps after); False: a fresh
-    global ContactEstimator.estimate on every change."""
-    noise_on: bool = True
-    """Add white sensor noise to the simulated torques."""
-    snr_db: float = 40.0
-    """[dB] Signal-to-noise ratio of that noise (sigma = rms(tau) / 10^(snr/20))."""
-    landscape: bool = True
-    """Compute the objective landscape (heat map and profile) on every change."""
-    two_contacts: bool = False
-    """Run the estimator with ``max_contacts=2`` even with one simulated contact (it is on
-    anyway while the second contact is): one contact should stay one."""
+    LOCATED = "LOCATED"
+    AMBIGUOUS = "AMBIGUOUS"
+    """Located, but the place is not unique (the view's ``ambiguity`` says how)."""
+    NO_CONTACT = "NO CONTACT"
+    MODEL_DOES_NOT_FIT = "MODEL DOES NOT FIT"
+    """The estimate's torques are not those of the force model (the strip's word, from the
+    estimate's reason codes; the view's own status is LOCATED or AMBIGUOUS then)."""
+    ERROR = "ERROR"
+
+
+def _settings_class():
+    """:class:`Settings` from the control table: one field per setting control, its key the
+    field's name, its default the control's."""
+    fields = [(c.key, type(c.default), field(default=c.default)) for c in C.settings_controls()]
+    cls = make_dataclass("Settings", fields, frozen=True)
+    cls.__module__ = __name__
+    lines = "\n".join(f"    {c.key}: {c.label}" + (f" ({c.hint})" if c.hint else "")
+                      for c in C.settings_controls())
+    cls.__doc__ = ("How the torques are measured and estimated: one field per setting of the "
+                   "control table (app.live.controls), its default the control's.\n\n" + lines)
+    return cls
+
+
+Settings = _settings_class()
+"""How the torques are measured and estimated (fields: the setting controls' keys)."""
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One joint as the panel shows it."""
+
+    name: str
+    lower: float
+    """[rad] or [m]"""
+    upper: float
+    """[rad] or [m]"""
+    revolute: bool
+    """True: shown in degrees; False (prismatic): in metres."""
+
+
+@dataclass(frozen=True)
+class ControlState:
+    """What the panel's controls show after an update: the session's state, whatever mode
+    plays (the static contact and settings while the moving arm runs, too)."""
+
+    settings: Settings
+    contact: ContactSpec
+    """The first contact (the static mode's)."""
+    second: ContactSpec
+    """The second contact (shown whether on or off)."""
+    second_on: bool
+    ignored: frozenset
+    """Control keys the current mode ignores (the panel disables them)."""
+    moving_speed: float = 1.0
+    """[x real time] The moving arm's speed."""
+    moving_loop: bool = True
+    two_refusal: str = ""
+    """Why the two-contact estimator cannot run with these settings ("" where it can)."""
+    replay_index: int | None = None
+    """The touch the replay shows (None: not replaying)."""
+
+
+@dataclass(frozen=True)
+class PanelSetup:
+    """What the panel is built from, once (the robot's facts and the modes' offers); every
+    later change comes in a :class:`View`."""
+
+    robot: object
+    """The :class:`estimator.RobotModel` (its segments' names, for the link dropdowns)."""
+    joints: tuple[JointInfo, ...]
+    modes: tuple[tuple[str, str], ...]
+    """(name, dropdown label) of every mode this session can show, in order."""
+    replay_available: bool
+    replay_message: str
+    """What the replay shows, or why it is unavailable."""
+    replay_labels: tuple[str, ...]
+    """The touches as the dropdown lists them (empty: no replay)."""
+    log: LogInfo | None
+    """The loaded log (None: none)."""
+    moving_hint: str
+    """The moving arm's story, or why there is none."""
+    mode: str
+    """The mode the session starts in."""
+    q: np.ndarray
+    """[rad] (nq,) The pose it starts with (the joint sliders' initial values)."""
+    controls: ControlState
+    """The controls' initial values."""
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays
@@ -180,8 +243,9 @@ class View:
     update_id: int
     """Counts updates of this session (1, 2, ...)."""
     mode: str
-    """"static" (the person sets the contact), "moving" (the obstacle scenario plays) or
-    "replay" (a recorded Franka touch: no simulation, no added noise, no true point)."""
+    """One of :data:`MODES`: "static" (the person sets the contact), "moving" (the obstacle
+    scenario plays), "replay" (a recorded Franka touch: no simulation, no added noise, no
+    true point) or "log" (a recorded log on a timeline)."""
     q: np.ndarray
     """[rad] (nq,) Configuration."""
     geom_pos: np.ndarray
@@ -202,8 +266,8 @@ class View:
     """[N m] Noise standard deviation used (0: noise off, or no torque to scale it by)."""
     estimate: ContactEstimate | None
     """The estimator's answer; None = "no contact"."""
-    status: str
-    """"LOCATED", "AMBIGUOUS (valley|rival|uncertain)", "NO CONTACT" or "ERROR"."""
+    status: Status
+    """LOCATED, AMBIGUOUS (:attr:`ambiguity` says how), NO CONTACT or ERROR."""
     reason: str
     """Why (empty when located)."""
     event: str
@@ -249,3 +313,12 @@ class View:
     """The (s1, s2) landscape when two contacts are estimated (and Landscape is on)."""
     two_note: str = ""
     """Why the two-contact estimator cannot run here ("" where it can)."""
+    ambiguity: str = ""
+    """The kind of an AMBIGUOUS status: "valley", "rival" or "uncertain" ("" otherwise)."""
+    controls: ControlState | None = None
+    """What the panel's controls show (the session fills it in)."""
+
+    @property
+    def status_text(self) -> str:
+        """The status as the readout writes it: "AMBIGUOUS (valley)", "LOCATED", ..."""
+        return f"{self.status} ({self.ambiguity})" if self.ambiguity else str(self.status)

@@ -14,7 +14,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from app.robots import ROBOTS, resolve_robot
+from app.robots import PROFILES, profile_of, resolve_robot
 
 from .static import SimError, _gains, _readonly, _route_mujoco_warnings
 
@@ -193,45 +193,12 @@ def contact_intervals(steps: Sequence[Step]) -> list[tuple[float, float]]:
 
 
 # ---------------------------------------------------------------------------- scenario
-# The default scene. The arm holds its forearm about horizontal (A2 + A4 = 1.5 rad) at
-# z ~ 0.62-0.76 m and turns about A1 towards a post whose axis stands 0.42 m from the base
-# axis, 0.55 rad (31.5 deg) around from +x. First touch is at A1 ~ 0.304 rad whatever the
-# elbow pose, so each approach stops at A1 = 0.29 (about 6 mm short), then the set point
-# presses on to A1 = 0.42, 0.12 rad into the post: the computed-torque loop yields and the
-# post takes some 10-40 N. While pressing, the shoulder (A2) and elbow (A4) move so the
-# forearm slides along the post: contact 1 slides from link 5 onto link 4 (elbow out) and
-# down the post; contact 2 from link 4 back out over link 5 onto link 6 (elbow in) and up.
-# Then A1 turns back and the arm lets go.
-DEFAULT_POST = Post(
-    x=0.42 * math.cos(0.55),
-    y=0.42 * math.sin(0.55),
-    radius=0.04,
-    height=1.0,
-)
-_A1_NEAR = 0.29  # [rad] A1 just short of the post (first touch at ~0.304)
-_A1_PRESS = 0.42  # [rad] A1 set point while pressing, 0.12 rad past the first touch
-_ELBOW_OUT = (0.10, 1.40)  # [rad] (A2, A4): elbow near the base axis, post meets link 5
-_ELBOW_FAR = (0.70, 0.80)  # [rad] elbow far out, post meets link 4
-_ELBOW_IN = (0.00, 1.50)  # [rad] elbow over the base, post meets link 6
-
-
-def _lwr7_pose(a1: float, a2_a4: tuple[float, float]) -> tuple[float, ...]:
-    """[rad] (7,) A pose with A1 and (A2, A4) given, the other joints at 0."""
-    return (a1, a2_a4[0], 0.0, a2_a4[1], 0.0, 0.0, 0.0)
-
-
-DEFAULT_TIMES = (0.0, 1.2, 2.0, 3.5, 4.3, 5.3, 6.1, 7.6, 8.4)  # [s]
-DEFAULT_WAYPOINTS = (  # [rad] A1..A7 at DEFAULT_TIMES
-    _lwr7_pose(0.0, _ELBOW_OUT),  # rest
-    _lwr7_pose(_A1_NEAR, _ELBOW_OUT),  # approach, stop short of the post
-    _lwr7_pose(_A1_PRESS, _ELBOW_OUT),  # press: contact 1 begins (~1.40 s)
-    _lwr7_pose(_A1_PRESS, _ELBOW_FAR),  # slide link 5 -> link 4, down the post
-    _lwr7_pose(0.0, _ELBOW_FAR),  # turn back: release (~3.61 s)
-    _lwr7_pose(_A1_NEAR, _ELBOW_FAR),  # approach again
-    _lwr7_pose(_A1_PRESS, _ELBOW_FAR),  # press: contact 2 begins (~5.50 s)
-    _lwr7_pose(_A1_PRESS, _ELBOW_IN),  # slide link 4 -> 5 -> 6, up the post
-    _lwr7_pose(0.0, _ELBOW_IN),  # turn back: release (~7.71 s)
-)
+# Each bundled robot's scene (trajectory and post) is its profile's (app.robots.PROFILES);
+# lwr7's is the default.
+_LWR7 = PROFILES["lwr7"].moving
+DEFAULT_POST = Post(*_LWR7.post)
+DEFAULT_TIMES = _LWR7.times  # [s]
+DEFAULT_WAYPOINTS = _LWR7.waypoints  # [rad] A1..A7 at DEFAULT_TIMES
 DEFAULT_KP = 60.0  # [1/s^2] computed-torque stiffness: omega_n = 7.7 rad/s, every joint
 DEFAULT_OBSERVER_GAIN = 100.0  # [1/s] observer bandwidth; settles (e^-5) in 5/K = 0.05 s
 
@@ -290,7 +257,7 @@ class ObstacleScenario:
     def __init__(
         self,
         robot: str | Path = "lwr7",
-        post: Post = DEFAULT_POST,
+        post: Post | None = None,
         trajectory: MinJerkTrajectory | None = None,
         kp=DEFAULT_KP,
         kd=None,
@@ -299,6 +266,10 @@ class ObstacleScenario:
     ):
         _route_mujoco_warnings()
         self.robot_path = resolve_robot(robot)
+        profile = profile_of(self.robot_path)
+        moving = None if profile is None else profile.moving
+        if post is None:
+            post = Post(*moving.post) if moving is not None else DEFAULT_POST
         self.post = post
         spec = mujoco.MjSpec.from_file(str(self.robot_path))
         geom = spec.worldbody.add_geom()
@@ -330,12 +301,11 @@ class ObstacleScenario:
         self.timestep = float(m.opt.timestep)  # [s]
         self.obstacle_geom_id = int(m.geom(OBSTACLE_GEOM).id)
         if trajectory is None:
-            if self.robot_path != ROBOTS["lwr7"]:
-                raise SimError(
-                    f"trajectory: the default trajectory is made for lwr7; give one for "
-                    f"{self.robot_path}"
-                )
-            trajectory = MinJerkTrajectory(DEFAULT_TIMES, DEFAULT_WAYPOINTS)
+            if moving is None:
+                why = profile.no_moving if profile is not None else "not a bundled robot"
+                raise SimError(f"trajectory: {self.robot_path.name} has no default moving-arm "
+                               f"scenario ({why}); give a trajectory")
+            trajectory = MinJerkTrajectory(moving.times, moving.waypoints)
         if trajectory.waypoints.shape[1] != self.nq:
             raise SimError(
                 f"trajectory: expected waypoints of {self.nq} joints, got "
