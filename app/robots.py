@@ -91,8 +91,7 @@ LWR7_MOVING = MovingArm(
         _lwr7_pose(0.0, _ELBOW_IN),  # turn back: release (~7.71 s)
     ),
     post=(0.42 * math.cos(0.55), 0.42 * math.sin(0.55), 0.04, 1.0),
-    story="The arm follows a trajectory into a post and slides along it, twice "
-    "(ObstacleScenario), live",
+    story="The arm follows a trajectory into a post (ObstacleScenario), live",
 )
 
 PROFILES: dict[str, RobotProfile] = {
@@ -126,6 +125,14 @@ PROFILES: dict[str, RobotProfile] = {
 
 DEFAULT_CAMERA = ((1.0, -1.15, 0.95), (0.22, 0.05, 0.48))
 """(position, look_at) [m] for a robot without a profile (a planar one: planar4's)."""
+
+
+def camera_of(profile: RobotProfile | None, planar: bool = False):
+    """(position, look_at) [m] of the camera a browser starts with: the profile's; for
+    another robot planar4's if it is planar, else :data:`DEFAULT_CAMERA`."""
+    if profile is not None:
+        return profile.camera
+    return PROFILES["planar4"].camera if planar else DEFAULT_CAMERA
 
 
 def profile_of(path: str | Path) -> RobotProfile | None:

@@ -82,7 +82,7 @@ class Unit:
 
 DEGREES = Unit("deg", math.radians, math.degrees)
 """The panel shows degrees, the model takes radians."""
-INTEGER = Unit("count", lambda v: int(round(v)), float)
+INTEGER = Unit("count", lambda v: int(round(v)), int)
 """A slider's float, as the integer the model takes."""
 
 # ---------------------------------------------------------------------------- groups

@@ -34,33 +34,14 @@ from pathlib import Path
 import numpy as np
 import viser
 
-from app.live.controls import (
-    BUDGET,
-    DRAG2_KEY,
-    FRAME,
-    LANDSCAPE,
-    LOOP,
-    MAGNITUDE,
-    MAGNITUDE2,
-    METHOD,
-    NOISE_ON,
-    PHI,
-    PHI2,
-    PROJECTOR,
-    SNR,
-    SPEED,
-    T_FRACTION,
-    T_FRACTION2,
-    TILT,
-    TRACKING,
-)
+from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
 from app.live.guard import Gate
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
 from app.live.presenter import Presenter
 from app.live.scene import ArmScene, camera_frame
 from app.live.session import LANDSCAPE_SIZE, Session, View
-from app.robots import ROBOTS
+from app.robots import camera_of
 
 __all__ = ["Binding", "ContactApp", "MOVING_RATE"]
 
@@ -198,12 +179,7 @@ class ContactApp:
         self.server.gui.configure_theme(control_width="medium", show_share_button=False)
         self.server.gui.main_panel.dock_right()
         cam = self.server.initial_camera
-        if probe.robot.is_planar:
-            cam.position, cam.look_at = (0.3, -1.9, 0.7), (0.3, 0.0, 0.5)
-        elif probe.robot_path.stem == "panda":  # a little closer: the Panda is compact
-            cam.position, cam.look_at = (0.85, -0.95, 0.85), (0.2, 0.0, 0.4)
-        else:
-            cam.position, cam.look_at = (1.0, -1.15, 0.95), (0.22, 0.05, 0.48)
+        cam.position, cam.look_at = camera_of(probe.profile, probe.robot.is_planar)
         if self.per_client:
             self.server.on_client_connect(self._on_connect)
             self.server.on_client_disconnect(self._on_disconnect)
@@ -253,7 +229,7 @@ class ContactApp:
         scene = ArmScene(owner.scene, session)
         panel = Panel(
             owner.gui,
-            session,
+            session.setup(),
             inputs,
             moving_available=self.moving_available,
             shared=client_id is None,
@@ -359,9 +335,9 @@ class ContactApp:
                 or _needs_sync(changes, problems)
                 or out.events
                 or view.mode == "moving"
-                or (not b.inputs.pending() and b.panel.controls_differ(s))
+                or (not b.inputs.pending() and b.panel.controls_differ(view))
             ):
-                b.panel.sync_controls(s)
+                b.panel.sync_controls(view)
             prev = b.stage_times[-1][-1] if b.stage_times else None
             b.panel.show(view, update_ms=None if prev is None else 1e3 * prev)
         t4 = time.perf_counter()
@@ -552,11 +528,7 @@ class ContactApp:
 
 
 _TRACKING_EVENTS = ("onset", "release", "global", "local", "second_onset", "second_release")
-_SELF_SYNCED = {
-    c.key
-    for c in (PHI, MAGNITUDE, TILT, T_FRACTION, METHOD, BUDGET, TRACKING, NOISE_ON, SNR,
-              LANDSCAPE, SPEED, LOOP, MAGNITUDE2, PHI2, T_FRACTION2)
-}
+_SELF_SYNCED = self_synced()
 
 
 def _needs_sync(changes: dict, problems: list[str]) -> bool:
@@ -573,4 +545,4 @@ def _needs_sync(changes: dict, problems: list[str]) -> bool:
 
 
 def _moving_available(session: Session) -> bool:
-    return session.robot_path == ROBOTS["lwr7"]
+    return not session.modes["moving"].unavailable()

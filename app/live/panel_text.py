@@ -1,0 +1,164 @@
+"""The panel's words: the Overview's lines, the status strip's headline, link names, the
+second contact's and the log's first lines (from a view or the robot alone, no viser)."""
+
+from __future__ import annotations
+
+import math
+
+from app.live import display, pairmap
+from app.live.records import Status, View
+
+__all__ = [
+    "headline_of",
+    "intro",
+    "joint_range",
+    "link_name",
+    "link_spans",
+    "log_intro",
+    "pair_figure",
+    "two_line",
+    "who_line",
+]
+
+
+def joint_range(j) -> tuple[float, float, float, str]:
+    """(min, max, step, unit) of a joint's slider, inside the joint's limits."""
+    if j.revolute:
+        lo = math.ceil(math.degrees(j.lower) * 10) / 10
+        hi = math.floor(math.degrees(j.upper) * 10) / 10
+        return lo, hi, 0.1, "deg"
+    lo = math.ceil(j.lower * 1000) / 1000
+    hi = math.floor(j.upper * 1000) / 1000
+    return lo, hi, 0.001, "m"
+
+
+def who_line(presenter: bool, shared: bool) -> str:
+    if presenter:
+        return "everyone connected sees the same arm; the presenter moves it"
+    if shared:
+        return "everyone connected sees and moves the same arm"
+    return "this browser has its own arm"
+
+
+_LEGEND = (
+    "Black arrow: true force; orange: estimate; pink: rival explanations; cyan line: "
+    "where along the arm the contact could be (flat valleys, the noise interval)."
+)
+
+
+def intro(mode: str, robot: str, who: str, hotkeys: bool = True) -> str:
+    """The Overview's first lines: what this mode shows and what the person can do
+    (``hotkeys``: the keyboard shortcuts exist, i.e. not in presenter mode)."""
+    if mode == "replay":
+        keys = " (hotkeys N / B)" if hotkeys else ""
+        what = (
+            f"**{robot}, Franka replay**: recorded touches on a real Panda. Pick a touch in "
+            f"*Replay*{keys}; the touched link is highlighted, only the link is known (no "
+            "true point or force). Orange arrow: the estimate."
+        )
+    elif mode == "log":
+        what = (
+            f"**{robot}, log replay**: a recorded log on a timeline (*Log replay*: the Sample "
+            "slider, play / pause, step). The arm in its logged pose; only the torques are "
+            "known (no true point or force). Orange arrow: the estimate of each sample."
+        )
+    elif mode == "moving":
+        keys = ", hotkey P" if hotkeys else ""
+        what = (
+            f"**{robot}, moving arm**: the arm follows a trajectory into a post; the "
+            f"estimator tracks the contact live (*Moving arm*: play / stop{keys}). " + _LEGEND
+        )
+    else:
+        keys = " (hotkey R: random contact)" if hotkeys else ""
+        what = (
+            f"**{robot}**: drag the gizmo on the arm (it snaps onto the surface), or use "
+            f"*Contact*{keys}. " + _LEGEND
+        )
+    return f"{what} Session: {who}."
+
+
+def link_spans(robot) -> list[tuple[str, float, float]]:
+    """(body name, s_lo, s_hi) of each body along the backbone (a body's segments merged):
+    the one name the figure uses for a link."""
+    out: list[tuple[str, float, float]] = []
+    b = robot.s_bounds
+    for k, seg in enumerate(robot.segments):
+        if out and out[-1][0] == seg.body:
+            out[-1] = (seg.body, out[-1][1], float(b[k + 1]))
+        else:
+            out.append((seg.body, float(b[k]), float(b[k + 1])))
+    return out
+
+
+def link_name(robot, k: int) -> str:
+    """A segment's name as the panel writes it everywhere: its body's name, with the
+    segment number only where the body has several (e.g. the Panda's link5)."""
+    body = robot.segments[k].body
+    if sum(seg.body == body for seg in robot.segments) > 1:
+        return f"{body} (segment {k})"
+    return body
+
+
+def headline_of(view: View, texts: dict[str, str]) -> display.Headline:
+    """The status strip's word and line for a view (replay: right or wrong link, and why)."""
+    est = view.estimate
+    codes = est.codes if est is not None else ()
+    where = f"on {est.body}" if est is not None else ""  # the body: the figure's link names
+    count = 0 if view.max_contacts == 1 or est is None else len(est.contacts)
+    if count == 2:
+        where = "on " + " and ".join(c.body for c in est.contacts)
+        locs = [f"{e[0]:.0f}" for e in view.contact_errors if e is not None]
+        if len(locs) == 2:
+            where += f": {locs[0]} and {locs[1]} mm from the nearest truth"
+    elif view.errors is not None:
+        where += (
+            f": {texts['Location error (mm)']} mm and {texts['Direction error (deg)']}° "
+            "from the truth"
+        )
+    rp = view.replay
+    if rp is None:
+        return display.headline(view.status, view.reason, codes, where, count)
+    detail = f"touch {rp.index + 1}/{rp.count}: {rp.true_body} touched"
+    if est is not None and rp.estimated_link == rp.true_link:
+        where, detail = f"on {est.body}, the touched link (right)", ""
+    elif est is not None:
+        where = f"on {est.body}, but {rp.true_body} was touched (wrong link)"
+        detail = f"touch {rp.index + 1}/{rp.count}: estimate on {est.body}, {rp.true_body} touched"
+        lo, hi = rp.true_span
+        if any(a <= hi and b >= lo for a, b in [*est.valleys, est.interval] if b > a):
+            detail += "; the touched link lies inside the flat stretch"
+    h = display.headline(view.status, view.reason, codes, where)
+    if h.word == Status.LOCATED and not detail:
+        return h
+    return display.Headline(h.word, h.why, detail)
+
+
+def two_line(why: str) -> str:
+    """The second contact folder's first line: what it does, or why it is off."""
+    if why:
+        return f"**Unavailable here:** {why}"
+    return ("A second push with its own gizmo; both true forces are black, the estimates "
+            "orange (labelled estimate 1 / 2), rival pairs pink.")
+
+
+def pair_figure(view: View, links) -> str:
+    """The (s1, s2) landscape of a view with two estimated contacts (its SVG)."""
+    est = view.estimate
+    a, b = est.contacts[0], est.contacts[1]
+    truths = view.truths
+    return display.pair_svg(
+        pairmap.pair_image(view.pair_map), links,
+        true_pairs=((truths[0].s, truths[1].s),) if len(truths) == 2 else (),
+        estimate=(a.s, b.s),
+        rivals=tuple((x.s, y.s) for x, y in est.rival_pairs),
+    )
+
+
+def log_intro(info) -> str:
+    """The log replay folder's first line: the log, its length, effort and tare."""
+    kept = "" if info.count == info.samples else f" ({info.count} on the timeline)"
+    return (
+        f"**{info.label}**: {info.samples} samples{kept} over "
+        f"{info.span[1] - info.span[0]:.3f} s, effort {info.effort}; tare: {info.tare}. The "
+        "arm in its logged pose, the estimate of each sample."
+    )
