@@ -191,6 +191,68 @@ def _arrows(points_end: np.ndarray, forces: np.ndarray, implausible: bool = Fals
     return out
 
 
+def _line_nodes(scene, nseg: int, prefix: str):
+    """(backbone, valleys, sleeves): the backbone, the cyan valleys along it and their
+    sleeves (seen through the links: a translucent tube just outside the link's surface)."""
+    backbone = scene.add_line_segments(
+        f"{prefix}/backbone",
+        np.zeros((nseg, 2, 3), dtype=np.float32),
+        BACKBONE_RGB,
+        thickness=0.004,
+    )
+    valleys = scene.add_line_segments(
+        f"{prefix}/valleys",
+        np.zeros((1, 2, 3), dtype=np.float32),
+        VALLEY_RGB,
+        thickness=0.014,
+        visible=False,
+    )
+    tube = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=32)
+    sleeves = [
+        _add_trimesh(scene, f"{prefix}/valley_sleeve/{i}", tube, color=VALLEY_RGB,
+                     opacity=SLEEVE_OPACITY, visible=False)
+        for i in range(MAX_SLEEVES)
+    ]
+    return backbone, valleys, sleeves
+
+
+def _handle_nodes(scene, prefix: str):
+    """(contact handle, the arrow's tail handle: drag it to turn the force within the plane
+    normal to the link)."""
+    handle = scene.add_transform_controls(
+        f"{prefix}/contact_handle",
+        scale=HANDLE_SCALE,
+        disable_rotations=True,
+        depth_test=False,
+        line_width=3.0,
+    )
+    tip = scene.add_transform_controls(
+        f"{prefix}/force_handle",
+        scale=TIP_HANDLE_SCALE,
+        disable_rotations=True,
+        depth_test=False,
+        line_width=2.0,
+    )
+    return handle, tip
+
+
+def _force_nodes(scene, prefix: str):
+    """(true arrow, estimated arrow). When the estimate is right the two arrows coincide: the
+    true one has the thinner shaft and the wider head, so the pair reads as one two-tone
+    arrow (orange shaft, black head) instead of one hiding the other."""
+    true_arrow = scene.add_arrows(
+        f"{prefix}/true_force", np.zeros((1, 2, 3)), TRUE_RGB, **TRUE_ARROW
+    )
+    est_arrow = scene.add_arrows(
+        f"{prefix}/estimated_force",
+        np.zeros((1, 2, 3)),
+        ESTIMATE_RGB,
+        **EST_ARROW,
+        visible=False,
+    )
+    return true_arrow, est_arrow
+
+
 class ArmScene:
     """The scene nodes of one session and how a view updates them.
 
@@ -219,9 +281,10 @@ class ArmScene:
             plane="xy",
             position=(0.0, 0.0, 0.0),
         )
-        self._add_lines(scene, len(session.robot.segments), prefix)
-        self._add_handles(scene, prefix)
-        self._add_forces(scene, prefix)
+        self.backbone, self.valleys, self.sleeves = _line_nodes(
+            scene, len(session.robot.segments), prefix)
+        self.handle, self.tip_handle = _handle_nodes(scene, prefix)
+        self.true_arrow, self.est_arrow = _force_nodes(scene, prefix)
         self._add_markers(scene, prefix)
         self._add_second(scene, prefix)
         self.highlight: str | None = None
@@ -296,61 +359,6 @@ class ArmScene:
                 font_screen_scale=LABEL_SCALE,
                 anchor="center-right",
             )
-
-    def _add_lines(self, scene, nseg: int, prefix: str) -> None:
-        """The backbone, the cyan valleys along it and their sleeves (seen through the
-        links: a translucent tube just outside the link's surface)."""
-        self.backbone = scene.add_line_segments(
-            f"{prefix}/backbone",
-            np.zeros((nseg, 2, 3), dtype=np.float32),
-            BACKBONE_RGB,
-            thickness=0.004,
-        )
-        self.valleys = scene.add_line_segments(
-            f"{prefix}/valleys",
-            np.zeros((1, 2, 3), dtype=np.float32),
-            VALLEY_RGB,
-            thickness=0.014,
-            visible=False,
-        )
-        tube = trimesh.creation.cylinder(radius=1.0, height=1.0, sections=32)
-        self.sleeves = [
-            _add_trimesh(scene, f"{prefix}/valley_sleeve/{i}", tube, color=VALLEY_RGB,
-                         opacity=SLEEVE_OPACITY, visible=False)
-            for i in range(MAX_SLEEVES)
-        ]
-
-    def _add_handles(self, scene, prefix: str) -> None:
-        self.handle = scene.add_transform_controls(
-            f"{prefix}/contact_handle",
-            scale=HANDLE_SCALE,
-            disable_rotations=True,
-            depth_test=False,
-            line_width=3.0,
-        )
-        # The arrow's tail: drag it to turn the force within the plane normal to the link.
-        self.tip_handle = scene.add_transform_controls(
-            f"{prefix}/force_handle",
-            scale=TIP_HANDLE_SCALE,
-            disable_rotations=True,
-            depth_test=False,
-            line_width=2.0,
-        )
-
-    def _add_forces(self, scene, prefix: str) -> None:
-        # When the estimate is right the two arrows coincide: the true one has the thinner
-        # shaft and the wider head, so the pair reads as one two-tone arrow (orange shaft,
-        # black head) instead of one hiding the other.
-        self.true_arrow = scene.add_arrows(
-            f"{prefix}/true_force", np.zeros((1, 2, 3)), TRUE_RGB, **TRUE_ARROW
-        )
-        self.est_arrow = scene.add_arrows(
-            f"{prefix}/estimated_force",
-            np.zeros((1, 2, 3)),
-            ESTIMATE_RGB,
-            **EST_ARROW,
-            visible=False,
-        )
 
     def _add_markers(self, scene, prefix: str) -> None:
         """The estimate's backbone point (with an orange collar around the link, so that it

@@ -36,6 +36,7 @@ import numpy as np
 from app.live import controls as C
 from app.live.logmode import LogTimeline, franka_timeline
 from app.live.modes import MODE_CLASSES, Mode, ModeContext, ignores
+from app.live.observability import probe as probe_links
 from app.live.pipeline import Pipeline, estimate_status  # noqa: F401  (estimate_status: re-exported)
 from app.live.readouts import (  # noqa: F401  (re-exported)
     LOG_READOUT_LABELS,
@@ -71,7 +72,6 @@ from app.live.records import (  # noqa: F401  (re-exported: the session's record
 )
 from app.robots import profile_of, resolve_robot
 from app.sim import ObstacleScenario, SimError, StaticSim
-from app.snapping import contact_frame
 from app.truth import Truth
 from estimator import EstimatorError, RobotModel
 from estimator.options import EstimatorOptions
@@ -527,36 +527,10 @@ class Session:
 
     # ------------------------------------------------------------------ estimator
     def probe_observability(self, force: float = 10.0) -> Observability:
-        """Which segments a contact can be located on at the current configuration.
-
-        For each segment, radial probe forces at mid-length in two perpendicular directions
-        (one for a planar arm) are simulated and estimated noise-free. A segment is "ok"
-        when some probe is located without a flat valley, "valley" when the probes make
-        torques but only flat valleys, "no torque" when they make none.
-        """
-        t0 = time.perf_counter()
+        """Which segments a contact can be located on at the current configuration
+        (:func:`app.live.observability.probe`)."""
         probe = self.pipeline.cache.get(EstimatorOptions())  # noise-free probes
-        q = self.q.copy()
-        state = self.robot.backbone(q)
-        status = []
-        phis = (0.0,) if self.robot.is_planar else (0.0, math.pi / 2)
-        for k, seg in enumerate(self.robot.segments):
-            results = []
-            for phi in phis:
-                if "ok" in results:  # one locatable direction is enough
-                    break
-                _, point, u = contact_frame(
-                    state.origin[k], state.R_world_segment[k], seg.radius, 0.5 * seg.length, phi
-                )
-                e = probe.estimate(q, self.sim.torques(q, point, force * u, seg.body))
-                results.append(
-                    "no torque" if e is None else ("valley" if e.ambiguity == "valley" else "ok")
-                )
-            status.append(
-                "ok" if "ok" in results else ("valley" if "valley" in results else "no torque")
-            )
-        self.observability = Observability(q=q, status=tuple(status),
-                                           seconds=time.perf_counter() - t0)
+        self.observability = probe_links(self.robot, self.sim, probe, self.q, force)
         return self.observability
 
     def observability_stale(self) -> bool:
