@@ -94,6 +94,41 @@ LWR7_MOVING = MovingArm(
     story="The arm follows a trajectory into a post (ObstacleScenario), live",
 )
 
+# The Panda's scene, made the same way for its reach: the forearm held about horizontal at
+# z ~ 0.5-0.6 m, A1 turns it towards a post 0.40 m from the base axis, 0.55 rad around from
+# +x. With the elbow out (A2, A4, A6) = (0.3, -1.8, 2.1) the first touch is at A1 ~ 0.175
+# rad on link5 (the wrist end of the forearm); with the elbow far, (0.6, -1.4, 2.0), at
+# ~ 0.315 rad on link4 (the elbow end). Each approach stops short, then the set point
+# presses 0.1 rad past the first touch (the computed-torque loop yields: 10-25 N), holds,
+# and turns back.
+_PANDA_OUT = (0.3, -1.8, 2.1)  # [rad] (A2, A4, A6): the post meets link5
+_PANDA_FAR = (0.6, -1.4, 2.0)  # [rad] the post meets link4
+_PANDA_PRESS = 0.1  # [rad] A1 past the first touch while pressing
+
+
+def _panda_pose(a1: float, elbow: tuple[float, float, float]) -> tuple[float, ...]:
+    """[rad] (7,) A pose with A1 and (A2, A4, A6) given, A3 = A5 = 0, A7 = 0.8."""
+    return (a1, elbow[0], 0.0, elbow[1], 0.0, elbow[2], 0.8)
+
+
+PANDA_MOVING = MovingArm(
+    times=(0.0, 1.2, 2.0, 3.2, 4.0, 5.0, 5.8, 7.0, 7.8),
+    waypoints=(
+        _panda_pose(0.0, _PANDA_OUT),  # rest
+        _panda_pose(0.16, _PANDA_OUT),  # approach, stop short of the post
+        _panda_pose(0.175 + _PANDA_PRESS, _PANDA_OUT),  # press: contact 1 (link5, ~1.5 s)
+        _panda_pose(0.175 + _PANDA_PRESS, _PANDA_OUT),  # hold
+        _panda_pose(0.0, _PANDA_FAR),  # turn back: release (~3.3 s), elbow out far
+        _panda_pose(0.30, _PANDA_FAR),  # approach again
+        _panda_pose(0.315 + _PANDA_PRESS, _PANDA_FAR),  # press: contact 2 (link4, ~5.1 s)
+        _panda_pose(0.315 + _PANDA_PRESS, _PANDA_FAR),  # hold
+        _panda_pose(0.0, _PANDA_FAR),  # turn back: release (~7.1 s)
+    ),
+    post=(0.40 * math.cos(0.55), 0.40 * math.sin(0.55), 0.04, 1.0),
+    story="The arm turns its forearm into a post twice, link5 then link4 "
+    "(ObstacleScenario), live",
+)
+
 PROFILES: dict[str, RobotProfile] = {
     "lwr7": RobotProfile(
         name="lwr7",
@@ -108,17 +143,17 @@ PROFILES: dict[str, RobotProfile] = {
         home=(0.5, 0.7, -0.9, 0.8),
         camera=((0.3, -1.9, 0.7), (0.3, 0.0, 0.5)),
         moving=None,
-        no_moving="the planar arm has no moving arm: its links move in one vertical plane, "
-        "so a vertical post either stands in that plane (every link runs into it, "
-        "base first) or misses the arm altogether",
+        no_moving="planar4 moves in the vertical x-z plane, and the scenario's post is "
+        "vertical: a link meets it side-on (a force normal to the link) only while the link "
+        "stands vertical, elsewhere on the post's rim; it would need a bar across the plane, "
+        "which ObstacleScenario does not build",
     ),
     "panda": RobotProfile(
         name="panda",
         title="Franka Panda (7 joints)",
         home=(0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8),
         camera=((0.85, -0.95, 0.85), (0.2, 0.0, 0.4)),  # a little closer: the Panda is compact
-        moving=None,
-        no_moving="not yet",
+        moving=PANDA_MOVING,
     ),
 }
 """The profile of each bundled robot (keys of :data:`ROBOTS`)."""
