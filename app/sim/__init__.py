@@ -7,8 +7,10 @@ and dynamics so that they check the estimator (which uses Pinocchio) along an in
   point on a link, computed with ``mujoco.mj_applyFT``.
 * :func:`add_noise`: white Gaussian sensor noise, by SNR in dB (MATLAB's
   ``awgn(x, snr_db, 'measured')``) or by a fixed standard deviation.
-* :class:`ObstacleScenario`: the lwr7 arm following a smooth joint trajectory under a
-  computed-torque controller, touching a fixed vertical post twice and sliding along it.
+* :class:`ObstacleScenario`: an arm following a smooth joint trajectory under a
+  computed-torque controller into a fixed vertical post, twice (the default trajectory and
+  post: the robot's profile, :data:`app.robots.PROFILES`; lwr7 slides along the post, the
+  Panda presses link5, then link4).
   Each control step gives what a real robot gives (q, qd, the motor torques), the output of
   the observer the caller passes in (the estimator's momentum observer, see
   :func:`app.sim.observed.momentum_observer`: the simulator itself knows no estimator), and the

@@ -1,5 +1,6 @@
-r"""The obstacle scenario: the lwr7 arm on a smooth trajectory under computed-torque control,
-touching a fixed post (see :mod:`app.sim`)."""
+r"""The obstacle scenario: an arm on a smooth trajectory under computed-torque control,
+touching a fixed post (see :mod:`app.sim`; each bundled robot's trajectory and post are its
+profile's, :data:`app.robots.PROFILES`)."""
 
 from __future__ import annotations
 
@@ -218,7 +219,7 @@ OBSTACLE_GEOM = "obstacle"  # MJCF name of the post's geom in the scene
 
 
 class ObstacleScenario:
-    r"""The lwr7 arm moving along a joint trajectory into a fixed post, twice.
+    r"""An arm moving along a joint trajectory into a fixed post (lwr7, panda: twice).
 
     Scene: the robot's MJCF (loaded with ``mujoco.MjSpec``) plus one vertical cylinder
     geom on the world body, ``contype=0 conaffinity=1 condim=1`` and frictionless, so only
@@ -244,9 +245,11 @@ class ObstacleScenario:
     ``mj_applyFT``, never read from MuJoCo's constraint forces.
 
     Args:
-        robot: robot name or MJCF path (the default trajectory is made for lwr7).
-        post: the obstacle.
-        trajectory: the set points; default: :data:`DEFAULT_TIMES` / :data:`DEFAULT_WAYPOINTS`.
+        robot: robot name or MJCF path (a bundled robot's profile gives the default
+            trajectory and post: lwr7's, :data:`DEFAULT_TIMES` / :data:`DEFAULT_WAYPOINTS` /
+            :data:`DEFAULT_POST`, or the Panda's).
+        post: the obstacle; default: the profile's (another robot: :data:`DEFAULT_POST`).
+        trajectory: the set points; default: the profile's (another robot must give one).
         kp: [1/s^2] (nv,) or scalar, the computed-torque position gain.
         kd: [1/s] (nv,) or scalar, the velocity gain; None: ``2 sqrt(kp)`` (critical).
         observer: makes the observer for the control timestep [s] it is called with
