@@ -244,6 +244,10 @@ def main(argv: list[str] | None = None) -> int:
         from app.analyze.cli import main as analyze_main
 
         return analyze_main(argv[1:])
+    if argv[:1] in (["watch"], ["publish"]):  # the live ROS 2 source: app/ros/cli.py
+        from app.ros import cli as ros_cli
+
+        return (ros_cli.watch_main if argv[0] == "watch" else ros_cli.publish_main)(argv[1:])
     try:
         args = parse_args(argv)
         args.timeline = load_log(args) if args.log is not None else None
