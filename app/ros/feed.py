@@ -16,9 +16,10 @@ once through ``notice``, never a traceback):
   segment ends (:meth:`Feed.segment` returns) and the next segment starts from the new
   time; said once per restart;
 * a rate that changes by more than 20 %: said, with the new rate;
-* samples missing from the stamps (lost in transport, or dropped by a full reader
-  history): counted in :attr:`FeedStats.lost`, over 1 s windows whose rate is within 20 %
-  of the announced one (a bigger change is a rate change, and is said).
+* samples lost in transport (best effort): DDS's own count (sequence-number gaps per
+  writer, the reader's SAMPLE_LOST status) in :attr:`FeedStats.lost`;
+* a reader history that filled up (the watch more than ``READER_DEPTH`` samples behind:
+  the oldest were overwritten): said, and counted in :attr:`FeedStats.overflows`.
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ import numpy as np
 from app.analyze.baglog import JOINT_STATE, BagTopics
 from app.analyze.logs import LogError, match_joints
 
-from .qos import domain_id, reader_qos
+from .qos import READER_DEPTH, domain_id, reader_qos
 from .types import JointState, dds_topic
 
 __all__ = ["Conn", "Feed", "FeedStats", "PASSTHROUGH"]
@@ -73,7 +74,9 @@ class FeedStats:
     rejected: dict[str, int] = field(default_factory=dict)
     """Messages dropped, by reason."""
     lost: int = 0
-    """Samples missing from the stamps at the announced rate (over 1 s windows)."""
+    """Samples lost in transport (DDS's SAMPLE_LOST count, all topics)."""
+    overflows: int = 0
+    """Takes that found a reader's history full (older samples overwritten)."""
     restarts: int = 0
     """Times the publisher's time went backwards."""
     stalls: int = 0
@@ -90,27 +93,27 @@ class _TopicClock:
         self.rate: float | None = None  # [Hz] the rate last announced
         self.changed = 0  # windows in a row at another rate
 
-    def add(self, t: float) -> tuple[int, str | None]:
-        """(samples found missing, a line to say or None), judged over 1 s windows."""
+    def add(self, t: float) -> str | None:
+        """A line to say (the first rate, a change of rate) or None, judged over 1 s
+        windows of stamps."""
         self.t_last = t
         self.window.append(t)
         span = self.window[-1] - self.window[0]
         if span < 1.0 or len(self.window) < 3:
-            return 0, None
-        count = len(self.window)
-        rate = (count - 1) / span
+            return None
+        rate = (len(self.window) - 1) / span
         self.window = [t]
         if self.rate is None:
             self.rate = rate
-            return 0, f"receiving {self.topic} at ~{rate:.0f} Hz"
+            return f"receiving {self.topic} at ~{rate:.0f} Hz"
         if abs(rate - self.rate) <= 0.2 * self.rate:
-            self.changed = 0  # the same rate: what is missing from it was lost
-            return max(0, int(round(span * self.rate)) + 1 - count), None
+            self.changed = 0
+            return None
         self.changed += 1
         if self.changed < 2:  # two windows in a row: not a hiccup
-            return 0, None
+            return None
         old, self.rate, self.changed = self.rate, rate, 0
-        return 0, f"{self.topic}: rate changed from ~{old:.0f} Hz to ~{rate:.0f} Hz"
+        return f"{self.topic}: rate changed from ~{old:.0f} Hz to ~{rate:.0f} Hz"
 
     def restart(self) -> None:
         self.t_last, self.window = None, []
@@ -245,7 +248,19 @@ class Feed:
     def _take(self) -> list[tuple[float, Conn, int, object]]:
         out = []
         for name, reader in self._readers:
-            for s in reader.take(N=_TAKE):
+            got = []
+            while True:  # drain: a full take means there may be more
+                part = reader.take(N=_TAKE)
+                got += part
+                if len(part) < _TAKE:
+                    break
+            if len(got) >= READER_DEPTH:
+                self.stats.overflows += 1
+                if self.stats.overflows == 1:
+                    self.notice(f"{name}: the reader's history ({READER_DEPTH} samples) was "
+                                "full: older samples were overwritten (the watch is that far "
+                                "behind; counted)")
+            for s in got:
                 if getattr(s, "header", None) is None:  # an instance-state change, no data
                     continue
                 info = s.sample_info
@@ -254,6 +269,9 @@ class Feed:
                      else 1e-9 * info.source_timestamp)
                 out.append((t, self._conns[name], int(info.source_timestamp), s))
         self.stats.received += len(out)
+        if out:
+            self.stats.lost = sum(r.get_sample_lost_status().total_count
+                                  for _, r in self._readers)
         out.sort(key=lambda x: x[0])  # stable: a state before its effort of the same stamp
         return out
 
@@ -274,8 +292,7 @@ class Feed:
                 for c in self._clocks.values():
                     c.restart()
                 self._buf.append(_RESTART)
-            lost, line = clock.add(t)
-            self.stats.lost += lost
+            line = clock.add(t)
             if line:
                 self.notice(line)
             self._buf.append((conn, t_ns, msg))

@@ -15,10 +15,12 @@ as a log, ``T0:T1`` the watch's tare window (tests/test_live_watch.py).
 
 Keeping up: the samples that arrived while the estimator worked come as one batch. With
 ``every_sample`` each is estimated, however far behind that falls (the lag is said every
-few seconds). Otherwise as many as fit in ``max_lag`` seconds of estimator time (its
-measured cost per update) are estimated, evenly spaced and always the newest; the others
-are skipped and counted, and a line says so while it happens. The observer and the tare
-still see every sample.
+few seconds). Otherwise as many as fit in ``max_lag`` seconds of estimator time are
+estimated, evenly spaced and always the newest (the cost per update: the last one's, or a
+running mean when that is larger, so that it rises at once when a contact starts the
+costly global searches); a batch that runs out of that time anyway goes on to its newest
+sample. The others are skipped and counted, and a line says so while it happens. The
+observer and the tare still see every sample.
 
 Memory is bounded on an unbounded stream: the feed's batches, the tare buffer (at most
 ``rest_seconds`` of samples) and one contact's running summary; the table and the
@@ -107,6 +109,8 @@ class LiveStep:
     """The estimator's ``last_event`` ("onset", "release", "local", ...)."""
     wall: float
     """[s] time.time() when the estimate was made."""
+    cost: float
+    """[s] Wall time of the estimator's update."""
 
 
 @dataclass(frozen=True)
@@ -210,7 +214,7 @@ class Watch:
         self._t0: float | None = None
         self.step = 0  # samples after the tare started
         self.estimated = self.skipped = self.reported = 0
-        self.cost = 0.0  # [s] running mean of the estimator's time per update
+        self.cost = 0.0  # [s] the estimator's time per update (see the module docstring)
         self._behind_said = -math.inf
         self._behind_from = (0, 0)  # (samples, skipped) when the last behind line was said
         self._strongest: ContactSummary | None = None
@@ -315,21 +319,27 @@ class Watch:
     def _estimate(self, t, q, tau, out: _Outputs) -> None:
         n = len(t)
         if self.opts.every_sample or n == 1 or self.cost * n <= self.opts.max_lag:
-            idx = range(n)
+            idx = np.arange(n)
         else:
             m = max(1, int(self.opts.max_lag / self.cost))
             idx = np.unique(np.round(np.linspace(n - 1, 0, m)).astype(int))
         est = self.estimator
-        for k in idx:
+        w_start = time.perf_counter()
+        done_here = 0
+        for j, k in enumerate(idx):
+            if (not self.opts.every_sample and j < len(idx) - 1
+                    and time.perf_counter() - w_start > self.opts.max_lag):
+                continue  # out of time (the cost went up within the batch): on to the newest
             w0 = time.perf_counter()
             e = est.update(q[k], tau[k])
             dt = time.perf_counter() - w0
-            self.cost = dt if self.estimated == 0 else 0.9 * self.cost + 0.1 * dt
+            self.cost = dt if self.estimated == 0 else max(dt, 0.9 * self.cost + 0.1 * dt)
             step, tk, event = self.step + int(k), float(t[k]), est.last_event
             done = len(self.contacts.done)
             self.contacts.add(step, tk, e)
             out.write(step, tk, q[k], tau[k], e, event)
             self.estimated += 1
+            done_here += 1
             if event == "onset" and e is not None:
                 self.say(onset_line(tk, e))
             if len(self.contacts.done) > done:
@@ -339,12 +349,12 @@ class Watch:
                     self._strongest = c
                 self.say(release_line(tk, c))
             if self.on_step is not None:
-                self.on_step(LiveStep(step, tk, q[k], tau[k], e, event, time.time()))
-        self.skipped += n - len(idx)
+                self.on_step(LiveStep(step, tk, q[k], tau[k], e, event, time.time(), dt))
+        self.skipped += n - done_here
         self.step += n
-        self._say_behind(n, len(idx), float(t[-1]))
+        self._say_behind()
 
-    def _say_behind(self, n: int, estimated: int, t_last: float) -> None:
+    def _say_behind(self) -> None:
         now = time.monotonic()
         if now - self._behind_said < _BEHIND_EVERY:
             return
@@ -388,10 +398,11 @@ class Watch:
     def summary(self, r: WatchResult) -> str:
         f = r.feed
         rejected = sum(f.rejected.values())
+        over = f", {f.overflows} history overflows" if f.overflows else ""
         lines = [
             f"watch: {r.samples} samples, {r.estimated} estimated, {r.skipped} skipped (estimator "
-            f"behind), {f.lost} lost in transport, {rejected} rejected; {r.contacts} contacts; "
-            f"{f.restarts} restarts, {f.stalls} stalls of the publisher",
+            f"behind), {f.lost} lost in transport, {rejected} rejected{over}; {r.contacts} "
+            f"contacts; {f.restarts} restarts, {f.stalls} stalls of the publisher",
             *[f"  note: {n}" for n in r.notes],
         ]
         lines += [f"  wrote {p}" for p in (r.table, r.recording) if p is not None]

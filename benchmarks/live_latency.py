@@ -1,0 +1,141 @@
+"""Latency and throughput of the live path: ``torque-contact publish`` in another process
+sends JointState over DDS (loopback, sensor-data QoS, stamped with the wall clock when
+sent); the watch (:class:`app.ros.watch.Watch`, in this process) receives, tares, estimates.
+
+A still Panda is pushed on its forearm for 0.4 s of every second after a 1 s rest (tau =
+J^T F from MuJoCo, a joint-torque offset and seeded noise). For each input rate it prints:
+
+* publish -> onset line: wall time from sending the sample that the onset line reports to
+  that line being said (median / p95 over the touches);
+* publish -> estimate: the same for every estimated sample after the tare window (the lag
+  while it runs);
+* samples received, estimated, skipped (the estimator behind), lost (transport), and the
+  estimator's updates per second in contact and out of it.
+
+"Keeps up" is the highest input rate at which nothing was skipped. Every number depends
+on the machine and on what else runs on it: the watch, the publisher and DDS share its
+cores.
+
+    .venv/bin/python -m benchmarks.live_latency
+    .venv/bin/python -m benchmarks.live_latency --rates 1000 --seconds 8
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+Q = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.7, 0.8])  # [rad] the Panda's pose
+PUSH = 20.0  # [N]
+
+
+def touch_log(folder: Path, rate: float, seconds: float) -> Path:
+    """A CSV log at ``rate`` [Hz]: rest 1 s, then a push for 0.4 s of every second."""
+    from app.analyze.pipeline import cached_robot
+    from app.analyze.write import write_csv
+    from app.sim.static import StaticSim
+
+    robot = cached_robot("panda").robot
+    sim = StaticSim("panda")
+    g = sim.body_geoms("panda_link4", Q)[0]
+    point = g.pos + g.R_world_geom @ np.array([g.radius, 0.0, 0.0])
+    tau_push = sim.torques(Q, point, -PUSH * g.R_world_geom[:, 0], "panda_link4")
+    n = int(seconds * rate)
+    t = 0.001 + np.arange(n) / rate
+    pushed = (t > 1.0) & ((t % 1.0) < 0.4)
+    rng = np.random.default_rng(0)
+    effort = rng.normal(0, 0.3, 7) + pushed[:, None] * tau_push + rng.normal(0, 0.02, (n, 7))
+    q = np.tile(Q, (n, 1))
+    return write_csv(folder / f"touch-{rate:.0f}Hz.csv", robot.joint_names, [(t, q, None, effort)])
+
+
+def run_rate(log: Path, rate: float, domain: int, every_sample: bool = False) -> dict:
+    from app.analyze import AnalysisOptions
+    from app.ros.watch import Watch, WatchOptions
+
+    onset_said: list[float] = []  # wall times of the onset lines
+    onsets: list[float] = []  # stamps (send wall times) of the onset samples
+    lags: list[float] = []
+    costs = {True: [], False: []}  # [s] estimator time per update, in / out of contact
+    lines: list[str] = []
+
+    def say(line: str) -> None:
+        if " onset on " in line:
+            onset_said.append(time.time())
+        lines.append(line)
+
+    stamps: list[float] = []
+
+    def on_step(s) -> None:
+        lags.append(s.wall - s.t)
+        stamps.append(s.t)
+        if s.event == "onset":
+            onsets.append(s.t)
+        costs[s.estimate is not None].append(s.cost)
+
+    watch = Watch(WatchOptions(qos="sensor-data", domain=domain, until_idle=1.5,
+                               every_sample=every_sample),
+                  AnalysisOptions(robot="panda"), say=say, on_step=on_step)
+    pub = subprocess.Popen(
+        [sys.executable, "-m", "app", "publish", str(log), "--robot", "panda", "--domain-id",
+         str(domain), "--stamp", "now", "--wait", "30", "--loopback"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    result = watch.run()
+    if result.tare:  # the tare window's samples wait for it to end: not a lag of the path
+        t_end = result.tare[0].t_end
+        lags = [lag for lag, t in zip(lags, stamps, strict=True) if t > t_end]
+    pub_out = pub.communicate(timeout=60)[0]
+    lat = np.array(onset_said[: len(onsets)]) - np.array(onsets[: len(onset_said)])
+    per = {k: (1.0 / np.median(v) if v else float("nan")) for k, v in costs.items()}
+    return dict(rate=rate, result=result, onset=lat, lag=np.array(lags), per=per,
+                pub=[ln for ln in pub_out.splitlines() if "samples in" in ln])
+
+
+def ms(a: np.ndarray) -> str:
+    if not len(a):
+        return "    -        -   "
+    return f"{1e3 * np.median(a):7.1f} {1e3 * np.percentile(a, 95):8.1f}"
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--rates", type=float, nargs="+", default=[100, 250, 500, 1000])
+    p.add_argument("--seconds", type=float, default=6.0, help="[s] of log per rate")
+    p.add_argument("--every-sample", action="store_true", help="never skip (lag grows instead)")
+    args = p.parse_args(argv)
+    from app.ros.qos import use_loopback
+
+    use_loopback()  # this process and the publisher: 127.0.0.1 only
+    os.environ.pop("ROS_DOMAIN_ID", None)
+    print(f"live latency: torque-contact publish -> DDS (loopback, sensor-data) -> watch; "
+          f"{os.cpu_count()} CPUs; {args.seconds:g} s per rate; medians and p95 in ms")
+    print(f"{'rate Hz':>8} {'onset med':>9} {'p95':>8} {'lag med':>8} {'p95':>8} {'samples':>8}"
+          f" {'estim.':>7} {'skipped':>8} {'lost':>5} {'touches':>7} {'upd/s in':>9}"
+          f" {'upd/s out':>9}")
+    keeps = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for rate in args.rates:
+            log = touch_log(Path(tmp), rate, args.seconds)
+            r = run_rate(log, rate, random.SystemRandom().randrange(1, 230), args.every_sample)
+            w = r["result"]
+            print(f"{rate:8.0f} {ms(r['onset'])} {ms(r['lag'])} {w.samples:8d} "
+                  f"{w.estimated:7d} {w.skipped:8d} {w.feed.lost:5d} {len(r['onset']):7d} "
+                  f"{r['per'][True]:9.0f} {r['per'][False]:9.0f}", flush=True)
+            if w.skipped == 0 and w.samples > 0:
+                keeps = max(keeps, rate)
+    print(f"keeps up (nothing skipped) at up to {keeps:.0f} Hz of those tried"
+          if keeps else "skipped samples at every rate tried")
+
+
+if __name__ == "__main__":
+    main()
