@@ -73,8 +73,9 @@ def watch_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("outputs")
     g.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="write DIR/live-estimates.csv and DIR/live.rrd (when the watch ends)")
-    g.add_argument("--record-rate", type=_positive, default=30.0,
-                   help="[Hz] steps logged to the recording (onsets and releases always)")
+    g.add_argument("--record-rate", type=_positive, default=10.0,
+                   help="[Hz] steps logged to the recording (onsets and releases always); each "
+                   "costs ~10-20 ms (arm, cost landscape), time the estimator does not get")
     g.add_argument("--rerun", choices=("spawn", "serve"), default=None,
                    help="stream the recording to a Rerun viewer: spawn one, or serve gRPC on "
                    "127.0.0.1 for `rerun --connect`")

@@ -20,7 +20,8 @@ estimated, evenly spaced and always the newest (the cost per update: the last on
 running mean when that is larger, so that it rises at once when a contact starts the
 costly global searches); a batch that runs out of that time anyway goes on to its newest
 sample. The others are skipped and counted, and a line says so while it happens. The
-observer and the tare still see every sample.
+observer and the tare still see every sample, and the tare window's own samples (at rest,
+cheap) are all estimated once the tare is known.
 
 Memory is bounded on an unbounded stream: the feed's batches, the tare buffer (at most
 ``rest_seconds`` of samples) and one contact's running summary; the table and the
@@ -300,6 +301,9 @@ class Watch:
             t, q, tau_raw = (np.concatenate(a) for a in zip(*self._rest, strict=True))
             self._rest = []
             self._make_tare(t, q, tau_raw)
+            tau = tau_raw - self.tare.bias(t, self.robot.nv)
+            self._estimate(t, q, tau, out, every=True)  # the rest window: bounded, no contact
+            return
         tau = tau_raw - self.tare.bias(t, self.robot.nv)
         self._estimate(t, q, tau, out)
 
@@ -316,9 +320,10 @@ class Watch:
             self.say("note: the arm was not at rest in the tare window (moving, or touched): "
                      "the tare may be off; start the watch with the arm still and untouched")
 
-    def _estimate(self, t, q, tau, out: _Outputs) -> None:
+    def _estimate(self, t, q, tau, out: _Outputs, every: bool = False) -> None:
         n = len(t)
-        if self.opts.every_sample or n == 1 or self.cost * n <= self.opts.max_lag:
+        every = every or self.opts.every_sample
+        if every or n == 1 or self.cost * n <= self.opts.max_lag:
             idx = np.arange(n)
         else:
             m = max(1, int(self.opts.max_lag / self.cost))
@@ -327,7 +332,7 @@ class Watch:
         w_start = time.perf_counter()
         done_here = 0
         for j, k in enumerate(idx):
-            if (not self.opts.every_sample and j < len(idx) - 1
+            if (not every and j < len(idx) - 1
                     and time.perf_counter() - w_start > self.opts.max_lag):
                 continue  # out of time (the cost went up within the batch): on to the newest
             w0 = time.perf_counter()
@@ -369,9 +374,10 @@ class Watch:
         s0, k0 = self._behind_from
         if self.skipped > k0:
             a, b = self.step - s0, self.skipped - k0
+            rate = f"~{(a - b) / (now - self._behind_said):.0f} estimates/s; " if math.isfinite(
+                self._behind_said) else ""
             self.say(f"estimator behind the input: estimated {a - b} of the last {a} samples "
-                     f"(~{1 / max(self.cost, 1e-9):.0f} updates/s; {self.skipped} skipped in "
-                     "all)")
+                     f"({rate}{self.skipped} skipped in all)")
             self._behind_said, self._behind_from = now, (self.step, self.skipped)
 
     # ------------------------------------------------------------------ results
