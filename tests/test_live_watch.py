@@ -110,6 +110,7 @@ def first_stamp(t: float) -> float:
     return ns // 10**9 + 1e-9 * (ns % 10**9)
 
 
+@pytest.mark.slow  # 8-14 s each on a loaded 2-core machine (two processes, two analyses)
 @pytest.mark.parametrize("effort", ["external", "measured"])
 def test_watch_estimates_equal_analyze_on_the_same_samples(robot, panda_truth, domain, tmp_path,
                                                            capsys, effort):
