@@ -18,6 +18,7 @@ cores.
 
     .venv/bin/python -m benchmarks.live_latency
     .venv/bin/python -m benchmarks.live_latency --rates 1000 --seconds 8
+    .venv/bin/python -m benchmarks.live_latency --soak 300     # memory on an endless stream
 """
 
 from __future__ import annotations
@@ -60,7 +61,10 @@ def touch_log(folder: Path, rate: float, seconds: float) -> Path:
 
 def run_rate(log: Path, rate: float, domain: int, every_sample: bool = False) -> dict:
     from app.analyze import AnalysisOptions
+    from app.ros.qos import use_loopback
     from app.ros.watch import Watch, WatchOptions
+
+    use_loopback()
 
     onset_said: list[float] = []  # wall times of the onset lines
     onsets: list[float] = []  # stamps (send wall times) of the onset samples
@@ -101,6 +105,48 @@ def run_rate(log: Path, rate: float, domain: int, every_sample: bool = False) ->
                 pub=[ln for ln in pub_out.splitlines() if "samples in" in ln])
 
 
+def rss_mb() -> float:
+    """[MB] This process's resident memory (Linux /proc)."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def soak(seconds: float, domain: int, folder: Path) -> None:
+    """1 kHz with touches, looped, for ``seconds``, writing the table and the recording:
+    the process's memory every tenth of the run."""
+    import threading
+
+    from app.analyze import AnalysisOptions
+    from app.ros.qos import use_loopback
+    from app.ros.watch import Watch, WatchOptions
+
+    use_loopback()
+    log = touch_log(folder, 1000.0, 10.0)
+    watch = Watch(WatchOptions(domain=domain, out=folder / "soak"), AnalysisOptions(robot="panda"),
+                  say=lambda line: None)
+    pub = subprocess.Popen(
+        [sys.executable, "-m", "app", "publish", str(log), "--robot", "panda", "--domain-id",
+         str(domain), "--loop", "--wait", "30", "--loopback"],
+        cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
+    )
+    th = threading.Thread(target=watch.run)
+    th.start()
+    print(f"soak: 1 kHz, looped, table and recording written, {seconds:g} s; RSS in MB:")
+    marks = []
+    for k in range(10):
+        time.sleep(seconds / 10)
+        marks.append(rss_mb())
+        print(f"  {(k + 1) * seconds / 10:6.0f} s  {marks[-1]:7.1f}  ({watch.step} samples, "
+              f"{watch.estimated} estimated)", flush=True)
+    watch.stop()
+    th.join(30)
+    pub.send_signal(2)
+    pub.wait(30)
+    print(f"soak: RSS {marks[0]:.1f} MB after {seconds / 10:g} s, {marks[-1]:.1f} MB at the end")
+
+
 def ms(a: np.ndarray) -> str:
     if not len(a):
         return "    -        -   "
@@ -112,11 +158,17 @@ def main(argv=None) -> None:
     p.add_argument("--rates", type=float, nargs="+", default=[100, 250, 500, 1000])
     p.add_argument("--seconds", type=float, default=6.0, help="[s] of log per rate")
     p.add_argument("--every-sample", action="store_true", help="never skip (lag grows instead)")
+    p.add_argument("--soak", type=float, default=0.0, metavar="S",
+                   help="instead: S seconds of a looped 1 kHz stream, printing the memory")
     args = p.parse_args(argv)
     from app.ros.qos import use_loopback
 
     use_loopback()  # this process and the publisher: 127.0.0.1 only
     os.environ.pop("ROS_DOMAIN_ID", None)
+    if args.soak > 0:
+        with tempfile.TemporaryDirectory() as tmp:
+            soak(args.soak, random.SystemRandom().randrange(1, 230), Path(tmp))
+        return
     print(f"live latency: torque-contact publish -> DDS (loopback, sensor-data) -> watch; "
           f"{os.cpu_count()} CPUs; {args.seconds:g} s per rate; medians and p95 in ms")
     print(f"{'rate Hz':>8} {'onset med':>9} {'p95':>8} {'lag med':>8} {'p95':>8} {'samples':>8}"

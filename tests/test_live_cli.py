@@ -96,3 +96,58 @@ class _no_exit:  # noqa: N801
 
     def __exit__(self, *exc):
         return False
+
+
+def test_fast_cdr_reader_reads_what_both_serializers_write():
+    """app.ros.cdr against cyclonedds' serializer and rosbags' (both byte orders), over
+    lengths that exercise every alignment: frame ids of 0-8 characters, names of 1-9,
+    0-9 joints, empty and full velocity arrays."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from app.ros.cdr import JointStateReader
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    J = ts.types["sensor_msgs/msg/JointState"]
+    H, T = ts.types["std_msgs/msg/Header"], ts.types["builtin_interfaces/msg/Time"]
+    rng = np.random.default_rng(1)
+    reader = JointStateReader()
+    for trial in range(60):
+        n = int(rng.integers(0, 10))
+        names = ["j" * int(rng.integers(1, 10)) + str(k) for k in range(n)]
+        frame = "f" * (trial % 9)
+        q, tau = rng.normal(size=(2, n))
+        qd = rng.normal(size=n) if trial % 2 else np.zeros(0)
+        sec, nsec = int(rng.integers(-2**31, 2**31)), int(rng.integers(0, 10**9))
+        ref = J(header=H(stamp=T(sec=sec, nanosec=nsec), frame_id=frame), name=names,
+                position=q, velocity=qd, effort=tau)
+        ours = JointState(header=Header(stamp=Time(sec, nsec), frame_id=frame), name=names,
+                          position=list(q), velocity=list(qd), effort=list(tau))
+        for wire in (ours.serialize(), bytes(ts.serialize_cdr(ref, J.__msgtype__)),
+                     bytes(ts.serialize_cdr(ref, J.__msgtype__, little_endian=False))):
+            m = reader.read(wire)
+            assert m is not None
+            assert (m.header.stamp.sec, m.header.stamp.nanosec) == (sec, nsec)
+            assert m.header.frame_id == frame and m.name == tuple(names)
+            np.testing.assert_array_equal(m.position, q)
+            np.testing.assert_array_equal(m.velocity, qd)
+            np.testing.assert_array_equal(m.effort, tau)
+    assert reader.read(ours.serialize()[:-3]) is None  # truncated
+    assert reader.read(b"\x00\x07\x00\x00" + ours.serialize()[4:]) is None  # XCDR2: not ours
+
+
+def test_fast_cdr_writer_writes_what_cyclonedds_writes():
+    from app.ros.cdr import JointStateWriter
+
+    rng = np.random.default_rng(2)
+    w = JointStateWriter()
+    for trial in range(60):
+        n = int(rng.integers(0, 10))
+        names = ["j" * int(rng.integers(1, 10)) + str(k) for k in range(n)]
+        frame = "f" * (trial % 9)
+        q, tau = rng.normal(size=(2, n))
+        qd = rng.normal(size=n) if trial % 2 else np.zeros(0)
+        sec, nsec = int(rng.integers(-2**31, 2**31)), int(rng.integers(0, 10**9))
+        ref = JointState(header=Header(stamp=Time(sec, nsec), frame_id=frame), name=names,
+                         position=list(q), velocity=list(qd), effort=list(tau)).serialize()
+        ref += b"\0" * (-len(ref) % 4)  # cyclonedds' DataWriter pads to 4 as well
+        assert w.encode(sec, nsec, frame, names, q, qd, tau) == ref

@@ -36,8 +36,17 @@ import numpy as np
 from app.analyze.baglog import JOINT_STATE, BagTopics
 from app.analyze.logs import LogError, match_joints
 
+from .cdr import JointStateReader
 from .qos import READER_DEPTH, domain_id, reader_qos
 from .types import JointState, dds_topic
+
+try:  # cyclonedds' C layer: samples as bytes (app.ros.cdr reads them ~20x faster)
+    from cyclonedds._clayer import ddspy_take as _ddspy_take
+    from cyclonedds.core import InstanceState, SampleState, ViewState
+
+    _MASK = SampleState.Any | ViewState.Any | InstanceState.Any
+except ImportError:  # pragma: no cover (another cyclonedds)
+    _ddspy_take, _MASK = None, 0
 
 __all__ = ["Conn", "Feed", "FeedStats", "PASSTHROUGH"]
 
@@ -161,6 +170,7 @@ class Feed:
         self._said: set[str] = set()
         self._last_wall: float | None = None  # wall time of the last message taken
         self._stalled = False
+        self._cdr = JointStateReader()
 
     def open(self) -> None:
         """Join the domain and subscribe (samples published before are not seen)."""
@@ -250,7 +260,7 @@ class Feed:
         for name, reader in self._readers:
             got = []
             while True:  # drain: a full take means there may be more
-                part = reader.take(N=_TAKE)
+                part = self._take_some(reader)
                 got += part
                 if len(part) < _TAKE:
                     break
@@ -261,7 +271,7 @@ class Feed:
                                 "full: older samples were overwritten (the watch is that far "
                                 "behind; counted)")
             for s in got:
-                if getattr(s, "header", None) is None:  # an instance-state change, no data
+                if s is None:  # an instance-state change, no data
                     continue
                 info = s.sample_info
                 stamp = s.header.stamp
@@ -273,6 +283,30 @@ class Feed:
             self.stats.lost = sum(r.get_sample_lost_status().total_count
                                   for _, r in self._readers)
         out.sort(key=lambda x: x[0])  # stable: a state before its effort of the same stamp
+        return out
+
+    def _take_some(self, reader) -> list:
+        """Up to _TAKE messages of a reader (None for a sample without data), read by the
+        fast CDR reader (cyclonedds' own deserializer for anything it does not read)."""
+        if _ddspy_take is None:  # another cyclonedds: its own take
+            return [s if getattr(s, "header", None) is not None else None
+                    for s in reader.take(N=_TAKE)]
+        ret = _ddspy_take(reader._ref, _MASK, _TAKE)
+        if isinstance(ret, int):  # a DDS error code
+            from cyclonedds.core import DDSException
+
+            raise DDSException(ret, f"taking samples of {reader}")
+        out = []
+        fast = self._cdr
+        for data, info in ret:
+            if not info.valid_data:
+                out.append(None)
+                continue
+            msg = fast.read(data)
+            if msg is None:
+                msg = JointState.deserialize(data)
+            msg.sample_info = info
+            out.append(msg)
         return out
 
     def _accept(self, batch) -> None:
@@ -321,7 +355,7 @@ class Feed:
             if len(values) < need:
                 return f"expected {what} values for the {len(names)} joints named, found " \
                        f"{len(values)}"
-            if not all(math.isfinite(values[int(i)]) for i in idx):
+            if not np.isfinite(np.asarray(values, dtype=float)[idx]).all():
                 return f"non-finite {what} values (NaN or inf)"
         return None
 

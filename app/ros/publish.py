@@ -24,8 +24,14 @@ from dataclasses import dataclass
 
 from app.analyze.source import LogSource
 
+from .cdr import JointStateWriter
 from .qos import domain_id, writer_qos
 from .types import JointState, dds_topic, joint_state
+
+try:  # cyclonedds' C layer: writes bytes (app.ros.cdr encodes them ~10x faster)
+    from cyclonedds._clayer import ddspy_write as _ddspy_write
+except ImportError:  # pragma: no cover (another cyclonedds)
+    _ddspy_write = None
 
 __all__ = ["PublishResult", "Publisher"]
 
@@ -92,6 +98,7 @@ class Publisher:
             for n in dds_names
         ]
         self._stop = threading.Event()
+        self._cdr = JointStateWriter()
 
     def stop(self) -> None:
         """End the playback after the current sample (thread-safe)."""
@@ -110,6 +117,9 @@ class Publisher:
         end = math.inf if timeout is None else time.monotonic() + timeout
         while not self._stop.is_set() and time.monotonic() < end:
             if self.matched() > 0:
+                # Discovery is two-sided: the reader may not know this writer yet, and what
+                # is written before it does is not delivered (volatile). Give it a moment.
+                time.sleep(0.25)
                 return True
             time.sleep(0.02)
         return self.matched() > 0
@@ -144,10 +154,10 @@ class Publisher:
                         ts = 1e-9  # ROS 2 reads a zero stamp as "not set"
                     qd = c.qd[k] if c.qd is not None else empty
                     if effort_w is None:
-                        state_w.write(joint_state(ts, self.names, c.q[k], qd, c.effort[k]))
+                        self._write(state_w, ts, c.q[k], qd, c.effort[k])
                     else:
-                        state_w.write(joint_state(ts, self.names, c.q[k], qd))
-                        effort_w.write(joint_state(ts, self.names, effort=c.effort[k]))
+                        self._write(state_w, ts, c.q[k], qd, empty)
+                        self._write(effort_w, ts, empty, empty, c.effort[k])
                     if w_first is None:
                         w_first = time.monotonic()
                     sent += 1
@@ -159,6 +169,21 @@ class Publisher:
             offset += span + (span / max(sent / loops - 1, 1))  # one sample interval on
         wall = time.monotonic() - w_first if w_first is not None else 0.0
         return PublishResult(samples=sent, loops=loops, wall_time=wall, worst_late=worst)
+
+    def _write(self, writer, t: float, position, velocity, effort) -> None:
+        """One JointState stamped t [s], encoded by app.ros.cdr (cyclonedds' own
+        serializer where its C layer is not there)."""
+        if _ddspy_write is None:
+            writer.write(joint_state(t, self.names, position, velocity, effort))
+            return
+        ns = int(round(t * 1e9))
+        data = self._cdr.encode(ns // 10**9, ns % 10**9, "", self.names, position, velocity,
+                                effort)
+        ret = _ddspy_write(writer._ref, data)
+        if ret < 0:
+            from cyclonedds.core import DDSException
+
+            raise DDSException(ret, f"writing a sample on {writer}")
 
     def close(self) -> None:
         self._writers = []
