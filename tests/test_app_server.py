@@ -162,8 +162,11 @@ def test_bad_values_over_the_wire_give_stated_readouts(running):
         await a.set_gui("|F| (N)", 1e9)  # past the slider's end
         assert await a.wait_for(lambda: "clamped" in (a.value("Reason") or ""))
         assert await a.wait_for(lambda: a.value("|F| (N)") == 100.0)  # the slider is put back
-        await a.set_gui("φ (deg)", float("nan"))
-        assert await a.wait_for(lambda: "finite" in (a.value("Reason") or ""))
+        refused = app.gate.refused
+        await a.set_gui("φ (deg)", float("nan"))  # refused: a log line, nothing anyone sees
+        assert await a.wait_for(lambda: app.gate.refused == refused + 1)
+        await a.pump(time.perf_counter() + 0.5)
+        assert "clamped" in a.value("Reason") and math.isfinite(a.value("φ (deg)"))
         await a.set_gui("|F| (N)", 0.0)
         assert await a.wait_for(lambda: a.value("Status") == "NO CONTACT")
         await a.set_gui("A4 (deg)", 1e6)  # a joint far past its limit: clamped at the gate

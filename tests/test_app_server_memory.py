@@ -160,3 +160,36 @@ def test_big_messages_and_a_flood_leave_the_servers_memory_bounded(tmp_path):
     assert text.count("a message over 4096 bytes") == 8
     assert "Traceback" not in text and "never retrieved" not in text
     assert "torque-contact: stopped" in text
+
+
+def test_one_browser_too_many_is_turned_away_but_the_presenter_always_gets_in(running, caplog):
+    """With room for 3 browsers: a 4th is closed at once (1013) with one log line and takes
+    no viewer number; the presenter (the key) gets in though 3 are there; when one leaves
+    the next gets in."""
+    import logging
+
+    app = running(control_key=KEY, max_clients=3)
+    caplog.set_level(logging.INFO)
+
+    async def scenario():
+        viewers = [await _panel(app.url) for _ in range(3)]
+        extra = RawClient(app.url)
+        await extra.connect()
+        await asyncio.wait_for(extra.ws.wait_closed(), timeout=10)
+        assert extra.ws.close_code == 1013
+        presenter = await _panel(f"{app.url}/control/{KEY}")
+        assert len(app.presenter.presenters) == 1
+        assert sorted(app.presenter.viewers.values()) == [1, 2, 3]
+        await viewers.pop().close()
+        end = time.perf_counter() + 10
+        while time.perf_counter() < end and len(app.presenter.viewers) > 2:
+            await asyncio.sleep(0.05)
+        viewers.append(await _panel(app.url))
+        assert sorted(app.presenter.viewers.values()) == [1, 2, 4]  # 3 left; none for the 4th
+        for c in (*viewers, presenter):
+            await c.close()
+
+    asyncio.run(scenario())
+    away = [r for r in caplog.records if "browsers are connected" in r.getMessage()]
+    assert len(away) == 1 and app.gate.turned_away == 1
+    assert app.errors == []

@@ -57,7 +57,7 @@ from websockets.frames import CloseCode
 
 from app.live.controls import Control, Refused, _short
 
-__all__ = ["Gate", "MAX_MESSAGE", "REACH", "capped_server"]
+__all__ = ["Gate", "MAX_CLIENTS", "MAX_CLIENT_SESSIONS", "MAX_MESSAGE", "REACH", "capped_server"]
 
 REACH = 10.0  # [m] a gizmo position farther than this from the origin is refused
 MAX_MESSAGE = 4 * 1024
@@ -67,6 +67,14 @@ drags, sliders, number boxes, buttons, the presenter's menu, orbiting; then a gi
 128 B, a GUI value 90 B); tests/test_browser_presenter.py checks that a real browser's
 largest stays under an eighth of this. 4 KiB leaves room for longer dropdown options and is
 12,800 times below viser's 50 MB."""
+MAX_CLIENTS = 200
+"""Browsers at once (shared session; a lecture hall): one more is closed at once (code 1013,
+"try again later") with one log line. An open connection costs the server about 0.3 MB
+(measured: 50 raw clients, +16 MB), so strangers cannot grow it past about 60 MB by
+connecting; a browser that came with the presenter's key always gets in."""
+MAX_CLIENT_SESSIONS = 32
+"""Browsers at once with ``per_client``: each has its own session (MuJoCo, estimator,
+landscape), a few MB or more each."""
 log = logging.getLogger("app.live.guard")
 
 _GIZMO_MESSAGES = (
@@ -120,9 +128,12 @@ class Gate:
         presenter: who may drive (presenter mode), or None: everyone may.
         max_message: [bytes] the cap on an incoming message (the server's, from
             :func:`capped_server`; a connection above it is lowered to it).
+        max_clients: browsers at once; one more is closed when it connects (a presenter,
+            who came with the key, is not counted and always gets in).
     """
 
-    def __init__(self, server, presenter=None, max_message: int = MAX_MESSAGE):
+    def __init__(self, server, presenter=None, max_message: int = MAX_MESSAGE,
+                 max_clients: int = MAX_CLIENTS):
         self.server = server
         self.presenter = presenter
         self.refused = 0
@@ -141,6 +152,13 @@ class Gate:
         """[bytes] The cap on an incoming message (as :func:`capped_server` was given)."""
         self.largest_incoming = 0
         """[bytes] The largest message received so far (any connection)."""
+        self.max_clients = int(max_clients)
+        self.counted: set[int] = set()
+        """Client ids of the open connections that count against :attr:`max_clients`."""
+        self.turned_away = 0
+        """Connections closed because :attr:`max_clients` were open."""
+        self.away: set[int] = set()
+        """Client ids of turned-away connections not yet gone (no session is made for them)."""
         self.install()
 
     # ------------------------------------------------------------------ registration
@@ -205,6 +223,19 @@ class Gate:
             path = live.request.path
         if live is not None:
             self._limit(live, cid)
+        if self.presenter is None or not self.presenter.is_key_path(path):
+            with self._lock:
+                full = len(self.counted) >= self.max_clients
+                if not full:
+                    self.counted.add(cid)
+            if full and live is not None:
+                # No viewer number, no role: viser tears the connection down as it closes.
+                self.turned_away += 1
+                self.away.add(cid)
+                log.warning("closed the connection of client %s: %d browsers are connected "
+                            "(the most at once)", cid, self.max_clients)
+                asyncio.ensure_future(live.close(CloseCode.TRY_AGAIN_LATER, "too many browsers"))
+                return
         with self._lock:
             self.connections[cid] = conn
             self.paths[cid] = path
@@ -240,6 +271,8 @@ class Gate:
         with self._lock:
             self.connections.pop(cid, None)
             self.paths.pop(cid, None)
+            self.counted.discard(cid)
+            self.away.discard(cid)
         if self.presenter is not None:
             self.presenter.left(cid)
 

@@ -53,7 +53,7 @@ from app.live.controls import (
     TILT,
     TRACKING,
 )
-from app.live.guard import MAX_MESSAGE, Gate, capped_server
+from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
 from app.live.presenter import Presenter
@@ -128,6 +128,8 @@ class ContactApp:
         control_key: presenter mode (shared session only): only browsers that open
             :attr:`control_url` (which carries this key) may change anything; the others
             watch (:mod:`app.live.presenter`). None: every browser may drive.
+        max_clients: browsers at once (None: :data:`app.live.guard.MAX_CLIENTS`, or
+            :data:`~app.live.guard.MAX_CLIENT_SESSIONS` per client); one more is turned away.
 
     Every message from a browser passes :class:`app.live.guard.Gate` first: values outside a
     control's definition never reach the session or another browser.
@@ -148,6 +150,7 @@ class ContactApp:
         replay_data: str | Path | None = None,
         control_key: str | None = None,
         log=None,
+        max_clients: int | None = None,
     ):
         if control_key is not None and per_client:
             raise ValueError(
@@ -183,7 +186,9 @@ class ContactApp:
         self.host, self.port = host, self.server.get_port()
         if self.presenter is not None:
             self.presenter.server, self.presenter.wake = self.server, self._wake
-        self.gate = Gate(self.server, self.presenter, MAX_MESSAGE)
+        cap = MAX_CLIENT_SESSIONS if self.per_client else MAX_CLIENTS
+        self.gate = Gate(self.server, self.presenter, MAX_MESSAGE,
+                         cap if max_clients is None else max_clients)
         sc = self.server.scene
         sc.configure_environment_map(None)  # faster first frame under software GL
         sc.configure_default_lights(enabled=True, cast_shadow=False)
@@ -482,8 +487,8 @@ class ContactApp:
             if b is not None and b.recorder is not None:
                 b.recorder.close()
         for client in joined:
-            if client.client_id in left:
-                continue
+            if client.client_id in left or client.client_id in self.gate.away:
+                continue  # gone, or turned away (too many browsers)
             try:
                 self.bindings[client.client_id] = self._bind(client, client.client_id)
             except Exception:
