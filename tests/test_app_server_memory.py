@@ -193,3 +193,36 @@ def test_one_browser_too_many_is_turned_away_but_the_presenter_always_gets_in(ru
     away = [r for r in caplog.records if "browsers are connected" in r.getMessage()]
     assert len(away) == 1 and app.gate.turned_away == 1
     assert app.errors == []
+
+
+def _message_of(size: int) -> bytes:
+    """A GUI update for no control of the app, exactly ``size`` bytes of msgpack."""
+
+    def encode(n):
+        return msgspec.msgpack.encode(
+            {"type": "GuiUpdateMessage", "uuid": "u" * n, "updates": {"value": 1.0}})
+
+    n = size - (len(encode(1000)) - 1000)  # (a str16 header for 256..65535 characters)
+    out = encode(n)
+    assert len(out) == size
+    return out
+
+
+def test_the_cap_is_exact_a_message_of_max_message_bytes_is_read_one_more_closes(running):
+    app = running()
+
+    async def scenario():
+        c = await _panel(app.url)
+        (live,) = app.server._websock_server._live_connections.values()
+        assert live.protocol.max_message_size == MAX_MESSAGE
+        refused = app.gate.refused
+        await c.ws.send(_message_of(MAX_MESSAGE))  # read, then refused by the gate
+        assert await c.wait_for(lambda: app.gate.refused == refused + 1)
+        assert app.gate.largest_incoming == MAX_MESSAGE
+        await c.ws.send(_message_of(MAX_MESSAGE + 1))
+        await asyncio.wait_for(c.ws.wait_closed(), timeout=10)
+        assert c.ws.close_code == 1009
+        assert app.gate.largest_incoming == MAX_MESSAGE and app.gate.refused == refused + 2
+
+    asyncio.run(scenario())
+    assert app.errors == []
