@@ -31,8 +31,6 @@ from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from app.analyze.baglog import JOINT_STATE, BagTopics
 from app.analyze.logs import LogError, match_joints
 
@@ -166,7 +164,7 @@ class Feed:
         self._clocks = {n: _TopicClock(n) for n in self._names}
         self._buf: deque = deque()  # (conn, t_ns, msg) taken, checked, not yet yielded
         self._stop = threading.Event()
-        self._order: dict[tuple[str, ...], np.ndarray | None] = {}
+        self._order: dict[tuple[str, ...], tuple | None] = {}  # names -> (idx, need)
         self._said: set[str] = set()
         self._last_wall: float | None = None  # wall time of the last message taken
         self._stalled = False
@@ -332,32 +330,37 @@ class Feed:
             self._buf.append((conn, t_ns, msg))
 
     def _reject(self, topic: str, msg) -> str | None:
-        """Why a message cannot be used (None: it can)."""
-        names = tuple(msg.name)
-        if names not in self._order:
+        """Why a message cannot be used (None: it can). Plain Python on purpose: numpy's
+        per-call cost on 7 numbers is most of the time at 1 kHz."""
+        names = msg.name if isinstance(msg.name, tuple) else tuple(msg.name)
+        known = self._order.get(names, False)
+        if known is False:
             try:
-                self._order[names] = match_joints(names, self.robot_names, topic)
+                idx = match_joints(names, self.robot_names, topic)
+                known = self._order[names] = ([int(i) for i in idx], int(idx.max()) + 1)
             except LogError:
-                self._order[names] = None
-        idx = self._order[names]
-        if idx is None:
+                known = self._order[names] = None
+        if known is None:
             return f"joints {list(names)} do not match the robot's {list(self.robot_names)}"
-        need = int(idx.max()) + 1
-        fields = []
-        if topic == self.topics.state:
-            fields.append(("position", msg.position, True))
-            fields.append(("velocity", msg.velocity, False))
-        if topic == self.topics.effort:
-            fields.append(("effort", msg.effort, True))
-        for what, values, required in fields:
+        idx, need = known
+        isfinite = math.isfinite
+        for what, values, required in self._fields(topic, msg):
             if not required and len(values) == 0:
                 continue
             if len(values) < need:
-                return f"expected {what} values for the {len(names)} joints named, found " \
-                       f"{len(values)}"
-            if not np.isfinite(np.asarray(values, dtype=float)[idx]).all():
-                return f"non-finite {what} values (NaN or inf)"
+                return (f"expected {what} values for the {len(names)} joints named, found "
+                        f"{len(values)}")
+            for i in idx:
+                if not isfinite(values[i]):
+                    return f"non-finite {what} values (NaN or inf)"
         return None
+
+    def _fields(self, topic: str, msg):
+        if topic == self.topics.state:
+            yield "position", msg.position, True
+            yield "velocity", msg.velocity, False
+        if topic == self.topics.effort:
+            yield "effort", msg.effort, True
 
 
 _RESTART = object()  # in the buffer: the segment ends here
