@@ -9,11 +9,11 @@ shared/reference/method.md)::
     e = est.estimate(q, tau_ext)   # global search, no memory; None when no contact
     e = est.update(q, tau_ext)     # tracking: global on onset, local afterwards
 
-The modules, lowest first: errors, options, model, objective, results (the result
-dataclasses and ReasonCode), search, ambiguity, cone, pair, reasons (the reason rules),
-multi (one contact or two), judge (the global search and the results), tracker
-(``update``'s state and steps), estimator (ContactEstimator). Each imports only modules
-before it.
+The modules, lowest first (each imports only modules before it): errors, options, model,
+objective, results (the result dataclasses and ReasonCode), search, tolerance, ambiguity,
+cone, pair, reasons (the reason rules), multi (one contact or two), judge (the global
+search and the results), detection, tracker (``update``'s state and steps), estimator
+(ContactEstimator); observer beside them.
 """
 
 from .detection import ContactDetector as ContactDetector

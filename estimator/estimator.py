@@ -208,9 +208,12 @@ class ContactEstimator:
         local minimum was on the window's edge, or the best's basin reaches it), "basin" (a
         window around a candidate, a valley or a minimum of the last global search has a
         stretch within reach of the best at its edge, or falls outward there: the
-        stretch or a deeper basin may go on beyond it) or "jump" (the local cost jumped:
+        stretch or a deeper basin may go on beyond it), "jump" (the local cost jumped:
         the contact moved too far or changed; for an ambiguous estimate, the cost rose by
-        more than twice the rival tolerance: a rival outside the windows may have appeared).
+        more than twice the rival tolerance: a rival outside the windows may have appeared)
+        or "rival" (before an unambiguous answer, the whole profile showed a sample within
+        twice the tolerance outside the windows searched, or a basin narrower than the grid
+        that reaches it, far from the best: a rival where no window looks).
 
         The local step of the profile method: the window of ``local_window`` around the
         previous estimate's interval; where its basin spreads to half the ambiguity distance,
@@ -221,8 +224,13 @@ class ContactEstimator:
         best, windows around the interval, every valley, every candidate and the last global
         search's polished minima, searched and judged as the global search judges the whole
         profile. The answer then carries the kind, candidates and valleys the global
-        search would report, as long as no new stretch within the tolerance appears outside
-        the windows (``recheck_every`` bounds how long such a stretch goes unseen).
+        search would report. An unambiguous answer is given only after a look at the whole
+        profile outside the windows ("rival" above), so that update() and estimate() agree
+        about a rival on the same torques; an ambiguous one does not look further than its
+        windows (``recheck_every`` bounds how long a new stretch outside them goes unseen).
+
+        Not thread-safe: a call while another runs on the same estimator (another thread's)
+        raises EstimatorError; make one estimator per thread.
 
         With ``max_contacts=2`` a tracked pair takes a local step on both coordinates
         (estimator.multi.track); ``last_event`` is also "second_onset" (a second contact

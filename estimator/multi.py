@@ -88,7 +88,8 @@ def select(est, meas: Measurement, single, t0: float):
                                          f"two do not fit either ({_says(p2, best.cost)})")
     text = (f"two contacts: one is rejected ({_says(p1, single.cost)}), two fit "
             f"({_says(p2, best.cost)})")
-    return _global_two(est, meas, best, polished, evals + single.evaluations, t0, p2, text)
+    return _global_two(est, meas, best, polished, evals + single.evaluations, t0, p2, text,
+                       single.samples)
 
 
 def _says(p: float, cost: float) -> str:
@@ -105,18 +106,22 @@ def _noise(est, meas: Measurement, cost: float) -> float:
     return noise
 
 
-def _global_two(est, meas, best, polished, evals, t0, p2, text):
+def _global_two(est, meas, best, polished, evals, t0, p2, text, samples):
     noise = _noise(est, meas, best.cost)
     tol_rival, tol_flat = ambiguity.rival_tolerance(
         meas.tau_norm, noise, est.confidence, est.cost_tol, est.model_error)
     amb = pair.analyze(est.robot, meas, est.grid, best, polished, tol_rival, tol_flat,
                        est.ambiguity_distance, est.max_candidates)
-    return make_two(est, meas, best, amb, "pair", evals + amb.evaluations, t0, p2, noise, text)
+    return make_two(est, meas, best, amb, "pair", evals + amb.evaluations, t0, p2, noise, text,
+                    samples)
 
 
-def make_two(est, meas, pp, amb, method, evals, t0, p2=float("nan"), noise=None, text=""):
+def make_two(est, meas, pp, amb, method, evals, t0, p2=float("nan"), noise=None, text="",
+             samples=None):
     """The ContactEstimate of the pair ``pp`` (with its PairAmbiguity ``amb``, or None for a
-    tracking step): the stronger contact's fields on top, both in ``contacts``."""
+    tracking step): the stronger contact's fields on top, both in ``contacts``. ``samples``:
+    the one-contact search's (``keep_samples``: the pair estimate keeps the profile's
+    samples, as the one-contact estimate it replaces did)."""
     members = (pp.first, pp.second)
     P_best = np.array([est.explain(meas, p)[1] for p in members])
     contacts, rival_pairs = [], []
@@ -151,6 +156,7 @@ def make_two(est, meas, pp, amb, method, evals, t0, p2=float("nan"), noise=None,
         interval=top.interval, tau_explained=frozen(pp.tau[0] + pp.tau[1]),
         tau_norm=meas.tau_norm, evaluations=int(evals), solve_time=time.perf_counter() - t0,
         method=method, noise_std=est.noise_std if noise is None else float(noise),
+        **({} if samples is None else {"samples": samples}),
         fit_pvalue=float(p2), reasons=reasons, contacts=tuple(contacts),
         rival_pairs=tuple(rival_pairs), selection=text,
     )

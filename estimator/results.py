@@ -167,8 +167,9 @@ class ContactEstimate(Candidate):
     global two-contact estimate) or "pair_local" (a tracking step on a pair)."""
     samples: np.ndarray = field(default_factory=lambda: frozen(np.zeros((0, 2))))
     """(N, 2) The (s, phi) points the search evaluated (the profile's grid at its best phi;
-    filled for the profile method only with ``keep_samples=True``). The "direct" method also
-    samples the profile to judge ambiguity; ``evaluations`` and ``samples`` are DIRECT's own."""
+    filled for the profile method only with ``keep_samples=True``; a two-contact estimate
+    keeps its one-contact search's). The "direct" method also samples the profile to judge
+    ambiguity; ``evaluations`` and ``samples`` are DIRECT's own."""
 
     noise_std: float = 0.0
     """[N m] The per-joint noise level the ambiguity tolerance was judged with (the option,

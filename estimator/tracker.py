@@ -206,7 +206,10 @@ class Tracker:
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
         spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        local = [(float(win.s[0]), float(win.s[-1]))]  # what this step has looked at
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
+            if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, local, True):
+                return None, "rival"
             return self.judge.make(meas, point, "local", evals, t0), ""
         grid_s = self.grid.s
         amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
@@ -216,6 +219,9 @@ class Tracker:
                                                 bool(win.s[-1] >= grid_s[-1])))
         if amb is None:
             return self._local_judged(meas, prev, t0, windows)
+        if not amb.candidates and self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival,
+                                                     local, True):
+            return None, "rival"
         why = rules.one_contact(self.robot, meas, point, amb, fit_p, dof,
                                 self.options.ambiguity_distance)
         return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
@@ -257,6 +263,32 @@ class Tracker:
             return False
         return not search.open_window_edge(prof, ranges, point, reach=tol_rival + tol_flat,
                                            margin=4.0 * tol_rival + 1e-6)
+
+    def _unseen_rival(self, meas: Measurement, point: search.Point, limit: float,
+                      seen: list[tuple[float, float]], sharp_inside: bool) -> bool:
+        """Before an unambiguous local answer: whether the whole profile holds a rival that
+        the step did not look at, a sample within ``limit`` outside the stretches ``seen``
+        ((s_lo, s_hi) of the windows it searched), or a basin narrower than the grid whose
+        polished minimum is (ambiguity.unpolished_minima, as the global search finds an
+        exact rival) half the ambiguity distance of arc or more from ``point``, outside
+        ``seen`` or (``sharp_inside``: the windows were searched, not judged) anywhere.
+        Such a rival sinks where no watched minimum was (a basin far above the best when
+        the last global search ran, at a segment's end, while the arm moves); the global
+        search then judges it."""
+        prof = search.sample_profile(meas, self.grid)
+        inside = np.zeros(len(prof.s), dtype=bool)
+        for lo, hi in seen:
+            inside |= (prof.s >= lo) & (prof.s <= hi)
+        if (prof.cost[prof.valid & ~inside] <= limit).any():
+            return True
+        # Only the minima far from the best, and unjudged, are polished (the rest skipped).
+        reach = 0.49 * self.options.ambiguity_distance / self.robot.total_length
+        skip = np.abs(prof.s - point.s) < reach
+        if not sharp_inside:
+            skip |= inside
+        sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit,
+                                            exclude_idx=np.flatnonzero(skip))
+        return any(p.cost <= limit for p in sharp)
 
     def _grid_samples(self, points) -> np.ndarray:
         """(M,) int: the grid sample nearest each (segment, t [m], s) of ``points`` on its
@@ -348,7 +380,12 @@ class Tracker:
         if open_edge:
             return None, open_edge
         evals += sum(b - a for a, b in ranges)
-        return self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0)[0], ""
+        est = self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0)[0]
+        seen = [(float(self.grid.s[a]), float(self.grid.s[b - 1])) for a, b in ranges]
+        if not est.ambiguous and self._unseen_rival(meas, best, best.cost + 2.0 * tol_rival,
+                                                    seen, False):
+            return None, "rival"
+        return est, ""
 
 
 def _secant_bound(c: list, t_all: np.ndarray, col: list, ok: list, j: int) -> float:

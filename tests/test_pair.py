@@ -162,6 +162,24 @@ def test_the_api_shape(panda_truth):
     np.testing.assert_array_equal(one.contacts[0].point, one.point)
 
 
+def test_a_pair_estimate_keeps_its_samples_with_keep_samples(panda_truth):
+    """Issue 25: max_contacts=2 ignored keep_samples (a pair estimate's ``samples`` came
+    back empty). A pair estimate now keeps its one-contact search's samples: the profile's
+    (s, phi) on its grid, as ContactEstimator.profile() gives them on the same torques (an
+    independent call), and nothing without the option."""
+    robot = RobotModel.from_mjcf(PANDA)
+    q, cs = _double(panda_truth, np.random.default_rng(2), geoms=panda_truth.cyl[-4:])
+    tau = sum(c.tau for c in cs)
+    e = ContactEstimator(robot, max_contacts=2, keep_samples=True).estimate(q, tau)
+    assert len(e.contacts) == 2 and e.method == "pair"
+    prof = ContactEstimator(robot).profile(q, tau)
+    assert e.samples.shape == (len(prof.s), 2) and not e.samples.flags.writeable
+    np.testing.assert_array_equal(e.samples[:, 0], prof.s)
+    np.testing.assert_array_equal(e.samples[:, 1], prof.phi)
+    plain = ContactEstimator(robot, max_contacts=2).estimate(q, tau)
+    assert len(plain.contacts) == 2 and plain.samples.shape == (0, 2)
+
+
 def test_max_contacts_1_is_the_single_contact_estimator(lwr7_truth):
     robot = RobotModel.from_mjcf(LWR7)
     rng = np.random.default_rng(4)

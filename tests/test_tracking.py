@@ -1,5 +1,6 @@
 """update(): detection with hysteresis, local tracking of a moving contact, fallbacks."""
 
+import re
 from collections import Counter
 
 import numpy as np
@@ -10,6 +11,7 @@ from estimator import (
     ContactDetector,
     ContactEstimator,
     DetectionThresholds,
+    EstimatorError,
     RobotModel,
     ambiguity,
     search,
@@ -217,6 +219,73 @@ def test_a_rival_that_appears_while_the_arm_moves_is_reported_by_the_local_steps
             hidden.append(i)
     assert rival >= 10, rival  # the rival is there for most of the track
     assert len(hidden) <= 2, hidden
+
+
+def test_a_rival_that_sinks_from_far_above_is_flagged_by_the_next_local_step(panda_truth):
+    """Issue 25: noise-free, on a slowly moving Panda, a push sliding along panda_link4
+    (MuJoCo's torques): a basin at the start of panda_link3's second cylinder, 1e-2 above
+    the best when the last global search ran (no watched minimum there), sinks to an exact
+    rival 10-12 cm away by step 91. update() used to answer "unambiguous" for the 9 steps
+    where estimate() on the same torques flags the rival (the hunt of benchmarks.mix-style
+    tracks, seed 1, track 4); the local step now looks at the whole profile outside its
+    window (a sample, or a basin narrower than the grid, polished, within twice the
+    tolerance) and goes to the global search: update() and estimate() agree on every step
+    about being ambiguous."""
+    robot = RobotModel.from_mjcf(PANDA)
+    q0 = np.array([0.4308448188056673, -0.6766403506061166, 1.575581969414881,
+                   -1.547994690937943, 0.050477383943817795, 2.6306391064297685,
+                   -1.6321207771523925])
+    dq = np.array([4.548677536103492e-05, 0.00013174245032263258, -7.775780331008319e-07,
+                   7.700725273198937e-05, -6.438985014027598e-05, 9.131401569505572e-06,
+                   -0.00011351064359239422])
+    start = 76  # the track's step 76: the contact at s = 0.5239 - 76 mm of arc
+    k, t0 = robot.locate(0.523896791884882 - start * 1e-3 / robot.total_length)
+    seg = robot.segments[int(k)]
+    g = next(g for g in panda_truth.cyl if panda_truth.geom_name(g) == seg.geom)
+    est, ref = ContactEstimator(robot), ContactEstimator(RobotModel.from_mjcf(PANDA))
+    disagree, rival = [], 0
+    for i in range(start, start + 24):
+        q = q0 + i * dq
+        frac = (float(t0) - (i - start) * 1e-3) / seg.length
+        tau = panda_truth.contact(q, g, frac, 2.464517295828916 + np.radians(0.5) * i,
+                                  15.0).tau
+        e, glob = est.update(q, tau), ref.estimate(q, tau)
+        rival += glob.ambiguity == "rival"
+        if e.ambiguous != glob.ambiguous:
+            disagree.append((i, est.last_event, e.ambiguity, glob.ambiguity))
+    assert rival >= 8, rival  # the rival is there for the last third of the track
+    assert disagree == []
+
+
+def test_detector_and_thresholds_refuse_bad_input_with_an_estimator_error():
+    """Issue 25: ContactDetector raised plain ValueError/TypeError and from_noise(nan) gave
+    thresholds of 0 (every sample a contact); each is now an EstimatorError naming the
+    input, what was expected and what came, and the detector's state is left as it was."""
+    with pytest.raises(EstimatorError, match=r"noise_std: expected .* got nan"):
+        DetectionThresholds.from_noise(7, float("nan"), 0.05)
+    with pytest.raises(EstimatorError, match=r"noise_std: expected .* got -0.1"):
+        DetectionThresholds.from_noise(7, -0.1, 0.05)
+    with pytest.raises(EstimatorError, match=r"min_torque: expected .* got inf"):
+        DetectionThresholds.from_noise(7, 0.1, float("inf"))
+    with pytest.raises(EstimatorError, match=r"nv: expected an integer >= 1, got int 0"):
+        DetectionThresholds.from_noise(0, 0.1, 0.05)
+    with pytest.raises(EstimatorError, match=r"release_ratio: expected .* \(0, 1\), got 1.5"):
+        DetectionThresholds.from_noise(7, 0.1, 0.05, release_ratio=1.5)
+    with pytest.raises(EstimatorError, match=r"thresholds: expected 0 <= off <= on, got off=2"):
+        DetectionThresholds(on=1.0, off=2.0)
+    with pytest.raises(EstimatorError, match=r"on: expected .* got nan"):
+        DetectionThresholds(on=float("nan"), off=0.0)
+    with pytest.raises(EstimatorError, match=r"thresholds: expected a DetectionThresholds, got "
+                                             r"dict"):
+        ContactDetector({"on": 1.0, "off": 0.5})
+    d = ContactDetector(DetectionThresholds(on=1.0, off=0.5))
+    assert d.update(2.0) and d.onset
+    for bad, got in (("1.0", "str '1.0'"), (float("nan"), "nan"), (-1.0, "-1.0"),
+                     (None, "NoneType None")):
+        with pytest.raises(EstimatorError, match=rf"tau_norm: expected .* got {re.escape(got)}"):
+            d.update(bad)
+        assert d.active and d.onset  # the refused sample changed nothing
+    assert not d.update(0.4) and d.release
 
 
 @pytest.mark.parametrize("opts", [dict(force_model="cone"), dict(local_method="nlopt")])
