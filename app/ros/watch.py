@@ -302,8 +302,11 @@ class Watch:
             self._rest = []
             self._make_tare(t, q, tau_raw)
             tau = tau_raw - self.tare.bias(t, self.robot.nv)
-            self._estimate(t, q, tau, out, every=True)  # the rest window: bounded, no contact
-            return
+            k = int(np.searchsorted(t, self._t0 + self.opts.rest_seconds, side="right"))
+            self._estimate(t[:k], q[:k], tau[:k], out, every=True)  # the rest window: at rest
+            t, q, tau_raw = t[k:], q[k:], tau_raw[k:]
+            if not len(t):
+                return
         tau = tau_raw - self.tare.bias(t, self.robot.nv)
         self._estimate(t, q, tau, out)
 
