@@ -47,6 +47,7 @@ from app.analyze import AnalysisOptions, analyze_log, log_source
 from app.analyze.cli import main as analyze_main
 from app.analyze.write import write_csv
 from estimator import EstimatorError
+from estimator.options import MAX_TORQUE
 
 ROBOT = "planar4"
 JOINTS = ("J1", "J2", "J3", "J4")
@@ -321,7 +322,7 @@ def _bad_argument(opts: dict, out_kind: str) -> str | None:
                 x = float(opts[key])
             except ValueError:
                 return f"{key} {opts[key]!r}"
-            if not (math.isfinite(x) and x >= 0):
+            if not (math.isfinite(x) and 0 <= x <= MAX_TORQUE):  # EstimatorOptions' bound
                 return f"{key} {opts[key]!r}"
     if "--jobs" in opts and not (opts["--jobs"].isdigit() and int(opts["--jobs"]) >= 1):
         return f"--jobs {opts['--jobs']!r}"

@@ -290,7 +290,9 @@ def test_replay_without_data_is_disabled_in_the_panel(tmp_path):
     app = ContactApp("panda", port=0, replay_data=tmp_path / "missing")
     try:
         p = app.shared().panel
-        assert p.mode.options == ("Simulated contact",) and p.mode.disabled
+        # The Panda has a moving arm (its robot profile), so Mode stays enabled; the
+        # replay is not among its options.
+        assert p.mode.options == ("Simulated contact", "Moving arm") and not p.mode.disabled
         assert "Franka replay unavailable" in p.replay_info.content
         assert "not found" in p.replay_info.content
         assert p.touch.disabled and p.touch_next.disabled and p.touch_prev.disabled

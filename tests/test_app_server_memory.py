@@ -174,7 +174,10 @@ def test_one_browser_too_many_is_turned_away_but_the_presenter_always_gets_in(ru
     async def scenario():
         viewers = [await _panel(app.url) for _ in range(3)]
         extra = RawClient(app.url)
-        await extra.connect()
+        try:  # its first message may meet the close already
+            await extra.connect()
+        except websockets.exceptions.ConnectionClosed:
+            pass
         await asyncio.wait_for(extra.ws.wait_closed(), timeout=10)
         assert extra.ws.close_code == 1013
         presenter = await _panel(f"{app.url}/control/{KEY}")
@@ -222,6 +225,9 @@ def test_the_cap_is_exact_a_message_of_max_message_bytes_is_read_one_more_closes
         await c.ws.send(_message_of(MAX_MESSAGE + 1))
         await asyncio.wait_for(c.ws.wait_closed(), timeout=10)
         assert c.ws.close_code == 1009
+        end = time.perf_counter() + 10  # the server's recv raises after the close is sent
+        while time.perf_counter() < end and app.gate.refused < refused + 2:
+            await asyncio.sleep(0.02)
         assert app.gate.largest_incoming == MAX_MESSAGE and app.gate.refused == refused + 2
 
     asyncio.run(scenario())

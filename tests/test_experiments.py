@@ -249,7 +249,8 @@ def test_wrong_kind_of_robot_and_bad_counts(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["slide", "--quick", "--robot", "planar4", "--out", str(tmp_path)])
     assert exc.value.code == 2
-    assert "lwr7" in capsys.readouterr().err
+    err = capsys.readouterr().err  # the robot profile's reason: planar4 has no moving arm
+    assert "planar4" in err and "post" in err
     with pytest.raises(SystemExit):
         main(["all", "--robot", "lwr7", "--out", str(tmp_path)])
     assert "--robot" in capsys.readouterr().err
