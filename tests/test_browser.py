@@ -41,7 +41,7 @@ def app():
 def _open(browser, app):
     page = browser.new_page(viewport=VIEWPORT)
     page.goto(app.url)
-    page.wait_for_selector(_row_xpath("Status"), timeout=90000)  # a loaded 2-core machine: the first page build can take > 30 s
+    page.wait_for_selector(_row_xpath("Status"), timeout=90000)  # > 30 s on a loaded 2-core machine
     return page
 
 
