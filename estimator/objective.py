@@ -160,7 +160,9 @@ def bracket_profile(meas: Measurement, k: np.ndarray, T: np.ndarray) -> np.ndarr
     powers[:, 1] = T
     np.multiply(T, T, out=powers[:, 2])
     P = meas.coeffs[k].transpose(0, 2, 1) @ powers  # (M, 5, Z)
-    return _solve_pieces(meas, *P.transpose(1, 0, 2), want_w=False)[0]
+    # The pieces as five contiguous (M, Z) blocks (one copy): the elementwise passes below
+    # walk strided views of P at about three times the cost.
+    return _solve_pieces(meas, *np.ascontiguousarray(P.transpose(1, 0, 2)), want_w=False)[0]
 
 
 def _solve(meas: Measurement, k: np.ndarray, t: np.ndarray, want_w: bool):
@@ -177,13 +179,18 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     the single-direction form. Returns (cost, valid, w0, w1) with w = None unless want_w.
     """
     gmax = np.maximum(Gaa, Gbb)
-    det = Gaa * Gbb - Gab * Gab
+    det = Gaa * Gbb
+    det -= Gab * Gab
     valid = gmax > NOTHING_TOL * meas.scale
-    regular = det > RANK_TOL * gmax * gmax
+    bound = RANK_TOL * gmax
+    bound *= gmax
+    regular = det > bound
     all_regular = bool(regular.all())
     if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
         cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
-        return np.where(valid, cost, WORST_COST), valid, None, None
+        if not valid.all():
+            cost[~valid] = WORST_COST
+        return cost, valid, None, None
     if not want_w and bool((regular | ~valid).all()):
         # Only samples that make no torque (the worst cost) are not regular: the full form
         # alone, its quotient there (0 / 0 on a joint axis) silenced.
@@ -217,8 +224,22 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
 
 def _full_form(va, vb, Gaa, Gab, Gbb, det):
     """1 - sqrt(v^T G^-1 v), clipped to [0, 1]: the profile's cost where G is regular."""
-    cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
-    return 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
+    # In place, in the order of (Gbb va va - 2 Gab va vb + Gaa vb vb) / det: the same
+    # values, a third of the temporaries.
+    cos2 = Gbb * va
+    cos2 *= va
+    x = 2.0 * Gab
+    x *= va
+    x *= vb
+    cos2 -= x
+    np.multiply(Gaa, vb, out=x)
+    x *= vb
+    cos2 += x
+    cos2 /= det
+    np.maximum(cos2, 0.0, out=cos2)
+    np.minimum(cos2, 1.0, out=cos2)
+    np.sqrt(cos2, out=cos2)
+    return np.subtract(1.0, cos2, out=cos2)
 
 
 def best_over_phi(meas: Measurement, k: np.ndarray, t: np.ndarray):
