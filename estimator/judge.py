@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from functools import partial
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from .errors import EstimatorError
 from .model import RobotModel
 from .objective import Measurement, measure, predicted_torque
 from .options import METHODS, EstimatorOptions
-from .results import Candidate, ContactEstimate, filled, frozen, own_contact
+from .results import Candidate, ContactEstimate, Once, filled, filled_lazy, frozen, own_contact
 
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.
@@ -169,7 +170,8 @@ class Judge:
                                         distance=self.ambiguity_distance, mu=self.friction)
             tau = cone.cone_torque(cm, best)
         method = "cone" if cm is not None else method
-        why = rules.one_contact(self.robot, meas, best, amb, fit_p, dof, self.ambiguity_distance)
+        why = partial(rules.one_contact, self.robot, meas, best, amb, fit_p, dof,
+                      self.ambiguity_distance)  # judged when read (make)
         minima = self.watch_list(prof, best, polished, tol_rival, (amb.interval, *amb.valleys))
         est = self.make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau, why)
         if self.options.max_contacts == 2:  # one contact, or two (estimator.multi's test)
@@ -261,24 +263,25 @@ class Judge:
     def make(self, meas, p, method, evals, t0, amb=None, samples=None, noise=None,
              fit_p=float("nan"), tau=None, reasons=()) -> ContactEstimate:
         """The one-contact ContactEstimate of Point ``p`` with its AmbiguityResult ``amb``
-        (None: unambiguous, unjudged), the judged ``reasons`` (reasons.one_contact; the
-        implausible force is added here) and how it was found."""
+        (None: unambiguous, unjudged), the judged ``reasons`` (reasons.one_contact, or a
+        callable that gives them; the implausible force is added here) and how it was found.
+
+        The candidates and the reasons are made on their first read (results.lazy_fields):
+        most answers are read for their point and force alone."""
         phi, point, surface, force = self.explain(meas, p)
-        reasons = (*reasons, *rules.implausible_force(p.amplitude, self.max_force,
-                                                      self.robot.segments[p.segment].body))
-        cands = tuple(self.candidate(meas, q, kind) for q, kind in amb.candidates) if amb else ()
+        body = self.robot.segments[p.segment].body
         # A fresh array (the normal force's torque) or a copy (the caller's), read-only.
         tau = (predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude) if tau is None
                else np.array(tau, dtype=float))
         tau.setflags(write=False)
+        ambiguous = bool(amb.candidates) if amb else False
         values = dict(
-            s=p.s, phi=phi, body=self.robot.segments[p.segment].body, segment=p.segment,
+            s=p.s, phi=phi, body=body, segment=p.segment,
             point=point, surface_point=surface, force=force, cost=p.cost, kind="minimum",
             amplitude=p.amplitude,
-            ambiguous=bool(cands),
-            reason=amb.reason if cands else "",
-            ambiguity=amb.kind if cands else "",
-            candidates=cands,
+            ambiguous=ambiguous,
+            reason=amb.reason if ambiguous else "",
+            ambiguity=amb.kind if ambiguous else "",
             valleys=amb.valleys if amb else (),
             interval=amb.interval if amb else (p.s, p.s),
             tau_explained=tau,
@@ -289,7 +292,29 @@ class Judge:
             samples=frozen(samples) if samples is not None else _EMPTY_SAMPLES,
             noise_std=self.noise_std if noise is None else float(noise),
             fit_pvalue=float(fit_p),
-            reasons=reasons,
+            rival_pairs=(),
+            selection="",
         )
-        return filled(ContactEstimate, {**values, "contacts": (own_contact(values),),
-                                         "rival_pairs": (), "selection": ""})
+        cands = (Once(partial(self._candidates, meas, amb.candidates)) if ambiguous
+                 else _NO_CANDIDATES)
+        lazy = {"candidates": cands,
+                "reasons": partial(self._reasons, reasons, p.amplitude, body)}
+        values["contacts"] = (own_contact(values, {"candidates": cands}),)
+        return filled_lazy(ContactEstimate, values, lazy)
+
+    def _candidates(self, meas: Measurement, pairs) -> tuple[Candidate, ...]:
+        """The Candidates of an AmbiguityResult's (Point, kind) pairs."""
+        return tuple(self.candidate(meas, q, kind) for q, kind in pairs)
+
+    def _reasons(self, judged, amplitude: float, body: str) -> tuple:
+        """The judged reasons (a tuple, or a callable that gives them) and the implausible
+        force's."""
+        return (*(judged() if callable(judged) else judged),
+                *rules.implausible_force(amplitude, self.max_force, body))
+
+
+def _no_candidates() -> tuple:
+    return ()
+
+
+_NO_CANDIDATES = _no_candidates

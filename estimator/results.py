@@ -41,6 +41,83 @@ def filled(cls, values: dict):
     return obj
 
 
+_LAZY = "_lazy"
+"""The instance __dict__ key of a result's not yet computed fields: {field name: thunk}."""
+
+
+class Once:
+    """A thunk that computes its value on the first call and hands the same value after
+    (shared by the fields of two results that hold one value: an estimate's candidates and
+    its own contact's)."""
+
+    __slots__ = ("_make", "_value")
+
+    def __init__(self, make):
+        self._make = make
+
+    def __call__(self):
+        try:
+            return self._value
+        except AttributeError:
+            self._value = value = self._make()
+            self._make = None  # what it was made from may go
+            return value
+
+
+class _LazyField:
+    """A dataclass field of a frozen result computed on first read (``filled_lazy``): a
+    non-data descriptor, so that the value, once in the instance's __dict__, is read as any
+    field's; instances made by the class's __init__ hold every value already."""
+
+    def __init__(self, default):
+        self.default = default
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self.default
+        d = obj.__dict__
+        lazy = d[_LAZY]
+        make = lazy.get(self.name)
+        if make is None:  # another thread read it first
+            return d[self.name]
+        d[self.name] = value = make()
+        lazy.pop(self.name, None)  # what it was made from may go
+        return value
+
+
+def lazy_fields(cls, *names: str):
+    """Let ``filled_lazy`` leave these fields of dataclass ``cls`` to be computed on first
+    read. The class reads as before (``fields``, ``replace``, ``repr``, pickling: every
+    field read through getattr, __getstate__ computes the rest)."""
+    for name in names:
+        attr = _LazyField(getattr(cls, name))
+        attr.__set_name__(cls, name)
+        setattr(cls, name, attr)
+    cls.__getstate__ = _getstate
+    return cls
+
+
+def _getstate(self):
+    """The instance's __dict__ with every lazy field computed (the thunks do not pickle)."""
+    for name in list(self.__dict__.get(_LAZY, ())):
+        getattr(self, name)
+    state = dict(self.__dict__)
+    state.pop(_LAZY, None)
+    return state
+
+
+def filled_lazy(cls, values: dict, lazy: dict):
+    """``filled``, some fields given as thunks (``lazy``: {name: callable}, the class's
+    ``lazy_fields``), each called on the field's first read."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(values)
+    obj.__dict__[_LAZY] = lazy
+    return obj
+
+
 class ReasonCode(enum.StrEnum):
     """The code of a Reason, gravest ambiguity first (the order of ``ContactEstimate.reasons``).
 
@@ -248,10 +325,19 @@ CONTACT_FIELDS = ("s", "phi", "body", "segment", "point", "surface_point", "forc
                    "interval")
 
 
-def own_contact(values: dict) -> Contact:
-    """The Contact of a one-contact estimate with these field values: its own fields'."""
-    return filled(Contact, {**{name: values[name] for name in CONTACT_FIELDS},
-                             "kind": "minimum"})
+def own_contact(values: dict, lazy: dict | None = None) -> Contact:
+    """The Contact of a one-contact estimate with these field values: its own fields'
+    (``lazy``: the estimate's thunks of fields that are not in ``values``, shared)."""
+    if not lazy:
+        return filled(Contact, {**{name: values[name] for name in CONTACT_FIELDS},
+                                 "kind": "minimum"})
+    return filled_lazy(Contact, {**{name: values[name] for name in CONTACT_FIELDS
+                                    if name not in lazy}, "kind": "minimum"},
+                       {name: make for name, make in lazy.items() if name in CONTACT_FIELDS})
+
+
+lazy_fields(Contact, "candidates")
+lazy_fields(ContactEstimate, "candidates", "reasons")
 
 
 

@@ -14,6 +14,7 @@ steps, and, for a tracked pair, estimator.multi.track. Estimates are made by the
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
@@ -162,8 +163,8 @@ class Tracker:
         amb, _ = cone.circumference(self.robot, cm, point, amb, tol=tol_rival,
                                     distance=self.options.ambiguity_distance,
                                     mu=self.options.friction)
-        why = rules.one_contact(self.robot, meas, point, amb, fit_p, dof,
-                                self.options.ambiguity_distance)
+        why = partial(rules.one_contact, self.robot, meas, point, amb, fit_p, dof,
+                      self.options.ambiguity_distance)  # judged when read (Judge.make)
         return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
                           cone.cone_torque(cm, point), why), ""
 
@@ -222,8 +223,8 @@ class Tracker:
         if not amb.candidates and self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival,
                                                      local, True):
             return None, "rival"
-        why = rules.one_contact(self.robot, meas, point, amb, fit_p, dof,
-                                self.options.ambiguity_distance)
+        why = partial(rules.one_contact, self.robot, meas, point, amb, fit_p, dof,
+                      self.options.ambiguity_distance)  # judged when read (Judge.make)
         return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
                           reasons=why), ""
 

@@ -1,6 +1,7 @@
 """The fast paths of the search give the answers of the plain ones, on every link of the
 three robots, noise-free and at 20 dB (truth from MuJoCo's mj_applyFT)."""
 
+import pickle
 import re
 
 import mujoco
@@ -194,7 +195,10 @@ def test_results_filled_directly_are_those_the_dataclasses_build():
         for e in (est.estimate(q, tau_n), est.update(q, tau_n), est.update(q, tau_n)):
             seen.add((e.method, bool(e.candidates)))
             for obj in (e, *e.contacts, *e.candidates):
-                assert set(vars(obj)) == {f.name for f in dataclasses.fields(obj)}
+                names = {f.name for f in dataclasses.fields(obj)}
+                for name in names:  # the lazy fields (results.lazy_fields) made on read
+                    getattr(obj, name)
+                assert set(vars(obj)) - {"_lazy"} == names and not vars(obj).get("_lazy")
                 with pytest.raises(dataclasses.FrozenInstanceError):
                     obj.s = 0.0
                 assert not (obj.point.flags.writeable or obj.force.flags.writeable
@@ -206,6 +210,11 @@ def test_results_filled_directly_are_those_the_dataclasses_build():
                 assert getattr(e.contacts[0], f.name) is getattr(built.contacts[0], f.name)
             assert not e.tau_explained.flags.writeable
     assert {("profile", True), ("local", False)} <= seen
+    # Unread lazy fields pickle as their values (the thunks do not travel).
+    e = ContactEstimator(robot, noise_std=sigma).estimate(q, tau_n)
+    back = pickle.loads(pickle.dumps(e))
+    assert "_lazy" not in vars(back) and back.reasons == e.reasons
+    assert [c.s for c in back.candidates] == [c.s for c in e.candidates]
     meas = measure(robot.backbone(q), tau, robot.lengths)
     for p in (search._point_at(robot, meas, 3, 0.05),
               *search.polish(robot, meas, np.array([2, 4]), np.array([0.0, 0.01]),
