@@ -22,13 +22,13 @@ from . import ambiguity, cone, multi, search
 from . import reasons as rules
 from .detection import ContactDetector
 from .judge import Judge, torque_norm
-from .objective import Measurement, profile_cost
+from .objective import WORST_COST, Measurement, _cost_scalar
 from .results import ContactEstimate
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (Tracker._watched_rival).
 WATCH_REACH = 2
-_WATCH_AROUND = np.arange(-WATCH_REACH, WATCH_REACH + 1)
+_WATCH_OFFSETS = tuple(range(-WATCH_REACH, WATCH_REACH + 1))
 _WATCH_WALK = 8  # rounds of following a watched basin downhill per step, at most
 
 
@@ -313,18 +313,26 @@ class Tracker:
         out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
         if len(out) == 0:
             return False
-        if (profile_cost(meas, grid.segment[idx[out]], grid.t[idx[out]])[0] <= limit).any():
-            return True
+        # The few samples asked about in Python floats (objective._cost_scalar: the values
+        # profile_cost gives), the grid's arrays read as lists once per tracker.
+        seg, t_all = self._grid_lists()
+        for i in idx[out].tolist():
+            c = _cost_scalar(meas, seg[i], t_all[i])
+            if (WORST_COST if c is None else c) <= limit:
+                return True
         w = int(out[self._watch_turn % len(out)])
         self._watch_turn += 1
         threshold = math.sqrt(2.0 * max(limit, 0.0))
-        n, seg, t_all = len(grid.s), grid.segment, grid.t
+        last = len(seg) - 1
         for _ in range(_WATCH_WALK):
-            col = np.minimum(np.maximum(idx[w] + _WATCH_AROUND, 0), n - 1)  # (m,)
-            k = seg[col]
-            c, ok = profile_cost(meas, k, t_all[col])
-            own = (ok & (k == seg[idx[w]])).tolist()
-            col, c = col.tolist(), c.tolist()
+            i_w = int(idx[w])
+            k_w = seg[i_w]
+            col = [min(max(i_w + d, 0), last) for d in _WATCH_OFFSETS]
+            c, own = [], []
+            for i in col:
+                ci = _cost_scalar(meas, seg[i], t_all[i])
+                c.append(WORST_COST if ci is None else ci)
+                own.append(ci is not None and seg[i] == k_w)
             here = [j for j in range(len(col)) if own[j] and (j == 0 or col[j] != col[j - 1])]
             if not here:
                 return False
@@ -335,6 +343,13 @@ class Tracker:
             if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
                 return False  # a minimum inside its neighbourhood: followed
         return False  # still downhill after the walk: followed on the next turn
+
+    def _grid_lists(self) -> tuple[list[int], list[float]]:
+        """The grid's segments and offsets [m] as Python lists (read once)."""
+        lists = self.__dict__.get("_lists")
+        if lists is None:
+            lists = self._lists = (self.grid.segment.tolist(), self.grid.t.tolist())
+        return lists
 
     def _goes_on(self, i: int, down: bool) -> bool:
         """Whether grid sample i has a neighbour of its own segment on that side."""
@@ -389,7 +404,7 @@ class Tracker:
         return est, ""
 
 
-def _secant_bound(c: list, t_all: np.ndarray, col: list, ok: list, j: int) -> float:
+def _secant_bound(c: list, t_all: list, col: list, ok: list, j: int) -> float:
     """A lower bound of r = sqrt(2 cost) across the brackets of sample j (the lowest of a
     watched minimum's neighbourhood: costs ``c`` at the grid's samples ``col``, offsets
     ``t_all`` [m], ``ok`` on its own segment): the secants through j and a neighbour (or
@@ -398,7 +413,7 @@ def _secant_bound(c: list, t_all: np.ndarray, col: list, ok: list, j: int) -> fl
     few samples."""
     def ext(a: int, b: int, d: int) -> float:  # the line through a, b at t[d]
         ra, rb = math.sqrt(2.0 * max(c[a], 0.0)), math.sqrt(2.0 * max(c[b], 0.0))
-        ta, tb, td = float(t_all[col[a]]), float(t_all[col[b]]), float(t_all[col[d]])
+        ta, tb, td = t_all[col[a]], t_all[col[b]], t_all[col[d]]
         return rb + (rb - ra) * (td - tb) / (tb - ta) if tb != ta else rb
 
     m = len(c)
