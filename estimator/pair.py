@@ -74,6 +74,21 @@ class PairPoint:
     """[N m] ((nv,), (nv,)) The torque each contact explains."""
 
 
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _eye(p: int) -> np.ndarray:
+    """np.eye(p), read-only, made once (the least squares ask for it hundreds of times)."""
+    eye = _EYES.get(p)
+    if eye is None:
+        eye = _EYES[p] = np.eye(p)
+        eye.setflags(write=False)
+    return eye
+
+
+_TINY_EYE2 = 1e-12 * _eye(2)
+
+
 def columns(meas: Measurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
     """B(s) = [a(t), b(t)] at segments k, offsets t [m] (any shape S): (*S, nv, 2)."""
     E = meas.state.E[k]  # (*S, 4, nv)
@@ -89,7 +104,7 @@ def _solve(meas: Measurement, A: np.ndarray):
     N = np.swapaxes(A, -1, -2) @ A
     c = np.swapaxes(A, -1, -2) @ meas.m
     lam = RIDGE * meas.scale
-    x = np.linalg.solve(N + lam * np.eye(N.shape[-1]), c[..., None])[..., 0]
+    x = np.linalg.solve(N + lam * _eye(N.shape[-1]), c[..., None])[..., 0]
     return x, meas.m - (A @ x[..., None])[..., 0]
 
 
@@ -190,8 +205,8 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
         Ja = J[ia]
         JtJ = np.swapaxes(Ja, 1, 2) @ Ja
         g = np.einsum("mnp,mn->mp", Ja, r[ia])
-        damp = mu[ia, None, None] * (np.eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
-                                     + 1e-12 * np.eye(2))
+        damp = mu[ia, None, None] * (_eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
+                                     + _TINY_EYE2)
         step = -np.linalg.solve(JtJ + damp, g[..., None])[..., 0]
         s_new = np.clip(s[ia] + step, lo[ia], hi[ia])
         r_new, J_new = _evaluate(robot, meas, k[ia], s_new, lo[ia], hi[ia])
