@@ -301,6 +301,11 @@ def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
     return 1.0 - math.sqrt(min(max(cos2, 0.0), 1.0))
 
 
+scalar_cost = _cost_scalar
+"""profile_cost at one point (segment k, offset t [m]) in Python floats, None where it makes
+no torque: the scalar paths' (the tracker's watched minima)."""
+
+
 def cost_at(meas: Measurement, k: np.ndarray, t: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """cost(s, phi) = 1 - cos(angle(tau_ext, tau_u)) at given (k, t, phi), broadcasting.
 

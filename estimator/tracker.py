@@ -22,7 +22,7 @@ from . import ambiguity, cone, multi, search
 from . import reasons as rules
 from .detection import ContactDetector
 from .judge import Judge, torque_norm
-from .objective import WORST_COST, Measurement, _cost_scalar
+from .objective import WORST_COST, Measurement, scalar_cost
 from .results import ContactEstimate
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
@@ -313,11 +313,11 @@ class Tracker:
         out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
         if len(out) == 0:
             return False
-        # The few samples asked about in Python floats (objective._cost_scalar: the values
+        # The few samples asked about in Python floats (objective.scalar_cost: the values
         # profile_cost gives), the grid's arrays read as lists once per tracker.
         seg, t_all = self._grid_lists()
         for i in idx[out].tolist():
-            c = _cost_scalar(meas, seg[i], t_all[i])
+            c = scalar_cost(meas, seg[i], t_all[i])
             if (WORST_COST if c is None else c) <= limit:
                 return True
         w = int(out[self._watch_turn % len(out)])
@@ -330,7 +330,7 @@ class Tracker:
             col = [min(max(i_w + d, 0), last) for d in _WATCH_OFFSETS]
             c, own = [], []
             for i in col:
-                ci = _cost_scalar(meas, seg[i], t_all[i])
+                ci = scalar_cost(meas, seg[i], t_all[i])
                 c.append(WORST_COST if ci is None else ci)
                 own.append(ci is not None and seg[i] == k_w)
             here = [j for j in range(len(col)) if own[j] and (j == 0 or col[j] != col[j - 1])]
