@@ -25,7 +25,7 @@ import numpy as np
 
 from .model import RobotModel
 from .objective import Measurement
-from .search import Point, ProfileGrid, grid_minima, polish, segment_nearest
+from .search import Point, ProfileGrid, grid_minima, polish, remember_nearest, segment_nearest
 from .tolerance import chi2_sf as chi2_sf  # the ambiguity tolerances' statistics, re-exported
 from .tolerance import rival_tolerance as rival_tolerance
 
@@ -583,10 +583,13 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     keep &= ~done[idx]
     if not keep.any():
         return []
-    T = t[w[keep]]
+    wk = w[keep]
+    T = t[wk]
     lo = np.where(has_lo[keep], T[:, 1], T[:, 2])
     hi = np.where(has_hi[keep], T[:, 3], T[:, 2])
-    return polish(robot, prof.meas, seg[idx[keep]], lo, hi)[0]
+    points = polish(robot, prof.meas, seg[idx[keep]], lo, hi)[0]
+    remember_nearest(prof, points, wk[:, 1:4].ravel().tolist())
+    return points
 
 
 def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
@@ -600,8 +603,13 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
     # where that finds none. M is a handful of points: scalar Python on the window is
     # cheaper than numpy calls on (M, 8) arrays.
     pos = np.searchsorted(prof.s, [p.s for p in points]).tolist()
+    known = prof.__dict__.get("_nearest_of", {})  # the polish's (search.remember_nearest)
     out = []
     for p, j in zip(points, pos, strict=True):
+        hit = known.get(id(p))
+        if hit is not None and hit[0] is p:
+            out.append(hit[1])
+            continue
         a, b = min(max(j - 4, 0), n - 1), min(j + 3, n - 1) + 1
         k, t = p.segment, p.t
         best_i, best_gap = a, math.inf

@@ -251,8 +251,29 @@ def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
         lo.append(t[3 * m] if seg[3 * m] == kk else t[3 * m + 1])
         hi.append(t[3 * m + 2] if seg[3 * m + 2] == kk else t[3 * m + 1])
     points, evals = polish(robot, prof.meas, k, lo, hi)
+    remember_nearest(prof, points, near)
     points.sort(key=lambda p: p.cost)
     return points[0], points, evals
+
+
+def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int]) -> None:
+    """Keep on ``prof`` the sample of its own segment nearest each polished point, from the
+    three samples of its bracket (``around``: i - 1, i, i + 1 per point, clipped, flat):
+    the point lies between the outer two, so its nearest samples are among them, and they
+    are looked at in ambiguity._nearest's order with its gaps (the first of a tie, a valid
+    sample before an invalid one at the same place). ambiguity._nearest reads them."""
+    seg, t = prof.segment[around].tolist(), prof.t[around].tolist()
+    ok = prof.valid[around].tolist()
+    known = prof.__dict__.setdefault("_nearest_of", {})
+    for m, p in enumerate(points):
+        best_i, best_gap = around[3 * m], math.inf
+        for c in range(3 * m, 3 * m + 3):
+            gap = (abs(t[c] - p.t) if seg[c] == p.segment else math.inf) + (0.0 if ok[c]
+                                                                              else 1e-12)
+            if gap < best_gap:
+                best_i, best_gap = around[c], gap
+        if math.isfinite(best_gap):
+            known[id(p)] = (p, best_i)
 
 
 def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[int, int]]:
