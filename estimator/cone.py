@@ -29,22 +29,23 @@ singular and the solve's rounding can push e . w to 1: a perfect fit with forces
 its torque does not have). Otherwise the best lies on the cone's surface,
 w = lam (1, mu cos a, mu sin a), where n(a) / sqrt(d(a)), n = e . W, d = W^T H W, is maximised
 over the azimuth a of the tangential part (_on_surface): n and d are trigonometric
-polynomials of degree 1 and 2, so the values at many azimuths of many points are a few
-small matrix products; N_AZIMUTH samples and the least-squares force's own azimuth, zoom
-rounds on a table of N_TABLE azimuths and a parabola's vertex. Five numbers are fitted
+polynomials of degree 1 and 2 in a, closed forms batched over all points: N_AZIMUTH
+samples, then Newton steps from the best of them (or the least-squares force's own
+azimuth) and from the least d (where the cosine peaks sharply). Five numbers are fitted
 (s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are left to test the fit: the
 model explains more and locates less sharply than the normal one.
 
 What a global estimate computes (cone_search), and what it skips on valid bounds: the
 least-squares cost is a lower bound of the cone's at its point (the cone with mu = inf), the
 normal force's alone an upper bound (it lies in the cone). The profile solves the least
-squares at N_PHI samples of phi at every grid s in one call; the surface is searched only at
-samples whose bound is within the ambiguity's reach of the best upper bound (cone_profile's
-``reach``) and not above their s's upper bound (the least of its exact samples and of the
-normal force at its every phi: such a sample cannot be its s's best). Only the s within
-reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
-neighbours), and in every evaluation a point whose bound is above its s's best so far stays
-a bound. Then N_POLISH minima are polished in (t, phi) and the best's circumference scanned.
+squares at N_PHI samples of phi at every grid s in one call; the surface is searched, by a
+branch and bound per s, only at samples whose bound is within the ambiguity's reach of the
+best upper bound (cone_profile's ``reach``) and below their s's best so far. Only the s
+within reach are refined in phi (PHI_ROUNDS zoom rounds and a parabola), a point whose
+bound is above its s's best so far staying a bound. Then N_POLISH minima are polished in
+(t, phi) (zoom rounds and a quadratic's vertex) and the best's circumference scanned.
+benchmarks/cone.py times it beside the normal model and checks it against the brute force
+of testsupport/cone_reference.py.
 """
 
 from __future__ import annotations
@@ -60,27 +61,26 @@ from .search import Grid, Point, ProfileGrid, grid_minima
 
 GRID_SPACING = 0.003  # [m] the cone model's profile grid (the normal model's is finer)
 N_PHI = 16  # samples of phi per grid s (22.5 deg), refined at every s
-PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
-POLISH_ROUNDS = 3  # zoom rounds (9 x 9, x 1/4 each) in (t, phi) around each polished minimum
+PHI_ROUNDS = 3  # zoom rounds in phi (six points, step / 4 each) at every grid s within reach
+POLISH_ROUNDS = 4  # zoom rounds (5 x 5 stencil, x 1/3 each) in (t, phi), then a quadratic's vertex
+POLISH_PHI = 0.012  # [rad] the first polish round's step in phi
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
 N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
-N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
-AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
-_TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
-_SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
+NEWTON_STEPS = 4  # Newton steps on the azimuth from the best of those samples
+MAX_STEP = 0.4  # [rad] the largest Newton step on the azimuth
+DMIN_STEPS = 3  # Newton steps toward the least W^T H W (the second start)
+_ZOOM = np.array([-3.0, -2.0, -1.0, 1.0, 2.0, 3.0])  # a phi round's offsets, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
 _D_FLOOR = 1e-9
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
-_CHUNK = 1300  # points per matrix product of the surface search (BLAS threads from ~1400)
-_TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
 
 
 def _offset_basis(offsets: np.ndarray) -> np.ndarray:
     """(6, 2 n) (Re, Im) of (Z_n, Z_1, Z_2) -> n - e0 (first n columns) and d - d0 (last n)
-    at angles ``offsets`` (n,) [rad] past theirs: Re(Z e^{-i k a}) = Re Z cos ka + Im Z sin ka."""
+    at azimuths ``offsets`` (n,) [rad]: Re(Z e^{-i k a}) = Re Z cos ka + Im Z sin ka."""
     c, s, c2, s2 = np.cos(offsets), np.sin(offsets), np.cos(2 * offsets), np.sin(2 * offsets)
     k = len(offsets)
     B = np.zeros((6, 2 * k))
@@ -89,11 +89,8 @@ def _offset_basis(offsets: np.ndarray) -> np.ndarray:
     return B
 
 
-_COARSE = np.arange(N_AZIMUTH) * (N_TABLE // N_AZIMUTH)  # table entries of the coarse samples
-_COARSE_BASIS = _offset_basis(_COARSE * _TABLE_STEP)
-_ROUND_BASES = [_offset_basis(step * _TABLE_STEP * np.arange(-4.0, 5.0)) for step in AZIMUTH_ROUNDS]
-_TURN = np.exp(-1j * np.arange(N_TABLE)[:, None] * _TABLE_STEP * _TURNS)  # (N_TABLE, 3)
-_COS, _SIN = _TURN[:, 0].real.copy(), -_TURN[:, 0].imag  # cos, sin of the table's azimuths
+_AZ = np.arange(N_AZIMUTH) * (2 * np.pi / N_AZIMUTH)  # [rad] the coarse azimuths
+_COARSE_BASIS = _offset_basis(_AZ)
 _PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
 
 
@@ -283,62 +280,48 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
     n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
 
-    n and d are trigonometric polynomials of degree 1 and 2 in a:
+    n and d are trigonometric polynomials of degree 1 and 2 in a (closed forms):
 
         n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
         d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
                Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
 
-    so turning the Z by a table angle is one complex product per point, and the values at a
-    round's offsets one small matrix product. The search maximises n |n| / d (monotone in
-    n / sqrt(d) where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0
-    (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
-    (AZIMUTH_ROUNDS), and the vertex of the parabola through the last round's best three,
-    kept where it is better. Returns (cos (M,), w (3, M))."""
-    if len(a0) > _CHUNK:  # keeps each matrix product on one thread (BLAS splits big ones)
-        parts = [_on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
-                 for i in range(0, len(a0), _CHUNK)]
-        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], 1)
+    so their values at N_AZIMUTH azimuths of all M points are one matrix product, and their
+    derivatives in a closed forms too. Two starts: the best of those samples or the
+    least-squares force's own azimuth a0 (M,), and the sample where d is least (near a zero
+    of d, where W makes almost no torque, the cosine peaks sharply: a link with few joints).
+    From each, NEWTON_STEPS Newton steps on log n - log d / 2 (at most MAX_STEP [rad] each;
+    a step of that size uphill where the curvature is not negative); the best azimuth seen
+    is kept. Returns (cos (M,), w (3, M))."""
     Wz = Vo.T @ _surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
-    Z = Wz[:, :6].view(complex)  # (M, 3)
-    d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
-    floor = _D_FLOOR * d0[:, 0]
     rows = np.arange(len(a0))
-
-    def scores(Zf, B):  # (M, n) n |n| / d, n and d at the offsets of B (6, 2 n) past Zf's
-        v = Zf @ B  # Zf (M, 6): the Z as (Re, Im), turned
-        k = B.shape[1] // 2
-        n, d = n0 + v[:, :k], np.maximum(d0 + v[:, k:], floor[:, None])
-        return n * np.abs(n) / d, n, d
-
-    sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
+    Bc = Wz[:, :6] @ _COARSE_BASIS  # (M, 2 N_AZIMUTH)
+    d0, e0 = Wz[:, 6], Wz[:, 7]
+    floor = _D_FLOOR * d0
+    n_c = e0[:, None] + Bc[:, :N_AZIMUTH]
+    d_c = np.maximum(d0[:, None] + Bc[:, N_AZIMUTH:], floor[:, None])
+    sc = n_c * np.abs(n_c) / d_c
     j = np.argmax(sc, axis=1)
-    base, r = _COARSE[j], sc[rows, j]
-    i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
-    Z0 = Z * _TURN[i0]
-    n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
-    base = np.where(n * np.abs(n) / d > r, i0, base)
-    for step, B in zip(AZIMUTH_ROUNDS, _ROUND_BASES, strict=True):
-        sc, n, d = scores((Z * _TURN[base]).view(float), B)
-        j = np.argmax(sc, axis=1)
-        base = (base + step * (j - 4)) & (N_TABLE - 1)
-    jc = np.minimum(np.maximum(j, 1), 7)
-    y0, y1, y2 = sc[rows, jc - 1], sc[rows, jc], sc[rows, jc + 1]
-    den = y0 - 2 * y1 + y2
-    x = np.where(den < 0, np.minimum(np.maximum(0.5 * (y0 - y2) / den, -1.0), 1.0), 0.0)
-    a_v = (base + AZIMUTH_ROUNDS[-1] * (jc - j + x)) * _TABLE_STEP
-    c, s = np.cos(a_v), np.sin(a_v)
-    P = Wz[:, :6] * np.stack([c, s, c, s, c * c - s * s, 2 * c * s], axis=1)
-    n_v, d_v = n0[:, 0] + P[:, 0] + P[:, 1], np.maximum(d0[:, 0] + P[:, 2:].sum(axis=1), floor)
-    n, d = n[rows, j], d[rows, j]
-    better = n_v * np.abs(n_v) / d_v > n * np.abs(n) / d
-    n, d = np.where(better, n_v, n), np.where(better, d_v, d)
-    c, s = np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
-    A, e0 = Vo[0], Vo[6]
+    sc0 = _score(Wz, a0, floor)[0]
+    a_best = np.where(sc0 > sc[rows, j], a0, _AZ[j])
+    a = np.stack([a_best, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # (2, M) the starts
+    best_sc, best_a = np.full(a.shape, -np.inf), a.copy()
+    for i in range(NEWTON_STEPS + 1):
+        sc, g1, g2, n = _score(Wz, a, floor, derivatives=i < NEWTON_STEPS)
+        better = sc > best_sc
+        best_sc, best_a = np.where(better, sc, best_sc), np.where(better, a, best_a)
+        if i == NEWTON_STEPS:
+            break
+        step = np.where(g2 < 0, -g1 / g2, np.sign(g1) * MAX_STEP)
+        a = a + np.where(n > 0, np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP), 0.0)
+    best_a = best_a[np.argmax(best_sc, axis=0), rows]
+    _, _, _, n, d = _score(Wz, best_a, floor, values=True)
+    c, s = np.cos(best_a), np.sin(best_a)
+    A = Vo[0]
     r = np.where(n > 0, n / np.sqrt(d), 0.0)
     lam = np.where(n > 0, n / d, 0.0)
-    # The normal force (the cone's axis) is feasible too: a sampled surface search that
-    # falls short of it keeps it (the cone model never fits worse than the normal one).
+    # The normal force (the cone's axis) is feasible too: a surface search that falls short
+    # of it keeps it (the cone model never fits worse than the normal one).
     r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
     w = np.empty((3, len(lam)))
     w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
@@ -348,6 +331,43 @@ def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         w[0, axis] = e0[axis] / A[axis]
         r = np.where(axis, r_axis, r)
     return np.minimum(r, 1.0), w
+
+
+def _least_d(Wz, a):
+    """The azimuths [rad] (M,) where d of _on_surface's points is least: DMIN_STEPS Newton
+    steps on d from a (M,) (at most MAX_STEP each; d is smooth there, its logarithm not)."""
+    _, _, u, v, x, y, _, _ = Wz.T
+    for _ in range(DMIN_STEPS):
+        c, s = np.cos(a), np.sin(a)
+        c2, s2 = c * c - s * s, 2 * c * s
+        d1 = v * c - u * s + 2 * (y * c2 - x * s2)
+        d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
+        step = np.where(d2 > 0, -d1 / np.where(d2 > 0, d2, 1.0), -np.sign(d1) * MAX_STEP)
+        a = a + np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP)
+    return a
+
+
+def _score(Wz, a, floor, derivatives=False, values=False):
+    """n |n| / d at azimuths a (..., M) [rad] of _on_surface's M points (Wz (M, 8)); with
+    ``derivatives`` also the first and second derivative of log n - log d / 2 in a (where
+    n > 0) and n; with ``values`` n and d as well."""
+    p, q, u, v, x, y, d0, e0 = Wz.T
+    c, s = np.cos(a), np.sin(a)
+    c2, s2 = c * c - s * s, 2 * c * s
+    pc_qs = p * c + q * s
+    n = e0 + pc_qs
+    d = np.maximum(d0 + u * c + v * s + x * c2 + y * s2, floor)
+    sc = n * np.abs(n) / d
+    if values:
+        return sc, None, None, n, d
+    if not derivatives:
+        return sc, None, None, n
+    rn = (q * c - p * s) / n
+    rd = (v * c - u * s + 2 * (y * c2 - x * s2)) / d
+    d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
+    g1 = rn - 0.5 * rd
+    g2 = -pc_qs / n - rn * rn - 0.5 * (d2 / d - rd * rd)
+    return sc, g1, g2, n
 
 
 def _surface_map(mu: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a cache)
@@ -425,14 +445,17 @@ def _as_point(robot, k, t, phi, f, cost) -> Point:
 @_quiet
 def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     """The cone model's profile on ``grid``: N_PHI samples of phi at every s, then
-    PHI_ROUNDS parabola rounds in phi at every s.
+    PHI_ROUNDS successive parabolas in phi at every s within reach.
 
+    The least-squares bound at every sample is one solve. A sample's surface (the cone's
+    boundary) is searched only where its bound is below its s's upper bound (the least of
+    its exact samples and of the normal force at its every phi) and within reach: first the
+    sample of least bound at each s, then any sample whose bound is still below that s's
+    best (a branch and bound per s, two batched passes).
     ``reach(cost)`` (optional) is the cost margin above a best of that cost within which the
-    profile must be exact (the ambiguity tolerance). With it, the cone's surface is searched
-    only where the least-squares bound is within reach of the best found so far, and only
-    those s are refined in phi; the other samples keep that lower bound, above the reach
-    (``ConeProfile.exact`` says which). Returns (ConeProfile, evaluations).
-    """
+    profile must be exact (the ambiguity tolerance): the other samples keep their lower
+    bound, above the reach (``ConeProfile.exact`` says which). Returns (ConeProfile,
+    evaluations)."""
     k, t = grid.segment, grid.t
     K = len(k)
     TT = _t_table(cm, k, t)  # (9, K, 6)
@@ -448,20 +471,22 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
         if low.size:
             ub = min(ub, float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
-    bound = cost.copy()
-    _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
     rows = np.arange(K)
+    for first in (True, False):
+        ub_row = np.minimum(_row_bound(V, cost, exact), cap)
+        need = ~exact & (cost <= ub_row)
+        if first:  # the sample of least bound at each s
+            j = np.argmin(np.where(need, cost, np.inf), axis=1)
+            pick = np.zeros_like(need)
+            pick[rows, j] = need[rows, j]
+            need = pick
+        _fill_mask(V, cost, w, exact, mu, need)
     j = np.argmin(cost, axis=1)
     c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
     r = np.flatnonzero(c <= cap)  # the s whose phi is refined
-    h = 2 * np.pi / N_PHI
-    # The neighbours of each refined s's best sample, as an evaluation capped at its cost
-    # returns them: exact where their bound is below it, the bound elsewhere.
-    nb = (r[:, None], (j[r, None] + np.array([-1, 1])) % N_PHI)
-    side = np.where(bound[nb] <= c[r, None], cost[nb], bound[nb])  # (R, 2) at p -+ h
-    cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], side, h, mu, cm.scale)
-    evals += (3 * PHI_ROUNDS - 2) * len(r)
+    cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], 2 * np.pi / N_PHI, mu, cm.scale)
+    evals += (6 * PHI_ROUNDS + 3) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
     ok = exact.all(axis=1)
     ok[r] = True
@@ -471,12 +496,26 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     return prof, evals
 
 
-def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
-    """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS rounds of
-    a parabola through the best point and its neighbours at -+ h / 4^round [rad] and an
-    evaluation at its vertex, the best of the four kept. The first round's neighbours are the
-    samples ``side`` (R, 2) (bounds where not exact, as an evaluation would return them: a
-    point above its s's best so far need not be exact).
+def _fill_mask(V, cost, w, exact, mu: float, mask):
+    """Solve on the cone's surface, in place, the points of ``mask`` (not exact yet); cost,
+    w, exact are _solve's fresh arrays."""
+    out = np.flatnonzero(mask.ravel())
+    if out.size:
+        Vo = V.reshape(9, -1)[:, out]
+        wo = w.reshape(3, -1)[:, out]
+        Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
+        cos_b, w_b = _on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
+        cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
+        w.reshape(3, -1)[:, out] = w_b
+        exact.ravel()[out] = True
+
+
+def _refine_phi(TT, c, p, w, h: float, mu: float, scale: float):
+    """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS zoom
+    rounds, each six evaluations at -+1, -+2, -+3 steps of h / 4 [rad] around the best so
+    far (then h / 4), and the vertex of the parabola through the best and its last
+    neighbours, kept where better. An evaluation is capped at its s's best so far: a point
+    whose bound is above it is left a bound (it cannot be the best).
     TT (9, R, 6), c (R,), p [rad] (R,), w (R, 3). Returns (cost, phi, w) at the best."""
     rows = np.arange(len(c))
 
@@ -485,21 +524,22 @@ def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
                              cap=c[:, None])
         return cost, wn.transpose(1, 2, 0)
 
-    for k in range(PHI_ROUNDS):
-        if k:
-            c2, f2 = at(p[:, None] + h * _SIDES)  # (R, 2): p - h, p + h
-        else:
-            c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
-        denom = c2[:, 0] - 2 * c + c2[:, 1]
-        x = 0.5 * h * (c2[:, 0] - c2[:, 1]) / denom
-        x = np.where(denom > 0, np.minimum(np.maximum(x, -h), h), 0.0)
-        c_v, f_v = at((p + x)[:, None])
-        cand_c = np.column_stack([c, c2, c_v])  # (R, 4)
-        cand_p = np.column_stack([p, p - h, p + h, p + x])
-        cand_f = np.concatenate([w[:, None], f2, f_v], axis=1)  # (R, 4, 3)
-        pick = np.argmin(cand_c, axis=1)
-        c, p, w = cand_c[rows, pick], cand_p[rows, pick], cand_f[rows, pick]
+    for _ in range(PHI_ROUNDS):
         h *= 0.25
+        P = p[:, None] + h * _ZOOM
+        c6, f6 = at(P)
+        i = np.argmin(c6, axis=1)
+        better = c6[rows, i] < c
+        # The parabola through the best and its neighbours (the best's own where it stays).
+        c, p = np.where(better, c6[rows, i], c), np.where(better, P[rows, i], p)
+        w = np.where(better[:, None], f6[rows, i], w)
+    lo, hi = at(p[:, None] - h)[0][:, 0], at(p[:, None] + h)[0][:, 0]
+    den = lo - 2 * c + hi
+    x = np.where(den > 0, np.clip(0.5 * h * (lo - hi) / np.where(den > 0, den, 1.0), -h, h), 0)
+    cv, fv = at((p + x)[:, None])
+    better = cv[:, 0] < c
+    c, p = np.where(better, cv[:, 0], c), np.where(better, p + x, p)
+    w = np.where(better[:, None], fv[:, 0], w)
     return c, p, w
 
 
@@ -514,37 +554,70 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
     return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
 
 
+def _quad_design(x: np.ndarray) -> np.ndarray:
+    """(..., 6) (1, x, y, x^2 / 2, x y, y^2 / 2) of offsets x (..., 2)."""
+    X, Y = x[..., 0], x[..., 1]
+    return np.stack([np.ones_like(X), X, Y, 0.5 * X * X, X * Y, 0.5 * Y * Y], axis=-1)
+
+
+_STENCIL = np.array([(i, j) for i in range(-2, 3) for j in range(-2, 3)], dtype=float)  # (25, 2)
+
+
 @_quiet
 def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
-    """Zoom in (t, phi) around profile samples idx: POLISH_ROUNDS rounds of a 9 x 9 grid
-    shrinking x 1/4. Returns (Points, evaluations)."""
+    """Polish profile samples idx in (t, phi): POLISH_ROUNDS zoom rounds of a 5 x 5 stencil
+    around the best so far (steps x 1/3 each round, from half the grid spacing in t and
+    POLISH_PHI in phi; the stencil kept inside its segment), then the vertex of a quadratic
+    fitted to the last stencil's values (_quadratic_vertex), kept where better.
+    Returns (Points, evaluations)."""
     k = prof.segment[idx]
+    M = len(idx)
     L = np.asarray(robot.lengths)[k]
     t, p = prof.t[idx].astype(float), prof.best_phi[idx].astype(float)
     c, f = prof.cost[idx].astype(float), prof.forces[idx] / cm.tau_norm
-    ht, hp = spacing, 2 * np.pi / N_PHI / 4 ** PHI_ROUNDS * 4
-    off = np.linspace(-1.0, 1.0, 9)
-    rows = np.arange(len(idx))
+    ht, hp = 0.5 * float(spacing), POLISH_PHI
+    rows = np.arange(M)
     evals = 0
-    for _ in range(POLISH_ROUNDS):
-        T = np.clip(t[:, None] + ht * off, 0.0, L[:, None])  # (M, 9)
-        P = p[:, None] + hp * off
-        # The grid is a product: the table at its 9 offsets t, times the basis at its 9 phi.
-        V = np.einsum("imtj,mpj->imtp", _t_table(cm, k[:, None], T), _basis(P))
-        c2, f2, _ = _solve(V, mu, cm.scale, cap=c[:, None, None])  # (M, 9, 9)
-        T, P = np.broadcast_arrays(T[:, :, None], P[:, None, :])
+    T = P = c2 = tc = pc = None  # the last stencil (set by the rounds before the vertex)
+    for rnd in range(POLISH_ROUNDS + 1):
+        if rnd < POLISH_ROUNDS:
+            tc = np.clip(t, np.minimum(2 * ht, 0.5 * L), np.maximum(L - 2 * ht, 0.5 * L))
+            pc = p
+            T = np.clip(tc[:, None] + ht * _STENCIL[:, 0], 0.0, L[:, None])  # (M, 25)
+            P = pc[:, None] + hp * _STENCIL[:, 1]
+        else:
+            T, P = _quadratic_vertex(T, P, c2, tc, pc, 3 * ht, 3 * hp, L)
+        V = np.einsum("imnj,mnj->imn", _t_table(cm, k[:, None], T), _basis(P))
+        c2, f2, _ = _solve(V, mu, cm.scale)  # (M, n): exact
         evals += c2.size
-        i = np.argmin(c2.reshape(len(idx), -1), axis=1)
-        cb = c2.reshape(len(idx), -1)[rows, i]
-        better = cb <= c
-        t = np.where(better, T.reshape(len(idx), -1)[rows, i], t)
-        p = np.where(better, P.reshape(len(idx), -1)[rows, i], p)
-        f = np.where(better[:, None], f2.reshape(3, len(idx), -1)[:, rows, i].T, f)
+        i = np.argmin(c2, axis=1)
+        cb = c2[rows, i]
+        better = cb < c
+        t, p = np.where(better, T[rows, i], t), np.where(better, P[rows, i], p)
+        f = np.where(better[:, None], f2[:, rows, i].T, f)
         c = np.minimum(c, cb)
-        ht, hp = ht / 4, hp / 4
+        ht, hp = ht / 3, hp / 3
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
-           for m in range(len(idx))]
+           for m in range(M)]
     return pts, evals
+
+
+def _quadratic_vertex(T, P, cost, tc, pc, ht: float, hp: float, L):
+    """(T, P) (M, 1): the vertex of the quadratic fitted (least squares) to the costs (M, n)
+    at stencil points (T, P) (M, n) around centres (tc, pc) (M,) of steps (ht [m], hp [rad]):
+    a Newton step of at most two steps, none where the quadratic has no minimum; t within
+    [0, L]."""
+    x = np.stack([(T - tc[:, None]) / ht, (P - pc[:, None]) / hp], -1)
+    X = _quad_design(x)  # (M, n, 6)
+    Xt = X.transpose(0, 2, 1)
+    coef = np.linalg.solve(Xt @ X + 1e-9 * np.eye(6), Xt @ cost[..., None])[..., 0]
+    g = coef[:, 1:3]
+    Hq = np.stack([coef[:, [3, 4]], coef[:, [4, 5]]], axis=1)
+    det = Hq[:, 0, 0] * Hq[:, 1, 1] - Hq[:, 0, 1] ** 2
+    conv = (det > 0) & (Hq[:, 0, 0] > 0)
+    step = -np.linalg.solve(np.where(conv[:, None, None], Hq, np.eye(2)), g[..., None])[..., 0]
+    step = np.where(conv[:, None], np.clip(step, -2.0, 2.0), 0.0)
+    return (np.clip(tc + ht * step[:, 0], 0.0, L)[:, None], (pc + hp * step[:, 1])[:, None])
 
 
 @_quiet
