@@ -28,12 +28,10 @@ makes (sqrt(e . w) in exact arithmetic, but on a link with one or two joints H i
 singular and the solve's rounding can push e . w to 1: a perfect fit with forces of kN that
 its torque does not have). Otherwise the best lies on the cone's surface,
 w = lam (1, mu cos a, mu sin a), where n(a) / sqrt(d(a)), n = e . W, d = W^T H W, is maximised
-over the azimuth a of the tangential part (_on_surface): n and d are trigonometric
-polynomials of degree 1 and 2 in a, closed forms batched over all points: N_AZIMUTH
-samples, then Newton steps from the best of them (or the least-squares force's own
-azimuth) and from the least d (where the cosine peaks sharply). Five numbers are fitted
-(s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are left to test the fit: the
-model explains more and locates less sharply than the normal one.
+over the azimuth a of the tangential part (estimator.cone_surface): n and d are
+trigonometric polynomials of degree 1 and 2 in a, closed forms batched over all points.
+Five numbers are fitted (s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are
+left to test the fit: the model explains more and locates less sharply than the normal one.
 
 What a global estimate computes (cone_search), and what it skips on valid bounds: the
 least-squares cost is a lower bound of the cone's at its point (the cone with mu = inf), the
@@ -55,6 +53,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .cone_surface import on_surface
 from .model import BackboneState, RobotModel
 from .objective import NOTHING_TOL, WORST_COST
 from .search import Grid, Point, ProfileGrid, grid_minima
@@ -66,31 +65,11 @@ POLISH_ROUNDS = 4  # zoom rounds (5 x 5 stencil, x 1/3 each) in (t, phi), then a
 POLISH_PHI = 0.012  # [rad] the first polish round's step in phi
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
-N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
-NEWTON_STEPS = 4  # Newton steps on the azimuth from the best of those samples
-MAX_STEP = 0.4  # [rad] the largest Newton step on the azimuth
-DMIN_STEPS = 3  # Newton steps toward the least W^T H W (the second start)
 _ZOOM = np.array([-3.0, -2.0, -1.0, 1.0, 2.0, 3.0])  # a phi round's offsets, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
-# Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
-# torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
-_D_FLOOR = 1e-9
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 
 
-def _offset_basis(offsets: np.ndarray) -> np.ndarray:
-    """(6, 2 n) (Re, Im) of (Z_n, Z_1, Z_2) -> n - e0 (first n columns) and d - d0 (last n)
-    at azimuths ``offsets`` (n,) [rad]: Re(Z e^{-i k a}) = Re Z cos ka + Im Z sin ka."""
-    c, s, c2, s2 = np.cos(offsets), np.sin(offsets), np.cos(2 * offsets), np.sin(2 * offsets)
-    k = len(offsets)
-    B = np.zeros((6, 2 * k))
-    B[0, :k], B[1, :k] = c, s
-    B[2, k:], B[3, k:], B[4, k:], B[5, k:] = c, s, c2, s2
-    return B
-
-
-_AZ = np.arange(N_AZIMUTH) * (2 * np.pi / N_AZIMUTH)  # [rad] the coarse azimuths
-_COARSE_BASIS = _offset_basis(_AZ)
 _PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
 
 
@@ -258,131 +237,8 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
         w[0, axis] = (e0 / A)[axis]
     exact = inside | ~valid
     w[:, ~valid] = 0.0
-    _fill_surface(V, cost, w, exact, mu, cap)
+    _fill_mask(V, cost, w, exact, mu, ~exact & (cost <= cap))
     return cost, w, exact
-
-
-def _fill_surface(V, cost, w, exact, mu: float, cap):
-    """Solve on the cone's surface, in place, the points that are not exact yet and whose
-    bound is <= cap (see _solve); cost, w, exact are _solve's fresh arrays."""
-    out = np.flatnonzero((~exact & (cost <= cap)).ravel())
-    if out.size:
-        Vo = V.reshape(9, -1)[:, out]
-        wo = w.reshape(3, -1)[:, out]
-        Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
-        cos_b, w_b = _on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
-        cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
-        w.reshape(3, -1)[:, out] = w_b
-        exact.ravel()[out] = True
-
-
-def _on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
-    r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
-    n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
-
-    n and d are trigonometric polynomials of degree 1 and 2 in a (closed forms):
-
-        n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
-        d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
-               Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
-
-    so their values at N_AZIMUTH azimuths of all M points are one matrix product, and their
-    derivatives in a closed forms too. Two starts: the best of those samples or the
-    least-squares force's own azimuth a0 (M,), and the sample where d is least (near a zero
-    of d, where W makes almost no torque, the cosine peaks sharply: a link with few joints).
-    From each, NEWTON_STEPS Newton steps on log n - log d / 2 (at most MAX_STEP [rad] each;
-    a step of that size uphill where the curvature is not negative); the best azimuth seen
-    is kept. Returns (cos (M,), w (3, M))."""
-    Wz = Vo.T @ _surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
-    rows = np.arange(len(a0))
-    Bc = Wz[:, :6] @ _COARSE_BASIS  # (M, 2 N_AZIMUTH)
-    d0, e0 = Wz[:, 6], Wz[:, 7]
-    floor = _D_FLOOR * d0
-    n_c = e0[:, None] + Bc[:, :N_AZIMUTH]
-    d_c = np.maximum(d0[:, None] + Bc[:, N_AZIMUTH:], floor[:, None])
-    sc = n_c * np.abs(n_c) / d_c
-    j = np.argmax(sc, axis=1)
-    sc0 = _score(Wz, a0, floor)[0]
-    a_best = np.where(sc0 > sc[rows, j], a0, _AZ[j])
-    a = np.stack([a_best, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # (2, M) the starts
-    best_sc, best_a = np.full(a.shape, -np.inf), a.copy()
-    for i in range(NEWTON_STEPS + 1):
-        sc, g1, g2, n = _score(Wz, a, floor, derivatives=i < NEWTON_STEPS)
-        better = sc > best_sc
-        best_sc, best_a = np.where(better, sc, best_sc), np.where(better, a, best_a)
-        if i == NEWTON_STEPS:
-            break
-        step = np.where(g2 < 0, -g1 / g2, np.sign(g1) * MAX_STEP)
-        a = a + np.where(n > 0, np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP), 0.0)
-    best_a = best_a[np.argmax(best_sc, axis=0), rows]
-    _, _, _, n, d = _score(Wz, best_a, floor, values=True)
-    c, s = np.cos(best_a), np.sin(best_a)
-    A = Vo[0]
-    r = np.where(n > 0, n / np.sqrt(d), 0.0)
-    lam = np.where(n > 0, n / d, 0.0)
-    # The normal force (the cone's axis) is feasible too: a surface search that falls short
-    # of it keeps it (the cone model never fits worse than the normal one).
-    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
-    w = np.empty((3, len(lam)))
-    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
-    axis = r_axis > r
-    if axis.any():
-        w[:, axis] = 0.0
-        w[0, axis] = e0[axis] / A[axis]
-        r = np.where(axis, r_axis, r)
-    return np.minimum(r, 1.0), w
-
-
-def _least_d(Wz, a):
-    """The azimuths [rad] (M,) where d of _on_surface's points is least: DMIN_STEPS Newton
-    steps on d from a (M,) (at most MAX_STEP each; d is smooth there, its logarithm not)."""
-    _, _, u, v, x, y, _, _ = Wz.T
-    for _ in range(DMIN_STEPS):
-        c, s = np.cos(a), np.sin(a)
-        c2, s2 = c * c - s * s, 2 * c * s
-        d1 = v * c - u * s + 2 * (y * c2 - x * s2)
-        d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
-        step = np.where(d2 > 0, -d1 / np.where(d2 > 0, d2, 1.0), -np.sign(d1) * MAX_STEP)
-        a = a + np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP)
-    return a
-
-
-def _score(Wz, a, floor, derivatives=False, values=False):
-    """n |n| / d at azimuths a (..., M) [rad] of _on_surface's M points (Wz (M, 8)); with
-    ``derivatives`` also the first and second derivative of log n - log d / 2 in a (where
-    n > 0) and n; with ``values`` n and d as well."""
-    p, q, u, v, x, y, d0, e0 = Wz.T
-    c, s = np.cos(a), np.sin(a)
-    c2, s2 = c * c - s * s, 2 * c * s
-    pc_qs = p * c + q * s
-    n = e0 + pc_qs
-    d = np.maximum(d0 + u * c + v * s + x * c2 + y * s2, floor)
-    sc = n * np.abs(n) / d
-    if values:
-        return sc, None, None, n, d
-    if not derivatives:
-        return sc, None, None, n
-    rn = (q * c - p * s) / n
-    rd = (v * c - u * s + 2 * (y * c2 - x * s2)) / d
-    d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
-    g1 = rn - 0.5 * rd
-    g2 = -pc_qs / n - rn * rn - 0.5 * (d2 / d - rd * rd)
-    return sc, g1, g2, n
-
-
-def _surface_map(mu: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a cache)
-    """(9, 8) V's rows -> (Re Z_n, Im Z_n, Re Z_1, Im Z_1, Re Z_2, Im Z_2, d0, e0) of
-    _on_surface."""
-    if mu not in _cache:
-        m2 = mu * mu
-        L = np.zeros((9, 8))
-        L[7, 0], L[8, 1] = mu, mu
-        L[1, 2], L[2, 3] = 2 * mu, 2 * mu
-        L[3, 4], L[5, 4], L[4, 5] = 0.5 * m2, -0.5 * m2, m2
-        L[0, 6], L[3, 6], L[5, 6] = 1.0, 0.5 * m2, 0.5 * m2
-        L[6, 7] = 1.0
-        _cache[mu] = L
-    return _cache[mu]
 
 
 @_quiet
@@ -504,7 +360,7 @@ def _fill_mask(V, cost, w, exact, mu: float, mask):
         Vo = V.reshape(9, -1)[:, out]
         wo = w.reshape(3, -1)[:, out]
         Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
-        cos_b, w_b = _on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
+        cos_b, w_b = on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
         cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
         w.reshape(3, -1)[:, out] = w_b
         exact.ravel()[out] = True

@@ -1,0 +1,109 @@
+"""The friction-cone model beside the normal one on the realistic mix, and its global minimum
+against an independent brute force (prints figures, asserts nothing).
+
+    python -m benchmarks.cone                  # 60 contacts, 6 tracks per robot and noise
+    python -m benchmarks.cone --n 200 --n-ref 100 --robots lwr7,panda
+
+The mix is benchmarks.mix's: every link of lwr7 and panda (planar4 with ``--robots``),
+MuJoCo pushes tilted 20 deg off the normal (inside the cone of friction 0.5), clean and at
+20 dB (sigma = rms(tau) / 10, the estimator told it), the arm moving during the update()
+tracks. Per row, both models on the same contacts, interleaved call by call:
+``estimate()`` median and p95 [ms] (a fresh estimator, warmed on another contact: the
+kinematics of a new q), ``update()`` median and p95 [ms] over every step of the sliding
+tracks (global fallbacks included) and the share of local steps; for the cone, ``global``:
+the share of the first ``--n-ref`` contacts where estimate()'s cost is within 1e-9 + 1e-5 x
+the reference's of the minimum of testsupport/cone_reference.py (a brute force every 2 mm
+and 3 deg, closed forms of the best force on the cone's boundary for a grid of boundary
+angles, Newton steps, its best minima polished by Nelder-Mead; nothing of estimator/cone.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from app.robots import ROBOTS
+from benchmarks import mix
+from estimator import ContactEstimator, RobotModel
+from testsupport.cone_reference import reference_minimum
+
+MODELS = ("normal", "cone")
+TILT = np.radians(20.0)
+
+
+def time_rows(robot, contacts, snr, seed):
+    """{model: estimate() times [ms]} on the same contacts and noise, the models interleaved;
+    and the cone's estimates with their noisy torques."""
+    rng = np.random.default_rng(seed)
+    inputs = [mix.noisy(tau, rng, snr) if snr else (tau, 0.0) for _, tau, _ in contacts]
+    times = {m: [] for m in MODELS}
+    cone_out = []
+    for i, ((q, _, _), (tau, sigma)) in enumerate(zip(contacts, inputs, strict=True)):
+        for model in MODELS:
+            est = ContactEstimator(robot, noise_std=sigma, force_model=model)
+            est.estimate(contacts[i - 1][0], contacts[i - 1][1])  # warm on another q
+            t0 = time.perf_counter()
+            e = est.estimate(q, tau)
+            times[model].append(1e3 * (time.perf_counter() - t0))
+            if model == "cone":
+                cone_out.append((q, tau, e))
+    return times, cone_out
+
+
+def found_share(robot, cone_out, n_ref):
+    """Share of the first n_ref cone estimates that reached the reference minimum."""
+    hits = []
+    for q, tau, e in cone_out[:n_ref]:
+        ref = reference_minimum(robot, q, tau, mu=0.5, ds=2e-3, n_phi=120)[0]
+        hits.append(e is not None and e.cost <= ref + 1e-9 + 1e-5 * ref)
+    return float(np.mean(hits)) if hits else float("nan"), len(hits)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=60, help="contacts per robot and noise")
+    ap.add_argument("--n-ref", type=int, default=30,
+                    help="of those, how many the brute-force reference checks (~3 s each)")
+    ap.add_argument("--tracks", type=int, default=6, help="update() tracks per robot and noise")
+    ap.add_argument("--steps", type=int, default=60, help="update() steps per track")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--robots", default="lwr7,panda")
+    args = ap.parse_args(argv)
+    print(f"all links, pushes {np.degrees(TILT):.0f} deg off the normal, 20 N; estimate(): "
+          f"{args.n} contacts a row; update(): {args.tracks} tracks x {args.steps} steps, the "
+          f"arm moving; global: the cone vs the brute force on {args.n_ref} a row")
+    print(f"{'robot':8s} {'noise':5s} | {'model':6s} {'estimate ms':>11s} {'p95':>7s} | "
+          f"{'update ms':>9s} {'p95':>7s} {'local':>6s} | {'global':>7s}")
+    all_t = {m: {"estimate": [], "update": []} for m in MODELS}
+    for name in args.robots.split(","):
+        robot = RobotModel.from_mjcf(ROBOTS[name])
+        twin = RobotModel.from_mjcf(ROBOTS[name])
+        contacts = mix.make_contacts(name, args.n, args.seed, None, TILT)
+        for snr in (None, 20.0):
+            times, cone_out = time_rows(robot, contacts, snr, args.seed + 1)
+            share, n_ref = found_share(robot, cone_out, args.n_ref)
+            for model in MODELS:
+                rng = np.random.default_rng(args.seed + 2)
+                t_u, loc, _ = mix.time_tracks(robot, twin, contacts[: args.tracks], snr, rng,
+                                              {"force_model": model}, args.steps)
+                t_e = np.asarray(times[model])
+                all_t[model]["estimate"].extend(t_e)
+                all_t[model]["update"].extend(t_u)
+                glob = f"{100 * share:6.1f}%" if model == "cone" else f"{'':7s}"
+                print(f"{name:8s} {'clean' if snr is None else '20 dB':5s} | {model:6s} "
+                      f"{np.median(t_e):11.3f} {np.percentile(t_e, 95):7.3f} | "
+                      f"{np.median(t_u):9.3f} {np.percentile(t_u, 95):7.3f} {100 * loc:5.1f}% | "
+                      f"{glob}", flush=True)
+    for model in MODELS:
+        e, u = np.asarray(all_t[model]["estimate"]), np.asarray(all_t[model]["update"])
+        print(f"all rows, {model:6s}: estimate() median {np.median(e):.3f} ms p95 "
+              f"{np.percentile(e, 95):.3f}; update() median {np.median(u):.3f} ms p95 "
+              f"{np.percentile(u, 95):.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,238 @@
+"""The friction-cone model's best force on the cone's surface (estimator.cone's inner solve).
+
+Where the least-squares force leaves the cone, the best force lies on its surface,
+w = lam (1, mu cos a, mu sin a), and n(a) / sqrt(d(a)), n = e . W, d = W^T H W, is maximised
+over the azimuth a of the tangential part. n and d are trigonometric polynomials of degree
+1 and 2 in a, so the values at many azimuths of many points are a few small matrix products
+(on_surface: N_AZIMUTH samples and the least-squares force's own azimuth, zoom rounds on a
+table of N_TABLE azimuths and a parabola's vertex). Where W^T H W nearly vanishes at some
+azimuth (a link with few joints) the cosine peaks sharply there, narrower than the zoom's
+first round: those points (NARROW) are solved again by Newton steps on the azimuth, from the
+best sample and from the least d (_on_surface_newton), the better answer kept.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
+N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
+AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
+NEWTON_STEPS = 4  # Newton steps on the azimuth (the narrow peaks)
+MAX_STEP = 0.4  # [rad] the largest Newton step on the azimuth
+DMIN_STEPS = 3  # Newton steps toward the least W^T H W (the second start)
+NARROW = 0.02  # least / mean d over the samples below which a point's peak may be narrow
+_TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
+# Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
+# torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
+_D_FLOOR = 1e-9
+_CHUNK = 1300  # points per matrix product of the surface search (BLAS threads from ~1400)
+_TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
+
+
+def _offset_basis(offsets: np.ndarray) -> np.ndarray:
+    """(6, 2 n) (Re, Im) of (Z_n, Z_1, Z_2) -> n - e0 (first n columns) and d - d0 (last n)
+    at angles ``offsets`` (n,) [rad] past theirs: Re(Z e^{-i k a}) = Re Z cos ka + Im Z sin ka."""
+    c, s, c2, s2 = np.cos(offsets), np.sin(offsets), np.cos(2 * offsets), np.sin(2 * offsets)
+    k = len(offsets)
+    B = np.zeros((6, 2 * k))
+    B[0, :k], B[1, :k] = c, s
+    B[2, k:], B[3, k:], B[4, k:], B[5, k:] = c, s, c2, s2
+    return B
+
+
+_COARSE = np.arange(N_AZIMUTH) * (N_TABLE // N_AZIMUTH)  # table entries of the coarse samples
+_AZ = _COARSE * _TABLE_STEP  # [rad] the coarse azimuths
+_COARSE_BASIS = _offset_basis(_AZ)
+_ROUND_BASES = [_offset_basis(step * _TABLE_STEP * np.arange(-4.0, 5.0)) for step in AZIMUTH_ROUNDS]
+_TURN = np.exp(-1j * np.arange(N_TABLE)[:, None] * _TABLE_STEP * _TURNS)  # (N_TABLE, 3)
+_COS, _SIN = _TURN[:, 0].real.copy(), -_TURN[:, 0].imag  # cos, sin of the table's azimuths
+
+
+def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
+    r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
+    n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
+
+    n and d are trigonometric polynomials of degree 1 and 2 in a:
+
+        n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
+        d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
+               Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
+
+    so turning the Z by a table angle is one complex product per point, and the values at a
+    round's offsets one small matrix product. The search maximises n |n| / d (monotone in
+    n / sqrt(d) where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0
+    (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
+    (AZIMUTH_ROUNDS), and the vertex of the parabola through the last round's best three,
+    kept where it is better; the narrow peaks again by _on_surface_newton. Returns (cos (M,),
+    w (3, M))."""
+    if len(a0) > _CHUNK:  # keeps each matrix product on one thread (BLAS splits big ones)
+        parts = [on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
+                 for i in range(0, len(a0), _CHUNK)]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], 1)
+    Wz = Vo.T @ surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
+    Z = Wz[:, :6].view(complex)  # (M, 3)
+    d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
+    floor = _D_FLOOR * d0[:, 0]
+    rows = np.arange(len(a0))
+
+    def scores(Zf, B):  # (M, n) n |n| / d, n and d at the offsets of B (6, 2 n) past Zf's
+        v = Zf @ B  # Zf (M, 6): the Z as (Re, Im), turned
+        k = B.shape[1] // 2
+        n, d = n0 + v[:, :k], np.maximum(d0 + v[:, k:], floor[:, None])
+        return n * np.abs(n) / d, n, d
+
+    sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
+    j = np.argmax(sc, axis=1)
+    base, r = _COARSE[j], sc[rows, j]
+    i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
+    Z0 = Z * _TURN[i0]
+    n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
+    base = np.where(n * np.abs(n) / d > r, i0, base)
+    for step, B in zip(AZIMUTH_ROUNDS, _ROUND_BASES, strict=True):
+        sc, n, d = scores((Z * _TURN[base]).view(float), B)
+        j = np.argmax(sc, axis=1)
+        base = (base + step * (j - 4)) & (N_TABLE - 1)
+    jc = np.minimum(np.maximum(j, 1), 7)
+    y0, y1, y2 = sc[rows, jc - 1], sc[rows, jc], sc[rows, jc + 1]
+    den = y0 - 2 * y1 + y2
+    x = np.where(den < 0, np.minimum(np.maximum(0.5 * (y0 - y2) / den, -1.0), 1.0), 0.0)
+    a_v = (base + AZIMUTH_ROUNDS[-1] * (jc - j + x)) * _TABLE_STEP
+    c, s = np.cos(a_v), np.sin(a_v)
+    P = Wz[:, :6] * np.stack([c, s, c, s, c * c - s * s, 2 * c * s], axis=1)
+    n_v, d_v = n0[:, 0] + P[:, 0] + P[:, 1], np.maximum(d0[:, 0] + P[:, 2:].sum(axis=1), floor)
+    n, d = n[rows, j], d[rows, j]
+    better = n_v * np.abs(n_v) / d_v > n * np.abs(n) / d
+    n, d = np.where(better, n_v, n), np.where(better, d_v, d)
+    c, s = np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
+    A, e0 = Vo[0], Vo[6]
+    r = np.where(n > 0, n / np.sqrt(d), 0.0)
+    lam = np.where(n > 0, n / d, 0.0)
+    # The normal force (the cone's axis) is feasible too: a sampled surface search that
+    # falls short of it keeps it (the cone model never fits worse than the normal one).
+    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
+    w = np.empty((3, len(lam)))
+    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
+    axis = r_axis > r
+    if axis.any():
+        w[:, axis] = 0.0
+        w[0, axis] = e0[axis] / A[axis]
+        r = np.where(axis, r_axis, r)
+    r = np.minimum(r, 1.0)
+    d_c = d0 + (Wz[:, :6] @ _COARSE_BASIS)[:, N_AZIMUTH:]  # d at the coarse samples
+    narrow = np.flatnonzero(d_c.min(axis=1) < NARROW * np.abs(d_c.mean(axis=1)))
+    if narrow.size:
+        r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
+        better = r_n > r[narrow]
+        r[narrow[better]] = r_n[better]
+        w[:, narrow[better]] = w_n[:, better]
+    return r, w
+
+
+def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
+    r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
+    n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
+
+    n and d are trigonometric polynomials of degree 1 and 2 in a (closed forms):
+
+        n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
+        d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
+               Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
+
+    so their values at N_AZIMUTH azimuths of all M points are one matrix product, and their
+    derivatives in a closed forms too. Two starts: the best of those samples or the
+    least-squares force's own azimuth a0 (M,), and the sample where d is least (near a zero
+    of d, where W makes almost no torque, the cosine peaks sharply: a link with few joints).
+    From each, NEWTON_STEPS Newton steps on log n - log d / 2 (at most MAX_STEP [rad] each;
+    a step of that size uphill where the curvature is not negative); the best azimuth seen
+    is kept. Returns (cos (M,), w (3, M))."""
+    Wz = Vo.T @ surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
+    rows = np.arange(len(a0))
+    Bc = Wz[:, :6] @ _COARSE_BASIS  # (M, 2 N_AZIMUTH)
+    d0, e0 = Wz[:, 6], Wz[:, 7]
+    floor = _D_FLOOR * d0
+    n_c = e0[:, None] + Bc[:, :N_AZIMUTH]
+    d_c = np.maximum(d0[:, None] + Bc[:, N_AZIMUTH:], floor[:, None])
+    sc = n_c * np.abs(n_c) / d_c
+    j = np.argmax(sc, axis=1)
+    sc0 = _score(Wz, a0, floor)[0]
+    a_best = np.where(sc0 > sc[rows, j], a0, _AZ[j])
+    a = np.stack([a_best, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # (2, M) the starts
+    best_sc, best_a = np.full(a.shape, -np.inf), a.copy()
+    for i in range(NEWTON_STEPS + 1):
+        sc, g1, g2, n = _score(Wz, a, floor, derivatives=i < NEWTON_STEPS)
+        better = sc > best_sc
+        best_sc, best_a = np.where(better, sc, best_sc), np.where(better, a, best_a)
+        if i == NEWTON_STEPS:
+            break
+        step = np.where(g2 < 0, -g1 / g2, np.sign(g1) * MAX_STEP)
+        a = a + np.where(n > 0, np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP), 0.0)
+    best_a = best_a[np.argmax(best_sc, axis=0), rows]
+    _, _, _, n, d = _score(Wz, best_a, floor, values=True)
+    c, s = np.cos(best_a), np.sin(best_a)
+    A = Vo[0]
+    r = np.where(n > 0, n / np.sqrt(d), 0.0)
+    lam = np.where(n > 0, n / d, 0.0)
+    # The normal force (the cone's axis) is feasible too: a surface search that falls short
+    # of it keeps it (the cone model never fits worse than the normal one).
+    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
+    w = np.empty((3, len(lam)))
+    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
+    axis = r_axis > r
+    if axis.any():
+        w[:, axis] = 0.0
+        w[0, axis] = e0[axis] / A[axis]
+        r = np.where(axis, r_axis, r)
+    return np.minimum(r, 1.0), w
+
+
+def _least_d(Wz, a):
+    """The azimuths [rad] (M,) where d of _on_surface's points is least: DMIN_STEPS Newton
+    steps on d from a (M,) (at most MAX_STEP each; d is smooth there, its logarithm not)."""
+    _, _, u, v, x, y, _, _ = Wz.T
+    for _ in range(DMIN_STEPS):
+        c, s = np.cos(a), np.sin(a)
+        c2, s2 = c * c - s * s, 2 * c * s
+        d1 = v * c - u * s + 2 * (y * c2 - x * s2)
+        d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
+        step = np.where(d2 > 0, -d1 / np.where(d2 > 0, d2, 1.0), -np.sign(d1) * MAX_STEP)
+        a = a + np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP)
+    return a
+
+
+def _score(Wz, a, floor, derivatives=False, values=False):
+    """n |n| / d at azimuths a (..., M) [rad] of _on_surface's M points (Wz (M, 8)); with
+    ``derivatives`` also the first and second derivative of log n - log d / 2 in a (where
+    n > 0) and n; with ``values`` n and d as well."""
+    p, q, u, v, x, y, d0, e0 = Wz.T
+    c, s = np.cos(a), np.sin(a)
+    c2, s2 = c * c - s * s, 2 * c * s
+    pc_qs = p * c + q * s
+    n = e0 + pc_qs
+    d = np.maximum(d0 + u * c + v * s + x * c2 + y * s2, floor)
+    sc = n * np.abs(n) / d
+    if values:
+        return sc, None, None, n, d
+    if not derivatives:
+        return sc, None, None, n
+    rn = (q * c - p * s) / n
+    rd = (v * c - u * s + 2 * (y * c2 - x * s2)) / d
+    d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
+    g1 = rn - 0.5 * rd
+    g2 = -pc_qs / n - rn * rn - 0.5 * (d2 / d - rd * rd)
+    return sc, g1, g2, n
+
+
+def surface_map(mu: float, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a cache)
+    """(9, 8) V's rows -> (Re Z_n, Im Z_n, Re Z_1, Im Z_1, Re Z_2, Im Z_2, d0, e0) of
+    _on_surface."""
+    if mu not in _cache:
+        m2 = mu * mu
+        L = np.zeros((9, 8))
+        L[7, 0], L[8, 1] = mu, mu
+        L[1, 2], L[2, 3] = 2 * mu, 2 * mu
+        L[3, 4], L[5, 4], L[4, 5] = 0.5 * m2, -0.5 * m2, m2
+        L[0, 6], L[3, 6], L[5, 6] = 1.0, 0.5 * m2, 0.5 * m2
+        L[6, 7] = 1.0
+        _cache[mu] = L
+    return _cache[mu]
