@@ -1,7 +1,10 @@
 """The stress bench's truth: MuJoCo contacts on links 4-7 of a robot (mj_applyFT on a copy of
 its MJCF), with the perturbations a real arm adds (``benchmarks.stress`` describes each):
 a friction cone, a bias left after taring, model error, a contact patch, sensor noise, a
-second push. ``benchmarks.stress`` and tests/test_stress.py use it."""
+second push; and "real": a tilt within the cone of mu 0.5, the shell +-5 mm off the modelled
+radius, a bias of 0.03 N m per joint (random sign) and 30 dB noise (the mix issue 20 chooses
+the default for real torques on, over every moving link with ``min_link=1``).
+``benchmarks.stress``, ``benchmarks.real_torques`` and tests/test_stress.py use it."""
 
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ BIAS = (0.01, 0.05)  # [N m] per-joint offset magnitude after taring
 LENGTH_ERR = 0.002  # [m] body offsets longer/shorter by up to this
 RADIUS_ERR = 0.005  # [m] cylinder radius off by up to this
 SHELL_ERR = 0.003  # [m] the force's point off the (perturbed) shell by up to this
+REAL_BIAS = 0.03  # [N m] per-joint offset of the "real" mix (random sign)
 PATCH = (0.02, 0.03)  # [m] diameter of the contact patch
 PATCH_POINTS = 9
 CYL = (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
@@ -43,7 +47,8 @@ class Case:
 class Truth:
     """MuJoCo contacts on links 4-7 of one robot, with the perturbations above."""
 
-    def __init__(self, path: Path, robot: RobotModel):
+    def __init__(self, path: Path, robot: RobotModel, min_link: int = 4):
+        """``min_link``: contacts on links >= this (4: links 4-7; 1: every moving link)."""
         self.m = mujoco.MjModel.from_xml_path(str(path))
         self.d = mujoco.MjData(self.m)
         self.body_pos0 = self.m.body_pos.copy()
@@ -53,7 +58,7 @@ class Truth:
         body = lambda g: mujoco.mj_id2name(  # noqa: E731
             self.m, mujoco.mjtObj.mjOBJ_BODY, self.m.geom_bodyid[g])
         self.geoms = [g for g in range(self.m.ngeom) if int(self.m.geom_type[g]) in CYL
-                      and name(g) in self.seg and link_of(body(g)) >= 4]
+                      and name(g) in self.seg and link_of(body(g)) >= min_link]
         self.names = {g: name(g) for g in self.geoms}
         self.links = {g: link_of(body(g)) for g in self.geoms}
         lengths = np.array([2 * self.m.geom_size[g][1] for g in self.geoms])
@@ -61,8 +66,9 @@ class Truth:
 
     def case(self, pert: str, rng: np.random.Generator) -> Case:
         m, d = self.m, self.d
-        on = {"cone", "bias", "model", "patch"} if pert.startswith("all") else {pert}
-        db = (20.0 if pert in ("noise20", "all20")
+        on = ({"cone", "bias", "model", "patch"} if pert.startswith("all")
+              else {"cone", "shell", "bias"} if pert == "real" else {pert})
+        db = (20.0 if pert in ("noise20", "all20") else 30.0 if pert == "real"
               else 40.0 if pert in ("noise40", "all", "two") else None)
         lo, hi = m.jnt_range[:, 0], m.jnt_range[:, 1]
         q = 0.5 * (lo + hi) + 0.4 * (hi - lo) * rng.uniform(-1, 1, m.nq)
@@ -74,6 +80,8 @@ class Truth:
         m.body_pos[:] = self.body_pos0
         if "model" in on:
             self._perturb_lengths(rng)
+            radius = max(0.005, radius + rng.uniform(-RADIUS_ERR, RADIUS_ERR))
+        if "shell" in on:  # the shell +-5 mm off the modelled cylinder, nothing else
             radius = max(0.005, radius + rng.uniform(-RADIUS_ERR, RADIUS_ERR))
         d.qpos[:] = q
         mujoco.mj_kinematics(m, d)
@@ -106,7 +114,8 @@ class Truth:
             tau = tau + self._second_push(rng, axis_point)
         m.body_pos[:] = self.body_pos0
         if "bias" in on:
-            tau = tau + rng.choice([-1.0, 1.0], m.nv) * rng.uniform(*BIAS, m.nv)
+            size = REAL_BIAS if pert == "real" else rng.uniform(*BIAS, m.nv)
+            tau = tau + rng.choice([-1.0, 1.0], m.nv) * size
         sigma = 0.0
         if db is not None:
             sigma = float(np.sqrt(np.mean(tau**2)) / 10 ** (db / 20))
