@@ -83,6 +83,9 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         return n * np.abs(n) / d, n, d
 
     sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
+    # Two local maxima among the samples (n > 0): the zoom follows one, Newton steps both.
+    peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1)) & (sc > 0)
+    multi = peaks.sum(axis=1) > 1
     j = np.argmax(sc, axis=1)
     base, r = _COARSE[j], sc[rows, j]
     i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
@@ -120,7 +123,7 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         r = np.where(axis, r_axis, r)
     r = np.minimum(r, 1.0)
     d_c = d0 + (Wz[:, :6] @ _COARSE_BASIS)[:, N_AZIMUTH:]  # d at the coarse samples
-    narrow = np.flatnonzero(d_c.min(axis=1) < NARROW * np.abs(d_c.mean(axis=1)))
+    narrow = np.flatnonzero(multi | (d_c.min(axis=1) < NARROW * np.abs(d_c.mean(axis=1))))
     if narrow.size:
         r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
         better = r_n > r[narrow]
@@ -140,9 +143,10 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
                Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
 
     so their values at N_AZIMUTH azimuths of all M points are one matrix product, and their
-    derivatives in a closed forms too. Two starts: the best of those samples or the
-    least-squares force's own azimuth a0 (M,), and the sample where d is least (near a zero
-    of d, where W makes almost no torque, the cosine peaks sharply: a link with few joints).
+    derivatives in a closed forms too. Four starts: the best of those samples, the best other
+    local maximum among them, the least-squares force's own azimuth a0 (M,), and where d is
+    least (near a zero of d, where W makes almost no torque, the cosine peaks sharply: a link
+    with few joints).
     From each, NEWTON_STEPS Newton steps on log n - log d / 2 (at most MAX_STEP [rad] each;
     a step of that size uphill where the curvature is not negative); the best azimuth seen
     is kept. Returns (cos (M,), w (3, M))."""
@@ -155,9 +159,10 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
     d_c = np.maximum(d0[:, None] + Bc[:, N_AZIMUTH:], floor[:, None])
     sc = n_c * np.abs(n_c) / d_c
     j = np.argmax(sc, axis=1)
-    sc0 = _score(Wz, a0, floor)[0]
-    a_best = np.where(sc0 > sc[rows, j], a0, _AZ[j])
-    a = np.stack([a_best, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # (2, M) the starts
+    peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1))
+    second = np.argmax(np.where(peaks, sc, -np.inf) - np.inf * (np.arange(N_AZIMUTH) == j[:, None]),
+                       axis=1)
+    a = np.stack([_AZ[j], _AZ[second], a0, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # starts
     best_sc, best_a = np.full(a.shape, -np.inf), a.copy()
     for i in range(NEWTON_STEPS + 1):
         sc, g1, g2, n = _score(Wz, a, floor, derivatives=i < NEWTON_STEPS)

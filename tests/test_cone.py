@@ -245,3 +245,65 @@ def test_cone_cost_is_the_cosine_its_own_force_makes(path):
                     continue
                 cos = torque @ tau / (np.linalg.norm(torque) * np.linalg.norm(tau))
                 assert abs((1.0 - cost[i]) - cos) < 1e-5, (k, cost[i], 1.0 - cos)
+
+
+def test_surface_solve_equals_a_dense_scan_of_the_boundary_angle(robot, lwr7_truth):
+    """On the cone's surface (cone_surface.on_surface), at random points of every link (links
+    1-2 included: there W^T H W nearly vanishes at some boundary angle and the cosine peaks
+    within a few degrees, where the table zoom alone missed by up to 0.7), the best cosine
+    is no less than the best of 20000 boundary angles (0.018 deg) or the normal force's,
+    whichever is larger, less 1e-7; and it is the cosine its own force makes, a force in the
+    cone (so no better than the cone allows)."""
+    from estimator import cone_surface
+
+    rng = np.random.default_rng(28)
+    A = np.linspace(0, 2 * np.pi, 20000, endpoint=False)
+    W = np.stack([np.ones_like(A), 0.5 * np.cos(A), 0.5 * np.sin(A)])  # (3, NA)
+    for _ in range(6):
+        q, _, _, _, c = _tilted(lwr7_truth, rng, range(7), np.radians(30.0))
+        tau = c.tau + rng.normal(0, 0.1 * np.sqrt(np.mean(c.tau**2)), c.tau.shape)
+        cm = cone_measure(robot, robot.backbone(q), tau)
+        k = rng.integers(7, size=200)
+        t = rng.uniform(0, 1, 200) * np.asarray(robot.lengths)[k]
+        V = cone._at(cm, k, t, rng.uniform(-np.pi, np.pi, 200))
+        V[[0, 3, 5]] += 1e-12 * (V[0] + V[3] + V[5]) + 1e-300
+        with np.errstate(all="ignore"):
+            cos, w = cone_surface.on_surface(V, rng.uniform(-np.pi, np.pi, 200), 0.5)
+        a, b, cc, d, e, f, e0, e1, e2 = V
+        H = np.array([[a, b, cc], [b, d, e], [cc, e, f]]).transpose(2, 0, 1)
+        n = np.stack([e0, e1, e2], 1) @ W
+        dd = np.einsum("ia,mij,ja->ma", W, H, W)
+        scan = np.where(n > 0, n / np.sqrt(np.maximum(dd, 1e-300)), 0.0).max(axis=1)
+        ref = np.minimum(np.maximum(scan, np.where(e0 > 0, e0 / np.sqrt(a), 0.0)), 1.0)
+        valid = a + d + f > 1e-9 * cm.scale
+        assert np.all(cos[valid] >= ref[valid] - 1e-7)
+        own = e0 * w[0] + e1 * w[1] + e2 * w[2]
+        wHw = np.einsum("im,mij,jm->m", w, H, w)
+        ok = valid & (cos > 0)
+        assert np.allclose(cos[ok], own[ok] / np.sqrt(wHw[ok]), rtol=0, atol=1e-9)
+        assert np.all(w[1, ok] ** 2 + w[2, ok] ** 2 <= (0.5 * w[0, ok]) ** 2 * (1 + 1e-9))
+
+
+@pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
+def test_cone_estimate_reaches_the_brute_force_global_minimum(path):
+    """Every link, 20 deg tilted pushes, clean and 20 dB: estimate()'s cost reaches the global
+    minimum of testsupport/cone_reference.py (a brute force every 2 mm and 3 deg with closed
+    forms of the best boundary force, its best minima polished by Nelder-Mead; nothing of
+    estimator/cone.py) within 1e-9 + 1e-5 of it (the reference's own polish stops at ~1e-7
+    relative), on each of 4 contacts (benchmarks/cone.py measures the rate on more)."""
+    from conftest import MujocoTruth
+    from testsupport.cone_reference import reference_minimum
+
+    robot = RobotModel.from_mjcf(path)
+    truth = MujocoTruth(path)
+    rng = np.random.default_rng(29)
+    hits = []
+    for i in range(4):
+        q, _, _, _, c = _tilted(truth, rng, range(len(truth.cyl)), TILT)
+        sigma = 0.1 * np.sqrt(np.mean(c.tau**2)) if i % 2 else 0.0
+        tau = c.tau + rng.normal(0, sigma, c.tau.shape) if sigma else c.tau
+        e = ContactEstimator(robot, force_model="cone", noise_std=sigma).estimate(q, tau)
+        ref = reference_minimum(robot, q, tau, mu=0.5, ds=2e-3, n_phi=120)[0]
+        assert e.cost >= ref - 1e-6 * max(ref, 1e-6)  # the reference is a true minimum
+        hits.append(e.cost <= ref + 1e-9 + 1e-5 * ref)
+    assert all(hits), hits
