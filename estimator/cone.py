@@ -342,7 +342,7 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     evals = cost.size
     r = np.flatnonzero(c <= cap)  # the s whose phi is refined
     cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], 2 * np.pi / N_PHI, mu, cm.scale)
-    evals += (6 * PHI_ROUNDS + 3) * len(r)
+    evals += (6 * PHI_ROUNDS + 1) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
     ok = exact.all(axis=1)
     ok[r] = True
@@ -369,9 +369,9 @@ def _fill_mask(V, cost, w, exact, mu: float, mask):
 def _refine_phi(TT, c, p, w, h: float, mu: float, scale: float):
     """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS zoom
     rounds, each six evaluations at -+1, -+2, -+3 steps of h / 4 [rad] around the best so
-    far (then h / 4), and the vertex of the parabola through the best and its last
-    neighbours, kept where better. An evaluation is capped at its s's best so far: a point
-    whose bound is above it is left a bound (it cannot be the best).
+    far (then h / 4), and the vertex of the parabola through the best and its neighbours of
+    the last round (none at its ends), kept where better. An evaluation is capped at its s's
+    best so far: a point whose bound is above it is left a bound (it cannot be the best).
     TT (9, R, 6), c (R,), p [rad] (R,), w (R, 3). Returns (cost, phi, w) at the best."""
     rows = np.arange(len(c))
 
@@ -382,16 +382,19 @@ def _refine_phi(TT, c, p, w, h: float, mu: float, scale: float):
 
     for _ in range(PHI_ROUNDS):
         h *= 0.25
-        P = p[:, None] + h * _ZOOM
-        c6, f6 = at(P)
-        i = np.argmin(c6, axis=1)
-        better = c6[rows, i] < c
-        # The parabola through the best and its neighbours (the best's own where it stays).
-        c, p = np.where(better, c6[rows, i], c), np.where(better, P[rows, i], p)
-        w = np.where(better[:, None], f6[rows, i], w)
-    lo, hi = at(p[:, None] - h)[0][:, 0], at(p[:, None] + h)[0][:, 0]
+        c6, f6 = at(p[:, None] + h * _ZOOM)
+        vals = np.concatenate([c6[:, :3], c[:, None], c6[:, 3:]], axis=1)  # offsets -3..3
+        b = np.argmin(vals, axis=1)
+        moved = b != 3
+        i6 = np.where(b > 3, b - 1, b)
+        c, p = vals[rows, b], p + h * (b - 3)
+        w = np.where(moved[:, None], f6[rows, np.minimum(i6, 5)], w)
+    # The vertex of the parabola through the best and its neighbours of the last round.
+    inner = (b >= 1) & (b <= 5)
+    lo, hi = vals[rows, np.maximum(b - 1, 0)], vals[rows, np.minimum(b + 1, 6)]
     den = lo - 2 * c + hi
-    x = np.where(den > 0, np.clip(0.5 * h * (lo - hi) / np.where(den > 0, den, 1.0), -h, h), 0)
+    ok = inner & (den > 0)
+    x = np.where(ok, np.clip(0.5 * h * (lo - hi) / np.where(ok, den, 1.0), -h, h), 0.0)
     cv, fv = at((p + x)[:, None])
     better = cv[:, 0] < c
     c, p = np.where(better, cv[:, 0], c), np.where(better, p + x, p)

@@ -63,18 +63,69 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     round's offsets one small matrix product. The search maximises n |n| / d (monotone in
     n / sqrt(d) where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0
     (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
-    (AZIMUTH_ROUNDS), and the vertex of the parabola through the last round's best three,
-    kept where it is better; the narrow peaks again by _on_surface_newton. Returns (cos (M,),
+    (AZIMUTH_ROUNDS, _zoom) from the best of those, and from another local maximum among the
+    samples where there is one; the narrow peaks again by _on_surface_newton. Returns (cos (M,),
     w (3, M))."""
     if len(a0) > _CHUNK:  # keeps each matrix product on one thread (BLAS splits big ones)
         parts = [on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
                  for i in range(0, len(a0), _CHUNK)]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], 1)
     Wz = Vo.T @ surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
-    Z = Wz[:, :6].view(complex)  # (M, 3)
     d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
     floor = _D_FLOOR * d0[:, 0]
     rows = np.arange(len(a0))
+    v = Wz[:, :6] @ _COARSE_BASIS
+    n_c, d_c = n0 + v[:, :N_AZIMUTH], np.maximum(d0 + v[:, N_AZIMUTH:], floor[:, None])
+    sc = n_c * np.abs(n_c) / d_c
+    j = np.argmax(sc, axis=1)
+    base, r = _COARSE[j], sc[rows, j]
+    i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
+    Z0 = Wz[:, :6].view(complex) * _TURN[i0]
+    n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
+    base = np.where(n * np.abs(n) / d > r, i0, base)
+    # Another local maximum among the samples (n > 0): the zoom follows it too.
+    peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1)) & (sc > 0)
+    peaks[rows, j] = False
+    two = np.flatnonzero(peaks.any(axis=1))
+    idx = np.concatenate([rows, two])
+    bases = np.concatenate([base, _COARSE[np.argmax(np.where(peaks[two], sc[two], -np.inf), 1)]])
+    n, d, c, s = _zoom(Wz[idx], bases, floor[idx])
+    if two.size:  # the better of the two zooms
+        m = len(rows)
+        better = n[m:] * np.abs(n[m:]) / d[m:] > n[two] * np.abs(n[two]) / d[two]
+        for x in (n, d, c, s):
+            x[two[better]] = x[m:][better]
+        n, d, c, s = n[:m], d[:m], c[:m], s[:m]
+    A, e0 = Vo[0], Vo[6]
+    r = np.where(n > 0, n / np.sqrt(d), 0.0)
+    lam = np.where(n > 0, n / d, 0.0)
+    # The normal force (the cone's axis) is feasible too: a sampled surface search that
+    # falls short of it keeps it (the cone model never fits worse than the normal one).
+    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
+    w = np.empty((3, len(lam)))
+    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
+    axis = r_axis > r
+    if axis.any():
+        w[:, axis] = 0.0
+        w[0, axis] = e0[axis] / A[axis]
+        r = np.where(axis, r_axis, r)
+    r = np.minimum(r, 1.0)
+    narrow = np.flatnonzero(d_c.min(axis=1) < NARROW * np.abs(d_c.mean(axis=1)))
+    if narrow.size:
+        r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
+        better = r_n > r[narrow]
+        r[narrow[better]] = r_n[better]
+        w[:, narrow[better]] = w_n[:, better]
+    return r, w
+
+
+def _zoom(Wz: np.ndarray, base: np.ndarray, floor: np.ndarray):
+    """The zoom of on_surface from table entries ``base`` (M,) at M points (Wz (M, 8)):
+    AZIMUTH_ROUNDS rounds of nine, then the vertex of the parabola through the last round's
+    best three, kept where better. Returns (n, d, cos a, sin a) (M,) at the best."""
+    Z = Wz[:, :6].view(complex)  # (M, 3)
+    d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
+    rows = np.arange(len(base))
 
     def scores(Zf, B):  # (M, n) n |n| / d, n and d at the offsets of B (6, 2 n) past Zf's
         v = Zf @ B  # Zf (M, 6): the Z as (Re, Im), turned
@@ -82,16 +133,6 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         n, d = n0 + v[:, :k], np.maximum(d0 + v[:, k:], floor[:, None])
         return n * np.abs(n) / d, n, d
 
-    sc = scores(Wz[:, :6], _COARSE_BASIS)[0]
-    # Two local maxima among the samples (n > 0): the zoom follows one, Newton steps both.
-    peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1)) & (sc > 0)
-    multi = peaks.sum(axis=1) > 1
-    j = np.argmax(sc, axis=1)
-    base, r = _COARSE[j], sc[rows, j]
-    i0 = np.rint(a0 * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
-    Z0 = Z * _TURN[i0]
-    n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
-    base = np.where(n * np.abs(n) / d > r, i0, base)
     for step, B in zip(AZIMUTH_ROUNDS, _ROUND_BASES, strict=True):
         sc, n, d = scores((Z * _TURN[base]).view(float), B)
         j = np.argmax(sc, axis=1)
@@ -107,29 +148,7 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     n, d = n[rows, j], d[rows, j]
     better = n_v * np.abs(n_v) / d_v > n * np.abs(n) / d
     n, d = np.where(better, n_v, n), np.where(better, d_v, d)
-    c, s = np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
-    A, e0 = Vo[0], Vo[6]
-    r = np.where(n > 0, n / np.sqrt(d), 0.0)
-    lam = np.where(n > 0, n / d, 0.0)
-    # The normal force (the cone's axis) is feasible too: a sampled surface search that
-    # falls short of it keeps it (the cone model never fits worse than the normal one).
-    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
-    w = np.empty((3, len(lam)))
-    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
-    axis = r_axis > r
-    if axis.any():
-        w[:, axis] = 0.0
-        w[0, axis] = e0[axis] / A[axis]
-        r = np.where(axis, r_axis, r)
-    r = np.minimum(r, 1.0)
-    d_c = d0 + (Wz[:, :6] @ _COARSE_BASIS)[:, N_AZIMUTH:]  # d at the coarse samples
-    narrow = np.flatnonzero(multi | (d_c.min(axis=1) < NARROW * np.abs(d_c.mean(axis=1))))
-    if narrow.size:
-        r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
-        better = r_n > r[narrow]
-        r[narrow[better]] = r_n[better]
-        w[:, narrow[better]] = w_n[:, better]
-    return r, w
+    return n, d, np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
 
 
 def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
