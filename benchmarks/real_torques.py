@@ -15,8 +15,10 @@ radius, a bias of 0.03 N m per joint, 30 dB noise (the estimator told that sigma
 off. Per setting and robot, % of contacts: ``link`` the true link among the answer's links
 (app.franka.estimates.candidate_links: best, candidates, interval, valleys, a coaxial pair);
 ``links`` links per answer (mean); ``<=2`` answers naming at most two links; ``best`` the
-best's link is the true one; the same three for the contacts on links 4-7 and ``link`` for
-links 1-3.
+best's link is the true one; ``ident`` answers the estimator does not call a flat valley
+(no "valley" reason: enough joints respond to tell where along the arm), ``links id`` and
+``best id`` over those; link, links and best for the contacts on links 4-7, and ``link``
+for links 1-3.
 
 **franka**: the 21 bundled Franka touches, each as a log (its rest rows, then its touch rows),
 through ``app.analyze.analyze_log`` with analyze's defaults (``AnalysisOptions(robot="panda")``:
@@ -63,23 +65,27 @@ def stress_rows(name: str, n: int, seed: int, settings: dict) -> None:
     cases = [truth.case("real", rng) for _ in range(n)]
     low = sum(c.link <= 3 for c in cases)
     print(f"\n## stress, {name}: {n} 'real' contacts on every moving link ({low} on links 1-3)")
-    print("| setting | link | links | <=2 | best | link 4-7 | links 4-7 | best 4-7 | link 1-3 |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| setting | link | links | <=2 | best | ident | links id | best id | link 4-7 | "
+          "links 4-7 | best 4-7 | link 1-3 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for sname, opts in settings.items():
         rows = []
         for c in cases:
             e = ContactEstimator(robot, noise_std=c.sigma, onset_sigmas=0.0, **opts).estimate(
                 c.q, c.tau)
             links = candidate_links(robot, e)
-            rows.append((c.link, c.link in links, len(links), link_of(e.body) == c.link))
+            valley = any(x.code == "valley" for x in e.reasons)
+            rows.append((c.link, c.link in links, len(links), link_of(e.body) == c.link,
+                         not valley))
         r = np.array(rows, dtype=float)
-        hi, lo = r[:, 0] >= 4, r[:, 0] <= 3
+        hi, lo, ok = r[:, 0] >= 4, r[:, 0] <= 3, r[:, 4] > 0
 
         def pct(x):
             return f"{100 * np.mean(x):.0f}" if len(x) else "-"
 
         print(f"| {sname} | {pct(r[:, 1])} | {r[:, 2].mean():.2f} | {pct(r[:, 2] <= 2)} | "
-              f"{pct(r[:, 3])} | {pct(r[hi, 1])} | {r[hi, 2].mean():.2f} | {pct(r[hi, 3])} | "
+              f"{pct(r[:, 3])} | {pct(ok)} | {r[ok, 2].mean():.2f} | {pct(r[ok, 3])} | "
+              f"{pct(r[hi, 1])} | {r[hi, 2].mean():.2f} | {pct(r[hi, 3])} | "
               f"{pct(r[lo, 1])} |", flush=True)
 
 

@@ -150,6 +150,13 @@ class EstimatorOptions:
             )
 
     @classmethod
+    def for_real_torques(cls, **overrides) -> EstimatorOptions:
+        """The settings for torques of a real arm (:data:`REAL_TORQUES`), other options and
+        ``overrides`` (e.g. ``noise_std``) as given: ``EstimatorOptions.for_real_torques(
+        noise_std=0.05)``. Raises EstimatorError for an unknown or bad option."""
+        return cls.from_dict({**REAL_TORQUES, **overrides})
+
+    @classmethod
     def names(cls) -> tuple[str, ...]:
         """The option names, in order."""
         return tuple(f.name for f in fields(cls))
@@ -162,6 +169,21 @@ class EstimatorOptions:
         if unknown:
             raise EstimatorError(f"options: expected names from {cls.names()}, got {unknown}")
         return cls(**options)
+
+
+REAL_TORQUES = {"force_model": "cone", "friction": 0.5, "model_error": 0.0,
+                "noise_from_residual": True}
+"""The option set for real torques (``EstimatorOptions.for_real_torques``): the friction cone
+(friction 0.5, fixed a priori: a hand on a painted shell), no extra ``model_error``, the
+residual-implied noise level on. Chosen on the stress bench over every moving link (not
+links 4-7): ``python -m benchmarks.real_torques --part stress`` (seed 0; tilts within mu 0.5,
+shell +-5 mm, bias 0.03 N m, 30 dB), among the normal model with ``model_error`` 0 / 2 /
+4 deg and the cone with 0 / 0.5 / 1 / 2 deg, by the rule fixed before the run: the fewest
+links per answer among the settings that cover the true link in >= 95 % of the contacts.
+The cone covered 98 % (lwr7) and 100 % (panda) at 3.2 and 2.7 links an answer (1.9 and 1.5
+on links 4-7), the normal model 78 % and 94 %; a ``model_error`` on the cone added links and
+no coverage. Where it applies (analyze, log replay, the Franka replay and report) is the
+app's choice: the README says which default applies where."""
 
 
 def _choice(choices):
