@@ -13,7 +13,8 @@ The modules, lowest first (each imports only modules before it): errors, options
 objective, results (the result dataclasses and ReasonCode), search, tolerance, ambiguity,
 cone, pair, reasons (the reason rules), multi (one contact or two), judge (the global
 search and the results), detection, tracker (``update``'s state and steps), estimator
-(ContactEstimator); observer beside them.
+(ContactEstimator); observer and verdict (one word, sentence and links per estimate,
+for every surface that shows one) beside them.
 """
 
 from .detection import ContactDetector as ContactDetector
@@ -38,6 +39,9 @@ from .results import Landscape as Landscape
 from .results import PairLandscape as PairLandscape
 from .results import Reason as Reason
 from .results import ReasonCode as ReasonCode
+from .verdict import Verdict as Verdict
+from .verdict import Word as Word
+from .verdict import verdict as verdict
 
 __all__ = [
     "BackboneState",
@@ -61,5 +65,8 @@ __all__ = [
     "ReasonCode",
     "RobotModel",
     "Segment",
+    "Verdict",
+    "Word",
     "tau_ext_from_dynamics",
+    "verdict",
 ]

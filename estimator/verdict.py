@@ -1,0 +1,155 @@
+"""One verdict per estimate: the word, the reason codes, one sentence and the links reported.
+
+Every surface that tells a person what an estimate means (the app's status strip and its
+Status / Reason readouts, ``torque-contact analyze``'s summary and table, the Rerun
+recordings, the Franka report) says it through :func:`verdict`, so that they cannot disagree.
+
+The precedence, stated once (the README repeats it)::
+
+    no estimate                                        -> NO CONTACT
+    else a reason "model_rejected" or "implausible_force" -> MODEL DOES NOT FIT
+    else a reason "valley", "rival", "uncertain" or "coaxial",
+         or more links reported than contacts           -> AMBIGUOUS
+    else                                               -> LOCATED (one link per contact)
+
+"Does not fit" comes first: where the force model does not explain the torques, the place
+it finds is a best guess, however unique. "Ambiguous" next: the torques are explained, but
+by more than one place. LOCATED means one link per contact and no reason to doubt it.
+
+The reported links (``Verdict.links``, MJCF body names) are, in this order and each once:
+the contacts' own links (the best first), their candidates' links (best first), the pair a
+"coaxial" reason names, the bodies of rival pairs, then every link the noise interval or a
+flat valley covers, from the base to the tip (the estimator lists only a valley's ends, so
+a link between them is only in ``valleys`` / ``interval``).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+from .model import RobotModel
+from .results import ContactEstimate, ReasonCode
+
+__all__ = ["DOUBT_CODES", "FIT_CODES", "Verdict", "Word", "verdict"]
+
+
+class Word(enum.StrEnum):
+    """The verdict's word (a str: ``Word.LOCATED == "LOCATED"``), in precedence order."""
+
+    NO_CONTACT = "NO CONTACT"
+    MODEL_DOES_NOT_FIT = "MODEL DOES NOT FIT"
+    AMBIGUOUS = "AMBIGUOUS"
+    LOCATED = "LOCATED"
+
+
+FIT_CODES = (ReasonCode.MODEL_REJECTED, ReasonCode.IMPLAUSIBLE_FORCE)
+"""The codes that make the verdict MODEL DOES NOT FIT."""
+DOUBT_CODES = (ReasonCode.VALLEY, ReasonCode.RIVAL, ReasonCode.UNCERTAIN, ReasonCode.COAXIAL)
+"""The codes that make it AMBIGUOUS (where none of FIT_CODES is there)."""
+
+_SPREAD = "the noise interval reaches across a link boundary"
+_FIT_WHY = ": friction, a second contact or a model error"
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """What one estimate means, in one word, its codes, one sentence and the links named."""
+
+    word: Word
+    """NO CONTACT, MODEL DOES NOT FIT, AMBIGUOUS or LOCATED (see the module's precedence)."""
+    codes: tuple[ReasonCode, ...]
+    """The estimate's reason codes, gravest ambiguity first (``ContactEstimate.codes``)."""
+    sentence: str
+    """One sentence: where, or why not (no trailing period)."""
+    links: tuple[str, ...]
+    """MJCF bodies reported, the best first (see the module docstring); () without one."""
+    contacts: int = 0
+    """Contacts the estimate explains the torques with (0: none, 1 or 2)."""
+
+    @property
+    def best(self) -> str:
+        """The best estimate's body ("" without an estimate)."""
+        return self.links[0] if self.links else ""
+
+    @property
+    def links_text(self) -> str:
+        """The links, space-separated ("link5 link6"; "" without an estimate)."""
+        return " ".join(self.links)
+
+    @property
+    def text(self) -> str:
+        """``"WORD: sentence"``, the line the recordings and the logs write."""
+        return f"{self.word}: {self.sentence}"
+
+    @property
+    def label(self) -> str:
+        """The word with its codes, as the panel's Status readout writes it:
+        ``"AMBIGUOUS (rival)"``, ``"MODEL DOES NOT FIT (model_rejected)"``, ``"LOCATED"``."""
+        return f"{self.word} ({', '.join(self.codes)})" if self.codes else str(self.word)
+
+
+def reported_links(robot: RobotModel, est: ContactEstimate) -> tuple[str, ...]:
+    """The MJCF bodies an estimate reports, in the module docstring's order."""
+    named = [c.body for c in est.contacts]
+    named += [x.body for c in est.contacts for x in c.candidates]
+    named += [x.body for x in est.candidates]
+    named += [b for r in est.reasons if r.code == ReasonCode.COAXIAL for b in r.bodies]
+    named += [x.body for pair in est.rival_pairs for x in pair]
+    spans = [c.interval for c in est.contacts] + [est.interval, *est.valleys]
+    spans = [(lo, hi) for lo, hi in spans if hi > lo]
+    for seg in robot.segments:
+        if any(seg.s_start <= hi + 1e-12 and seg.s_end >= lo - 1e-12 for lo, hi in spans):
+            named.append(seg.body)
+    return tuple(dict.fromkeys(named))
+
+
+def _or(links) -> str:
+    return " or ".join(links) if len(links) < 3 else ", ".join(links[:-1]) + " or " + links[-1]
+
+
+def _where(est: ContactEstimate) -> str:
+    if len(est.contacts) == 2:
+        return f"two contacts, on {est.contacts[0].body} and {est.contacts[1].body}"
+    return f"on {est.body}"
+
+
+def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = "") -> Verdict:
+    """The verdict of one estimate (None: no contact detected) on ``robot``.
+
+    Args:
+        robot: the model the estimate was made on (its segments place the interval and the
+            valleys on links).
+        est: the estimate, or None.
+        no_contact: NO CONTACT's sentence (default: "no contact detected").
+
+    Returns:
+        The :class:`Verdict`; the precedence of its word is the module docstring's.
+    """
+    if est is None:
+        return Verdict(Word.NO_CONTACT, (), no_contact or "no contact detected", (), 0)
+    codes = tuple(ReasonCode(c) for c in est.codes)
+    links = reported_links(robot, est)
+    n = len(est.contacts)
+    own = {c.body for c in est.contacts}
+    others = tuple(b for b in links if b not in own)
+    fit = next((r for r in est.reasons if r.code in FIT_CODES), None)
+    if fit is not None:
+        if fit.code == ReasonCode.MODEL_REJECTED:
+            why = (f"the torques are not those of one normal force at one point within the "
+                   f"sensor noise (residual {est.residual_angle_deg:.1f} deg, fit p = "
+                   f"{est.fit_pvalue:.1g}){_FIT_WHY}")
+        else:
+            why = fit.detail
+        guess = f"best guess {_where(est)}"
+        also = f", also {' '.join(others)}" if others else ""
+        return Verdict(Word.MODEL_DOES_NOT_FIT, codes, f"{why}; {guess}{also}", links, n)
+    doubt = next((c for c in codes if c in DOUBT_CODES), None)
+    if doubt is not None or est.ambiguous or others:
+        why = doubt.sentence if doubt is not None else (est.reason or _SPREAD)
+        if n == 1:
+            where = f"on {_or(links)}" if len(links) > 1 else f"on {est.body}, not at one place"
+        else:
+            where = _where(est) + (f", or {' '.join(others)}" if others else "")
+        return Verdict(Word.AMBIGUOUS, codes, f"{where}: {why}", links, n)
+    return Verdict(Word.LOCATED, codes, _where(est), links, n)
