@@ -6,15 +6,20 @@ recordings, the Franka report) says it through :func:`verdict`, so that they can
 
 The precedence, stated once (the README repeats it)::
 
-    no estimate                                        -> NO CONTACT
-    else a reason "model_rejected" or "implausible_force" -> MODEL DOES NOT FIT
+    no estimate                                          -> NO CONTACT
+    else the fit test rejects the model ("model_rejected") -> MODEL DOES NOT FIT
     else a reason "valley", "rival", "uncertain" or "coaxial",
-         or more links reported than contacts           -> AMBIGUOUS
-    else                                               -> LOCATED (one link per contact)
+         or more links reported than the contacts' own    -> AMBIGUOUS
+    else the force is implausible ("implausible_force")    -> MODEL DOES NOT FIT
+    else                                                 -> LOCATED (one link per contact)
 
-"Does not fit" comes first: where the force model does not explain the torques, the place
-it finds is a best guess, however unique. "Ambiguous" next: the torques are explained, but
-by more than one place. LOCATED means one link per contact and no reason to doubt it.
+A rejected fit comes first: where no force of the model explains the torques within the
+noise, the place found is a best guess, however unique. "Ambiguous" next: the torques are
+explained, but by more than one place (along a flat valley the best point may sit where
+its force is implausible while another point of the valley needs a plausible one: the
+valley is the story then). An implausible force at a unique place: the model does not
+explain the torques with a plausible force. LOCATED means one link per contact and no
+reason to doubt it.
 
 The reported links (``Verdict.links``, MJCF body names) are, in this order and each once:
 the contacts' own links (the best first), their candidates' links (best first), the pair a
@@ -31,7 +36,7 @@ from dataclasses import dataclass
 from .model import RobotModel
 from .results import ContactEstimate, ReasonCode
 
-__all__ = ["DOUBT_CODES", "FIT_CODES", "Verdict", "Word", "verdict"]
+__all__ = ["DOUBT_CODES", "Verdict", "Word", "verdict", "word_of"]
 
 
 class Word(enum.StrEnum):
@@ -43,10 +48,21 @@ class Word(enum.StrEnum):
     LOCATED = "LOCATED"
 
 
-FIT_CODES = (ReasonCode.MODEL_REJECTED, ReasonCode.IMPLAUSIBLE_FORCE)
-"""The codes that make the verdict MODEL DOES NOT FIT."""
 DOUBT_CODES = (ReasonCode.VALLEY, ReasonCode.RIVAL, ReasonCode.UNCERTAIN, ReasonCode.COAXIAL)
-"""The codes that make it AMBIGUOUS (where none of FIT_CODES is there)."""
+"""The codes that make the verdict AMBIGUOUS (without "model_rejected")."""
+
+
+def word_of(codes, spread: bool = False) -> Word:
+    """The word of an estimate with these reason codes (str) — the precedence of the module
+    docstring; ``spread``: more links reported than the contacts' own, or the estimate's own
+    ``ambiguous`` flag."""
+    if ReasonCode.MODEL_REJECTED in codes:
+        return Word.MODEL_DOES_NOT_FIT
+    if spread or any(c in DOUBT_CODES for c in codes):
+        return Word.AMBIGUOUS
+    if ReasonCode.IMPLAUSIBLE_FORCE in codes:
+        return Word.MODEL_DOES_NOT_FIT
+    return Word.LOCATED
 
 _SPREAD = "the noise interval reaches across a link boundary"
 _FIT_WHY = ": friction, a second contact or a model error"
@@ -133,23 +149,25 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
     n = len(est.contacts)
     own = {c.body for c in est.contacts}
     others = tuple(b for b in links if b not in own)
-    fit = next((r for r in est.reasons if r.code in FIT_CODES), None)
-    if fit is not None:
+    word = word_of(codes, spread=est.ambiguous or bool(others))
+    if word == Word.MODEL_DOES_NOT_FIT:
+        fit = next(r for r in est.reasons if r.code in (ReasonCode.MODEL_REJECTED,
+                                                          ReasonCode.IMPLAUSIBLE_FORCE))
         if fit.code == ReasonCode.MODEL_REJECTED:
             why = (f"the torques are not those of one normal force at one point within the "
                    f"sensor noise (residual {est.residual_angle_deg:.1f} deg, fit p = "
                    f"{est.fit_pvalue:.1g}){_FIT_WHY}")
         else:
             why = fit.detail
-        guess = f"best guess {_where(est)}"
         also = f", also {' '.join(others)}" if others else ""
-        return Verdict(Word.MODEL_DOES_NOT_FIT, codes, f"{why}; {guess}{also}", links, n)
-    doubt = next((c for c in codes if c in DOUBT_CODES), None)
-    if doubt is not None or est.ambiguous or others:
+        return Verdict(word, codes, f"{why}; best guess {_where(est)}{also}", links, n)
+    if word == Word.AMBIGUOUS:
+        doubt = next((c for c in codes if c in DOUBT_CODES), None)
         why = doubt.sentence if doubt is not None else (est.reason or _SPREAD)
         if n == 1:
             where = f"on {_or(links)}" if len(links) > 1 else f"on {est.body}, not at one place"
         else:
             where = _where(est) + (f", or {' '.join(others)}" if others else "")
-        return Verdict(Word.AMBIGUOUS, codes, f"{where}: {why}", links, n)
-    return Verdict(Word.LOCATED, codes, _where(est), links, n)
+        odd = [r.detail for r in est.reasons if r.code == ReasonCode.IMPLAUSIBLE_FORCE]
+        return Verdict(word, codes, "; ".join([f"{where}: {why}", *odd[:1]]), links, n)
+    return Verdict(word, codes, _where(est), links, n)

@@ -11,6 +11,7 @@ from app.live.gui import Inputs
 from app.live.session import MAX_FORCE, NONE_TEXT, READOUT_LABELS, Session, readouts
 from app.snapping import contact_frame
 from conftest import assert_close
+from estimator import verdict
 
 
 @pytest.fixture
@@ -134,7 +135,8 @@ def test_unobservable_links_are_stated(lwr):
     # link2 (segment 1): two joints respond to three unknowns -> a flat valley.
     lwr.apply({"segment": 1})
     v = lwr.update()
-    assert v.status_text == "AMBIGUOUS (valley)" and v.reason
+    # The best point of the valley needs an implausible force: the valley is the story.
+    assert v.status_text == "AMBIGUOUS (valley, implausible_force)" and "flat valley" in v.reason
     assert len(v.valley_lines) >= 1
     obs = lwr.probe_observability()
     assert obs.status[:3] == ("no torque", "valley", "valley")
@@ -345,8 +347,8 @@ def test_replay_selecting_a_touch_poses_the_arm_and_draws_replay_items_estimate(
     assert r["Residual angle (deg)"] == f"{want.residual_angle_deg:.2f}"
     for label in ("True s", "True |F| (N)", "Location error (mm)", "Direction error (deg)"):
         assert r[label] == REPLAY_UNKNOWN
-    want_status = f"AMBIGUOUS ({want.ambiguity})" if want.ambiguous else "LOCATED"
-    assert v.status_text == want_status and v.reason.startswith(want.reason)
+    want_v = verdict(s.robot, want)  # the one verdict: word and codes, its sentence
+    assert v.status_text == want_v.label and v.reason == want_v.sentence
     # Real touches the normal-force model cannot explain within the rest noise say so.
     assert ("not those of one normal force" in v.reason) == (not want.model_fits)
     assert v.landscape is not None and v.image is not None  # landscape of that measurement
@@ -366,8 +368,9 @@ def test_replay_previous_and_next_wrap_and_the_ambiguous_kind_is_read_out(franka
     assert s.replay_index == 1
     v = s.update()
     want = franka_items[1].estimate
-    assert want.ambiguous and v.status_text == f"AMBIGUOUS ({want.ambiguity})"
-    assert readouts(v)["Reason"] == want.reason
+    assert want.ambiguous and v.status_text == verdict(s.robot, want).label
+    assert v.status_text.startswith("AMBIGUOUS (")  # the codes, as the Reason says them
+    assert readouts(v)["Reason"] == verdict(s.robot, want).sentence
     # Pose inputs do nothing in the replay; bad indices are stated.
     s.apply({("joint", 0): 0.3, "random_pose": True})
     np.testing.assert_array_equal(s.q, franka_items[1].touch.q)
@@ -457,10 +460,11 @@ def test_the_status_reason_carries_the_coaxial_and_force_codes(lwr7_truth):
     q = lwr7_truth.random_q(np.random.default_rng(3))
     g = next(g for g in lwr7_truth.cyl if lwr7_truth.geom_name(g) == "link5_geom")
     c = lwr7_truth.contact(q, g, 0.03, 0.7, 20.0)
-    status, reason = estimate_status(ContactEstimator(robot).estimate(q, c.tau))
-    assert status == "LOCATED" and "coaxial: link4 or link5" in reason
+    status, reason = estimate_status(ContactEstimator(robot).estimate(q, c.tau), robot)
+    # link4 or link5: the verdict says AMBIGUOUS (one place, two links), with the reason.
+    assert status == "AMBIGUOUS" and reason.startswith("on link5 or link4: at a link boundary")
     e = ContactEstimator(robot, max_force=10.0).estimate(q, c.tau)
-    assert "implausible force: 20 N exceeds max_force 10 N" in estimate_status(e)[1]
+    assert "implausible force: 20 N exceeds max_force 10 N" in estimate_status(e, robot)[1]
 
 
 # ---------------------------------------------------------------------------- settings live

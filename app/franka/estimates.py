@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from app.franka.data import FrankaDataError, Touch
-from estimator import ContactEstimate, ContactEstimator, RobotModel
+from estimator import ContactEstimate, ContactEstimator, RobotModel, verdict
 from estimator.options import EstimatorOptions
 
 __all__ = [
@@ -73,18 +73,10 @@ def link_of(body: str) -> int:
 
 
 def candidate_links(robot: RobotModel, est: ContactEstimate) -> tuple[int, ...]:
-    """Links named by an estimate: the best's, its candidates', every link its noise
-    interval or a flat valley covers (the estimator lists only a valley's ends, so a link
-    between them is only in ``valleys``/``interval``), and the pair of a "coaxial" reason
-    (link k or k+1 at a boundary on one joint axis)."""
-    links = {link_of(est.body)} | {link_of(c.body) for c in est.candidates}
-    links |= {link_of(b) for r in est.reasons if r.code == "coaxial" for b in r.bodies}
-    spans = [est.interval, *est.valleys]
-    for seg in robot.segments:
-        for lo, hi in spans:
-            if seg.s_start <= hi + 1e-12 and seg.s_end >= lo - 1e-12 and hi > lo:
-                links.add(link_of(seg.body))
-    return tuple(sorted(links))
+    """Links named by an estimate, sorted: its :func:`estimator.verdict`'s links (the best's,
+    its candidates', every link its noise interval or a flat valley covers, and the pair of a
+    "coaxial" reason: link k or k+1 at a boundary on one joint axis)."""
+    return tuple(sorted({link_of(b) for b in verdict(robot, est).links}))
 
 
 def estimator_for(

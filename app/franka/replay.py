@@ -18,7 +18,7 @@ from pathlib import Path
 from app.franka import estimates as fr
 from app.franka.data import Touch, load_touches
 from app.robots import resolve_robot
-from estimator import ContactEstimate, RobotModel
+from estimator import ContactEstimate, RobotModel, verdict
 
 __all__ = ["ReplayItem", "replay_items"]
 
@@ -42,19 +42,20 @@ class ReplayItem:
 
 
 def _note(touch: Touch, est: ContactEstimate | None, robot: RobotModel) -> str:
+    """One line: the touched link, the estimate's verdict (word and links) and whether the
+    best or the reported links hold the touched link."""
     name = Path(touch.source_file).stem
     if est is None:
         return f"{name}: true link {touch.link}; no estimate"
     b = fr.link_of(est.body)
-    verdict = "correct" if b == touch.link else "wrong link"
+    v = verdict(robot, est)
     links = fr.candidate_links(robot, est)
-    amb = f"ambiguous ({est.ambiguity}), links {', '.join(map(str, links))}" if (
-        est.ambiguous) else "not ambiguous"
-    if touch.link in links and b != touch.link:
-        verdict = "true link among the candidates"
+    right = "correct" if b == touch.link else (
+        "true link among the candidates" if touch.link in links else "wrong link")
     return (
-        f"{name}: true link {touch.link}, estimated link {b} ({verdict}); {amb}; residual "
-        f"{est.residual_angle_deg:.1f} deg, {est.amplitude:.1f} N"
+        f"{name}: true link {touch.link}, estimated link {b} ({right}); {v.label}, links "
+        f"{', '.join(map(str, links))}; residual {est.residual_angle_deg:.1f} deg, "
+        f"{est.amplitude:.1f} N"
     )
 
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from app.live import heatmap
 from app.live.records import Status
+from estimator.verdict import Word, word_of
 
 __all__ = ["Headline", "PALETTE", "headline", "landscape_svg", "pair_svg", "status_html"]
 
@@ -86,7 +87,9 @@ _WHY_PAIR = {
 
 def headline(status: Status, reason: str, codes: tuple[str, ...], where: str = "",
              contacts: int = 0) -> Headline:
-    """The strip's word and line for a view's status, reason and the estimate's codes.
+    """The strip's word and line for a view's status, reason and the estimate's codes: the
+    word by :func:`estimator.verdict.word_of` (the verdict's precedence; the view's status
+    is the verdict's word, see app.live.pipeline).
 
     Args:
         status: the view's status (LOCATED, AMBIGUOUS, NO CONTACT, ERROR).
@@ -100,10 +103,11 @@ def headline(status: Status, reason: str, codes: tuple[str, ...], where: str = "
     status = Status(status)
     if status in (Status.NO_CONTACT, Status.ERROR):
         return Headline(status, reason)
-    if "model_rejected" in codes or "implausible_force" in codes:
+    word = word_of(codes, spread=status == Status.AMBIGUOUS)  # the verdict's precedence
+    if word == Word.MODEL_DOES_NOT_FIT:
         code = "model_rejected" if "model_rejected" in codes else "implausible_force"
         return Headline(Status.MODEL_DOES_NOT_FIT, _WHY[code])
-    if status == Status.AMBIGUOUS:
+    if word == Word.AMBIGUOUS:
         code = next((c for c in codes if c in _WHY), "")
         if contacts == 2 and code in _WHY_PAIR:
             return Headline(Status.AMBIGUOUS, _WHY_PAIR[code])

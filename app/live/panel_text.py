@@ -120,15 +120,18 @@ def headline_of(view: View, texts: dict[str, str]) -> display.Headline:
         return display.headline(view.status, view.reason, codes, where, count)
     detail = f"touch {rp.index + 1}/{rp.count}: {rp.true_body} touched"
     if est is not None and rp.estimated_link == rp.true_link:
-        where, detail = f"on {est.body}, the touched link (right)", ""
+        where = f"on {est.body}, the touched link (right)"
     elif est is not None:
         where = f"on {est.body}, but {rp.true_body} was touched (wrong link)"
-        detail = f"touch {rp.index + 1}/{rp.count}: estimate on {est.body}, {rp.true_body} touched"
-        lo, hi = rp.true_span
-        if any(a <= hi and b >= lo for a, b in [*est.valleys, est.interval] if b > a):
-            detail += "; the touched link lies inside the flat stretch"
     h = display.headline(view.status, view.reason, codes, where)
-    if h.word == Status.LOCATED and not detail:
+    v = view.verdict
+    if est is not None and v is not None:  # right or wrong, whatever the word
+        best = "the best is the touched link" if rp.estimated_link == rp.true_link else (
+            f"the best is {est.body}")
+        among = ("among them" if rp.true_body in v.links else "not among them")
+        detail = (f"touch {rp.index + 1}/{rp.count}: {rp.true_body} touched, reported "
+                  f"{v.links_text}: {best}, the touched link {among}")
+    if h.word == Status.LOCATED and rp.estimated_link == rp.true_link:
         return h
     return display.Headline(h.word, h.why, detail)
 

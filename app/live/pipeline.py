@@ -22,7 +22,7 @@ from app.live import heatmap, pairmap
 from app.live.modes import Frame
 from app.live.records import ERROR_HISTORY, LANDSCAPE_SIZE, Settings, Status, View
 from app.metrics import contact_errors
-from estimator import ContactEstimate, ContactEstimator, EstimatorError, RobotModel
+from estimator import ContactEstimate, ContactEstimator, EstimatorError, RobotModel, verdict
 from estimator.options import EstimatorOptions
 
 __all__ = ["EstimatorCache", "Pipeline", "estimate_status"]
@@ -59,25 +59,11 @@ class EstimatorCache:
         return len(self._items)
 
 
-def estimate_status(est: ContactEstimate) -> tuple[Status, str]:
-    """(status, reason) of an estimate: LOCATED or AMBIGUOUS (its kind is the estimate's
-    ``ambiguity``), and why; a note when
-    the normal-force model does not explain the torques within the sensor noise. With
-    ``max_contacts=2`` the reason starts with how one or two contacts were chosen
-    (``selection``)."""
-    status = Status.AMBIGUOUS if est.ambiguous else Status.LOCATED
-    reasons = [est.selection] if est.selection else []
-    reasons += [est.reason] if est.ambiguous else []
-    for r in est.reasons:  # the structured reasons beyond the ambiguity kinds
-        if r.code == "model_rejected" and len(est.contacts) == 1 and not est.selection:
-            reasons.append(
-                f"the torques are not those of one normal force within the sensor noise "
-                f"(residual {est.residual_angle_deg:.1f} deg, fit p = {est.fit_pvalue:.1g}): a "
-                "tangential (friction) part, a second contact or a model error"
-            )
-        elif r.code in ("coaxial", "implausible_force"):
-            reasons.append(r.detail)
-    return status, "; ".join(reasons)
+def estimate_status(est: ContactEstimate, robot: RobotModel) -> tuple[Status, str]:
+    """(status, reason) of an estimate: its :func:`estimator.verdict`'s word and sentence
+    (LOCATED, AMBIGUOUS or MODEL DOES NOT FIT; the precedence is the verdict's)."""
+    v = verdict(robot, est)
+    return Status(v.word), v.sentence
 
 
 def _same_but_noise(a: EstimatorOptions, b: EstimatorOptions) -> bool:
@@ -172,7 +158,9 @@ class Pipeline:
                           image=image, history=history, contact_errors=per_contact,
                           pair_map=pm, truths=frame.truths, second=frame.second,
                           max_contacts=frame.options.max_contacts, two_note=frame.two_note,
-                          ambiguity=est.ambiguity if status == Status.AMBIGUOUS else "")
+                          ambiguity=est.ambiguity if status == Status.AMBIGUOUS else "",
+                          verdict=None if status == Status.ERROR else verdict(
+                              self.robot, est, reason))
 
     def _pair_map(self, frame: Frame, est, settings: Settings, timings):
         """The (s1, s2) landscape when two contacts are estimated (Landscape on)."""
@@ -197,7 +185,7 @@ class Pipeline:
 
     def _status(self, est, frame: Frame, threshold: float, settings: Settings):
         if est is not None:
-            return estimate_status(est)
+            return estimate_status(est, self.robot)
         norm = float(np.linalg.norm(frame.tau))
         truth = frame.truth
         if frame.recorded:

@@ -21,7 +21,7 @@ from app.live.controls import (  # noqa: F401  (the ranges, re-exported)
     TILT_LIMIT_DEG,
 )
 from app.truth import Truth
-from estimator import ContactEstimate, Landscape
+from estimator import ContactEstimate, Landscape, Verdict
 
 MODES = ("static", "moving", "replay", "log")
 """What a session shows: a simulated contact the person sets, the moving-arm scenario, the
@@ -317,8 +317,14 @@ class View:
     """The kind of an AMBIGUOUS status: "valley", "rival" or "uncertain" ("" otherwise)."""
     controls: ControlState | None = None
     """What the panel's controls show (the session fills it in)."""
+    verdict: Verdict | None = None
+    """The estimate's :func:`estimator.verdict` (word, codes, sentence, links; None: ERROR),
+    the one source of the strip's word and the Status / Reason readouts."""
 
     @property
     def status_text(self) -> str:
-        """The status as the readout writes it: "AMBIGUOUS (valley)", "LOCATED", ..."""
+        """The status as the readout writes it: the verdict's word and codes,
+        "AMBIGUOUS (rival)", "MODEL DOES NOT FIT (model_rejected)", "LOCATED", ..."""
+        if self.verdict is not None:
+            return self.verdict.label
         return f"{self.status} ({self.ambiguity})" if self.ambiguity else str(self.status)
