@@ -22,7 +22,7 @@ from app.analyze.write import write_bag, write_csv  # noqa: E402
 from app.sim import ObstacleScenario  # noqa: E402
 from app.sim.observed import momentum_observer  # noqa: E402
 from conftest import LWR7  # noqa: E402
-from estimator import RobotModel  # noqa: E402
+from estimator import RobotModel, verdict  # noqa: E402
 
 DURATION = 2.2  # [s] of the obstacle run: free motion, then the first contact (from ~1.4 s)
 FORMATS = ("csv", "sqlite3", "mcap", "plain-mcap")
@@ -71,19 +71,22 @@ def read_table(path: Path) -> list[dict]:
 
 
 def direct_rows(robot, opts: AnalysisOptions, q, tau) -> list[tuple]:
-    """(detected, link, s, phi, |F|, ambiguous, candidates) of ContactEstimator.update."""
+    """(detected, link, s, phi, |F|, ambiguous, verdict, links) of ContactEstimator.update."""
     est = opts.estimator(robot)
     rows = []
     for k in range(len(q)):
         e = est.update(q[k], tau[k])
-        rows.append((False, "", math.nan, math.nan, math.nan, False, 0) if e is None else
-                    (True, e.body, e.s, e.phi, e.amplitude, e.ambiguous, len(e.candidates)))
+        v = verdict(robot, e)  # the word and the links it reports, not a count
+        rows.append((False, "", math.nan, math.nan, math.nan, False, v.word, "") if e is None
+                    else (True, e.body, e.s, e.phi, e.amplitude, e.ambiguous, v.word,
+                          v.links_text))
     return rows
 
 
 def table_rows(rows: list[dict]) -> list[tuple]:
     return [(r["detected"] == "True", r["link"], float(r["s"]), float(r["phi"]),
-             float(r["force"]), r["ambiguous"] == "True", int(r["candidates"])) for r in rows]
+             float(r["force"]), r["ambiguous"] == "True", r["verdict"], r["links"])
+            for r in rows]
 
 
 def same(a: list[tuple], b: list[tuple]) -> bool:

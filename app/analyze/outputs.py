@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator import ContactEstimate, RobotModel
+from estimator import ContactEstimate, RobotModel, Verdict
 
 from .logs import LogError
 
@@ -20,27 +20,31 @@ __all__ = ["COLUMNS", "EstimateTable", "LogRecording", "estimate_row"]
 
 COLUMNS = (
     "t", "detected", "link", "s", "phi", "point_x", "point_y", "point_z",
-    "force_x", "force_y", "force_z", "force", "ambiguous", "kind", "candidates",
-    "residual", "fit_pvalue", "event",
+    "force_x", "force_y", "force_z", "force", "ambiguous", "kind", "verdict", "links",
+    "reasons", "residual", "fit_pvalue", "event",
 )
 """Table columns: t [s]; detected (bool); link (body name); s [1]; phi [rad]; point [m]
 (the contact's surface point, world frame); force [N] (world frame) and its normal
-amplitude; ambiguous (bool) and kind ("valley", "rival", "uncertain" or ""); candidates
-(how many other explanations); residual [N m] = |tau_ext - tau_explained|; fit_pvalue (nan
-without a noise level or on a tracking step); event (onset, release, global, local)."""
+amplitude; ambiguous (bool) and kind ("valley", "rival", "uncertain" or ""): the
+estimator's own flags; verdict (:func:`estimator.verdict`'s word: LOCATED, AMBIGUOUS,
+MODEL DOES NOT FIT, NO CONTACT), links (the bodies it reports, space-separated, the best
+first) and reasons (its codes, space-separated); residual [N m] = |tau_ext -
+tau_explained|; fit_pvalue (nan without a noise level or on a tracking step); event
+(onset, release, global, local)."""
 _NAN = float("nan")
 _BATCH = 4096  # rows per Parquet row group
 
 
-def estimate_row(t: float, e: ContactEstimate | None, tau: np.ndarray, event: str) -> tuple:
-    """One table row (see :data:`COLUMNS`)."""
+def estimate_row(t: float, e: ContactEstimate | None, tau: np.ndarray, event: str,
+                 v: Verdict) -> tuple:
+    """One table row (see :data:`COLUMNS`); ``v``: the estimate's verdict."""
     if e is None:
         return (t, False, "", _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False, "",
-                0, _NAN, _NAN, event)
+                str(v.word), "", "", _NAN, _NAN, event)
     residual = float(np.linalg.norm(tau - e.tau_explained))
     return (t, True, e.body, e.s, e.phi, *e.surface_point.tolist(), *e.force.tolist(),
-            e.amplitude, e.ambiguous, e.ambiguity, len(e.candidates), residual, e.fit_pvalue,
-            event)
+            e.amplitude, e.ambiguous, e.ambiguity, str(v.word), v.links_text,
+            " ".join(v.codes), residual, e.fit_pvalue, event)
 
 
 class EstimateTable:
@@ -60,8 +64,8 @@ class EstimateTable:
             self._pa = pa
             self._schema = pa.schema([
                 (c, pa.bool_() if c in ("detected", "ambiguous") else
-                 pa.string() if c in ("link", "kind", "event") else
-                 pa.int32() if c == "candidates" else pa.float64()) for c in COLUMNS
+                 pa.string() if c in ("link", "kind", "verdict", "links", "reasons", "event")
+                 else pa.float64()) for c in COLUMNS
             ])
             self._writer = pq.ParquetWriter(str(path), self._schema)
         else:

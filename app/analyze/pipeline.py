@@ -29,7 +29,15 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator import ContactEstimate, ContactEstimator, MomentumObserver, RobotModel
+from estimator import (
+    ContactEstimate,
+    ContactEstimator,
+    MomentumObserver,
+    RobotModel,
+    Verdict,
+    Word,
+    verdict,
+)
 
 from .logs import LogError, atomic_output
 from .outputs import EstimateTable, LogRecording, estimate_row
@@ -119,14 +127,25 @@ class ContactSummary:
     """[s] When it was."""
     steps: tuple[int, int]
     """(first, last) sample index (the recording's ``step`` timeline)."""
+    words: tuple[tuple[str, int], ...] = ()
+    """(verdict word, samples) over its estimates (:func:`estimator.verdict`), most first
+    (a tie in the verdict's precedence order)."""
+    reported: tuple[tuple[str, int], ...] = ()
+    """(body, samples whose verdict reports it), most first (a tie: first seen first)."""
+
+    @property
+    def word(self) -> str:
+        """The contact's verdict word: the most frequent of its samples' ("" none)."""
+        return self.words[0][0] if self.words else ""
 
     def line(self) -> str:
-        links = ", ".join(f"{b} ({n})" for b, n in self.links)
-        extra = f"; candidates also on {', '.join(self.candidate_links)}" if self.candidate_links \
-            else ""
-        amb = (f"ambiguous in {100 * self.ambiguous:.1f} % of its estimates "
-               f"({', '.join(self.kinds)})" if self.ambiguous else "unambiguous")
-        return (f"{self.start:9.3f} - {self.end:9.3f} s  on {links}{extra}; {amb}; "
+        """One line: when, the word (with how many samples said each), where, the peak."""
+        n = sum(k for _, k in self.words)
+        said = ", ".join(f"{w} {k}" for w, k in self.words)
+        links = ", ".join(f"{b} ({k})" for b, k in self.links)
+        named = " ".join(b for b, _ in self.reported)
+        return (f"{self.start:9.3f} - {self.end:9.3f} s  {self.word} ({said} of {n} samples); "
+                f"best on {links}; links reported {named}; "
                 f"peak {self.peak_force:.1f} N at {self.t_peak:.3f} s")
 
 
@@ -220,20 +239,27 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
 class _ContactLog:
     """Collects the contacts as the samples go by (a few numbers per contact)."""
 
-    def __init__(self):
+    def __init__(self, robot: RobotModel):
+        self.robot = robot
         self.done: list[ContactSummary] = []
         self._cur: dict | None = None
 
-    def add(self, step: int, t: float, e: ContactEstimate | None) -> None:
+    def add(self, step: int, t: float, e: ContactEstimate | None,
+            v: Verdict | None = None) -> None:
+        """One sample's estimate (None: no contact) and its verdict (None: made here)."""
         if e is None:
             self._close()
             return
+        v = v if v is not None else verdict(self.robot, e)
         c = self._cur
         if c is None:
             c = self._cur = dict(start=t, first=step, links=Counter(), cands=set(), amb=0, n=0,
-                                 kinds=set(), peak=-1.0, t_peak=t)
+                                 kinds=set(), peak=-1.0, t_peak=t, words=Counter(),
+                                 reported=Counter())
         c.update(end=t, last=step, n=c["n"] + 1)
         c["links"][e.body] += 1
+        c["words"][v.word] += 1
+        c["reported"].update(v.links)
         c["cands"].update(x.body for x in e.candidates)
         if e.ambiguous:
             c["amb"] += 1
@@ -250,6 +276,8 @@ class _ContactLog:
             candidate_links=tuple(sorted(c["cands"] - set(c["links"]))),
             ambiguous=c["amb"] / c["n"], kinds=tuple(sorted(c["kinds"])),
             peak_force=float(c["peak"]), t_peak=c["t_peak"], steps=(c["first"], c["last"]),
+            words=tuple(sorted(c["words"].items(), key=lambda x: (-x[1], list(Word).index(x[0])))),
+            reported=tuple(c["reported"].most_common()),
         ))
 
     def finish(self) -> tuple[ContactSummary, ...]:
@@ -304,7 +332,7 @@ def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs
     from tqdm import tqdm
 
     est = opts.estimator(robot)
-    contacts = _ContactLog()
+    contacts = _ContactLog(robot)
     period = 1.0 / opts.rate if opts.rate else 0.0
     t_next, step, estimated, t_first, t_last = -math.inf, 0, 0, None, None
     with tqdm(disable=not opts.progress, unit=" samples", desc=source.label, leave=False) as bar:
@@ -316,8 +344,9 @@ def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs
                         t0 = float(t[0]) if t_first is None else t_first
                         t_next = t0 + (math.floor((t[k] - t0) / period + 1e-6) + 1) * period
                     e = est.update(q[k], tau[k])
-                    contacts.add(step + k, float(t[k]), e)
-                    out.write(step + k, float(t[k]), q[k], tau[k], e, est.last_event)
+                    v = verdict(robot, e)
+                    contacts.add(step + k, float(t[k]), e, v)
+                    out.write(step + k, float(t[k]), q[k], tau[k], e, est.last_event, v)
                     estimated += 1
             if len(t):
                 t_first = float(t[0]) if t_first is None else t_first
@@ -357,9 +386,9 @@ class _Outputs:
         self._atomic.append(a)
         return a.__enter__()
 
-    def write(self, step: int, t: float, q, tau, e, event: str) -> None:
+    def write(self, step: int, t: float, q, tau, e, event: str, v: Verdict) -> None:
         if self.table is not None:
-            self.table.write(estimate_row(t, e, tau, event))
+            self.table.write(estimate_row(t, e, tau, event, v))
         if self.recording is not None:
             self.recording.log(step, t, q, tau, e, event)
 

@@ -52,7 +52,7 @@ from app.analyze.pipeline import (
     tau_ext_stream,
 )
 from app.analyze.tare import RestFinder, RestWindow, Tare, given_windows
-from estimator import ContactEstimate
+from estimator import ContactEstimate, Verdict, verdict
 
 from .feed import PASSTHROUGH, Feed, FeedStats
 
@@ -136,17 +136,9 @@ class WatchResult:
     notes: tuple[str, ...] = field(default=())
 
 
-def verdict(e: ContactEstimate) -> str:
-    """"unambiguous", or "ambiguous (kind): reason"."""
-    if not e.ambiguous:
-        return "unambiguous"
-    return f"ambiguous ({e.ambiguity}): {e.reason}" if e.reason else f"ambiguous ({e.ambiguity})"
-
-
-def onset_line(t: float, e: ContactEstimate) -> str:
-    others = sorted({c.body for c in e.candidates} - {e.body})
-    cand = f" (candidates also on {', '.join(others)})" if others else ""
-    return f"{t:10.3f} s  onset on {e.body}{cand}; {verdict(e)}; {e.amplitude:.1f} N"
+def onset_line(t: float, e: ContactEstimate, v: Verdict) -> str:
+    """The onset's line: where, and the estimate's verdict (:func:`estimator.verdict`)."""
+    return f"{t:10.3f} s  onset on {e.body}; {v.text}; links {v.links_text}; {e.amplitude:.1f} N"
 
 
 def release_line(t: float, c: ContactSummary) -> str:
@@ -209,7 +201,7 @@ class Watch:
                          opts.domain, notice=say, stall=opts.stall)
         self.effort = self._effort()
         self.estimator = analysis.estimator(self.robot)
-        self.contacts = _ContactLog()
+        self.contacts = _ContactLog(self.robot)
         self.tare: Tare | None = None
         self._rest: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._t0: float | None = None
@@ -344,12 +336,13 @@ class Watch:
             self.cost = dt if self.estimated == 0 else max(dt, 0.9 * self.cost + 0.1 * dt)
             step, tk, event = self.step + int(k), float(t[k]), est.last_event
             done = len(self.contacts.done)
-            self.contacts.add(step, tk, e)
-            out.write(step, tk, q[k], tau[k], e, event)
+            v = verdict(self.robot, e)
+            self.contacts.add(step, tk, e, v)
+            out.write(step, tk, q[k], tau[k], e, event, v)
             self.estimated += 1
             done_here += 1
             if event == "onset" and e is not None:
-                self.say(onset_line(tk, e))
+                self.say(onset_line(tk, e, v))
             if len(self.contacts.done) > done:
                 c = self.contacts.done.pop()
                 self.reported += 1
