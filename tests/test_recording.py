@@ -26,9 +26,10 @@ from rerun.chunk import RrdReader  # noqa: E402
 
 from app.metrics import contact_errors, location_error_mm  # noqa: E402
 from app.recording import RecordingError, RunRecorder  # noqa: E402
+from app.recording.recorder import verdict_line  # noqa: E402
 from app.sim import StaticSim, add_noise  # noqa: E402
 from app.truth import radial_contact  # noqa: E402
-from estimator import ContactEstimator, RobotModel  # noqa: E402
+from estimator import ContactEstimator, RobotModel, verdict  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RECORDINGS = REPO / "recordings"
@@ -204,19 +205,23 @@ def test_scalar_series_one_row_per_step_with_the_estimators_values(run):
 
 
 def test_no_contact_steps_clear_the_estimate_and_events_are_logged(run):
-    path, _, estimates, _, _, events = run
+    path, robot, estimates, _, _, events = run
     rows = read(path)
     cleared = column(rows["/world/estimate"], "Clear:is_recursive")
     none_steps = [i for i, e in enumerate(estimates) if e is None]
     assert sorted(cleared) == none_steps
     for entity in ("/landscape/cost", "/plots/s/estimate", "/plots/torque/explained"):
         assert set(column(rows[entity], "Clear:is_recursive")) >= set(none_steps), entity
-    texts = column(rows["/events"], "TextLog:text")
+    texts: dict[int, list[str]] = {}  # step -> every line logged at it, in order
+    for r in rows["/events"]:
+        if not r["static"] and r.get("TextLog:text") is not None:
+            texts.setdefault(r["step"], []).extend(r["TextLog:text"])
     onsets = [i for i, ev in enumerate(events) if ev == "onset"]
     releases = [i for i, ev in enumerate(events) if ev == "release"]
     assert onsets == [2, 11] and releases == [8], events
-    for i in onsets:
+    for i in onsets:  # the onset, then the estimate's verdict (its word, sentence, links)
         assert "contact onset" in texts[i][0]
+        assert texts[i][-1] == verdict_line(verdict(robot, estimates[i]))
     for i in releases:
         assert texts[i] == ["contact released"]
 

@@ -45,7 +45,7 @@ amplitude_pct}``
 ``plots/search/{cost,evaluations,              Scalars                 [1], [1], [ms]
 solve_time_ms}``
 ``plots/torque/{measured,explained}``          Scalars (nv per row)    [N m]
-``events``                                     TextLog                 onset, release, ...
+``events``                                     TextLog                 onset, release, verdict
 ``info``                                       TextDocument            static
 ============================================  ======================  ==================
 
@@ -78,7 +78,16 @@ import rerun as rr
 
 from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
-from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
+from estimator import (
+    BackboneState,
+    ContactEstimate,
+    ContactEstimator,
+    Landscape,
+    RobotModel,
+    Verdict,
+    Word,
+    verdict,
+)
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS
 
@@ -94,7 +103,8 @@ from .layout import (
     StaticLayout,
 )
 
-__all__ = ["COMPACT_AFTER", "FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder", "compact"]
+__all__ = ["COMPACT_AFTER", "FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder", "compact",
+           "verdict_line"]
 
 FORCE_SCALE = 0.005
 """[m / N] Arrow length per newton: 20 N draws 10 cm."""
@@ -110,8 +120,6 @@ _ESTIMATE_ENTITIES = (
     "plots/s/estimate", "plots/phi/estimate", "plots/force/estimate", "plots/error",
     "plots/search", "plots/torque/explained",
 )
-# ContactEstimate.ambiguity kinds, least to most grave ("" = none).
-_GRAVITY = {"": -1, "uncertain": 0, "ambiguous": 0, "rival": 1, "valley": 2}
 _SECOND_TRUTH_ENTITIES = ("world/truth/second", "plots/s/true_2")
 _CONTACTS_ENTITIES = ("world/estimate/contacts", "plots/s/estimate_2",
                       "plots/error/location_2_mm", "pair_landscape")
@@ -126,6 +134,11 @@ COMPACT_AFTER = 1.0
 flushes every ``flush_interval`` too: ~10 chunks per entity and second)."""
 RERUN = Path(sys.executable).with_name("rerun")
 """The rerun command of this environment (``rerun rrd optimize`` compacts a file)."""
+
+
+def verdict_line(v: Verdict) -> str:
+    """The events line of a verdict: "WORD: sentence (links a b)"."""
+    return f"{v.text} (links {v.links_text})"
 
 
 def compact(path: Path) -> bool:
@@ -238,7 +251,7 @@ class RunRecorder(StaticLayout):
         self.steps_flushed = 0
         """Steps written to the file at the last flush (a killed writer leaves at least these)."""
         self._landscaper: ContactEstimator | None = None  # made on first need
-        self._ambiguity = ""  # gravest ambiguity kind logged since it started ("" when none)
+        self._word = ""  # the verdict word logged last ("" after a step without contact)
         self._closed = False
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # Each flush cuts every entity's pending rows into a chunk of its own, and a chunk
@@ -591,24 +604,19 @@ class RunRecorder(StaticLayout):
         elif event == "second_release" and e is not None:
             self.log_event(f"second contact released: one contact explains the torques, "
                            f"{e.body} (s = {e.s:.3f})")
-        elif event == "global" and not self._ambiguity:
+        elif event == "global" and self._word in ("", Word.LOCATED):
             # After an ambiguous estimate the estimator searches globally every step: only
             # a switch from tracking is news.
             where = f": {e.body}, s = {e.s:.3f}" if e is not None else ""
             self.log_event(f"switch to global search (tracking lost){where}")
         elif event and event not in ("local", "global"):
             self.log_event(str(event))
-        # The reason's numbers change every step, and noise makes the kind flicker: log when
-        # an ambiguity starts, when it turns graver, and when it ends.
-        kind = (e.ambiguity or "ambiguous") if (e is not None and e.ambiguous) else ""
-        if kind and _GRAVITY.get(kind, 0) > _GRAVITY.get(self._ambiguity, -1):
-            self.log_event(f"ambiguous: {e.reason}", level="WARN")
-            self._ambiguity = kind
-        elif not kind and self._ambiguity and e is not None:
-            self.log_event(f"unambiguous again: {e.body}, s = {e.s:.3f}")
-            self._ambiguity = ""
-        elif e is None:
-            self._ambiguity = ""
+        # The estimate's verdict (estimator.verdict: the word every surface says), logged
+        # when its word changes (the sentence's numbers change every step).
+        v = verdict(self.robot, e) if e is not None else None
+        if v is not None and v.word != self._word:
+            self.log_event(verdict_line(v), level="INFO" if v.word == Word.LOCATED else "WARN")
+        self._word = v.word if v is not None else ""
 
     # ------------------------------------------------------------------ public helpers
     def log_obstacle(self, name: str, *, center, radius: float, length: float,
