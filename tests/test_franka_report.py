@@ -55,8 +55,8 @@ FREE_ARM = 5e-4  # [m] moment arm below which a force is torque-free on a joint 
 SETTINGS = ("rest", "pooled", "rest+resid", "model", "cone")
 AGGREGATIONS = ("mean", "rows")
 EXPECTED_ROW_COLUMNS = [
-    "touch", "true link", "est. link", "ambiguous", "reasons", "candidate links", "s", "cost",
-    "angle [deg]", "true-link angle [deg]", "to true link [cm]", "torque-free joints",
+    "touch", "true link", "est. link", "verdict", "ambiguous", "reasons", "candidate links", "s",
+    "cost", "angle [deg]", "true-link angle [deg]", "to true link [cm]", "torque-free joints",
     "amplitude [N]", "|resid| [N m]", "|dtau| [N m]", "sigma [N m]", "margin", "GOF p",
     "last sig. joint", "agree", "note",
 ]

@@ -25,7 +25,7 @@ from app.franka.estimates import (
 )
 from app.robots import REPO_ROOT, resolve_robot
 from app.truth import project
-from estimator import REASON_CODES, ContactEstimate, ContactEstimator, RobotModel
+from estimator import REASON_CODES, ContactEstimate, ContactEstimator, RobotModel, Word, verdict
 from estimator.ambiguity import chi2_sf
 
 __all__ = [
@@ -48,6 +48,7 @@ __all__ = [
     "joint_noise",
     "last_significant_joint",
     "link_of",
+    "mean_row",
     "pooled_rest_std",
     "rest_noise_of_mean",
     "rest_std",
@@ -268,6 +269,9 @@ class TouchRow:
     codes: tuple[str, ...]
     """The estimate's reason codes (ContactEstimate.codes; for ``rows``: those at least half
     of the rows carry)."""
+    verdict: str
+    """The estimate's :func:`estimator.verdict` word (for ``rows``: the most frequent, a tie
+    in the verdict's precedence order): the word the app and ``analyze`` say for it."""
     candidate_links: tuple[int, ...]
     """Links the estimate names (best included), see candidate_links()."""
     s: float
@@ -420,6 +424,8 @@ def _row_for(robot, touch, setting, agg, ones: list[_One], last_sig: int, coax) 
     ambiguous = 2 * len(flagged) > n if n > 1 else bool(flagged)
     kind = Counter(o.estimate.ambiguity for o in flagged).most_common(1)[0][0] if ambiguous else ""
     named = Counter(k for o in ones for k in o.links)
+    words = Counter(verdict(robot, o.estimate).word for o in ones)
+    word = min(words, key=lambda w: (-words[w], list(Word).index(w)))
     code_votes = Counter(c for o in ones for c in set(o.estimate.codes))
     codes = tuple(c for c in REASON_CODES if 2 * code_votes[c] >= n and code_votes[c])
     links = tuple(sorted({k for k, c in named.items() if 2 * c >= n} | {best_link}))
@@ -438,7 +444,7 @@ def _row_for(robot, touch, setting, agg, ones: list[_One], last_sig: int, coax) 
     return TouchRow(
         touch=Path(touch.source_file).stem, link=touch.link, config=touch.config,
         setting=setting, aggregation=agg, est_link=best_link, ambiguous=ambiguous, kind=kind,
-        codes=codes,
+        codes=codes, verdict=str(word),
         candidate_links=links, s=med([o.estimate.s for o in winners]), cost=cost,
         angle_deg=float(np.degrees(np.arccos(np.clip(1.0 - cost, -1.0, 1.0)))),
         true_link_angle_deg=med([o.true_link_angle for o in ones]),
@@ -450,6 +456,21 @@ def _row_for(robot, touch, setting, agg, ones: list[_One], last_sig: int, coax) 
         last_sig_joint=last_sig, beyond=_explain_beyond(robot, typical, last_sig, coax),
         n_est=n, agree=len(winners) / n,
     )
+
+
+def mean_row(robot: RobotModel, touch: Touch, setting: str = "rest", pooled: float = 0.0,
+             coax=None) -> TouchRow:
+    """One touch's line of the ``mean`` aggregation under a noise setting (the report's own
+    path; "rest" is the app's Franka replay estimate). ``pooled`` [N m]: the pooled rest
+    level (the "pooled" setting only); ``coax``: coaxial_joints at the touch's pose."""
+    coax = coax if coax is not None else coaxial_joints(robot, touch.q)
+    n_rest = len(_distinct(touch.tau_rest))
+    n_touch = len(np.unique(touch.delta_tau, axis=0))
+    level = pooled if setting == "pooled" else _rms(rest_std(touch))
+    sigma = input_noise(level, n_rest, n_touch)
+    last_sig = last_significant_joint(touch.delta_tau_mean, significance_threshold(touch))
+    one = _estimate(robot, touch, touch.q, touch.delta_tau_mean, sigma, setting)
+    return _row_for(robot, touch, setting, "mean", [one], last_sig, coax)
 
 
 def run_report(
@@ -472,15 +493,12 @@ def run_report(
         n_rest = len(_distinct(touch.tau_rest))
         keep = np.sort(np.unique(touch.delta_tau, axis=0, return_index=True)[1])
         d_rows, q_rows = touch.delta_tau[keep], touch.q_touch[keep]
-        n_touch = len(d_rows)
         base = {"rest": _rms(rest_std(touch)), "pooled": pooled}
         base["rest+resid"] = base["model"] = base["cone"] = base["rest"]
         last_sig = last_significant_joint(touch.delta_tau_mean, significance_threshold(touch))
         for setting in NOISE_SETTINGS:
-            s_mean = input_noise(base[setting], n_rest, n_touch)
             s_row = input_noise(base[setting], n_rest, None)
-            one = _estimate(robot, touch, touch.q, touch.delta_tau_mean, s_mean, setting)
-            rows.append(_row_for(robot, touch, setting, "mean", [one], last_sig, coax))
+            rows.append(mean_row(robot, touch, setting, pooled, coax))
             ones = [_estimate(robot, touch, q, d, s_row, setting)
                     for q, d in zip(q_rows, d_rows, strict=True)]
             rows.append(_row_for(robot, touch, setting, "rows", ones, last_sig, coax))

@@ -26,7 +26,8 @@ __all__ = ["ROW_COLUMNS", "SHARE_COLUMNS", "confusion", "report_text", "share_ce
            "target_47_met"]
 
 ROW_COLUMNS = (
-    "touch", "true link", "est. link", "ambiguous", "reasons", "candidate links", "s", "cost",
+    "touch", "true link", "est. link", "verdict", "ambiguous", "reasons", "candidate links", "s",
+    "cost",
     "angle [deg]", "true-link angle [deg]", "to true link [cm]", "torque-free joints",
     "amplitude [N]", "|resid| [N m]", "|dtau| [N m]",
     "sigma [N m]", "margin", "GOF p", "last sig. joint", "agree", "note",
@@ -58,7 +59,7 @@ def _note(r: TouchRow) -> str:
 def _row_cells(r: TouchRow) -> list[str]:
     amb = f"yes ({r.kind})" if r.ambiguous else "no"
     return [
-        f"`{r.touch}`", str(r.link), str(r.est_link), amb, " ".join(r.codes) or "-",
+        f"`{r.touch}`", str(r.link), str(r.est_link), r.verdict, amb, " ".join(r.codes) or "-",
         _links(r.candidate_links),
         f"{r.s:.3f}", f"{r.cost:.2e}", f"{r.angle_deg:.2f}", f"{r.true_link_angle_deg:.2f}",
         f"{100 * r.true_link_dist:.1f}", _links(r.free_joints),
@@ -463,7 +464,12 @@ def _intro(rep: FrankaReport, command: str) -> list[str]:
         "touches. Detection is the glove "
         "label's job here; \"margin\" = |Delta tau| / (sigma sqrt(7)) is what the default "
         "detector (onset at 5) would have seen.",
-        "* \"candidate links\": the best estimate's link, its candidates' links, every link "
+        "* \"verdict\": the word the app, `torque-contact analyze` and the recordings say for "
+        "the same estimate (`estimator.verdict`: MODEL DOES NOT FIT when the fit test rejects "
+        "the model, else AMBIGUOUS for a valley, rival, wide basin, coaxial pair or several "
+        "links, else MODEL DOES NOT FIT for an implausible force, else LOCATED; rows: the "
+        "most frequent). \"candidate links\": the verdict's links: the best estimate's link, "
+        "its candidates' links, every link "
         "that its noise interval or a flat valley covers, and the pair a \"coaxial\" reason "
         "names. \"reasons\": the estimate's reason codes (`ContactEstimate.codes`: valley, "
         "rival, uncertain, coaxial, model_rejected, implausible_force). \"among\" = the true "
