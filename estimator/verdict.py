@@ -30,7 +30,9 @@ a link between them is only in ``valleys`` / ``interval``).
 
 from __future__ import annotations
 
+import bisect
 import enum
+import weakref
 from dataclasses import dataclass
 
 from .model import RobotModel
@@ -114,10 +116,27 @@ def reported_links(robot: RobotModel, est: ContactEstimate) -> tuple[str, ...]:
     named += [x.body for pair in est.rival_pairs for x in pair]
     spans = [c.interval for c in est.contacts] + [est.interval, *est.valleys]
     spans = [(lo, hi) for lo, hi in spans if hi > lo]
-    for seg in robot.segments:
-        if any(seg.s_start <= hi + 1e-12 and seg.s_end >= lo - 1e-12 for lo, hi in spans):
-            named.append(seg.body)
+    if spans:
+        starts, ends, bodies = _segments(robot)
+        covered: set[int] = set()
+        for lo, hi in spans:  # segments with s_start <= hi and s_end >= lo (1e-12 slack)
+            covered.update(range(bisect.bisect_left(ends, lo - 1e-12),
+                                 bisect.bisect_right(starts, hi + 1e-12)))
+        named += [bodies[k] for k in sorted(covered)]
     return tuple(dict.fromkeys(named))
+
+
+_SEGMENTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _segments(robot: RobotModel) -> tuple[list[float], list[float], list[str]]:
+    """(s_start, s_end, body) of the robot's segments, base to tip (read once per robot)."""
+    found = _SEGMENTS.get(robot)
+    if found is None:
+        segs = robot.segments
+        found = _SEGMENTS[robot] = ([g.s_start for g in segs], [g.s_end for g in segs],
+                                    [g.body for g in segs])
+    return found
 
 
 def _or(links) -> str:

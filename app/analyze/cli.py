@@ -251,13 +251,21 @@ def _tare_line(windows, show: int = 4) -> str:
             + "; ...; " + "; ".join(w.line() for w in windows[-2:]))
 
 
+def _refused_lines(refused: tuple[str, ...], show: int = 3) -> list[str]:
+    """The windows the tare refused (the first few, and how many more)."""
+    more = [f"  tare refused: ... and {len(refused) - show} more"] if len(refused) > show else []
+    return [f"  tare refused {r}" for r in refused[:show]] + more
+
+
 def summary(r: LogResult, fits: tuple[MeshFit, ...] = ()) -> str:
     """The printed report of one log."""
     lines = [
         f"{r.log}: {r.samples} samples over {r.duration:.3f} s ({r.estimated} estimated), "
         f"robot {r.robot}, effort {r.effort}; {r.throughput:.0f} samples/s",
         *[f"  mesh fit {f.line()}" for f in fits],
-        "  tare: " + _tare_line(r.tare),
+        "  tare: " + (_tare_line(r.tare) if r.tare or not r.tare_note
+                      else f"NONE: {r.tare_note}"),
+        *_refused_lines(r.tare_refused),
         *[f"  note: {n}" for n in r.notes],
         f"  contacts: {len(r.contacts)}",
         *[f"    {c.line()}" for c in r.contacts],

@@ -43,7 +43,7 @@ from .logs import LogError, atomic_output
 from .outputs import EstimateTable, LogRecording, estimate_row
 from .robot import LoadedRobot, load_robot
 from .source import LogSource
-from .tare import RestFinder, Tare, given_windows
+from .tare import SETTLE_TIME_CONSTANTS, RestFinder, Tare, given_windows
 
 __all__ = [
     "AnalysisOptions",
@@ -103,6 +103,12 @@ class AnalysisOptions:
     def estimator(self, robot: RobotModel) -> ContactEstimator:
         return ContactEstimator(robot, noise_std=self.noise_std, min_torque=self.min_torque,
                                 method=self.method, force_model=self.force_model)
+
+    def settle(self, effort: str) -> float:
+        """[s] How long the torques need from the log's start before the tare and the
+        detection use them: SETTLE_TIME_CONSTANTS / observer_gain for effort "measured"
+        (the observer starts from zero), 0 otherwise."""
+        return SETTLE_TIME_CONSTANTS / self.observer_gain if effort == "measured" else 0.0
 
 
 @dataclass(frozen=True)
@@ -172,7 +178,11 @@ class LogResult:
     wall_time: float = 0.0
     """[s] Wall time of the whole analysis."""
     notes: tuple[str, ...] = field(default=())
-    """Things the user should know (e.g. no rest window found)."""
+    """Things the user should know (e.g. the observer's settling)."""
+    tare_refused: tuple[str, ...] = ()
+    """Still windows the automatic tare refused, each "t0-t1 s: why"."""
+    tare_note: str = ""
+    """Why there is no tare ("" with one, or with ``--tare none``): no rest window found."""
 
     @property
     def throughput(self) -> float:
@@ -228,9 +238,9 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
         return Tare(())
     stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
     if opts.tare == "given":
-        return given_windows(opts.rest, stream, robot.nv)
+        return given_windows(opts.rest, stream, robot.nv, opts.settle(effort))
     finder = RestFinder(robot.nv, opts.estimator(robot).thresholds.on, opts.rest_window,
-                        opts.still_tol)
+                        opts.still_tol, opts.settle(effort))
     for t, q, tau in stream:
         finder.feed(t, q, tau)
     return finder.tare()
@@ -297,8 +307,9 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
     effort = effort_of(source, robot, opts)
     tare = tare_of(source, robot, effort, opts)
-    notes = () if (tare.windows or opts.tare == "none") else (
-        "no rest window found: no tare (give --rest T0:T1, or --tare none)",)
+    settle = opts.settle(effort)
+    notes = (f"the observer settles over the log's first {settle:.3f} s (5 / gain): no "
+             "tare and no detection before",) if settle else ()
     with _Outputs(opts, robot, source.label) as out:
         samples, estimated, span, contacts = _run(source, robot, effort, tare, opts, out)
         out.focus = _focus(contacts)
@@ -306,7 +317,22 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
         log=source.label, robot=robot.name, samples=samples, estimated=estimated,
         duration=span, effort=effort, tare=tare.windows, contacts=contacts, table=opts.table,
         recording=opts.recording, wall_time=time.perf_counter() - t0, notes=notes,
+        tare_refused=tare.refused, tare_note=no_rest_note(tare, opts, robot),
     )
+
+
+def no_rest_note(tare: Tare, opts: AnalysisOptions, robot: RobotModel) -> str:
+    """Why a log has no tare, for the summary's tare line and the app ("" with a tare, or
+    with ``--tare none``)."""
+    if tare.windows or opts.tare == "none":
+        return ""
+    return (f"no rest window found (still, quiet and level for {opts.rest_window:g} s): the "
+            "rest bias stays in tau_ext, and a bias above the onset level "
+            f"({opts.estimator(robot).thresholds.on:.3g} N m) reads as contact; give --rest "
+            "T0:T1, or --tare none")
+
+
+_SETTLING = Verdict(Word.NO_CONTACT, (), "the observer settles: no detection yet", ())
 
 
 def check_options(opts: AnalysisOptions) -> None:
@@ -335,10 +361,14 @@ def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs
     contacts = _ContactLog(robot)
     period = 1.0 / opts.rate if opts.rate else 0.0
     t_next, step, estimated, t_first, t_last = -math.inf, 0, 0, None, None
+    settle = opts.settle(effort)
     with tqdm(disable=not opts.progress, unit=" samples", desc=source.label, leave=False) as bar:
         for t, q, tau_raw in tau_ext_stream(source, robot, effort, opts.observer_gain):
             tau = tau_raw - tare.bias(t, robot.nv)
             for k in range(len(t)):
+                if settle and t[k] < (t[0] if t_first is None else t_first) + settle:
+                    out.write(step + k, float(t[k]), q[k], tau[k], None, "settling", _SETTLING)
+                    continue  # the observer settles: no detection yet
                 if t[k] - t_next >= -1e-6 * period:
                     if period:  # the next point of the grid t_first + n period
                         t0 = float(t[0]) if t_first is None else t_first

@@ -8,11 +8,18 @@ next rest.
 
 Rest windows are given as times, or found (:class:`RestFinder`): the log is cut into
 windows of ``window`` seconds; a window is at rest when the arm is still (every joint's
-position range below ``still_tol``) and quiet (every sample within the detection threshold
-of the window's mean torque), and, when the arm has not moved since the last rest window,
-its mean is within the threshold of that window's (a steady push on a still arm is not a
-rest). Adjacent rest windows merge. Limit: a steady push that starts before the arm is
-still and lasts a whole window after it stops moving is taken as rest; give the times then.
+position range below ``still_tol``), quiet (every sample within the detection threshold
+of the window's mean torque) and level (cut into parts of about 50 samples, at most 10:
+the mean of its last part within half the threshold of its first's, "drift", and no two
+neighbouring parts' means further apart than that, "jump"), and, when the arm has not moved
+since the last rest window, its mean is within the threshold of that window's (a steady push
+on a still arm is not a rest). Adjacent rest windows merge. Each window used says why it
+was taken (:attr:`RestWindow.why`), and the still windows refused say why not
+(:attr:`Tare.refused`). With the momentum observer (effort "measured") the first
+``settle`` seconds are left out: the observer starts from zero and reaches tau_ext through
+a lag of 1 / gain (:data:`SETTLE_TIME_CONSTANTS` of them). Limit: a steady push that starts
+before the arm is still and lasts a whole window after it stops moving, with no rest before
+it, is taken as rest; give the times then.
 """
 
 from __future__ import annotations
@@ -23,7 +30,16 @@ import numpy as np
 
 from .logs import LogError
 
-__all__ = ["RestFinder", "RestWindow", "Tare", "given_windows"]
+__all__ = ["SETTLE_TIME_CONSTANTS", "RestFinder", "RestWindow", "Tare", "given_windows",
+           "level_of"]
+
+SETTLE_TIME_CONSTANTS = 5.0
+"""The momentum observer has settled after this many time constants 1 / gain (the start's
+error down to exp(-5) = 0.7 %): the tare and the detection wait that long."""
+LEVEL_FRACTION = 0.5
+"""A window's level may drift or jump by at most this fraction of the detection threshold."""
+REFUSED_KEPT = 50
+"""Refused windows kept for the summary (the first ones)."""
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -40,10 +56,13 @@ class RestWindow:
     """Samples averaged."""
     found: str
     """"given" (from the command line) or "auto" (found at rest)."""
+    why: str = ""
+    """Why it was taken: still, quiet and level, with the figures ("" unknown)."""
 
     def line(self) -> str:
+        why = f": {self.why}" if self.why else ""
         return (f"{self.t_start:.3f}-{self.t_end:.3f} s ({self.found}, {self.samples} samples, "
-                f"|bias| = {np.linalg.norm(self.bias):.3f} N m)")
+                f"|bias| = {np.linalg.norm(self.bias):.3f} N m){why}")
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -52,6 +71,9 @@ class Tare:
 
     windows: tuple[RestWindow, ...]
     """In time order; empty: no tare (zero bias)."""
+    refused: tuple[str, ...] = ()
+    """Windows refused while the arm was still (or the observer settled), each "t0-t1 s:
+    why", the first REFUSED_KEPT of them."""
 
     def bias(self, t: np.ndarray, nv: int) -> np.ndarray:
         """[N m] (n, nv) The bias at each time t [s] (n,)."""
@@ -74,26 +96,43 @@ class _Sums:
             self.sum += tau.sum(axis=0)
             self.t0, self.t1 = min(self.t0, float(t[0])), max(self.t1, float(t[-1]))
 
-    def window(self, found: str) -> RestWindow:
-        return RestWindow(self.t0, self.t1, self.sum / self.n, self.n, found)
+    def window(self, found: str, why: str = "") -> RestWindow:
+        return RestWindow(self.t0, self.t1, self.sum / self.n, self.n, found, why)
 
 
-def given_windows(spans, stream, nv: int) -> Tare:
+def level_of(tau: np.ndarray) -> tuple[float, float]:
+    """(drift, jump) [N m] of a window's torques (n, nv): the distance between the means of
+    its last and first parts, and the largest between neighbouring parts' means (parts of
+    about 50 samples, at most 10, at least 2; (0, 0) below 4 samples)."""
+    n = len(tau)
+    if n < 4:
+        return 0.0, 0.0
+    parts = max(2, min(10, n // 50))
+    means = np.array([p.mean(axis=0) for p in np.array_split(tau, parts)])
+    steps = np.linalg.norm(np.diff(means, axis=0), axis=1)
+    return float(np.linalg.norm(means[-1] - means[0])), float(steps.max())
+
+
+def given_windows(spans, stream, nv: int, settle: float = 0.0) -> Tare:
     """The Tare of given (t_start, t_end) spans [s], averaged over ``stream``'s chunks of
-    (t, q, tau). Raises LogError for a span without samples."""
+    (t, q, tau), leaving out the observer's first ``settle`` [s]. Raises LogError for a span
+    without samples (after the settling)."""
     sums = [_Sums(nv) for _ in spans]
     t_lo, t_hi = np.inf, -np.inf
     for t, _, tau in stream:
         if len(t):
             t_lo, t_hi = min(t_lo, float(t[0])), max(t_hi, float(t[-1]))
         for (a, b), s in zip(spans, sums, strict=True):
-            m = (t >= a) & (t <= b)
+            m = (t >= max(a, t_lo + settle)) & (t <= b)
             s.add(t[m], tau[m])
     for (a, b), s in zip(spans, sums, strict=True):
         if s.n == 0:
-            raise LogError(f"rest window {a}-{b} s: expected samples in it, found none (the log "
-                           f"spans {t_lo:.3f}-{t_hi:.3f} s)")
-    return Tare(tuple(sorted((s.window("given") for s in sums), key=lambda w: w.t_start)))
+            after = f" after the observer settles ({settle:.3f} s)" if settle else ""
+            raise LogError(f"rest window {a}-{b} s: expected samples in it{after}, found none "
+                           f"(the log spans {t_lo:.3f}-{t_hi:.3f} s)")
+    why = (f"given; the observer's first {settle:.3f} s left out (it settles)"
+           if settle else "given")
+    return Tare(tuple(sorted((s.window("given", why) for s in sums), key=lambda w: w.t_start)))
 
 
 class RestFinder:
@@ -104,23 +143,39 @@ class RestFinder:
         threshold: [N m] the detection threshold (the estimator's onset level).
         window: [s] window length.
         still_tol: [rad] largest position range of a still joint within a window.
+        settle: [s] the first samples left out (the momentum observer settling; 0: none).
     """
 
-    def __init__(self, nv: int, threshold: float, window: float = 0.5, still_tol: float = 2e-3):
-        if not (window > 0 and still_tol > 0 and threshold > 0):
-            raise LogError(f"tare: expected window, still_tol, threshold > 0, got {window}, "
-                           f"{still_tol}, {threshold}")
+    def __init__(self, nv: int, threshold: float, window: float = 0.5, still_tol: float = 2e-3,
+                 settle: float = 0.0):
+        if not (window > 0 and still_tol > 0 and threshold > 0 and settle >= 0):
+            raise LogError(f"tare: expected window, still_tol, threshold > 0 and settle >= 0, "
+                           f"got {window}, {still_tol}, {threshold}, {settle}")
         self.nv, self.threshold, self.window, self.still_tol = nv, threshold, window, still_tol
+        self.settle = float(settle)
         self._buf: list[tuple[float, np.ndarray, np.ndarray]] = []
-        self._rest: list[tuple[_Sums, np.ndarray, float]] = []  # (sums, q mean, t_end)
+        self._rest: list[tuple[_Sums, np.ndarray, float, str]] = []  # (sums, q, t_end, why)
         self._q_last_rest: np.ndarray | None = None
         self._bias_last: np.ndarray | None = None
+        self._t_first: float | None = None
+        self.refused: list[str] = []
 
     def feed(self, t: np.ndarray, q: np.ndarray, tau: np.ndarray) -> None:
         for k in range(len(t)):
-            if self._buf and t[k] - self._buf[0][0] >= self.window:
+            tk = float(t[k])
+            if self._t_first is None:
+                self._t_first = tk
+                if self.settle > 0:
+                    self._refuse(tk, tk + self.settle, "the observer settles (5 / gain)")
+            if tk < self._t_first + self.settle:
+                continue
+            if self._buf and tk - self._buf[0][0] >= self.window:
                 self._close()
-            self._buf.append((float(t[k]), q[k], tau[k]))
+            self._buf.append((tk, q[k], tau[k]))
+
+    def _refuse(self, t0: float, t1: float, why: str) -> None:
+        if len(self.refused) < REFUSED_KEPT:
+            self.refused.append(f"{t0:.3f}-{t1:.3f} s: {why}")
 
     def _close(self) -> None:
         t = np.array([b[0] for b in self._buf])
@@ -128,26 +183,42 @@ class RestFinder:
         tau = np.array([b[2] for b in self._buf])
         self._buf = []
         mean = tau.mean(axis=0)
-        still = np.all(q.max(axis=0) - q.min(axis=0) < self.still_tol)
-        quiet = np.max(np.linalg.norm(tau - mean, axis=1)) <= self.threshold
-        if not (still and quiet):
-            return
+        q_range = float(np.max(q.max(axis=0) - q.min(axis=0)))
+        if not q_range < self.still_tol:
+            return  # the arm moves: not said (most of a moving log)
+        spread = float(np.max(np.linalg.norm(tau - mean, axis=1)))
+        drift, jump = level_of(tau)
+        level = LEVEL_FRACTION * self.threshold
+        t0, t1 = float(t[0]), float(t[-1])
+        if spread > self.threshold:
+            return self._refuse(t0, t1, f"not quiet: a sample {spread:.3f} N m off the mean "
+                                f"(threshold {self.threshold:.3g} N m)")
+        if drift > level or jump > level:
+            what = "jumps" if (jump > level and 2 * jump >= drift) else "drifts"
+            return self._refuse(t0, t1, f"its level {what}: drift {drift:.3f} N m, jump "
+                                f"{jump:.3f} N m (at most {level:.3g} N m)")
         q_mean = q.mean(axis=0)
         same_pose = (self._q_last_rest is not None
                      and np.max(np.abs(q_mean - self._q_last_rest)) < self.still_tol)
         if same_pose and np.linalg.norm(mean - self._bias_last) > self.threshold:
-            return  # a steady push on a still arm
+            return self._refuse(t0, t1, f"a steady push on a still arm: |mean - last rest's| = "
+                                f"{np.linalg.norm(mean - self._bias_last):.3f} N m")
+        why = (f"still ({1e3 * q_range:.2f} mrad), quiet ({spread:.3f} N m), level (drift "
+               f"{drift:.3f}, jump {jump:.3f} N m; at most {level:.3g})")
         self._q_last_rest, self._bias_last = q_mean, mean
         if self._rest and same_pose and self._rest[-1][2] >= t[0] - 1.5 * self.window:
-            self._rest[-1][0].add(t, tau)  # continues the last rest window
-            self._rest[-1] = (self._rest[-1][0], q_mean, float(t[-1]))
-            return
+            sums, _, _, why0 = self._rest[-1]
+            sums.add(t, tau)  # continues the last rest window
+            self._rest[-1] = (sums, q_mean, float(t[-1]), why0)
+            return None
         sums = _Sums(self.nv)
         sums.add(t, tau)
-        self._rest.append((sums, q_mean, float(t[-1])))
+        self._rest.append((sums, q_mean, float(t[-1]), why))
+        return None
 
     def tare(self) -> Tare:
-        """The windows found (the last, unfinished window is judged too)."""
+        """The windows found (the last, unfinished window is judged too), and those refused."""
         if self._buf and self._buf[-1][0] - self._buf[0][0] >= 0.5 * self.window:
             self._close()
-        return Tare(tuple(s.window("auto") for s, _, _ in self._rest))
+        return Tare(tuple(s.window("auto", why) for s, _, _, why in self._rest),
+                    tuple(self.refused))
