@@ -133,3 +133,34 @@ def test_a_log_without_rest_says_so_in_the_summary(robot, tmp_path):
         "bias stays in tau_ext" in summary(r)
     # |B| = 2 N m above the 0.5 N m onset: the untared rest reads as contact, as it says.
     assert r.contacts
+
+
+def test_the_app_replays_the_measured_log_as_analyze_does(robot, measured_log, tmp_path):
+    """The log replay: the same tare (its line says why), no detection while the observer
+    settles (NO CONTACT with that reason), the push detected after; a log without rest says
+    NONE on the tare line and in the Detection readout."""
+    from app.live.logmode import load_timeline
+    from app.live.readouts import log_readouts
+    from app.live.session import Session
+
+    opts = AnalysisOptions(robot="lwr7", effort="measured", noise_std=SIGMA,
+                           observer_gain=GAIN)
+    tl = load_timeline(log_source(measured_log), opts, robot)
+    assert tl.settle == pytest.approx(0.1) and tl.tare.startswith("0.100-0.599 s (auto")
+    s = Session("lwr7", log=tl)
+    s.apply({"landscape": False})
+    for i, settling in ((50, True), (99, True), (300, False), (1300, False)):
+        v = s.step({"log_seek": i}).view
+        assert v.log.settling == settling, i
+        if settling:
+            assert v.estimate is None and v.status == "NO CONTACT" and "settles" in v.reason
+            assert log_readouts(v)["Detection"].startswith("no contact: the observer settles")
+    assert v.estimate is not None and v.estimate.body == "link5"  # the push, at 1.3 s
+    t = np.arange(1500) * 1e-3
+    q = Q + np.outer(0.2 * t, np.ones(robot.nv))
+    path = write_csv(tmp_path / "moving.csv", robot.joint_names,
+                     [(t, q, None, np.tile(B, (len(t), 1)))])
+    tl = load_timeline(log_source(path), AnalysisOptions(robot="lwr7", noise_std=SIGMA), robot)
+    assert tl.tare.startswith("NONE: no rest window found")
+    v = Session("lwr7", log=tl).step({"log_seek": 10}).view
+    assert log_readouts(v)["Detection"].endswith("; untared: no rest window found")

@@ -22,6 +22,7 @@ from app.analyze.pipeline import (
     AnalysisOptions,
     check_options,
     effort_of,
+    no_rest_note,
     tare_of,
     tau_ext_stream,
 )
@@ -66,6 +67,9 @@ class LogTimeline:
     """MJCF body the log says was touched (a Franka touch's label); "": not known."""
     noise_source: str = "--noise-std"
     """Where ``options.noise_std`` comes from (the command line, or measured at rest)."""
+    settle: float = 0.0
+    """[s] The observer's settling from the log's start (effort "measured"): no detection
+    before ``t[0] + settle``, as in ``torque-contact analyze``."""
 
     def __len__(self) -> int:
         return len(self.t)
@@ -98,11 +102,12 @@ def load_timeline(source: LogSource, opts: AnalysisOptions, robot: RobotModel,
             stride *= 2
     if seen == 0:
         raise LogError(f"{source.label}: expected samples, found none")
-    line = "; ".join(w.line() for w in tare.windows) if tare.windows else "none"
+    line = ("; ".join(w.line() for w in tare.windows) if tare.windows
+            else f"NONE: {no_rest_note(tare, opts, robot)}" if opts.tare != "none" else "none")
     return LogTimeline(
         label=source.label, t=_frozen(np.concatenate(ts)), q=_frozen(np.concatenate(qs)),
         tau=_frozen(np.concatenate(taus)), stride=stride, samples=seen, effort=effort,
-        tare=line, options=opts,
+        tare=line, options=opts, settle=opts.settle(effort),
     )
 
 

@@ -177,6 +177,8 @@ class Pipeline:
             info = frame.replay
             event = f"replay {info.index + 1}/{info.count}" if info is not None else "replay"
             return frame.estimate, event
+        if frame.log is not None and frame.log.settling:
+            return None, "settling"  # the observer settles: no detection yet (as analyze)
         if settings.tracking:
             est = est_obj.update(frame.q, frame.tau)
             return est, est_obj.last_event or ("release" if est is None else "")
@@ -191,6 +193,10 @@ class Pipeline:
         if frame.recorded:
             return Status.NO_CONTACT, (
                 f"the estimator found no explanation of these torques (|Δτ| = {norm:.3g} N m)"
+            )
+        if frame.log is not None and frame.log.settling:
+            return Status.NO_CONTACT, (
+                "the observer settles over the log's first 5 / gain seconds: no detection yet"
             )
         if frame.mode == "log":
             return Status.NO_CONTACT, (

@@ -170,8 +170,10 @@ def log_readouts(view: View) -> dict[str, str]:
         "Log time (s)": f"{info.time:.3f} (log {info.span[0]:.3f} to {info.span[1]:.3f})",
         "Log sample": f"{info.sample} of {info.samples}",
         "Detection": (
+            "no contact: the observer settles (no detection yet)" if info.settling else
             f"{'CONTACT' if detected else 'no contact'}: |τ_ext| = {norm:.3g} N m, onset "
             f"above {view.threshold:.3g} N m"
+            + ("; untared: no rest window found" if info.tare.startswith("NONE") else "")
         ),
     }
 

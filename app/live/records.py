@@ -234,6 +234,9 @@ class LogInfo:
     """MJCF body the log says was touched (a Franka touch); "": not known."""
     noise_source: str = "--noise-std"
     """Where the estimator's noise level comes from."""
+    settling: bool = False
+    """The momentum observer still settles at this sample (effort "measured", the log's
+    first 5 / gain seconds): no detection, as in ``torque-contact analyze``."""
 
 
 @dataclass(frozen=True)

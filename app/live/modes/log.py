@@ -163,7 +163,7 @@ class LogReplayMode(Mode):
             label=tl.label, index=i, count=len(tl), sample=i * tl.stride, samples=tl.samples,
             time=float(tl.t[i]), span=(float(tl.t[0]), float(tl.t[-1])), playing=self.playing,
             speed=self.speed, effort=tl.effort, tare=tl.tare, touched=tl.touched,
-            noise_source=tl.noise_source,
+            noise_source=tl.noise_source, settling=bool(tl.t[i] < tl.t[0] + tl.settle),
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:
