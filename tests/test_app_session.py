@@ -47,7 +47,7 @@ def test_drag_snaps_simulates_estimates_and_fills_the_readouts(lwr):
     assert loc < 1.0 and ang < 0.5 and abs(amp) < 0.5
     r = readouts(v)
     assert set(r) == set(READOUT_LABELS)
-    assert r["Status"] == "LOCATED" and r["Reason"] == ""
+    assert r["Status"] == "LOCATED" and r["Reason"] == "on link5"  # the verdict's sentence
     assert r["True link"].startswith("link5") and r["Est. link"].startswith("link5")
     assert abs(float(r["Est. s"]) - float(r["True s"])) < 1e-3
     assert float(r["True |F| (N)"]) == pytest.approx(20.0)

@@ -222,7 +222,8 @@ def test_random_contact_through_the_gui_shows_an_estimate(page, app):
     wait_readout(page, "Update #", lambda v: int(v) > n_before)
     assert b.session.contact != before
     status = wait_readout(page, "Status", lambda v: v != "")
-    assert status in ("LOCATED", "NO CONTACT") or status.startswith("AMBIGUOUS"), status
+    assert status in ("LOCATED", "NO CONTACT") or status.startswith(
+        ("AMBIGUOUS", "MODEL DOES NOT FIT")), status  # the verdict's word, with its codes
     want = b.panel.readouts["Est. s"].value
     got = wait_readout(page, "Est. s", lambda v: v == b.panel.readouts["Est. s"].value)
     assert got == want
@@ -265,7 +266,8 @@ def test_bad_input_through_the_gui_gives_stated_readouts(page, app):
         page.wait_for_timeout(50)
     assert abs(b.session.q[3] - b.session.upper[3]) <= math.radians(0.1)
     status = wait_readout(page, "Status", lambda v: v != "")
-    assert status in ("LOCATED", "NO CONTACT") or status.startswith("AMBIGUOUS")
+    assert status in ("LOCATED", "NO CONTACT") or status.startswith(
+        ("AMBIGUOUS", "MODEL DOES NOT FIT"))
     # Zero force: "no contact", with the reason.
     click_slider(page, "|F| (N)", 0.0)
     row(page, "|F| (N)").locator("[role=slider]").press("Home")

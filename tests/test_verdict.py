@@ -66,7 +66,7 @@ def _check_view(view, robot) -> Verdict:
     assert view.verdict == v
     texts = readouts(view)
     assert headline_of(view, texts).word == v.word
-    assert texts["Status"] == v.label and texts["Reason"] == v.sentence
+    assert texts["Status"] == v.label and texts["Reason"].startswith(v.sentence)
     return v
 
 

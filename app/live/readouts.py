@@ -92,7 +92,7 @@ def readouts(view: View) -> dict[str, str]:
     """The text of every readout field for a view (keys: :data:`READOUT_LABELS`)."""
     out = dict.fromkeys(READOUT_LABELS, NONE_TEXT)
     out["Status"] = view.status_text
-    out["Reason"] = view.reason or (view.message or "")
+    out["Reason"] = "; ".join(x for x in (view.reason, view.message) if x)  # verdict, note
     tr, e = view.truth, view.estimate
     if tr is not None:
         out["True link"] = f"{tr.body} (segment {tr.segment})"
