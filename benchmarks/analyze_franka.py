@@ -1,6 +1,8 @@
 """The 21 Franka touches analyzed as logs (app.analyze.franka adapter, tare from each touch's
 rest rows) with the bundled panda and, when example-robot-data is installed, its panda URDF
-(collision meshes fitted with cylinders): which link each names, against the touched one.
+(collision meshes fitted with cylinders): which link each names, against the touched one,
+and the contact's verdict (estimator.verdict: the word most of its samples said, with how
+many samples said it, and the links reported).
 
     python -m benchmarks.analyze_franka
 """
@@ -18,7 +20,7 @@ def main() -> None:
         for fit in load_robot(robots[1]).fits:
             print(f"mesh fit {fit.line()}")
     logs = franka_logs()
-    print(f"{'touch':8} {'link':>4}  " + "  ".join(f"{r:>28}" for r in robots))
+    print(f"{'touch':8} {'link':>4}  " + "  ".join(f"{r:>60}" for r in robots))
     hits = [0] * len(robots)
     for lg in logs:
         cells = []
@@ -28,8 +30,9 @@ def main() -> None:
             links = [b for c in contacts for b, _ in c.links]
             best = links[0] if links else "-"
             hits[i] += best.endswith(f"link{lg.link}")
-            amb = "ambiguous" if any(c.ambiguous for c in contacts) else ""
-            cells.append(f"{best:>18} {amb:>9}")
+            said = "; ".join(f"{c.word} {c.words[0][1]}/{sum(k for _, k in c.words)}"
+                             f" [{' '.join(b for b, _ in c.reported)}]" for c in contacts)
+            cells.append(f"{best:>12} {said}")
         print(f"{lg.source.name:8} {lg.link:4d}  " + "  ".join(cells))
     print("touched link named first: " + ", ".join(
         f"{r} {h}/{len(logs)}" for r, h in zip(robots, hits, strict=True)))
