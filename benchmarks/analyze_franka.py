@@ -9,12 +9,19 @@ many samples said it, and the links reported).
 
 from __future__ import annotations
 
+import argparse
+
 from app.analyze import AnalysisOptions, analyze_log
 from app.analyze.franka import franka_logs
 from app.analyze.robot import ERD_PREFIX, erd_root, load_robot
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    argparse.ArgumentParser(
+        prog="python -m benchmarks.analyze_franka",
+        description="The 21 Franka touches analyzed as logs: the link each names, against the "
+        "touched one, and each contact's verdict (word, samples, links reported).",
+    ).parse_args(argv)
     robots = ["panda"] + ([ERD_PREFIX + "panda"] if erd_root() is not None else [])
     if len(robots) > 1:
         for fit in load_robot(robots[1]).fits:
