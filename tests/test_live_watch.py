@@ -118,7 +118,11 @@ def test_watch_estimates_equal_analyze_on_the_same_samples(robot, panda_truth, d
     pub = publish(tmp_path, s, domain, "--qos", "reliable")
     text = watch(capsys, domain, tmp_path / "live", "--qos", "reliable", "--effort", effort)
     assert f"sent {len(s['t'])}" in finished(pub)
-    assert f"watch: {len(s['t'])} samples, {len(s['t'])} estimated, 0 skipped" in text, text
+    # With the observer, its first 5 / gain = 0.1 s are not estimated (it settles), as in
+    # analyze; their rows say "settling".
+    settling = int(np.sum(s["t"] < s["t"][0] + 0.1)) if effort == "measured" else 0
+    n = len(s["t"])
+    assert f"watch: {n} samples, {n - settling} estimated, 0 skipped" in text, text
     log = write_bag(tmp_path / "run", robot.joint_names, [(s["t"], s["q"], None, s["effort"])])
     expected = analyze(capsys, log, tmp_path / "an", first_stamp(s["t"][0]), "--effort", effort)
     got = read(tmp_path / "live" / "live-estimates.csv")

@@ -46,6 +46,7 @@ from .source import LogSource
 from .tare import SETTLE_TIME_CONSTANTS, RestFinder, Tare, given_windows
 
 __all__ = [
+    "SETTLING",
     "AnalysisOptions",
     "ContactSummary",
     "LogResult",
@@ -332,7 +333,8 @@ def no_rest_note(tare: Tare, opts: AnalysisOptions, robot: RobotModel) -> str:
             "T0:T1, or --tare none")
 
 
-_SETTLING = Verdict(Word.NO_CONTACT, (), "the observer settles: no detection yet", ())
+SETTLING = Verdict(Word.NO_CONTACT, (), "the observer settles: no detection yet", ())
+"""The verdict of a sample while the observer settles (its table row: event "settling")."""
 
 
 def check_options(opts: AnalysisOptions) -> None:
@@ -367,7 +369,7 @@ def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs
             tau = tau_raw - tare.bias(t, robot.nv)
             for k in range(len(t)):
                 if settle and t[k] < (t[0] if t_first is None else t_first) + settle:
-                    out.write(step + k, float(t[k]), q[k], tau[k], None, "settling", _SETTLING)
+                    out.write(step + k, float(t[k]), q[k], tau[k], None, "settling", SETTLING)
                     continue  # the observer settles: no detection yet
                 if t[k] - t_next >= -1e-6 * period:
                     if period:  # the next point of the grid t_first + n period

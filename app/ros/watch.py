@@ -43,6 +43,7 @@ from app.analyze import AnalysisOptions, LogError
 from app.analyze.baglog import _pair, select_topics
 from app.analyze.logs import CHUNK, Chunk, stack_rows
 from app.analyze.pipeline import (
+    SETTLING,
     ContactSummary,
     _ContactLog,
     _focus,
@@ -295,25 +296,39 @@ class Watch:
             self._make_tare(t, q, tau_raw)
             tau = tau_raw - self.tare.bias(t, self.robot.nv)
             k = int(np.searchsorted(t, self._t0 + self.opts.rest_seconds, side="right"))
-            self._estimate(t[:k], q[:k], tau[:k], out, every=True)  # the rest window: at rest
+            k0 = int(np.searchsorted(t, self._t0 + self._settle(), side="left"))  # settled
+            for j in range(k0):  # the observer settles: no detection (as analyze)
+                out.write(self.step, float(t[j]), q[j], tau[j], None, "settling", SETTLING)
+                self.step += 1
+            self._estimate(t[k0:k], q[k0:k], tau[k0:k], out, every=True)  # the rest window
             t, q, tau_raw = t[k:], q[k:], tau_raw[k:]
             if not len(t):
                 return
         tau = tau_raw - self.tare.bias(t, self.robot.nv)
         self._estimate(t, q, tau, out)
 
+    def _settle(self) -> float:
+        """[s] The observer's settling (effort "measured"), left out of the tare and the
+        detection; none where the tare window is not longer than it."""
+        settle = self.analysis.settle(self.effort)
+        return settle if settle < self.opts.rest_seconds else 0.0
+
     def _make_tare(self, t, q, tau_raw) -> None:
         window = (self._t0, self._t0 + self.opts.rest_seconds)
-        self.tare = given_windows([window], [(t, q, tau_raw)], self.robot.nv)
+        settle = self._settle()
+        self.tare = given_windows([window], [(t, q, tau_raw)], self.robot.nv, settle)
         w = self.tare.windows[0]
         self.say(f"tare: {w.line()}")
         finder = RestFinder(self.robot.nv, self.estimator.thresholds.on,
-                            self.opts.rest_seconds, self.analysis.still_tol)
+                            self.opts.rest_seconds - settle, self.analysis.still_tol, settle)
         m = t <= window[1]
         finder.feed(t[m], q[m], tau_raw[m])
-        if not finder.tare().windows:
-            self.say("note: the arm was not at rest in the tare window (moving, or touched): "
-                     "the tare may be off; start the watch with the arm still and untouched")
+        found = finder.tare()
+        if not found.windows:
+            why = next((r for r in found.refused if "settles" not in r), "")
+            self.say("note: the arm was not at rest in the tare window (moving, or touched"
+                     + (f"; {why}" if why else "") + "): the tare may be off; start the "
+                     "watch with the arm still and untouched")
 
     def _estimate(self, t, q, tau, out: _Outputs, every: bool = False) -> None:
         n = len(t)
