@@ -52,9 +52,11 @@ READOUT_LABELS = (
 """Labels of the read-only fields, in panel order (see :func:`readouts`)."""
 
 READOUT_HINTS = {
-    "Status": "LOCATED, AMBIGUOUS (valley: too few joints respond; rival: another stretch "
-    "of the arm fits within the noise; uncertain: the best's basin is wider than 2 cm), "
-    "NO CONTACT or ERROR",
+    "Status": "The estimate's verdict and its reason codes: MODEL DOES NOT FIT (the fit test "
+    "rejects the force model; or an implausible force at one place), AMBIGUOUS (valley: too "
+    "few joints respond; rival: another stretch of the arm fits within the noise; uncertain: "
+    "the best's basin is wider than 2 cm; coaxial: link k or k + 1; or several links), "
+    "LOCATED (one link), NO CONTACT or ERROR",
     "True s": "Backbone coordinate of the true contact: 0 at the base, 1 at the tip",
     "True φ (deg)": "Direction of the radial force about the link axis (segment frame x, y)",
     "Location error (mm)": "Distance between the true and the estimated surface points",
