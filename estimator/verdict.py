@@ -35,6 +35,7 @@ import enum
 import weakref
 from dataclasses import dataclass
 
+from .errors import EstimatorError
 from .model import RobotModel
 from .results import ContactEstimate, ReasonCode
 
@@ -160,9 +161,15 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
 
     Returns:
         The :class:`Verdict`; the precedence of its word is the module docstring's.
+
+    Raises:
+        EstimatorError: ``robot`` not a RobotModel or ``est`` not a ContactEstimate (or None).
     """
     if est is None:
         return Verdict(Word.NO_CONTACT, (), no_contact or "no contact detected", (), 0)
+    if not isinstance(est, ContactEstimate) or not isinstance(robot, RobotModel):
+        raise EstimatorError(f"verdict: expected a RobotModel and a ContactEstimate or None, "
+                             f"got {type(robot).__name__} and {type(est).__name__}")
     codes = tuple(ReasonCode(c) for c in est.codes)
     links = reported_links(robot, est)
     n = len(est.contacts)

@@ -33,7 +33,14 @@ from app.live.session import Session, readouts  # noqa: E402
 from app.recording import RunRecorder  # noqa: E402
 from app.recording.recorder import verdict_line  # noqa: E402
 from conftest import LWR7  # noqa: E402
-from estimator import ContactEstimate, RobotModel, Verdict, Word, verdict  # noqa: E402
+from estimator import (  # noqa: E402
+    ContactEstimate,
+    EstimatorError,
+    RobotModel,
+    Verdict,
+    Word,
+    verdict,
+)
 from estimator.verdict import word_of  # noqa: E402
 
 
@@ -203,6 +210,10 @@ def test_the_precedence_of_the_words():
     assert word_of(("implausible_force",)) == Word.MODEL_DOES_NOT_FIT
     assert word_of((), spread=True) == Word.AMBIGUOUS
     assert word_of(()) == Word.LOCATED
-    v = verdict(RobotModel.from_mjcf(LWR7), None, "below the threshold")
+    robot = RobotModel.from_mjcf(LWR7)
+    v = verdict(robot, None, "below the threshold")
     assert (v.word, v.sentence, v.links, v.label) == (
         "NO CONTACT", "below the threshold", (), "NO CONTACT")
+    with pytest.raises(EstimatorError, match="expected a RobotModel and a ContactEstimate or "
+                       "None, got RobotModel and str"):
+        verdict(robot, "LOCATED")
