@@ -164,3 +164,22 @@ def test_the_app_replays_the_measured_log_as_analyze_does(robot, measured_log, t
     assert tl.tare.startswith("NONE: no rest window found")
     v = Session("lwr7", log=tl).step({"log_seek": 10}).view
     assert log_readouts(v)["Detection"].endswith("; untared: no rest window found")
+
+
+def test_the_automatic_tare_finds_each_franka_touchs_rest_rows():
+    """The bundled touches as logs (rest rows, a gap, touch rows), analyze's defaults: the
+    automatic tare takes exactly each touch's rest rows (the extract's own phase column, an
+    independent truth), their mean the bias; a window no longer spans the gap into the
+    touch (before: 11 of 21 logs without a tare, their rest bias read as contact)."""
+    from app.analyze.franka import franka_logs
+    from app.franka.data import default_data_dir, load_touches
+
+    if not default_data_dir().exists():
+        pytest.skip(f"the Franka extract is not at {default_data_dir()}")
+    touches = load_touches()
+    for lg, tc in zip(franka_logs(), touches, strict=True):
+        r = analyze_log(lg.source, AnalysisOptions(robot="panda"))
+        (w,) = r.tare
+        assert (w.t_start, w.t_end) == lg.rest and w.samples == len(tc.tau_rest), lg.source.name
+        assert np.allclose(w.bias, tc.tau_bias, atol=1e-12), lg.source.name
+        assert r.tare_note == ""

@@ -13,9 +13,11 @@ of the window's mean torque) and level (cut into parts of about 50 samples, at m
 the mean of its last part within half the threshold of its first's, "drift", and no two
 neighbouring parts' means further apart than that, "jump"), and, when the arm has not moved
 since the last rest window, its mean is within the threshold of that window's (a steady push
-on a still arm is not a rest). Adjacent rest windows merge. Each window used says why it
-was taken (:attr:`RestWindow.why`), and the still windows refused say why not
-(:attr:`Tare.refused`). With the momentum observer (effort "measured") the first
+on a still arm is not a rest). A window ends at a gap in the log (a sample interval over a
+tenth of the window; the samples before it, at least MIN_GAP_SAMPLES, judged alone: a log
+of blocks, such as the Franka extract's rest and touch rows). Adjacent rest windows merge.
+Each window used says why it was taken (:attr:`RestWindow.why`), and the still windows
+refused say why not (:attr:`Tare.refused`). With the momentum observer (effort "measured") the first
 ``settle`` seconds are left out: the observer starts from zero and reaches tau_ext through
 a lag of 1 / gain (:data:`SETTLE_TIME_CONSTANTS` of them). Limit: a steady push that starts
 before the arm is still and lasts a whole window after it stops moving, with no rest before
@@ -40,6 +42,11 @@ LEVEL_FRACTION = 0.5
 """A window's level may drift or jump by at most this fraction of the detection threshold."""
 REFUSED_KEPT = 50
 """Refused windows kept for the summary (the first ones)."""
+GAP_FRACTION = 0.1
+"""A sample interval longer than this fraction of the window is a gap in the log: the window
+ends there (what happened in the gap is not known)."""
+MIN_GAP_SAMPLES = 8
+"""Samples a window cut short by a gap needs to be judged (the mean of 8: sigma / 2.8)."""
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -169,9 +176,21 @@ class RestFinder:
                     self._refuse(tk, tk + self.settle, "the observer settles (5 / gain)")
             if tk < self._t_first + self.settle:
                 continue
-            if self._buf and tk - self._buf[0][0] >= self.window:
+            if self._buf and tk - self._buf[-1][0] > GAP_FRACTION * self.window:
+                self._gap(tk)  # the log has a gap: no window spans it
+            elif self._buf and tk - self._buf[0][0] >= self.window:
                 self._close()
             self._buf.append((tk, q[k], tau[k]))
+
+    def _gap(self, t_next: float) -> None:
+        """A gap in the log before ``t_next``: the samples before it are judged as a window
+        of their own when there are MIN_GAP_SAMPLES of them."""
+        if len(self._buf) >= MIN_GAP_SAMPLES:
+            self._close()
+            return
+        t0, t1 = self._buf[0][0], self._buf[-1][0]
+        self._buf = []
+        self._refuse(t0, t1, f"too few samples before a gap in the log (to {t_next:.3f} s)")
 
     def _refuse(self, t0: float, t1: float, why: str) -> None:
         if len(self.refused) < REFUSED_KEPT:
