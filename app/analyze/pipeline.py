@@ -29,15 +29,24 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator import ContactEstimate, ContactEstimator, MomentumObserver, RobotModel
+from estimator import (
+    ContactEstimate,
+    ContactEstimator,
+    MomentumObserver,
+    RobotModel,
+    Verdict,
+    Word,
+    verdict,
+)
 
 from .logs import LogError, atomic_output
 from .outputs import EstimateTable, LogRecording, estimate_row
 from .robot import LoadedRobot, load_robot
 from .source import LogSource
-from .tare import RestFinder, Tare, given_windows
+from .tare import SETTLE_TIME_CONSTANTS, RestFinder, Tare, given_windows
 
 __all__ = [
+    "SETTLING",
     "AnalysisOptions",
     "ContactSummary",
     "LogResult",
@@ -96,6 +105,12 @@ class AnalysisOptions:
         return ContactEstimator(robot, noise_std=self.noise_std, min_torque=self.min_torque,
                                 method=self.method, force_model=self.force_model)
 
+    def settle(self, effort: str) -> float:
+        """[s] How long the torques need from the log's start before the tare and the
+        detection use them: SETTLE_TIME_CONSTANTS / observer_gain for effort "measured"
+        (the observer starts from zero), 0 otherwise."""
+        return SETTLE_TIME_CONSTANTS / self.observer_gain if effort == "measured" else 0.0
+
 
 @dataclass(frozen=True)
 class ContactSummary:
@@ -119,14 +134,25 @@ class ContactSummary:
     """[s] When it was."""
     steps: tuple[int, int]
     """(first, last) sample index (the recording's ``step`` timeline)."""
+    words: tuple[tuple[str, int], ...] = ()
+    """(verdict word, samples) over its estimates (:func:`estimator.verdict`), most first
+    (a tie in the verdict's precedence order)."""
+    reported: tuple[tuple[str, int], ...] = ()
+    """(body, samples whose verdict reports it), most first (a tie: first seen first)."""
+
+    @property
+    def word(self) -> str:
+        """The contact's verdict word: the most frequent of its samples' ("" none)."""
+        return self.words[0][0] if self.words else ""
 
     def line(self) -> str:
-        links = ", ".join(f"{b} ({n})" for b, n in self.links)
-        extra = f"; candidates also on {', '.join(self.candidate_links)}" if self.candidate_links \
-            else ""
-        amb = (f"ambiguous in {100 * self.ambiguous:.1f} % of its estimates "
-               f"({', '.join(self.kinds)})" if self.ambiguous else "unambiguous")
-        return (f"{self.start:9.3f} - {self.end:9.3f} s  on {links}{extra}; {amb}; "
+        """One line: when, the word (with how many samples said each), where, the peak."""
+        n = sum(k for _, k in self.words)
+        said = ", ".join(f"{w} {k}" for w, k in self.words)
+        links = ", ".join(f"{b} ({k})" for b, k in self.links)
+        named = " ".join(b for b, _ in self.reported)
+        return (f"{self.start:9.3f} - {self.end:9.3f} s  {self.word} ({said} of {n} samples); "
+                f"best on {links}; links reported {named}; "
                 f"peak {self.peak_force:.1f} N at {self.t_peak:.3f} s")
 
 
@@ -153,7 +179,11 @@ class LogResult:
     wall_time: float = 0.0
     """[s] Wall time of the whole analysis."""
     notes: tuple[str, ...] = field(default=())
-    """Things the user should know (e.g. no rest window found)."""
+    """Things the user should know (e.g. the observer's settling)."""
+    tare_refused: tuple[str, ...] = ()
+    """Still windows the automatic tare refused, each "t0-t1 s: why"."""
+    tare_note: str = ""
+    """Why there is no tare ("" with one, or with ``--tare none``): no rest window found."""
 
     @property
     def throughput(self) -> float:
@@ -209,9 +239,9 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
         return Tare(())
     stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
     if opts.tare == "given":
-        return given_windows(opts.rest, stream, robot.nv)
+        return given_windows(opts.rest, stream, robot.nv, opts.settle(effort))
     finder = RestFinder(robot.nv, opts.estimator(robot).thresholds.on, opts.rest_window,
-                        opts.still_tol)
+                        opts.still_tol, opts.settle(effort))
     for t, q, tau in stream:
         finder.feed(t, q, tau)
     return finder.tare()
@@ -220,20 +250,27 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
 class _ContactLog:
     """Collects the contacts as the samples go by (a few numbers per contact)."""
 
-    def __init__(self):
+    def __init__(self, robot: RobotModel):
+        self.robot = robot
         self.done: list[ContactSummary] = []
         self._cur: dict | None = None
 
-    def add(self, step: int, t: float, e: ContactEstimate | None) -> None:
+    def add(self, step: int, t: float, e: ContactEstimate | None,
+            v: Verdict | None = None) -> None:
+        """One sample's estimate (None: no contact) and its verdict (None: made here)."""
         if e is None:
             self._close()
             return
+        v = v if v is not None else verdict(self.robot, e)
         c = self._cur
         if c is None:
             c = self._cur = dict(start=t, first=step, links=Counter(), cands=set(), amb=0, n=0,
-                                 kinds=set(), peak=-1.0, t_peak=t)
+                                 kinds=set(), peak=-1.0, t_peak=t, words=Counter(),
+                                 reported=Counter())
         c.update(end=t, last=step, n=c["n"] + 1)
         c["links"][e.body] += 1
+        c["words"][v.word] += 1
+        c["reported"].update(v.links)
         c["cands"].update(x.body for x in e.candidates)
         if e.ambiguous:
             c["amb"] += 1
@@ -250,6 +287,8 @@ class _ContactLog:
             candidate_links=tuple(sorted(c["cands"] - set(c["links"]))),
             ambiguous=c["amb"] / c["n"], kinds=tuple(sorted(c["kinds"])),
             peak_force=float(c["peak"]), t_peak=c["t_peak"], steps=(c["first"], c["last"]),
+            words=tuple(sorted(c["words"].items(), key=lambda x: (-x[1], list(Word).index(x[0])))),
+            reported=tuple(c["reported"].most_common()),
         ))
 
     def finish(self) -> tuple[ContactSummary, ...]:
@@ -269,8 +308,9 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
     effort = effort_of(source, robot, opts)
     tare = tare_of(source, robot, effort, opts)
-    notes = () if (tare.windows or opts.tare == "none") else (
-        "no rest window found: no tare (give --rest T0:T1, or --tare none)",)
+    settle = opts.settle(effort)
+    notes = (f"the observer settles over the log's first {settle:.3f} s (5 / gain): no "
+             "tare and no detection before",) if settle else ()
     with _Outputs(opts, robot, source.label) as out:
         samples, estimated, span, contacts = _run(source, robot, effort, tare, opts, out)
         out.focus = _focus(contacts)
@@ -278,7 +318,23 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
         log=source.label, robot=robot.name, samples=samples, estimated=estimated,
         duration=span, effort=effort, tare=tare.windows, contacts=contacts, table=opts.table,
         recording=opts.recording, wall_time=time.perf_counter() - t0, notes=notes,
+        tare_refused=tare.refused, tare_note=no_rest_note(tare, opts, robot),
     )
+
+
+def no_rest_note(tare: Tare, opts: AnalysisOptions, robot: RobotModel) -> str:
+    """Why a log has no tare, for the summary's tare line and the app ("" with a tare, or
+    with ``--tare none``)."""
+    if tare.windows or opts.tare == "none":
+        return ""
+    return (f"no rest window found (still, quiet and level for {opts.rest_window:g} s): the "
+            "rest bias stays in tau_ext, and a bias above the onset level "
+            f"({opts.estimator(robot).thresholds.on:.3g} N m) reads as contact; give --rest "
+            "T0:T1, or --tare none")
+
+
+SETTLING = Verdict(Word.NO_CONTACT, (), "the observer settles: no detection yet", ())
+"""The verdict of a sample while the observer settles (its table row: event "settling")."""
 
 
 def check_options(opts: AnalysisOptions) -> None:
@@ -304,20 +360,25 @@ def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs
     from tqdm import tqdm
 
     est = opts.estimator(robot)
-    contacts = _ContactLog()
+    contacts = _ContactLog(robot)
     period = 1.0 / opts.rate if opts.rate else 0.0
     t_next, step, estimated, t_first, t_last = -math.inf, 0, 0, None, None
+    settle = opts.settle(effort)
     with tqdm(disable=not opts.progress, unit=" samples", desc=source.label, leave=False) as bar:
         for t, q, tau_raw in tau_ext_stream(source, robot, effort, opts.observer_gain):
             tau = tau_raw - tare.bias(t, robot.nv)
             for k in range(len(t)):
+                if settle and t[k] < (t[0] if t_first is None else t_first) + settle:
+                    out.write(step + k, float(t[k]), q[k], tau[k], None, "settling", SETTLING)
+                    continue  # the observer settles: no detection yet
                 if t[k] - t_next >= -1e-6 * period:
                     if period:  # the next point of the grid t_first + n period
                         t0 = float(t[0]) if t_first is None else t_first
                         t_next = t0 + (math.floor((t[k] - t0) / period + 1e-6) + 1) * period
                     e = est.update(q[k], tau[k])
-                    contacts.add(step + k, float(t[k]), e)
-                    out.write(step + k, float(t[k]), q[k], tau[k], e, est.last_event)
+                    v = verdict(robot, e)
+                    contacts.add(step + k, float(t[k]), e, v)
+                    out.write(step + k, float(t[k]), q[k], tau[k], e, est.last_event, v)
                     estimated += 1
             if len(t):
                 t_first = float(t[0]) if t_first is None else t_first
@@ -357,9 +418,9 @@ class _Outputs:
         self._atomic.append(a)
         return a.__enter__()
 
-    def write(self, step: int, t: float, q, tau, e, event: str) -> None:
+    def write(self, step: int, t: float, q, tau, e, event: str, v: Verdict) -> None:
         if self.table is not None:
-            self.table.write(estimate_row(t, e, tau, event))
+            self.table.write(estimate_row(t, e, tau, event, v))
         if self.recording is not None:
             self.recording.log(step, t, q, tau, e, event)
 

@@ -52,9 +52,11 @@ READOUT_LABELS = (
 """Labels of the read-only fields, in panel order (see :func:`readouts`)."""
 
 READOUT_HINTS = {
-    "Status": "LOCATED, AMBIGUOUS (valley: too few joints respond; rival: another stretch "
-    "of the arm fits within the noise; uncertain: the best's basin is wider than 2 cm), "
-    "NO CONTACT or ERROR",
+    "Status": "The estimate's verdict and its reason codes: MODEL DOES NOT FIT (the fit test "
+    "rejects the force model; or an implausible force at one place), AMBIGUOUS (valley: too "
+    "few joints respond; rival: another stretch of the arm fits within the noise; uncertain: "
+    "the best's basin is wider than 2 cm; coaxial: link k or k + 1; or several links), "
+    "LOCATED (one link), NO CONTACT or ERROR",
     "True s": "Backbone coordinate of the true contact: 0 at the base, 1 at the tip",
     "True φ (deg)": "Direction of the radial force about the link axis (segment frame x, y)",
     "Location error (mm)": "Distance between the true and the estimated surface points",
@@ -92,7 +94,7 @@ def readouts(view: View) -> dict[str, str]:
     """The text of every readout field for a view (keys: :data:`READOUT_LABELS`)."""
     out = dict.fromkeys(READOUT_LABELS, NONE_TEXT)
     out["Status"] = view.status_text
-    out["Reason"] = view.reason or (view.message or "")
+    out["Reason"] = "; ".join(x for x in (view.reason, view.message) if x)  # verdict, note
     tr, e = view.truth, view.estimate
     if tr is not None:
         out["True link"] = f"{tr.body} (segment {tr.segment})"
@@ -170,8 +172,10 @@ def log_readouts(view: View) -> dict[str, str]:
         "Log time (s)": f"{info.time:.3f} (log {info.span[0]:.3f} to {info.span[1]:.3f})",
         "Log sample": f"{info.sample} of {info.samples}",
         "Detection": (
+            "no contact: the observer settles (no detection yet)" if info.settling else
             f"{'CONTACT' if detected else 'no contact'}: |τ_ext| = {norm:.3g} N m, onset "
             f"above {view.threshold:.3g} N m"
+            + ("; untared: no rest window found" if info.tare.startswith("NONE") else "")
         ),
     }
 

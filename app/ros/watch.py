@@ -43,6 +43,7 @@ from app.analyze import AnalysisOptions, LogError
 from app.analyze.baglog import _pair, select_topics
 from app.analyze.logs import CHUNK, Chunk, stack_rows
 from app.analyze.pipeline import (
+    SETTLING,
     ContactSummary,
     _ContactLog,
     _focus,
@@ -52,7 +53,7 @@ from app.analyze.pipeline import (
     tau_ext_stream,
 )
 from app.analyze.tare import RestFinder, RestWindow, Tare, given_windows
-from estimator import ContactEstimate
+from estimator import ContactEstimate, Verdict, verdict
 
 from .feed import PASSTHROUGH, Feed, FeedStats
 
@@ -136,17 +137,9 @@ class WatchResult:
     notes: tuple[str, ...] = field(default=())
 
 
-def verdict(e: ContactEstimate) -> str:
-    """"unambiguous", or "ambiguous (kind): reason"."""
-    if not e.ambiguous:
-        return "unambiguous"
-    return f"ambiguous ({e.ambiguity}): {e.reason}" if e.reason else f"ambiguous ({e.ambiguity})"
-
-
-def onset_line(t: float, e: ContactEstimate) -> str:
-    others = sorted({c.body for c in e.candidates} - {e.body})
-    cand = f" (candidates also on {', '.join(others)})" if others else ""
-    return f"{t:10.3f} s  onset on {e.body}{cand}; {verdict(e)}; {e.amplitude:.1f} N"
+def onset_line(t: float, e: ContactEstimate, v: Verdict) -> str:
+    """The onset's line: where, and the estimate's verdict (:func:`estimator.verdict`)."""
+    return f"{t:10.3f} s  onset on {e.body}; {v.text}; links {v.links_text}; {e.amplitude:.1f} N"
 
 
 def release_line(t: float, c: ContactSummary) -> str:
@@ -209,7 +202,7 @@ class Watch:
                          opts.domain, notice=say, stall=opts.stall)
         self.effort = self._effort()
         self.estimator = analysis.estimator(self.robot)
-        self.contacts = _ContactLog()
+        self.contacts = _ContactLog(self.robot)
         self.tare: Tare | None = None
         self._rest: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         self._t0: float | None = None
@@ -303,25 +296,39 @@ class Watch:
             self._make_tare(t, q, tau_raw)
             tau = tau_raw - self.tare.bias(t, self.robot.nv)
             k = int(np.searchsorted(t, self._t0 + self.opts.rest_seconds, side="right"))
-            self._estimate(t[:k], q[:k], tau[:k], out, every=True)  # the rest window: at rest
+            k0 = int(np.searchsorted(t, self._t0 + self._settle(), side="left"))  # settled
+            for j in range(k0):  # the observer settles: no detection (as analyze)
+                out.write(self.step, float(t[j]), q[j], tau[j], None, "settling", SETTLING)
+                self.step += 1
+            self._estimate(t[k0:k], q[k0:k], tau[k0:k], out, every=True)  # the rest window
             t, q, tau_raw = t[k:], q[k:], tau_raw[k:]
             if not len(t):
                 return
         tau = tau_raw - self.tare.bias(t, self.robot.nv)
         self._estimate(t, q, tau, out)
 
+    def _settle(self) -> float:
+        """[s] The observer's settling (effort "measured"), left out of the tare and the
+        detection; none where the tare window is not longer than it."""
+        settle = self.analysis.settle(self.effort)
+        return settle if settle < self.opts.rest_seconds else 0.0
+
     def _make_tare(self, t, q, tau_raw) -> None:
         window = (self._t0, self._t0 + self.opts.rest_seconds)
-        self.tare = given_windows([window], [(t, q, tau_raw)], self.robot.nv)
+        settle = self._settle()
+        self.tare = given_windows([window], [(t, q, tau_raw)], self.robot.nv, settle)
         w = self.tare.windows[0]
         self.say(f"tare: {w.line()}")
         finder = RestFinder(self.robot.nv, self.estimator.thresholds.on,
-                            self.opts.rest_seconds, self.analysis.still_tol)
+                            self.opts.rest_seconds - settle, self.analysis.still_tol, settle)
         m = t <= window[1]
         finder.feed(t[m], q[m], tau_raw[m])
-        if not finder.tare().windows:
-            self.say("note: the arm was not at rest in the tare window (moving, or touched): "
-                     "the tare may be off; start the watch with the arm still and untouched")
+        found = finder.tare()
+        if not found.windows:
+            why = next((r for r in found.refused if "settles" not in r), "")
+            self.say("note: the arm was not at rest in the tare window (moving, or touched"
+                     + (f"; {why}" if why else "") + "): the tare may be off; start the "
+                     "watch with the arm still and untouched")
 
     def _estimate(self, t, q, tau, out: _Outputs, every: bool = False) -> None:
         n = len(t)
@@ -344,12 +351,13 @@ class Watch:
             self.cost = dt if self.estimated == 0 else max(dt, 0.9 * self.cost + 0.1 * dt)
             step, tk, event = self.step + int(k), float(t[k]), est.last_event
             done = len(self.contacts.done)
-            self.contacts.add(step, tk, e)
-            out.write(step, tk, q[k], tau[k], e, event)
+            v = verdict(self.robot, e)
+            self.contacts.add(step, tk, e, v)
+            out.write(step, tk, q[k], tau[k], e, event, v)
             self.estimated += 1
             done_here += 1
             if event == "onset" and e is not None:
-                self.say(onset_line(tk, e))
+                self.say(onset_line(tk, e, v))
             if len(self.contacts.done) > done:
                 c = self.contacts.done.pop()
                 self.reported += 1
