@@ -82,6 +82,7 @@ from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscap
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS
 
+from .contacts import event_lines, log_contacts
 from .layout import (
     EST_COLOR,
     LINE,
@@ -110,11 +111,6 @@ _ESTIMATE_ENTITIES = (
     "plots/s/estimate", "plots/phi/estimate", "plots/force/estimate", "plots/error",
     "plots/search", "plots/torque/explained",
 )
-# ContactEstimate.ambiguity kinds, least to most grave ("" = none).
-_GRAVITY = {"": -1, "uncertain": 0, "ambiguous": 0, "rival": 1, "valley": 2}
-_SECOND_TRUTH_ENTITIES = ("world/truth/second", "plots/s/true_2")
-_CONTACTS_ENTITIES = ("world/estimate/contacts", "plots/s/estimate_2",
-                      "plots/error/location_2_mm", "pair_landscape")
 _TRUTH_ENTITIES = (
     "world/truth", "landscape/truth", "profile/truth",
     "plots/s/true", "plots/phi/true", "plots/force/true", "plots/error",
@@ -330,7 +326,8 @@ class RunRecorder(StaticLayout):
             self._log_truth(truth)
             if estimate is not None:
                 self._log_errors(estimate, truth)
-        self._log_contacts(q, tau, estimate, (truth, second_truth), pair_landscape)
+        log_contacts(rec, self.robot, self.force_scale, q, tau, estimate, (truth, second_truth),
+                     pair_landscape)
         self._log_events(event, estimate)
         self.steps_logged += 1
         if time.monotonic() - self._last_flush >= self.flush_interval:
@@ -518,97 +515,10 @@ class RunRecorder(StaticLayout):
         if errors is not None:
             rec.log("plots/error/amplitude_pct", rr.Scalars(errors[2]))
 
-    def _log_contacts(self, q, tau, e: ContactEstimate | None, truths, pair_landscape) -> None:
-        """Two contacts: the second truth, both estimated contacts ("estimate 1 / 2"), the
-        second's s and its location error against the nearest truth, the pair landscape;
-        each cleared when absent."""
-        rec, k = self.rec, self.force_scale
-        second = truths[1]
-        if second is None:
-            for path in _SECOND_TRUTH_ENTITIES:
-                rec.log(path, rr.Clear(recursive=True))
-        else:
-            p = second.surface_point
-            rec.log("world/truth/second", rr.Arrows3D(
-                origins=[p - k * second.force], vectors=[k * second.force], colors=TRUE_COLOR,
-                radii=0.006, labels=[f"true 2: {second.magnitude:.1f} N"], show_labels=False))
-            rec.log("plots/s/true_2", rr.Scalars(second.s))
-        two = e is not None and len(e.contacts) > 1
-        if not two:
-            for path in _CONTACTS_ENTITIES:
-                rec.log(path, rr.Clear(recursive=True))
-            return
-        P = np.array([c.surface_point for c in e.contacts])
-        F = np.array([c.force for c in e.contacts])
-        names = [f"estimate {i + 1}: {c.amplitude:.1f} N" for i, c in enumerate(e.contacts)]
-        rec.log("world/estimate/contacts", rr.Arrows3D(
-            origins=P - k * F, vectors=k * F, colors=EST_COLOR, radii=0.006, labels=names))
-        rec.log("plots/s/estimate_2", rr.Scalars(e.contacts[1].s))
-        known = [t for t in truths if t is not None]
-        if known:
-            c = e.contacts[1]
-            d = min(location_error_mm(c.surface_point, t.surface_point) for t in known)
-            rec.log("plots/error/location_2_mm", rr.Scalars(d))
-        if pair_landscape:
-            self._log_pair(q, tau, e, known)
-
-    def _log_pair(self, q, tau, e: ContactEstimate, truths) -> None:
-        """The pair profile image (s1 right, s2 up, log10 cost in viridis) with the true and
-        estimated pairs marked (where s1 < s2) and the rival pairs."""
-        pm = ContactEstimator(self.robot).pair_landscape(q, tau, n=160)  # 160 x 160 cells
-        n = len(pm.s)  # coloured as landscape/cost: 8 + log10 cost, 1e-8 dark .. 1 bright
-        depth = (8.0 + np.log10(np.clip(pm.cost.T, 1e-8, 1.0)))[::-1].astype(np.float16)
-        self.rec.log("pair_landscape/cost", rr.DepthImage(
-            depth, meter=1.0, colormap="viridis", depth_range=(0.0, 8.0)))
-
-        def xy(pairs):
-            return [[n * min(a, b), n * (1.0 - max(a, b))] for a, b in pairs]
-
-        marks = (("truth", [(truths[0].s, truths[1].s)] if len(truths) > 1 else [], TRUE_COLOR),
-                 ("estimate", [(e.contacts[0].s, e.contacts[1].s)], EST_COLOR),
-                 ("rivals", [(a.s, b.s) for a, b in e.rival_pairs], RIVAL_COLOR[:3]))
-        for name, pairs, colour in marks:
-            path = f"pair_landscape/{name}"
-            if pairs:
-                self.rec.log(path, rr.Points2D(xy(pairs), colors=colour, radii=MARKER,
-                                               draw_order=50.0))
-            else:
-                self.rec.log(path, rr.Clear(recursive=False))
-
     def _log_events(self, event: str | None, e: ContactEstimate | None) -> None:
-        if event == "onset" and e is not None:
-            self.log_event(
-                f"contact onset: {e.body}, s = {e.s:.3f}, |F| = {e.amplitude:.1f} N "
-                f"({e.method} search, {e.evaluations} evaluations)"
-            )
-        elif event == "onset":
-            self.log_event("contact onset")
-        elif event == "release":
-            self.log_event("contact released")
-        elif event == "second_onset" and e is not None:
-            self.log_event("second contact onset: " + " and ".join(
-                f"{c.body} (s = {c.s:.3f}, {c.amplitude:.1f} N)" for c in e.contacts))
-        elif event == "second_release" and e is not None:
-            self.log_event(f"second contact released: one contact explains the torques, "
-                           f"{e.body} (s = {e.s:.3f})")
-        elif event == "global" and not self._ambiguity:
-            # After an ambiguous estimate the estimator searches globally every step: only
-            # a switch from tracking is news.
-            where = f": {e.body}, s = {e.s:.3f}" if e is not None else ""
-            self.log_event(f"switch to global search (tracking lost){where}")
-        elif event and event not in ("local", "global"):
-            self.log_event(str(event))
-        # The reason's numbers change every step, and noise makes the kind flicker: log when
-        # an ambiguity starts, when it turns graver, and when it ends.
-        kind = (e.ambiguity or "ambiguous") if (e is not None and e.ambiguous) else ""
-        if kind and _GRAVITY.get(kind, 0) > _GRAVITY.get(self._ambiguity, -1):
-            self.log_event(f"ambiguous: {e.reason}", level="WARN")
-            self._ambiguity = kind
-        elif not kind and self._ambiguity and e is not None:
-            self.log_event(f"unambiguous again: {e.body}, s = {e.s:.3f}")
-            self._ambiguity = ""
-        elif e is None:
-            self._ambiguity = ""
+        lines, self._ambiguity = event_lines(event, e, self._ambiguity)
+        for text, level in lines:
+            self.log_event(text, level)
 
     # ------------------------------------------------------------------ public helpers
     def log_obstacle(self, name: str, *, center, radius: float, length: float,
