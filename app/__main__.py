@@ -272,7 +272,10 @@ def _main(stop, argv: list[str]) -> int:
     except OSError as exc:
         print(f"torque-contact: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 1
-    except Exception as exc:  # a robot model that does not load, ...
+    except ValueError as exc:  # bad input: a robot model that does not load (ModelError), ...
+        print(f"torque-contact: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
         print(f"torque-contact: {exc}", file=sys.stderr)
         return 1
 
