@@ -9,6 +9,17 @@ show whether memory grows with the log; the 1 h figure is extrapolated from them
 
     python -m benchmarks.analyze                  # 10 s and 40 s logs, csv / sqlite3 / mcap
     python -m benchmarks.analyze --seconds 20 120 --formats csv
+
+With ``--vs BASE`` (another checkout of the project, e.g. the tree before a change) it
+compares instead, on two 1 kHz CSV logs of ``--seconds`` (default 3 s): a contact-free one
+(the moving arm, no push) and an in-contact one (0.6 s still, then a 20 N push on link5
+while the arm moves); each tree runs ``analyze`` in a fresh process from its own root with
+the default outputs (table and recording) and with none (``--no-table --no-recording``),
+the trees interleaved, ``--repeat`` times; printed: median and max wall time and CPU time
+(user + system: less sensitive to a shared machine), peak RSS, the speed-up, and the
+outputs' share: (time with outputs - time without) / time without.
+
+    python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
 """
 
 from __future__ import annotations
@@ -58,22 +69,50 @@ def chunks(seconds: float, robot: RobotModel, seed: int = 0, n: int = 4096):
         yield t, q, qd, tau
 
 
-def run_cli(log: Path, out: Path, rate: float | None) -> tuple[float, float]:
-    """(wall time [s], peak RSS [MB]) of one `python -m app.analyze` process."""
+def contact_chunks(seconds: float, robot: RobotModel, seed: int = 0, push: bool = True):
+    """(t, q, qd, tau_ext) of a log in contact all along but its first 0.6 s (still: the
+    tare's rest window): the arm moves slowly (0.1 rad sine) and a 20 N push on link5 (the
+    same as :func:`chunks`'), or none (``push`` False: a contact-free log of the same
+    motion)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * RATE)) / RATE
+    moving = t >= 0.6
+    q = Q0 + 0.1 * np.sin(0.5 * np.where(moving, t - 0.6, 0.0))[:, None] * np.ones(7)
+    qd = np.where(moving, 0.05 * np.cos(0.5 * (t - 0.6)), 0.0)[:, None] * np.ones(7)
+    tau = np.tile(BIAS, (len(t), 1)) + rng.normal(0.0, 0.02, (len(t), 7))
+    if push:
+        k5 = next(i for i, s in enumerate(robot.segments) if s.body == "link5")
+        s_push = 0.5 * (robot.s_bounds[k5] + robot.s_bounds[k5 + 1])
+        for i in np.flatnonzero(moving):
+            J = robot.point_jacobian(q[i], s_push)
+            tau[i] += J.T @ (20.0 * robot.direction(q[i], s_push, 0.0))
+    yield t, q, qd, tau
+
+
+OUTPUT_FLAGS = {"all": [], "table": ["--no-recording"], "none": ["--no-table", "--no-recording"]}
+
+
+def run_cli(log: Path, out: Path, rate: float | None, outputs: str = "table",
+            root: Path = REPO) -> tuple[float, float, float]:
+    """(wall time [s], peak RSS [MB], CPU time [s]) of one `python -m app.analyze` process
+    run from ``root`` (that tree's code), with ``outputs`` "all" (table and recording),
+    "table" or "none"."""
     cmd = [sys.executable, "-m", "app.analyze", str(log), "--robot", "lwr7", "--noise-std",
-           "0.02", "--no-recording", "--no-progress", "--out", str(out)]
+           "0.02", "--no-progress", "--out", str(out)]
+    cmd += OUTPUT_FLAGS[outputs]
     if rate:
         cmd += ["--rate", str(rate)]
     # Output to files, not pipes: a long log's summary would fill a pipe nobody reads yet.
     with tempfile.TemporaryFile() as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=err)
+        proc = subprocess.Popen(cmd, cwd=root, stdout=subprocess.DEVNULL, stderr=err)
         _, status, usage = os.wait4(proc.pid, 0)
         wall = time.perf_counter() - t0
         if os.waitstatus_to_exitcode(status) != 0:
             err.seek(0)
             raise SystemExit(f"analyze failed on {log}: {err.read().decode()}")
-    return wall, usage.ru_maxrss / 1024.0  # ru_maxrss is in kB on Linux
+    # ru_maxrss is in kB on Linux
+    return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime
 
 
 def _rate(rate: float | None) -> str:
@@ -82,13 +121,22 @@ def _rate(rate: float | None) -> str:
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--seconds", type=float, nargs="+", default=[10.0, 40.0],
-                   help="log lengths [s] at 1 kHz")
+    p.add_argument("--seconds", type=float, nargs="+",
+                   help="log lengths [s] at 1 kHz (default 10 40; with --vs: 3)")
     p.add_argument("--formats", default="csv,sqlite3,mcap")
     p.add_argument("--rates", default="full,100",
                    help="estimation rates: 'full' (every sample) and/or numbers [Hz]")
+    p.add_argument("--vs", type=Path, metavar="BASE",
+                   help="compare with the checkout BASE (see the module docstring)")
+    p.add_argument("--repeat", type=int, default=3, help="runs per tree and log (--vs)")
     args = p.parse_args(argv)
     robot = RobotModel.from_mjcf(REPO / "assets" / "lwr7" / "lwr7.xml")
+    if args.vs is not None:
+        from benchmarks.analyze_vs import compare
+
+        compare(args.vs.resolve(), (args.seconds or [3.0])[0], args.repeat, robot)
+        return
+    args.seconds = args.seconds or [10.0, 40.0]
     rates = [None if r == "full" else float(r) for r in args.rates.split(",")]
     print(f"machine: {os.cpu_count()} CPUs; one process per run; each run once (shared "
           "machines vary: rerun for spread)")
@@ -105,7 +153,7 @@ def main(argv=None) -> None:
                        write_bag(tmp / f"log{seconds:g}-{fmt}", robot.joint_names, gen, fmt))
                 n = int(seconds * RATE)
                 for rate in rates:
-                    wall, mb = run_cli(log, tmp / "out", rate)
+                    wall, mb, _ = run_cli(log, tmp / "out", rate)
                     rss.setdefault((fmt, rate), []).append((seconds, mb, wall))
                     print(f"{fmt:8} {seconds:8.0f} {_rate(rate):>6} "
                           f"{n:8d} {wall:9.1f} {n / wall:10.0f} {seconds / wall:11.2f} "

@@ -447,3 +447,35 @@ def test_recordings_readme_commands_run_and_help_lists_every_option(tmp_path):
     assert res.returncode == 0
     for opt in ("--out", "--seed", "--snr-db", "--steps", "--every", "--landscape", "--quiet"):
         assert opt in res.stdout, f"--help does not explain {opt}"
+
+
+def test_cylinder_mesh_is_trimeshs_closed_cylinder_wound_outward():
+    """The segment mesh (numpy, no trimesh import) has trimesh's cylinder's volume, area and
+    bounds (within float32 rounding), is watertight and wound outward, normals outward."""
+    trimesh = pytest.importorskip("trimesh")
+    from app.recording.layout import cylinder_mesh
+
+    r, h = 0.05, 0.3
+    m = cylinder_mesh(r, h, (1, 2, 3))
+    v = np.array(m.vertex_positions.as_arrow_array().to_pylist())
+    n = np.array(m.vertex_normals.as_arrow_array().to_pylist())
+    mesh = trimesh.Trimesh(v, np.arange(len(v)).reshape(-1, 3), process=True)
+    ref = trimesh.creation.cylinder(radius=r, height=h, sections=32)
+    ref.apply_translation([0.0, 0.0, 0.5 * h])
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert mesh.volume == pytest.approx(ref.volume, rel=1e-6)  # > 0: wound outward
+    assert mesh.area == pytest.approx(ref.area, rel=1e-6)
+    np.testing.assert_allclose(mesh.bounds, ref.bounds, atol=1e-7)  # float32 positions
+    f = v.reshape(-1, 3, 3)
+    face_n = np.cross(f[:, 1] - f[:, 0], f[:, 2] - f[:, 0])
+    assert np.all(np.einsum("ij,ij->i", face_n, n.reshape(-1, 3, 3).mean(axis=1)) > 0)
+
+
+def test_a_recorder_does_not_import_trimesh(tmp_path):
+    code = ("import sys; from app.recording import RunRecorder; from estimator import RobotModel; "
+            f"r = RunRecorder({str(tmp_path / 'x.rrd')!r}, RobotModel.from_mjcf("
+            f"{str(REPO / 'assets' / 'lwr7' / 'lwr7.xml')!r})); r.close(); "
+            "print('trimesh' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
+                       timeout=300)
+    assert r.stdout.strip() == "False", r.stderr

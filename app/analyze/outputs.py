@@ -1,4 +1,5 @@
-"""The analysis' outputs: the table of estimates (CSV or Parquet) and the Rerun recording.
+"""The analysis' outputs: the table of estimates (CSV or Parquet) and the Rerun recording
+(:mod:`app.analyze.record`).
 
 Both are written through a temporary file and renamed into place when the analysis ends
 well (:func:`~app.analyze.logs.atomic_output`), so a failed analysis leaves nothing behind.
@@ -7,14 +8,14 @@ well (:func:`~app.analyze.logs.atomic_output`), so a failed analysis leaves noth
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 import numpy as np
 
-from estimator import ContactEstimate, RobotModel
+from estimator import ContactEstimate
 
 from .logs import LogError
+from .record import LogRecording
 
 __all__ = ["COLUMNS", "EstimateTable", "LogRecording", "estimate_row"]
 
@@ -92,42 +93,3 @@ class EstimateTable:
             self._writer.close()
         else:
             self._file.close()
-
-
-class LogRecording:
-    """A Rerun recording of an analyzed log through the app's :class:`app.recording.RunRecorder`
-    (the same entities and blueprint), decimated to ``rate`` [Hz] (onsets and releases are
-    always logged). When closed, the blueprint's time panel is set to loop over the
-    strongest contact, so a viewer opening the file lands on it."""
-
-    def __init__(self, path: Path, robot: RobotModel, rate: float, name: str):
-        from app.recording import RunRecorder
-
-        if not (math.isfinite(rate) and rate > 0):
-            raise LogError(f"record rate: expected a positive rate [Hz], got {rate!r}")
-        self.recorder = RunRecorder(path, robot, recording_name=name, flush_interval=2.0)
-        self.period = 1.0 / rate  # [s]
-        self._next = -math.inf
-        self.steps = 0
-
-    def log(self, step: int, t: float, q, tau, e: ContactEstimate | None, event: str) -> None:
-        if t < self._next and event not in ("onset", "release"):
-            return
-        self._next = t + self.period
-        self.recorder.log_step(step, q=q, tau_measured=tau, estimate=e, sim_time=t, event=event)
-        self.steps += 1
-
-    def close(self, focus: tuple[int, int] | None) -> None:
-        """Close the file; ``focus`` = (first, last) step of the contact to land on."""
-        if focus is not None:
-            import rerun as rr
-            import rerun.blueprint as rrb
-
-            bp = self.recorder.blueprint()
-            bp.time_panel = rrb.TimePanel(
-                state="expanded", timeline="step",
-                time_selection=rr.encodings.AbsoluteTimeRange(int(focus[0]), int(focus[1])),
-                loop_mode="selection", play_state="playing",
-            )
-            self.recorder.rec.send_blueprint(bp, make_active=True, make_default=True)
-        self.recorder.close()

@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
-import trimesh
 
 __all__ = [
     "BOUNDARY_COLOR", "EST_COLOR", "JOINT_COLORS", "LINE", "MARKER", "RIVAL_COLOR",
@@ -39,21 +38,31 @@ SAMPLE_MARKER = rr.components.Radius.ui_points(1.5)
 LINE = rr.components.Radius.ui_points(1.5)
 
 def cylinder_mesh(radius: float, length: float, color, sections: int = 32) -> rr.Mesh3D:
-    """A closed cylinder spanning z in [0, length] of the segment frame (smooth side, flat caps)."""
-    mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=sections)
-    mesh.apply_translation([0.0, 0.0, 0.5 * length])
-    v = mesh.vertices[mesh.faces].reshape(-1, 3)  # unshared: one vertex per face corner
-    face_n = np.repeat(mesh.face_normals, 3, axis=0)
-    radial = np.column_stack([v[:, 0], v[:, 1], np.zeros(len(v))])
-    side = np.abs(face_n[:, 2]) < 0.5
-    normals = np.where(side[:, None], radial / max(radius, 1e-12), face_n)
+    """A closed cylinder spanning z in [0, length] of the segment frame (smooth side, flat
+    caps): ``sections`` side quads (two triangles each) and two cap fans around the axis,
+    triangles wound outward, one vertex per triangle corner (so the caps' normals stay
+    flat). Built with numpy (trimesh's import costs ~0.6 s of CPU per recording)."""
+    a = np.linspace(0.0, 2.0 * np.pi, sections + 1)
+    ring = np.column_stack([radius * np.cos(a), radius * np.sin(a)])  # (sections + 1, 2)
+    lo = np.column_stack([ring, np.zeros(len(ring))])
+    hi = np.column_stack([ring, np.full(len(ring), float(length))])
+    i = np.arange(sections)
+    side = np.stack([lo[i], lo[i + 1], hi[i + 1], lo[i], hi[i + 1], hi[i]], axis=1)
+    bottom = np.stack([np.zeros((sections, 3)), lo[i + 1], lo[i]], axis=1)
+    top = np.stack([np.tile([0.0, 0.0, float(length)], (sections, 1)), hi[i], hi[i + 1]],
+                   axis=1)
+    v = np.concatenate([side.reshape(-1, 3), bottom.reshape(-1, 3), top.reshape(-1, 3)])
+    n_side = 6 * sections
+    normals = np.zeros_like(v)
+    normals[:n_side, :2] = v[:n_side, :2] / max(radius, 1e-12)
+    normals[n_side:n_side + 3 * sections, 2] = -1.0
+    normals[n_side + 3 * sections:, 2] = 1.0
     return rr.Mesh3D(
         vertex_positions=v,
         triangle_indices=np.arange(len(v)).reshape(-1, 3),
         vertex_normals=normals,
         albedo_factor=(*color, 255),
     )
-
 
 
 class StaticLayout:

@@ -415,8 +415,8 @@ class RunRecorder(StaticLayout):
         else:
             rec.log("world/estimate/candidates", rr.Clear(recursive=False))
         lo, hi = e.interval
-        strips = [self._backbone_points(state, lo, hi)] + [
-            self._backbone_points(state, a, b) for a, b in e.valleys
+        strips = [self.backbone_points(state, lo, hi)] + [
+            self.backbone_points(state, a, b) for a, b in e.valleys
         ]
         rec.log(
             "world/estimate/interval",
@@ -424,7 +424,7 @@ class RunRecorder(StaticLayout):
                             radii=0.004),
         )
 
-    def _backbone_points(self, state: BackboneState, s_lo: float, s_hi: float) -> np.ndarray:
+    def backbone_points(self, state: BackboneState, s_lo: float, s_hi: float) -> np.ndarray:
         """[m] (n, 3) Points along the backbone from s_lo to s_hi (following its bends)."""
         s = np.unique(np.concatenate([
             np.linspace(s_lo, s_hi, 16),
@@ -516,9 +516,15 @@ class RunRecorder(StaticLayout):
             rec.log("plots/error/amplitude_pct", rr.Scalars(errors[2]))
 
     def _log_events(self, event: str | None, e: ContactEstimate | None) -> None:
-        lines, self._ambiguity = event_lines(event, e, self._ambiguity)
-        for text, level in lines:
+        for text, level in self.event_lines(event, e):
             self.log_event(text, level)
+
+    def event_lines(self, event: str | None, e: ContactEstimate | None) -> list[tuple[str, str]]:
+        """The text log's (text, level) lines that :meth:`log_step` would log for this
+        event and estimate, not logged (the caller logs them at its step); the ambiguity
+        state moves on as if they were."""
+        lines, self._ambiguity = event_lines(event, e, self._ambiguity)
+        return lines
 
     # ------------------------------------------------------------------ public helpers
     def log_obstacle(self, name: str, *, center, radius: float, length: float,

@@ -1,0 +1,182 @@
+"""The Rerun recording of an analyzed log: the app's entities and blueprint
+(:class:`app.recording.RunRecorder`), with what a review needs logged at the record rate in
+columns (``rerun.send_columns``, one call per entity and block) instead of one ``log`` call
+per entity and step.
+
+Two kinds of recorded step:
+
+* a *full* step (:meth:`RunRecorder.log_step`: every entity, the cost landscape computed
+  and drawn): the first step, every onset, release and other estimator event but "local"
+  and "global", and, in contact, one step every :data:`LANDSCAPE_PERIOD` of log time;
+* a *column* step, at ``rate`` [Hz] between them: the arm (segment transforms, backbone),
+  the measured and explained torques, the estimate's point, force arrow, rival arrows and s
+  interval on the arm, and the scalar plots (s, phi, |F|, cost, evaluations, solve time),
+  buffered and sent every :data:`BLOCK` steps. The landscape and profile views keep the
+  last full step's image and markers; the text log gets every line a full step would
+  (ambiguity start, graver, end; a switch to global search).
+
+Memory: at most :data:`BLOCK` column steps are held. When closed, the blueprint's time panel
+is set to loop over the strongest contact, so a viewer opening the file lands on it.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from estimator import ContactEstimate, RobotModel
+
+from .logs import LogError
+
+__all__ = ["BLOCK", "FULL_EVENTS", "LANDSCAPE_PERIOD", "LogRecording"]
+
+LANDSCAPE_PERIOD = 0.5
+"""[s] of log time between two full steps (landscape and profile) while in contact."""
+BLOCK = 1024
+"""Column steps held before they are sent."""
+FULL_EVENTS = ("onset", "release", "second_onset", "second_release")
+"""Estimator events that make a full step (and are always recorded, whatever the rate)."""
+
+
+class LogRecording:
+    """A Rerun recording of an analyzed log, decimated to ``rate`` [Hz] (see the module
+    docstring for what each recorded step holds). Call :meth:`log` for every estimated
+    sample, then :meth:`close`."""
+
+    def __init__(self, path: Path, robot: RobotModel, rate: float, name: str):
+        from app.recording import RunRecorder
+
+        if not (math.isfinite(rate) and rate > 0):
+            raise LogError(f"record rate: expected a positive rate [Hz], got {rate!r}")
+        self.recorder = RunRecorder(path, robot, recording_name=name, flush_interval=2.0)
+        self.robot = robot
+        self.period = 1.0 / rate  # [s]
+        self._next = self._next_full = -math.inf
+        self._had_estimate: bool | None = None
+        self._rows: list[tuple] = []
+        self.steps = 0
+        """Steps recorded (full and column)."""
+        self.full_steps = 0
+        """Full steps recorded (each with a landscape when in contact)."""
+
+    def log(self, step: int, t: float, q, tau, e: ContactEstimate | None, event: str) -> None:
+        """One estimated sample: step index, t [s], q [rad] (nq,), tau [N m] (nv,) tared
+        tau_ext, the estimate (None: no contact) and the estimator's last event."""
+        if t < self._next and event not in FULL_EVENTS:
+            return
+        self._next = t + self.period
+        self.steps += 1
+        full = (event in FULL_EVENTS or event not in ("local", "global", "")
+                or (e is not None) != self._had_estimate
+                or (e is not None and t >= self._next_full))
+        self._had_estimate = e is not None
+        if not full:
+            self._rows.append((step, t, np.array(q, dtype=float), np.array(tau, dtype=float),
+                               e, self.recorder.event_lines(event, e)))
+            if len(self._rows) >= BLOCK:
+                self._send()
+            return
+        self._send()
+        self.recorder.log_step(step, q=q, tau_measured=tau, estimate=e, sim_time=t,
+                               event=event)
+        self.full_steps += 1
+        self._next_full = t + LANDSCAPE_PERIOD
+
+    def _send(self) -> None:
+        """Send the held column steps: one send_columns per entity."""
+        rows, self._rows = self._rows, []
+        if not rows:
+            return
+        import rerun as rr
+
+        rec = self.recorder.rec
+        for step, t, _, _, _, lines in rows:
+            if lines:
+                rec.set_time("step", sequence=int(step))
+                rec.set_time("sim_time", duration=float(t))
+                for text, level in lines:
+                    self.recorder.log_event(text, level)
+        steps = np.array([r[0] for r in rows], dtype=np.int64)
+        times = np.array([r[1] for r in rows], dtype=float)
+        index = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("sim_time", duration=times)]
+        states = [self.robot.backbone(r[2]) for r in rows]
+        origin = np.array([s.origin for s in states])  # (n, nseg, 3)
+        R = np.array([s.R_world_segment for s in states])  # (n, nseg, 3, 3)
+        for k in range(origin.shape[1]):
+            rr.send_columns(f"world/arm/segment_{k}", index, rr.Transform3D.columns(
+                translation=origin[:, k], mat3x3=R[:, k]), recording=rec)
+        ends = origin + self.robot.lengths[None, :, None] * R[:, :, :, 2]
+        strips = np.stack([origin, ends], axis=2).reshape(-1, 2, 3)  # (n nseg, 2, 3)
+        rr.send_columns("world/arm/backbone", index, rr.LineStrips3D.columns(
+            strips=list(strips)).partition([origin.shape[1]] * len(rows)), recording=rec)
+        nv = self.robot.nv
+        tau = np.array([r[3] for r in rows])
+        rr.send_columns("plots/torque/measured", index, rr.Scalars.columns(
+            scalars=tau.ravel()).partition([nv] * len(rows)), recording=rec)
+        hit = [i for i, r in enumerate(rows) if r[4] is not None]
+        if hit:
+            self._send_estimates([rows[i][4] for i in hit], [states[i] for i in hit],
+                                 [rr.TimeColumn("step", sequence=steps[hit]),
+                                  rr.TimeColumn("sim_time", duration=times[hit])])
+
+    def _send_estimates(self, es: list[ContactEstimate], states, index) -> None:
+        """The estimate's columns at the column steps that have one."""
+        import rerun as rr
+
+        from app.recording.layout import EST_COLOR, VALLEY_COLOR
+
+        rec, k, nv = self.recorder.rec, self.recorder.force_scale, self.robot.nv
+        n = len(es)
+        rr.send_columns("plots/torque/explained", index, rr.Scalars.columns(
+            scalars=np.concatenate([e.tau_explained for e in es])).partition([nv] * n),
+            recording=rec)
+        for path, values in (
+            ("plots/s/estimate", [e.s for e in es]),
+            ("plots/phi/estimate", [e.phi for e in es]),
+            ("plots/force/estimate", [e.amplitude for e in es]),
+            ("plots/search/cost", [e.cost for e in es]),
+            ("plots/search/evaluations", [float(e.evaluations) for e in es]),
+            ("plots/search/solve_time_ms", [1000.0 * e.solve_time for e in es]),
+        ):
+            rr.send_columns(path, index, rr.Scalars.columns(scalars=np.array(values, float)),
+                            recording=rec)
+        P = np.array([e.surface_point for e in es])
+        F = k * np.array([e.force for e in es])
+        rr.send_columns("world/estimate/point", index, rr.Points3D.columns(positions=P),
+                        recording=rec)
+        rr.send_columns("world/estimate/force", index, rr.Arrows3D.columns(
+            origins=P - F, vectors=F, labels=[f"estimate {e.amplitude:.1f} N" for e in es]),
+            recording=rec)
+        cands = [c for e in es for c in e.candidates]
+        CF = k * np.array([c.force for c in cands]).reshape(-1, 3)
+        CP = np.array([c.surface_point for c in cands]).reshape(-1, 3)
+        rr.send_columns("world/estimate/candidates", index, rr.Arrows3D.columns(
+            origins=CP - CF, vectors=CF).partition([len(e.candidates) for e in es]),
+            recording=rec)
+        strips, colors, lengths = [], [], []
+        for e, state in zip(es, states, strict=True):
+            spans = [e.interval, *e.valleys]
+            strips += [self.recorder.backbone_points(state, a, b) for a, b in spans]
+            colors += [EST_COLOR] + [VALLEY_COLOR] * len(e.valleys)
+            lengths.append(len(spans))
+        rr.send_columns("world/estimate/interval", index, rr.LineStrips3D.columns(
+            strips=strips, colors=colors).partition(lengths), recording=rec)
+
+    def close(self, focus: tuple[int, int] | None) -> None:
+        """Send what is held and close the file; ``focus`` = (first, last) step of the
+        contact to land on."""
+        self._send()
+        if focus is not None:
+            import rerun as rr
+            import rerun.blueprint as rrb
+
+            bp = self.recorder.blueprint()
+            bp.time_panel = rrb.TimePanel(
+                state="expanded", timeline="step",
+                time_selection=rr.encodings.AbsoluteTimeRange(int(focus[0]), int(focus[1])),
+                loop_mode="selection", play_state="playing",
+            )
+            self.recorder.rec.send_blueprint(bp, make_active=True, make_default=True)
+        self.recorder.close()
