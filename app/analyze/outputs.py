@@ -44,13 +44,28 @@ def estimate_row(t: float, e: ContactEstimate | None, tau: np.ndarray, event: st
             event)
 
 
+_FLOATS = frozenset(i for i, c in enumerate(COLUMNS) if c not in (
+    "detected", "link", "ambiguous", "kind", "candidates", "event"))
+_STRINGS = frozenset(i for i, c in enumerate(COLUMNS) if c in ("link", "kind", "event"))
+
+
+def _csv_field(text: str) -> str:
+    """A string as ``csv.writer`` (QUOTE_MINIMAL) writes it."""
+    if any(ch in text for ch in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
 class EstimateTable:
     """Writes rows to ``path``: Parquet when it ends in .parquet (needs pyarrow), else CSV
-    (floats written exactly: ``repr``)."""
+    (floats written exactly: ``repr``; the bytes ``csv.writer`` writes).
+
+    Rows are held in columns (one list per column) and written every :data:`_BATCH` rows,
+    a column at a time (``repr`` mapped over a column; one Parquet row group)."""
 
     def __init__(self, path: Path, parquet: bool):
         self.path, self.parquet, self.rows = path, parquet, 0
-        self._batch: list[tuple] = []
+        self._cols: list[list] = [[] for _ in COLUMNS]
         if parquet:
             try:
                 import pyarrow as pa
@@ -67,29 +82,33 @@ class EstimateTable:
             self._writer = pq.ParquetWriter(str(path), self._schema)
         else:
             self._file = path.open("w", newline="", encoding="utf-8")
-            self._csv = csv.writer(self._file)
-            self._csv.writerow(COLUMNS)
+            csv.writer(self._file).writerow(COLUMNS)
 
     def write(self, row: tuple) -> None:
+        """One row (see :data:`COLUMNS`, :func:`estimate_row`)."""
+        for col, v in zip(self._cols, row, strict=True):
+            col.append(v)
         self.rows += 1
-        if not self.parquet:
-            self._csv.writerow([repr(v) if isinstance(v, float) else v for v in row])
-            return
-        self._batch.append(row)
-        if len(self._batch) >= _BATCH:
+        if len(self._cols[0]) >= _BATCH:
             self._flush()
 
     def _flush(self) -> None:
-        if self._batch:
-            cols = list(zip(*self._batch, strict=True))
+        cols, self._cols = self._cols, [[] for _ in COLUMNS]
+        if not cols[0]:
+            return
+        if self.parquet:
             self._writer.write_table(self._pa.table(
                 {c: self._pa.array(v, type=self._schema.field(c).type)
                  for c, v in zip(COLUMNS, cols, strict=True)}, schema=self._schema))
-            self._batch = []
+            return
+        text = [list(map(repr, map(float, v))) if i in _FLOATS else
+                list(map(_csv_field, v)) if i in _STRINGS else list(map(str, v))
+                for i, v in enumerate(cols)]
+        self._file.write("".join(",".join(r) + "\r\n" for r in zip(*text, strict=True)))
 
     def close(self) -> None:
+        self._flush()
         if self.parquet:
-            self._flush()
             self._writer.close()
         else:
             self._file.close()
