@@ -197,7 +197,7 @@ def test_a_urdf_or_mjcf_size_that_is_not_finite_and_positive_is_refused(tmp_path
                                              rf"'{radius}': expected a finite size > 0 \[m\]"):
             RobotModel.from_urdf(tmp_path / "a.urdf")
     mjcf = (REPO / "assets" / "planar4" / "planar4.xml").read_text()
-    for bad in ("nan 0.2", "inf 0.2", "0.04 inf"):
+    for bad in ("nan 0.2", "inf 0.2", "0.04 inf", "0 0.2", "-0.04 0.2", "0.04 -0.2"):
         (tmp_path / "a.xml").write_text(mjcf.replace('size="0.04 0.2"', f'size="{bad}"', 1))
         with pytest.raises(ModelError, match=r"a\.xml: geom '[^']*link1[^']*': expected a finite "
                                              r"size > 0 \[m\], got radius"):

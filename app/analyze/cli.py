@@ -29,6 +29,7 @@ from app.recording.stop import SIGNALS, Stopped, StopRequest, install
 from estimator import EstimatorError
 from estimator.options import FORCE_MODELS, METHODS
 
+from .cluster import ClusterError, map_on_cluster
 from .csvlog import CONVENTIONS, layout_with
 from .logs import LogError
 from .pipeline import EFFORTS, AnalysisOptions, LogResult, analyze_log, cached_robot
@@ -104,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--record-rate", type=_positive, default=30.0,
                    help="[Hz] steps logged to the recording (onsets and releases always)")
     g.add_argument("--jobs", type=int, default=1, help="logs analyzed in parallel processes")
+    g.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="analyze the logs on this Dask distributed cluster instead (logs and "
+                   "--out on a file system its workers share; see app.analyze.cluster)")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
@@ -296,7 +300,7 @@ def run(stop: StopRequest, argv: list[str] | None = None) -> int:
     except Stopped:
         return _stopped(stop, [], [])
     error = _check_out(args.out)
-    many = len(sources) > 1 and args.jobs > 1
+    many = len(sources) > 1 and (args.jobs > 1 or args.scheduler is not None)
     stems = output_stems(sources)
     jobs = [(s, _options(args, stem, many)) for s, stem in zip(sources, stems, strict=True)]
     error = error or _outputs_in_the_way(jobs, args.force)
@@ -305,7 +309,9 @@ def run(stop: StopRequest, argv: list[str] | None = None) -> int:
     done: list[str] = []
     failed: list[str] = []
     try:
-        for label, result in _map(jobs, args.jobs, stop):
+        results = (_map(jobs, args.jobs, stop) if args.scheduler is None else
+                   map_on_cluster(_safe, jobs, args.scheduler, stop))
+        for label, result in results:
             if isinstance(result, EstimatorError):
                 print(f"torque-contact analyze: {label}: {result}", file=sys.stderr)
                 failed.append(label)
@@ -314,6 +320,8 @@ def run(stop: StopRequest, argv: list[str] | None = None) -> int:
                 done.append(label)
     except Stopped:
         return _stopped(stop, done, [s.label for s, _ in jobs if s.label not in done])
+    except ClusterError as exc:
+        return _fail(str(exc))
     if failed:
         return _fail(f"{len(failed)} of {len(jobs)} logs could not be analyzed: "
                      f"{', '.join(failed)}")

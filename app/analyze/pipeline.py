@@ -367,6 +367,6 @@ class _Outputs:
         if self.table is not None:
             self.table.close()
         if self.recording is not None:
-            self.recording.close(self.focus if exc_type is None else None)
+            self.recording.close(self.focus, discard=exc_type is not None)
         for a in self._atomic:
             a.__exit__(exc_type, exc, tb)

@@ -164,9 +164,13 @@ class LogRecording:
         rr.send_columns("world/estimate/interval", index, rr.LineStrips3D.columns(
             strips=strips, colors=colors).partition(lengths), recording=rec)
 
-    def close(self, focus: tuple[int, int] | None) -> None:
+    def close(self, focus: tuple[int, int] | None, discard: bool = False) -> None:
         """Send what is held and close the file; ``focus`` = (first, last) step of the
-        contact to land on."""
+        contact to land on. ``discard``: the file is to be removed (a failed or stopped
+        analysis): close it without sending or compacting."""
+        if discard:
+            self.recorder.close(compact_file=False)
+            return
         self._send()
         if focus is not None:
             import rerun as rr

@@ -560,15 +560,16 @@ class RunRecorder(StaticLayout):
         self.flushes += 1
         self._last_flush = time.monotonic()
 
-    def close(self) -> None:
+    def close(self, compact_file: bool = True) -> None:
         """Flush, write the footer and close the file; then, if it was open longer than
-        :data:`COMPACT_AFTER`, compact it (:func:`compact`). Idempotent."""
+        :data:`COMPACT_AFTER` and ``compact_file``, compact it (:func:`compact`; a caller
+        that discards the file passes False). Idempotent."""
         if self._closed:
             return
         self._closed = True
         self.flush()
         self.rec.disconnect()
-        if time.monotonic() - self._opened > COMPACT_AFTER:
+        if compact_file and time.monotonic() - self._opened > COMPACT_AFTER:
             compact(self.path)
 
     def __enter__(self) -> RunRecorder:
