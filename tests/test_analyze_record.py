@@ -1,0 +1,110 @@
+"""The analyzer's recording in columns (issue 24): at the record rate, every recorded step
+holds the arm, the torques and the estimate, with the values the estimator gives on the same
+samples (an independent run of ``ContactEstimator.update``); the landscape is drawn at the
+onset and every 0.5 s of log time in contact; the file verifies with ``rerun rrd verify``."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.analyze import AnalysisOptions, analyze_log, log_source
+from app.analyze.record import LANDSCAPE_PERIOD
+from app.analyze.write import write_csv
+from benchmarks.analyze import contact_chunks
+from conftest import LWR7
+from estimator import RobotModel
+
+RATE = 30.0  # [Hz] record rate
+SECONDS = 1.6  # 0.6 s still, 1 s in contact
+
+
+@pytest.fixture(scope="module")
+def analyzed(tmp_path_factory):
+    robot = RobotModel.from_mjcf(LWR7)
+    d = tmp_path_factory.mktemp("rec")
+    ((t, q, _, tau),) = list(contact_chunks(SECONDS, robot))
+    log = write_csv(d / "push.csv", robot.joint_names, [(t, q, None, tau)])
+    opts = AnalysisOptions(robot="lwr7", tare="none", noise_std=0.02, recording=d / "push.rrd",
+                           record_rate=RATE)
+    analyze_log(log_source(log), opts)
+    est = opts.estimator(robot)
+    estimates, events = [], []
+    for k in range(len(t)):
+        estimates.append(est.update(q[k], tau[k]))
+        events.append(est.last_event)
+    return robot, d / "push.rrd", t, q, estimates, events
+
+
+def _columns(path: Path) -> dict[str, dict[int, dict]]:
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, dict[int, dict]] = defaultdict(dict)
+    for chunk in RrdReader(path).stream():
+        b = chunk.to_record_batch()
+        if "step" not in b.schema.names:
+            continue
+        cols = {n: b.column(n).to_pylist() for n in b.schema.names
+                if n not in ("rerun.controls.RowId", "log_time")}  # wall-clock nanoseconds
+        for i, step in enumerate(cols["step"]):
+            rows[str(chunk.entity_path)].setdefault(step, {}).update(
+                {n: v[i] for n, v in cols.items() if v[i] is not None})
+    return rows
+
+
+def _expected_steps(t, estimates, events):
+    """The decimation rule, written again: a step at least 1 / RATE after the last recorded
+    one, or an onset / release; and the full steps among them (landscape)."""
+    steps, full, t_next, t_full, had = [], [], -math.inf, -math.inf, None
+    for k, (e, ev) in enumerate(zip(estimates, events, strict=True)):
+        if t[k] < t_next and ev not in ("onset", "release"):
+            continue
+        t_next = t[k] + 1.0 / RATE
+        steps.append(k)
+        if ev in ("onset", "release") or (e is not None) != had or (
+                e is not None and t[k] >= t_full):
+            full.append(k)
+            t_full = t[k] + LANDSCAPE_PERIOD
+        had = e is not None
+    return steps, full
+
+
+def test_each_recorded_step_holds_the_estimators_values(analyzed):
+    robot, path, t, q, estimates, events = analyzed
+    rows = _columns(path)
+    steps, full = _expected_steps(t, estimates, events)
+    hit = [k for k in steps if estimates[k] is not None]
+    assert len(hit) >= 25 and events[hit[0]] == "onset"
+    assert sorted(rows["/plots/torque/measured"]) == steps
+    assert sorted(rows["/plots/s/estimate"]) == hit
+    for k in hit:
+        e = estimates[k]
+        assert rows["/plots/s/estimate"][k]["Scalars:scalars"] == [e.s]
+        assert rows["/plots/force/estimate"][k]["Scalars:scalars"] == [e.amplitude]
+        np.testing.assert_allclose(rows["/plots/torque/explained"][k]["Scalars:scalars"],
+                                   e.tau_explained, rtol=0, atol=0)
+        np.testing.assert_allclose(rows["/world/estimate/point"][k]["Points3D:positions"],
+                                   [e.surface_point], rtol=1e-6, atol=1e-7)  # float32
+    state = robot.backbone(q[hit[-1]])
+    for seg in range(len(robot.segments)):
+        got = rows[f"/world/arm/segment_{seg}"][hit[-1]]["Transform3D:translation"]
+        np.testing.assert_allclose(got, [state.origin[seg]], rtol=1e-6, atol=1e-7)
+    landscape = sorted(k for k in rows["/landscape/cost"])
+    assert landscape == [k for k in full if estimates[k] is not None]
+    assert len(landscape) == math.ceil((t[hit[-1]] - t[hit[0]]) / LANDSCAPE_PERIOD + 1e-9)
+
+
+def test_the_recording_verifies(analyzed):
+    path = analyzed[1]
+    rerun = Path(sys.executable).with_name("rerun")
+    if not rerun.exists():
+        pytest.skip("no rerun command in this environment")
+    r = subprocess.run([str(rerun), "rrd", "verify", str(path)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
