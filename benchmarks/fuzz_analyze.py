@@ -47,11 +47,13 @@ from app.analyze import AnalysisOptions, analyze_log, log_source
 from app.analyze.cli import main as analyze_main
 from app.analyze.write import write_csv
 from estimator import EstimatorError
+from estimator.options import MAX_TORQUE
 
 ROBOT = "planar4"
 JOINTS = ("J1", "J2", "J3", "J4")
 LIMIT = {"t": 9.2e9, "q": 1e4, "qd": 1e4, "tau": 1e6}
 BOM = b"\xef\xbb\xbf"
+GOOD_EFFORT = 3.0  # [N m] largest |effort| of the argument fuzz's log (see fuzz())
 TOKENS = ["nan", "inf", "-inf", "1e300", "-1e300", "", "abc", "1.2.3", "1e", "--1", "0x10",
           " 2.5 ", "+3", "1e10", "9.3e9", "-0.0", "1e-320", "NaN", "Infinity", "1,5", '"1"',
           "1e6", "1000001", "\u0661\u0662"]
@@ -321,8 +323,10 @@ def _bad_argument(opts: dict, out_kind: str) -> str | None:
                 x = float(opts[key])
             except ValueError:
                 return f"{key} {opts[key]!r}"
-            if not (math.isfinite(x) and x >= 0):
+            if not (math.isfinite(x) and 0 <= x <= MAX_TORQUE):
                 return f"{key} {opts[key]!r}"
+    if "--torque-scale" in opts and float(opts["--torque-scale"]) * GOOD_EFFORT > LIMIT["tau"]:
+        return f"--torque-scale {opts['--torque-scale']!r}: the log's effort beyond 1e6 N m"
     if "--jobs" in opts and not (opts["--jobs"].isdigit() and int(opts["--jobs"]) >= 1):
         return f"--jobs {opts['--jobs']!r}"
     if out_kind in ("file", "devnull"):
