@@ -402,7 +402,7 @@ def fuzz(n_csv: int, n_bag: int, n_cli: int, seed_value: int) -> list[Tally]:
         count = iter(range(10**9))
 
         @seed(seed_value)
-        @settings(max_examples=n_csv, **common)
+        @settings(max_examples=max(n_csv, 1), **common)
         @given(csv_bytes())
         def csv_case(data):
             path = tmp / f"c{next(count)}.csv"
@@ -411,7 +411,7 @@ def fuzz(n_csv: int, n_bag: int, n_cli: int, seed_value: int) -> list[Tally]:
             path.unlink()
 
         @seed(seed_value)
-        @settings(max_examples=n_bag, **common)
+        @settings(max_examples=max(n_bag, 1), **common)
         @given(bag_messages())
         def bag_case(msgs):
             path = tmp / f"b{next(count)}"
@@ -423,7 +423,7 @@ def fuzz(n_csv: int, n_bag: int, n_cli: int, seed_value: int) -> list[Tally]:
             np.tile([3.0, 2.0, 1.0, 0.5], (5, 1)))])
 
         @seed(seed_value)
-        @settings(max_examples=n_cli, **common)
+        @settings(max_examples=max(n_cli, 1), **common)
         @given(argument_sets())
         def cli_case(case):
             run_cli(tmp, log, case[0], case[1], tallies[2])
