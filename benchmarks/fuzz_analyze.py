@@ -53,6 +53,7 @@ ROBOT = "planar4"
 JOINTS = ("J1", "J2", "J3", "J4")
 LIMIT = {"t": 9.2e9, "q": 1e4, "qd": 1e4, "tau": 1e6}
 BOM = b"\xef\xbb\xbf"
+GOOD_EFFORT = 3.0  # [N m] largest |effort| of the argument fuzz's log (see fuzz())
 TOKENS = ["nan", "inf", "-inf", "1e300", "-1e300", "", "abc", "1.2.3", "1e", "--1", "0x10",
           " 2.5 ", "+3", "1e10", "9.3e9", "-0.0", "1e-320", "NaN", "Infinity", "1,5", '"1"',
           "1e6", "1000001", "\u0661\u0662"]
@@ -322,8 +323,10 @@ def _bad_argument(opts: dict, out_kind: str) -> str | None:
                 x = float(opts[key])
             except ValueError:
                 return f"{key} {opts[key]!r}"
-            if not (math.isfinite(x) and 0 <= x <= MAX_TORQUE):  # EstimatorOptions' bound
+            if not (math.isfinite(x) and 0 <= x <= MAX_TORQUE):
                 return f"{key} {opts[key]!r}"
+    if "--torque-scale" in opts and float(opts["--torque-scale"]) * GOOD_EFFORT > LIMIT["tau"]:
+        return f"--torque-scale {opts['--torque-scale']!r}: the log's effort beyond 1e6 N m"
     if "--jobs" in opts and not (opts["--jobs"].isdigit() and int(opts["--jobs"]) >= 1):
         return f"--jobs {opts['--jobs']!r}"
     if out_kind in ("file", "devnull"):
@@ -399,7 +402,7 @@ def fuzz(n_csv: int, n_bag: int, n_cli: int, seed_value: int) -> list[Tally]:
         count = iter(range(10**9))
 
         @seed(seed_value)
-        @settings(max_examples=n_csv, **common)
+        @settings(max_examples=max(n_csv, 1), **common)
         @given(csv_bytes())
         def csv_case(data):
             path = tmp / f"c{next(count)}.csv"
@@ -408,7 +411,7 @@ def fuzz(n_csv: int, n_bag: int, n_cli: int, seed_value: int) -> list[Tally]:
             path.unlink()
 
         @seed(seed_value)
-        @settings(max_examples=n_bag, **common)
+        @settings(max_examples=max(n_bag, 1), **common)
         @given(bag_messages())
         def bag_case(msgs):
             path = tmp / f"b{next(count)}"
@@ -420,7 +423,7 @@ def fuzz(n_csv: int, n_bag: int, n_cli: int, seed_value: int) -> list[Tally]:
             np.tile([3.0, 2.0, 1.0, 0.5], (5, 1)))])
 
         @seed(seed_value)
-        @settings(max_examples=n_cli, **common)
+        @settings(max_examples=max(n_cli, 1), **common)
         @given(argument_sets())
         def cli_case(case):
             run_cli(tmp, log, case[0], case[1], tallies[2])

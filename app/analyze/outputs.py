@@ -1,4 +1,5 @@
-"""The analysis' outputs: the table of estimates (CSV or Parquet) and the Rerun recording.
+"""The analysis' outputs: the table of estimates (CSV or Parquet) and the Rerun recording
+(:mod:`app.analyze.record`).
 
 Both are written through a temporary file and renamed into place when the analysis ends
 well (:func:`~app.analyze.logs.atomic_output`), so a failed analysis leaves nothing behind.
@@ -7,14 +8,14 @@ well (:func:`~app.analyze.logs.atomic_output`), so a failed analysis leaves noth
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 import numpy as np
 
-from estimator import ContactEstimate, RobotModel, Verdict
+from estimator import ContactEstimate, Verdict
 
 from .logs import LogError
+from .record import LogRecording
 
 __all__ = ["COLUMNS", "EstimateTable", "LogRecording", "estimate_row"]
 
@@ -47,13 +48,29 @@ def estimate_row(t: float, e: ContactEstimate | None, tau: np.ndarray, event: st
             " ".join(v.codes), residual, e.fit_pvalue, event)
 
 
+_STRING_COLUMNS = ("link", "kind", "verdict", "links", "reasons", "event")
+_STRINGS = frozenset(i for i, c in enumerate(COLUMNS) if c in _STRING_COLUMNS)
+_FLOATS = frozenset(i for i, c in enumerate(COLUMNS)
+                    if c not in ("detected", "ambiguous") and i not in _STRINGS)
+
+
+def _csv_field(text: str) -> str:
+    """A string as ``csv.writer`` (QUOTE_MINIMAL) writes it."""
+    if any(ch in text for ch in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
+
+
 class EstimateTable:
     """Writes rows to ``path``: Parquet when it ends in .parquet (needs pyarrow), else CSV
-    (floats written exactly: ``repr``)."""
+    (floats written exactly: ``repr``; the bytes ``csv.writer`` writes).
+
+    Rows are held in columns (one list per column) and written every :data:`_BATCH` rows,
+    a column at a time (``repr`` mapped over a column; one Parquet row group)."""
 
     def __init__(self, path: Path, parquet: bool):
         self.path, self.parquet, self.rows = path, parquet, 0
-        self._batch: list[tuple] = []
+        self._cols: list[list] = [[] for _ in COLUMNS]
         if parquet:
             try:
                 import pyarrow as pa
@@ -64,74 +81,39 @@ class EstimateTable:
             self._pa = pa
             self._schema = pa.schema([
                 (c, pa.bool_() if c in ("detected", "ambiguous") else
-                 pa.string() if c in ("link", "kind", "verdict", "links", "reasons", "event")
+                 pa.string() if c in _STRING_COLUMNS
                  else pa.float64()) for c in COLUMNS
             ])
             self._writer = pq.ParquetWriter(str(path), self._schema)
         else:
             self._file = path.open("w", newline="", encoding="utf-8")
-            self._csv = csv.writer(self._file)
-            self._csv.writerow(COLUMNS)
+            csv.writer(self._file).writerow(COLUMNS)
 
     def write(self, row: tuple) -> None:
+        """One row (see :data:`COLUMNS`, :func:`estimate_row`)."""
+        for col, v in zip(self._cols, row, strict=True):
+            col.append(v)
         self.rows += 1
-        if not self.parquet:
-            self._csv.writerow([repr(v) if isinstance(v, float) else v for v in row])
-            return
-        self._batch.append(row)
-        if len(self._batch) >= _BATCH:
+        if len(self._cols[0]) >= _BATCH:
             self._flush()
 
     def _flush(self) -> None:
-        if self._batch:
-            cols = list(zip(*self._batch, strict=True))
+        cols, self._cols = self._cols, [[] for _ in COLUMNS]
+        if not cols[0]:
+            return
+        if self.parquet:
             self._writer.write_table(self._pa.table(
                 {c: self._pa.array(v, type=self._schema.field(c).type)
                  for c, v in zip(COLUMNS, cols, strict=True)}, schema=self._schema))
-            self._batch = []
+            return
+        text = [list(map(repr, map(float, v))) if i in _FLOATS else
+                list(map(_csv_field, v)) if i in _STRINGS else list(map(str, v))
+                for i, v in enumerate(cols)]
+        self._file.write("".join(",".join(r) + "\r\n" for r in zip(*text, strict=True)))
 
     def close(self) -> None:
+        self._flush()
         if self.parquet:
-            self._flush()
             self._writer.close()
         else:
             self._file.close()
-
-
-class LogRecording:
-    """A Rerun recording of an analyzed log through the app's :class:`app.recording.RunRecorder`
-    (the same entities and blueprint), decimated to ``rate`` [Hz] (onsets and releases are
-    always logged). When closed, the blueprint's time panel is set to loop over the
-    strongest contact, so a viewer opening the file lands on it."""
-
-    def __init__(self, path: Path, robot: RobotModel, rate: float, name: str):
-        from app.recording import RunRecorder
-
-        if not (math.isfinite(rate) and rate > 0):
-            raise LogError(f"record rate: expected a positive rate [Hz], got {rate!r}")
-        self.recorder = RunRecorder(path, robot, recording_name=name, flush_interval=2.0)
-        self.period = 1.0 / rate  # [s]
-        self._next = -math.inf
-        self.steps = 0
-
-    def log(self, step: int, t: float, q, tau, e: ContactEstimate | None, event: str) -> None:
-        if t < self._next and event not in ("onset", "release"):
-            return
-        self._next = t + self.period
-        self.recorder.log_step(step, q=q, tau_measured=tau, estimate=e, sim_time=t, event=event)
-        self.steps += 1
-
-    def close(self, focus: tuple[int, int] | None) -> None:
-        """Close the file; ``focus`` = (first, last) step of the contact to land on."""
-        if focus is not None:
-            import rerun as rr
-            import rerun.blueprint as rrb
-
-            bp = self.recorder.blueprint()
-            bp.time_panel = rrb.TimePanel(
-                state="expanded", timeline="step",
-                time_selection=rr.encodings.AbsoluteTimeRange(int(focus[0]), int(focus[1])),
-                loop_mode="selection", play_state="playing",
-            )
-            self.recorder.rec.send_blueprint(bp, make_active=True, make_default=True)
-        self.recorder.close()

@@ -78,19 +78,11 @@ import rerun as rr
 
 from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
-from estimator import (
-    BackboneState,
-    ContactEstimate,
-    ContactEstimator,
-    Landscape,
-    RobotModel,
-    Verdict,
-    Word,
-    verdict,
-)
+from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS
 
+from .contacts import event_lines, log_contacts, verdict_line
 from .layout import (
     EST_COLOR,
     LINE,
@@ -120,9 +112,6 @@ _ESTIMATE_ENTITIES = (
     "plots/s/estimate", "plots/phi/estimate", "plots/force/estimate", "plots/error",
     "plots/search", "plots/torque/explained",
 )
-_SECOND_TRUTH_ENTITIES = ("world/truth/second", "plots/s/true_2")
-_CONTACTS_ENTITIES = ("world/estimate/contacts", "plots/s/estimate_2",
-                      "plots/error/location_2_mm", "pair_landscape")
 _TRUTH_ENTITIES = (
     "world/truth", "landscape/truth", "profile/truth",
     "plots/s/true", "plots/phi/true", "plots/force/true", "plots/error",
@@ -134,11 +123,6 @@ COMPACT_AFTER = 1.0
 flushes every ``flush_interval`` too: ~10 chunks per entity and second)."""
 RERUN = Path(sys.executable).with_name("rerun")
 """The rerun command of this environment (``rerun rrd optimize`` compacts a file)."""
-
-
-def verdict_line(v: Verdict) -> str:
-    """The events line of a verdict: "WORD: sentence (links a b)"."""
-    return f"{v.text} (links {v.links_text})"
 
 
 def compact(path: Path) -> bool:
@@ -343,7 +327,8 @@ class RunRecorder(StaticLayout):
             self._log_truth(truth)
             if estimate is not None:
                 self._log_errors(estimate, truth)
-        self._log_contacts(q, tau, estimate, (truth, second_truth), pair_landscape)
+        log_contacts(rec, self.robot, self.force_scale, q, tau, estimate, (truth, second_truth),
+                     pair_landscape)
         self._log_events(event, estimate)
         self.steps_logged += 1
         if time.monotonic() - self._last_flush >= self.flush_interval:
@@ -431,8 +416,8 @@ class RunRecorder(StaticLayout):
         else:
             rec.log("world/estimate/candidates", rr.Clear(recursive=False))
         lo, hi = e.interval
-        strips = [self._backbone_points(state, lo, hi)] + [
-            self._backbone_points(state, a, b) for a, b in e.valleys
+        strips = [self.backbone_points(state, lo, hi)] + [
+            self.backbone_points(state, a, b) for a, b in e.valleys
         ]
         rec.log(
             "world/estimate/interval",
@@ -440,7 +425,7 @@ class RunRecorder(StaticLayout):
                             radii=0.004),
         )
 
-    def _backbone_points(self, state: BackboneState, s_lo: float, s_hi: float) -> np.ndarray:
+    def backbone_points(self, state: BackboneState, s_lo: float, s_hi: float) -> np.ndarray:
         """[m] (n, 3) Points along the backbone from s_lo to s_hi (following its bends)."""
         s = np.unique(np.concatenate([
             np.linspace(s_lo, s_hi, 16),
@@ -531,92 +516,16 @@ class RunRecorder(StaticLayout):
         if errors is not None:
             rec.log("plots/error/amplitude_pct", rr.Scalars(errors[2]))
 
-    def _log_contacts(self, q, tau, e: ContactEstimate | None, truths, pair_landscape) -> None:
-        """Two contacts: the second truth, both estimated contacts ("estimate 1 / 2"), the
-        second's s and its location error against the nearest truth, the pair landscape;
-        each cleared when absent."""
-        rec, k = self.rec, self.force_scale
-        second = truths[1]
-        if second is None:
-            for path in _SECOND_TRUTH_ENTITIES:
-                rec.log(path, rr.Clear(recursive=True))
-        else:
-            p = second.surface_point
-            rec.log("world/truth/second", rr.Arrows3D(
-                origins=[p - k * second.force], vectors=[k * second.force], colors=TRUE_COLOR,
-                radii=0.006, labels=[f"true 2: {second.magnitude:.1f} N"], show_labels=False))
-            rec.log("plots/s/true_2", rr.Scalars(second.s))
-        two = e is not None and len(e.contacts) > 1
-        if not two:
-            for path in _CONTACTS_ENTITIES:
-                rec.log(path, rr.Clear(recursive=True))
-            return
-        P = np.array([c.surface_point for c in e.contacts])
-        F = np.array([c.force for c in e.contacts])
-        names = [f"estimate {i + 1}: {c.amplitude:.1f} N" for i, c in enumerate(e.contacts)]
-        rec.log("world/estimate/contacts", rr.Arrows3D(
-            origins=P - k * F, vectors=k * F, colors=EST_COLOR, radii=0.006, labels=names))
-        rec.log("plots/s/estimate_2", rr.Scalars(e.contacts[1].s))
-        known = [t for t in truths if t is not None]
-        if known:
-            c = e.contacts[1]
-            d = min(location_error_mm(c.surface_point, t.surface_point) for t in known)
-            rec.log("plots/error/location_2_mm", rr.Scalars(d))
-        if pair_landscape:
-            self._log_pair(q, tau, e, known)
-
-    def _log_pair(self, q, tau, e: ContactEstimate, truths) -> None:
-        """The pair profile image (s1 right, s2 up, log10 cost in viridis) with the true and
-        estimated pairs marked (where s1 < s2) and the rival pairs."""
-        pm = ContactEstimator(self.robot).pair_landscape(q, tau, n=160)  # 160 x 160 cells
-        n = len(pm.s)  # coloured as landscape/cost: 8 + log10 cost, 1e-8 dark .. 1 bright
-        depth = (8.0 + np.log10(np.clip(pm.cost.T, 1e-8, 1.0)))[::-1].astype(np.float16)
-        self.rec.log("pair_landscape/cost", rr.DepthImage(
-            depth, meter=1.0, colormap="viridis", depth_range=(0.0, 8.0)))
-
-        def xy(pairs):
-            return [[n * min(a, b), n * (1.0 - max(a, b))] for a, b in pairs]
-
-        marks = (("truth", [(truths[0].s, truths[1].s)] if len(truths) > 1 else [], TRUE_COLOR),
-                 ("estimate", [(e.contacts[0].s, e.contacts[1].s)], EST_COLOR),
-                 ("rivals", [(a.s, b.s) for a, b in e.rival_pairs], RIVAL_COLOR[:3]))
-        for name, pairs, colour in marks:
-            path = f"pair_landscape/{name}"
-            if pairs:
-                self.rec.log(path, rr.Points2D(xy(pairs), colors=colour, radii=MARKER,
-                                               draw_order=50.0))
-            else:
-                self.rec.log(path, rr.Clear(recursive=False))
-
     def _log_events(self, event: str | None, e: ContactEstimate | None) -> None:
-        if event == "onset" and e is not None:
-            self.log_event(
-                f"contact onset: {e.body}, s = {e.s:.3f}, |F| = {e.amplitude:.1f} N "
-                f"({e.method} search, {e.evaluations} evaluations)"
-            )
-        elif event == "onset":
-            self.log_event("contact onset")
-        elif event == "release":
-            self.log_event("contact released")
-        elif event == "second_onset" and e is not None:
-            self.log_event("second contact onset: " + " and ".join(
-                f"{c.body} (s = {c.s:.3f}, {c.amplitude:.1f} N)" for c in e.contacts))
-        elif event == "second_release" and e is not None:
-            self.log_event(f"second contact released: one contact explains the torques, "
-                           f"{e.body} (s = {e.s:.3f})")
-        elif event == "global" and self._word in ("", Word.LOCATED):
-            # After an ambiguous estimate the estimator searches globally every step: only
-            # a switch from tracking is news.
-            where = f": {e.body}, s = {e.s:.3f}" if e is not None else ""
-            self.log_event(f"switch to global search (tracking lost){where}")
-        elif event and event not in ("local", "global"):
-            self.log_event(str(event))
-        # The estimate's verdict (estimator.verdict: the word every surface says), logged
-        # when its word changes (the sentence's numbers change every step).
-        v = verdict(self.robot, e) if e is not None else None
-        if v is not None and v.word != self._word:
-            self.log_event(verdict_line(v), level="INFO" if v.word == Word.LOCATED else "WARN")
-        self._word = v.word if v is not None else ""
+        for text, level in self.event_lines(event, e):
+            self.log_event(text, level)
+
+    def event_lines(self, event: str | None, e: ContactEstimate | None) -> list[tuple[str, str]]:
+        """The text log's (text, level) lines that :meth:`log_step` would log for this
+        event and estimate, not logged (the caller logs them at its step); the ambiguity
+        state moves on as if they were."""
+        lines, self._word = event_lines(self.robot, event, e, self._word)
+        return lines
 
     # ------------------------------------------------------------------ public helpers
     def log_obstacle(self, name: str, *, center, radius: float, length: float,
@@ -652,15 +561,16 @@ class RunRecorder(StaticLayout):
         self.flushes += 1
         self._last_flush = time.monotonic()
 
-    def close(self) -> None:
+    def close(self, compact_file: bool = True) -> None:
         """Flush, write the footer and close the file; then, if it was open longer than
-        :data:`COMPACT_AFTER`, compact it (:func:`compact`). Idempotent."""
+        :data:`COMPACT_AFTER` and ``compact_file``, compact it (:func:`compact`; a caller
+        that discards the file passes False). Idempotent."""
         if self._closed:
             return
         self._closed = True
         self.flush()
         self.rec.disconnect()
-        if time.monotonic() - self._opened > COMPACT_AFTER:
+        if compact_file and time.monotonic() - self._opened > COMPACT_AFTER:
             compact(self.path)
 
     def __enter__(self) -> RunRecorder:
