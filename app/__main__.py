@@ -140,7 +140,67 @@ def build_parser() -> argparse.ArgumentParser:
     # The analysis' own definitions: --log reads logs as `torque-contact analyze` does.
     add_log_arguments(p, when=" (--log)")
     add_estimation_arguments(p, rate=False, when=" (--log)")
+    add_live_arguments(p)
     return p
+
+
+def add_live_arguments(p: argparse.ArgumentParser) -> None:
+    """``--live`` and the DDS options (as ``torque-contact watch`` has them); the topics,
+    the effort and the estimation come from the log options (--topic, --effort-topic,
+    --effort, --noise-std, ...)."""
+    from app.analyze.cli import _positive
+
+    g = p.add_argument_group("live from a robot (--live)")
+    g.add_argument("--live", action="store_true",
+                   help="start in the live view: the robot's JointState topic(s) over DDS "
+                   "(--topic, default /joint_states; --effort-topic), estimated as "
+                   "`torque-contact watch` does, paused and scrubbed over the last minutes")
+    g.add_argument("--domain-id", "--domain", dest="domain_id", default=None, metavar="N",
+                   type=int_in(0, 232, "a domain id in 0..232"),
+                   help="ROS 2 domain id (default: $ROS_DOMAIN_ID, else 0)")
+    g.add_argument("--qos", choices=("sensor-data", "reliable"), default="sensor-data",
+                   help="reader QoS: sensor-data (best effort: matches every writer) or reliable")
+    g.add_argument("--loopback", action="store_true",
+                   help="keep DDS on 127.0.0.1 (unicast, no multicast); otherwise "
+                   "CYCLONEDDS_URI says which network interface")
+    g.add_argument("--rest-seconds", type=_positive, default=0.5, metavar="S",
+                   help="[s] the tare window at the start: the arm still and untouched")
+    g.add_argument("--max-lag", type=_positive, default=0.05, metavar="S",
+                   help="[s] estimator time per batch of arrived samples; beyond it samples "
+                   "are skipped and counted (the panel shows the count)")
+    g.add_argument("--live-window", type=_positive, default=180.0, metavar="S",
+                   help="[s] how far back the live view can be scrubbed")
+
+
+def live_feed(args: argparse.Namespace):
+    """The started :class:`app.live.livefeed.LiveFeed` of ``--live`` (its lines printed).
+
+    Raises:
+        ReplayDataMissing: no cyclonedds, or a robot / option / topic that does not work.
+    """
+    if importlib.util.find_spec("cyclonedds") is None:
+        raise ReplayDataMissing("--live: the live source needs the cyclonedds package (pip "
+                                "install 'torque-contact[live]', or '[all]')")
+    from app.analyze.cli import analysis_options
+    from estimator import EstimatorError
+
+    if args.loopback:
+        from app.ros.qos import use_loopback
+
+        use_loopback()
+    from app.live.livefeed import LiveFeed
+    from app.ros.watch import WatchOptions
+
+    args.tare, args.rest, args.rest_window = "none", [], 0.5  # the watch's own tare
+    try:
+        opts = WatchOptions(topic=args.topic or "/joint_states", effort_topic=args.effort_topic,
+                            qos=args.qos, domain=args.domain_id, rest_seconds=args.rest_seconds,
+                            max_lag=args.max_lag)
+        feed = LiveFeed(opts, analysis_options(args), window=args.live_window,
+                        say=lambda line: print(f"torque-contact: live: {line}", flush=True))
+    except (EstimatorError, ValueError) as exc:
+        raise ReplayDataMissing(f"--live: {exc}") from exc
+    return feed.start()
 
 
 class ReplayDataMissing(Exception):
@@ -164,6 +224,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         parser.error(str(exc))
     if args.log is not None and args.replay_franka:
         parser.error("--log: the log replay and --replay-franka are two starts: give one")
+    if args.live and (args.log is not None or args.replay_franka):
+        parser.error("--live: the live view, --log and --replay-franka are three starts: give one")
     if args.replay_franka and path.resolve() != ROBOTS["panda"].resolve():
         parser.error(
             f"--replay-franka replays touches recorded on a Franka Panda: it needs --robot "
@@ -217,6 +279,7 @@ def app_kwargs(args: argparse.Namespace) -> dict:
         replay=args.replay_franka,
         control_key=args.control_key,
         log=getattr(args, "timeline", None),
+        live=getattr(args, "live_feed", None),
     )
 
 
@@ -262,6 +325,7 @@ def _main(stop, argv: list[str]) -> int:
     try:
         args = parse_args(argv)
         args.timeline = load_log(args) if args.log is not None else None
+        args.live_feed = live_feed(args) if args.live else None
     except ReplayDataMissing as exc:
         print(f"torque-contact: {exc}", file=sys.stderr)
         return 2
@@ -271,13 +335,16 @@ def _main(stop, argv: list[str]) -> int:
         app = ContactApp(**app_kwargs(args))
     except OSError as exc:
         print(f"torque-contact: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        _stop_live(args)
         return 1
     except Exception as exc:  # a robot model that does not load, ...
         print(f"torque-contact: {exc}", file=sys.stderr)
+        _stop_live(args)
         return 1
 
     if stop:  # a signal while starting: stop before serving (a recording has no step)
         app.close()
+        _stop_live(args)
         if args.record is not None:
             args.record.unlink(missing_ok=True)
         print(f"torque-contact: {stop.name} while starting: stopped, no recording written",
@@ -307,6 +374,7 @@ def _main(stop, argv: list[str]) -> int:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         print("torque-contact: stopping", flush=True)
         app.close()
+        _stop_live(args)
         if app.errors:
             print(
                 f"torque-contact: {len(app.errors)} error(s) during the session; the last:\n"
@@ -317,6 +385,11 @@ def _main(stop, argv: list[str]) -> int:
     return 0
 
 
+def _stop_live(args: argparse.Namespace) -> None:
+    if getattr(args, "live_feed", None) is not None:
+        args.live_feed.stop()
+
+
 def _announce(args: argparse.Namespace, app) -> None:
     mode = "per-client sessions" if args.per_client else "one shared session"
     if args.replay_franka:
@@ -324,6 +397,8 @@ def _announce(args: argparse.Namespace, app) -> None:
     if args.log is not None:
         tl = args.timeline
         mode += f", log replay of {tl.label} ({tl.samples} samples, tare: {tl.tare})"
+    if args.live:
+        mode += f", live from {args.live_feed.label}"
     if app.presenter is not None:
         mode += ", presenter mode"
     print(f"torque-contact: {args.robot}, {mode}; open {app.url}  (Ctrl-C to stop)", flush=True)

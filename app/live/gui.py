@@ -26,6 +26,7 @@ from app.live import controls as C
 from app.live import display, panel_folders
 from app.live.controls import Control
 from app.live.modes import IGNORABLE, MODE_CLASSES, ignores
+from app.live.panel_live import show_live
 from app.live.panel_text import (
     headline_of,
     intro,
@@ -320,6 +321,7 @@ class Panel:
             self.sim_time.value = sim_time
         if view.log is not None and self.log_seek is not None:
             self._show_log(view)
+        show_live(self, view)
 
     def _show_errors(self, view: View) -> None:
         """The errors over time (a zero line once when they are cleared)."""

@@ -17,6 +17,7 @@ import numpy as np
 from app.live import controls as C
 from app.live import display
 from app.live.controls import DROPDOWN, JOINT_KEY, SLIDER, Control, add
+from app.live.panel_live import live_folder
 from app.live.panel_text import intro, joint_range, link_name, log_intro, two_line
 from app.live.readouts import LOG_READOUT_LABELS, READOUT_HINTS, READOUT_LABELS
 from app.live.records import PanelSetup
@@ -40,6 +41,7 @@ def build(p, gui, setup: PanelSetup) -> None:
         overview_tab(p, gui, setup)
         if setup.log is not None:  # the log decides what is shown: its timeline up front
             log_folder(p, gui, setup)
+        live_folder(p, gui, setup)  # --live: pause, scrub, keeping up, the timeline
     with tabs.add_tab("Contact"):
         contact_folder(p, gui, setup)
         second_folder(p, gui, setup)

@@ -62,6 +62,12 @@ def intro(mode: str, robot: str, who: str, hotkeys: bool = True) -> str:
             "slider, play / pause, step). The arm in its logged pose; only the torques are "
             "known (no true point or force). Orange arrow: the estimate of each sample."
         )
+    elif mode == "live":
+        what = (
+            f"**{robot}, live**: a running robot's ROS 2 topics over DDS (*Live (ROS 2)*: "
+            "pause, scrub back). The arm in its current pose; only the torques are known. "
+            "Orange arrow: the estimate of the sample shown, as `torque-contact watch` made it."
+        )
     elif mode == "moving":
         keys = ", hotkey P" if hotkeys else ""
         what = (

@@ -185,6 +185,8 @@ class Pipeline:
         return pm
 
     def _estimate(self, est_obj: ContactEstimator, frame: Frame, settings: Settings):
+        if frame.live is not None:  # the watch's estimate of this sample
+            return frame.estimate, frame.live.event
         if frame.recorded:
             info = frame.replay
             event = f"replay {info.index + 1}/{info.count}" if info is not None else "replay"
@@ -200,11 +202,15 @@ class Pipeline:
             return estimate_status(est)
         norm = float(np.linalg.norm(frame.tau))
         truth = frame.truth
-        if frame.recorded:
+        if frame.live is not None and frame.live.step < 0:
+            return Status.NO_CONTACT, "no estimate yet: " + (
+                "the tare window is filling (keep the arm still and untouched)"
+                if frame.live.counts.samples else "waiting for samples from the robot")
+        if frame.recorded and frame.live is None:
             return Status.NO_CONTACT, (
                 f"the estimator found no explanation of these torques (|Δτ| = {norm:.3g} N m)"
             )
-        if frame.mode == "log":
+        if frame.mode in ("log", "live"):
             return Status.NO_CONTACT, (
                 f"not detected: |τ_ext| = {norm:.3g} N m (tared); a contact starts above "
                 f"{threshold:.3g} N m"
@@ -308,7 +314,7 @@ class Pipeline:
             tau_true=frame.tau_true, tau_measured=frame.tau, sigma=frame.sigma, estimate=est,
             valley_lines=valley, sim_time=frame.sim_time, obstacle=frame.obstacle,
             timings=timings, message=message, noise_on=frame.noise_on, replay=frame.replay,
-            log=frame.log,
+            log=frame.log, live=frame.live,
             **fields,
         )
 

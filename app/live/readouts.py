@@ -130,6 +130,10 @@ def readouts(view: View) -> dict[str, str]:
         touched = view.log.touched
         out["True link"] = f"{touched} (touched)" if touched else LOG_UNKNOWN
         out["Noise σ (N m)"] = f"{view.sigma:.3g} ({view.log.noise_source})"
+    if view.live is not None:  # a running robot: no truth
+        for label in (*_TRUTH_LABELS, "True link"):
+            out[label] = LOG_UNKNOWN.replace("log", "live")
+        out["Noise σ (N m)"] = f"{view.sigma:.3g} (--noise-std)"
     out["Event"] = view.event or NONE_TEXT
     out["Update #"] = str(view.update_id)
     return out

@@ -23,10 +23,11 @@ from app.live.controls import (  # noqa: F401  (the ranges, re-exported)
 from app.truth import Truth
 from estimator import ContactEstimate, Landscape
 
-MODES = ("static", "moving", "replay", "log")
+MODES = ("static", "moving", "replay", "log", "live")
 """What a session shows: a simulated contact the person sets, the moving-arm scenario, the
-replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data), or
-the replay of a recorded log (``--log FILE``, :mod:`app.live.logmode`)."""
+replay of real Franka Panda touches (``--robot panda``, needs the franka_contacts data),
+the replay of a recorded log (``--log FILE``, :mod:`app.live.logmode`), or a running robot's
+ROS 2 topics (``--live``, :mod:`app.live.livefeed`)."""
 LANDSCAPE_SIZE = (96, 256)  # (n_phi, n_s) of the heat map grid
 MOVING_NOISE_STD = 0.03  # [N m] the momentum observer's residual without contact (test_sim)
 MOVING_MIN_TORQUE = 0.5  # [N m] moving arm: below this the observer's lag is not a contact
@@ -142,6 +143,8 @@ class PanelSetup:
     """[rad] (nq,) The pose it starts with (the joint sliders' initial values)."""
     controls: ControlState
     """The controls' initial values."""
+    live: LiveInfo | None = None
+    """The live source (``--live``; None: none)."""
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays
@@ -237,6 +240,33 @@ class LogInfo:
 
 
 @dataclass(frozen=True)
+class LiveInfo:
+    """Where the live view stands (:class:`app.live.modes.LiveMode`)."""
+
+    label: str
+    """The topics, the DDS domain and the QoS."""
+    following: bool
+    """True: the newest sample shows; False: paused (or scrubbed back)."""
+    back: float
+    """[s] How far before the pause the sample shown arrived (0 while following)."""
+    span: float
+    """[s] Arrival time the buffer covers (the scrub range)."""
+    time: float | None
+    """[s] Header stamp of the sample shown (None: none yet)."""
+    step: int
+    """Index of the sample shown in the stream (-1: none yet)."""
+    event: str
+    """The estimator's ``last_event`` for that sample."""
+    counts: object
+    """The source's :class:`app.live.livefeed.LiveCounts`."""
+    timeline: tuple[np.ndarray, np.ndarray, np.ndarray]
+    """(t [s] before the sample shown, |tau_ext| [N m], estimated |F| [N], 0 without a
+    contact) over the buffered seconds up to the sample shown: the scrolling timeline."""
+    lag: float | None = None
+    """[s] Wall time from the estimate of the sample shown to this view (None: none)."""
+
+
+@dataclass(frozen=True)
 class View:
     """Everything the scene and the panel show after one update."""
 
@@ -317,6 +347,8 @@ class View:
     """The kind of an AMBIGUOUS status: "valley", "rival" or "uncertain" ("" otherwise)."""
     controls: ControlState | None = None
     """What the panel's controls show (the session fills it in)."""
+    live: LiveInfo | None = None
+    """Where the live view stands (live mode only)."""
 
     @property
     def status_text(self) -> str:

@@ -109,6 +109,8 @@ class ContactApp:
         control_key: presenter mode (shared session only): only browsers that open
             :attr:`control_url` (which carries this key) may change anything; the others
             watch (:mod:`app.live.presenter`). None: every browser may drive.
+        live: a started :class:`app.live.livefeed.LiveFeed` (``--live``): every session starts
+            in the live view of it (one feed for all; the caller stops it).
         max_clients: browsers at once (None: :data:`app.live.guard.MAX_CLIENTS`, or
             :data:`~app.live.guard.MAX_CLIENT_SESSIONS` per client); one more is turned away.
 
@@ -132,6 +134,7 @@ class ContactApp:
         control_key: str | None = None,
         log=None,
         max_clients: int | None = None,
+        live=None,
     ):
         if control_key is not None and per_client:
             raise ValueError(
@@ -143,6 +146,7 @@ class ContactApp:
         self.replay = bool(replay)
         self.replay_data = replay_data
         self.log = log
+        self.live = live
         self.snr_db = snr_db
         self.seed = int(seed)
         self.per_client = bool(per_client)
@@ -157,7 +161,8 @@ class ContactApp:
         self.bindings: dict[object, Binding] = {}
         self.updates = 0
         # Fail early (bad robot) before a server opens a port.
-        probe = Session(robot, snr_db=snr_db, seed=seed, replay_data=replay_data, log=log)
+        probe = Session(robot, snr_db=snr_db, seed=seed, replay_data=replay_data, log=log,
+                        live=live)
         if self.replay:
             probe.start_replay()
         self.moving_available = _moving_available(probe)
@@ -227,6 +232,7 @@ class ContactApp:
                 seed=self.seed + (client_id or 0),
                 replay_data=self.replay_data,
                 log=self.log,
+                live=self.live,
             )
             if self.replay:
                 session.start_replay()
@@ -494,7 +500,8 @@ class ContactApp:
             s = b.session
             if b.inputs.pending() or now - b.last_input < IDLE_PROBE_DELAY:
                 continue
-            if s.observability_stale() and (not s.moving or now - b.last_probe > 0.5):
+            busy = s.moving or s.mode == "live"  # a pose that changes by itself
+            if s.observability_stale() and (not busy or now - b.last_probe > 0.5):
                 try:
                     b.last_probe = now
                     s.probe_observability()

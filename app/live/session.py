@@ -140,6 +140,8 @@ class Session:
             or its csv; default: ``app.franka.data.default_data_dir()``).
         log: a log to replay (:func:`app.live.logmode.load_timeline` on this robot); the
             session starts in the log mode, with the log's method and force model.
+        live: a started :class:`app.live.livefeed.LiveFeed` on this robot: the session
+            starts in the live mode (one feed may serve many sessions).
     """
 
     contact = _Via("static", "contact")
@@ -160,6 +162,7 @@ class Session:
         seed: int = 0,
         replay_data: str | Path | None = None,
         log: LogTimeline | None = None,
+        live=None,
     ):
         self.robot_path = resolve_robot(robot)
         self.profile = profile_of(self.robot_path)
@@ -195,6 +198,9 @@ class Session:
         if log is not None:
             self.modes["log"].load(log)
             self.set_mode("log")
+        if live is not None:
+            self.modes["live"].attach(live)
+            self.set_mode("live")
 
     # ------------------------------------------------------------------ set-up
     def _joint_infos(self) -> tuple[JointInfo, ...]:
@@ -245,6 +251,7 @@ class Session:
             log=log.info() if log.timeline is not None else None,
             moving_hint=moving.unavailable() or p.moving.story,
             mode=self.mode, q=self.q.copy(), controls=self.control_state(),
+            live=None if self.modes["live"].unavailable() else self.modes["live"].info(),
         )
 
     def control_state(self) -> ControlState:

@@ -1,4 +1,4 @@
-"""The four things a session can show, behind one interface (:class:`~app.live.modes.base.Mode`).
+"""The five things a session can show, behind one interface (:class:`~app.live.modes.base.Mode`).
 
 - :class:`StaticMode` (:mod:`.static`): the contact the person sets, simulated by MuJoCo
   (noise added).
@@ -8,6 +8,9 @@
   ``app.franka.replay.replay_items``, so the estimator settings do not apply.
 - :class:`LogReplayMode` (:mod:`.log`): any log the analysis reads (``--log FILE``),
   sample by sample on a timeline, tared as ``torque-contact analyze`` tares it.
+- :class:`LiveMode` (:mod:`.live`): a running robot's ROS 2 topics (``--live``), estimated
+  by ``torque-contact watch``'s pipeline on a thread, paused and scrubbed over the last
+  minutes.
 
 A new mode: a subclass of :class:`Mode` in its own module and its entry in
 :data:`MODE_CLASSES` (the session makes one of each, the Mode dropdown offers those that
@@ -25,6 +28,7 @@ from app.live.modes.base import (
     estimator_options,
     ignores,
 )
+from app.live.modes.live import LiveMode
 from app.live.modes.log import LogReplayMode
 from app.live.modes.moving import MovingMode
 from app.live.modes.replay import ReplayMode
@@ -37,6 +41,7 @@ __all__ = [
     "POSE_KEYS",
     "SETTINGS_KEYS",
     "Frame",
+    "LiveMode",
     "LogReplayMode",
     "Mode",
     "ModeContext",
@@ -47,6 +52,7 @@ __all__ = [
     "ignores",
 ]
 
-MODE_CLASSES: tuple[type[Mode], ...] = (StaticMode, MovingMode, ReplayMode, LogReplayMode)
+MODE_CLASSES: tuple[type[Mode], ...] = (StaticMode, MovingMode, ReplayMode, LogReplayMode,
+                                         LiveMode)
 """Every mode, in the Mode dropdown's order (the first is where a session starts and what
 Reset comes back to). Events of one batch are reported in this order too."""

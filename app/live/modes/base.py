@@ -30,7 +30,7 @@ from typing import ClassVar
 import numpy as np
 
 from app.live import controls as C
-from app.live.records import ContactSpec, JointInfo, LogInfo, ReplayInfo, Settings
+from app.live.records import ContactSpec, JointInfo, LiveInfo, LogInfo, ReplayInfo, Settings
 from app.robots import RobotProfile
 from app.sim import StaticSim
 from app.truth import Truth
@@ -135,6 +135,9 @@ class Frame:
     """The second contact in link coordinates (static mode, while it is on)."""
     two_note: str = ""
     """Why the two-contact estimator cannot run with these settings ("" where it can)."""
+    live: LiveInfo | None = None
+    """Where the live view stands (live mode only; the estimate is the watch's:
+    :attr:`recorded`)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,173 @@
+"""The app's live view (``python -m app --live``) on JointState messages that another process
+publishes over DDS (tests/live_ros2_publisher.py: cyclonedds and its own copy of the ROS 2
+types, none of the project's code). The known answer is ``torque-contact analyze`` on the
+same samples written as a rosbag2, tared over the live source's rest window: every view the
+session makes while the samples arrive, every buffered entry, and the entries scrubbed back
+to after a pause carry the analyzer's estimate of that sample, row for row (every float
+compared as the table writes it: repr).
+
+Every participant stays on loopback (a unicast-only CYCLONEDDS_URI) in a domain of its own
+drawn at random (the fixtures of tests/test_live_watch.py).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cyclonedds")
+pytest.importorskip("rosbags")
+
+from test_live_watch import (  # noqa: E402
+    LOOPBACK,
+    REST,
+    analyze,
+    finished,
+    first_stamp,
+    publish,
+    touch_samples,
+)
+
+from app.analyze import AnalysisOptions  # noqa: E402
+from app.analyze.outputs import estimate_row  # noqa: E402
+from app.analyze.pipeline import cached_robot  # noqa: E402
+from app.analyze.write import write_bag  # noqa: E402
+from app.live.livefeed import LiveCounts, LiveFeed  # noqa: E402
+from app.live.panel_live import live_readouts  # noqa: E402
+from app.live.session import Session, Status  # noqa: E402
+from app.ros.watch import WatchOptions  # noqa: E402
+
+FRAME = 1 / 30  # [s] the app's loop period while a live view shows
+
+
+@pytest.fixture
+def domain(monkeypatch) -> int:
+    """A DDS domain of the test's own, on loopback only (as in tests/test_live_watch.py)."""
+    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK)
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    return random.SystemRandom().randrange(1, 230)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return cached_robot("panda").robot
+
+
+def row(t: float, estimate, tau, event: str) -> list[str]:
+    """A table row as the analyzer's CSV writes it (csv writes str(): repr of floats)."""
+    return [str(x) for x in estimate_row(t, estimate, tau, event)]
+
+
+def live_feed(domain_id: int, lines: list[str], **kw) -> LiveFeed:
+    opts = WatchOptions(qos="reliable", domain=domain_id, rest_seconds=REST, until_idle=1.5,
+                        every_sample=True)
+    return LiveFeed(opts, AnalysisOptions(robot="panda"), keep_rate=None, say=lines.append,
+                    **kw)
+
+
+@pytest.mark.slow  # ~10 s on a loaded 2-core machine (two processes, one analysis)
+def test_live_views_show_the_estimates_analyze_makes_of_the_same_samples(
+        robot, panda_truth, domain, tmp_path, capsys):
+    s = touch_samples(robot, panda_truth)
+    n = len(s["t"])
+    lines: list[str] = []
+    feed = live_feed(domain, lines).start()
+    session = Session("panda", live=feed, snr_db=None)
+    session.configure(landscape=False)  # the estimate is the watch's; the map costs time
+    assert session.mode == "live"
+    first = session.step({}).view
+    assert first.status == Status.NO_CONTACT and first.reason.startswith("no estimate yet")
+    pub = publish(tmp_path, s, domain, "--qos", "reliable")
+    views, paused = [], None
+    while feed.running:  # the app's loop: a view per frame while samples arrive
+        v = session.step({}).view
+        views.append(v)
+        if paused is None and v.live.step > 250:  # after the tare, before the push ends
+            out = session.step({"live_pause": True})
+            paused = out.view.live.step
+            t_end = time.monotonic() + 0.3
+            while time.monotonic() < t_end:  # samples keep arriving; the view holds
+                held = session.step({}).view
+                assert held.live.step == paused and not held.live.following
+            assert held.live.counts.samples > out.view.live.counts.samples
+            session.step({"live_pause": False})
+        time.sleep(FRAME)
+    assert f"sent {n}" in finished(pub)
+    assert feed.counts().error == "", feed.counts()
+    c = feed.counts()
+    assert (c.samples, c.estimated, c.skipped, c.kept, c.thinned) == (n, n, 0, n, 0), c
+    log = write_bag(tmp_path / "run", robot.joint_names, [(s["t"], s["q"], None, s["effort"])])
+    expected = analyze(capsys, log, tmp_path / "an", first_stamp(s["t"][0]))
+    assert len(expected) == n + 1
+    # Every buffered entry: the analyzer's row of its sample.
+    entries = feed.entries()
+    assert [e.step for e in entries] == list(range(n))
+    assert [row(e.t, e.estimate, e.tau, e.event) for e in entries] == expected[1:]
+    # Every view the loop made while they arrived: the estimate of the sample it shows.
+    shown = [v for v in views if v.live.step >= 0]
+    assert len(shown) >= 10, len(shown)
+    for v in shown:
+        assert row(v.live.time, v.estimate, v.tau_measured, v.live.event) == expected[
+            v.live.step + 1]
+    assert np.all(np.diff([v.live.step for v in shown]) >= 0) or paused is not None
+    assert paused is not None
+    # Scrubbed back, paused: the strongest moment of the push, then the first sample.
+    strongest = max(entries, key=lambda e: e.estimate.amplitude if e.estimate else 0.0)
+    assert strongest.estimate is not None
+    latest = entries[-1]
+    v = session.step({"live_back": latest.arrived - strongest.arrived}).view
+    assert not v.live.following and v.live.step == strongest.step
+    assert row(v.live.time, v.estimate, v.tau_measured, v.live.event) == expected[
+        strongest.step + 1]
+    assert v.status in (Status.LOCATED, Status.AMBIGUOUS) and v.estimate.body
+    np.testing.assert_array_equal(v.q, strongest.q)  # the arm in that sample's pose
+    texts = live_readouts(v)
+    assert texts["Live sample"].startswith(f"t = {strongest.t:.3f} s, sample {strongest.step}")
+    assert texts["Detection"].startswith("CONTACT")
+    assert texts["Keeping up"].startswith(f"{n} of {n} estimated, nothing skipped")
+    v = session.step({"live_back": 1e6}).view  # clamped to the buffered span: the first
+    assert v.live.step == 0
+    v = session.step({"live_pause": False}).view
+    assert v.live.following and v.live.step == n - 1
+
+
+def test_the_panel_says_what_was_skipped_thinned_and_lost():
+    """The counts of a source that cannot keep up reach the readouts (never silent)."""
+    from app.live.records import LiveInfo
+
+    z = np.zeros(0)
+    counts = LiveCounts(samples=1000, estimated=700, skipped=300, kept=350, thinned=350,
+                        lost=4, rejected=1, restarts=1, stalls=2, tared=True, running=True,
+                        lines=("estimator behind the input: estimated 70 of the last 100",))
+    info = LiveInfo(label="/joint_states", following=True, back=0.0, span=12.0, time=1.5,
+                    step=999, event="local", counts=counts, timeline=(z, z, z), lag=0.012)
+
+    class _View:  # what live_readouts reads of a View
+        live, tau_measured, estimate, threshold = info, np.zeros(7), None, 0.5
+
+    t = live_readouts(_View)
+    assert t["Keeping up"] == ("700 of 1000 estimated, 300 skipped (estimator behind); 350 not "
+                               "kept in the buffer; 12 s buffered")
+    assert t["Transport"] == "4 lost, 1 rejected, 1 restarts, 2 stalls"
+    assert t["Latency (ms)"] == "12.0 (estimate to this view)"
+    assert t["Source says"].startswith("estimator behind the input")
+
+
+def test_live_without_a_source_is_refused_in_words():
+    s = Session("panda")
+    out = s.step({"mode": "live"})
+    assert s.mode == "static"
+    assert out.problems == ("live: no live source (start the app with --live --robot ROBOT)",)
+    assert "live" not in dict(s.setup().modes)
+
+
+def test_live_cli_arguments_are_checked():
+    from app.__main__ import parse_args
+
+    with pytest.raises(SystemExit):
+        parse_args(["--live", "--log", "x.csv"])
+    a = parse_args(["--live", "--robot", "panda", "--domain", "7", "--rest-seconds", "1"])
+    assert (a.live, a.domain_id, a.rest_seconds, a.qos) == (True, 7, 1.0, "sensor-data")
