@@ -126,7 +126,7 @@ def test_live_views_show_the_estimates_analyze_makes_of_the_same_samples(
     np.testing.assert_array_equal(v.q, strongest.q)  # the arm in that sample's pose
     texts = live_readouts(v)
     assert texts["Live sample"].startswith(f"t = {strongest.t:.3f} s, sample {strongest.step}")
-    assert texts["Detection"].startswith("CONTACT")
+    assert texts["Live detection"].startswith("CONTACT")
     assert texts["Keeping up"].startswith(f"{n} of {n} estimated, nothing skipped")
     v = session.step({"live_back": 1e6}).view  # clamped to the buffered span: the first
     assert v.live.step == 0
@@ -171,3 +171,46 @@ def test_live_cli_arguments_are_checked():
         parse_args(["--live", "--log", "x.csv"])
     a = parse_args(["--live", "--robot", "panda", "--domain", "7", "--rest-seconds", "1"])
     assert (a.live, a.domain_id, a.rest_seconds, a.qos) == (True, 7, 1.0, "sensor-data")
+
+
+@pytest.mark.browser
+def test_browser_shows_the_live_verdict_and_pauses(robot, panda_truth, tmp_path):
+    """``python -m app --live --robot panda`` in a real Chromium while ``torque-contact
+    publish --loop`` plays the touch: the page shows the sample and the verdict as they
+    arrive, and its Pause button holds the sample shown."""
+    from playwright.sync_api import sync_playwright
+    from test_app_cli import _finish, _read_until, _start
+    from test_browser import VIEWPORT, button, readout, wait_readout
+
+    from app.analyze.write import write_csv
+    from testsupport.chromium import launch
+    from testsupport.raw_client import free_port
+
+    s = touch_samples(robot, panda_truth)
+    log = write_csv(tmp_path / "touch.csv", robot.joint_names,
+                    [(s["t"], s["q"], None, s["effort"])])
+    d, port = str(random.SystemRandom().randrange(1, 230)), free_port()
+    dds = ("--robot", "panda", "--domain-id", d, "--loopback")
+    app = _start("app", "--live", *dds, "--port", str(port), "--rest-seconds", str(REST))
+    pub = _start("app", "publish", str(log), *dds, "--loop", "--wait", "60")
+    try:
+        assert "live from /joint_states" in "".join(_read_until(app, "open http"))
+        with sync_playwright() as p:
+            browser = launch(p)
+            page = browser.new_page(viewport=VIEWPORT)
+            page.goto(f"http://127.0.0.1:{port}")
+            wait_readout(page, "Live sample", lambda v: v.startswith("t = "), timeout=60)
+            wait_readout(page, "Status", lambda v: v.startswith(("LOCATED", "AMBIGUOUS")),
+                         timeout=30)
+            assert readout(page, "Keeping up").endswith("s buffered")
+            button(page, "Pause live").click()
+            held = wait_readout(page, "Live sample", lambda v: "paused" in v)
+            page.wait_for_timeout(1000)  # samples keep arriving; the view holds
+            assert readout(page, "Live sample") == held
+            button(page, "Follow live").click()
+            wait_readout(page, "Live sample", lambda v: "following" in v)
+            browser.close()
+    finally:
+        for proc in (pub, app):
+            proc.terminate()
+            _finish(proc)

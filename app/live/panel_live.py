@@ -19,7 +19,7 @@ from app.live.records import PanelSetup, View
 
 __all__ = ["LIVE_READOUT_LABELS", "live_folder", "live_readouts", "show_live"]
 
-LIVE_READOUT_LABELS = ("Live sample", "Detection", "Keeping up", "Transport", "Latency (ms)",
+LIVE_READOUT_LABELS = ("Live sample", "Live detection", "Keeping up", "Transport", "Latency (ms)",
                        "Source says")
 """Labels of the live folder's read-only fields (see :func:`live_readouts`)."""
 
@@ -93,7 +93,7 @@ def live_readouts(view: View) -> dict[str, str]:
     said = c.error or (c.lines[-1] if c.lines else "")
     return {
         "Live sample": sample,
-        "Detection": detection,
+        "Live detection": detection,
         "Keeping up": f"{c.estimated} of {c.samples} estimated, {behind}{thinned}; "
                       f"{info.span:.0f} s buffered",
         "Transport": f"{c.lost} lost, {c.rejected} rejected, {c.restarts} restarts, "
