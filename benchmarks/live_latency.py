@@ -19,6 +19,15 @@ cores.
     .venv/bin/python -m benchmarks.live_latency
     .venv/bin/python -m benchmarks.live_latency --rates 1000 --seconds 8
     .venv/bin/python -m benchmarks.live_latency --soak 300     # memory on an endless stream
+    .venv/bin/python -m benchmarks.live_latency --browser --rates 1000   # to the browser
+
+``--browser``: the app's live view instead of the watch (``python -m app --live``'s
+:class:`app.live.server.ContactApp` with its :class:`app.live.livefeed.LiveFeed`, the loop
+run here, one headless Chromium on the page). For each rate it prints publish -> view sent
+(the loop's update of the view that shows a sample drawn and sent, per new sample shown)
+and publish -> browser (the page's "Live sample" readout, read at every animation frame in
+the page: its clock minus the sample's send stamp, per change), the views and browser
+changes seen, and the live source's counts (estimated, skipped, not kept, lost).
 """
 
 from __future__ import annotations
@@ -105,6 +114,92 @@ def run_rate(log: Path, rate: float, domain: int, every_sample: bool = False) ->
                 pub=[ln for ln in pub_out.splitlines() if "samples in" in ln])
 
 
+_COLLECT_JS = """([el, ms]) => new Promise((done) => {
+    const out = []; let last = ""; const t0 = performance.now();
+    function tick() {
+        if (el.value !== last) { last = el.value; out.push([Date.now() / 1000, last]); }
+        if (performance.now() - t0 < ms) requestAnimationFrame(tick); else done(out);
+    }
+    tick();
+})"""
+"""Every change of the readout with the page's clock, at each animation frame."""
+
+
+def browser_rate(log: Path, rate: float, domain: int, seconds: float) -> dict:
+    """The app's live view of ``log`` played at ``rate``, in a headless Chromium."""
+    import re
+    import threading
+
+    from playwright.sync_api import sync_playwright
+
+    from app.analyze import AnalysisOptions
+    from app.live.livefeed import LiveFeed
+    from app.live.server import ContactApp
+    from app.ros.watch import WatchOptions
+    from testsupport.chromium import launch
+
+    feed = LiveFeed(WatchOptions(qos="sensor-data", domain=domain),
+                    AnalysisOptions(robot="panda"), say=lambda line: None).start()
+    app = ContactApp("panda", port=0, live=feed)
+    sent: list[float] = []  # [s] publish -> view sent, per new sample shown
+    stop = threading.Event()
+
+    def loop() -> None:  # ContactApp.run, timing each view
+        last = None
+        while not stop.is_set():
+            app.step(timeout=0.25)
+            v = app.shared().last_view
+            if v is not None and v.live is not None and v.live.step >= 0 and v.live.step != last:
+                last = v.live.step
+                sent.append(time.time() - v.live.time)
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    pub = subprocess.Popen(
+        [sys.executable, "-m", "app", "publish", str(log), "--robot", "panda", "--domain-id",
+         str(domain), "--stamp", "now", "--wait", "60", "--loopback"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )
+    try:
+        with sync_playwright() as p:
+            browser = launch(p)
+            page = browser.new_page(viewport={"width": 1280, "height": 860})
+            page.goto(app.url)
+            row = page.locator("xpath=//label[normalize-space(.)='Live sample']/ancestor::div"
+                               "[contains(@class,'mantine-Flex-root')][1]").first
+            el = row.locator("input").last.element_handle(timeout=60000)
+            changes = page.evaluate(_COLLECT_JS, [el, 1e3 * seconds])
+            browser.close()
+        pub.communicate(timeout=120)
+    finally:
+        stop.set()
+        th.join(10)
+        app.close()
+        feed.stop()
+    lags = [wall - float(m.group(1)) for wall, text in changes
+            if (m := re.match(r"t = ([0-9.]+) s", text))]
+    return dict(sent=np.array(sent), browser=np.array(lags), counts=feed.counts(),
+                changes=len(lags))
+
+
+def browser_main(rates, seconds: float) -> None:
+    print(f"live latency to the browser: torque-contact publish -> DDS (loopback, sensor-data) "
+          f"-> app --live (its loop here) -> headless Chromium; {os.cpu_count()} CPUs; "
+          f"{seconds:g} s per rate; medians and p95 in ms; load average "
+          f"{os.getloadavg()[0]:.1f}")
+    print(f"{'rate Hz':>8} {'sent med':>8} {'p95':>8} {'browser med':>11} {'p95':>8} "
+          f"{'views':>6} {'changes':>7} {'samples':>8} {'estim.':>7} {'skipped':>8} "
+          f"{'not kept':>8} {'lost':>5}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for rate in rates:
+            log = touch_log(Path(tmp), rate, seconds + 2.0)
+            r = browser_rate(log, rate, random.SystemRandom().randrange(1, 230), seconds)
+            c = r["counts"]
+            print(f"{rate:8.0f} {ms(r['sent'])} {ms(r['browser']):>20} {len(r['sent']):6d} "
+                  f"{r['changes']:7d} {c.samples:8d} {c.estimated:7d} {c.skipped:8d} "
+                  f"{c.thinned:8d} {c.lost:5d}  (load {os.getloadavg()[0]:.1f})", flush=True)
+
+
 def rss_mb() -> float:
     """[MB] This process's resident memory (Linux /proc)."""
     for line in Path("/proc/self/status").read_text().splitlines():
@@ -160,17 +255,23 @@ def main(argv=None) -> None:
     p.add_argument("--every-sample", action="store_true", help="never skip (lag grows instead)")
     p.add_argument("--soak", type=float, default=0.0, metavar="S",
                    help="instead: S seconds of a looped 1 kHz stream, printing the memory")
+    p.add_argument("--browser", action="store_true",
+                   help="instead: to the app's live view in a headless Chromium")
     args = p.parse_args(argv)
     from app.ros.qos import use_loopback
 
     use_loopback()  # this process and the publisher: 127.0.0.1 only
     os.environ.pop("ROS_DOMAIN_ID", None)
+    if args.browser:
+        browser_main(args.rates, args.seconds)
+        return
     if args.soak > 0:
         with tempfile.TemporaryDirectory() as tmp:
             soak(args.soak, random.SystemRandom().randrange(1, 230), Path(tmp))
         return
     print(f"live latency: torque-contact publish -> DDS (loopback, sensor-data) -> watch; "
-          f"{os.cpu_count()} CPUs; {args.seconds:g} s per rate; medians and p95 in ms")
+          f"{os.cpu_count()} CPUs; {args.seconds:g} s per rate; medians and p95 in ms; load "
+          f"average {os.getloadavg()[0]:.1f}")
     print(f"{'rate Hz':>8} {'onset med':>9} {'p95':>8} {'lag med':>8} {'p95':>8} {'samples':>8}"
           f" {'estim.':>7} {'skipped':>8} {'lost':>5} {'touches':>7} {'upd/s in':>9}"
           f" {'upd/s out':>9}")

@@ -143,7 +143,8 @@ def test_the_panel_says_what_was_skipped_thinned_and_lost():
                         lost=4, rejected=1, restarts=1, stalls=2, tared=True, running=True,
                         lines=("estimator behind the input: estimated 70 of the last 100",))
     info = LiveInfo(label="/joint_states", following=True, back=0.0, span=12.0, time=1.5,
-                    step=999, event="local", counts=counts, timeline=(z, z, z), lag=0.012)
+                    step=999, event="local", counts=counts, timeline=(z, z, z), lag=0.012,
+                    stamp_lag=0.25)
 
     class _View:  # what live_readouts reads of a View
         live, tau_measured, estimate, threshold = info, np.zeros(7), None, 0.5
@@ -152,7 +153,7 @@ def test_the_panel_says_what_was_skipped_thinned_and_lost():
     assert t["Keeping up"] == ("700 of 1000 estimated, 300 skipped (estimator behind); 350 not "
                                "kept in the buffer; 12 s buffered")
     assert t["Transport"] == "4 lost, 1 rejected, 1 restarts, 2 stalls"
-    assert t["Latency (ms)"] == "12.0 (estimate to this view)"
+    assert t["Latency (ms)"] == "12.0 estimate to this view; 250 stamp to estimate"
     assert t["Source says"].startswith("estimator behind the input")
 
 

@@ -89,7 +89,9 @@ def live_readouts(view: View) -> dict[str, str]:
     behind = (f"{c.skipped} skipped (estimator behind)" if c.skipped
               else "nothing skipped")
     thinned = f"; {c.thinned} not kept in the buffer" if c.thinned else ""
-    lag = "" if info.lag is None else f"{1e3 * info.lag:.1f} (estimate to this view)"
+    lag = "" if info.lag is None else (
+        f"{1e3 * info.lag:.1f} estimate to this view; {1e3 * info.stamp_lag:.0f} stamp to "
+        "estimate")
     said = c.error or (c.lines[-1] if c.lines else "")
     return {
         "Live sample": sample,

@@ -158,6 +158,7 @@ class LiveMode(Mode):
             step=-1 if e is None else e.step, event="" if e is None else e.event,
             counts=self.feed.counts(), timeline=self._timeline(e),
             lag=None if e is None else time.time() - e.wall,
+            stamp_lag=None if e is None else e.wall - e.t,
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:
