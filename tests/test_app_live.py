@@ -81,18 +81,20 @@ def test_live_views_show_the_estimates_analyze_makes_of_the_same_samples(
     first = session.step({}).view
     assert first.status == Status.NO_CONTACT and first.reason.startswith("no estimate yet")
     pub = publish(tmp_path, s, domain, "--qos", "reliable")
-    views, paused = [], None
+    views, paused, live = [], None, []
     while feed.running:  # the app's loop: a view per frame while samples arrive
         v = session.step({}).view
         views.append(v)
-        if paused is None and v.live.step > 250:  # after the tare, before the push ends
+        if pub.poll() is None and v.live.step >= 0:
+            live.append(v)  # made while the publisher still sends
+        if paused is None and v.live.step > 250 and pub.poll() is None:  # in the push
             out = session.step({"live_pause": True})
             paused = out.view.live.step
             t_end = time.monotonic() + 0.3
             while time.monotonic() < t_end:  # samples keep arriving; the view holds
                 held = session.step({}).view
                 assert held.live.step == paused and not held.live.following
-            assert held.live.counts.samples > out.view.live.counts.samples
+            assert held.live.counts.kept > out.view.live.counts.kept
             session.step({"live_pause": False})
         time.sleep(FRAME)
     assert f"sent {n}" in finished(pub)
@@ -112,8 +114,11 @@ def test_live_views_show_the_estimates_analyze_makes_of_the_same_samples(
     for v in shown:
         assert row(v.live.time, v.estimate, v.tau_measured, v.live.event) == expected[
             v.live.step + 1]
-    assert np.all(np.diff([v.live.step for v in shown]) >= 0) or paused is not None
     assert paused is not None
+    # As they arrive, not when the stream ends: the push shows while it is published (the
+    # pairing once held 4096 messages back: 20 s at 200 Hz, all of this stream).
+    assert any(v.estimate is not None for v in live), [v.live.step for v in live]
+    assert len(live) >= 10, len(live)
     # Scrubbed back, paused: the strongest moment of the push, then the first sample.
     strongest = max(entries, key=lambda e: e.estimate.amplitude if e.estimate else 0.0)
     assert strongest.estimate is not None

@@ -179,9 +179,10 @@ class _Msg:
     n_names: int
 
 
-def _by_stamp(messages, typestore, path: Path):
+def _by_stamp(messages, typestore, path: Path, reorder: int = REORDER):
     """(t, index, topic, msg) in header-stamp order (the bag's receive time where a stamp is
-    0), through a heap of :data:`REORDER` messages."""
+    0), through a heap of ``reorder`` messages (each is yielded once ``reorder`` more have
+    come: a live stream wants few)."""
     heap: list = []
     last = -np.inf
     for index, (conn, t_ns, raw) in enumerate(messages):
@@ -189,11 +190,11 @@ def _by_stamp(messages, typestore, path: Path):
         stamp = msg.header.stamp
         t = stamp.sec + 1e-9 * stamp.nanosec if (stamp.sec or stamp.nanosec) else 1e-9 * t_ns
         heapq.heappush(heap, (t, index, conn.topic, msg))
-        if len(heap) > REORDER:
+        if len(heap) > reorder:
             item = heapq.heappop(heap)
             if item[0] < last:
                 raise LogError(f"{path}, topic {item[2]}, message {item[1]}: expected header "
-                               f"stamps at most {REORDER} messages out of receive order, found "
+                               f"stamps at most {reorder} messages out of receive order, found "
                                f"t = {item[0]:.6g} s after t = {last:.6g} s")
             last = item[0]
             yield item
@@ -201,13 +202,15 @@ def _by_stamp(messages, typestore, path: Path):
         yield heapq.heappop(heap)
 
 
-def _pair(messages, typestore, topics: BagTopics, robot_names, path: Path):
-    """(t, q, qd, effort) rows from the messages in stamp order: each effort with the state
-    of the same stamp (in whichever order the two come), else the latest before it."""
+def _pair(messages, typestore, topics: BagTopics, robot_names, path: Path,
+          reorder: int = REORDER):
+    """(t, q, qd, effort) rows from the messages in stamp order (``reorder``: see
+    :func:`_by_stamp`): each effort with the state of the same stamp (in whichever order the
+    two come), else the latest before it."""
     order: dict[tuple, np.ndarray] = {}  # the message's name list -> robot order
     state = None  # (t, q, qd) of the latest state message
     pending = None  # (t, effort) waiting for a state message of its stamp
-    for t, index, topic, msg in _by_stamp(messages, typestore, path):
+    for t, index, topic, msg in _by_stamp(messages, typestore, path, reorder):
         names = tuple(msg.name)
         idx = order.get(names)
         if idx is None:

@@ -89,9 +89,9 @@ def live_readouts(view: View) -> dict[str, str]:
     behind = (f"{c.skipped} skipped (estimator behind)" if c.skipped
               else "nothing skipped")
     thinned = f"; {c.thinned} not kept in the buffer" if c.thinned else ""
-    lag = "" if info.lag is None else (
-        f"{1e3 * info.lag:.1f} estimate to this view; {1e3 * info.stamp_lag:.0f} stamp to "
-        "estimate")
+    lag = "" if info.lag is None else f"{1e3 * info.lag:.1f} estimate to this view; " + (
+        f"{1e3 * info.stamp_lag:.0f} stamp to estimate" if abs(info.stamp_lag) < 60.0
+        else "stamp to estimate unknown (the publisher's clock is not this one's)")
     said = c.error or (c.lines[-1] if c.lines else "")
     return {
         "Live sample": sample,

@@ -59,6 +59,11 @@ from .feed import PASSTHROUGH, Feed, FeedStats
 __all__ = ["LiveStep", "WatchOptions", "WatchResult", "Watch", "verdict"]
 
 _BEHIND_EVERY = 2.0  # [s] wall time between two "behind" lines
+LIVE_REORDER = 8
+"""Messages the pairing holds back to put two topics' messages in stamp order (the feed
+sorts each take; a take may split a stamp's pair). One topic: none (its stamps come in
+order, a restart ends the segment). The log readers hold 4096 (a bag's receive order): at
+1 kHz that was 4 s of delay on the live stream."""
 
 
 @dataclass(frozen=True)
@@ -163,8 +168,10 @@ class _LiveSource:
         self.rows = 0
 
     def chunks(self, robot_names) -> Iterator[Chunk]:
-        rows = _pair(self.feed.segment(self.until_idle), PASSTHROUGH, self.feed.topics,
-                     tuple(robot_names), self.label)
+        topics = self.feed.topics
+        reorder = 0 if topics.state == topics.effort else LIVE_REORDER
+        rows = _pair(self.feed.segment(self.until_idle), PASSTHROUGH, topics,
+                     tuple(robot_names), self.label, reorder)
         buf: list = []
         for row in rows:
             buf.append(row)
