@@ -24,10 +24,13 @@ cores.
 ``--browser``: the app's live view instead of the watch (``python -m app --live``'s
 :class:`app.live.server.ContactApp` with its :class:`app.live.livefeed.LiveFeed`, the loop
 run here, one headless Chromium on the page). For each rate it prints publish -> view sent
-(the loop's update of the view that shows a sample drawn and sent, per new sample shown)
-and publish -> browser (the page's "Live sample" readout, read at every animation frame in
-the page: its clock minus the sample's send stamp, per change), the views and browser
-changes seen, and the live source's counts (estimated, skipped, not kept, lost).
+(the loop's update of the view that shows a sample drawn and sent, per new sample shown),
+publish -> socket (the "Live sample" readout's message reaching a raw viser websocket
+client, testsupport.raw_client: the wire without a page to render) and publish -> browser
+(that readout in the page, read at every animation frame: the page's clock minus the
+sample's send stamp, per change; under SwiftShader on a loaded machine the page's own
+rendering dominates it), how many of each were seen, and the live source's counts
+(estimated, skipped, not kept in the buffer, lost).
 """
 
 from __future__ import annotations
@@ -125,8 +128,34 @@ _COLLECT_JS = """([el, ms]) => new Promise((done) => {
 """Every change of the readout with the page's clock, at each animation frame."""
 
 
-def browser_rate(log: Path, rate: float, domain: int, seconds: float) -> dict:
-    """The app's live view of ``log`` played at ``rate``, in a headless Chromium."""
+def _socket_changes(url: str, label: str, ready, stop, out: list) -> None:
+    """(time.time(), value) of every change of readout ``label`` that reaches a raw viser
+    websocket client (testsupport.raw_client: the messages, no page to render them)."""
+    import asyncio
+
+    from testsupport.raw_client import RawClient
+
+    async def run() -> None:
+        c = RawClient(url)
+        await c.connect()
+        await c.wait_for(lambda: label in c.labels, timeout=120)
+        ready.set()
+        last = None
+        while not stop.is_set():
+            await c.pump(time.perf_counter() + 0.05, once=True)
+            v = c.value(label)
+            if v != last:
+                last = v
+                out.append((time.time(), v))
+        await c.close()
+
+    asyncio.run(run())
+
+
+def browser_rate(log: Path, rate: float, domain: int, seconds: float,
+                 landscape: bool = True) -> dict:
+    """The app's live view of ``log`` played at ``rate``, in a headless Chromium (the
+    Landscape setting on or off)."""
     import re
     import threading
 
@@ -141,6 +170,7 @@ def browser_rate(log: Path, rate: float, domain: int, seconds: float) -> dict:
     feed = LiveFeed(WatchOptions(qos="sensor-data", domain=domain),
                     AnalysisOptions(robot="panda"), say=lambda line: None).start()
     app = ContactApp("panda", port=0, live=feed)
+    app.shared().inputs.put("landscape", landscape)
     sent: list[float] = []  # [s] publish -> view sent, per new sample shown
     stop = threading.Event()
 
@@ -155,11 +185,12 @@ def browser_rate(log: Path, rate: float, domain: int, seconds: float) -> dict:
 
     th = threading.Thread(target=loop, daemon=True)
     th.start()
-    pub = subprocess.Popen(
-        [sys.executable, "-m", "app", "publish", str(log), "--robot", "panda", "--domain-id",
-         str(domain), "--stamp", "now", "--wait", "60", "--loopback"],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-    )
+    socket_out: list = []
+    ready = threading.Event()
+    sock = threading.Thread(target=_socket_changes, daemon=True,
+                            args=(app.url, "Live sample", ready, stop, socket_out))
+    sock.start()
+    pub = None
     try:
         with sync_playwright() as p:
             browser = launch(p)
@@ -167,37 +198,52 @@ def browser_rate(log: Path, rate: float, domain: int, seconds: float) -> dict:
             page.goto(app.url)
             row = page.locator("xpath=//label[normalize-space(.)='Live sample']/ancestor::div"
                                "[contains(@class,'mantine-Flex-root')][1]").first
-            el = row.locator("input").last.element_handle(timeout=60000)
+            el = row.locator("input").last.element_handle(timeout=120000)
+            page.wait_for_timeout(2000)  # the scene's first frames
+            ready.wait(60)
+            pub = subprocess.Popen(  # once the page shows: the stream starts now
+                [sys.executable, "-m", "app", "publish", str(log), "--robot", "panda",
+                 "--domain-id", str(domain), "--stamp", "now", "--wait", "60", "--loopback"],
+                cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            )
             changes = page.evaluate(_COLLECT_JS, [el, 1e3 * seconds])
             browser.close()
         pub.communicate(timeout=120)
     finally:
+        if pub is not None and pub.poll() is None:
+            pub.kill()
         stop.set()
         th.join(10)
+        sock.join(10)
         app.close()
         feed.stop()
-    lags = [wall - float(m.group(1)) for wall, text in changes
-            if (m := re.match(r"t = ([0-9.]+) s", text))]
-    return dict(sent=np.array(sent), browser=np.array(lags), counts=feed.counts(),
-                changes=len(lags))
+
+    def lags(changes) -> np.ndarray:
+        return np.array([wall - float(m.group(1)) for wall, text in changes
+                         if (m := re.match(r"t = ([0-9.]+) s", str(text)))])
+
+    return dict(sent=np.array(sent), browser=lags(changes), socket=lags(socket_out),
+                counts=feed.counts())
 
 
-def browser_main(rates, seconds: float) -> None:
+def browser_main(rates, seconds: float, landscape: bool = True) -> None:
     print(f"live latency to the browser: torque-contact publish -> DDS (loopback, sensor-data) "
           f"-> app --live (its loop here) -> headless Chromium; {os.cpu_count()} CPUs; "
           f"{seconds:g} s per rate; medians and p95 in ms; load average "
-          f"{os.getloadavg()[0]:.1f}")
-    print(f"{'rate Hz':>8} {'sent med':>8} {'p95':>8} {'browser med':>11} {'p95':>8} "
-          f"{'views':>6} {'changes':>7} {'samples':>8} {'estim.':>7} {'skipped':>8} "
-          f"{'not kept':>8} {'lost':>5}")
+          f"{os.getloadavg()[0]:.1f}; Landscape {'on' if landscape else 'off'}")
+    print(f"{'rate Hz':>8} {'sent med':>8} {'p95':>8} {'socket med':>10} {'p95':>8} "
+          f"{'browser med':>11} {'p95':>8} {'views':>6} {'socket':>6} {'page':>5} "
+          f"{'samples':>8} {'estim.':>7} {'skipped':>8} {'not kept':>8} {'lost':>5}")
     with tempfile.TemporaryDirectory() as tmp:
         for rate in rates:
-            log = touch_log(Path(tmp), rate, seconds + 2.0)
-            r = browser_rate(log, rate, random.SystemRandom().randrange(1, 230), seconds)
+            log = touch_log(Path(tmp), rate, seconds)  # its start: the publisher's start-up
+            r = browser_rate(log, rate, random.SystemRandom().randrange(1, 230), seconds,
+                             landscape)
             c = r["counts"]
-            print(f"{rate:8.0f} {ms(r['sent'])} {ms(r['browser']):>20} {len(r['sent']):6d} "
-                  f"{r['changes']:7d} {c.samples:8d} {c.estimated:7d} {c.skipped:8d} "
-                  f"{c.thinned:8d} {c.lost:5d}  (load {os.getloadavg()[0]:.1f})", flush=True)
+            print(f"{rate:8.0f} {ms(r['sent'])} {ms(r['socket']):>19} {ms(r['browser']):>20} "
+                  f"{len(r['sent']):6d} {len(r['socket']):6d} {len(r['browser']):5d} "
+                  f"{c.samples:8d} {c.estimated:7d} {c.skipped:8d} {c.thinned:8d} {c.lost:5d}"
+                  f"  (load {os.getloadavg()[0]:.1f})", flush=True)
 
 
 def rss_mb() -> float:
@@ -257,13 +303,15 @@ def main(argv=None) -> None:
                    help="instead: S seconds of a looped 1 kHz stream, printing the memory")
     p.add_argument("--browser", action="store_true",
                    help="instead: to the app's live view in a headless Chromium")
+    p.add_argument("--landscape", choices=("on", "off"), default="on",
+                   help="--browser: the app's Landscape setting (the cost map of each view)")
     args = p.parse_args(argv)
     from app.ros.qos import use_loopback
 
     use_loopback()  # this process and the publisher: 127.0.0.1 only
     os.environ.pop("ROS_DOMAIN_ID", None)
     if args.browser:
-        browser_main(args.rates, args.seconds)
+        browser_main(args.rates, args.seconds, args.landscape == "on")
         return
     if args.soak > 0:
         with tempfile.TemporaryDirectory() as tmp:
