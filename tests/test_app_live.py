@@ -220,3 +220,43 @@ def test_browser_shows_the_live_verdict_and_pauses(robot, panda_truth, tmp_path)
         for proc in (pub, app):
             proc.terminate()
             _finish(proc)
+
+
+def test_a_publisher_that_stops_restarts_and_changes_rate_is_followed_and_scrubbed(
+        robot, domain, tmp_path):
+    """1.5 s at 200 Hz; silent 1 s; its time starts again from 1 ms (a restarted driver),
+    now at 100 Hz for 2.5 s. The live view follows it: every sample is buffered in arrival
+    order, the panel counts the restart and both stalls (the pause, the end) and says the
+    rate change, and scrubbing back across the restart finds the samples on both sides of
+    it (their stamps out of order: the scrub goes by arrival)."""
+    a, b = np.arange(300) / 200.0, np.arange(250) / 100.0
+    t = np.concatenate([0.001 + a, 0.001 + b])
+    n = len(t)
+    s = {"names": np.array(robot.joint_names), "t": t,
+         "q": np.tile([0.0, -0.4, 0.0, -2.0, 0.0, 1.7, 0.8], (n, 1)),
+         "effort": np.random.default_rng(2).normal(0, 0.02, (n, robot.nv)),
+         "send": np.concatenate([a, a[-1] + 1.0 + b])}
+    lines: list[str] = []
+    feed = live_feed(domain, lines).start()
+    session = Session("panda", live=feed, snr_db=None)
+    session.configure(landscape=False)
+    pub = publish(tmp_path, s, domain, "--qos", "reliable")
+    steps = []
+    while feed.running:
+        steps.append(session.step({}).view.live.step)
+        time.sleep(FRAME)
+    assert f"sent {n}" in finished(pub)
+    c = feed.counts()
+    assert (c.samples, c.estimated, c.skipped, c.restarts, c.stalls) == (n, n, 0, 1, 2), c
+    entries = feed.entries()
+    assert [e.step for e in entries] == list(range(n))
+    assert np.all(np.diff([e.arrived for e in entries]) >= 0)
+    assert any("rate changed from ~200 Hz to ~" in line for line in lines), lines
+    assert np.all(np.diff([k for k in steps if k >= 0]) >= 0)  # followed, never back
+    before, after = entries[299], entries[300]  # t = 1.496 s, then 0.001 s again
+    assert before.t > after.t
+    for e in (before, after, entries[-150]):  # the scrub goes by arrival, not by stamp
+        v = session.step({"live_back": entries[-1].arrived - e.arrived}).view
+        assert (v.live.step, v.live.time) == (e.step, e.t)
+    text = live_readouts(v)["Transport"]
+    assert text == "0 lost, 0 rejected, 1 restarts, 2 stalls", text
