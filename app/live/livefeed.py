@@ -13,8 +13,10 @@ The watch skips samples when the estimator cannot keep up and counts them; the b
 at most ``keep_rate`` entries a second (onsets and releases always), and counts those it
 did not keep: :class:`LiveCounts` says both, and the panel shows them.
 
-Memory is bounded: the watch's own bound, plus ``capacity`` entries (q, tau: 2 x nv
-floats; an estimate only while in contact) and the last :data:`LINES` lines said.
+Memory is bounded: the watch's own bound, plus the entries of the last ``window`` seconds
+at ``keep_rate`` (at most ``capacity``; q and tau copied, 2 x nv floats, and an estimate,
+~9 KB, while in contact: 180 s x 50 Hz in contact all along is ~80 MB) and the last
+:data:`LINES` lines said.
 """
 
 from __future__ import annotations
@@ -110,7 +112,7 @@ class LiveFeed:
     """
 
     def __init__(self, opts: WatchOptions, analysis: AnalysisOptions, *, window: float = 180.0,
-                 keep_rate: float | None = 200.0, capacity: int = 100_000,
+                 keep_rate: float | None = 50.0, capacity: int = 20_000,
                  say: Callable[[str], None] = print):
         if not (np.isfinite(window) and window > 0):
             raise ValueError(f"live window: expected a positive time [s], got {window!r}")
@@ -175,8 +177,8 @@ class LiveFeed:
             if not keep:
                 self._thinned += 1
                 return
-            self._ring.append(LiveEntry(self._kept, s.step, s.t, s.q, s.tau, s.estimate,
-                                        s.event, s.wall, now))
+            self._ring.append(LiveEntry(self._kept, s.step, s.t, s.q.copy(), s.tau.copy(),
+                                        s.estimate, s.event, s.wall, now))
             self._kept += 1
             self._last_kept = now
             while self._ring and self._ring[0].arrived < now - self.window:
