@@ -170,13 +170,17 @@ def test_live_without_a_source_is_refused_in_words():
     assert "live" not in dict(s.setup().modes)
 
 
-def test_live_cli_arguments_are_checked():
-    from app.__main__ import parse_args
+def test_live_cli_arguments_are_checked(capsys):
+    from app.__main__ import main, parse_args
 
     with pytest.raises(SystemExit):
         parse_args(["--live", "--log", "x.csv"])
     a = parse_args(["--live", "--robot", "panda", "--domain", "7", "--rest-seconds", "1"])
     assert (a.live, a.domain_id, a.rest_seconds, a.qos) == (True, 7, 1.0, "sensor-data")
+    assert main(["--live", "--robot", "panda", "--topic", "bad topic", "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("torque-contact: --live: expected a ROS 2 topic name like /joint_states, "
+                   "got 'bad topic'\n"), err
 
 
 @pytest.mark.browser
