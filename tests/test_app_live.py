@@ -177,6 +177,7 @@ def test_live_cli_arguments_are_checked(capsys):
         parse_args(["--live", "--log", "x.csv"])
     a = parse_args(["--live", "--robot", "panda", "--domain", "7", "--rest-seconds", "1"])
     assert (a.live, a.domain_id, a.rest_seconds, a.qos) == (True, 7, 1.0, "sensor-data")
+    assert "three starts" in capsys.readouterr().err  # --live --log
     assert main(["--live", "--robot", "panda", "--topic", "bad topic", "--port", "0"]) == 2
     err = capsys.readouterr().err
     assert err == ("torque-contact: --live: expected a ROS 2 topic name like /joint_states, "
