@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.analyze import AnalysisOptions
+from app.live.modes.live import MAX_WINDOW
 from app.ros.watch import LiveStep, Watch, WatchOptions
 from estimator import ContactEstimate
 
@@ -114,8 +115,9 @@ class LiveFeed:
     def __init__(self, opts: WatchOptions, analysis: AnalysisOptions, *, window: float = 180.0,
                  keep_rate: float | None = 50.0, capacity: int = 20_000,
                  say: Callable[[str], None] = print):
-        if not (np.isfinite(window) and window > 0):
-            raise ValueError(f"live window: expected a positive time [s], got {window!r}")
+        if not (np.isfinite(window) and 0 < window <= MAX_WINDOW):
+            raise ValueError(f"live window: expected 0 < S <= {MAX_WINDOW:g} [s], got "
+                             f"{window!r}")
         if keep_rate is not None and not (np.isfinite(keep_rate) and keep_rate > 0):
             raise ValueError(f"live keep rate: expected a positive rate [Hz], got {keep_rate!r}")
         if int(capacity) < 2:

@@ -31,7 +31,7 @@ def live_folder(p, gui, setup: PanelSetup) -> None:
     if info is None:
         return
     inputs = p.inputs
-    window = float(LIVE_BACK.hi)
+    window = float(min(info.window, LIVE_BACK.hi))
     with gui.add_folder("Live (ROS 2)", expand_by_default=True):
         gui.add_markdown(
             f"**Live** from `{info.label}`: the watch's estimate of each sample as it "

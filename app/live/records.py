@@ -264,6 +264,8 @@ class LiveInfo:
     contact) over the buffered seconds up to the sample shown: the scrolling timeline."""
     lag: float | None = None
     """[s] Wall time from the estimate of the sample shown to this view (None: none)."""
+    window: float = 180.0
+    """[s] How far back the buffer keeps entries (the scrub slider's range)."""
     stamp_lag: float | None = None
     """[s] From the sample's header stamp to its estimate (this machine's clock minus the
     publisher's: the input's lag when the two clocks agree, as ROS 2 stamps with the system

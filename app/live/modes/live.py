@@ -33,14 +33,16 @@ from app.live.records import LiveInfo, Settings
 if TYPE_CHECKING:  # app.live.livefeed needs cyclonedds: only a --live session imports it
     from app.live.livefeed import LiveEntry, LiveFeed
 
-__all__ = ["LIVE_BACK", "LIVE_KEYS", "LIVE_PAUSE", "TIMELINE_SECONDS", "LiveMode"]
+__all__ = ["LIVE_BACK", "LIVE_KEYS", "LIVE_PAUSE", "MAX_WINDOW", "TIMELINE_SECONDS", "LiveMode"]
 
 LIVE_PAUSE = C.register(C.Control("live_pause", "Pause live", C.BUTTON))
 """True: hold the sample shown (the buffer fills on); False: follow the newest again. The
 panel's button toggles (its label says which)."""
-LIVE_BACK = C.register(C.Control("live_back", "Seconds back", C.SLIDER, 0.0, 600.0, 0.1))
+MAX_WINDOW = 600.0
+"""[s] The longest buffer a live view scrubs over (``--live-window``)."""
+LIVE_BACK = C.register(C.Control("live_back", "Seconds back", C.SLIDER, 0.0, MAX_WINDOW, 0.1))
 """[s] Scrub: the sample that arrived this long before the pause (moving it pauses; the
-panel sets ``hi`` to the buffered span)."""
+panel sets ``hi`` to the buffer's window)."""
 LIVE_KEYS = frozenset({LIVE_PAUSE.key, LIVE_BACK.key})
 TIMELINE_SECONDS = 10.0
 """[s] The scrolling timeline's width, up to the sample shown."""
@@ -158,7 +160,7 @@ class LiveMode(Mode):
             step=-1 if e is None else e.step, event="" if e is None else e.event,
             counts=self.feed.counts(), timeline=self._timeline(e),
             lag=None if e is None else time.time() - e.wall,
-            stamp_lag=None if e is None else e.wall - e.t,
+            stamp_lag=None if e is None else e.wall - e.t, window=self.feed.window,
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:
