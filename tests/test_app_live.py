@@ -265,3 +265,40 @@ def test_a_publisher_that_stops_restarts_and_changes_rate_is_followed_and_scrubb
         assert (v.live.step, v.live.time) == (e.step, e.t)
     text = live_readouts(v)["Transport"]
     assert text == "0 lost, 0 rejected, 1 restarts, 2 stalls", text
+
+
+class _Clock:
+    """A clock the test sets (the buffer's arrival times)."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_the_buffer_keeps_the_window_at_its_rate_and_counts_the_rest(robot):
+    """keep_rate 8 Hz, window 2 s, capacity 15, a step every 1/32 s for 200 steps on a
+    clock of the test's (binary fractions: no rounding): every 4th step is kept, and the
+    onset at step 101, after which the grid runs 101, 105, ...; the rest counted as not
+    kept. By the end the window holds steps 137.. (2 s = 64 steps before 199), the
+    capacity the last 15 of them. No DDS (the watch never runs)."""
+    from app.ros.watch import LiveStep
+
+    clock = _Clock()
+    feed = LiveFeed(WatchOptions(domain=1), AnalysisOptions(robot="panda"), window=2.0,
+                    keep_rate=8.0, capacity=15, say=lambda line: None, clock=clock)
+    q, tau = np.zeros(robot.nq), np.zeros(robot.nv)
+    for k in range(200):
+        clock.t = 100.0 + k / 32
+        event = "onset" if k == 101 else ""
+        feed._on_step(LiveStep(k, k / 32, q, tau, None, event, 0.0, 0.0))
+    assert [e.step for e in feed.entries()] == list(range(141, 198, 4))
+    c = feed.counts()
+    assert (c.kept, c.thinned) == (26 + 25, 200 - 51)  # 0..100 by 4, then 101..197 by 4
+    session = Session("panda", live=feed, snr_db=None)
+    session.configure(landscape=False)
+    v = session.step({"live_back": 0.5}).view  # 16 steps before 197: the last kept <= 181
+    assert (v.live.step, v.live.following, v.live.span) == (181, False, 56 / 32)
+    v = session.step({"live_back": 100.0}).view  # clamped to the buffer: its oldest
+    assert (v.live.step, v.live.back) == (141, 56 / 32)

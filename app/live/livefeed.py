@@ -106,6 +106,7 @@ class LiveFeed:
         keep_rate: [Hz] entries a second the buffer keeps at most (None: every one).
         capacity: entries at most, whatever the window.
         say: called with each of the watch's lines (from its thread).
+        clock: [s] the arrival clock (monotonic; a test may pass its own).
 
     Raises:
         LogError, ModelError, ValueError: as :class:`app.ros.watch.Watch` (bad options, a
@@ -114,7 +115,8 @@ class LiveFeed:
 
     def __init__(self, opts: WatchOptions, analysis: AnalysisOptions, *, window: float = 180.0,
                  keep_rate: float | None = 50.0, capacity: int = 20_000,
-                 say: Callable[[str], None] = print):
+                 say: Callable[[str], None] = print,
+                 clock: Callable[[], float] = time.monotonic):
         if not (np.isfinite(window) and 0 < window <= MAX_WINDOW):
             raise ValueError(f"live window: expected 0 < S <= {MAX_WINDOW:g} [s], got "
                              f"{window!r}")
@@ -123,7 +125,7 @@ class LiveFeed:
         if int(capacity) < 2:
             raise ValueError(f"live capacity: expected >= 2 entries, got {capacity!r}")
         self.window, self.keep_rate, self.capacity = float(window), keep_rate, int(capacity)
-        self._say = say
+        self._say, self._clock = say, clock
         self.watch = Watch(opts, analysis, say=self._line, on_step=self._on_step)
         self.robot = self.watch.robot
         self.opts, self.analysis = opts, analysis
@@ -172,7 +174,7 @@ class LiveFeed:
         self._say(line)
 
     def _on_step(self, s: LiveStep) -> None:
-        now = time.monotonic()
+        now = self._clock()
         keep = (self.keep_rate is None or s.event in _KEPT_EVENTS
                 or now - self._last_kept >= 1.0 / self.keep_rate)
         with self._lock:
@@ -189,6 +191,10 @@ class LiveFeed:
             fn()
 
     # ------------------------------------------------------------------ reads
+    def now(self) -> float:
+        """[s] The arrival clock's time now."""
+        return self._clock()
+
     def entries(self) -> list[LiveEntry]:
         """The buffered entries, oldest first (a copy of the list)."""
         with self._lock:

@@ -124,7 +124,7 @@ class LiveMode(Mode):
         """Hold the sample shown (True) or follow the newest again (False)."""
         if on and self.following:
             latest = self.feed.latest()
-            self._anchor = latest.arrived if latest is not None else time.monotonic()
+            self._anchor = latest.arrived if latest is not None else self.feed.now()
             self.back = 0.0
         self.following = not on
         if not on:
