@@ -237,6 +237,8 @@ class Pipeline:
     def _landscape(self, est_obj, frame: Frame, est, settings: Settings, timings):
         if not settings.landscape or not np.any(frame.tau):
             return None, None
+        if frame.live is not None and est is None:  # a robot's noise: its time is the watch's
+            return None, None
         t0 = time.perf_counter()
         land = est_obj.landscape(frame.q, frame.tau, n_s=LANDSCAPE_SIZE[1],
                                  n_phi=LANDSCAPE_SIZE[0])
