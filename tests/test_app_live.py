@@ -302,3 +302,51 @@ def test_the_buffer_keeps_the_window_at_its_rate_and_counts_the_rest(robot):
     assert (v.live.step, v.live.following, v.live.span) == (181, False, 56 / 32)
     v = session.step({"live_back": 100.0}).view  # clamped to the buffer: its oldest
     assert (v.live.step, v.live.back) == (141, 56 / 32)
+
+
+def test_per_client_browsers_share_the_source_and_pause_on_their_own(robot):
+    """--per-client: two websocket clients (testsupport.raw_client) see the same live
+    sample and verdict; one pauses, the other still follows. The entries come from the
+    watch's own estimator, fed here without DDS."""
+    import asyncio
+    import threading
+
+    from app.live.server import ContactApp
+    from app.ros.watch import LiveStep
+    from testsupport.raw_client import RawClient
+
+    feed = LiveFeed(WatchOptions(domain=1), AnalysisOptions(robot="panda"), keep_rate=None,
+                    say=lambda line: None)
+    est = feed.watch.estimator
+    q = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.7, 0.8])
+    push = np.array([0.0, 5.0, 0.0, -3.0, 0.0, 1.0, 0.0])  # [N m] well above the threshold
+    for k in range(30):
+        tau = push if k >= 10 else np.zeros(robot.nv)
+        e = est.update(q, tau)
+        feed._on_step(LiveStep(k, 0.01 * k + 0.001, q, tau, e, est.last_event, 0.0, 0.0))
+    app = ContactApp("panda", port=0, per_client=True, live=feed)
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+
+    async def scenario():
+        a, b = RawClient(app.url), RawClient(app.url)
+        for c in (a, b):
+            await c.connect()
+        for c in (a, b):
+            assert await c.wait_for(lambda c=c: str(c.value("Live sample")).startswith(
+                "t = 0.291 s, sample 29; following"), timeout=60)
+            assert str(c.value("Status")).startswith(("LOCATED", "AMBIGUOUS"))
+        await a.click("Pause live")
+        assert await a.wait_for(lambda: "paused" in str(a.value("Live sample")))
+        await b.pump(time.perf_counter() + 0.5)
+        assert str(b.value("Live sample")).endswith("following")
+        for c in (a, b):
+            await c.close()
+
+    try:
+        asyncio.run(scenario())
+    finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
