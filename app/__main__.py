@@ -10,8 +10,11 @@ only browsers that open it may drive; ``--open-control`` lets everyone drive.
 it exits with code 2 and says why when the franka_contacts data is missing. ``--log FILE``
 starts in the log replay (:mod:`app.live.logmode`): the log is read and tared by
 :mod:`app.analyze` with the same options as ``torque-contact analyze``; a log or robot that
-cannot be read exits with code 2 and the reason. ``torque-contact analyze ...`` is the
-command line of :mod:`app.analyze.cli`.
+cannot be read exits with code 2 and the reason. ``--live`` starts in the live view of a
+ROS 2 robot's JointState topics (:mod:`app.live.livefeed`: ``torque-contact watch``'s
+pipeline on a thread; the DDS options of :func:`add_live_arguments`); a topic, domain or
+robot that does not work exits with code 2 and the reason. ``torque-contact analyze ...``
+is the command line of :mod:`app.analyze.cli`.
 """
 
 from __future__ import annotations

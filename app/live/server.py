@@ -13,7 +13,8 @@ takes each session's pending inputs, applies them, updates, and draws the view i
 moving-arm mode, and while a log plays, it ticks at 30 Hz. With ``replay=True``
 (``--replay-franka``) every session starts in the Franka replay (real Panda touches,
 :mod:`app.franka.replay`); with ``log=`` (``--log FILE``) in the log replay
-(:mod:`app.live.logmode`).
+(:mod:`app.live.logmode`); with ``live=`` (``--live``) in the live view of one shared
+:class:`app.live.livefeed.LiveFeed` (it ticks at 30 Hz while it shows).
 
 Every message a browser sends passes :class:`app.live.guard.Gate` before viser acts on it: a
 value outside its control's definition (:mod:`app.live.controls`) is refused (one log line) and
