@@ -188,7 +188,8 @@ def test_live_cli_arguments_are_checked(capsys):
 def test_browser_shows_the_live_verdict_and_pauses(robot, panda_truth, tmp_path):
     """``python -m app --live --robot panda`` in a real Chromium while ``torque-contact
     publish --loop`` plays the touch: the page shows the sample and the verdict as they
-    arrive, and its Pause button holds the sample shown."""
+    arrive, and its Pause button holds the sample shown. (Timeouts of 60 s: under
+    SwiftShader on a loaded 2-core machine the page paints about once a second.)"""
     from playwright.sync_api import sync_playwright
     from test_app_cli import _finish, _read_until, _start
     from test_browser import VIEWPORT, button, readout, wait_readout
@@ -212,14 +213,14 @@ def test_browser_shows_the_live_verdict_and_pauses(robot, panda_truth, tmp_path)
             page.goto(f"http://127.0.0.1:{port}")
             wait_readout(page, "Live sample", lambda v: v.startswith("t = "), timeout=60)
             wait_readout(page, "Status", lambda v: v.startswith(("LOCATED", "AMBIGUOUS")),
-                         timeout=30)
+                         timeout=60)
             assert readout(page, "Keeping up").endswith("s buffered")
             button(page, "Pause live").click()
-            held = wait_readout(page, "Live sample", lambda v: "paused" in v)
+            held = wait_readout(page, "Live sample", lambda v: "paused" in v, timeout=60)
             page.wait_for_timeout(1000)  # samples keep arriving; the view holds
             assert readout(page, "Live sample") == held
             button(page, "Follow live").click()
-            wait_readout(page, "Live sample", lambda v: "following" in v)
+            wait_readout(page, "Live sample", lambda v: "following" in v, timeout=60)
             browser.close()
     finally:
         for proc in (pub, app):
