@@ -39,6 +39,7 @@ from app.live.livefeed import LiveCounts, LiveFeed  # noqa: E402
 from app.live.panel_live import live_readouts  # noqa: E402
 from app.live.session import Session, Status  # noqa: E402
 from app.ros.watch import WatchOptions  # noqa: E402
+from estimator import verdict  # noqa: E402
 
 FRAME = 1 / 30  # [s] the app's loop period while a live view shows
 
@@ -56,9 +57,9 @@ def robot():
     return cached_robot("panda").robot
 
 
-def row(t: float, estimate, tau, event: str) -> list[str]:
+def row(t: float, estimate, tau, event: str, robot) -> list[str]:
     """A table row as the analyzer's CSV writes it (csv writes str(): repr of floats)."""
-    return [str(x) for x in estimate_row(t, estimate, tau, event)]
+    return [str(x) for x in estimate_row(t, estimate, tau, event, verdict(robot, estimate))]
 
 
 def live_feed(domain_id: int, lines: list[str], **kw) -> LiveFeed:
@@ -107,12 +108,12 @@ def test_live_views_show_the_estimates_analyze_makes_of_the_same_samples(
     # Every buffered entry: the analyzer's row of its sample.
     entries = feed.entries()
     assert [e.step for e in entries] == list(range(n))
-    assert [row(e.t, e.estimate, e.tau, e.event) for e in entries] == expected[1:]
+    assert [row(e.t, e.estimate, e.tau, e.event, robot) for e in entries] == expected[1:]
     # Every view the loop made while they arrived: the estimate of the sample it shows.
     shown = [v for v in views if v.live.step >= 0]
     assert len(shown) >= 10, len(shown)
     for v in shown:
-        assert row(v.live.time, v.estimate, v.tau_measured, v.live.event) == expected[
+        assert row(v.live.time, v.estimate, v.tau_measured, v.live.event, robot) == expected[
             v.live.step + 1]
     assert paused is not None
     # As they arrive, not when the stream ends: the push shows while it is published (the
@@ -125,7 +126,7 @@ def test_live_views_show_the_estimates_analyze_makes_of_the_same_samples(
     latest = entries[-1]
     v = session.step({"live_back": latest.arrived - strongest.arrived}).view
     assert not v.live.following and v.live.step == strongest.step
-    assert row(v.live.time, v.estimate, v.tau_measured, v.live.event) == expected[
+    assert row(v.live.time, v.estimate, v.tau_measured, v.live.event, robot) == expected[
         strongest.step + 1]
     assert v.status in (Status.LOCATED, Status.AMBIGUOUS) and v.estimate.body
     np.testing.assert_array_equal(v.q, strongest.q)  # the arm in that sample's pose
@@ -336,7 +337,8 @@ def test_per_client_browsers_share_the_source_and_pause_on_their_own(robot):
         for c in (a, b):
             assert await c.wait_for(lambda c=c: str(c.value("Live sample")).startswith(
                 "t = 0.291 s, sample 29; following"), timeout=60)
-            assert str(c.value("Status")).startswith(("LOCATED", "AMBIGUOUS"))
+            # The word the verdict gives the sample shown (the last one), as every surface.
+            assert str(c.value("Status")).startswith(str(verdict(robot, e).word))
         await a.click("Pause live")
         assert await a.wait_for(lambda: "paused" in str(a.value("Live sample")))
         await b.pump(time.perf_counter() + 0.5)
