@@ -140,8 +140,6 @@ class LiveFeed:
         self._lines: deque[str] = deque(maxlen=LINES)
         self._thread: threading.Thread | None = None
         self._error = ""
-        self.listeners: list[Callable[[], None]] = []
-        """Called (from the watch's thread) after each entry kept: the app's loop wakes."""
 
     # ------------------------------------------------------------------ the thread
     def start(self) -> LiveFeed:
@@ -187,8 +185,6 @@ class LiveFeed:
             self._last_kept = now
             while self._ring and self._ring[0].arrived < now - self.window:
                 self._ring.popleft()
-        for fn in self.listeners:
-            fn()
 
     # ------------------------------------------------------------------ reads
     def now(self) -> float:
