@@ -191,3 +191,25 @@ def test_a_publisher_that_stops_restarts_changes_rate_and_sends_bad_messages_is_
     assert f"watch: {n - 2} samples, {n - 2} estimated, 0 skipped" in text, text
     assert "2 rejected" in text and "1 restarts, 2 stalls" in text
     assert "Traceback" not in text
+
+
+def test_a_watch_behind_its_input_by_the_stamps_says_so(robot):
+    """Stamped by this machine's clock (ROS 2's default) and 2 s old when estimated: the
+    watch says it is behind, skipped or not; a log's stamps (another clock) say nothing.
+    No DDS: the watch's state after a batch, set here."""
+    import time
+
+    from app.analyze import AnalysisOptions
+    from app.ros.watch import Watch, WatchOptions
+
+    lines: list[str] = []
+    w = Watch(WatchOptions(domain=1, every_sample=True), AnalysisOptions(robot="panda"),
+              say=lines.append)
+    w._t_last = time.time() - 2.0
+    w._say_behind()
+    assert len(lines) == 1 and lines[0].startswith("behind the input: the newest sample is 2.")
+    lines.clear()
+    w._behind_said = -float("inf")
+    w._t_last = 1.5  # a log's time
+    w._say_behind()
+    assert lines == []

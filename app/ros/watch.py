@@ -59,6 +59,8 @@ from .feed import PASSTHROUGH, Feed, FeedStats
 __all__ = ["LiveStep", "WatchOptions", "WatchResult", "Watch", "verdict"]
 
 _BEHIND_EVERY = 2.0  # [s] wall time between two "behind" lines
+_STAMP_LATE = 1.0  # [s] a newest sample older than this by its stamp is "behind"
+_SAME_CLOCK = 3600.0  # [s] stamps further off are another clock's (a log's times, a robot's)
 LIVE_REORDER = 8
 """Messages the pairing holds back to put two topics' messages in stamp order (the feed
 sorts each take; a take may split a stamp's pair). One topic: none (its stamps come in
@@ -372,6 +374,12 @@ class Watch:
     def _say_behind(self) -> None:
         now = time.monotonic()
         if now - self._behind_said < _BEHIND_EVERY:
+            return
+        late = time.time() - self._t_last  # stamps of this machine's clock: how old
+        if _STAMP_LATE < late < _SAME_CLOCK:  # (another clock: a day or more off, unsaid)
+            self.say(f"behind the input: the newest sample is {late:.1f} s old by its stamp "
+                     f"({self.skipped} skipped in all; the machine may be too busy)")
+            self._behind_said = now
             return
         if self.opts.every_sample:
             lag = self.feed.idle_for()  # no lag to speak of when the feed waits
