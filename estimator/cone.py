@@ -340,7 +340,10 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     j = np.argmin(cost, axis=1)
     c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
-    r = np.flatnonzero(c <= cap)  # the s whose phi is refined
+    # The s whose phi is refined: those within reach, and every local minimum over s (a
+    # sharp basin's samples of phi can all lie far above its refined minimum).
+    pad = np.concatenate(([np.inf], c, [np.inf]))
+    r = np.flatnonzero((c <= cap) | ((c <= pad[:-2]) & (c <= pad[2:]) & (c < WORST_COST)))
     cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], 2 * np.pi / N_PHI, mu, cm.scale)
     evals += (6 * PHI_ROUNDS + 1) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
