@@ -18,10 +18,11 @@ import numpy as np
 N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
 N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
 AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
-NEWTON_STEPS = 4  # Newton steps on the azimuth (the narrow peaks)
+NEWTON_STEPS = 6  # Newton steps on the azimuth (the narrow peaks)
 MAX_STEP = 0.4  # [rad] the largest Newton step on the azimuth
 DMIN_STEPS = 3  # Newton steps toward the least W^T H W (the second start)
-NARROW = 0.02  # least / mean d over the samples below which a point's peak may be narrow
+NARROW = 0.02  # least / mean d over the samples below which the peak may lie between them
+VERY_NARROW = 0.002  # ... below which it may be narrower than the zoom's first round
 _TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
@@ -87,15 +88,27 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1)) & (sc > 0)
     peaks[rows, j] = False
     two = np.flatnonzero(peaks.any(axis=1))
-    idx = np.concatenate([rows, two])
-    bases = np.concatenate([base, _COARSE[np.argmax(np.where(peaks[two], sc[two], -np.inf), 1)]])
+    # Where d nearly vanishes between the samples the cosine peaks sharply there: a zoom
+    # from the sample of least d too (and Newton steps where even that peak is too narrow).
+    dmin, dmean = d_c.min(axis=1), np.abs(d_c.mean(axis=1))
+    low = np.flatnonzero(dmin < NARROW * dmean)
+    a_low = _least_d(Wz[low], _AZ[np.argmin(d_c[low], axis=1)])  # where d is least
+    d_low = _score(Wz[low], a_low, floor[low], values=True)[4]
+    i_low = np.rint(a_low * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
+    idx = np.concatenate([rows, two, low])
+    bases = np.concatenate([base, _COARSE[np.argmax(np.where(peaks[two], sc[two], -np.inf), 1)],
+                            i_low])
     n, d, c, s = _zoom(Wz[idx], bases, floor[idx])
-    if two.size:  # the better of the two zooms
-        m = len(rows)
-        better = n[m:] * np.abs(n[m:]) / d[m:] > n[two] * np.abs(n[two]) / d[two]
-        for x in (n, d, c, s):
-            x[two[better]] = x[m:][better]
-        n, d, c, s = n[:m], d[:m], c[:m], s[:m]
+    m = len(rows)
+    for extra in (two, low):  # the better of the zooms
+        if extra.size:
+            sl = slice(m, m + extra.size)
+            better = n[sl] * np.abs(n[sl]) / d[sl] > n[extra] * np.abs(n[extra]) / d[extra]
+            for x in (n, d, c, s):
+                x[extra[better]] = x[sl][better]
+            m += extra.size
+    m = len(rows)
+    n, d, c, s = n[:m], d[:m], c[:m], s[:m]
     A, e0 = Vo[0], Vo[6]
     r = np.where(n > 0, n / np.sqrt(d), 0.0)
     lam = np.where(n > 0, n / d, 0.0)
@@ -110,7 +123,7 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         w[0, axis] = e0[axis] / A[axis]
         r = np.where(axis, r_axis, r)
     r = np.minimum(r, 1.0)
-    narrow = np.flatnonzero(d_c.min(axis=1) < NARROW * np.abs(d_c.mean(axis=1)))
+    narrow = low[d_low < VERY_NARROW * dmean[low]]
     if narrow.size:
         r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
         better = r_n > r[narrow]
@@ -166,8 +179,9 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
     local maximum among them, the least-squares force's own azimuth a0 (M,), and where d is
     least (near a zero of d, where W makes almost no torque, the cosine peaks sharply: a link
     with few joints).
-    From each, NEWTON_STEPS Newton steps on log n - log d / 2 (at most MAX_STEP [rad] each;
-    a step of that size uphill where the curvature is not negative); the best azimuth seen
+    From each, NEWTON_STEPS Newton steps on log n - log d / 2 (each at most about the peak's
+    width, sqrt(least / mean d) [rad], and MAX_STEP; a step of that size uphill where the
+    curvature is not negative); the best azimuth seen
     is kept. Returns (cos (M,), w (3, M))."""
     Wz = Vo.T @ surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
     rows = np.arange(len(a0))
@@ -182,6 +196,9 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
     second = np.argmax(np.where(peaks, sc, -np.inf) - np.inf * (np.arange(N_AZIMUTH) == j[:, None]),
                        axis=1)
     a = np.stack([_AZ[j], _AZ[second], a0, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # starts
+    # Steps at most about the peak's width near a zero of d (sqrt of least / mean d), and
+    # at most MAX_STEP.
+    lim = np.minimum(MAX_STEP, np.sqrt(d_c.min(axis=1) / np.abs(d_c.mean(axis=1)) + 1e-8))
     best_sc, best_a = np.full(a.shape, -np.inf), a.copy()
     for i in range(NEWTON_STEPS + 1):
         sc, g1, g2, n = _score(Wz, a, floor, derivatives=i < NEWTON_STEPS)
@@ -189,8 +206,8 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
         best_sc, best_a = np.where(better, sc, best_sc), np.where(better, a, best_a)
         if i == NEWTON_STEPS:
             break
-        step = np.where(g2 < 0, -g1 / g2, np.sign(g1) * MAX_STEP)
-        a = a + np.where(n > 0, np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP), 0.0)
+        step = np.where(g2 < 0, -g1 / g2, np.sign(g1) * lim)
+        a = a + np.where(n > 0, np.minimum(np.maximum(step, -lim), lim), 0.0)
     best_a = best_a[np.argmax(best_sc, axis=0), rows]
     _, _, _, n, d = _score(Wz, best_a, floor, values=True)
     c, s = np.cos(best_a), np.sin(best_a)
