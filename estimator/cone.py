@@ -29,21 +29,21 @@ singular and the solve's rounding can push e . w to 1: a perfect fit with forces
 its torque does not have). Otherwise the best lies on the cone's surface,
 w = lam (1, mu cos a, mu sin a), where n(a) / sqrt(d(a)), n = e . W, d = W^T H W, is maximised
 over the azimuth a of the tangential part (estimator.cone_surface): n and d are
-trigonometric polynomials of degree 1 and 2 in a, closed forms batched over all points.
-Five numbers are fitted (s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are
-left to test the fit: the model explains more and locates less sharply than the normal one.
+trigonometric polynomials of degree 1 and 2, so the values at many azimuths of many points
+are a few small matrix products. Five numbers are fitted
+(s, phi, f_n, f_z, f_c), so on a 7-joint arm two equations are left to test the fit: the
+model explains more and locates less sharply than the normal one.
 
 What a global estimate computes (cone_search), and what it skips on valid bounds: the
 least-squares cost is a lower bound of the cone's at its point (the cone with mu = inf), the
 normal force's alone an upper bound (it lies in the cone). The profile solves the least
-squares at N_PHI samples of phi at every grid s in one call; the surface is searched, by a
-branch and bound per s, only at samples whose bound is within the ambiguity's reach of the
-best upper bound (cone_profile's ``reach``) and below their s's best so far. Only the s
-within reach are refined in phi (PHI_ROUNDS zoom rounds and a parabola), a point whose
-bound is above its s's best so far staying a bound. Then N_POLISH minima are polished in
-(t, phi) (zoom rounds and a quadratic's vertex) and the best's circumference scanned.
-benchmarks/cone.py times it beside the normal model and checks it against the brute force
-of testsupport/cone_reference.py.
+squares at N_PHI samples of phi at every grid s in one call; the surface is searched only at
+samples whose bound is within the ambiguity's reach of the best upper bound (cone_profile's
+``reach``) and not above their s's upper bound (the least of its exact samples and of the
+normal force at its every phi: such a sample cannot be its s's best). Only the s within
+reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
+neighbours), and in every evaluation a point whose bound is above its s's best so far stays
+a bound. Then N_POLISH minima are polished in (t, phi) and the best's circumference scanned.
 """
 
 from __future__ import annotations
@@ -60,12 +60,11 @@ from .search import Grid, Point, ProfileGrid, grid_minima
 
 GRID_SPACING = 0.003  # [m] the cone model's profile grid (the normal model's is finer)
 N_PHI = 16  # samples of phi per grid s (22.5 deg), refined at every s
-PHI_ROUNDS = 3  # zoom rounds in phi (six points, step / 4 each) at every grid s within reach
-POLISH_ROUNDS = 4  # zoom rounds (5 x 5 stencil, x 1/3 each) in (t, phi), then a quadratic's vertex
-POLISH_PHI = 0.012  # [rad] the first polish round's step in phi
+PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
+POLISH_ROUNDS = 3  # zoom rounds (9 x 9, x 1/4 each) in (t, phi) around each polished minimum
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
-_ZOOM = np.array([-3.0, -2.0, -1.0, 1.0, 2.0, 3.0])  # a phi round's offsets, in steps
+_SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 
@@ -237,8 +236,22 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
         w[0, axis] = (e0 / A)[axis]
     exact = inside | ~valid
     w[:, ~valid] = 0.0
-    _fill_mask(V, cost, w, exact, mu, ~exact & (cost <= cap))
+    _fill_surface(V, cost, w, exact, mu, cap)
     return cost, w, exact
+
+
+def _fill_surface(V, cost, w, exact, mu: float, cap):
+    """Solve on the cone's surface, in place, the points that are not exact yet and whose
+    bound is <= cap (see _solve); cost, w, exact are _solve's fresh arrays."""
+    out = np.flatnonzero((~exact & (cost <= cap)).ravel())
+    if out.size:
+        Vo = V.reshape(9, -1)[:, out]
+        wo = w.reshape(3, -1)[:, out]
+        Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
+        cos_b, w_b = on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
+        cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
+        w.reshape(3, -1)[:, out] = w_b
+        exact.ravel()[out] = True
 
 
 @_quiet
@@ -301,17 +314,14 @@ def _as_point(robot, k, t, phi, f, cost) -> Point:
 @_quiet
 def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     """The cone model's profile on ``grid``: N_PHI samples of phi at every s, then
-    PHI_ROUNDS successive parabolas in phi at every s within reach.
+    PHI_ROUNDS parabola rounds in phi at every s.
 
-    The least-squares bound at every sample is one solve. A sample's surface (the cone's
-    boundary) is searched only where its bound is below its s's upper bound (the least of
-    its exact samples and of the normal force at its every phi) and within reach: first the
-    sample of least bound at each s, then any sample whose bound is still below that s's
-    best (a branch and bound per s, two batched passes).
     ``reach(cost)`` (optional) is the cost margin above a best of that cost within which the
-    profile must be exact (the ambiguity tolerance): the other samples keep their lower
-    bound, above the reach (``ConeProfile.exact`` says which). Returns (ConeProfile,
-    evaluations)."""
+    profile must be exact (the ambiguity tolerance). With it, the cone's surface is searched
+    only where the least-squares bound is within reach of the best found so far, and only
+    those s are refined in phi; the other samples keep that lower bound, above the reach
+    (``ConeProfile.exact`` says which). Returns (ConeProfile, evaluations).
+    """
     k, t = grid.segment, grid.t
     K = len(k)
     TT = _t_table(cm, k, t)  # (9, K, 6)
@@ -327,25 +337,20 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
         if low.size:
             ub = min(ub, float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
+    bound = cost.copy()
+    _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
     rows = np.arange(K)
-    for first in (True, False):
-        ub_row = np.minimum(_row_bound(V, cost, exact), cap)
-        need = ~exact & (cost <= ub_row)
-        if first:  # the sample of least bound at each s
-            j = np.argmin(np.where(need, cost, np.inf), axis=1)
-            pick = np.zeros_like(need)
-            pick[rows, j] = need[rows, j]
-            need = pick
-        _fill_mask(V, cost, w, exact, mu, need)
     j = np.argmin(cost, axis=1)
     c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
-    # The s whose phi is refined: those within reach, and every local minimum over s (a
-    # sharp basin's samples of phi can all lie far above its refined minimum).
-    pad = np.concatenate(([np.inf], c, [np.inf]))
-    r = np.flatnonzero((c <= cap) | ((c <= pad[:-2]) & (c <= pad[2:]) & (c < WORST_COST)))
-    cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], 2 * np.pi / N_PHI, mu, cm.scale)
-    evals += (6 * PHI_ROUNDS + 1) * len(r)
+    r = np.flatnonzero(c <= cap)  # the s whose phi is refined
+    h = 2 * np.pi / N_PHI
+    # The neighbours of each refined s's best sample, as an evaluation capped at its cost
+    # returns them: exact where their bound is below it, the bound elsewhere.
+    nb = (r[:, None], (j[r, None] + np.array([-1, 1])) % N_PHI)
+    side = np.where(bound[nb] <= c[r, None], cost[nb], bound[nb])  # (R, 2) at p -+ h
+    cr, pr, fr = _refine_phi(TT[:, r], c[r], p[r], f[r], side, h, mu, cm.scale)
+    evals += (3 * PHI_ROUNDS - 2) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
     ok = exact.all(axis=1)
     ok[r] = True
@@ -355,26 +360,12 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     return prof, evals
 
 
-def _fill_mask(V, cost, w, exact, mu: float, mask):
-    """Solve on the cone's surface, in place, the points of ``mask`` (not exact yet); cost,
-    w, exact are _solve's fresh arrays."""
-    out = np.flatnonzero(mask.ravel())
-    if out.size:
-        Vo = V.reshape(9, -1)[:, out]
-        wo = w.reshape(3, -1)[:, out]
-        Vo[[0, 3, 5]] += _RIDGE * (Vo[0] + Vo[3] + Vo[5]) + 1e-300
-        cos_b, w_b = on_surface(Vo, np.arctan2(wo[2], wo[1]), mu)
-        cost.ravel()[out] = 1.0 - cos_b  # fresh contiguous arrays: ravel() views them
-        w.reshape(3, -1)[:, out] = w_b
-        exact.ravel()[out] = True
-
-
-def _refine_phi(TT, c, p, w, h: float, mu: float, scale: float):
-    """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS zoom
-    rounds, each six evaluations at -+1, -+2, -+3 steps of h / 4 [rad] around the best so
-    far (then h / 4), and the vertex of the parabola through the best and its neighbours of
-    the last round (none at its ends), kept where better. An evaluation is capped at its s's
-    best so far: a point whose bound is above it is left a bound (it cannot be the best).
+def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
+    """Minimise the cost over phi at R grid s from their best samples: PHI_ROUNDS rounds of
+    a parabola through the best point and its neighbours at -+ h / 4^round [rad] and an
+    evaluation at its vertex, the best of the four kept. The first round's neighbours are the
+    samples ``side`` (R, 2) (bounds where not exact, as an evaluation would return them: a
+    point above its s's best so far need not be exact).
     TT (9, R, 6), c (R,), p [rad] (R,), w (R, 3). Returns (cost, phi, w) at the best."""
     rows = np.arange(len(c))
 
@@ -383,25 +374,21 @@ def _refine_phi(TT, c, p, w, h: float, mu: float, scale: float):
                              cap=c[:, None])
         return cost, wn.transpose(1, 2, 0)
 
-    for _ in range(PHI_ROUNDS):
+    for k in range(PHI_ROUNDS):
+        if k:
+            c2, f2 = at(p[:, None] + h * _SIDES)  # (R, 2): p - h, p + h
+        else:
+            c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
+        denom = c2[:, 0] - 2 * c + c2[:, 1]
+        x = 0.5 * h * (c2[:, 0] - c2[:, 1]) / denom
+        x = np.where(denom > 0, np.minimum(np.maximum(x, -h), h), 0.0)
+        c_v, f_v = at((p + x)[:, None])
+        cand_c = np.column_stack([c, c2, c_v])  # (R, 4)
+        cand_p = np.column_stack([p, p - h, p + h, p + x])
+        cand_f = np.concatenate([w[:, None], f2, f_v], axis=1)  # (R, 4, 3)
+        pick = np.argmin(cand_c, axis=1)
+        c, p, w = cand_c[rows, pick], cand_p[rows, pick], cand_f[rows, pick]
         h *= 0.25
-        c6, f6 = at(p[:, None] + h * _ZOOM)
-        vals = np.concatenate([c6[:, :3], c[:, None], c6[:, 3:]], axis=1)  # offsets -3..3
-        b = np.argmin(vals, axis=1)
-        moved = b != 3
-        i6 = np.where(b > 3, b - 1, b)
-        c, p = vals[rows, b], p + h * (b - 3)
-        w = np.where(moved[:, None], f6[rows, np.minimum(i6, 5)], w)
-    # The vertex of the parabola through the best and its neighbours of the last round.
-    inner = (b >= 1) & (b <= 5)
-    lo, hi = vals[rows, np.maximum(b - 1, 0)], vals[rows, np.minimum(b + 1, 6)]
-    den = lo - 2 * c + hi
-    ok = inner & (den > 0)
-    x = np.where(ok, np.clip(0.5 * h * (lo - hi) / np.where(ok, den, 1.0), -h, h), 0.0)
-    cv, fv = at((p + x)[:, None])
-    better = cv[:, 0] < c
-    c, p = np.where(better, cv[:, 0], c), np.where(better, p + x, p)
-    w = np.where(better[:, None], fv[:, 0], w)
     return c, p, w
 
 
@@ -416,70 +403,37 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
     return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
 
 
-def _quad_design(x: np.ndarray) -> np.ndarray:
-    """(..., 6) (1, x, y, x^2 / 2, x y, y^2 / 2) of offsets x (..., 2)."""
-    X, Y = x[..., 0], x[..., 1]
-    return np.stack([np.ones_like(X), X, Y, 0.5 * X * X, X * Y, 0.5 * Y * Y], axis=-1)
-
-
-_STENCIL = np.array([(i, j) for i in range(-2, 3) for j in range(-2, 3)], dtype=float)  # (25, 2)
-
-
 @_quiet
 def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
-    """Polish profile samples idx in (t, phi): POLISH_ROUNDS zoom rounds of a 5 x 5 stencil
-    around the best so far (steps x 1/3 each round, from half the grid spacing in t and
-    POLISH_PHI in phi; the stencil kept inside its segment), then the vertex of a quadratic
-    fitted to the last stencil's values (_quadratic_vertex), kept where better.
-    Returns (Points, evaluations)."""
+    """Zoom in (t, phi) around profile samples idx: POLISH_ROUNDS rounds of a 9 x 9 grid
+    shrinking x 1/4. Returns (Points, evaluations)."""
     k = prof.segment[idx]
-    M = len(idx)
     L = np.asarray(robot.lengths)[k]
     t, p = prof.t[idx].astype(float), prof.best_phi[idx].astype(float)
     c, f = prof.cost[idx].astype(float), prof.forces[idx] / cm.tau_norm
-    ht, hp = 0.5 * float(spacing), POLISH_PHI
-    rows = np.arange(M)
+    ht, hp = spacing, 2 * np.pi / N_PHI / 4 ** PHI_ROUNDS * 4
+    off = np.linspace(-1.0, 1.0, 9)
+    rows = np.arange(len(idx))
     evals = 0
-    T = P = c2 = tc = pc = None  # the last stencil (set by the rounds before the vertex)
-    for rnd in range(POLISH_ROUNDS + 1):
-        if rnd < POLISH_ROUNDS:
-            tc = np.clip(t, np.minimum(2 * ht, 0.5 * L), np.maximum(L - 2 * ht, 0.5 * L))
-            pc = p
-            T = np.clip(tc[:, None] + ht * _STENCIL[:, 0], 0.0, L[:, None])  # (M, 25)
-            P = pc[:, None] + hp * _STENCIL[:, 1]
-        else:
-            T, P = _quadratic_vertex(T, P, c2, tc, pc, 3 * ht, 3 * hp, L)
-        V = np.einsum("imnj,mnj->imn", _t_table(cm, k[:, None], T), _basis(P))
-        c2, f2, _ = _solve(V, mu, cm.scale)  # (M, n): exact
+    for _ in range(POLISH_ROUNDS):
+        T = np.clip(t[:, None] + ht * off, 0.0, L[:, None])  # (M, 9)
+        P = p[:, None] + hp * off
+        # The grid is a product: the table at its 9 offsets t, times the basis at its 9 phi.
+        V = np.einsum("imtj,mpj->imtp", _t_table(cm, k[:, None], T), _basis(P))
+        c2, f2, _ = _solve(V, mu, cm.scale, cap=c[:, None, None])  # (M, 9, 9)
+        T, P = np.broadcast_arrays(T[:, :, None], P[:, None, :])
         evals += c2.size
-        i = np.argmin(c2, axis=1)
-        cb = c2[rows, i]
-        better = cb < c
-        t, p = np.where(better, T[rows, i], t), np.where(better, P[rows, i], p)
-        f = np.where(better[:, None], f2[:, rows, i].T, f)
+        i = np.argmin(c2.reshape(len(idx), -1), axis=1)
+        cb = c2.reshape(len(idx), -1)[rows, i]
+        better = cb <= c
+        t = np.where(better, T.reshape(len(idx), -1)[rows, i], t)
+        p = np.where(better, P.reshape(len(idx), -1)[rows, i], p)
+        f = np.where(better[:, None], f2.reshape(3, len(idx), -1)[:, rows, i].T, f)
         c = np.minimum(c, cb)
-        ht, hp = ht / 3, hp / 3
+        ht, hp = ht / 4, hp / 4
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
-           for m in range(M)]
+           for m in range(len(idx))]
     return pts, evals
-
-
-def _quadratic_vertex(T, P, cost, tc, pc, ht: float, hp: float, L):
-    """(T, P) (M, 1): the vertex of the quadratic fitted (least squares) to the costs (M, n)
-    at stencil points (T, P) (M, n) around centres (tc, pc) (M,) of steps (ht [m], hp [rad]):
-    a Newton step of at most two steps, none where the quadratic has no minimum; t within
-    [0, L]."""
-    x = np.stack([(T - tc[:, None]) / ht, (P - pc[:, None]) / hp], -1)
-    X = _quad_design(x)  # (M, n, 6)
-    Xt = X.transpose(0, 2, 1)
-    coef = np.linalg.solve(Xt @ X + 1e-9 * np.eye(6), Xt @ cost[..., None])[..., 0]
-    g = coef[:, 1:3]
-    Hq = np.stack([coef[:, [3, 4]], coef[:, [4, 5]]], axis=1)
-    det = Hq[:, 0, 0] * Hq[:, 1, 1] - Hq[:, 0, 1] ** 2
-    conv = (det > 0) & (Hq[:, 0, 0] > 0)
-    step = -np.linalg.solve(np.where(conv[:, None, None], Hq, np.eye(2)), g[..., None])[..., 0]
-    step = np.where(conv[:, None], np.clip(step, -2.0, 2.0), 0.0)
-    return (np.clip(tc + ht * step[:, 0], 0.0, L)[:, None], (pc + hp * step[:, 1])[:, None])
 
 
 @_quiet

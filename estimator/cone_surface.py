@@ -22,7 +22,7 @@ NEWTON_STEPS = 6  # Newton steps on the azimuth (the narrow peaks)
 MAX_STEP = 0.4  # [rad] the largest Newton step on the azimuth
 DMIN_STEPS = 3  # Newton steps toward the least W^T H W (the second start)
 NARROW = 0.02  # least / mean d over the samples below which the peak may lie between them
-VERY_NARROW = 0.002  # ... below which it may be narrower than the zoom's first round
+VERY_NARROW = 1e-3  # ... below which it may be narrower than the zoom's first round
 _TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
@@ -48,6 +48,7 @@ _COARSE_BASIS = _offset_basis(_AZ)
 _ROUND_BASES = [_offset_basis(step * _TABLE_STEP * np.arange(-4.0, 5.0)) for step in AZIMUTH_ROUNDS]
 _TURN = np.exp(-1j * np.arange(N_TABLE)[:, None] * _TABLE_STEP * _TURNS)  # (N_TABLE, 3)
 _COS, _SIN = _TURN[:, 0].real.copy(), -_TURN[:, 0].imag  # cos, sin of the table's azimuths
+_PREV, _NEXT = np.roll(np.arange(N_AZIMUTH), 1), np.roll(np.arange(N_AZIMUTH), -1)
 
 
 def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
@@ -85,7 +86,7 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     n, d = n0[:, 0] + Z0[:, 0].real, np.maximum(d0[:, 0] + Z0[:, 1].real + Z0[:, 2].real, floor)
     base = np.where(n * np.abs(n) / d > r, i0, base)
     # Another local maximum among the samples (n > 0): the zoom follows it too.
-    peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1)) & (sc > 0)
+    peaks = (sc > sc[:, _PREV]) & (sc >= sc[:, _NEXT]) & (sc > 0)
     peaks[rows, j] = False
     two = np.flatnonzero(peaks.any(axis=1))
     # Where d nearly vanishes between the samples the cosine peaks sharply there: a zoom
@@ -192,7 +193,7 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
     d_c = np.maximum(d0[:, None] + Bc[:, N_AZIMUTH:], floor[:, None])
     sc = n_c * np.abs(n_c) / d_c
     j = np.argmax(sc, axis=1)
-    peaks = (sc > np.roll(sc, 1, axis=1)) & (sc >= np.roll(sc, -1, axis=1))
+    peaks = (sc > sc[:, _PREV]) & (sc >= sc[:, _NEXT])
     second = np.argmax(np.where(peaks, sc, -np.inf) - np.inf * (np.arange(N_AZIMUTH) == j[:, None]),
                        axis=1)
     a = np.stack([_AZ[j], _AZ[second], a0, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # starts
