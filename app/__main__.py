@@ -57,6 +57,19 @@ def build_parser() -> argparse.ArgumentParser:
         "and a Rerun recording per log; see `torque-contact analyze --help`.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
+    _add_server_arguments(p)
+    _add_start_arguments(p)
+    _add_session_arguments(p)
+    from app.analyze.cli import add_estimation_arguments, add_log_arguments
+
+    # The analysis' own definitions: --log reads logs as `torque-contact analyze` does.
+    add_log_arguments(p, when=" (--log)")
+    add_estimation_arguments(p, rate=False, when=" (--log)")
+    return p
+
+
+def _add_server_arguments(p: argparse.ArgumentParser) -> None:
+    """Where the server listens: --host, --port."""
     p.add_argument(
         "--host",
         default="127.0.0.1",
@@ -70,6 +83,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="port to listen on (0: any free port; if the port is taken the next free one is used "
         "and the printed URL says which)",
     )
+
+
+def _add_start_arguments(p: argparse.ArgumentParser) -> None:
+    """What the app starts on: --robot, --replay-franka, --log."""
     p.add_argument(
         "--robot",
         default=argparse.SUPPRESS,  # lwr7, or panda with --replay-franka (parse_args)
@@ -93,6 +110,10 @@ def build_parser() -> argparse.ArgumentParser:
         "estimate of every sample; the log options below say how to read it (as for "
         "`torque-contact analyze`)",
     )
+
+
+def _add_session_arguments(p: argparse.ArgumentParser) -> None:
+    """How the session runs: noise, seed, recording, who may drive."""
     p.add_argument(
         "--snr-db",
         type=_snr,
@@ -135,12 +156,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="no presenter mode: every browser may drive the shared session, on any --host",
     )
     p.add_argument("--verbose", action="store_true", help="print viser's connection messages")
-    from app.analyze.cli import add_estimation_arguments, add_log_arguments
-
-    # The analysis' own definitions: --log reads logs as `torque-contact analyze` does.
-    add_log_arguments(p, when=" (--log)")
-    add_estimation_arguments(p, rate=False, when=" (--log)")
-    return p
 
 
 class ReplayDataMissing(Exception):

@@ -173,7 +173,7 @@ def test_the_second_gizmo_snaps_onto_the_arm():
     assert s.second.phi == pytest.approx(0.0, abs=1e-9)  # pulled onto the +x side's normal
     surface = v.truths[1].surface_point
     assert np.linalg.norm(surface - (off + 0.01 * x)) <= 1e-9
-    assert s.contact == s._default_contact(len(s.robot.segments))  # the first stays
+    assert s.contact == s.static.default_contact(len(s.robot.segments))  # the first stays
 
 
 def test_the_pair_map_is_the_estimators_pair_profile():

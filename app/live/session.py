@@ -377,9 +377,6 @@ class Session:
         """A contact anywhere on the arm (:meth:`StaticMode.random_contact`)."""
         return self.static.random_contact()
 
-    def _default_contact(self, nseg: int) -> ContactSpec:
-        return self.static.default_contact(nseg)
-
     # ------------------------------------------------------------------ the replay's
     def replay_items(self) -> list:
         """The recorded touches (:meth:`app.live.modes.ReplayMode.items`)."""
