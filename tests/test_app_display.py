@@ -77,3 +77,20 @@ def test_the_normal_model_draws_one_profile_and_no_landscape_a_placeholder():
     assert svg.count("<polyline") == 1 and "normal model" in svg
     blank = display.landscape_svg(None, None, _link_spans(s.robot))
     assert "<polyline" not in blank and "no landscape" in blank
+
+
+def test_a_long_reason_reads_as_short_sentences_one_a_line():
+    from app.live.panel_text import WHY_ID, short_sentences, why_html
+
+    reason = ("flat valley: the torques fit along 10 cm of link2 (too few joints; none near); "
+              "rival minima on link1 (cost 5e-05); implausible force: 452 N")
+    assert short_sentences(reason) == [
+        "Flat valley: the torques fit along 10 cm of link2 (too few joints; none near).",
+        "Rival minima on link1 (cost 5e-05).",
+        "Implausible force: 452 N.",
+    ]
+    assert short_sentences("") == [] and short_sentences("done.") == ["Done."]
+    html = why_html(reason, "unused", (("Touch", "touch 1/21: <b>"),))
+    assert f'id="{WHY_ID}"' in html and html.count("<li>") == 3 and "unused" not in html
+    assert "&lt;b&gt;" in html  # text is escaped
+    assert why_html("", "on link5: 1 mm from the truth").count("<li>") == 1

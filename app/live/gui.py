@@ -35,6 +35,7 @@ from app.live.panel_text import (
     pair_figure,
     two_line,
     who_line,
+    why_html,
 )
 from app.live.presenter import VIEW_ONLY_LINE
 from app.live.readouts import log_readouts, log_torque_table, readouts
@@ -301,7 +302,7 @@ class Panel:
                 box.value = text
         if update_ms is not None:
             self.update_time.value = f"{update_ms:.1f}"
-        self._show_strip(view, texts)
+        self._show_why(view, texts, self._show_strip(view, texts))
         self._show_figure(view)
         self._show_two_why(view)
         note = ""
@@ -332,8 +333,23 @@ class Panel:
             self.errors_plot.data = (z, z, z, z)
             self._errors_shown = False
 
-    def _show_strip(self, view: View, texts: dict[str, str]) -> None:
-        """The status strip: written only when its text changes."""
+    def _show_why(self, view: View, texts: dict[str, str], h: display.Headline) -> None:
+        """The why in full under the mode row: the reason in short sentences (or the
+        strip's line), the replay's touch, the contacts' count, the log's detection."""
+        extra = []
+        if h.detail:
+            extra.append(("Touch", h.detail))
+        if view.max_contacts > 1:
+            extra.append(("Contacts", texts["Contacts"]))
+        if view.log is not None:
+            extra.append(("Detection", log_readouts(view)["Detection"]))
+        content = why_html(texts["Reason"], h.why, tuple(extra))
+        if content != self._why_text:
+            self.why.content = content
+            self._why_text = content
+
+    def _show_strip(self, view: View, texts: dict[str, str]) -> display.Headline:
+        """The status strip: written only when its text changes. Returns its headline."""
         h = headline_of(view, texts)
         strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
         if strip != self._strip_text:
@@ -342,6 +358,7 @@ class Panel:
                 h, FIGURE_WIDTH, PANEL_WIDTH, copy=True
             )
             self._strip_text = strip
+        return h
 
     def _show_figure(self, view: View) -> None:
         """The landscape figure; a grey placeholder once when there is none (Landscape off,

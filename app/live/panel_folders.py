@@ -17,7 +17,7 @@ import numpy as np
 from app.live import controls as C
 from app.live import display
 from app.live.controls import DROPDOWN, JOINT_KEY, SLIDER, Control, add
-from app.live.panel_text import intro, joint_range, link_name, log_intro, two_line
+from app.live.panel_text import intro, joint_range, link_name, log_intro, two_line, why_html
 from app.live.readouts import LOG_READOUT_LABELS, READOUT_HINTS, READOUT_LABELS
 from app.live.records import PanelSetup
 
@@ -63,6 +63,8 @@ def overview_tab(p, gui, setup: PanelSetup) -> None:
     p.intro = gui.add_markdown(intro(setup.mode, setup.robot.name, p.who, p.presenter is None))
     p._intro_mode = setup.mode
     mode_row(p, gui, setup)
+    p.why = gui.add_html(why_html(""))  # the why in full, wrapped (the strip has one line)
+    p._why_text = ""
     with gui.add_folder("Readouts"):
         p.readouts = {
             label: gui.add_text(label, initial_value="", disabled=True,

@@ -16,8 +16,10 @@ __all__ = [
     "link_spans",
     "log_intro",
     "pair_figure",
+    "short_sentences",
     "two_line",
     "who_line",
+    "why_html",
 ]
 
 
@@ -161,4 +163,51 @@ def log_intro(info) -> str:
         f"**{info.label}**: {info.samples} samples{kept} over "
         f"{info.span[1] - info.span[0]:.3f} s, effort {info.effort}; tare: {info.tare}. The "
         "arm in its logged pose, the estimate of each sample."
+    )
+
+
+WHY_ID = "tc-why"
+"""The DOM id of the panel's "why" block (:func:`why_html`)."""
+
+
+def short_sentences(text: str) -> list[str]:
+    """A long reason as short sentences: split at each "; " outside parentheses, each part
+    starting with a capital and ending with a full stop ("flat valley: ...; rival minima
+    ..." -> ["Flat valley: ....", "Rival minima ...."]). Empty text: no sentence."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth = max(0, depth - 1)
+        elif ch == ";" and depth == 0 and text[i + 1 : i + 2] in (" ", ""):
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    out = []
+    for part in (p.strip() for p in parts):
+        if not part:
+            continue
+        part = part[0].upper() + part[1:]
+        out.append(part if part[-1] in ".!?" else part + ".")
+    return out
+
+
+def why_html(reason: str, fallback: str = "", extra: tuple[tuple[str, str], ...] = ()) -> str:
+    """The why in full, wrapped: the status's reason as one short sentence a line (none:
+    ``fallback``, the strip's own line), then ``extra`` (label, text) lines (the replay's
+    touch, the contacts' count, the log's detection). The strip keeps its one line; this
+    block is where the whole of it is read."""
+    import html
+
+    lines = short_sentences(reason) or short_sentences(fallback)
+    items = "".join(f"<li>{html.escape(line)}</li>" for line in lines)
+    more = "".join(
+        f'<div><b>{html.escape(label)}:</b> {html.escape(text)}</div>' for label, text in extra
+    )
+    return (
+        f'<div id="{WHY_ID}" class="tc-why" style="font-size:15px;line-height:1.35;'
+        'white-space:normal;overflow-wrap:anywhere;padding:2px 12px 6px 12px">'
+        '<div style="font-weight:700">Why</div>'
+        f'<ul style="margin:2px 0 4px 0;padding-left:18px">{items}</ul>{more}</div>'
     )
