@@ -86,3 +86,111 @@ def test_the_why_of_a_long_replay_reason_is_read_in_full_wrapped_in_the_panel(br
         th.join(5)
         app.close()
     assert app.errors == []
+
+
+_SMALL_TEXT = """() => {
+  // Every piece of text on screen (text nodes' elements, inputs with a value), with the
+  // size it is drawn at: an SVG text's font size times its figure's scale.
+  const out = [];
+  for (const e of document.querySelectorAll('body *')) {
+    const own = [...e.childNodes].some(c => c.nodeType === 3 && c.textContent.trim());
+    if (!own && !(e.tagName === 'INPUT' && e.value)) continue;
+    const r = e.getBoundingClientRect();
+    if (r.width < 1 || r.height < 1) continue;
+    if (r.right <= 0 || r.bottom <= 0 || r.left >= innerWidth || r.top >= innerHeight) continue;
+    const st = getComputedStyle(e);
+    if (st.visibility === 'hidden' || st.opacity === '0') continue;
+    let px = parseFloat(st.fontSize);
+    if (e instanceof SVGElement) {
+      const svg = e.ownerSVGElement;
+      px *= svg.getBoundingClientRect().width / svg.viewBox.baseVal.width;
+    }
+    out.push({px: Math.round(px * 10) / 10, tag: e.tagName, id: e.closest('[id]')?.id || '',
+              text: (e.value || e.textContent).trim().slice(0, 40),
+              box: [r.left, r.top, r.right, r.bottom]});
+  }
+  return out;
+}"""
+
+
+def _regions(page) -> dict[str, float]:
+    """[px^2] The 3D view's and the two panel areas' on-screen areas."""
+    from test_browser import canvas_box
+
+    c = canvas_box(page)
+    out = {"3d": c["width"] * c["height"]}
+    for side in ("left", "right"):
+        area = page.evaluate(
+            "s => { const b = document.querySelector(`[data-dock-region-collapse=${s}]`);"
+            " let e = b; while (e && e.getBoundingClientRect().height < innerHeight * 0.5)"
+            " e = e.parentElement; const r = e ? e.getBoundingClientRect() : null;"
+            " return r ? Math.max(0, Math.min(r.right, innerWidth) - Math.max(r.left, 0)) *"
+            " r.height : 0 }", side)
+        out[side] = float(area)
+    return out
+
+
+def test_the_projector_preset_scales_the_whole_page_at_1280x720(browser, running):
+    from test_browser import row
+
+    app = running()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-landscape image", timeout=30000)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()  # "Software WebGL rendering detected" (a browser's notice)
+        page.wait_for_timeout(500)
+        before = page.evaluate(_SMALL_TEXT)
+        assert min(t["px"] for t in before) < 12  # the normal page: 10 px ticks
+        # A person ticks the preset in the View tab.
+        row(page, "Projector display").locator("input").first.check(force=True)
+        page.wait_for_selector("#tc-projector", state="attached", timeout=15000)
+        b = app.shared()
+        _until(page, lambda: b.panel.big and b.scene.projector, what="the preset on")
+        page.wait_for_timeout(1500)  # the figure drawn again with its larger text
+        show_tab(page, "Overview")
+        page.wait_for_timeout(500)
+        texts = page.evaluate(_SMALL_TEXT)
+        small = [t for t in texts if t["px"] < 16]
+        assert not small, small[:10]
+        # The strip's word >= 28 px (40), its line 24 px; the why in the panel 18 px.
+        strip = page.locator("#tc-status > div")
+        sizes = [float(strip.nth(i).evaluate("e => parseFloat(getComputedStyle(e).fontSize)"))
+                 for i in range(2)]
+        assert sizes[0] >= 28 and sizes[1] >= 24, sizes
+        # The figure's text inside its figure (nothing clipped at its edges), and its ticks
+        # drawn larger than before.
+        svg = page.locator("#tc-landscape").bounding_box()
+        inside = [t for t in texts if t["id"] == "tc-landscape"]
+        assert len(inside) > 20
+        for t in inside:
+            x0, y0, x1, y1 = t["box"]
+            assert x0 >= svg["x"] - 0.5 and x1 <= svg["x"] + svg["width"] + 0.5, t
+        # The 3D view is the largest region. The control panel collapses (a person's click
+        # on its edge) to the strip: its copy in the figure panel, as large; the 3D view
+        # then has most of the window.
+        regions = _regions(page)
+        assert regions["3d"] > max(regions["left"], regions["right"]), regions
+        shot(page, "lecture_projector_1280x720")
+        page.locator("[data-dock-region-collapse=right]").click()
+        copy = page.locator("#tc-status-figure")
+        copy.wait_for(state="visible", timeout=10000)
+        page.wait_for_timeout(800)
+        word = float(copy.locator("div").first.evaluate(
+            "e => parseFloat(getComputedStyle(e).fontSize)"))
+        assert word >= 28, word
+        small = [t for t in page.evaluate(_SMALL_TEXT) if t["px"] < 16]
+        assert not small, small[:10]  # the preset stays with the control panel collapsed
+        from test_browser import canvas_box
+
+        assert canvas_box(page)["width"] >= 0.6 * SIZE[0]
+        shot(page, "lecture_projector_panel_collapsed")
+        # Off again: the normal page.
+        page.locator('[data-dock-region="right"] [data-dock-minimize-all]').first.click()
+        page.locator("[data-dock-region-collapse=right]").wait_for(timeout=10000)
+        row(page, "Projector display").locator("input").first.uncheck(force=True)
+        page.wait_for_selector("#tc-projector", state="detached", timeout=15000)
+    finally:
+        page.close()
+    assert app.errors == []

@@ -17,6 +17,8 @@ import html
 import io
 import math
 import os
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +153,30 @@ def status_html(h: Headline, left: int = 0, right: int = 0, copy: bool = False) 
     )
 
 
+PROJECTOR_PAGE_SCALE = 1.3
+"""The projector preset's scale of the panels' type and spacing (viser's Mantine theme:
+13 px labels at 16.9 px, 12.6 px tabs at 16.4 px)."""
+
+
+def projector_css(on: bool) -> str:
+    """The page style of the projector preset (``on``), or none: the panels' text and
+    spacing :data:`PROJECTOR_PAGE_SCALE` larger, the strip's word 40 px, its line 24 px
+    and its detail 18 px, the why 18 px (the figures' own text: :func:`landscape_svg`'s
+    ``big``)."""
+    if not on:
+        return ""
+
+    def rows(n: int) -> str:  # the n-th line of the strip and of its copy
+        return ", ".join(f"#{STATUS_ID}{c} > div:nth-of-type({n})" for c in ("", "-figure"))
+
+    return (
+        f'<style id="tc-projector">:root{{--mantine-scale:{PROJECTOR_PAGE_SCALE}}}'
+        f"{rows(1)}{{font-size:40px !important}}{rows(2)}{{font-size:24px !important}}"
+        f"{rows(3)}{{font-size:18px !important}}.tc-why{{font-size:18px !important}}"
+        ".mantine-Input-input{font-size:16px !important}</style>"
+    )
+
+
 # ---------------------------------------------------------------------------- the figure
 W = 470  # [svg px] figure width
 L, R = 46, 14  # [svg px] left margin (phi ticks) and right margin
@@ -176,7 +202,36 @@ def _jpeg_b64(image: np.ndarray, quality: int = 88) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+PROJECTOR_TEXT = 1.55
+"""The projector preset's text scale in the figures: 11-unit ticks at 17 units, which the
+docked panel (440 px for 470 units) shows at 16 px."""
+_scale = threading.local()
+
+
+def _k() -> float:
+    """The text scale of the figure being drawn (1, or :data:`PROJECTOR_TEXT`)."""
+    return getattr(_scale, "k", 1.0)
+
+
+@contextmanager
+def _text_scale(big: bool):
+    """Draw a figure's text at the projector's scale (``big``) or the normal one."""
+    before = _k()
+    _scale.k = PROJECTOR_TEXT if big else 1.0
+    try:
+        yield _scale.k
+    finally:
+        _scale.k = before
+
+
+def _n(v: float) -> float | int:
+    """A coordinate as the figures write it: a whole number without ".0"."""
+    return int(v) if float(v).is_integer() else v
+
+
 def _text(x, y, s, size=12, anchor="middle", fill="#222", weight="400") -> str:
+    if _k() != 1:
+        size = round(size * _k(), 1)
     return (
         f'<text x="{x:.1f}" y="{y:.1f}" font-size="{size}" text-anchor="{anchor}" '
         f'fill="{fill}" font-weight="{weight}">{html.escape(str(s))}</text>'
@@ -196,7 +251,7 @@ def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> lis
         shade = "#e4e4e4" if i % 2 else "#cfcfcf"
         out.append(f'<rect x="{x0:.1f}" y="{y}" width="{x1 - x0:.1f}" height="{h}" '
                    f'fill="{shade}"><title>{html.escape(name)}</title></rect>')
-        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * len(n)]
+        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * _k() * len(n)]
         if fits:
             out.append(_text((x0 + x1) / 2, y + h - 5, fits[0], size=11))
     return out
@@ -218,7 +273,8 @@ def _colour_bar() -> list[str]:
         x = x0 + w * math.sqrt(deg / 180.0)
         out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{BAR_Y + 10}" y2="{BAR_Y + 14}" '
                    'stroke="#222"/>')
-        out.append(_text(x, BAR_Y + 25, f"{deg}°", size=11))
+        anchor = "end" if deg == 180 and _k() > 1 else "middle"  # inside the figure
+        out.append(_text(x, BAR_Y + 14 + 11 * _k(), f"{deg}°", size=11, anchor=anchor))
     return out
 
 
@@ -273,14 +329,16 @@ def _profile(land, marks: dict) -> list[str]:
             out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{PROF_Y}" '
                        f'y2="{PROF_Y + PROF_H}" stroke="{colour}" stroke-width="{w}"/>')
     out += _s_ticks(PROF_Y + PROF_H + 14)
-    out.append(_text(L + PW / 2, PROF_Y + PROF_H + 28, "s: base 0 → tip 1", size=11))
-    out.append(_text(L, PROF_Y - 6, "Profile: best cost over φ at each s (flat = cannot "
-                     "be told apart)", size=12, anchor="start", weight="600"))
+    out.append(_text(L + PW / 2, PROF_Y + PROF_H + 14 + 14 * _k(), "s: base 0 → tip 1",
+                     size=11))
+    title = ("Profile: best cost over φ at each s" if _k() > 1 else
+             "Profile: best cost over φ at each s (flat = cannot be told apart)")
+    out.append(_text(L, PROF_Y - 6, title, size=12, anchor="start", weight="600"))
     return out
 
 
 def _legend(land, marks) -> list[str]:
-    y = PROF_Y + PROF_H + 48
+    y = _n(PROF_Y + PROF_H + 20 + 28 * _k())
     items = [(PALETTE["blue"], "", f"{land.force_model} model")]
     if land.force_model != "normal" and land.profile_normal is not None:
         items.append((PALETTE["sky"], "6 4", "normal model"))
@@ -288,12 +346,21 @@ def _legend(land, marks) -> list[str]:
     items.append((ESTIMATE_HEX, "", "estimate"))
     out, x = [], L
     for colour, dash, label in items:
+        wide = 34 + 6.2 * _k() * len(label)
+        if x > L and x + wide - 8 > W - R:  # the next row (the projector's larger text)
+            x, y = L, _n(y + 16 * _k())
         d = f' stroke-dasharray="{dash}"' if dash else ""
         out.append(f'<line x1="{x}" x2="{x + 22}" y1="{y - 4}" y2="{y - 4}" stroke="{colour}" '
                    f'stroke-width="3"{d}/>')
         out.append(_text(x + 26, y, label, size=11, anchor="start"))
-        x += 34 + 6.2 * len(label)
+        x += wide
     return out
+
+
+def _height(parts: list[str], floor: float) -> float:
+    """[svg units] A figure's height: ``floor``, or below its lowest text line."""
+    ys = [float(p.split('y="', 1)[1].split('"', 1)[0]) for p in parts if p.startswith("<text")]
+    return max(floor, max(ys, default=0.0) + 8 * _k())
 
 
 def landscape_svg(
@@ -304,6 +371,7 @@ def landscape_svg(
     true_s: float | None = None,
     est_s: float | None = None,
     true_span: tuple[float, float] | None = None,
+    big: bool = False,
 ) -> str:
     """The landscape figure as one inline SVG (HTML).
 
@@ -314,12 +382,23 @@ def landscape_svg(
         links: (name, s_lo, s_hi) per link along the backbone.
         true_s, est_s: the true and estimated s (None: not drawn).
         true_span: (s_lo, s_hi) of the touched link (replay), shaded in the profile.
+        big: the projector preset's text (:data:`PROJECTOR_TEXT` times larger, shorter
+            titles, fewer ticks; the legend wraps).
     """
-    parts = [f'<svg id="tc-landscape" viewBox="0 0 {W} {H}" width="100%" '
-             'font-family="sans-serif" role="img" aria-label="objective landscape and '
-             'profile">']
-    parts.append(_text(L, 14, "cost(s, φ): how well a force at (s, φ) explains the "
-                       "torques", size=12, anchor="start", weight="600"))
+    with _text_scale(big):
+        parts = _landscape_parts(image, land, links, true_s, est_s, true_span)
+        h = _height(parts, H)
+    head = (f'<svg id="tc-landscape" viewBox="0 0 {W} {h:.0f}" width="100%" '
+            'font-family="sans-serif" role="img" aria-label="objective landscape and '
+            'profile">')
+    return head + "".join(parts) + "</svg>"
+
+
+def _landscape_parts(image, land, links, true_s, est_s, true_span) -> list[str]:
+    """The landscape figure's SVG elements (at the current text scale)."""
+    title = ("Heat map: cost(s, φ)" if _k() > 1 else
+             "cost(s, φ): how well a force at (s, φ) explains the torques")
+    parts = [_text(L, 14, title, size=12, anchor="start", weight="600")]
     if image is None:
         parts.append(f'<rect x="{L}" y="{HEAT_Y}" width="{PW}" height="{HEAT_H}" '
                      'fill="#c8c8c8"/>')
@@ -329,12 +408,14 @@ def landscape_svg(
         parts.append(f'<image x="{L}" y="{HEAT_Y}" width="{PW}" height="{HEAT_H}" '
                      'preserveAspectRatio="none" '
                      f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>')
-    for deg in (180, 90, 0, -90, -180):
+    for deg in (180, 90, 0, -90, -180) if _k() == 1 else (180, 0, -180):
         y = HEAT_Y + HEAT_H * (180 - deg) / 360
         anchor_dy = 10 if deg == 180 else -2 if deg == -180 else 4
-        parts.append(_text(L - 5, y + anchor_dy, f"{deg:+d}°" if deg else "0°", size=11,
-                           anchor="end"))
-    parts.append(_text(12, HEAT_Y + HEAT_H / 2, "φ", size=14))
+        label = f"{deg:+d}°" if _k() == 1 else f"{deg:d}°"  # the projector's: narrower
+        parts.append(_text(L - 5 if _k() == 1 else L - 3, y + anchor_dy, label if deg else "0°",
+                           size=11, anchor="end"))
+    if _k() == 1:  # the projector's title names φ: its ticks need the margin
+        parts.append(_text(12, HEAT_Y + HEAT_H / 2, "φ", size=14))
     parts += _link_band(links, BAND_Y, BAND_H)
     parts += _s_ticks(TICK_Y)
     parts += _colour_bar()
@@ -343,8 +424,7 @@ def landscape_svg(
                  "est_s": est_s, "true_span": true_span}
         parts += _profile(land, marks)
         parts += _legend(land, marks)
-    parts.append("</svg>")
-    return "".join(parts)
+    return parts
 
 
 # ---------------------------------------------------------------------------- the pair map
@@ -374,16 +454,17 @@ def _pair_bands(links: list[tuple[str, float, float]]) -> list[str]:
                    f'fill="{shade}">{tip}</rect>')
         out.append(f'<rect x="{xb}" y="{y0:.1f}" width="{PAIR_BAND}" height="{y1 - y0:.1f}" '
                    f'fill="{shade}">{tip}</rect>')
-        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * len(n)]
+        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * _k() * len(n)]
         if fits:
             out.append(_text((x0 + x1) / 2, yb + PAIR_BAND - 5, fits[0], size=11))
             cx, cy = xb + PAIR_BAND - 5, (y0 + y1) / 2
-            out.append(f'<text x="{cx:.1f}" y="{cy:.1f}" font-size="11" text-anchor="middle" '
+            out.append(f'<text x="{cx:.1f}" y="{cy:.1f}" font-size="{11 * _k():g}" '
+                       'text-anchor="middle" '
                        f'fill="#222" transform="rotate(-90 {cx:.1f} {cy:.1f})">'
                        f"{html.escape(fits[0])}</text>")
     for v in (0.0, 0.5, 1.0):
         x, y = _pair_xy(v, v)
-        out.append(_text(x, yb + PAIR_BAND + 13, f"{v:g}", size=11))
+        out.append(_text(x, yb + PAIR_BAND + 2 + 11 * _k(), f"{v:g}", size=11))
         out.append(_text(xb - 4, y + 4, f"{v:g}", size=11, anchor="end"))
     return out
 
@@ -408,6 +489,7 @@ def pair_svg(
     true_pairs: tuple[tuple[float, float], ...] = (),
     estimate: tuple[float, float] | None = None,
     rivals: tuple[tuple[float, float], ...] = (),
+    big: bool = False,
 ) -> str:
     """The (s1, s2) landscape of two contacts as one inline SVG (HTML).
 
@@ -418,14 +500,26 @@ def pair_svg(
         true_pairs: the true pair (s1, s2) (empty: none drawn).
         estimate: the estimated pair (s1, s2).
         rivals: the rival pairs (s1, s2).
+        big: the projector preset's text (as :func:`landscape_svg`'s).
     """
-    parts = [f'<svg id="tc-pair-landscape" viewBox="0 0 {W} {PAIR_H}" width="100%" '
-             'font-family="sans-serif" role="img" aria-label="two-contact landscape over '
-             '(s1, s2)">',
-             _text(L, 14, "Two contacts: cost(s₁, s₂), the best forces at both points",
-                   size=12, anchor="start", weight="600"),
-             _text(L, 30, "log₁₀ cost, 1e-8 dark to 1 bright; marked where s₁ < s₂; "
-                   "diagonal: one point", size=11, anchor="start", fill="#555"),
+    with _text_scale(big):
+        parts = _pair_parts(image, links, true_pairs, estimate, rivals)
+        h = _height(parts, PAIR_H)
+    head = (f'<svg id="tc-pair-landscape" viewBox="0 0 {W} {h:.0f}" width="100%" '
+            'font-family="sans-serif" role="img" aria-label="two-contact landscape over '
+            '(s1, s2)">')
+    return head + "".join(parts) + "</svg>"
+
+
+def _pair_parts(image, links, true_pairs, estimate, rivals) -> list[str]:
+    """The pair map's SVG elements (at the current text scale)."""
+    big = _k() > 1
+    title = ("Two contacts: cost(s₁, s₂)" if big else
+             "Two contacts: cost(s₁, s₂), the best forces at both points")
+    sub = ("log₁₀ cost: dark 1e-8, bright 1" if big else
+           "log₁₀ cost, 1e-8 dark to 1 bright; marked where s₁ < s₂; diagonal: one point")
+    parts = [_text(L, 14, title, size=12, anchor="start", weight="600"),
+             _text(L, 30, sub, size=11, anchor="start", fill="#555"),
              f'<image x="{PAIR_X}" y="{PAIR_Y}" width="{PAIR_S}" height="{PAIR_S}" '
              'preserveAspectRatio="none" style="image-rendering:pixelated" '
              f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>']
@@ -440,16 +534,16 @@ def pair_svg(
     parts += [_pair_mark(a, b, "true") for a, b in true_pairs]
     if estimate is not None:
         parts.append(_pair_mark(*estimate, "estimate"))
-    y = PAIR_Y + PAIR_S + PAIR_BAND + 30
+    y = PAIR_Y + PAIR_S + PAIR_BAND + 2 + 28 * _k()
     parts.append(_text(PAIR_X + PAIR_S / 2, y, "s₁ (base 0 → tip 1); s₂ up", size=11))
     x = L
+    y = _n(y + 4 * _k() - 4)
     for colour, label in (("#ffffff", "true pair"), (ESTIMATE_HEX, "estimate"),
                           (CANDIDATE_HEX, "rival pairs")):
         stroke = ' stroke="#141414"' if colour == "#ffffff" else ""
         parts.append(f'<rect x="{x}" y="{y + 12}" width="14" height="10" fill="{colour}"'
                      f"{stroke}/>")
         parts.append(_text(x + 18, y + 21, label, size=11, anchor="start"))
-        x += 40 + 6.2 * len(label)
-    parts.append("</svg>")
-    return "".join(parts)
+        x += 40 + 6.2 * _k() * len(label)
+    return parts
 

@@ -156,6 +156,9 @@ class Panel:
         # Fixed at the top of the window: on screen whatever the panel does.
         self.status_strip = gui.add_html(display.status_html(display.Headline("", "")))
         self._strip_text = ""
+        self.page_style = gui.add_html("")  # the projector preset's page style, or empty
+        self.big = False
+        """The projector preset: the page's and the figures' text larger."""
         self._links = link_spans(self.robot)
         panel_folders.build(self, gui, setup)
         self.commands: list = []
@@ -219,6 +222,17 @@ class Panel:
 
     def _mode_labels(self) -> tuple[str, ...]:
         return tuple(self.mode_labels[m] for m in self._mode_keys)
+
+    def set_projector(self, on: bool) -> None:
+        """The projector preset on the page (panels, strip, why, figures) or off; the
+        figures follow at the next :meth:`show`."""
+        if bool(on) != self.big:
+            self.big = bool(on)
+            css = display.projector_css(self.big)
+            self.page_style.content = css
+            self.page_style_copy.content = css.replace('id="tc-projector"',
+                                                       'id="tc-projector-figure"')
+            self._figure_key = "projector"  # the placeholder too is drawn again
 
     # ------------------------------------------------------------------ updates
     def _control_values(self, view: View) -> list[tuple[object, object]]:
@@ -366,7 +380,8 @@ class Panel:
         land = view.landscape
         if land is None:
             if self._figure_key is not None:
-                self.figure.content = display.landscape_svg(None, None, self._links)
+                self.figure.content = display.landscape_svg(None, None, self._links,
+                                                            big=self.big)
                 self._figure_key = None
             return
         rp, tr, est = view.replay, view.truth, view.estimate
@@ -377,7 +392,8 @@ class Panel:
             true_s=tr.s if tr is not None and rp is None else None,
             est_s=est.s if est is not None else None,
             true_span=rp.true_span if rp is not None else None,
-        ) + (pair_figure(view, self._links) if view.pair_map is not None else "")
+            big=self.big,
+        ) + (pair_figure(view, self._links, self.big) if view.pair_map is not None else "")
         self._figure_key = view.update_id
 
     def _show_log(self, view: View) -> None:

@@ -289,6 +289,8 @@ def figure_panel(p, gui) -> None:
     with p.figure_panel.add_tab("Landscape"):
         # The strip's copy: on screen while the control panel is collapsed.
         p.status_copy = gui.add_html("")
+        # The projector preset's page style, here too: a collapsed panel takes its own away.
+        p.page_style_copy = gui.add_html("")
         p.figure = gui.add_html(display.landscape_svg(None, None, p._links))
         gui.add_markdown(
             "Heat map: dark = the torques are explained (0°), bright = not (180°, √ "

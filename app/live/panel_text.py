@@ -143,8 +143,9 @@ def two_line(why: str) -> str:
             "orange (labelled estimate 1 / 2), rival pairs pink.")
 
 
-def pair_figure(view: View, links) -> str:
-    """The (s1, s2) landscape of a view with two estimated contacts (its SVG)."""
+def pair_figure(view: View, links, big: bool = False) -> str:
+    """The (s1, s2) landscape of a view with two estimated contacts (its SVG; ``big``: the
+    projector's text)."""
     est = view.estimate
     a, b = est.contacts[0], est.contacts[1]
     truths = view.truths
@@ -153,6 +154,7 @@ def pair_figure(view: View, links) -> str:
         true_pairs=((truths[0].s, truths[1].s),) if len(truths) == 2 else (),
         estimate=(a.s, b.s),
         rivals=tuple((x.s, y.s) for x, y in est.rival_pairs),
+        big=big,
     )
 
 

@@ -324,6 +324,7 @@ class ContactApp:
                 b.scene.set_opacity(float(opacity))
             if projector is not None:
                 b.scene.set_projector(bool(projector))
+                b.panel.set_projector(bool(projector))
             if first or s.observability is not None:
                 b.scene.show_observability(s.observability.status if s.observability else None)
             b.scene.show(view, dragging=b.inputs.dragging, turning=b.inputs.turning,
