@@ -130,6 +130,32 @@ def test_ipv6_loopback_prints_a_url_a_browser_opens():
     assert proc.returncode == 0 and "Traceback" not in out
 
 
+def _ip_addresses() -> list[str]:
+    """This machine's non-loopback IPv4 addresses as `ip -4 -o addr show` lists them (an
+    independent path from app.live.netaddr's ioctl), in interface order; [] without `ip`."""
+    import shutil
+    import subprocess
+
+    if shutil.which("ip") is None:
+        return []
+    out = subprocess.run(["ip", "-4", "-o", "addr", "show"], capture_output=True, text=True,
+                         timeout=10).stdout
+    addrs = []
+    for line in out.splitlines():
+        addr = line.split()[3].split("/")[0]
+        if not addr.startswith("127.") and addr not in addrs:
+            addrs.append(addr)
+    return addrs
+
+
+def test_lan_addresses_are_the_kernels_non_loopback_ipv4_addresses():
+    from app.live.netaddr import lan_addresses
+
+    if not _ip_addresses():
+        pytest.skip("no `ip` command or no non-loopback IPv4 address on this machine")
+    assert lan_addresses() == _ip_addresses()
+
+
 def test_every_interface_prints_openable_urls_and_starts_in_presenter_mode():
     port = free_port()
     proc = _start("app", "--host", "0.0.0.0", "--port", str(port))
@@ -142,6 +168,13 @@ def test_every_interface_prints_openable_urls_and_starts_in_presenter_mode():
         assert control.startswith(f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}"
                                   "/control/")
         assert len(control.rsplit("/", 1)[1]) >= 20  # secrets.token_urlsafe(16): 22 characters
+        # For other machines: the LAN addresses first (the kernel's, as `ip` lists them),
+        # before the host name; printed only (the tests connect to loopback alone).
+        others = [ln.split("from other machines: ", 1)[1].strip() for ln in lines
+                  if "from other machines: " in ln]
+        lan = _ip_addresses()
+        if lan:
+            assert others[: len(lan)] == [f"http://{a}:{port}" for a in lan], (others, lan)
         for url in (f"http://127.0.0.1:{port}/", control):  # loopback only
             with urllib.request.urlopen(url, timeout=10) as page:
                 assert page.status == 200

@@ -10,7 +10,7 @@ from __future__ import annotations
 import ipaddress
 import socket
 
-__all__ = ["HostError", "browser_urls", "check_host", "is_loopback"]
+__all__ = ["HostError", "browser_urls", "check_host", "is_loopback", "lan_addresses"]
 
 WILDCARDS = ("0.0.0.0", "::")
 
@@ -66,9 +66,38 @@ def _url(addr: str, port: int) -> str:
     return f"http://[{ip}]:{port}" if ip.version == 6 else f"http://{ip}:{port}"
 
 
+SIOCGIFADDR = 0x8915  # Linux ioctl: an interface's IPv4 address (no packet is sent)
+
+
+def lan_addresses() -> list[str]:
+    """This machine's IPv4 addresses other than loopback, one per interface that has one
+    (Linux: ``SIOCGIFADDR`` on each interface of ``socket.if_nameindex()``; elsewhere, or
+    if that fails, none). Read from the kernel: nothing is sent and nothing connected."""
+    try:
+        import fcntl
+        import struct
+
+        names = [name for _, name in socket.if_nameindex()]
+    except (ImportError, OSError, AttributeError):
+        return []
+    out = []
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        for name in names:
+            try:
+                raw = fcntl.ioctl(probe.fileno(), SIOCGIFADDR,
+                                  struct.pack("256s", name.encode()[:15]))
+            except OSError:  # no IPv4 address on this interface
+                continue
+            addr = socket.inet_ntoa(raw[20:24])
+            if not ipaddress.ip_address(addr).is_loopback and addr not in out:
+                out.append(addr)
+    return out
+
+
 def browser_urls(host: str, port: int) -> list[str]:
     """URLs a browser can open for a server on ``host``: the first for this machine, then
-    (for 0.0.0.0 / ::) this machine's name and its other addresses."""
+    (for 0.0.0.0 / ::) its LAN addresses (:func:`lan_addresses`: what another machine
+    types), then its name and the other addresses the name resolves to."""
     if host not in WILDCARDS:
         return [_url(host, port)]
     urls = [_url("127.0.0.1" if host == "0.0.0.0" else "::1", port)]
@@ -77,7 +106,7 @@ def browser_urls(host: str, port: int) -> list[str]:
         addrs = [a for _, a in _resolve(name)]
     except HostError:
         addrs = []
-    for a in [name, *addrs]:
+    for a in [*lan_addresses(), name, *addrs]:
         ip = None
         try:
             ip = ipaddress.ip_address(a.split("%")[0])
