@@ -160,6 +160,9 @@ def test_a_refused_message_changes_nothing_anyone_sees_and_logs_one_line(running
     sent = asyncio.run(scenario())
     guard = [r for r in caplog.records if r.name == "app.live.guard"]
     assert len(guard) == sent, len(guard)
-    assert all(r.getMessage().startswith("refused a message from client ") for r in guard)
+    # Named as the hostile's own page names it: the second viewer to arrive, "viewer 2".
+    assert all(r.getMessage().startswith("refused a message from viewer 2 (client ")
+               for r in guard), guard[0].getMessage()
+    assert any("viewer 2 watches" in r.getMessage() for r in guard)
     assert all(r.exc_info is None for r in caplog.records)
     assert app.errors == []

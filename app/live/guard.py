@@ -276,6 +276,12 @@ class Gate:
         if self.presenter is not None:
             self.presenter.left(cid)
 
+    def who(self, client_id: int) -> str:
+        """A browser as people name it: "viewer N (client C)" in presenter mode (N: the
+        number its own page shows), else "client C"."""
+        n = self.presenter.viewer_number(client_id) if self.presenter is not None else None
+        return f"client {client_id}" if n is None else f"viewer {n} (client {client_id})"
+
     def send(self, client_id: int, message) -> None:
         """Queue ``message`` for one browser only (nothing if it has left)."""
         conn = self.connections.get(client_id)
@@ -359,7 +365,7 @@ class Gate:
     # ------------------------------------------------------------------ refusals
     def _refuse(self, client_id: int, message, why: str) -> None:
         self.refused += 1
-        line = f"refused a message from client {client_id}: {why}"
+        line = f"refused a message from {self.who(client_id)}: {why}"
         self.notes.append(line)
         del self.notes[:-50]
         log.warning(line)

@@ -143,7 +143,8 @@ class Presenter:
             return
         if not self.may_drive(cid):
             what = control.label if control is not None else "the contact gizmo"
-            raise Refused(f"{what}: client {cid} is a viewer (the presenter drives)")
+            raise Refused(f"{what}: viewer {self.viewer_number(cid)} watches (the presenter "
+                          "drives)")
 
     def viewer_number(self, cid: int) -> int | None:
         """The number of a viewer (what its line shows), None for a presenter."""
