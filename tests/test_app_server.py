@@ -290,7 +290,8 @@ def test_replay_without_data_is_disabled_in_the_panel(tmp_path):
     app = ContactApp("panda", port=0, replay_data=tmp_path / "missing")
     try:
         p = app.shared().panel
-        assert p.mode.options == ("Simulated contact",) and p.mode.disabled
+        # No Franka replay in the Mode list (the moving arm runs on the Panda too).
+        assert p.mode.options == ("Simulated contact", "Moving arm") and not p.mode.disabled
         assert "Franka replay unavailable" in p.replay_info.content
         assert "not found" in p.replay_info.content
         assert p.touch.disabled and p.touch_next.disabled and p.touch_prev.disabled

@@ -194,3 +194,64 @@ def test_the_projector_preset_scales_the_whole_page_at_1280x720(browser, running
     finally:
         page.close()
     assert app.errors == []
+
+
+KEY = "lecture-test-key_0123456789"
+
+
+def test_the_presenter_has_hotkeys_of_its_own_and_a_viewers_keys_change_nothing(browser):
+    from test_browser import VIEWPORT, canvas_box
+    from viser import _messages
+
+    from app.live.server import ContactApp
+
+    app = ContactApp("lwr7", port=0, seed=0, control_key=KEY)
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+    b = app.shared()
+    pages = []
+    try:
+        for url in (app.control_url, app.url):
+            pg = browser.new_page(viewport=VIEWPORT)
+            pg.goto(url)
+            pages.append(pg)
+            pg.wait_for_selector("#tc-why", timeout=30000)
+        presenter, viewer = pages
+        presenter.get_by_text("Hotkeys (yours alone)").first.wait_for(timeout=15000)
+        _until(presenter, lambda: len(app.presenter.hotkeys) == 1, what="the presenter's hotkeys")
+        (pcid,) = app.presenter.presenters
+        (vcid,) = app.presenter.viewers
+
+        def press(pg, key: str) -> None:
+            box = canvas_box(pg)  # the 3D view has the focus, as after a person's click
+            pg.mouse.click(box["x"] + 0.5 * box["width"], box["y"] + 0.9 * box["height"])
+            pg.keyboard.press(key)
+
+        before = b.session.contact
+        press(presenter, "r")  # random contact
+        _until(presenter, lambda: b.session.contact != before, what="R to move the contact")
+        moved = b.session.contact
+        # The viewer's page has no such command; its R reaches nothing.
+        refused, updates = app.gate.refused, app.updates
+        press(viewer, "r")
+        viewer.wait_for_timeout(1500)
+        assert b.session.contact == moved and app.gate.refused == refused
+        # A viewer that sends the presenter's command anyway is refused at the gate.
+        uuid = app.presenter.hotkeys[pcid][0]._impl.uuid
+        assert not app.gate.admit(vcid, _messages.CommandTriggerMessage(uuid), loud=True)
+        assert app.gate.refused == refused + 1
+        assert "a presenter's hotkey" in app.gate.notes[-1]
+        assert app.gate.admit(pcid, _messages.CommandTriggerMessage(uuid), loud=False)
+        del updates
+        # The presenter leaves: its commands go with it.
+        presenter.close()
+        pages.remove(presenter)
+        _until(viewer, lambda: not app.presenter.hotkeys, what="the hotkeys to go")
+        assert not app.gate.admit(pcid, _messages.CommandTriggerMessage(uuid), loud=False)
+    finally:
+        for pg in pages:
+            pg.close()
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []

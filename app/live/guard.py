@@ -143,7 +143,9 @@ class Gate:
         self._lock = threading.Lock()
         self._controls: dict[str, tuple[Control, object, object]] = {}
         self._gizmos: dict[tuple[str, str], object] = {}
-        self._commands: dict[str, str] = {}  # uuid -> label of a keyboard-shortcut command
+        self._commands: dict[str, tuple[str, int | None]] = {}
+        """uuid -> (label, owner) of a keyboard-shortcut command (owner: the one browser
+        whose command it is, None: everyone's)."""
         self.connections: dict[int, object] = {}
         """client id -> viser's connection (``queue_message`` reaches that browser only)."""
         self.paths: dict[int, str] = {}
@@ -176,13 +178,16 @@ class Gate:
             self._controls.pop(handle._impl.uuid, None)
             self._commands.pop(handle._impl.uuid, None)
 
-    def add_command(self, handle, label: str) -> None:
-        """Accept triggers of a command (a keyboard shortcut, ``gui.add_command``). Not in
-        presenter mode: a trigger carries no control to check the browser's role against."""
-        if self.presenter is not None:
-            raise ValueError("add_command: expected no presenter (commands bypass its roles)")
+    def add_command(self, handle, label: str, owner: int | None = None) -> None:
+        """Accept triggers of a command (a keyboard shortcut, ``gui.add_command``): from
+        any browser, or (``owner``) from that browser only. In presenter mode a command must
+        have an owner, a presenter (its own ``client.gui``): a trigger carries no control to
+        check a role against."""
+        if self.presenter is not None and owner not in self.presenter.presenters:
+            raise ValueError(f"add_command: in presenter mode a command belongs to a "
+                             f"presenter's browser, got owner {owner!r}")
         with self._lock:
-            self._commands[handle._impl.uuid] = label
+            self._commands[handle._impl.uuid] = (label, owner)
 
     def remove_gizmos(self, owner_id: str) -> None:
         """Forget the gizmos of a scene (a per-client session that ended)."""
@@ -317,6 +322,9 @@ class Gate:
         if isinstance(message, _messages.CommandTriggerMessage):
             if not isinstance(message.uuid, str) or message.uuid not in self._commands:
                 raise Refused(f"command {_short(message.uuid)}: not a command of this app")
+            label, owner = self._commands[message.uuid]
+            if owner is not None and owner != client_id:
+                raise Refused(f"command {label}: another browser's (a presenter's hotkey)")
             return
         raise Refused(f"{type(message).__name__}: not a message this app takes")
 

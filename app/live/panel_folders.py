@@ -333,9 +333,17 @@ def errors_plot(p, gui) -> None:
     p._errors_shown = False
 
 
-def commands(p, gui) -> None:
-    """Keyboard shortcuts (viser's command palette) for the common actions."""
+HOTKEYS = "R random contact, P play / stop the moving arm, N / B next / previous touch, " \
+    "F frame the arm"
+"""The keyboard shortcuts of :func:`commands`, as the panel's lines name them."""
+
+
+def commands(p, gui, owner: int | None = None) -> list:
+    """Keyboard shortcuts (viser's command palette) for the common actions, on ``gui``
+    (``owner``: a presenter's ``client.gui``, its commands its own at the gate). Returns
+    the command handles (also kept in ``p.commands``)."""
     put, add_step = p.inputs.put, p.inputs.add
+    made = []
     for label, key, action in (
         ("Random contact", "R", lambda: put(C.RANDOM.key, True)),
         ("Play / stop the moving arm", "P", lambda: put(C.PLAY.key, not p._moving)),
@@ -344,10 +352,14 @@ def commands(p, gui) -> None:
         ("Frame the arm", "F", lambda: put(C.FRAME.key, True)),
     ):
         cmd = gui.add_command(label, hotkey=key)
-        p.commands.append(cmd)
+        if owner is None:  # a presenter's go with its browser (Presenter.left)
+            p.commands.append(cmd)
+        made.append(cmd)
         if p.gate is not None:
-            p.gate.add_command(cmd, label)
+            p.gate.add_command(cmd, label, owner)
 
         @cmd.on_trigger
         async def _(event, action=action) -> None:
             action()
+
+    return made

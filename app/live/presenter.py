@@ -41,6 +41,7 @@ import time
 from viser import _messages
 
 from app.live.controls import DROPDOWN, Control, Refused
+from app.live.panel_folders import HOTKEYS, commands
 
 __all__ = ["CONTROL_PATH", "Presenter", "new_key"]
 
@@ -88,6 +89,8 @@ class Presenter:
         self.server = None
         self.menus: dict[int, object] = {}
         """presenter client id -> its "Who drives" dropdown."""
+        self.hotkeys: dict[int, list] = {}
+        """presenter client id -> its keyboard shortcuts' command handles (its own)."""
         self.wake = threading.Event()
 
     # ------------------------------------------------------------------ set-up
@@ -128,8 +131,12 @@ class Presenter:
             self._pending.pop(cid, None)
             self._backlog.pop(cid, None)
             self.menus.pop(cid, None)
+            hotkeys = self.hotkeys.pop(cid, [])
             if self.handed == cid:
                 self.handed = None
+        if self.gate is not None:
+            for cmd in hotkeys:
+                self.gate.remove_control(cmd)
         self.wake.set()
 
     def may_drive(self, cid: int) -> bool:
@@ -224,7 +231,7 @@ class Presenter:
         if cid in self.presenters:
             return (
                 "**Presenter: you drive.** Everyone connected sees your changes; hand control "
-                "over under *Presenter*."
+                f"over under *Presenter*. Hotkeys (yours alone): {HOTKEYS}."
             )
         n = self.viewer_number(cid)
         if self.handed == EVERYONE:
@@ -248,6 +255,8 @@ class Presenter:
             if menu is None:
                 menu = self._make_menu(client, choices)
                 self.menus[cid] = menu
+                if self.panel is not None:  # this presenter's own shortcuts
+                    self.hotkeys[cid] = commands(self.panel, client.gui, owner=cid)
             elif tuple(menu.options) != choices:
                 current = menu.value if menu.value in choices else PRESENTER_ONLY
                 menu.options = choices
