@@ -255,3 +255,93 @@ def test_the_presenter_has_hotkeys_of_its_own_and_a_viewers_keys_change_nothing(
         th.join(5)
         app.close()
     assert app.errors == []
+
+
+def _disabled(page, label: str) -> bool:
+    """Whether a panel row's control is disabled as the page draws it."""
+    from test_browser import row
+
+    r = row(page, label)
+    track = r.locator(".mantine-Slider-track")
+    if track.count():
+        return track.first.get_attribute("data-disabled") == "true"
+    return r.locator("input").first.is_disabled()
+
+
+def _pick(page, label: str, option: str) -> None:
+    from test_browser import row
+
+    row(page, label).get_by_role("combobox").click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def test_no_control_does_nothing_it_is_off_with_the_reason_beside_it(browser, running):
+    from test_browser import TAB_OF
+
+    for label in ("Global search", "DIRECT budget"):
+        TAB_OF.setdefault(label, "Estimator")
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        show_tab(page, "Force model")
+        off = page.get_by_text("Off here.").first
+        off.wait_for(timeout=15000)
+        line = lambda: off.locator("xpath=..").inner_text()  # noqa: E731
+        # The profile search: the DIRECT budget is off, and the line says why.
+        assert b.session.settings.method == "profile"
+        _until(page, lambda: _disabled(page, "DIRECT budget"), what="the budget off")
+        assert "DIRECT budget: only the DIRECT search spends it" in line()
+        assert not _disabled(page, "Force model")
+        # DIRECT: the budget on, the force model off (DIRECT searches the normal model).
+        _pick(page, "Global search", "direct")
+        _until(page, lambda: b.session.settings.method == "direct", what="method direct")
+        _until(page, lambda: _disabled(page, "Force model") and not _disabled(
+            page, "DIRECT budget"), what="force model off, budget on")
+        assert "Force model: DIRECT searches the normal model only" in line()
+        # Back to the profile search, then the cone: the method is off (and the budget).
+        _pick(page, "Global search", "profile")
+        _until(page, lambda: not _disabled(page, "Force model"), what="force model on")
+        _pick(page, "Force model", "cone")
+        _until(page, lambda: b.session.settings.force_model == "cone", what="the cone")
+        _until(page, lambda: _disabled(page, "Global search"), what="the method off")
+        assert "the cone model needs the profile search" in line()
+        assert b.session.settings.method == "profile"  # nothing snapped back
+        shot(page, "lecture_off_here_cone")
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def test_a_typed_snr_in_the_replay_says_it_is_not_used_instead_of_reverting_silently(browser):
+    from test_browser import row, type_into
+
+    app, th = _replay_app()
+    try:
+        b = app.shared()
+        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        show_tab(page, "SNR (dB)")
+        off = page.get_by_text("Off here.").first
+        off.wait_for(timeout=15000)
+        assert "noise measured at rest" in off.locator("xpath=..").inner_text()
+        assert _disabled(page, "SNR (dB)")
+        snr = b.session.settings.snr_db
+        type_into(page, "SNR (dB)", "12")  # viser leaves the number box editable
+        show_tab(page, "Overview")
+        why = page.locator("#tc-why")
+        _until(page, lambda: "not used in the Franka replay" in why.inner_text(),
+               what="the why to say the SNR is not used")
+        assert "SNR (dB)" in why.inner_text()
+        assert b.session.settings.snr_db == snr
+        box = row(page, "SNR (dB)").locator("input").last
+        _until(page, lambda: float(box.input_value()) == snr, what="the box to show the SNR")
+        page.close()
+    finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []

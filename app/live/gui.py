@@ -27,11 +27,13 @@ from app.live import display, panel_folders
 from app.live.controls import Control
 from app.live.modes import IGNORABLE, MODE_CLASSES, ignores
 from app.live.panel_text import (
+    dependent_off,
     headline_of,
     intro,
     link_name,
     link_spans,
     log_intro,
+    off_lines,
     pair_figure,
     two_line,
     who_line,
@@ -285,10 +287,30 @@ class Panel:
         enable the other ones any mode may ignore."""
         self._ignored = ignored
         refused = {C.SECOND_ON.key, C.TWO_CONTACTS.key} if self._two_why else set()
+        refused |= self._dependent  # settings the other settings make do nothing
         for uuid, handle in self._handles.items():
             key = self._keys[uuid]
             if ignores(IGNORABLE, key):
                 self.set_disabled(handle, ignores(ignored, key) or key in refused)
+
+    def _show_off(self, view: View) -> None:
+        """Disable the settings the others make do nothing (the budget under the profile
+        search, the force model under DIRECT, the method under the cone) and say why at the
+        top of the Estimator folder, with what the mode leaves off."""
+        if view.controls is None:
+            return
+        off = dependent_off(view.controls.settings)
+        dependent = frozenset(off)
+        if self._two_why:  # the estimator refuses two contacts here (robot, cone)
+            off[C.TWO_CONTACTS.key] = self._two_why
+        labels = {k: C.setting(k).label for k in off}
+        text = off_lines(view.mode, off, labels)
+        if text != self._off_text:
+            self.off_line.content = text
+            self._off_text = text
+        if dependent != self._dependent:
+            self._dependent = dependent
+            self.disable_ignored(view.controls.ignored)
 
     def _show_two_why(self, view: View) -> None:
         """The second contact's why-not line and switches, when the refusal changes (the
@@ -319,6 +341,7 @@ class Panel:
         self._show_why(view, texts, self._show_strip(view, texts))
         self._show_figure(view)
         self._show_two_why(view)
+        self._show_off(view)
         note = ""
         if view.replay is not None:
             note = f"{view.replay.note}  \nSource: `{view.replay.source_file}`"
@@ -351,6 +374,8 @@ class Panel:
         """The why in full under the mode row: the reason in short sentences (or the
         strip's line), the replay's touch, the contacts' count, the log's detection."""
         extra = []
+        if view.message and view.message != texts["Reason"]:  # beside a reason of its own
+            extra.append(("Note", view.message))
         if h.detail:
             extra.append(("Touch", h.detail))
         if view.max_contacts > 1:

@@ -145,6 +145,9 @@ def settings_folder(p, gui, setup: PanelSetup) -> None:
     initial value the session's, its values recorded in the model's unit."""
     st = setup.controls
     with gui.add_folder("Estimator and noise"):
+        p.off_line = gui.add_markdown("")  # why the disabled controls do nothing here
+        p._off_text = ""
+        p._dependent: frozenset = frozenset()
         for c in C.in_group(C.ESTIMATOR_GROUP):
             extra = {"hint": c.hint} if c.hint else {}
             if c.key == C.TWO_CONTACTS.key:

@@ -9,12 +9,14 @@ from app.live import display, pairmap
 from app.live.records import Status, View
 
 __all__ = [
+    "dependent_off",
     "headline_of",
     "intro",
     "joint_range",
     "link_name",
     "link_spans",
     "log_intro",
+    "off_lines",
     "pair_figure",
     "short_sentences",
     "two_line",
@@ -213,3 +215,33 @@ def why_html(reason: str, fallback: str = "", extra: tuple[tuple[str, str], ...]
         '<div style="font-weight:700">Why</div>'
         f'<ul style="margin:2px 0 4px 0;padding-left:18px">{items}</ul>{more}</div>'
     )
+
+
+def dependent_off(settings) -> dict[str, str]:
+    """Setting key -> why its control does nothing with the other ``settings`` (a
+    :class:`~app.live.records.Settings`): the panel disables it and says this beside it."""
+    if settings.force_model == "cone":
+        return {"method": "the cone model needs the profile search (Force model normal "
+                          "for DIRECT)",
+                "direct_maxeval": "only the DIRECT search spends it"}
+    if settings.method == "direct":
+        return {"force_model": "DIRECT searches the normal model only (Global search "
+                               "profile for the cone)"}
+    return {"direct_maxeval": "only the DIRECT search spends it (Global search: profile)"}
+
+
+MODE_OFF = {
+    "replay": "The Franka replay shows each touch's own estimate, with the noise measured at "
+              "rest: the estimator and noise settings are off (Landscape still draws).",
+    "log": "The log replay uses the log's own torques and noise: Noise on and SNR are off.",
+}
+"""Why a mode leaves settings off (:attr:`app.live.modes.Mode.ignored`), by mode name."""
+
+
+def off_lines(mode: str, off: dict[str, str], labels: dict[str, str]) -> str:
+    """The Estimator folder's first lines: why its disabled controls do nothing here
+    (``off``: key -> why, :func:`dependent_off`; ``labels``: key -> the control's label)."""
+    if mode in MODE_OFF:
+        return f"**Off here.** {MODE_OFF[mode]}"
+    parts = [f"*{labels[k]}*: {why}" for k, why in off.items() if k in labels]
+    return ("**Off here.** " + "; ".join(parts) + ".") if parts else ""

@@ -501,6 +501,9 @@ class Session:
             if m is not self.static:
                 attempt(self._apply_to, m, changes)
         ignored = self.current.ignored  # the current mode's: dropped (the panel disables them)
+        for key in sorted(C.setting_keys() & changes.keys() & ignored):  # typed when disabled
+            problems.append(f"{C.setting(key).label}: not used in the {self.current.label} "
+                            "(its setting is off here)")
         changes = {k: v for k, v in changes.items() if not ignores(ignored, k)}
         settings = {k: changes[k] for k in C.setting_keys() if k in changes}
         if settings:
