@@ -8,6 +8,7 @@ from __future__ import annotations
 import threading
 import time
 
+import numpy as np
 import pytest
 from test_browser import shot, show_tab
 
@@ -341,6 +342,96 @@ def test_a_typed_snr_in_the_replay_says_it_is_not_used_instead_of_reverting_sile
         _until(page, lambda: float(box.input_value()) == snr, what="the box to show the SNR")
         page.close()
     finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
+
+
+def _canvas_pixels(page) -> np.ndarray:
+    from test_browser import canvas_box
+
+    box = canvas_box(page)
+    img = shot(page, "lecture_own_view_tmp")
+    x, y, w, h = (int(box[k]) for k in ("x", "y", "width", "height"))
+    return img[y : y + h, x : x + w].astype(int)
+
+
+def test_each_viewer_keeps_its_own_projector_preset_and_opacity(browser):
+    from test_browser import wait_arm_rendered
+    from viser import _messages
+
+    from app.live.server import ContactApp
+
+    app = ContactApp("lwr7", port=0, seed=0, control_key=KEY)
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+    b = app.shared()
+    pages = []
+    try:
+        for url in (app.control_url, app.url, app.url):
+            pg = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+            pg.goto(url)
+            pages.append(pg)
+            pg.wait_for_selector("#tc-why", timeout=30000)
+        presenter, v1, v2 = pages
+        views = app.own_views
+        _until(v1, lambda: len(views.folders) == 3, what="a Your view folder each")
+        by_number = {n: cid for cid, n in app.presenter.viewers.items()}
+        c1, c2 = by_number[1], by_number[2]
+        for pg in pages:
+            for close in pg.locator(".mantine-Notification-closeButton").all():
+                close.click()
+        # Viewer 1 ticks its own projector preset: its page alone grows.
+        updates, refused = app.updates, app.gate.refused
+        own = v1.locator("xpath=//label[normalize-space(.)='Projector display']"
+                         "/ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+        own.last.scroll_into_view_if_needed()
+        own.last.locator("input").first.check(force=True)
+        v1.wait_for_selector("#tc-projector", state="attached", timeout=15000)
+        _until(v1, lambda: views.projector.get(c1), what="viewer 1's preset")
+        v1.locator("#tc-landscape-big").wait_for(state="visible", timeout=15000)
+        assert not v1.locator("#tc-landscape").is_visible()
+        v1.evaluate("() => document.querySelector('#tc-landscape-big').scrollIntoView()")
+        v1.wait_for_timeout(500)
+        big = [t for t in v1.evaluate(_SMALL_TEXT) if t["id"] == "tc-landscape-big"]
+        assert big and min(t["px"] for t in big) >= 16, big[:3]
+        for pg in (presenter, v2):  # the others: the normal page
+            assert pg.locator("#tc-projector").count() == 0
+            assert pg.locator("#tc-landscape").is_visible()
+        # Viewer 2 lowers its links' opacity: its 3D view changes, no one else's.
+        wait_arm_rendered(v2, "own_view_v2_before")
+        wait_arm_rendered(presenter, "own_view_presenter_before")
+        p_before, v2_before = _canvas_pixels(presenter), _canvas_pixels(v2)
+        slider = [h for h in views.folders[c2][1:2]][0]
+        assert slider.value == b.scene.opacity == 0.8
+        # A person types the value into the slider's number box.
+        box = v2.locator("xpath=//label[normalize-space(.)='Link opacity']"
+                         "/ancestor::div[contains(@class,'mantine-Flex-root')][1]").last
+        box.scroll_into_view_if_needed()
+        box.locator("input").last.fill("0.2")
+        box.locator("input").last.press("Enter")
+        _until(v2, lambda: views.opacity.get(c2) == 0.2, what="viewer 2's opacity")
+        v2.wait_for_timeout(2000)
+        v2_after, p_after = _canvas_pixels(v2), _canvas_pixels(presenter)
+        changed = np.abs(v2_after - v2_before).sum(axis=2) > 40
+        unchanged = np.abs(p_after - p_before).sum(axis=2) > 40
+        assert changed.mean() > 5 * max(unchanged.mean(), 1e-3), (changed.mean(),
+                                                                    unchanged.mean())
+        # Nothing reached the session or the shared scene; nothing was refused.
+        assert b.scene.opacity == 0.8 and app.updates == updates
+        assert app.gate.refused == refused and b.session.settings.noise_on
+        # Viewer 2's control is its own: from viewer 1 it is refused.
+        uuid = slider._impl.uuid
+        msg = _messages.GuiUpdateMessage(uuid, {"value": 0.5})
+        assert not app.gate.admit(c1, msg, loud=True)
+        assert "another browser's own view" in app.gate.notes[-1]
+        assert views.opacity[c2] == 0.2
+        shot(v1, "lecture_own_view_viewer1_projector")
+        shot(v2, "lecture_own_view_viewer2_opacity")
+    finally:
+        for pg in pages:
+            pg.close()
         app.stop()
         th.join(5)
         app.close()

@@ -173,8 +173,19 @@ def projector_css(on: bool) -> str:
         f'<style id="tc-projector">:root{{--mantine-scale:{PROJECTOR_PAGE_SCALE}}}'
         f"{rows(1)}{{font-size:40px !important}}{rows(2)}{{font-size:24px !important}}"
         f"{rows(3)}{{font-size:18px !important}}.tc-why{{font-size:18px !important}}"
+        ".tc-fig-normal{display:none !important}.tc-fig-big{display:block !important}"
         ".mantine-Input-input{font-size:16px !important}</style>"
     )
+
+
+def dual_figure(normal: str, big: str) -> str:
+    """Both sizes of a figure in one element (presenter mode: each browser's own projector
+    style, :func:`projector_css`, shows the big one, the others the normal one); the big
+    copy's ids get ``-big`` so that none is there twice."""
+    for name in ("tc-landscape", "tc-pair-landscape", "tc-viridis"):
+        big = big.replace(f'id="{name}"', f'id="{name}-big"').replace(f"#{name})", f"#{name}-big)")
+    return (f'<div class="tc-fig-normal">{normal}</div>'
+            f'<div class="tc-fig-big" style="display:none">{big}</div>')
 
 
 # ---------------------------------------------------------------------------- the figure

@@ -141,7 +141,7 @@ class Gate:
         self.notes: list[str] = []
         """The last refusals' lines (at most 50), newest last."""
         self._lock = threading.Lock()
-        self._controls: dict[str, tuple[Control, object, object]] = {}
+        self._controls: dict[str, tuple[Control, object, object, int | None]] = {}
         self._gizmos: dict[tuple[str, str], object] = {}
         self._commands: dict[str, tuple[str, int | None]] = {}
         """uuid -> (label, owner) of a keyboard-shortcut command (owner: the one browser
@@ -164,13 +164,16 @@ class Gate:
         self.install()
 
     # ------------------------------------------------------------------ registration
-    def add_control(self, handle, control: Control, inputs=None) -> None:
+    def add_control(self, handle, control: Control, inputs=None, owner: int | None = None
+                    ) -> None:
         """Accept values for ``handle`` (a viser GUI input) as ``control`` defines them;
         ``inputs`` (an :class:`app.live.gui.Inputs`) gets a ``"note"`` when a value was
         clamped (a change everyone sees), so the session's readouts say why. A refused value
-        gets none: it changes nothing."""
+        gets none: it changes nothing. ``owner``: a browser's own control (its
+        ``client.gui``, :mod:`app.live.ownview`): that browser may change it, viewer or not,
+        and no other may."""
         with self._lock:
-            self._controls[handle._impl.uuid] = (control, handle, inputs)
+            self._controls[handle._impl.uuid] = (control, handle, inputs, owner)
 
     def remove_control(self, handle) -> None:
         """Forget a control (or a command, :meth:`add_command`)."""
@@ -332,13 +335,15 @@ class Gate:
         entry = self._controls.get(message.uuid) if isinstance(message.uuid, str) else None
         if entry is None:
             raise Refused(f"GUI update of {_short(message.uuid)}: not a control of this app")
-        control, handle, inputs = entry
+        control, handle, inputs, owner = entry
         updates = message.updates
         if not isinstance(updates, dict) or set(updates) != {"value"}:
             keys = sorted(map(str, updates)) if isinstance(updates, dict) else _short(updates)
             raise Refused(f"{control.label}: expected an update of its value, got {keys}")
         try:
-            if self.presenter is not None:
+            if owner is not None and owner != client_id:
+                raise Refused(f"{control.label}: another browser's own view")
+            if self.presenter is not None and owner is None:
                 self.presenter.check_may_change(client_id, control)
             value, note = control.check(updates["value"])
         except Refused:

@@ -230,7 +230,8 @@ class Panel:
         figures follow at the next :meth:`show`."""
         if bool(on) != self.big:
             self.big = bool(on)
-            css = display.projector_css(self.big)
+            # Presenter mode: each browser's page is its own (app.live.ownview).
+            css = display.projector_css(self.big and self.presenter is None)
             self.page_style.content = css
             self.page_style_copy.content = css.replace('id="tc-projector"',
                                                        'id="tc-projector-figure"')
@@ -405,21 +406,28 @@ class Panel:
         land = view.landscape
         if land is None:
             if self._figure_key is not None:
-                self.figure.content = display.landscape_svg(None, None, self._links,
-                                                            big=self.big)
+                self.figure.content = self._sized(
+                    lambda big: display.landscape_svg(None, None, self._links, big=big))
                 self._figure_key = None
             return
         rp, tr, est = view.replay, view.truth, view.estimate
-        self.figure.content = display.landscape_svg(
+        self.figure.content = self._sized(lambda big: display.landscape_svg(
             view.image,
             land,
             self._links,
             true_s=tr.s if tr is not None and rp is None else None,
             est_s=est.s if est is not None else None,
             true_span=rp.true_span if rp is not None else None,
-            big=self.big,
-        ) + (pair_figure(view, self._links, self.big) if view.pair_map is not None else "")
+            big=big,
+        ) + (pair_figure(view, self._links, big) if view.pair_map is not None else ""))
         self._figure_key = view.update_id
+
+    def _sized(self, draw) -> str:
+        """A figure ``draw(big)`` at the projector preset's size or the normal one; both in
+        presenter mode, where each browser picks its own (:func:`app.live.display.dual_figure`)."""
+        if self.presenter is None:
+            return draw(self.big)
+        return display.dual_figure(draw(False), draw(True))
 
     def _show_log(self, view: View) -> None:
         """The timeline's position and the log readouts of a log view (a new log, e.g.

@@ -51,7 +51,8 @@ RESEND_AFTER = 0.5  # [s] the per-browser role messages go out again after this
 PRESENTER_ONLY = "Presenter only"
 EVERYONE = "Everyone"
 VIEW_ONLY_LINE = (
-    "**View only, the presenter drives.** You can orbit the camera; the controls follow the "
+    "**View only, the presenter drives.** You can orbit the camera and set *Your view* at "
+    "the end of this panel (your page's size, your links' opacity); the controls follow the "
     "presenter."
 )
 

@@ -267,6 +267,7 @@ class ArmScene:
         self.session = session
         self.prefix = prefix
         self.opacity = 0.8
+        self.colour_version = 0  # link colourings sent so far (app.live.ownview resends)
         self.projector = False
         """The projector preset: thicker arrows, larger points and labels."""
         self._add_arm(scene, session, prefix)
@@ -317,7 +318,7 @@ class ArmScene:
                 f"{prefix}/arm/{self._geom_names[g]}",
                 mesh,
                 color=tuple(int(round(255 * c)) for c in rgba[:3]),
-                opacity=self._link_opacity(g, True),
+                opacity=float(self._rgba.get(g, np.ones(4))[3]) * self.opacity,
             )
 
     def _add_labels(self, scene, session: Session, prefix: str) -> None:
@@ -426,29 +427,39 @@ class ArmScene:
         ]
 
     # ------------------------------------------------------------------ pieces
-    def _link_opacity(self, g: int, locatable: bool) -> float:
-        base = float(self._rgba.get(g, np.ones(4))[3])
-        return base * (self.opacity if locatable else UNLOCATABLE_OPACITY)
+    def node_opacities(self, opacity: float | None = None) -> dict[str, float]:
+        """Scene node -> opacity of each link mesh as drawn with the base ``opacity``
+        (default: this scene's): the touched link and the faded rest (replay), else the
+        locatable links at ``opacity`` and the others at :data:`UNLOCATABLE_OPACITY`."""
+        opacity = self.opacity if opacity is None else float(opacity)
+        status = self._status or tuple("ok" for _ in self._segment_geom)
+        body, out = self.highlight, {}
+        for k, g in enumerate(self._segment_geom):
+            if g is not None and g in self._meshes:
+                a = float(self._rgba[g][3])
+                if body is not None:
+                    touched = self.session.robot.segments[k].body == body
+                    v = a * max(opacity, 0.9) if touched else DIMMED_OPACITY
+                else:
+                    v = a * (opacity if status[k] == "ok" else UNLOCATABLE_OPACITY)
+                out[self._meshes[g].name] = v
+        return out
 
     def _colour_links(self) -> None:
         """Link colours from the observability status, or the replay's highlight."""
         status = self._status or tuple("ok" for _ in self._segment_geom)
-        body = self.highlight
+        body, opacities = self.highlight, self.node_opacities()
         for k, g in enumerate(self._segment_geom):
             if g is None or g not in self._meshes:
                 continue
             mesh = self._meshes[g]
             own = tuple(int(round(255 * c)) for c in self._rgba[g][:3])
             if body is not None:  # the touched link stands out, the others fade
-                touched = self.session.robot.segments[k].body == body
-                mesh.color = own if touched else DIMMED_RGB
-                mesh.opacity = (
-                    float(self._rgba[g][3]) * max(self.opacity, 0.9) if touched else DIMMED_OPACITY
-                )
-                continue
-            ok = status[k] == "ok"
-            mesh.color = own if ok else UNLOCATABLE_RGB
-            mesh.opacity = self._link_opacity(g, ok)
+                mesh.color = own if self.session.robot.segments[k].body == body else DIMMED_RGB
+            else:
+                mesh.color = own if status[k] == "ok" else UNLOCATABLE_RGB
+            mesh.opacity = opacities[mesh.name]
+        self.colour_version += 1
 
     def set_highlight(self, body: str | None) -> None:
         """Show ``body`` as the touched link (Franka replay), or no highlight (None)."""

@@ -37,6 +37,7 @@ from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
+from app.live.ownview import OwnViews
 from app.live.presenter import Presenter
 from app.live.scene import ArmScene, camera_frame
 from app.live.session import LANDSCAPE_SIZE, Session, View
@@ -139,6 +140,8 @@ class ContactApp:
                 "every browser drives its own arm (expected control_key=None)"
             )
         self.presenter = Presenter(control_key) if control_key is not None else None
+        self.own_views: OwnViews | None = None
+        """Each browser's own view (presenter mode: :mod:`app.live.ownview`)."""
         self.robot = robot
         self.replay = bool(replay)
         self.replay_data = replay_data
@@ -191,7 +194,9 @@ class ContactApp:
         else:
             self.bindings[None] = self._bind(self.server, None, probe)
             if self.presenter is not None:
-                self.presenter.attach(self.server, self.gate, self.bindings[None].panel)
+                shared = self.bindings[None]
+                self.presenter.attach(self.server, self.gate, shared.panel)
+                self.own_views = OwnViews(self.server, self.gate, self.presenter, shared.scene)
 
     @property
     def url(self) -> str:
@@ -447,7 +452,7 @@ class ContactApp:
         moving = any(b.session.animating for b in self.bindings.values())
         if moving:
             timeout = min(timeout, 1.0 / MOVING_RATE)
-        if self.presenter is not None and self.presenter.busy():
+        if self.presenter is not None and (self.presenter.busy() or self.own_views.busy()):
             timeout = min(timeout, 0.05)  # roles wait for each browser's panel to go out
         if timeout > 0:
             self._wake.wait(timeout)
@@ -474,6 +479,7 @@ class ContactApp:
         if self.presenter is not None:
             try:
                 self.presenter.tick()
+                self.own_views.tick()
             except Exception:
                 self.errors.append(traceback.format_exc())
                 log.exception("presenter roles failed")
