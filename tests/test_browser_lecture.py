@@ -436,3 +436,43 @@ def test_each_viewer_keeps_its_own_projector_preset_and_opacity(browser):
         th.join(5)
         app.close()
     assert app.errors == []
+
+
+def test_the_camera_keeps_every_replay_touch_and_its_estimate_in_view_without_f(browser):
+    from test_browser import _project, canvas_box
+
+    app, th = _replay_app()
+    try:
+        b = app.shared()
+        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
+        (client,) = app.server.get_clients().values()
+        box = canvas_box(page)
+        n = len(b.session.replay_items())
+        assert n >= 20
+        misses = []
+        for i in range(n):
+            b.inputs.put("touch", i)
+            _until(page, lambda i=i: b.last_view.replay.index == i, what=f"touch {i + 1}")
+            point = np.asarray(b.last_view.estimate.surface_point)
+
+            def seen(point=point) -> bool:  # by the browser's own reported camera
+                x, y = _project(client.camera, point, box)
+                return (box["x"] <= x <= box["x"] + box["width"]
+                        and box["y"] <= y <= box["y"] + box["height"])
+
+            end = time.time() + 6
+            while time.time() < end and not seen():
+                page.wait_for_timeout(100)
+            if not seen():
+                misses.append(i + 1)
+        assert misses == [], f"touches whose estimate is off screen: {misses}"
+        shot(page, "lecture_follow_last_touch")
+        page.close()
+    finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []

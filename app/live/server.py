@@ -24,6 +24,7 @@ never reaches the session or another browser. With ``control_key`` (presenter mo
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 import traceback
@@ -34,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
+from app.live.follow import MIN_INTERVAL, interest, out_of_view
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
@@ -70,6 +72,12 @@ class Binding:
     note: str = ""
     """The gate's latest note (a refused or clamped value) and when it came [s, monotonic]."""
     note_time: float = 0.0
+    followed: bytes = b""
+    """The points of interest the cameras were last checked against (app.live.follow)."""
+    framed: dict = field(default_factory=dict)
+    """client id -> when its camera was last framed to follow [s, monotonic]."""
+    follow_at: float = 0.0
+    """When to look again at a camera that was framed too recently [s, monotonic; 0: no]."""
     stage_times: deque = field(default_factory=lambda: deque(maxlen=2000))
     """(apply, session stages..., scene, gui, total) per update [s], for benchmarks."""
 
@@ -368,6 +376,8 @@ class ContactApp:
             self._frame_initial(view)
         elif first or frame or view.mode != mode_before:
             self._frame_cameras(b, view)
+        else:
+            self._follow(b, view)
         self.updates += 1
         if b.recorder is not None:
             self._log(b, view)
@@ -392,6 +402,34 @@ class ContactApp:
                 client.camera.look_at = look_at
             except (AssertionError, ValueError):  # not yet sent its first camera
                 continue
+
+    def _follow(self, b: Binding, view: View) -> None:
+        """Frame the cameras that lost the contact or the estimate, when those moved
+        (:mod:`app.live.follow`: never while they stay put, at most once a second)."""
+        if b.inputs.dragging or b.inputs.turning or b.inputs.dragging2:
+            return  # the person's own hand moves them
+        pts = interest(view)
+        key = pts.round(3).tobytes()
+        if key == b.followed:
+            return
+        now, waited = time.monotonic(), False
+        clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
+        for client in clients:
+            try:
+                cam = client.camera
+                if not out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts):
+                    continue
+                last = b.framed.get(client.client_id, -math.inf)
+                if now - last < MIN_INTERVAL:  # looked at again then (the loop's step)
+                    waited = True
+                    b.follow_at = min(b.follow_at or math.inf, last + MIN_INTERVAL)
+                    continue
+                cam.position, cam.look_at = camera_frame(view, cam.fov, cam.aspect)
+                b.framed[client.client_id] = now
+            except (AssertionError, ValueError):  # not yet sent its first camera
+                continue
+        if not waited:
+            b.followed = key
 
     def _log_changes(
         self,
@@ -452,6 +490,9 @@ class ContactApp:
         moving = any(b.session.animating for b in self.bindings.values())
         if moving:
             timeout = min(timeout, 1.0 / MOVING_RATE)
+        follow = [b.follow_at for b in self.bindings.values() if b.follow_at]
+        if follow:  # a camera to look at again (app.live.follow)
+            timeout = min(timeout, max(0.0, min(follow) - time.monotonic()))
         if self.presenter is not None and (self.presenter.busy() or self.own_views.busy()):
             timeout = min(timeout, 0.05)  # roles wait for each browser's panel to go out
         if timeout > 0:
@@ -496,6 +537,11 @@ class ContactApp:
                 except Exception:
                     self.errors.append(traceback.format_exc())
                     log.exception("update failed")
+        for b in list(self.bindings.values()):
+            if b.follow_at and time.monotonic() >= b.follow_at and b.last_view is not None:
+                b.follow_at = 0.0
+                with b.owner.atomic():
+                    self._follow(b, b.last_view)
         # Idle: probe which links can be located, once the pose has rested a moment.
         for b in list(self.bindings.values()):
             s = b.session
