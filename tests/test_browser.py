@@ -41,7 +41,7 @@ def app():
 def _open(browser, app):
     page = browser.new_page(viewport=VIEWPORT)
     page.goto(app.url)
-    page.wait_for_selector(_row_xpath("Status"), timeout=30000)
+    page.wait_for_selector("#tc-why", timeout=30000)  # the panel is there (its first block)
     return page
 
 

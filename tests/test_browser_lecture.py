@@ -476,3 +476,47 @@ def test_the_camera_keeps_every_replay_touch_and_its_estimate_in_view_without_f(
         th.join(5)
         app.close()
     assert app.errors == []
+
+
+def test_a_flat_valley_is_drawn_as_its_stretch_and_rivals_sit_on_the_arm(browser, running):
+    from test_browser import canvas_box, link_pixels, wait_arm_rendered
+
+    from app.live import controls as C
+    from app.live.display import ESTIMATE_HEX
+    from app.live.scene import ARROW_LENGTH
+
+    orange = tuple(int(ESTIMATE_HEX[i:i + 2], 16) / 255 for i in (1, 3, 5))
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+        wait_arm_rendered(page, "valley_before")
+        located = link_pixels(shot(page, "valley_located"), orange, canvas_box(page))
+        assert b.last_view.status == "LOCATED" and located > 150, located
+        # lwr7's link3 at the home pose: a flat valley (too few joints respond there).
+        b.inputs.put(C.SEGMENT_KEY, 2)
+        b.inputs.put(C.T_FRACTION.key, 0.5)
+        _until(page, lambda: b.last_view.truth.segment == 2, what="the contact on link3")
+        est = b.last_view.estimate
+        assert "valley" in est.codes and len(b.last_view.valley_lines)
+        assert not b.scene.est_arrow.visible and not b.scene.est_collar.visible
+        assert any(s.visible for s in b.scene.sleeves)  # the stretch, in cyan
+        page.wait_for_timeout(1500)
+        img = shot(page, "valley_stretch")
+        valley = link_pixels(img, orange, canvas_box(page))
+        assert valley < 0.1 * located, (valley, located)  # no orange arrow, point or collar
+        # Its rivals: short arrows that end on the arm's surface, above the ground.
+        cands = est.candidates
+        assert cands and b.scene._candidates.visible
+        pts = np.asarray(b.scene._candidates.points, dtype=float)
+        for (tail, head), c in zip(pts, cands, strict=True):
+            assert np.allclose(head, c.surface_point, atol=1e-5)
+            assert np.linalg.norm(head - tail) <= ARROW_LENGTH[0] + 1e-6
+            assert tail[2] >= 0.0
+    finally:
+        page.close()
+    assert app.errors == []

@@ -74,7 +74,7 @@ def test_presenter_drags_viewers_follow_and_a_viewers_drag_changes_nothing():
             for url in (app.control_url, app.url, app.url):
                 pg = browser.new_page(viewport=VIEWPORT)
                 pg.goto(url)
-                pg.wait_for_selector(_row_xpath("Status"), timeout=30000)
+                pg.wait_for_selector("#tc-why", timeout=30000)
                 pages.append(pg)
             presenter, v1, v2 = pages
             wait_arm_rendered(presenter, "presenter_before")

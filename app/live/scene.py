@@ -566,8 +566,8 @@ class ArmScene:
             if self._candidates is not None:
                 self._candidates.visible = False
             return
-        pts = _arrows(
-            np.array([c.surface_point for c in cands]), np.array([c.force for c in cands])
+        pts = _arrows(  # short, at the arm (their forces are not drawn to scale)
+            np.array([c.surface_point for c in cands]), np.array([c.force for c in cands]), True
         )
         if self._candidates is None or len(cands) != self._n_candidates:
             self._candidates = self.scene.add_arrows(
@@ -672,8 +672,8 @@ class ArmScene:
         self.handle.visible = static
         if static and tr is not None and not dragging:
             self.handle.position = tr.surface_point
-        est = view.estimate
-        if est is not None:
+        est = view.estimate  # a flat valley: its stretch (cyan sleeve), no one confident arrow
+        if est is not None and not ("valley" in est.codes and len(view.valley_lines)):
             implausible = "implausible_force" in est.codes
             self.est_arrow.points = _arrows(
                 est.surface_point[None], est.force[None], implausible
