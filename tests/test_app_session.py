@@ -206,7 +206,8 @@ def test_random_contact_is_seeded_and_reset_goes_home():
     assert a.random_contact() == b.random_contact()
     a.apply({"random_pose": True, ("joint", 0): 0.1})
     a.apply({"reset": True})
-    assert np.array_equal(a.q, a.home) and a.contact == b.static.default_contact(len(b.robot.segments))
+    assert np.array_equal(a.q, a.home)
+    assert a.contact == b.static.default_contact(len(b.robot.segments))
 
 
 def test_planar_robot_keeps_forces_in_its_plane():

@@ -12,7 +12,6 @@ import pytest
 from test_browser import (
     VIEWPORT,
     _project,
-    _row_xpath,
     button,
     canvas_box,
     readout,
