@@ -314,6 +314,96 @@ def test_browser_the_timeline_slider_moves_the_arm_and_the_estimate(csv_log, log
         _finish(proc)
 
 
+def test_the_timelines_contacts_are_the_logged_touch(log, timeline, robot):
+    """The contact stretches marked on the timeline: the run's one touch (the simulation's
+    own in_contact flags, an independent path), found after it starts (the observer and the
+    detector's threshold lag it) and ended near its end."""
+    from app.live.logmode import contact_spans
+
+    spans = contact_spans(timeline, robot.nv)
+    truth = np.flatnonzero(log["contact"])
+    assert len(spans) >= 1
+    first, last, t0, t1 = max(spans, key=lambda c: c[1] - c[0])
+    assert truth[0] <= first <= truth[0] + 200 and abs(last - truth[-1]) <= 200, (spans,
+                                                                                  truth[[0, -1]])
+    assert t0 == timeline.t[first] and t1 == timeline.t[last]
+    assert sum(b - a + 1 for a, b, _, _ in spans) >= 0.8 * len(truth)
+
+
+@pytest.mark.browser
+def test_browser_log_replay_is_a_first_class_mode(running, timeline, log, robot):
+    """At 1280 x 720: the log's folder first in Overview, its timeline in seconds in view
+    with the touch marked where the log has it; "Go to contact" seeks to it; P plays the
+    log (not the moving arm); Play at the end starts over."""
+    import time
+
+    from playwright.sync_api import sync_playwright
+    from test_browser import canvas_box, row, shot
+
+    from app.live.logmode import contact_spans
+
+    app = running(log=timeline)
+    b = app.shared()
+    spans = contact_spans(timeline, robot.nv)
+    with sync_playwright() as p:
+        browser = launch(p)
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        try:
+            page.goto(app.url)
+            svg = page.locator("#tc-timeline")
+            svg.wait_for(timeout=30000)
+            box = svg.bounding_box()
+            assert box["y"] >= 0 and box["y"] + box["height"] <= 720, box  # no scrolling
+            readouts = page.get_by_text("Readouts", exact=True).first.bounding_box()
+            assert box["y"] < readouts["y"]  # the timeline comes before the readouts
+            # Ticks in seconds, within the log's span; the touch marked at its time.
+            ticks = [float(t) for t in svg.locator("text").all_text_contents()
+                     if t.replace(".", "", 1).isdigit()]
+            assert len(ticks) >= 3 and all(0 <= t <= timeline.t[-1] + 1e-9 for t in ticks)
+            marks = svg.locator("rect.tc-contact")
+            assert marks.count() == len(spans)
+            track = svg.locator("rect").first.bounding_box()
+            t_touch = log["t"][np.flatnonzero(log["contact"])[0]]
+            x_touch = track["x"] + track["width"] * t_touch / timeline.t[-1]
+            longest = max(range(len(spans)), key=lambda i: spans[i][1] - spans[i][0])
+            mark = marks.nth(longest).bounding_box()
+            assert abs(mark["x"] - x_touch) < 0.05 * track["width"], (mark, x_touch)
+            # Seek by a contact.
+            row(page, "Go to contact").get_by_role("combobox").click()
+            page.get_by_role("option", name=f"Contact {longest + 1}:", exact=False).click()
+            end = time.monotonic() + 20
+            while time.monotonic() < end and b.last_view.log.index != spans[longest][0]:
+                page.wait_for_timeout(100)
+            assert b.last_view.log.index == spans[longest][0]
+            # P plays the log (the 3D view has the focus, as after a click), not the arm.
+            c = canvas_box(page)
+            page.mouse.click(c["x"] + 0.5 * c["width"], c["y"] + 0.9 * c["height"])
+            page.keyboard.press("p")
+            end = time.monotonic() + 20
+            while time.monotonic() < end and not b.last_view.log.playing:
+                page.wait_for_timeout(100)
+            assert b.last_view.log.playing and b.session.mode == "log"
+            page.keyboard.press("p")  # pause
+            while time.monotonic() < end and b.last_view.log.playing:
+                page.wait_for_timeout(100)
+            # At the end, Play starts over from the start.
+            b.inputs.put("log_seek", len(timeline) - 1)
+            while time.monotonic() < end and b.last_view.log.index != len(timeline) - 1:
+                page.wait_for_timeout(100)
+            page.mouse.click(c["x"] + 0.5 * c["width"], c["y"] + 0.9 * c["height"])
+            page.keyboard.press("p")
+            end = time.monotonic() + 20
+            while time.monotonic() < end and not (b.last_view.log.playing and
+                                                  b.last_view.log.index < len(timeline) // 2):
+                page.wait_for_timeout(100)
+            assert b.last_view.log.playing and b.last_view.log.index < len(timeline) // 2
+            shot(page, "log_replay_first_class")
+        finally:
+            page.close()
+            browser.close()
+    assert app.errors == []
+
+
 # ---------------------------------------------------------------------------- Franka touches
 @pytest.fixture(scope="module")
 def touches():

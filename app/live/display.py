@@ -182,7 +182,7 @@ def dual_figure(normal: str, big: str) -> str:
     """Both sizes of a figure in one element (presenter mode: each browser's own projector
     style, :func:`projector_css`, shows the big one, the others the normal one); the big
     copy's ids get ``-big`` so that none is there twice."""
-    for name in ("tc-landscape", "tc-pair-landscape", "tc-viridis"):
+    for name in ("tc-landscape", "tc-pair-landscape", "tc-viridis", "tc-timeline"):
         big = big.replace(f'id="{name}"', f'id="{name}-big"').replace(f"#{name})", f"#{name}-big)")
     return (f'<div class="tc-fig-normal">{normal}</div>'
             f'<div class="tc-fig-big" style="display:none">{big}</div>')
@@ -436,6 +436,51 @@ def _landscape_parts(image, land, links, true_s, est_s, true_span) -> list[str]:
         parts += _profile(land, marks)
         parts += _legend(land, marks)
     return parts
+
+
+def _nice_step(span: float) -> float:
+    """A tick step of 1, 2 or 5 x 10^k giving about five ticks over ``span``."""
+    raw = max(span, 1e-9) / 5
+    k = 10.0 ** math.floor(math.log10(raw))
+    return next(m * k for m in (1, 2, 5, 10) if m * k >= raw)
+
+
+TIMELINE_W = 300  # [svg units] the timeline's width: the control panel's ~290 px
+
+
+def timeline_svg(info, big: bool = False) -> str:
+    """The log replay's timeline in seconds (HTML): the log's span with ticks, each contact
+    stretch the detector found (``info.contacts``, orange, numbered) and the current
+    sample (a black line). ``info``: a :class:`app.live.records.LogInfo`."""
+    t0, t1 = info.span
+    lx, pw = 14, TIMELINE_W - 28
+
+    def x(t: float) -> float:
+        return lx + pw * (t - t0) / max(t1 - t0, 1e-9)
+
+    with _text_scale(big):
+        k = _k()
+        parts = [f'<rect x="{lx}" y="{8 + 12 * k:.1f}" width="{pw}" height="14" fill="#e4e4e4"/>']
+        for n, (_, _, a, b) in enumerate(info.contacts, 1):
+            x0 = x(a)
+            parts.append(f'<rect class="tc-contact" x="{x0:.1f}" y="{8 + 12 * k:.1f}" '
+                         f'width="{max(x(b) - x0, 2.0):.1f}" height="14" fill="{ESTIMATE_HEX}">'
+                         f"<title>contact {n}: {a:.3f} to {b:.3f} s</title></rect>")
+            parts.append(_text(x0, 4 + 11 * k, str(n), size=11, anchor="start"))
+        step = _nice_step((t1 - t0) * (1.6 if big else 1.0))
+        v = math.ceil(t0 / step) * step
+        while v <= t1 + 1e-9:
+            parts.append(_text(x(v), 22 + 12 * k + 12 * k, f"{v:g}", size=11))
+            v += step
+        cx = x(info.time)
+        parts.append(f'<line x1="{cx:.1f}" x2="{cx:.1f}" y1="{4 + 12 * k:.1f}" '
+                     f'y2="{26 + 12 * k:.1f}" stroke="#141414" stroke-width="3"/>')
+        h = 30 + 26 * k
+        label = _text(TIMELINE_W - 14, h - 2, "log time (s)", size=11, anchor="end",
+                      fill="#555")
+    return (f'<svg id="tc-timeline" viewBox="0 0 {TIMELINE_W} {h:.0f}" width="100%" '
+            'font-family="sans-serif" role="img" aria-label="log timeline in seconds">'
+            + "".join(parts) + label + "</svg>")
 
 
 # ---------------------------------------------------------------------------- the pair map

@@ -28,6 +28,7 @@ from app.live.controls import Control
 from app.live.modes import IGNORABLE, MODE_CLASSES, ignores
 from app.live.panel_text import (
     dependent_off,
+    figure_caption,
     headline_of,
     intro,
     link_name,
@@ -341,6 +342,10 @@ class Panel:
             self.update_time.value = f"{update_ms:.1f}"
         self._show_why(view, texts, self._show_strip(view, texts))
         self._show_figure(view)
+        caption = figure_caption(view)
+        if caption != self._caption_text:
+            self.caption.content = caption
+            self._caption_text = caption
         self._show_two_why(view)
         self._show_off(view)
         note = ""
@@ -381,7 +386,7 @@ class Panel:
             extra.append(("Touch", h.detail))
         if view.max_contacts > 1:
             extra.append(("Contacts", texts["Contacts"]))
-        if view.log is not None:
+        if view.log is not None and view.estimate is not None:  # (else: the reason says it)
             extra.append(("Detection", log_readouts(view)["Detection"]))
         content = why_html(texts["Reason"], h.why, tuple(extra))
         if content != self._why_text:
@@ -422,6 +427,23 @@ class Panel:
         ) + (pair_figure(view, self._links, big) if view.pair_map is not None else ""))
         self._figure_key = view.update_id
 
+    def _show_timeline(self, info) -> None:
+        """The log's timeline (seconds, contacts, the current sample) and the contacts'
+        menu (a new log: new options, registered with the gate)."""
+        starts = tuple(c[0] for c in info.contacts)
+        if starts != self._contact_starts or not self._timeline_text:
+            self._contact_starts = starts
+            options = (panel_folders.PICK if starts else "No contact found",) + tuple(
+                f"Contact {n}: {a:.2f} to {b:.2f} s" for n, (_, _, a, b) in enumerate(
+                    info.contacts, 1))
+            self.log_contact.options = options
+            self._register(self.log_contact, C.Control("log_contact", "Go to contact",
+                                                       C.DROPDOWN, options=options))
+        svg = self._sized(lambda big: display.timeline_svg(info, big))
+        if svg != self._timeline_text:
+            self.log_timeline.content = svg
+            self._timeline_text = svg
+
     def _sized(self, draw) -> str:
         """A figure ``draw(big)`` at the projector preset's size or the normal one; both in
         presenter mode, where each browser picks its own (:func:`app.live.display.dual_figure`)."""
@@ -444,6 +466,7 @@ class Panel:
         label = "Pause log" if info.playing else "Play log"
         if self.log_play.label != label:
             self.log_play.label = label
+        self._show_timeline(info)
         for name, text in log_readouts(view).items():
             self.log_readouts[name].value = text
         table = log_torque_table(view)

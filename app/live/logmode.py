@@ -26,7 +26,7 @@ from app.analyze.pipeline import (
     tau_ext_stream,
 )
 from app.analyze.source import LogSource
-from estimator import RobotModel
+from estimator import ContactDetector, DetectionThresholds, RobotModel
 
 __all__ = ["MAX_SAMPLES", "LogTimeline", "franka_timeline", "load_timeline"]
 
@@ -129,3 +129,25 @@ def franka_timeline(robot: RobotModel, index: int, data=None) -> LogTimeline:
         raise LogError(str(exc)) from exc
     tl = load_timeline(lg.source, lg.options(noise_std=sigma), robot)
     return replace(tl, touched=f"panda_link{lg.link}", noise_source="measured at rest")
+
+
+def contact_spans(timeline: LogTimeline, nv: int) -> tuple[tuple[int, int, float, float], ...]:
+    """(first, last position, start [s], end [s]) of each stretch of ``timeline`` that the
+    estimator's detector (:class:`estimator.ContactDetector`, with the thresholds
+    :meth:`estimator.DetectionThresholds.from_noise` gives the log's noise_std and
+    min_torque on ``nv`` joints, as the replay's estimator has them) calls a contact, the
+    samples fed in order from the start."""
+    opts = timeline.options
+    det = ContactDetector(DetectionThresholds.from_noise(nv, opts.noise_std, opts.min_torque))
+    out, start = [], None
+    norms = np.linalg.norm(np.asarray(timeline.tau, dtype=float), axis=1)
+    for i, n in enumerate(norms):
+        if det.update(float(n)) and start is None:
+            start = i
+        elif not det.active and start is not None:
+            out.append((start, i - 1))
+            start = None
+    if start is not None:
+        out.append((start, len(norms) - 1))
+    t = timeline.t
+    return tuple((a, b, float(t[a]), float(t[b])) for a, b in out)

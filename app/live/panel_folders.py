@@ -38,8 +38,6 @@ def build(p, gui, setup: PanelSetup) -> None:
     tabs = gui.add_tab_group()
     with tabs.add_tab("Overview"):
         overview_tab(p, gui, setup)
-        if setup.log is not None:  # the log decides what is shown: its timeline up front
-            log_folder(p, gui, setup)
     with tabs.add_tab("Contact"):
         contact_folder(p, gui, setup)
         second_folder(p, gui, setup)
@@ -65,6 +63,8 @@ def overview_tab(p, gui, setup: PanelSetup) -> None:
     mode_row(p, gui, setup)
     p.why = gui.add_html(why_html(""))  # the why in full, wrapped (the strip has one line)
     p._why_text = ""
+    if setup.log is not None:  # the log decides what is shown: its timeline before readouts
+        log_folder(p, gui, setup)
     with gui.add_folder("Readouts"):
         p.readouts = {
             label: gui.add_text(label, initial_value="", disabled=True,
@@ -232,6 +232,10 @@ def _stepper(inputs, key, delta: int):
     return on_click
 
 
+PICK = "Pick a contact"
+"""The contacts menu's first option (the others seek to a contact)."""
+
+
 def log_folder(p, gui, setup: PanelSetup) -> None:
     """The log replay's timeline (sample slider, play / pause, step back / forward,
     speed) and its readouts: time, sample, detection, measured vs explained torques.
@@ -242,6 +246,22 @@ def log_folder(p, gui, setup: PanelSetup) -> None:
         return
     inputs = p.inputs
     with gui.add_folder("Log replay", expand_by_default=True):
+        p.log_timeline = gui.add_html("")  # in seconds, its contacts marked (display)
+        p._timeline_text = ""
+        p.log_contact = gui.add_dropdown("Go to contact", (PICK,),
+                                         hint="Seek to a contact the detector found")
+        p._contact_starts: tuple[int, ...] = ()
+
+        @p.log_contact.on_update
+        async def _(event) -> None:
+            labels = p.log_contact.options
+            if event.client_id is None or p.log_contact.value not in labels:
+                return
+            i = labels.index(p.log_contact.value) - 1  # the first option: PICK
+            if 0 <= i < len(p._contact_starts):
+                inputs.put(C.LOG_SEEK.key, float(p._contact_starts[i]))
+                p.log_contact.value = PICK  # the same contact can be picked again
+
         p.log_intro = gui.add_markdown(
             log_intro(info) if info is not None else "Replay a Franka touch as a "
             "log: its rows on the timeline, tared from its rest rows."
@@ -295,13 +315,8 @@ def figure_panel(p, gui) -> None:
         # The projector preset's page style, here too: a collapsed panel takes its own away.
         p.page_style_copy = gui.add_html("")
         p.figure = gui.add_html(display.landscape_svg(None, None, p._links))
-        gui.add_markdown(
-            "Heat map: dark = the torques are explained (0°), bright = not (180°, √ "
-            "scale). Black dots: samples the search evaluated; white ring: true "
-            "contact (replay: white bars over the touched link); orange ×: estimate; "
-            "pink ×: rivals. Two contacts estimated: the (s₁, s₂) map below it (the "
-            "best pair of forces at each pair of points)."
-        )
+        p.caption = gui.add_markdown("")  # what the figure draws (panel_text.figure_caption)
+        p._caption_text = ""
     with p.figure_panel.add_tab("Errors over time"):
         errors_plot(p, gui)
     p.figure_panel.dock_left()
@@ -341,6 +356,14 @@ HOTKEYS = "R random contact, P play / stop the moving arm, N / B next / previous
 """The keyboard shortcuts of :func:`commands`, as the panel's lines name them."""
 
 
+def _play(p) -> None:
+    """P: play or pause the log in the log replay, else play or stop the moving arm."""
+    if p._intro_mode == "log" and p.log_seek is not None:
+        p.inputs.put(C.LOG_PLAY.key, not p._log_playing)
+    else:
+        p.inputs.put(C.PLAY.key, not p._moving)
+
+
 def commands(p, gui, owner: int | None = None) -> list:
     """Keyboard shortcuts (viser's command palette) for the common actions, on ``gui``
     (``owner``: a presenter's ``client.gui``, its commands its own at the gate). Returns
@@ -349,7 +372,8 @@ def commands(p, gui, owner: int | None = None) -> list:
     made = []
     for label, key, action in (
         ("Random contact", "R", lambda: put(C.RANDOM.key, True)),
-        ("Play / stop the moving arm", "P", lambda: put(C.PLAY.key, not p._moving)),
+        ("Play / pause: the log in the log replay, else the moving arm", "P",
+         lambda: _play(p)),
         ("Next touch (replay)", "N", lambda: add_step(C.TOUCH_NEXT.key, +1)),
         ("Previous touch (replay)", "B", lambda: add_step(C.TOUCH_PREV.key, -1)),
         ("Frame the arm", "F", lambda: put(C.FRAME.key, True)),

@@ -10,6 +10,7 @@ from app.live.records import Status, View
 
 __all__ = [
     "dependent_off",
+    "figure_caption",
     "headline_of",
     "intro",
     "joint_range",
@@ -61,10 +62,12 @@ def intro(mode: str, robot: str, who: str, hotkeys: bool = True) -> str:
             "true point or force). Orange arrow: the estimate."
         )
     elif mode == "log":
+        keys = " (hotkey P)" if hotkeys else ""
         what = (
-            f"**{robot}, log replay**: a recorded log on a timeline (*Log replay*: the Sample "
-            "slider, play / pause, step). The arm in its logged pose; only the torques are "
-            "known (no true point or force). Orange arrow: the estimate of each sample."
+            f"**{robot}, log replay**: a recorded log on a timeline (the *Log replay* folder "
+            f"below: the Sample slider, play / pause{keys}, step). The arm in its logged "
+            "pose; only the torques are known (no true point or force). Orange arrow: the "
+            "estimate of each sample."
         )
     elif mode == "moving":
         keys = ", hotkey P" if hotkeys else ""
@@ -245,3 +248,25 @@ def off_lines(mode: str, off: dict[str, str], labels: dict[str, str]) -> str:
         return f"**Off here.** {MODE_OFF[mode]}"
     parts = [f"*{labels[k]}*: {why}" for k, why in off.items() if k in labels]
     return ("**Off here.** " + "; ".join(parts) + ".") if parts else ""
+
+
+def figure_caption(view: View) -> str:
+    """The figure panel's caption: what the heat map of ``view`` draws, and nothing else."""
+    if view.landscape is None:
+        return "No heat map: no torque on the joints, or *Landscape* is off."
+    est, parts = view.estimate, [
+        "Heat map: dark = the torques are explained (0°), bright = not (180°, √ scale)."]
+    if est is not None and len(est.samples):
+        parts.append("Black dots: samples the search evaluated.")
+    if view.replay is not None:
+        parts.append("White bars: over the touched link.")
+    elif view.truth is not None:
+        parts.append("White ring: the true contact.")
+    if est is not None:
+        parts.append("Orange ×: the estimate.")
+        if est.candidates:
+            parts.append("Pink ×: rival explanations.")
+    if view.pair_map is not None:
+        parts.append("Below: the (s₁, s₂) map of the two estimated contacts (the best pair "
+                     "of forces at each pair of points).")
+    return " ".join(parts)

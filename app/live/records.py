@@ -234,6 +234,9 @@ class LogInfo:
     """MJCF body the log says was touched (a Franka touch); "": not known."""
     noise_source: str = "--noise-std"
     """Where the estimator's noise level comes from."""
+    contacts: tuple[tuple[int, int, float, float], ...] = ()
+    """(first, last timeline position, start [s], end [s]) of each stretch the detector calls
+    a contact, played from the log's start (:func:`app.live.logmode.contact_spans`)."""
 
 
 @dataclass(frozen=True)

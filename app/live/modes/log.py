@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.live import controls as C
-from app.live.logmode import LogTimeline
+from app.live.logmode import LogTimeline, contact_spans
 from app.live.modes.base import (
     CONTACT_KEYS,
     POSE_KEYS,
@@ -53,6 +53,7 @@ class LogReplayMode(Mode):
         """[x real time] Play speed, in :data:`app.live.controls.LOG_SPEED_RANGE`."""
         self._anchor: tuple[float, float] | None = None  # (wall time, log time) of play start
         self._restart = True
+        self._contacts = () if timeline is None else contact_spans(timeline, self.ctx.robot.nv)
 
     @property
     def q(self) -> np.ndarray:
@@ -163,7 +164,7 @@ class LogReplayMode(Mode):
             label=tl.label, index=i, count=len(tl), sample=i * tl.stride, samples=tl.samples,
             time=float(tl.t[i]), span=(float(tl.t[0]), float(tl.t[-1])), playing=self.playing,
             speed=self.speed, effort=tl.effort, tare=tl.tare, touched=tl.touched,
-            noise_source=tl.noise_source,
+            noise_source=tl.noise_source, contacts=self._contacts,
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:
