@@ -94,3 +94,24 @@ def test_a_long_reason_reads_as_short_sentences_one_a_line():
     assert f'id="{WHY_ID}"' in html and html.count("<li>") == 3 and "unused" not in html
     assert "&lt;b&gt;" in html  # text is escaped
     assert why_html("", "on link5: 1 mm from the truth").count("<li>") == 1
+
+
+def test_every_link_is_labelled_in_the_figures_with_one_convention():
+    import re
+
+    from app.live import display
+    from app.live.panel_text import link_spans
+    from app.robots import ROBOTS
+    from estimator import RobotModel
+
+    assert display.short_names(["panda_link1", "panda_link5"]) == ("link", ["1", "5"])
+    assert display.short_names(["link1", "link7"]) == ("link", ["1", "7"])
+    assert display.short_names(["base", "upper_arm"]) == ("", ["base", "upper_arm"])
+    for name in ("lwr7", "panda"):
+        links = link_spans(RobotModel.from_mjcf(ROBOTS[name]))
+        for svg in (display.landscape_svg(None, None, links),
+                    display.landscape_svg(None, None, links, big=True)):
+            texts = re.findall(r"<text[^>]*>([^<]*)</text>", svg)
+            numbers = [re.search(r"(\d+)$", n).group(1) for n, _, _ in links]
+            band = texts[texts.index("link") + 1 : texts.index("link") + 1 + len(links)]
+            assert band == numbers, (name, band)  # every link, the tip's too

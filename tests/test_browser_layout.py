@@ -76,8 +76,9 @@ def test_status_strip_and_landscape_are_in_view_without_scrolling(browser, runni
         ibox = page.locator("#tc-landscape image").bounding_box()
         assert ibox["width"] * ibox["height"] >= 2 * OLD_HEATMAP_AREA, ibox
         # Link names under the heat map, and tick labels that are not clipped.
-        text = fig.text_content()
-        assert all(f"link{i}" in text for i in (2, 3, 4, 5)), text
+        # Every link labelled, one convention: "link" on the axis, each link's number.
+        labels = page.locator("#tc-landscape text").all_text_contents()
+        assert "link" in labels and all(str(i) in labels for i in range(1, 8)), labels
         for tick in page.locator("#tc-landscape text").all():
             assert _in_view(tick.bounding_box(), size)
         # By pixels: the strip shows LOCATED's blue, the heat map viridis, the 3D view

@@ -249,22 +249,35 @@ def _text(x, y, s, size=12, anchor="middle", fill="#222", weight="400") -> str:
     )
 
 
-def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> list[str]:
-    """Alternating shaded bands, one per link, with the link's name where it fits (without
-    the prefix all names share, e.g. "panda_", where only that fits; the full name is the
-    band's tooltip)."""
-    names = [name for name, _, _ in links]
+def short_names(names: list[str]) -> tuple[str, list[str]]:
+    """(axis label, one label per link): the figures' one convention for link names. Names
+    that share a stem and end in distinct numbers ("link1" ... "link7", "panda_link1" ...)
+    are labelled by their numbers under the axis label "link" (a number fits the narrowest
+    link); other names by themselves without the prefix they all share (e.g. "arm_")."""
+    import re
+
     prefix = os.path.commonprefix(names) if len(names) > 1 else ""
     prefix = prefix[: prefix.rfind("_") + 1] if "_" in prefix else ""
-    out = []
-    for i, (name, lo, hi) in enumerate(links):
+    rest = [n[len(prefix):] for n in names]
+    parts = [re.fullmatch(r"([A-Za-z_]*?)(\d+)", n) for n in rest]
+    if all(parts) and len({m.group(1) for m in parts}) == 1 and \
+            len({m.group(2) for m in parts}) == len(parts):
+        return parts[0].group(1).rstrip("_") or "link", [m.group(2) for m in parts]
+    return "", rest
+
+
+def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> list[str]:
+    """Alternating shaded bands, one per link, each labelled by :func:`short_names` (its
+    axis label left of the band; the full name is the band's tooltip)."""
+    axis, labels = short_names([name for name, _, _ in links])
+    out = [_text(L - 3, y + h - 5, axis, size=11, anchor="end")] if axis else []
+    for i, ((name, lo, hi), label) in enumerate(zip(links, labels, strict=True)):
         x0, x1 = _x(lo), _x(hi)
         shade = "#e4e4e4" if i % 2 else "#cfcfcf"
         out.append(f'<rect x="{x0:.1f}" y="{y}" width="{x1 - x0:.1f}" height="{h}" '
                    f'fill="{shade}"><title>{html.escape(name)}</title></rect>')
-        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * _k() * len(n)]
-        if fits:
-            out.append(_text((x0 + x1) / 2, y + h - 5, fits[0], size=11))
+        if axis or x1 - x0 >= 6.5 * _k() * len(label):  # a number always fits
+            out.append(_text((x0 + x1) / 2, y + h - 5, label, size=11))
     return out
 
 
@@ -497,11 +510,11 @@ def _pair_xy(s1: float, s2: float) -> tuple[float, float]:
 
 def _pair_bands(links: list[tuple[str, float, float]]) -> list[str]:
     """Link bands under the map (s1) and left of it (s2, names turned), with s ticks."""
-    names = [name for name, _, _ in links]
-    prefix = os.path.commonprefix(names) if len(names) > 1 else ""
-    prefix = prefix[: prefix.rfind("_") + 1] if "_" in prefix else ""
+    axis, labels = short_names([name for name, _, _ in links])
     out, yb, xb = [], PAIR_Y + PAIR_S + 2, PAIR_X - 2 - PAIR_BAND
-    for i, (name, lo, hi) in enumerate(links):
+    if axis:
+        out.append(_text(PAIR_X - 4, yb + PAIR_BAND - 5, axis, size=11, anchor="end"))
+    for i, ((name, lo, hi), label) in enumerate(zip(links, labels, strict=True)):
         shade = "#e4e4e4" if i % 2 else "#cfcfcf"
         x0, x1 = PAIR_X + PAIR_S * lo, PAIR_X + PAIR_S * hi
         y0, y1 = _pair_xy(0, hi)[1], _pair_xy(0, lo)[1]
@@ -510,7 +523,7 @@ def _pair_bands(links: list[tuple[str, float, float]]) -> list[str]:
                    f'fill="{shade}">{tip}</rect>')
         out.append(f'<rect x="{xb}" y="{y0:.1f}" width="{PAIR_BAND}" height="{y1 - y0:.1f}" '
                    f'fill="{shade}">{tip}</rect>')
-        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * _k() * len(n)]
+        fits = [label] if axis or x1 - x0 >= 6.5 * _k() * len(label) else []
         if fits:
             out.append(_text((x0 + x1) / 2, yb + PAIR_BAND - 5, fits[0], size=11))
             cx, cy = xb + PAIR_BAND - 5, (y0 + y1) / 2
