@@ -7,6 +7,7 @@ fades in under software WebGL) and writes PNGs:
     docs/app-1280x720.png   docs/app-1600x1000.png   docs/replay.png
     docs/moving.png         docs/errors.png         docs/phone.png
     docs/two.png            (two contacts: noise off, the second contact on)
+    docs/projector-1280x720.png   docs/replay-projector.png   (the projector preset on)
 
     .venv/bin/python -m benchmarks.screenshots [--out docs]
 
@@ -92,6 +93,9 @@ def main(argv=None) -> None:
                 _shoot(browser, app.url, size, args.out / f"app-{size[0]}x{size[1]}.png")
             _shoot(browser, app.url, (390, 844), args.out / "phone.png")
             b = app.shared()
+            b.inputs.put("projector", True)
+            _shoot(browser, app.url, (1280, 720), args.out / "projector-1280x720.png")
+            b.inputs.put("projector", False)
             b.inputs.put("moving", True)
             time.sleep(4.0)  # into the scenario's contact with the post
             _shoot(browser, app.url, (1280, 720), args.out / "moving.png")
@@ -112,6 +116,8 @@ def main(argv=None) -> None:
         else:
             try:
                 _shoot(browser, app.url, (1280, 720), args.out / "replay.png")
+                app.shared().inputs.put("projector", True)
+                _shoot(browser, app.url, (1280, 720), args.out / "replay-projector.png")
             finally:
                 _stop(app, th)
         browser.close()

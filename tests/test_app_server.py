@@ -257,7 +257,8 @@ def test_replay_mode_highlights_the_touched_link_and_steps_through_touches():
         app.step()
         assert b.session.mode == "static" and sc.highlight is None
         assert not sc.touched_label.visible and not any(sl.disabled for sl in p.joint_sliders)
-        assert not any(h.disabled for h in ignored)
+        # (the DIRECT budget stays off under the profile search: nothing spends it)
+        assert not any(h.disabled for h in ignored if h is not p.budget) and p.budget.disabled
     finally:
         app.close()
     assert app.errors == []

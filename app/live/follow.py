@@ -12,10 +12,11 @@ put, so a person who orbits away from them is not pulled back; and at most once 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
-__all__ = ["INNER", "MIN_INTERVAL", "interest", "out_of_view"]
+__all__ = ["INNER", "MIN_INTERVAL", "follow", "interest", "out_of_view"]
 
 INNER = 0.8
 """A point must project within this fraction of the half-width and half-height of the 3D
@@ -58,3 +59,34 @@ def out_of_view(wxyz, position, fov: float, aspect: float, points: np.ndarray,
     x = p[:, 0] / (p[:, 2] * t * aspect)
     y = p[:, 1] / (p[:, 2] * t)
     return bool(np.any(np.abs(x) > inner) or np.any(np.abs(y) > inner))
+
+
+def follow(b, view, clients, now: float | None = None) -> None:
+    """Frame the cameras of ``clients`` (viser client handles showing binding ``b``, an
+    :class:`app.live.server.Binding`) that lost ``view``'s points of interest, when those
+    changed since ``b.followed``; one framed less than :data:`MIN_INTERVAL` ago is looked
+    at again at ``b.follow_at`` (the loop's next pass then)."""
+    from app.live.scene import camera_frame
+
+    pts = interest(view)
+    key = pts.round(3).tobytes()
+    if key == b.followed:
+        return
+    now = time.monotonic() if now is None else now
+    waited = False
+    for client in clients:
+        try:
+            cam = client.camera
+            if not out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts):
+                continue
+            last = b.framed.get(client.client_id, -math.inf)
+            if now - last < MIN_INTERVAL:
+                waited = True
+                b.follow_at = min(b.follow_at or math.inf, last + MIN_INTERVAL)
+                continue
+            cam.position, cam.look_at = camera_frame(view, cam.fov, cam.aspect)
+            b.framed[client.client_id] = now
+        except (AssertionError, ValueError):  # not yet sent its first camera
+            continue
+    if not waited:
+        b.followed = key

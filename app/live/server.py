@@ -24,7 +24,6 @@ never reaches the session or another browser. With ``control_key`` (presenter mo
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 import traceback
@@ -35,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
-from app.live.follow import MIN_INTERVAL, interest, out_of_view
+from app.live.follow import follow
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
@@ -331,7 +330,10 @@ class ContactApp:
         t2 = time.perf_counter()
         t1 = t0 + view.timings.get("apply", 0.0)
         if b.recorder is not None:
-            self._log_changes(b, changes, problems, out.events)
+            try:
+                _log_changes(b, changes, problems, out.events)
+            except Exception:
+                self.errors.append(traceback.format_exc())
         with b.owner.atomic():
             if opacity is not None:
                 b.scene.set_opacity(float(opacity))
@@ -404,66 +406,11 @@ class ContactApp:
                 continue
 
     def _follow(self, b: Binding, view: View) -> None:
-        """Frame the cameras that lost the contact or the estimate, when those moved
-        (:mod:`app.live.follow`: never while they stay put, at most once a second)."""
+        """Frame the cameras that lost the contact or the estimate (:func:`follow`)."""
         if b.inputs.dragging or b.inputs.turning or b.inputs.dragging2:
             return  # the person's own hand moves them
-        pts = interest(view)
-        key = pts.round(3).tobytes()
-        if key == b.followed:
-            return
-        now, waited = time.monotonic(), False
         clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
-        for client in clients:
-            try:
-                cam = client.camera
-                if not out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts):
-                    continue
-                last = b.framed.get(client.client_id, -math.inf)
-                if now - last < MIN_INTERVAL:  # looked at again then (the loop's step)
-                    waited = True
-                    b.follow_at = min(b.follow_at or math.inf, last + MIN_INTERVAL)
-                    continue
-                cam.position, cam.look_at = camera_frame(view, cam.fov, cam.aspect)
-                b.framed[client.client_id] = now
-            except (AssertionError, ValueError):  # not yet sent its first camera
-                continue
-        if not waited:
-            b.followed = key
-
-    def _log_changes(
-        self,
-        b: Binding,
-        changes: dict,
-        problems: list[str],
-        events: tuple[str, ...],
-    ) -> None:
-        """Mode changes and rejected inputs as text-log lines of the recording."""
-        s = b.session
-        try:
-            if "reset" in events:
-                b.recorder.log_event("reset: home pose, default contact and settings", "INFO")
-            if "moving_started" in events:
-                post = s.scenario.post
-                b.recorder.log_obstacle(
-                    "post", center=post.pos, radius=post.radius, length=post.height
-                )
-                b.recorder.log_event("moving arm: obstacle scenario started", "INFO")
-            if "moving_stopped" in events:
-                b.recorder.log_event("moving arm stopped", "INFO")
-            if "replay_stopped" in events or "replay_touch" in events:
-                if s.replay_index is None:
-                    b.recorder.log_event("Franka replay stopped", "INFO")
-                else:
-                    info = s.replay_info()
-                    b.recorder.log_event(f"Franka replay: {info.label}: {info.note}", "INFO")
-            for key in ("method", "tracking", "noise_on", "snr_db", "direct_maxeval"):
-                if key in changes:
-                    b.recorder.log_event(f"{key} = {getattr(s.settings, key)!r}", "INFO")
-            for p in problems:
-                b.recorder.log_event(f"input rejected: {p}", "WARN")
-        except Exception:
-            self.errors.append(traceback.format_exc())
+        follow(b, view, clients)
 
     def _log(self, b: Binding, view: View) -> None:
         try:
@@ -587,6 +534,33 @@ class ContactApp:
 
 _TRACKING_EVENTS = ("onset", "release", "global", "local", "second_onset", "second_release")
 _SELF_SYNCED = self_synced()
+
+
+def _log_changes(b: Binding, changes: dict, problems: list[str], events: tuple[str, ...]
+                 ) -> None:
+    """Mode changes and rejected inputs as text-log lines of ``b``'s recording."""
+    s = b.session
+    if "reset" in events:
+        b.recorder.log_event("reset: home pose, default contact and settings", "INFO")
+    if "moving_started" in events:
+        post = s.scenario.post
+        b.recorder.log_obstacle(
+            "post", center=post.pos, radius=post.radius, length=post.height
+        )
+        b.recorder.log_event("moving arm: obstacle scenario started", "INFO")
+    if "moving_stopped" in events:
+        b.recorder.log_event("moving arm stopped", "INFO")
+    if "replay_stopped" in events or "replay_touch" in events:
+        if s.replay_index is None:
+            b.recorder.log_event("Franka replay stopped", "INFO")
+        else:
+            info = s.replay_info()
+            b.recorder.log_event(f"Franka replay: {info.label}: {info.note}", "INFO")
+    for key in ("method", "tracking", "noise_on", "snr_db", "direct_maxeval"):
+        if key in changes:
+            b.recorder.log_event(f"{key} = {getattr(s.settings, key)!r}", "INFO")
+    for p in problems:
+        b.recorder.log_event(f"input rejected: {p}", "WARN")
 
 
 def _needs_sync(changes: dict, problems: list[str]) -> bool:
