@@ -115,3 +115,27 @@ def test_every_link_is_labelled_in_the_figures_with_one_convention():
             numbers = [re.search(r"(\d+)$", n).group(1) for n, _, _ in links]
             band = texts[texts.index("link") + 1 : texts.index("link") + 1 + len(links)]
             assert band == numbers, (name, band)  # every link, the tip's too
+
+
+def test_the_moving_arms_strip_shows_a_new_word_once_it_held_half_a_second():
+    """The hysteresis rule (gui.STRIP_HOLD), frame by frame at 30 Hz: a word that flickers
+    for a few frames never reaches the strip; one that holds shows after 0.5 s; other modes
+    show every frame's word."""
+    from types import SimpleNamespace
+
+    from app.live.display import Headline
+    from app.live.gui import STRIP_HOLD, Panel
+
+    assert STRIP_HOLD == 0.5
+    me = SimpleNamespace(_strip_shown=None, _strip_since=None)
+    words = ["LOCATED"] * 10 + ["AMBIGUOUS", "NO CONTACT", "AMBIGUOUS"] + ["LOCATED"] * 5 \
+        + ["AMBIGUOUS"] * 20
+    shown = []
+    for i, w in enumerate(words):
+        view = SimpleNamespace(mode="moving", sim_time=i / 30)
+        shown.append(Panel._held(me, view, Headline(w, w.lower())).word)
+    assert shown[:18] == ["LOCATED"] * 18  # the 3-frame flicker never shows
+    first = shown.index("AMBIGUOUS")  # frame 18 starts the held word: shown 15 frames later
+    assert first == 18 + 15 and all(s == "AMBIGUOUS" for s in shown[first:])
+    static = SimpleNamespace(mode="static", sim_time=None)
+    assert Panel._held(me, static, Headline("NO CONTACT", "")).word == "NO CONTACT"

@@ -520,3 +520,39 @@ def test_a_flat_valley_is_drawn_as_its_stretch_and_rivals_sit_on_the_arm(browser
     finally:
         page.close()
     assert app.errors == []
+
+
+def test_the_moving_arms_strip_does_not_flicker(browser, running):
+    """In Chromium, the moving arm played for 8 s of the page's time: every change of the
+    strip's word comes at least STRIP_HOLD (scenario time) after the one before, while the
+    server's own per-frame statuses may change more often."""
+    from app.live.gui import STRIP_HOLD
+
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        b.inputs.put("moving", True)
+        _until(page, lambda: b.session.mode == "moving" and b.last_view.sim_time, what="moving")
+        strip = page.locator("#tc-status > div").first
+        changes, raw, last_word, last_raw = [], 0, None, None
+        end = time.time() + 8
+        while time.time() < end:
+            word, t = strip.inner_text().strip(), b.last_view.sim_time
+            status = str(b.last_view.status)
+            raw += status != last_raw and last_raw is not None
+            last_raw = status
+            if word != last_word and t is not None:
+                changes.append((t, word))
+                last_word = word
+            page.wait_for_timeout(30)
+        gaps = [b2[0] - a2[0] for a2, b2 in zip(changes[1:], changes[2:], strict=False)]
+        # The page's polling lags the server by a frame or two: 0.15 s of slack.
+        assert all(g >= STRIP_HOLD - 0.15 for g in gaps), changes
+        assert len(changes) - 1 <= raw + 1, (changes, raw)
+        print(f"\nstrip word changes {len(changes) - 1}, server status changes {raw}")
+    finally:
+        page.close()
+    assert app.errors == []

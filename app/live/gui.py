@@ -54,6 +54,9 @@ MODE_LABELS = {cls.name: cls.label for cls in MODE_CLASSES}
 """The Mode dropdown's text of each session mode."""
 FIGURE_WIDTH = panel_folders.FIGURE_WIDTH
 PANEL_WIDTH = 320  # [px] the control panel, docked right (viser's "medium" width)
+STRIP_HOLD = 0.5
+"""[s of scenario time] On the moving arm the strip shows a new word once it has held this
+long (12 frames at 30 Hz); the readouts show every frame's."""
 
 
 class Inputs:
@@ -159,6 +162,8 @@ class Panel:
         # Fixed at the top of the window: on screen whatever the panel does.
         self.status_strip = gui.add_html(display.status_html(display.Headline("", "")))
         self._strip_text = ""
+        self._strip_shown: display.Headline | None = None
+        self._strip_since: tuple | None = None  # (a new word, the scenario time it came)
         self.page_style = gui.add_html("")  # the projector preset's page style, or empty
         self.big = False
         """The projector preset: the page's and the figures' text larger."""
@@ -394,8 +399,10 @@ class Panel:
             self._why_text = content
 
     def _show_strip(self, view: View, texts: dict[str, str]) -> display.Headline:
-        """The status strip: written only when its text changes. Returns its headline."""
-        h = headline_of(view, texts)
+        """The status strip: written only when its text changes. Returns its headline.
+        On the moving arm a new word waits :data:`STRIP_HOLD` of scenario time (its last
+        headline shown till then), so that the strip does not flicker."""
+        h = self._held(view, headline_of(view, texts))
         strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
         if strip != self._strip_text:
             self.status_strip.content = strip
@@ -404,6 +411,19 @@ class Panel:
             )
             self._strip_text = strip
         return h
+
+    def _held(self, view: View, h: display.Headline) -> display.Headline:
+        """The strip's headline under the hysteresis rule (:data:`STRIP_HOLD`)."""
+        shown, t = self._strip_shown, view.sim_time
+        if view.mode != "moving" or t is None or shown is None or h.word == shown.word:
+            self._strip_shown, self._strip_since = h, None
+            return h
+        if self._strip_since is None or self._strip_since[0] != h.word:
+            self._strip_since = (h.word, t)  # a new word: held from now
+        if t - self._strip_since[1] >= STRIP_HOLD:
+            self._strip_shown, self._strip_since = h, None
+            return h
+        return shown
 
     def _show_figure(self, view: View) -> None:
         """The landscape figure; a grey placeholder once when there is none (Landscape off,
