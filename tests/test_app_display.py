@@ -77,3 +77,65 @@ def test_the_normal_model_draws_one_profile_and_no_landscape_a_placeholder():
     assert svg.count("<polyline") == 1 and "normal model" in svg
     blank = display.landscape_svg(None, None, _link_spans(s.robot))
     assert "<polyline" not in blank and "no landscape" in blank
+
+
+def test_a_long_reason_reads_as_short_sentences_one_a_line():
+    from app.live.panel_text import WHY_ID, short_sentences, why_html
+
+    reason = ("flat valley: the torques fit along 10 cm of link2 (too few joints; none near); "
+              "rival minima on link1 (cost 5e-05); implausible force: 452 N")
+    assert short_sentences(reason) == [
+        "Flat valley: the torques fit along 10 cm of link2 (too few joints; none near).",
+        "Rival minima on link1 (cost 5e-05).",
+        "Implausible force: 452 N.",
+    ]
+    assert short_sentences("") == [] and short_sentences("done.") == ["Done."]
+    html = why_html(reason, "unused", (("Touch", "touch 1/21: <b>"),))
+    assert f'id="{WHY_ID}"' in html and html.count("<li>") == 3 and "unused" not in html
+    assert "&lt;b&gt;" in html  # text is escaped
+    assert why_html("", "on link5: 1 mm from the truth").count("<li>") == 1
+
+
+def test_every_link_is_labelled_in_the_figures_with_one_convention():
+    import re
+
+    from app.live import display
+    from app.live.panel_text import link_spans
+    from app.robots import ROBOTS
+    from estimator import RobotModel
+
+    assert display.short_names(["panda_link1", "panda_link5"]) == ("link", ["1", "5"])
+    assert display.short_names(["link1", "link7"]) == ("link", ["1", "7"])
+    assert display.short_names(["base", "upper_arm"]) == ("", ["base", "upper_arm"])
+    for name in ("lwr7", "panda"):
+        links = link_spans(RobotModel.from_mjcf(ROBOTS[name]))
+        for svg in (display.landscape_svg(None, None, links),
+                    display.landscape_svg(None, None, links, big=True)):
+            texts = re.findall(r"<text[^>]*>([^<]*)</text>", svg)
+            numbers = [re.search(r"(\d+)$", n).group(1) for n, _, _ in links]
+            band = texts[texts.index("link") + 1 : texts.index("link") + 1 + len(links)]
+            assert band == numbers, (name, band)  # every link, the tip's too
+
+
+def test_the_moving_arms_strip_shows_a_new_word_once_it_held_half_a_second():
+    """The hysteresis rule (gui.STRIP_HOLD), frame by frame at 30 Hz: a word that flickers
+    for a few frames never reaches the strip; one that holds shows after 0.5 s; other modes
+    show every frame's word."""
+    from types import SimpleNamespace
+
+    from app.live.display import Headline
+    from app.live.gui import STRIP_HOLD, Panel
+
+    assert STRIP_HOLD == 0.5
+    me = SimpleNamespace(_strip_shown=None, _strip_since=None)
+    words = ["LOCATED"] * 10 + ["AMBIGUOUS", "NO CONTACT", "AMBIGUOUS"] + ["LOCATED"] * 5 \
+        + ["AMBIGUOUS"] * 20
+    shown = []
+    for i, w in enumerate(words):
+        view = SimpleNamespace(mode="moving", sim_time=i / 30)
+        shown.append(Panel._held(me, view, Headline(w, w.lower())).word)
+    assert shown[:18] == ["LOCATED"] * 18  # the 3-frame flicker never shows
+    first = shown.index("AMBIGUOUS")  # frame 18 starts the held word: shown 15 frames later
+    assert first == 18 + 15 and all(s == "AMBIGUOUS" for s in shown[first:])
+    static = SimpleNamespace(mode="static", sim_time=None)
+    assert Panel._held(me, static, Headline("NO CONTACT", "")).word == "NO CONTACT"

@@ -257,7 +257,8 @@ def test_replay_mode_highlights_the_touched_link_and_steps_through_touches():
         app.step()
         assert b.session.mode == "static" and sc.highlight is None
         assert not sc.touched_label.visible and not any(sl.disabled for sl in p.joint_sliders)
-        assert not any(h.disabled for h in ignored)
+        # (the DIRECT budget stays off under the profile search: nothing spends it)
+        assert not any(h.disabled for h in ignored if h is not p.budget) and p.budget.disabled
     finally:
         app.close()
     assert app.errors == []
@@ -290,8 +291,7 @@ def test_replay_without_data_is_disabled_in_the_panel(tmp_path):
     app = ContactApp("panda", port=0, replay_data=tmp_path / "missing")
     try:
         p = app.shared().panel
-        # The Panda has a moving arm (its robot profile), so Mode stays enabled; the
-        # replay is not among its options.
+        # No Franka replay in the Mode list (the moving arm runs on the Panda too).
         assert p.mode.options == ("Simulated contact", "Moving arm") and not p.mode.disabled
         assert "Franka replay unavailable" in p.replay_info.content
         assert "not found" in p.replay_info.content

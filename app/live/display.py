@@ -17,6 +17,8 @@ import html
 import io
 import math
 import os
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,6 +157,41 @@ def status_html(h: Headline, left: int = 0, right: int = 0, copy: bool = False) 
     )
 
 
+PROJECTOR_PAGE_SCALE = 1.3
+"""The projector preset's scale of the panels' type and spacing (viser's Mantine theme:
+13 px labels at 16.9 px, 12.6 px tabs at 16.4 px)."""
+
+
+def projector_css(on: bool) -> str:
+    """The page style of the projector preset (``on``), or none: the panels' text and
+    spacing :data:`PROJECTOR_PAGE_SCALE` larger, the strip's word 40 px, its line 24 px
+    and its detail 18 px, the why 18 px (the figures' own text: :func:`landscape_svg`'s
+    ``big``)."""
+    if not on:
+        return ""
+
+    def rows(n: int) -> str:  # the n-th line of the strip and of its copy
+        return ", ".join(f"#{STATUS_ID}{c} > div:nth-of-type({n})" for c in ("", "-figure"))
+
+    return (
+        f'<style id="tc-projector">:root{{--mantine-scale:{PROJECTOR_PAGE_SCALE}}}'
+        f"{rows(1)}{{font-size:40px !important}}{rows(2)}{{font-size:24px !important}}"
+        f"{rows(3)}{{font-size:18px !important}}.tc-why{{font-size:18px !important}}"
+        ".tc-fig-normal{display:none !important}.tc-fig-big{display:block !important}"
+        ".mantine-Input-input{font-size:16px !important}</style>"
+    )
+
+
+def dual_figure(normal: str, big: str) -> str:
+    """Both sizes of a figure in one element (presenter mode: each browser's own projector
+    style, :func:`projector_css`, shows the big one, the others the normal one); the big
+    copy's ids get ``-big`` so that none is there twice."""
+    for name in ("tc-landscape", "tc-pair-landscape", "tc-viridis", "tc-timeline"):
+        big = big.replace(f'id="{name}"', f'id="{name}-big"').replace(f"#{name})", f"#{name}-big)")
+    return (f'<div class="tc-fig-normal">{normal}</div>'
+            f'<div class="tc-fig-big" style="display:none">{big}</div>')
+
+
 # ---------------------------------------------------------------------------- the figure
 W = 470  # [svg px] figure width
 L, R = 46, 14  # [svg px] left margin (phi ticks) and right margin
@@ -180,29 +217,71 @@ def _jpeg_b64(image: np.ndarray, quality: int = 88) -> str:
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
+PROJECTOR_TEXT = 1.55
+"""The projector preset's text scale in the figures: 11-unit ticks at 17 units, which the
+docked panel (440 px for 470 units) shows at 16 px."""
+_scale = threading.local()
+
+
+def _k() -> float:
+    """The text scale of the figure being drawn (1, or :data:`PROJECTOR_TEXT`)."""
+    return getattr(_scale, "k", 1.0)
+
+
+@contextmanager
+def _text_scale(big: bool):
+    """Draw a figure's text at the projector's scale (``big``) or the normal one."""
+    before = _k()
+    _scale.k = PROJECTOR_TEXT if big else 1.0
+    try:
+        yield _scale.k
+    finally:
+        _scale.k = before
+
+
+def _n(v: float) -> float | int:
+    """A coordinate as the figures write it: a whole number without ".0"."""
+    return int(v) if float(v).is_integer() else v
+
+
 def _text(x, y, s, size=12, anchor="middle", fill="#222", weight="400") -> str:
+    if _k() != 1:
+        size = round(size * _k(), 1)
     return (
         f'<text x="{x:.1f}" y="{y:.1f}" font-size="{size}" text-anchor="{anchor}" '
         f'fill="{fill}" font-weight="{weight}">{html.escape(str(s))}</text>'
     )
 
 
-def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> list[str]:
-    """Alternating shaded bands, one per link, with the link's name where it fits (without
-    the prefix all names share, e.g. "panda_", where only that fits; the full name is the
-    band's tooltip)."""
-    names = [name for name, _, _ in links]
+def short_names(names: list[str]) -> tuple[str, list[str]]:
+    """(axis label, one label per link): the figures' one convention for link names. Names
+    that share a stem and end in distinct numbers ("link1" ... "link7", "panda_link1" ...)
+    are labelled by their numbers under the axis label "link" (a number fits the narrowest
+    link); other names by themselves without the prefix they all share (e.g. "arm_")."""
+    import re
+
     prefix = os.path.commonprefix(names) if len(names) > 1 else ""
     prefix = prefix[: prefix.rfind("_") + 1] if "_" in prefix else ""
-    out = []
-    for i, (name, lo, hi) in enumerate(links):
+    rest = [n[len(prefix):] for n in names]
+    parts = [re.fullmatch(r"([A-Za-z_]*?)(\d+)", n) for n in rest]
+    if all(parts) and len({m.group(1) for m in parts}) == 1 and \
+            len({m.group(2) for m in parts}) == len(parts):
+        return parts[0].group(1).rstrip("_") or "link", [m.group(2) for m in parts]
+    return "", rest
+
+
+def _link_band(links: list[tuple[str, float, float]], y: float, h: float) -> list[str]:
+    """Alternating shaded bands, one per link, each labelled by :func:`short_names` (its
+    axis label left of the band; the full name is the band's tooltip)."""
+    axis, labels = short_names([name for name, _, _ in links])
+    out = [_text(L - 3, y + h - 5, axis, size=11, anchor="end")] if axis else []
+    for i, ((name, lo, hi), label) in enumerate(zip(links, labels, strict=True)):
         x0, x1 = _x(lo), _x(hi)
         shade = "#e4e4e4" if i % 2 else "#cfcfcf"
         out.append(f'<rect x="{x0:.1f}" y="{y}" width="{x1 - x0:.1f}" height="{h}" '
                    f'fill="{shade}"><title>{html.escape(name)}</title></rect>')
-        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * len(n)]
-        if fits:
-            out.append(_text((x0 + x1) / 2, y + h - 5, fits[0], size=11))
+        if axis or x1 - x0 >= 6.5 * _k() * len(label):  # a number always fits
+            out.append(_text((x0 + x1) / 2, y + h - 5, label, size=11))
     return out
 
 
@@ -222,7 +301,8 @@ def _colour_bar() -> list[str]:
         x = x0 + w * math.sqrt(deg / 180.0)
         out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{BAR_Y + 10}" y2="{BAR_Y + 14}" '
                    'stroke="#222"/>')
-        out.append(_text(x, BAR_Y + 25, f"{deg}°", size=11))
+        anchor = "end" if deg == 180 and _k() > 1 else "middle"  # inside the figure
+        out.append(_text(x, BAR_Y + 14 + 11 * _k(), f"{deg}°", size=11, anchor=anchor))
     return out
 
 
@@ -277,14 +357,16 @@ def _profile(land, marks: dict) -> list[str]:
             out.append(f'<line x1="{x:.1f}" x2="{x:.1f}" y1="{PROF_Y}" '
                        f'y2="{PROF_Y + PROF_H}" stroke="{colour}" stroke-width="{w}"/>')
     out += _s_ticks(PROF_Y + PROF_H + 14)
-    out.append(_text(L + PW / 2, PROF_Y + PROF_H + 28, "s: base 0 → tip 1", size=11))
-    out.append(_text(L, PROF_Y - 6, "Profile: best cost over φ at each s (flat = cannot "
-                     "be told apart)", size=12, anchor="start", weight="600"))
+    out.append(_text(L + PW / 2, PROF_Y + PROF_H + 14 + 14 * _k(), "s: base 0 → tip 1",
+                     size=11))
+    title = ("Profile: best cost over φ at each s" if _k() > 1 else
+             "Profile: best cost over φ at each s (flat = cannot be told apart)")
+    out.append(_text(L, PROF_Y - 6, title, size=12, anchor="start", weight="600"))
     return out
 
 
 def _legend(land, marks) -> list[str]:
-    y = PROF_Y + PROF_H + 48
+    y = _n(PROF_Y + PROF_H + 20 + 28 * _k())
     items = [(PALETTE["blue"], "", f"{land.force_model} model")]
     if land.force_model != "normal" and land.profile_normal is not None:
         items.append((PALETTE["sky"], "6 4", "normal model"))
@@ -292,12 +374,21 @@ def _legend(land, marks) -> list[str]:
     items.append((ESTIMATE_HEX, "", "estimate"))
     out, x = [], L
     for colour, dash, label in items:
+        wide = 34 + 6.2 * _k() * len(label)
+        if x > L and x + wide - 8 > W - R:  # the next row (the projector's larger text)
+            x, y = L, _n(y + 16 * _k())
         d = f' stroke-dasharray="{dash}"' if dash else ""
         out.append(f'<line x1="{x}" x2="{x + 22}" y1="{y - 4}" y2="{y - 4}" stroke="{colour}" '
                    f'stroke-width="3"{d}/>')
         out.append(_text(x + 26, y, label, size=11, anchor="start"))
-        x += 34 + 6.2 * len(label)
+        x += wide
     return out
+
+
+def _height(parts: list[str], floor: float) -> float:
+    """[svg units] A figure's height: ``floor``, or below its lowest text line."""
+    ys = [float(p.split('y="', 1)[1].split('"', 1)[0]) for p in parts if p.startswith("<text")]
+    return max(floor, max(ys, default=0.0) + 8 * _k())
 
 
 def landscape_svg(
@@ -308,6 +399,7 @@ def landscape_svg(
     true_s: float | None = None,
     est_s: float | None = None,
     true_span: tuple[float, float] | None = None,
+    big: bool = False,
 ) -> str:
     """The landscape figure as one inline SVG (HTML).
 
@@ -318,12 +410,23 @@ def landscape_svg(
         links: (name, s_lo, s_hi) per link along the backbone.
         true_s, est_s: the true and estimated s (None: not drawn).
         true_span: (s_lo, s_hi) of the touched link (replay), shaded in the profile.
+        big: the projector preset's text (:data:`PROJECTOR_TEXT` times larger, shorter
+            titles, fewer ticks; the legend wraps).
     """
-    parts = [f'<svg id="tc-landscape" viewBox="0 0 {W} {H}" width="100%" '
-             'font-family="sans-serif" role="img" aria-label="objective landscape and '
-             'profile">']
-    parts.append(_text(L, 14, "cost(s, φ): how well a force at (s, φ) explains the "
-                       "torques", size=12, anchor="start", weight="600"))
+    with _text_scale(big):
+        parts = _landscape_parts(image, land, links, true_s, est_s, true_span)
+        h = _height(parts, H)
+    head = (f'<svg id="tc-landscape" viewBox="0 0 {W} {h:.0f}" width="100%" '
+            'font-family="sans-serif" role="img" aria-label="objective landscape and '
+            'profile">')
+    return head + "".join(parts) + "</svg>"
+
+
+def _landscape_parts(image, land, links, true_s, est_s, true_span) -> list[str]:
+    """The landscape figure's SVG elements (at the current text scale)."""
+    title = ("Heat map: cost(s, φ)" if _k() > 1 else
+             "cost(s, φ): how well a force at (s, φ) explains the torques")
+    parts = [_text(L, 14, title, size=12, anchor="start", weight="600")]
     if image is None:
         parts.append(f'<rect x="{L}" y="{HEAT_Y}" width="{PW}" height="{HEAT_H}" '
                      'fill="#c8c8c8"/>')
@@ -333,12 +436,14 @@ def landscape_svg(
         parts.append(f'<image x="{L}" y="{HEAT_Y}" width="{PW}" height="{HEAT_H}" '
                      'preserveAspectRatio="none" '
                      f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>')
-    for deg in (180, 90, 0, -90, -180):
+    for deg in (180, 90, 0, -90, -180) if _k() == 1 else (180, 0, -180):
         y = HEAT_Y + HEAT_H * (180 - deg) / 360
         anchor_dy = 10 if deg == 180 else -2 if deg == -180 else 4
-        parts.append(_text(L - 5, y + anchor_dy, f"{deg:+d}°" if deg else "0°", size=11,
-                           anchor="end"))
-    parts.append(_text(12, HEAT_Y + HEAT_H / 2, "φ", size=14))
+        label = f"{deg:+d}°" if _k() == 1 else f"{deg:d}°"  # the projector's: narrower
+        parts.append(_text(L - 5 if _k() == 1 else L - 3, y + anchor_dy, label if deg else "0°",
+                           size=11, anchor="end"))
+    if _k() == 1:  # the projector's title names φ: its ticks need the margin
+        parts.append(_text(12, HEAT_Y + HEAT_H / 2, "φ", size=14))
     parts += _link_band(links, BAND_Y, BAND_H)
     parts += _s_ticks(TICK_Y)
     parts += _colour_bar()
@@ -347,8 +452,52 @@ def landscape_svg(
                  "est_s": est_s, "true_span": true_span}
         parts += _profile(land, marks)
         parts += _legend(land, marks)
-    parts.append("</svg>")
-    return "".join(parts)
+    return parts
+
+
+def _nice_step(span: float) -> float:
+    """A tick step of 1, 2 or 5 x 10^k giving about five ticks over ``span``."""
+    raw = max(span, 1e-9) / 5
+    k = 10.0 ** math.floor(math.log10(raw))
+    return next(m * k for m in (1, 2, 5, 10) if m * k >= raw)
+
+
+TIMELINE_W = 300  # [svg units] the timeline's width: the control panel's ~290 px
+
+
+def timeline_svg(info, big: bool = False) -> str:
+    """The log replay's timeline in seconds (HTML): the log's span with ticks, each contact
+    stretch the detector found (``info.contacts``, orange, numbered) and the current
+    sample (a black line). ``info``: a :class:`app.live.records.LogInfo`."""
+    t0, t1 = info.span
+    lx, pw = 14, TIMELINE_W - 28
+
+    def x(t: float) -> float:
+        return lx + pw * (t - t0) / max(t1 - t0, 1e-9)
+
+    with _text_scale(big):
+        k = _k()
+        parts = [f'<rect x="{lx}" y="{8 + 12 * k:.1f}" width="{pw}" height="14" fill="#e4e4e4"/>']
+        for n, (_, _, a, b) in enumerate(info.contacts, 1):
+            x0 = x(a)
+            parts.append(f'<rect class="tc-contact" x="{x0:.1f}" y="{8 + 12 * k:.1f}" '
+                         f'width="{max(x(b) - x0, 2.0):.1f}" height="14" fill="{ESTIMATE_HEX}">'
+                         f"<title>contact {n}: {a:.3f} to {b:.3f} s</title></rect>")
+            parts.append(_text(x0, 4 + 11 * k, str(n), size=11, anchor="start"))
+        step = _nice_step((t1 - t0) * (1.6 if big else 1.0))
+        v = math.ceil(t0 / step) * step
+        while v <= t1 + 1e-9:
+            parts.append(_text(x(v), 22 + 12 * k + 12 * k, f"{v:g}", size=11))
+            v += step
+        cx = x(info.time)
+        parts.append(f'<line x1="{cx:.1f}" x2="{cx:.1f}" y1="{4 + 12 * k:.1f}" '
+                     f'y2="{26 + 12 * k:.1f}" stroke="#141414" stroke-width="3"/>')
+        h = 30 + 26 * k
+        label = _text(TIMELINE_W - 14, h - 2, "log time (s)", size=11, anchor="end",
+                      fill="#555")
+    return (f'<svg id="tc-timeline" viewBox="0 0 {TIMELINE_W} {h:.0f}" width="100%" '
+            'font-family="sans-serif" role="img" aria-label="log timeline in seconds">'
+            + "".join(parts) + label + "</svg>")
 
 
 # ---------------------------------------------------------------------------- the pair map
@@ -365,11 +514,11 @@ def _pair_xy(s1: float, s2: float) -> tuple[float, float]:
 
 def _pair_bands(links: list[tuple[str, float, float]]) -> list[str]:
     """Link bands under the map (s1) and left of it (s2, names turned), with s ticks."""
-    names = [name for name, _, _ in links]
-    prefix = os.path.commonprefix(names) if len(names) > 1 else ""
-    prefix = prefix[: prefix.rfind("_") + 1] if "_" in prefix else ""
+    axis, labels = short_names([name for name, _, _ in links])
     out, yb, xb = [], PAIR_Y + PAIR_S + 2, PAIR_X - 2 - PAIR_BAND
-    for i, (name, lo, hi) in enumerate(links):
+    if axis:
+        out.append(_text(PAIR_X - 4, yb + PAIR_BAND - 5, axis, size=11, anchor="end"))
+    for i, ((name, lo, hi), label) in enumerate(zip(links, labels, strict=True)):
         shade = "#e4e4e4" if i % 2 else "#cfcfcf"
         x0, x1 = PAIR_X + PAIR_S * lo, PAIR_X + PAIR_S * hi
         y0, y1 = _pair_xy(0, hi)[1], _pair_xy(0, lo)[1]
@@ -378,16 +527,17 @@ def _pair_bands(links: list[tuple[str, float, float]]) -> list[str]:
                    f'fill="{shade}">{tip}</rect>')
         out.append(f'<rect x="{xb}" y="{y0:.1f}" width="{PAIR_BAND}" height="{y1 - y0:.1f}" '
                    f'fill="{shade}">{tip}</rect>')
-        fits = [n for n in (name, name[len(prefix):]) if n and x1 - x0 >= 6.5 * len(n)]
+        fits = [label] if axis or x1 - x0 >= 6.5 * _k() * len(label) else []
         if fits:
             out.append(_text((x0 + x1) / 2, yb + PAIR_BAND - 5, fits[0], size=11))
             cx, cy = xb + PAIR_BAND - 5, (y0 + y1) / 2
-            out.append(f'<text x="{cx:.1f}" y="{cy:.1f}" font-size="11" text-anchor="middle" '
+            out.append(f'<text x="{cx:.1f}" y="{cy:.1f}" font-size="{11 * _k():g}" '
+                       'text-anchor="middle" '
                        f'fill="#222" transform="rotate(-90 {cx:.1f} {cy:.1f})">'
                        f"{html.escape(fits[0])}</text>")
     for v in (0.0, 0.5, 1.0):
         x, y = _pair_xy(v, v)
-        out.append(_text(x, yb + PAIR_BAND + 13, f"{v:g}", size=11))
+        out.append(_text(x, yb + PAIR_BAND + 2 + 11 * _k(), f"{v:g}", size=11))
         out.append(_text(xb - 4, y + 4, f"{v:g}", size=11, anchor="end"))
     return out
 
@@ -412,6 +562,7 @@ def pair_svg(
     true_pairs: tuple[tuple[float, float], ...] = (),
     estimate: tuple[float, float] | None = None,
     rivals: tuple[tuple[float, float], ...] = (),
+    big: bool = False,
 ) -> str:
     """The (s1, s2) landscape of two contacts as one inline SVG (HTML).
 
@@ -422,14 +573,26 @@ def pair_svg(
         true_pairs: the true pair (s1, s2) (empty: none drawn).
         estimate: the estimated pair (s1, s2).
         rivals: the rival pairs (s1, s2).
+        big: the projector preset's text (as :func:`landscape_svg`'s).
     """
-    parts = [f'<svg id="tc-pair-landscape" viewBox="0 0 {W} {PAIR_H}" width="100%" '
-             'font-family="sans-serif" role="img" aria-label="two-contact landscape over '
-             '(s1, s2)">',
-             _text(L, 14, "Two contacts: cost(s₁, s₂), the best forces at both points",
-                   size=12, anchor="start", weight="600"),
-             _text(L, 30, "log₁₀ cost, 1e-8 dark to 1 bright; marked where s₁ < s₂; "
-                   "diagonal: one point", size=11, anchor="start", fill="#555"),
+    with _text_scale(big):
+        parts = _pair_parts(image, links, true_pairs, estimate, rivals)
+        h = _height(parts, PAIR_H)
+    head = (f'<svg id="tc-pair-landscape" viewBox="0 0 {W} {h:.0f}" width="100%" '
+            'font-family="sans-serif" role="img" aria-label="two-contact landscape over '
+            '(s1, s2)">')
+    return head + "".join(parts) + "</svg>"
+
+
+def _pair_parts(image, links, true_pairs, estimate, rivals) -> list[str]:
+    """The pair map's SVG elements (at the current text scale)."""
+    big = _k() > 1
+    title = ("Two contacts: cost(s₁, s₂)" if big else
+             "Two contacts: cost(s₁, s₂), the best forces at both points")
+    sub = ("log₁₀ cost: dark 1e-8, bright 1" if big else
+           "log₁₀ cost, 1e-8 dark to 1 bright; marked where s₁ < s₂; diagonal: one point")
+    parts = [_text(L, 14, title, size=12, anchor="start", weight="600"),
+             _text(L, 30, sub, size=11, anchor="start", fill="#555"),
              f'<image x="{PAIR_X}" y="{PAIR_Y}" width="{PAIR_S}" height="{PAIR_S}" '
              'preserveAspectRatio="none" style="image-rendering:pixelated" '
              f'href="data:image/jpeg;base64,{_jpeg_b64(image)}"/>']
@@ -444,16 +607,16 @@ def pair_svg(
     parts += [_pair_mark(a, b, "true") for a, b in true_pairs]
     if estimate is not None:
         parts.append(_pair_mark(*estimate, "estimate"))
-    y = PAIR_Y + PAIR_S + PAIR_BAND + 30
+    y = PAIR_Y + PAIR_S + PAIR_BAND + 2 + 28 * _k()
     parts.append(_text(PAIR_X + PAIR_S / 2, y, "s₁ (base 0 → tip 1); s₂ up", size=11))
     x = L
+    y = _n(y + 4 * _k() - 4)
     for colour, label in (("#ffffff", "true pair"), (ESTIMATE_HEX, "estimate"),
                           (CANDIDATE_HEX, "rival pairs")):
         stroke = ' stroke="#141414"' if colour == "#ffffff" else ""
         parts.append(f'<rect x="{x}" y="{y + 12}" width="14" height="10" fill="{colour}"'
                      f"{stroke}/>")
         parts.append(_text(x + 18, y + 21, label, size=11, anchor="start"))
-        x += 40 + 6.2 * len(label)
-    parts.append("</svg>")
-    return "".join(parts)
+        x += 40 + 6.2 * _k() * len(label)
+    return parts
 

@@ -141,9 +141,11 @@ class Gate:
         self.notes: list[str] = []
         """The last refusals' lines (at most 50), newest last."""
         self._lock = threading.Lock()
-        self._controls: dict[str, tuple[Control, object, object]] = {}
+        self._controls: dict[str, tuple[Control, object, object, int | None]] = {}
         self._gizmos: dict[tuple[str, str], object] = {}
-        self._commands: dict[str, str] = {}  # uuid -> label of a keyboard-shortcut command
+        self._commands: dict[str, tuple[str, int | None]] = {}
+        """uuid -> (label, owner) of a keyboard-shortcut command (owner: the one browser
+        whose command it is, None: everyone's)."""
         self.connections: dict[int, object] = {}
         """client id -> viser's connection (``queue_message`` reaches that browser only)."""
         self.paths: dict[int, str] = {}
@@ -162,13 +164,16 @@ class Gate:
         self.install()
 
     # ------------------------------------------------------------------ registration
-    def add_control(self, handle, control: Control, inputs=None) -> None:
+    def add_control(self, handle, control: Control, inputs=None, owner: int | None = None
+                    ) -> None:
         """Accept values for ``handle`` (a viser GUI input) as ``control`` defines them;
         ``inputs`` (an :class:`app.live.gui.Inputs`) gets a ``"note"`` when a value was
         clamped (a change everyone sees), so the session's readouts say why. A refused value
-        gets none: it changes nothing."""
+        gets none: it changes nothing. ``owner``: a browser's own control (its
+        ``client.gui``, :mod:`app.live.ownview`): that browser may change it, viewer or not,
+        and no other may."""
         with self._lock:
-            self._controls[handle._impl.uuid] = (control, handle, inputs)
+            self._controls[handle._impl.uuid] = (control, handle, inputs, owner)
 
     def remove_control(self, handle) -> None:
         """Forget a control (or a command, :meth:`add_command`)."""
@@ -176,13 +181,16 @@ class Gate:
             self._controls.pop(handle._impl.uuid, None)
             self._commands.pop(handle._impl.uuid, None)
 
-    def add_command(self, handle, label: str) -> None:
-        """Accept triggers of a command (a keyboard shortcut, ``gui.add_command``). Not in
-        presenter mode: a trigger carries no control to check the browser's role against."""
-        if self.presenter is not None:
-            raise ValueError("add_command: expected no presenter (commands bypass its roles)")
+    def add_command(self, handle, label: str, owner: int | None = None) -> None:
+        """Accept triggers of a command (a keyboard shortcut, ``gui.add_command``): from
+        any browser, or (``owner``) from that browser only. In presenter mode a command must
+        have an owner, a presenter (its own ``client.gui``): a trigger carries no control to
+        check a role against."""
+        if self.presenter is not None and owner not in self.presenter.presenters:
+            raise ValueError(f"add_command: in presenter mode a command belongs to a "
+                             f"presenter's browser, got owner {owner!r}")
         with self._lock:
-            self._commands[handle._impl.uuid] = label
+            self._commands[handle._impl.uuid] = (label, owner)
 
     def remove_gizmos(self, owner_id: str) -> None:
         """Forget the gizmos of a scene (a per-client session that ended)."""
@@ -276,6 +284,12 @@ class Gate:
         if self.presenter is not None:
             self.presenter.left(cid)
 
+    def who(self, client_id: int) -> str:
+        """A browser as people name it: "viewer N (client C)" in presenter mode (N: the
+        number its own page shows), else "client C"."""
+        n = self.presenter.viewer_number(client_id) if self.presenter is not None else None
+        return f"client {client_id}" if n is None else f"viewer {n} (client {client_id})"
+
     def send(self, client_id: int, message) -> None:
         """Queue ``message`` for one browser only (nothing if it has left)."""
         conn = self.connections.get(client_id)
@@ -311,6 +325,9 @@ class Gate:
         if isinstance(message, _messages.CommandTriggerMessage):
             if not isinstance(message.uuid, str) or message.uuid not in self._commands:
                 raise Refused(f"command {_short(message.uuid)}: not a command of this app")
+            label, owner = self._commands[message.uuid]
+            if owner is not None and owner != client_id:
+                raise Refused(f"command {label}: another browser's (a presenter's hotkey)")
             return
         raise Refused(f"{type(message).__name__}: not a message this app takes")
 
@@ -318,13 +335,15 @@ class Gate:
         entry = self._controls.get(message.uuid) if isinstance(message.uuid, str) else None
         if entry is None:
             raise Refused(f"GUI update of {_short(message.uuid)}: not a control of this app")
-        control, handle, inputs = entry
+        control, handle, inputs, owner = entry
         updates = message.updates
         if not isinstance(updates, dict) or set(updates) != {"value"}:
             keys = sorted(map(str, updates)) if isinstance(updates, dict) else _short(updates)
             raise Refused(f"{control.label}: expected an update of its value, got {keys}")
         try:
-            if self.presenter is not None:
+            if owner is not None and owner != client_id:
+                raise Refused(f"{control.label}: another browser's own view")
+            if self.presenter is not None and owner is None:
                 self.presenter.check_may_change(client_id, control)
             value, note = control.check(updates["value"])
         except Refused:
@@ -359,7 +378,7 @@ class Gate:
     # ------------------------------------------------------------------ refusals
     def _refuse(self, client_id: int, message, why: str) -> None:
         self.refused += 1
-        line = f"refused a message from client {client_id}: {why}"
+        line = f"refused a message from {self.who(client_id)}: {why}"
         self.notes.append(line)
         del self.notes[:-50]
         log.warning(line)

@@ -28,14 +28,18 @@ from app.live.controls import Control
 from app.live.modes import IGNORABLE, MODE_CLASSES, ignores
 from app.live.panel_live import show_live
 from app.live.panel_text import (
+    dependent_off,
+    figure_caption,
     headline_of,
     intro,
     link_name,
     link_spans,
     log_intro,
+    off_lines,
     pair_figure,
     two_line,
     who_line,
+    why_html,
 )
 from app.live.presenter import VIEW_ONLY_LINE
 from app.live.readouts import log_readouts, log_torque_table, readouts
@@ -51,6 +55,9 @@ MODE_LABELS = {cls.name: cls.label for cls in MODE_CLASSES}
 """The Mode dropdown's text of each session mode."""
 FIGURE_WIDTH = panel_folders.FIGURE_WIDTH
 PANEL_WIDTH = 320  # [px] the control panel, docked right (viser's "medium" width)
+STRIP_HOLD = 0.5
+"""[s of scenario time] On the moving arm the strip shows a new word once it has held this
+long (12 frames at 30 Hz); the readouts show every frame's."""
 
 
 class Inputs:
@@ -156,6 +163,11 @@ class Panel:
         # Fixed at the top of the window: on screen whatever the panel does.
         self.status_strip = gui.add_html(display.status_html(display.Headline("", "")))
         self._strip_text = ""
+        self._strip_shown: display.Headline | None = None
+        self._strip_since: tuple | None = None  # (a new word, the scenario time it came)
+        self.page_style = gui.add_html("")  # the projector preset's page style, or empty
+        self.big = False
+        """The projector preset: the page's and the figures' text larger."""
         self._links = link_spans(self.robot)
         panel_folders.build(self, gui, setup)
         self.commands: list = []
@@ -220,6 +232,18 @@ class Panel:
     def _mode_labels(self) -> tuple[str, ...]:
         return tuple(self.mode_labels[m] for m in self._mode_keys)
 
+    def set_projector(self, on: bool) -> None:
+        """The projector preset on the page (panels, strip, why, figures) or off; the
+        figures follow at the next :meth:`show`."""
+        if bool(on) != self.big:
+            self.big = bool(on)
+            # Presenter mode: each browser's page is its own (app.live.ownview).
+            css = display.projector_css(self.big and self.presenter is None)
+            self.page_style.content = css
+            self.page_style_copy.content = css.replace('id="tc-projector"',
+                                                       'id="tc-projector-figure"')
+            self._figure_key = "projector"  # the placeholder too is drawn again
+
     # ------------------------------------------------------------------ updates
     def _control_values(self, view: View) -> list[tuple[object, object]]:
         """(control, the value the view's state gives it) for every state control."""
@@ -271,10 +295,30 @@ class Panel:
         enable the other ones any mode may ignore."""
         self._ignored = ignored
         refused = {C.SECOND_ON.key, C.TWO_CONTACTS.key} if self._two_why else set()
+        refused |= self._dependent  # settings the other settings make do nothing
         for uuid, handle in self._handles.items():
             key = self._keys[uuid]
             if ignores(IGNORABLE, key):
                 self.set_disabled(handle, ignores(ignored, key) or key in refused)
+
+    def _show_off(self, view: View) -> None:
+        """Disable the settings the others make do nothing (the budget under the profile
+        search, the force model under DIRECT, the method under the cone) and say why at the
+        top of the Estimator folder, with what the mode leaves off."""
+        if view.controls is None:
+            return
+        off = dependent_off(view.controls.settings)
+        dependent = frozenset(off)
+        if self._two_why:  # the estimator refuses two contacts here (robot, cone)
+            off[C.TWO_CONTACTS.key] = self._two_why
+        labels = {k: C.setting(k).label for k in off}
+        text = off_lines(view.mode, off, labels)
+        if text != self._off_text:
+            self.off_line.content = text
+            self._off_text = text
+        if dependent != self._dependent:
+            self._dependent = dependent
+            self.disable_ignored(view.controls.ignored)
 
     def _show_two_why(self, view: View) -> None:
         """The second contact's why-not line and switches, when the refusal changes (the
@@ -302,9 +346,14 @@ class Panel:
                 box.value = text
         if update_ms is not None:
             self.update_time.value = f"{update_ms:.1f}"
-        self._show_strip(view, texts)
+        self._show_why(view, texts, self._show_strip(view, texts))
         self._show_figure(view)
+        caption = figure_caption(view)
+        if caption != self._caption_text:
+            self.caption.content = caption
+            self._caption_text = caption
         self._show_two_why(view)
+        self._show_off(view)
         note = ""
         if view.replay is not None:
             note = f"{view.replay.note}  \nSource: `{view.replay.source_file}`"
@@ -334,9 +383,28 @@ class Panel:
             self.errors_plot.data = (z, z, z, z)
             self._errors_shown = False
 
-    def _show_strip(self, view: View, texts: dict[str, str]) -> None:
-        """The status strip: written only when its text changes."""
-        h = headline_of(view, texts)
+    def _show_why(self, view: View, texts: dict[str, str], h: display.Headline) -> None:
+        """The why in full under the mode row: the reason in short sentences (or the
+        strip's line), the replay's touch, the contacts' count, the log's detection."""
+        extra = []
+        if view.message and view.message != texts["Reason"]:  # beside a reason of its own
+            extra.append(("Note", view.message))
+        if h.detail:
+            extra.append(("Touch", h.detail))
+        if view.max_contacts > 1:
+            extra.append(("Contacts", texts["Contacts"]))
+        if view.log is not None and view.estimate is not None:  # (else: the reason says it)
+            extra.append(("Detection", log_readouts(view)["Detection"]))
+        content = why_html(texts["Reason"], h.why, tuple(extra))
+        if content != self._why_text:
+            self.why.content = content
+            self._why_text = content
+
+    def _show_strip(self, view: View, texts: dict[str, str]) -> display.Headline:
+        """The status strip: written only when its text changes. Returns its headline.
+        On the moving arm a new word waits :data:`STRIP_HOLD` of scenario time (its last
+        headline shown till then), so that the strip does not flicker."""
+        h = self._held(view, headline_of(view, texts))
         strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
         if strip != self._strip_text:
             self.status_strip.content = strip
@@ -344,6 +412,20 @@ class Panel:
                 h, FIGURE_WIDTH, PANEL_WIDTH, copy=True
             )
             self._strip_text = strip
+        return h
+
+    def _held(self, view: View, h: display.Headline) -> display.Headline:
+        """The strip's headline under the hysteresis rule (:data:`STRIP_HOLD`)."""
+        shown, t = self._strip_shown, view.sim_time
+        if view.mode != "moving" or t is None or shown is None or h.word == shown.word:
+            self._strip_shown, self._strip_since = h, None
+            return h
+        if self._strip_since is None or self._strip_since[0] != h.word:
+            self._strip_since = (h.word, t)  # a new word: held from now
+        if t - self._strip_since[1] >= STRIP_HOLD:
+            self._strip_shown, self._strip_since = h, None
+            return h
+        return shown
 
     def _show_figure(self, view: View) -> None:
         """The landscape figure; a grey placeholder once when there is none (Landscape off,
@@ -351,19 +433,45 @@ class Panel:
         land = view.landscape
         if land is None:
             if self._figure_key is not None:
-                self.figure.content = display.landscape_svg(None, None, self._links)
+                self.figure.content = self._sized(
+                    lambda big: display.landscape_svg(None, None, self._links, big=big))
                 self._figure_key = None
             return
         rp, tr, est = view.replay, view.truth, view.estimate
-        self.figure.content = display.landscape_svg(
+        self.figure.content = self._sized(lambda big: display.landscape_svg(
             view.image,
             land,
             self._links,
             true_s=tr.s if tr is not None and rp is None else None,
             est_s=est.s if est is not None else None,
             true_span=rp.true_span if rp is not None else None,
-        ) + (pair_figure(view, self._links) if view.pair_map is not None else "")
+            big=big,
+        ) + (pair_figure(view, self._links, big) if view.pair_map is not None else ""))
         self._figure_key = view.update_id
+
+    def _show_timeline(self, info) -> None:
+        """The log's timeline (seconds, contacts, the current sample) and the contacts'
+        menu (a new log: new options, registered with the gate)."""
+        starts = tuple(c[0] for c in info.contacts)
+        if starts != self._contact_starts or not self._timeline_text:
+            self._contact_starts = starts
+            options = (panel_folders.PICK if starts else "No contact found",) + tuple(
+                f"Contact {n}: {a:.2f} to {b:.2f} s" for n, (_, _, a, b) in enumerate(
+                    info.contacts, 1))
+            self.log_contact.options = options
+            self._register(self.log_contact, C.Control("log_contact", "Go to contact",
+                                                       C.DROPDOWN, options=options))
+        svg = self._sized(lambda big: display.timeline_svg(info, big))
+        if svg != self._timeline_text:
+            self.log_timeline.content = svg
+            self._timeline_text = svg
+
+    def _sized(self, draw) -> str:
+        """A figure ``draw(big)`` at the projector preset's size or the normal one; both in
+        presenter mode, where each browser picks its own (:func:`app.live.display.dual_figure`)."""
+        if self.presenter is None:
+            return draw(self.big)
+        return display.dual_figure(draw(False), draw(True))
 
     def _show_log(self, view: View) -> None:
         """The timeline's position and the log readouts of a log view (a new log, e.g.
@@ -380,6 +488,7 @@ class Panel:
         label = "Pause log" if info.playing else "Play log"
         if self.log_play.label != label:
             self.log_play.label = label
+        self._show_timeline(info)
         for name, text in log_readouts(view).items():
             self.log_readouts[name].value = text
         table = log_torque_table(view)

@@ -18,7 +18,7 @@ from app.live import controls as C
 from app.live import display
 from app.live.controls import DROPDOWN, JOINT_KEY, SLIDER, Control, add
 from app.live.panel_live import live_folder
-from app.live.panel_text import intro, joint_range, link_name, log_intro, two_line
+from app.live.panel_text import intro, joint_range, link_name, log_intro, two_line, why_html
 from app.live.readouts import LOG_READOUT_LABELS, READOUT_HINTS, READOUT_LABELS
 from app.live.records import PanelSetup
 
@@ -39,9 +39,6 @@ def build(p, gui, setup: PanelSetup) -> None:
     tabs = gui.add_tab_group()
     with tabs.add_tab("Overview"):
         overview_tab(p, gui, setup)
-        if setup.log is not None:  # the log decides what is shown: its timeline up front
-            log_folder(p, gui, setup)
-        live_folder(p, gui, setup)  # --live: pause, scrub, keeping up, the timeline
     with tabs.add_tab("Contact"):
         contact_folder(p, gui, setup)
         second_folder(p, gui, setup)
@@ -65,6 +62,11 @@ def overview_tab(p, gui, setup: PanelSetup) -> None:
     p.intro = gui.add_markdown(intro(setup.mode, setup.robot.name, p.who, p.presenter is None))
     p._intro_mode = setup.mode
     mode_row(p, gui, setup)
+    p.why = gui.add_html(why_html(""))  # the why in full, wrapped (the strip has one line)
+    p._why_text = ""
+    if setup.log is not None:  # the log decides what is shown: its timeline before readouts
+        log_folder(p, gui, setup)
+    live_folder(p, gui, setup)  # --live: pause, scrub, keeping up, the timeline (up front too)
     with gui.add_folder("Readouts"):
         p.readouts = {
             label: gui.add_text(label, initial_value="", disabled=True,
@@ -145,6 +147,9 @@ def settings_folder(p, gui, setup: PanelSetup) -> None:
     initial value the session's, its values recorded in the model's unit."""
     st = setup.controls
     with gui.add_folder("Estimator and noise"):
+        p.off_line = gui.add_markdown("")  # why the disabled controls do nothing here
+        p._off_text = ""
+        p._dependent: frozenset = frozenset()
         for c in C.in_group(C.ESTIMATOR_GROUP):
             extra = {"hint": c.hint} if c.hint else {}
             if c.key == C.TWO_CONTACTS.key:
@@ -229,6 +234,10 @@ def _stepper(inputs, key, delta: int):
     return on_click
 
 
+PICK = "Pick a contact"
+"""The contacts menu's first option (the others seek to a contact)."""
+
+
 def log_folder(p, gui, setup: PanelSetup) -> None:
     """The log replay's timeline (sample slider, play / pause, step back / forward,
     speed) and its readouts: time, sample, detection, measured vs explained torques.
@@ -239,6 +248,22 @@ def log_folder(p, gui, setup: PanelSetup) -> None:
         return
     inputs = p.inputs
     with gui.add_folder("Log replay", expand_by_default=True):
+        p.log_timeline = gui.add_html("")  # in seconds, its contacts marked (display)
+        p._timeline_text = ""
+        p.log_contact = gui.add_dropdown("Go to contact", (PICK,),
+                                         hint="Seek to a contact the detector found")
+        p._contact_starts: tuple[int, ...] = ()
+
+        @p.log_contact.on_update
+        async def _(event) -> None:
+            labels = p.log_contact.options
+            if event.client_id is None or p.log_contact.value not in labels:
+                return
+            i = labels.index(p.log_contact.value) - 1  # the first option: PICK
+            if 0 <= i < len(p._contact_starts):
+                inputs.put(C.LOG_SEEK.key, float(p._contact_starts[i]))
+                p.log_contact.value = PICK  # the same contact can be picked again
+
         p.log_intro = gui.add_markdown(
             log_intro(info) if info is not None else "Replay a Franka touch as a "
             "log: its rows on the timeline, tared from its rest rows."
@@ -289,14 +314,11 @@ def figure_panel(p, gui) -> None:
     with p.figure_panel.add_tab("Landscape"):
         # The strip's copy: on screen while the control panel is collapsed.
         p.status_copy = gui.add_html("")
+        # The projector preset's page style, here too: a collapsed panel takes its own away.
+        p.page_style_copy = gui.add_html("")
         p.figure = gui.add_html(display.landscape_svg(None, None, p._links))
-        gui.add_markdown(
-            "Heat map: dark = the torques are explained (0°), bright = not (180°, √ "
-            "scale). Black dots: samples the search evaluated; white ring: true "
-            "contact (replay: white bars over the touched link); orange ×: estimate; "
-            "pink ×: rivals. Two contacts estimated: the (s₁, s₂) map below it (the "
-            "best pair of forces at each pair of points)."
-        )
+        p.caption = gui.add_markdown("")  # what the figure draws (panel_text.figure_caption)
+        p._caption_text = ""
     with p.figure_panel.add_tab("Errors over time"):
         errors_plot(p, gui)
     p.figure_panel.dock_left()
@@ -331,21 +353,42 @@ def errors_plot(p, gui) -> None:
     p._errors_shown = False
 
 
-def commands(p, gui) -> None:
-    """Keyboard shortcuts (viser's command palette) for the common actions."""
+HOTKEYS = "R random contact, P play / stop the moving arm, N / B next / previous touch, " \
+    "F frame the arm"
+"""The keyboard shortcuts of :func:`commands`, as the panel's lines name them."""
+
+
+def _play(p) -> None:
+    """P: play or pause the log in the log replay, else play or stop the moving arm."""
+    if p._intro_mode == "log" and p.log_seek is not None:
+        p.inputs.put(C.LOG_PLAY.key, not p._log_playing)
+    else:
+        p.inputs.put(C.PLAY.key, not p._moving)
+
+
+def commands(p, gui, owner: int | None = None) -> list:
+    """Keyboard shortcuts (viser's command palette) for the common actions, on ``gui``
+    (``owner``: a presenter's ``client.gui``, its commands its own at the gate). Returns
+    the command handles (also kept in ``p.commands``)."""
     put, add_step = p.inputs.put, p.inputs.add
+    made = []
     for label, key, action in (
         ("Random contact", "R", lambda: put(C.RANDOM.key, True)),
-        ("Play / stop the moving arm", "P", lambda: put(C.PLAY.key, not p._moving)),
+        ("Play / pause: the log in the log replay, else the moving arm", "P",
+         lambda: _play(p)),
         ("Next touch (replay)", "N", lambda: add_step(C.TOUCH_NEXT.key, +1)),
         ("Previous touch (replay)", "B", lambda: add_step(C.TOUCH_PREV.key, -1)),
         ("Frame the arm", "F", lambda: put(C.FRAME.key, True)),
     ):
         cmd = gui.add_command(label, hotkey=key)
-        p.commands.append(cmd)
+        if owner is None:  # a presenter's go with its browser (Presenter.left)
+            p.commands.append(cmd)
+        made.append(cmd)
         if p.gate is not None:
-            p.gate.add_command(cmd, label)
+            p.gate.add_command(cmd, label, owner)
 
         @cmd.on_trigger
         async def _(event, action=action) -> None:
             action()
+
+    return made

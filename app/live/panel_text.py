@@ -9,15 +9,20 @@ from app.live import display, pairmap
 from app.live.records import Status, View
 
 __all__ = [
+    "dependent_off",
+    "figure_caption",
     "headline_of",
     "intro",
     "joint_range",
     "link_name",
     "link_spans",
     "log_intro",
+    "off_lines",
     "pair_figure",
+    "short_sentences",
     "two_line",
     "who_line",
+    "why_html",
 ]
 
 
@@ -57,10 +62,12 @@ def intro(mode: str, robot: str, who: str, hotkeys: bool = True) -> str:
             "true point or force). Orange arrow: the estimate."
         )
     elif mode == "log":
+        keys = " (hotkey P)" if hotkeys else ""
         what = (
-            f"**{robot}, log replay**: a recorded log on a timeline (*Log replay*: the Sample "
-            "slider, play / pause, step). The arm in its logged pose; only the torques are "
-            "known (no true point or force). Orange arrow: the estimate of each sample."
+            f"**{robot}, log replay**: a recorded log on a timeline (the *Log replay* folder "
+            f"below: the Sample slider, play / pause{keys}, step). The arm in its logged "
+            "pose; only the torques are known (no true point or force). Orange arrow: the "
+            "estimate of each sample."
         )
     elif mode == "live":
         what = (
@@ -150,8 +157,9 @@ def two_line(why: str) -> str:
             "orange (labelled estimate 1 / 2), rival pairs pink.")
 
 
-def pair_figure(view: View, links) -> str:
-    """The (s1, s2) landscape of a view with two estimated contacts (its SVG)."""
+def pair_figure(view: View, links, big: bool = False) -> str:
+    """The (s1, s2) landscape of a view with two estimated contacts (its SVG; ``big``: the
+    projector's text)."""
     est = view.estimate
     a, b = est.contacts[0], est.contacts[1]
     truths = view.truths
@@ -160,6 +168,7 @@ def pair_figure(view: View, links) -> str:
         true_pairs=((truths[0].s, truths[1].s),) if len(truths) == 2 else (),
         estimate=(a.s, b.s),
         rivals=tuple((x.s, y.s) for x, y in est.rival_pairs),
+        big=big,
     )
 
 
@@ -171,3 +180,102 @@ def log_intro(info) -> str:
         f"{info.span[1] - info.span[0]:.3f} s, effort {info.effort}; tare: {info.tare}. The "
         "arm in its logged pose, the estimate of each sample."
     )
+
+
+WHY_ID = "tc-why"
+"""The DOM id of the panel's "why" block (:func:`why_html`)."""
+
+
+def short_sentences(text: str) -> list[str]:
+    """A long reason as short sentences: split at each "; " outside parentheses, each part
+    starting with a capital and ending with a full stop ("flat valley: ...; rival minima
+    ..." -> ["Flat valley: ....", "Rival minima ...."]). Empty text: no sentence."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth = max(0, depth - 1)
+        elif ch == ";" and depth == 0 and text[i + 1 : i + 2] in (" ", ""):
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    out = []
+    for part in (p.strip() for p in parts):
+        if not part:
+            continue
+        part = part[0].upper() + part[1:]
+        out.append(part if part[-1] in ".!?" else part + ".")
+    return out
+
+
+def why_html(reason: str, fallback: str = "", extra: tuple[tuple[str, str], ...] = ()) -> str:
+    """The why in full, wrapped: the status's reason as one short sentence a line (none:
+    ``fallback``, the strip's own line), then ``extra`` (label, text) lines (the replay's
+    touch, the contacts' count, the log's detection). The strip keeps its one line; this
+    block is where the whole of it is read."""
+    import html
+
+    lines = short_sentences(reason) or short_sentences(fallback)
+    items = "".join(f"<li>{html.escape(line)}</li>" for line in lines)
+    more = "".join(
+        f'<div><b>{html.escape(label)}:</b> {html.escape(text)}</div>' for label, text in extra
+    )
+    return (
+        f'<div id="{WHY_ID}" class="tc-why" style="font-size:15px;line-height:1.35;'
+        'white-space:normal;overflow-wrap:anywhere;padding:2px 12px 6px 12px">'
+        '<div style="font-weight:700">Why</div>'
+        f'<ul style="margin:2px 0 4px 0;padding-left:18px">{items}</ul>{more}</div>'
+    )
+
+
+def dependent_off(settings) -> dict[str, str]:
+    """Setting key -> why its control does nothing with the other ``settings`` (a
+    :class:`~app.live.records.Settings`): the panel disables it and says this beside it."""
+    if settings.force_model == "cone":
+        return {"method": "the cone model needs the profile search (Force model normal "
+                          "for DIRECT)",
+                "direct_maxeval": "only the DIRECT search spends it"}
+    if settings.method == "direct":
+        return {"force_model": "DIRECT searches the normal model only (Global search "
+                               "profile for the cone)"}
+    return {"direct_maxeval": "only the DIRECT search spends it (Global search: profile)"}
+
+
+MODE_OFF = {
+    "replay": "The Franka replay shows each touch's own estimate, with the noise measured at "
+              "rest: the estimator and noise settings are off (Landscape still draws).",
+    "log": "The log replay uses the log's own torques and noise: Noise on and SNR are off.",
+}
+"""Why a mode leaves settings off (:attr:`app.live.modes.Mode.ignored`), by mode name."""
+
+
+def off_lines(mode: str, off: dict[str, str], labels: dict[str, str]) -> str:
+    """The Estimator folder's first lines: why its disabled controls do nothing here
+    (``off``: key -> why, :func:`dependent_off`; ``labels``: key -> the control's label)."""
+    if mode in MODE_OFF:
+        return f"**Off here.** {MODE_OFF[mode]}"
+    parts = [f"*{labels[k]}*: {why}" for k, why in off.items() if k in labels]
+    return ("**Off here.** " + "; ".join(parts) + ".") if parts else ""
+
+
+def figure_caption(view: View) -> str:
+    """The figure panel's caption: what the heat map of ``view`` draws, and nothing else."""
+    if view.landscape is None:
+        return "No heat map: no torque on the joints, or *Landscape* is off."
+    est, parts = view.estimate, [
+        "Heat map: dark = the torques are explained (0°), bright = not (180°, √ scale)."]
+    if est is not None and len(est.samples):
+        parts.append("Black dots: samples the search evaluated.")
+    if view.replay is not None:
+        parts.append("White bars: over the touched link.")
+    elif view.truth is not None:
+        parts.append("White ring: the true contact.")
+    if est is not None:
+        parts.append("Orange ×: the estimate.")
+        if est.candidates:
+            parts.append("Pink ×: rival explanations.")
+    if view.pair_map is not None:
+        parts.append("Below: the (s₁, s₂) map of the two estimated contacts (the best pair "
+                     "of forces at each pair of points).")
+    return " ".join(parts)

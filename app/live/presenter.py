@@ -41,6 +41,7 @@ import time
 from viser import _messages
 
 from app.live.controls import DROPDOWN, Control, Refused
+from app.live.panel_folders import HOTKEYS, commands
 
 __all__ = ["CONTROL_PATH", "Presenter", "new_key"]
 
@@ -50,7 +51,8 @@ RESEND_AFTER = 0.5  # [s] the per-browser role messages go out again after this
 PRESENTER_ONLY = "Presenter only"
 EVERYONE = "Everyone"
 VIEW_ONLY_LINE = (
-    "**View only, the presenter drives.** You can orbit the camera; the controls follow the "
+    "**View only, the presenter drives.** You can orbit the camera and set *Your view* at "
+    "the end of this panel (your page's size, your links' opacity); the controls follow the "
     "presenter."
 )
 
@@ -88,6 +90,8 @@ class Presenter:
         self.server = None
         self.menus: dict[int, object] = {}
         """presenter client id -> its "Who drives" dropdown."""
+        self.hotkeys: dict[int, list] = {}
+        """presenter client id -> its keyboard shortcuts' command handles (its own)."""
         self.wake = threading.Event()
 
     # ------------------------------------------------------------------ set-up
@@ -128,8 +132,12 @@ class Presenter:
             self._pending.pop(cid, None)
             self._backlog.pop(cid, None)
             self.menus.pop(cid, None)
+            hotkeys = self.hotkeys.pop(cid, [])
             if self.handed == cid:
                 self.handed = None
+        if self.gate is not None:
+            for cmd in hotkeys:
+                self.gate.remove_control(cmd)
         self.wake.set()
 
     def may_drive(self, cid: int) -> bool:
@@ -143,7 +151,8 @@ class Presenter:
             return
         if not self.may_drive(cid):
             what = control.label if control is not None else "the contact gizmo"
-            raise Refused(f"{what}: client {cid} is a viewer (the presenter drives)")
+            raise Refused(f"{what}: viewer {self.viewer_number(cid)} watches (the presenter "
+                          "drives)")
 
     def viewer_number(self, cid: int) -> int | None:
         """The number of a viewer (what its line shows), None for a presenter."""
@@ -223,7 +232,7 @@ class Presenter:
         if cid in self.presenters:
             return (
                 "**Presenter: you drive.** Everyone connected sees your changes; hand control "
-                "over under *Presenter*."
+                f"over under *Presenter*. Hotkeys (yours alone): {HOTKEYS}."
             )
         n = self.viewer_number(cid)
         if self.handed == EVERYONE:
@@ -247,6 +256,8 @@ class Presenter:
             if menu is None:
                 menu = self._make_menu(client, choices)
                 self.menus[cid] = menu
+                if self.panel is not None:  # this presenter's own shortcuts
+                    self.hotkeys[cid] = commands(self.panel, client.gui, owner=cid)
             elif tuple(menu.options) != choices:
                 current = menu.value if menu.value in choices else PRESENTER_ONLY
                 menu.options = choices

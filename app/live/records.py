@@ -241,6 +241,10 @@ class LogInfo:
     """The momentum observer still settles at this sample (effort "measured", the log's
     first 5 / gain seconds): no detection, as in ``torque-contact analyze``."""
 
+    contacts: tuple[tuple[int, int, float, float], ...] = ()
+    """(first, last timeline position, start [s], end [s]) of each stretch the detector calls
+    a contact, played from the log's start (:func:`app.live.logmode.contact_spans`)."""
+
 
 @dataclass(frozen=True)
 class LiveInfo:

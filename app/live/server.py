@@ -35,9 +35,11 @@ from pathlib import Path
 import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
+from app.live.follow import follow
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
+from app.live.ownview import OwnViews
 from app.live.presenter import Presenter
 from app.live.scene import ArmScene, camera_frame
 from app.live.session import LANDSCAPE_SIZE, Session, View
@@ -70,6 +72,12 @@ class Binding:
     note: str = ""
     """The gate's latest note (a refused or clamped value) and when it came [s, monotonic]."""
     note_time: float = 0.0
+    followed: bytes = b""
+    """The points of interest the cameras were last checked against (app.live.follow)."""
+    framed: dict = field(default_factory=dict)
+    """client id -> when its camera was last framed to follow [s, monotonic]."""
+    follow_at: float = 0.0
+    """When to look again at a camera that was framed too recently [s, monotonic; 0: no]."""
     stage_times: deque = field(default_factory=lambda: deque(maxlen=2000))
     """(apply, session stages..., scene, gui, total) per update [s], for benchmarks."""
 
@@ -143,6 +151,8 @@ class ContactApp:
                 "every browser drives its own arm (expected control_key=None)"
             )
         self.presenter = Presenter(control_key) if control_key is not None else None
+        self.own_views: OwnViews | None = None
+        """Each browser's own view (presenter mode: :mod:`app.live.ownview`)."""
         self.robot = robot
         self.replay = bool(replay)
         self.replay_data = replay_data
@@ -197,7 +207,9 @@ class ContactApp:
         else:
             self.bindings[None] = self._bind(self.server, None, probe)
             if self.presenter is not None:
-                self.presenter.attach(self.server, self.gate, self.bindings[None].panel)
+                shared = self.bindings[None]
+                self.presenter.attach(self.server, self.gate, shared.panel)
+                self.own_views = OwnViews(self.server, self.gate, self.presenter, shared.scene)
 
     @property
     def url(self) -> str:
@@ -325,12 +337,16 @@ class ContactApp:
         t2 = time.perf_counter()
         t1 = t0 + view.timings.get("apply", 0.0)
         if b.recorder is not None:
-            self._log_changes(b, changes, problems, out.events)
+            try:
+                _log_changes(b, changes, problems, out.events)
+            except Exception:
+                self.errors.append(traceback.format_exc())
         with b.owner.atomic():
             if opacity is not None:
                 b.scene.set_opacity(float(opacity))
             if projector is not None:
                 b.scene.set_projector(bool(projector))
+                b.panel.set_projector(bool(projector))
             if first or s.observability is not None:
                 b.scene.show_observability(s.observability.status if s.observability else None)
             b.scene.show(view, dragging=b.inputs.dragging, turning=b.inputs.turning,
@@ -369,6 +385,8 @@ class ContactApp:
             self._frame_initial(view)
         elif first or frame or view.mode != mode_before:
             self._frame_cameras(b, view)
+        else:
+            self._follow(b, view)
         self.updates += 1
         if b.recorder is not None:
             self._log(b, view)
@@ -394,39 +412,12 @@ class ContactApp:
             except (AssertionError, ValueError):  # not yet sent its first camera
                 continue
 
-    def _log_changes(
-        self,
-        b: Binding,
-        changes: dict,
-        problems: list[str],
-        events: tuple[str, ...],
-    ) -> None:
-        """Mode changes and rejected inputs as text-log lines of the recording."""
-        s = b.session
-        try:
-            if "reset" in events:
-                b.recorder.log_event("reset: home pose, default contact and settings", "INFO")
-            if "moving_started" in events:
-                post = s.scenario.post
-                b.recorder.log_obstacle(
-                    "post", center=post.pos, radius=post.radius, length=post.height
-                )
-                b.recorder.log_event("moving arm: obstacle scenario started", "INFO")
-            if "moving_stopped" in events:
-                b.recorder.log_event("moving arm stopped", "INFO")
-            if "replay_stopped" in events or "replay_touch" in events:
-                if s.replay_index is None:
-                    b.recorder.log_event("Franka replay stopped", "INFO")
-                else:
-                    info = s.replay_info()
-                    b.recorder.log_event(f"Franka replay: {info.label}: {info.note}", "INFO")
-            for key in ("method", "tracking", "noise_on", "snr_db", "direct_maxeval"):
-                if key in changes:
-                    b.recorder.log_event(f"{key} = {getattr(s.settings, key)!r}", "INFO")
-            for p in problems:
-                b.recorder.log_event(f"input rejected: {p}", "WARN")
-        except Exception:
-            self.errors.append(traceback.format_exc())
+    def _follow(self, b: Binding, view: View) -> None:
+        """Frame the cameras that lost the contact or the estimate (:func:`follow`)."""
+        if b.inputs.dragging or b.inputs.turning or b.inputs.dragging2:
+            return  # the person's own hand moves them
+        clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
+        follow(b, view, clients)
 
     def _log(self, b: Binding, view: View) -> None:
         try:
@@ -453,7 +444,10 @@ class ContactApp:
         moving = any(b.session.animating for b in self.bindings.values())
         if moving:
             timeout = min(timeout, 1.0 / MOVING_RATE)
-        if self.presenter is not None and self.presenter.busy():
+        follow = [b.follow_at for b in self.bindings.values() if b.follow_at]
+        if follow:  # a camera to look at again (app.live.follow)
+            timeout = min(timeout, max(0.0, min(follow) - time.monotonic()))
+        if self.presenter is not None and (self.presenter.busy() or self.own_views.busy()):
             timeout = min(timeout, 0.05)  # roles wait for each browser's panel to go out
         if timeout > 0:
             self._wake.wait(timeout)
@@ -480,6 +474,7 @@ class ContactApp:
         if self.presenter is not None:
             try:
                 self.presenter.tick()
+                self.own_views.tick()
             except Exception:
                 self.errors.append(traceback.format_exc())
                 log.exception("presenter roles failed")
@@ -496,6 +491,11 @@ class ContactApp:
                 except Exception:
                     self.errors.append(traceback.format_exc())
                     log.exception("update failed")
+        for b in list(self.bindings.values()):
+            if b.follow_at and time.monotonic() >= b.follow_at and b.last_view is not None:
+                b.follow_at = 0.0
+                with b.owner.atomic():
+                    self._follow(b, b.last_view)
         # Idle: probe which links can be located, once the pose has rested a moment.
         for b in list(self.bindings.values()):
             s = b.session
@@ -542,6 +542,33 @@ class ContactApp:
 
 _TRACKING_EVENTS = ("onset", "release", "global", "local", "second_onset", "second_release")
 _SELF_SYNCED = self_synced()
+
+
+def _log_changes(b: Binding, changes: dict, problems: list[str], events: tuple[str, ...]
+                 ) -> None:
+    """Mode changes and rejected inputs as text-log lines of ``b``'s recording."""
+    s = b.session
+    if "reset" in events:
+        b.recorder.log_event("reset: home pose, default contact and settings", "INFO")
+    if "moving_started" in events:
+        post = s.scenario.post
+        b.recorder.log_obstacle(
+            "post", center=post.pos, radius=post.radius, length=post.height
+        )
+        b.recorder.log_event("moving arm: obstacle scenario started", "INFO")
+    if "moving_stopped" in events:
+        b.recorder.log_event("moving arm stopped", "INFO")
+    if "replay_stopped" in events or "replay_touch" in events:
+        if s.replay_index is None:
+            b.recorder.log_event("Franka replay stopped", "INFO")
+        else:
+            info = s.replay_info()
+            b.recorder.log_event(f"Franka replay: {info.label}: {info.note}", "INFO")
+    for key in ("method", "tracking", "noise_on", "snr_db", "direct_maxeval"):
+        if key in changes:
+            b.recorder.log_event(f"{key} = {getattr(s.settings, key)!r}", "INFO")
+    for p in problems:
+        b.recorder.log_event(f"input rejected: {p}", "WARN")
 
 
 def _needs_sync(changes: dict, problems: list[str]) -> bool:

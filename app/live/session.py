@@ -384,9 +384,6 @@ class Session:
         """A contact anywhere on the arm (:meth:`StaticMode.random_contact`)."""
         return self.static.random_contact()
 
-    def _default_contact(self, nseg: int) -> ContactSpec:
-        return self.static.default_contact(nseg)
-
     # ------------------------------------------------------------------ the replay's
     def replay_items(self) -> list:
         """The recorded touches (:meth:`app.live.modes.ReplayMode.items`)."""
@@ -511,6 +508,9 @@ class Session:
             if m is not self.static:
                 attempt(self._apply_to, m, changes)
         ignored = self.current.ignored  # the current mode's: dropped (the panel disables them)
+        for key in sorted(C.setting_keys() & changes.keys() & ignored):  # typed when disabled
+            problems.append(f"{C.setting(key).label}: not used in the {self.current.label} "
+                            "(its setting is off here)")
         changes = {k: v for k, v in changes.items() if not ignores(ignored, k)}
         settings = {k: changes[k] for k in C.setting_keys() if k in changes}
         if settings:

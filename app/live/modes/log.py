@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.live import controls as C
-from app.live.logmode import LogTimeline
+from app.live.logmode import LogTimeline, contact_spans
 from app.live.modes.base import (
     CONTACT_KEYS,
     POSE_KEYS,
@@ -53,6 +53,7 @@ class LogReplayMode(Mode):
         """[x real time] Play speed, in :data:`app.live.controls.LOG_SPEED_RANGE`."""
         self._anchor: tuple[float, float] | None = None  # (wall time, log time) of play start
         self._restart = True
+        self._contacts = () if timeline is None else contact_spans(timeline, self.ctx.robot.nv)
 
     @property
     def q(self) -> np.ndarray:
@@ -164,6 +165,7 @@ class LogReplayMode(Mode):
             time=float(tl.t[i]), span=(float(tl.t[0]), float(tl.t[-1])), playing=self.playing,
             speed=self.speed, effort=tl.effort, tare=tl.tare, touched=tl.touched,
             noise_source=tl.noise_source, settling=bool(tl.t[i] < tl.t[0] + tl.settle),
+            contacts=self._contacts,
         )
 
     def frame(self, settings: Settings, now: float) -> Frame:

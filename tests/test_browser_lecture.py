@@ -1,0 +1,558 @@
+"""The app in a lecture, in a real headless Chromium at a projector's 1280 x 720: the why
+read in full (issue 22). The server runs in-process, so each check compares the page with
+the server's own state (the view's reason), an independent path from the page's text.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+from test_browser import shot, show_tab
+
+# Skipped (or, with TORQUE_CONTACT_REQUIRE_BROWSER=1, failed) without Chromium: see conftest.
+pytestmark = [pytest.mark.browser]
+SIZE = (1280, 720)
+
+
+def _replay_app():
+    from app.__main__ import ReplayDataMissing, app_kwargs, parse_args
+    from app.live.server import ContactApp
+
+    try:
+        args = parse_args(["--replay-franka", "--port", "0"])
+    except ReplayDataMissing as exc:
+        pytest.skip(f"Franka replay data not available: {exc}")
+    app = ContactApp(**app_kwargs(args))
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+    return app, th
+
+
+def _until(page, predicate, timeout: float = 15.0, what: str = "") -> None:
+    end = time.time() + timeout
+    while time.time() < end:
+        if predicate():
+            return
+        page.wait_for_timeout(100)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _clauses(reason: str) -> list[str]:
+    """The reason's parts as the estimator joins them ("; "), lower case, no full stop."""
+    return [c.strip().lower().rstrip(".") for c in reason.split("; ") if c.strip()]
+
+
+def test_the_why_of_a_long_replay_reason_is_read_in_full_wrapped_in_the_panel(browser):
+    app, th = _replay_app()
+    try:
+        b = app.shared()
+        b.inputs.put("touch", 0)  # touch 1: a flat valley, rivals and an implausible force
+        _until(b.panel, lambda: b.last_view.replay.index == 0 and len(
+            _clauses(b.last_view.reason)) >= 3, what="touch 1's three-part reason")
+        reason = b.last_view.reason
+        assert len(reason) > 250, reason  # one of the long ones the issue measured
+        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        show_tab(page, "Overview")
+        why = page.locator("#tc-why")
+        text = lambda: " ".join(why.inner_text().lower().replace(".\n", " ").split())  # noqa: E731
+        _until(page, lambda: all(c in text() for c in _clauses(reason)),
+               what=f"every part of {reason!r} in {text()!r}")
+        # One part a line (a list item each), none cut: the block is as wide as its panel
+        # column and wraps; its text does not overflow the box.
+        items = why.locator("li")
+        assert items.count() == len(_clauses(reason))
+        box = why.bounding_box()
+        assert box["x"] >= 0 and box["x"] + box["width"] <= SIZE[0] + 0.5, box
+        assert why.evaluate("e => e.scrollWidth <= e.clientWidth + 1")
+        line = float(why.evaluate("e => parseFloat(getComputedStyle(e).lineHeight)"))
+        assert box["height"] >= (len(items.all()) + 2) * line, (box, line)  # wrapped lines
+        assert float(why.evaluate("e => parseFloat(getComputedStyle(e).fontSize)")) >= 15
+        # In view at the top of the panel, without scrolling.
+        assert box["y"] >= 0 and box["y"] < SIZE[1] - 3 * line, box
+        shot(page, "lecture_why_replay_touch1")
+        # Another touch: the block follows the server's reason.
+        b.inputs.put("touch", 3)
+        _until(page, lambda: b.last_view.replay.index == 3, what="touch 4")
+        reason = b.last_view.reason
+        _until(page, lambda: all(c in text() for c in _clauses(reason)),
+               what=f"touch 4's reason {reason!r}")
+        page.close()
+    finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
+
+
+_SMALL_TEXT = """() => {
+  // Every piece of text on screen (text nodes' elements, inputs with a value), with the
+  // size it is drawn at: an SVG text's font size times its figure's scale.
+  const out = [];
+  for (const e of document.querySelectorAll('body *')) {
+    const own = [...e.childNodes].some(c => c.nodeType === 3 && c.textContent.trim());
+    if (!own && !(e.tagName === 'INPUT' && e.value)) continue;
+    const r = e.getBoundingClientRect();
+    if (r.width < 1 || r.height < 1) continue;
+    if (r.right <= 0 || r.bottom <= 0 || r.left >= innerWidth || r.top >= innerHeight) continue;
+    const st = getComputedStyle(e);
+    if (st.visibility === 'hidden' || st.opacity === '0') continue;
+    let px = parseFloat(st.fontSize);
+    if (e instanceof SVGElement) {
+      const svg = e.ownerSVGElement;
+      px *= svg.getBoundingClientRect().width / svg.viewBox.baseVal.width;
+    }
+    out.push({px: Math.round(px * 10) / 10, tag: e.tagName, id: e.closest('[id]')?.id || '',
+              text: (e.value || e.textContent).trim().slice(0, 40),
+              box: [r.left, r.top, r.right, r.bottom]});
+  }
+  return out;
+}"""
+
+
+def _regions(page) -> dict[str, float]:
+    """[px^2] The 3D view's and the two panel areas' on-screen areas."""
+    from test_browser import canvas_box
+
+    c = canvas_box(page)
+    out = {"3d": c["width"] * c["height"]}
+    for side in ("left", "right"):
+        area = page.evaluate(
+            "s => { const b = document.querySelector(`[data-dock-region-collapse=${s}]`);"
+            " let e = b; while (e && e.getBoundingClientRect().height < innerHeight * 0.5)"
+            " e = e.parentElement; const r = e ? e.getBoundingClientRect() : null;"
+            " return r ? Math.max(0, Math.min(r.right, innerWidth) - Math.max(r.left, 0)) *"
+            " r.height : 0 }", side)
+        out[side] = float(area)
+    return out
+
+
+def test_the_projector_preset_scales_the_whole_page_at_1280x720(browser, running):
+    from test_browser import row
+
+    app = running()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-landscape image", timeout=30000)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()  # "Software WebGL rendering detected" (a browser's notice)
+        page.wait_for_timeout(500)
+        before = page.evaluate(_SMALL_TEXT)
+        assert min(t["px"] for t in before) < 12  # the normal page: 10 px ticks
+        # A person ticks the preset in the View tab.
+        row(page, "Projector display").locator("input").first.check(force=True)
+        page.wait_for_selector("#tc-projector", state="attached", timeout=15000)
+        b = app.shared()
+        _until(page, lambda: b.panel.big and b.scene.projector, what="the preset on")
+        page.wait_for_timeout(1500)  # the figure drawn again with its larger text
+        show_tab(page, "Overview")
+        page.wait_for_timeout(500)
+        texts = page.evaluate(_SMALL_TEXT)
+        small = [t for t in texts if t["px"] < 16]
+        assert not small, small[:10]
+        # The strip's word >= 28 px (40), its line 24 px; the why in the panel 18 px.
+        strip = page.locator("#tc-status > div")
+        sizes = [float(strip.nth(i).evaluate("e => parseFloat(getComputedStyle(e).fontSize)"))
+                 for i in range(2)]
+        assert sizes[0] >= 28 and sizes[1] >= 24, sizes
+        # The figure's text inside its figure (nothing clipped at its edges), and its ticks
+        # drawn larger than before.
+        svg = page.locator("#tc-landscape").bounding_box()
+        inside = [t for t in texts if t["id"] == "tc-landscape"]
+        assert len(inside) > 20
+        for t in inside:
+            x0, y0, x1, y1 = t["box"]
+            assert x0 >= svg["x"] - 0.5 and x1 <= svg["x"] + svg["width"] + 0.5, t
+        # The 3D view is the largest region. The control panel collapses (a person's click
+        # on its edge) to the strip: its copy in the figure panel, as large; the 3D view
+        # then has most of the window.
+        regions = _regions(page)
+        assert regions["3d"] > max(regions["left"], regions["right"]), regions
+        shot(page, "lecture_projector_1280x720")
+        page.locator("[data-dock-region-collapse=right]").click()
+        copy = page.locator("#tc-status-figure")
+        copy.wait_for(state="visible", timeout=10000)
+        page.wait_for_timeout(800)
+        word = float(copy.locator("div").first.evaluate(
+            "e => parseFloat(getComputedStyle(e).fontSize)"))
+        assert word >= 28, word
+        small = [t for t in page.evaluate(_SMALL_TEXT) if t["px"] < 16]
+        assert not small, small[:10]  # the preset stays with the control panel collapsed
+        from test_browser import canvas_box
+
+        assert canvas_box(page)["width"] >= 0.6 * SIZE[0]
+        shot(page, "lecture_projector_panel_collapsed")
+        # Off again: the normal page.
+        page.locator('[data-dock-region="right"] [data-dock-minimize-all]').first.click()
+        page.locator("[data-dock-region-collapse=right]").wait_for(timeout=10000)
+        row(page, "Projector display").locator("input").first.uncheck(force=True)
+        page.wait_for_selector("#tc-projector", state="detached", timeout=15000)
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+KEY = "lecture-test-key_0123456789"
+
+
+def test_the_presenter_has_hotkeys_of_its_own_and_a_viewers_keys_change_nothing(browser):
+    from test_browser import VIEWPORT, canvas_box
+    from viser import _messages
+
+    from app.live.server import ContactApp
+
+    app = ContactApp("lwr7", port=0, seed=0, control_key=KEY)
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+    b = app.shared()
+    pages = []
+    try:
+        for url in (app.control_url, app.url):
+            pg = browser.new_page(viewport=VIEWPORT)
+            pg.goto(url)
+            pages.append(pg)
+            pg.wait_for_selector("#tc-why", timeout=30000)
+        presenter, viewer = pages
+        presenter.get_by_text("Hotkeys (yours alone)").first.wait_for(timeout=15000)
+        _until(presenter, lambda: len(app.presenter.hotkeys) == 1, what="the presenter's hotkeys")
+        (pcid,) = app.presenter.presenters
+        (vcid,) = app.presenter.viewers
+
+        def press(pg, key: str) -> None:
+            box = canvas_box(pg)  # the 3D view has the focus, as after a person's click
+            pg.mouse.click(box["x"] + 0.5 * box["width"], box["y"] + 0.9 * box["height"])
+            pg.keyboard.press(key)
+
+        before = b.session.contact
+        press(presenter, "r")  # random contact
+        _until(presenter, lambda: b.session.contact != before, what="R to move the contact")
+        moved = b.session.contact
+        # The viewer's page has no such command; its R reaches nothing.
+        refused, updates = app.gate.refused, app.updates
+        press(viewer, "r")
+        viewer.wait_for_timeout(1500)
+        assert b.session.contact == moved and app.gate.refused == refused
+        # A viewer that sends the presenter's command anyway is refused at the gate.
+        uuid = app.presenter.hotkeys[pcid][0]._impl.uuid
+        assert not app.gate.admit(vcid, _messages.CommandTriggerMessage(uuid), loud=True)
+        assert app.gate.refused == refused + 1
+        assert "a presenter's hotkey" in app.gate.notes[-1]
+        assert app.gate.admit(pcid, _messages.CommandTriggerMessage(uuid), loud=False)
+        del updates
+        # The presenter leaves: its commands go with it.
+        presenter.close()
+        pages.remove(presenter)
+        _until(viewer, lambda: not app.presenter.hotkeys, what="the hotkeys to go")
+        assert not app.gate.admit(pcid, _messages.CommandTriggerMessage(uuid), loud=False)
+    finally:
+        for pg in pages:
+            pg.close()
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
+
+
+def _disabled(page, label: str) -> bool:
+    """Whether a panel row's control is disabled as the page draws it."""
+    from test_browser import row
+
+    r = row(page, label)
+    track = r.locator(".mantine-Slider-track")
+    if track.count():
+        return track.first.get_attribute("data-disabled") == "true"
+    return r.locator("input").first.is_disabled()
+
+
+def _pick(page, label: str, option: str) -> None:
+    from test_browser import row
+
+    row(page, label).get_by_role("combobox").click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def test_no_control_does_nothing_it_is_off_with_the_reason_beside_it(browser, running):
+    from test_browser import TAB_OF
+
+    for label in ("Global search", "DIRECT budget"):
+        TAB_OF.setdefault(label, "Estimator")
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        show_tab(page, "Force model")
+        off = page.get_by_text("Off here.").first
+        off.wait_for(timeout=15000)
+        line = lambda: off.locator("xpath=..").inner_text()  # noqa: E731
+        # The profile search: the DIRECT budget is off, and the line says why.
+        assert b.session.settings.method == "profile"
+        _until(page, lambda: _disabled(page, "DIRECT budget"), what="the budget off")
+        assert "DIRECT budget: only the DIRECT search spends it" in line()
+        assert not _disabled(page, "Force model")
+        # DIRECT: the budget on, the force model off (DIRECT searches the normal model).
+        _pick(page, "Global search", "direct")
+        _until(page, lambda: b.session.settings.method == "direct", what="method direct")
+        _until(page, lambda: _disabled(page, "Force model") and not _disabled(
+            page, "DIRECT budget"), what="force model off, budget on")
+        assert "Force model: DIRECT searches the normal model only" in line()
+        # Back to the profile search, then the cone: the method is off (and the budget).
+        _pick(page, "Global search", "profile")
+        _until(page, lambda: not _disabled(page, "Force model"), what="force model on")
+        _pick(page, "Force model", "cone")
+        _until(page, lambda: b.session.settings.force_model == "cone", what="the cone")
+        _until(page, lambda: _disabled(page, "Global search"), what="the method off")
+        assert "the cone model needs the profile search" in line()
+        assert b.session.settings.method == "profile"  # nothing snapped back
+        shot(page, "lecture_off_here_cone")
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def test_a_typed_snr_in_the_replay_says_it_is_not_used_instead_of_reverting_silently(browser):
+    from test_browser import row, type_into
+
+    app, th = _replay_app()
+    try:
+        b = app.shared()
+        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        show_tab(page, "SNR (dB)")
+        off = page.get_by_text("Off here.").first
+        off.wait_for(timeout=15000)
+        assert "noise measured at rest" in off.locator("xpath=..").inner_text()
+        assert _disabled(page, "SNR (dB)")
+        snr = b.session.settings.snr_db
+        type_into(page, "SNR (dB)", "12")  # viser leaves the number box editable
+        show_tab(page, "Overview")
+        why = page.locator("#tc-why")
+        _until(page, lambda: "not used in the Franka replay" in why.inner_text(),
+               what="the why to say the SNR is not used")
+        assert "SNR (dB)" in why.inner_text()
+        assert b.session.settings.snr_db == snr
+        box = row(page, "SNR (dB)").locator("input").last
+        _until(page, lambda: float(box.input_value()) == snr, what="the box to show the SNR")
+        page.close()
+    finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
+
+
+def _canvas_pixels(page) -> np.ndarray:
+    from test_browser import canvas_box
+
+    box = canvas_box(page)
+    img = shot(page, "lecture_own_view_tmp")
+    x, y, w, h = (int(box[k]) for k in ("x", "y", "width", "height"))
+    return img[y : y + h, x : x + w].astype(int)
+
+
+def test_each_viewer_keeps_its_own_projector_preset_and_opacity(browser):
+    from test_browser import wait_arm_rendered
+    from viser import _messages
+
+    from app.live.server import ContactApp
+
+    app = ContactApp("lwr7", port=0, seed=0, control_key=KEY)
+    th = threading.Thread(target=app.run, daemon=True)
+    th.start()
+    b = app.shared()
+    pages = []
+    try:
+        for url in (app.control_url, app.url, app.url):
+            pg = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+            pg.goto(url)
+            pages.append(pg)
+            pg.wait_for_selector("#tc-why", timeout=30000)
+        presenter, v1, v2 = pages
+        views = app.own_views
+        _until(v1, lambda: len(views.folders) == 3, what="a Your view folder each")
+        by_number = {n: cid for cid, n in app.presenter.viewers.items()}
+        c1, c2 = by_number[1], by_number[2]
+        for pg in pages:
+            for close in pg.locator(".mantine-Notification-closeButton").all():
+                close.click()
+        # Viewer 1 ticks its own projector preset: its page alone grows.
+        updates, refused = app.updates, app.gate.refused
+        own = v1.locator("xpath=//label[normalize-space(.)='Projector display']"
+                         "/ancestor::div[contains(@class,'mantine-Flex-root')][1]")
+        own.last.scroll_into_view_if_needed()
+        own.last.locator("input").first.check(force=True)
+        v1.wait_for_selector("#tc-projector", state="attached", timeout=15000)
+        _until(v1, lambda: views.projector.get(c1), what="viewer 1's preset")
+        v1.locator("#tc-landscape-big").wait_for(state="visible", timeout=15000)
+        assert not v1.locator("#tc-landscape").is_visible()
+        v1.evaluate("() => document.querySelector('#tc-landscape-big').scrollIntoView()")
+        v1.wait_for_timeout(500)
+        big = [t for t in v1.evaluate(_SMALL_TEXT) if t["id"] == "tc-landscape-big"]
+        assert big and min(t["px"] for t in big) >= 16, big[:3]
+        for pg in (presenter, v2):  # the others: the normal page
+            assert pg.locator("#tc-projector").count() == 0
+            assert pg.locator("#tc-landscape").is_visible()
+        # Viewer 2 lowers its links' opacity: its 3D view changes, no one else's.
+        wait_arm_rendered(v2, "own_view_v2_before")
+        wait_arm_rendered(presenter, "own_view_presenter_before")
+        p_before, v2_before = _canvas_pixels(presenter), _canvas_pixels(v2)
+        slider = [h for h in views.folders[c2][1:2]][0]
+        assert slider.value == b.scene.opacity == 0.8
+        # A person types the value into the slider's number box.
+        box = v2.locator("xpath=//label[normalize-space(.)='Link opacity']"
+                         "/ancestor::div[contains(@class,'mantine-Flex-root')][1]").last
+        box.scroll_into_view_if_needed()
+        box.locator("input").last.fill("0.2")
+        box.locator("input").last.press("Enter")
+        _until(v2, lambda: views.opacity.get(c2) == 0.2, what="viewer 2's opacity")
+        v2.wait_for_timeout(2000)
+        v2_after, p_after = _canvas_pixels(v2), _canvas_pixels(presenter)
+        changed = np.abs(v2_after - v2_before).sum(axis=2) > 40
+        unchanged = np.abs(p_after - p_before).sum(axis=2) > 40
+        assert changed.mean() > 5 * max(unchanged.mean(), 1e-3), (changed.mean(),
+                                                                    unchanged.mean())
+        # Nothing reached the session or the shared scene; nothing was refused.
+        assert b.scene.opacity == 0.8 and app.updates == updates
+        assert app.gate.refused == refused and b.session.settings.noise_on
+        # Viewer 2's control is its own: from viewer 1 it is refused.
+        uuid = slider._impl.uuid
+        msg = _messages.GuiUpdateMessage(uuid, {"value": 0.5})
+        assert not app.gate.admit(c1, msg, loud=True)
+        assert "another browser's own view" in app.gate.notes[-1]
+        assert views.opacity[c2] == 0.2
+        shot(v1, "lecture_own_view_viewer1_projector")
+        shot(v2, "lecture_own_view_viewer2_opacity")
+    finally:
+        for pg in pages:
+            pg.close()
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
+
+
+def test_the_camera_keeps_every_replay_touch_and_its_estimate_in_view_without_f(browser):
+    from test_browser import _project, canvas_box
+
+    app, th = _replay_app()
+    try:
+        b = app.shared()
+        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
+        (client,) = app.server.get_clients().values()
+        box = canvas_box(page)
+        n = len(b.session.replay_items())
+        assert n >= 20
+        misses = []
+        for i in range(n):
+            b.inputs.put("touch", i)
+            _until(page, lambda i=i: b.last_view.replay.index == i, what=f"touch {i + 1}")
+            point = np.asarray(b.last_view.estimate.surface_point)
+
+            def seen(point=point) -> bool:  # by the browser's own reported camera
+                x, y = _project(client.camera, point, box)
+                return (box["x"] <= x <= box["x"] + box["width"]
+                        and box["y"] <= y <= box["y"] + box["height"])
+
+            end = time.time() + 6
+            while time.time() < end and not seen():
+                page.wait_for_timeout(100)
+            if not seen():
+                misses.append(i + 1)
+        assert misses == [], f"touches whose estimate is off screen: {misses}"
+        shot(page, "lecture_follow_last_touch")
+        page.close()
+    finally:
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []
+
+
+def test_a_flat_valley_is_drawn_as_its_stretch_and_rivals_sit_on_the_arm(browser, running):
+    from test_browser import canvas_box, link_pixels, wait_arm_rendered
+
+    from app.live import controls as C
+    from app.live.display import ESTIMATE_HEX
+    from app.live.scene import ARROW_LENGTH
+
+    orange = tuple(int(ESTIMATE_HEX[i:i + 2], 16) / 255 for i in (1, 3, 5))
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+        wait_arm_rendered(page, "valley_before")
+        located = link_pixels(shot(page, "valley_located"), orange, canvas_box(page))
+        assert b.last_view.status == "LOCATED" and located > 150, located
+        # lwr7's link3 at the home pose: a flat valley (too few joints respond there).
+        b.inputs.put(C.SEGMENT_KEY, 2)
+        b.inputs.put(C.T_FRACTION.key, 0.5)
+        _until(page, lambda: b.last_view.truth.segment == 2, what="the contact on link3")
+        est = b.last_view.estimate
+        assert "valley" in est.codes and len(b.last_view.valley_lines)
+        assert not b.scene.est_arrow.visible and not b.scene.est_collar.visible
+        assert any(s.visible for s in b.scene.sleeves)  # the stretch, in cyan
+        page.wait_for_timeout(1500)
+        img = shot(page, "valley_stretch")
+        valley = link_pixels(img, orange, canvas_box(page))
+        assert valley < 0.1 * located, (valley, located)  # no orange arrow, point or collar
+        # Its rivals: short arrows that end on the arm's surface, above the ground.
+        cands = est.candidates
+        assert cands and b.scene._candidates.visible
+        pts = np.asarray(b.scene._candidates.points, dtype=float)
+        for (tail, head), c in zip(pts, cands, strict=True):
+            assert np.allclose(head, c.surface_point, atol=1e-5)
+            assert np.linalg.norm(head - tail) <= ARROW_LENGTH[0] + 1e-6
+            assert tail[2] >= 0.0
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def test_the_moving_arms_strip_does_not_flicker(browser, running):
+    """In Chromium, the moving arm played for 8 s of the page's time: every change of the
+    strip's word comes at least STRIP_HOLD (scenario time) after the one before, while the
+    server's own per-frame statuses may change more often."""
+    from app.live.gui import STRIP_HOLD
+
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        b.inputs.put("moving", True)
+        _until(page, lambda: b.session.mode == "moving" and b.last_view.sim_time, what="moving")
+        strip = page.locator("#tc-status > div").first
+        changes, raw, last_word, last_raw = [], 0, None, None
+        end = time.time() + 8
+        while time.time() < end:
+            word, t = strip.inner_text().strip(), b.last_view.sim_time
+            status = str(b.last_view.status)
+            raw += status != last_raw and last_raw is not None
+            last_raw = status
+            if word != last_word and t is not None:
+                changes.append((t, word))
+                last_word = word
+            page.wait_for_timeout(30)
+        gaps = [b2[0] - a2[0] for a2, b2 in zip(changes[1:], changes[2:], strict=False)]
+        # The page's polling lags the server by a frame or two: 0.15 s of slack.
+        assert all(g >= STRIP_HOLD - 0.15 for g in gaps), changes
+        assert len(changes) - 1 <= raw + 1, (changes, raw)
+        print(f"\nstrip word changes {len(changes) - 1}, server status changes {raw}")
+    finally:
+        page.close()
+    assert app.errors == []
