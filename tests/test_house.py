@@ -127,10 +127,10 @@ def test_house_refuses_a_root_without_the_packages_in_one_line(tmp_path):
     assert r.stderr.count("\n") == 1 and "has no estimator/, app/" in r.stderr
 
 
-def test_house_figures_of_this_checkout_printed():
-    """The repository's figures, printed (pytest -s or -rP shows them); to be asserted zero
-    once the splits of issue 21 have landed."""
+def test_this_checkout_keeps_the_house_rules():
+    """Issue 21's figures of the repository itself: no function over 80 lines, no class over
+    450, no file over 700, no import circle, no import from a lower floor to a higher one,
+    every module on a floor (printed: pytest -s or -rP shows them)."""
     r = _house(REPO)
     print("\n" + r.stdout + r.stderr)
-    assert r.returncode in (0, 1), r.stderr  # it read the packages and counted
-    assert r.stdout.splitlines()[-1].startswith("findings: ")
+    assert r.returncode == 0 and r.stdout.splitlines()[-1] == "findings: 0", r.stdout + r.stderr

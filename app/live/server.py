@@ -186,6 +186,20 @@ class ContactApp:
         cap = MAX_CLIENT_SESSIONS if self.per_client else MAX_CLIENTS
         self.gate = Gate(self.server, self.presenter, MAX_MESSAGE,
                          cap if max_clients is None else max_clients)
+        self._configure_page(probe)
+        if self.per_client:
+            self.server.on_client_connect(self._on_connect)
+            self.server.on_client_disconnect(self._on_disconnect)
+        else:
+            self.bindings[None] = self._bind(self.server, None, probe)
+            if self.presenter is not None:
+                shared = self.bindings[None]
+                self.presenter.attach(self.server, self.gate, shared.panel)
+                self.own_views = OwnViews(self.server, self.gate, self.presenter, shared.scene)
+
+    def _configure_page(self, probe: Session) -> None:
+        """The scene's lights, the panel's theme and the initial camera (the robot
+        profile's)."""
         sc = self.server.scene
         sc.configure_environment_map(None)  # faster first frame under software GL
         sc.configure_default_lights(enabled=True, cast_shadow=False)
@@ -201,15 +215,6 @@ class ContactApp:
         self.server.gui.main_panel.dock_right()
         cam = self.server.initial_camera
         cam.position, cam.look_at = camera_of(probe.profile, probe.robot.is_planar)
-        if self.per_client:
-            self.server.on_client_connect(self._on_connect)
-            self.server.on_client_disconnect(self._on_disconnect)
-        else:
-            self.bindings[None] = self._bind(self.server, None, probe)
-            if self.presenter is not None:
-                shared = self.bindings[None]
-                self.presenter.attach(self.server, self.gate, shared.panel)
-                self.own_views = OwnViews(self.server, self.gate, self.presenter, shared.scene)
 
     @property
     def url(self) -> str:
