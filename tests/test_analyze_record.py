@@ -17,19 +17,35 @@ import pytest
 from app.analyze import AnalysisOptions, analyze_log, log_source
 from app.analyze.record import LANDSCAPE_PERIOD
 from app.analyze.write import write_csv
-from benchmarks.analyze import contact_chunks
 from conftest import LWR7
 from estimator import RobotModel
 
 RATE = 30.0  # [Hz] record rate
 SECONDS = 1.6  # 0.6 s still, 1 s in contact
+Q0 = np.array([0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1])  # [rad]
+
+
+def push_log(robot: RobotModel, seconds: float, seed: int = 0):
+    """(t, q, tau_ext) at 1 kHz: still for 0.6 s, then moving slowly (0.1 rad sine) under a
+    20 N push on link5 (the model's own Jacobian), 0.02 N m seeded noise."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * 1000)) / 1000.0
+    moving = t >= 0.6
+    q = Q0 + 0.1 * np.sin(0.5 * np.where(moving, t - 0.6, 0.0))[:, None] * np.ones(7)
+    tau = rng.normal(0.0, 0.02, (len(t), 7))
+    k5 = next(i for i, s in enumerate(robot.segments) if s.body == "link5")
+    s_push = 0.5 * (robot.s_bounds[k5] + robot.s_bounds[k5 + 1])
+    for i in np.flatnonzero(moving):
+        tau[i] += robot.point_jacobian(q[i], s_push).T @ (
+            20.0 * robot.direction(q[i], s_push, 0.0))
+    return t, q, tau
 
 
 @pytest.fixture(scope="module")
 def analyzed(tmp_path_factory):
     robot = RobotModel.from_mjcf(LWR7)
     d = tmp_path_factory.mktemp("rec")
-    ((t, q, _, tau),) = list(contact_chunks(SECONDS, robot))
+    t, q, tau = push_log(robot, SECONDS)
     log = write_csv(d / "push.csv", robot.joint_names, [(t, q, None, tau)])
     opts = AnalysisOptions(robot="lwr7", tare="none", noise_std=0.02, recording=d / "push.rrd",
                            record_rate=RATE)
@@ -58,6 +74,11 @@ def _columns(path: Path) -> dict[str, dict[int, dict]]:
     return rows
 
 
+def _with(rows, path: str, column: str) -> list[int]:
+    """The steps at which ``path`` has a value of ``column`` (not a Clear)."""
+    return sorted(k for k, row in rows[path].items() if column in row)
+
+
 def _expected_steps(t, estimates, events):
     """The decimation rule, written again: a step at least 1 / RATE after the last recorded
     one, or an onset / release; and the full steps among them (landscape)."""
@@ -81,8 +102,8 @@ def test_each_recorded_step_holds_the_estimators_values(analyzed):
     steps, full = _expected_steps(t, estimates, events)
     hit = [k for k in steps if estimates[k] is not None]
     assert len(hit) >= 25 and events[hit[0]] == "onset"
-    assert sorted(rows["/plots/torque/measured"]) == steps
-    assert sorted(rows["/plots/s/estimate"]) == hit
+    assert _with(rows, "/plots/torque/measured", "Scalars:scalars") == steps
+    assert _with(rows, "/plots/s/estimate", "Scalars:scalars") == hit
     for k in hit:
         e = estimates[k]
         assert rows["/plots/s/estimate"][k]["Scalars:scalars"] == [e.s]
@@ -95,7 +116,7 @@ def test_each_recorded_step_holds_the_estimators_values(analyzed):
     for seg in range(len(robot.segments)):
         got = rows[f"/world/arm/segment_{seg}"][hit[-1]]["Transform3D:translation"]
         np.testing.assert_allclose(got, [state.origin[seg]], rtol=1e-6, atol=1e-7)
-    landscape = sorted(k for k in rows["/landscape/cost"])
+    landscape = _with(rows, "/landscape/cost", "DepthImage:buffer")
     assert landscape == [k for k in full if estimates[k] is not None]
     assert len(landscape) == math.ceil((t[hit[-1]] - t[hit[0]]) / LANDSCAPE_PERIOD + 1e-9)
 

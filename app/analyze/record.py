@@ -15,12 +15,14 @@ Two kinds of recorded step:
   last full step's image and markers; the text log gets every line a full step would
   (ambiguity start, graver, end; a switch to global search).
 
-Memory: at most :data:`BLOCK` column steps are held, and the Rerun batcher's 8 MB. The file
-is flushed every 60 s of wall time, not every 0.1 s as the app's recordings are (a failed
-or killed analysis removes its file anyway), so it has few chunks and is not compacted at
-close (``rerun rrd optimize`` would make it ~15 % smaller, for ~0.4 s of a 3 s log's
-analysis). When closed, the blueprint's time panel is set to loop over the strongest
-contact, so a viewer opening the file lands on it.
+Memory: at most :data:`BLOCK` column steps are held on the Python side. The file is flushed
+every 1 s of wall time, not every 0.1 s as the app's recordings are (a failed or killed
+analysis removes its file anyway), so it has few chunks and is not compacted at close
+(``rerun rrd optimize`` would make it ~15 % smaller, for ~0.4 s of a 3 s log's analysis).
+The Rerun SDK's resident memory still grows with what the full steps log (~0.35 MB per
+second of in-contact log; the app's 30 Hz full steps: ~2 MB/s). When closed, the
+blueprint's time panel is set to loop over the strongest contact, so a viewer opening the
+file lands on it.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ class LogRecording:
 
         if not (math.isfinite(rate) and rate > 0):
             raise LogError(f"record rate: expected a positive rate [Hz], got {rate!r}")
-        self.recorder = RunRecorder(path, robot, recording_name=name, flush_interval=60.0)
+        self.recorder = RunRecorder(path, robot, recording_name=name, flush_interval=1.0)
         self.robot = robot
         self.period = 1.0 / rate  # [s]
         self._next = self._next_full = -math.inf
