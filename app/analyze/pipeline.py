@@ -13,8 +13,8 @@ r"""One log in, contacts out: :func:`analyze_log`, a pure function of (log, opti
 It reads the log twice when the tare must find its rest windows (a first pass keeps only
 window statistics), so memory stays bounded on any log length. It prints nothing; the
 command line (:mod:`app.analyze.cli`) does. Nothing in it depends on the process it runs
-in: ``--jobs`` maps it over logs in worker processes, and a Ray or Dask cluster could do
-the same.
+in: ``--jobs`` maps it over logs in worker processes, ``--scheduler`` over a Dask cluster
+(:mod:`app.analyze.cluster`).
 """
 
 from __future__ import annotations
