@@ -17,7 +17,9 @@ while the arm moves); each tree runs ``analyze`` in a fresh process from its own
 the default outputs (table and recording) and with none (``--no-table --no-recording``),
 the trees interleaved, ``--repeat`` times; printed: median and max wall time and CPU time
 (user + system: less sensitive to a shared machine), peak RSS, the speed-up, and the
-outputs' share: (time with outputs - time without) / time without.
+outputs' share: (time with outputs - time without) / time without; and the same share in
+one warm process per tree (imports and robot loaded first: without the ~0.5 s of
+``import rerun`` that a fresh process pays), best of ``--repeat``.
 
     python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
 """
