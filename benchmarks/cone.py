@@ -27,9 +27,10 @@ import numpy as np
 from app.robots import ROBOTS
 from benchmarks import mix
 from estimator import ContactEstimator, RobotModel
+from estimator.options import FORCE_MODELS
 from testsupport.cone_reference import reference_minimum
 
-MODELS = ("normal", "cone")
+MODELS = FORCE_MODELS
 TILT = np.radians(20.0)
 
 

@@ -268,11 +268,16 @@ def test_sigterm_mid_analysis_leaves_no_temporary_file(tmp_path, jobs):
             time.sleep(0.05)  # an analysis is writing
         assert list(out.glob(".*.partial")), "no analysis started"
         proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
+        stdout, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "SIGTERM: stopped" in err and "Traceback" not in err, err
-    assert list(out.iterdir()) == []
+    # No temporary file; a log whose analysis had finished before the signal (a fast one,
+    # with --jobs 2) keeps its outputs, whole and reported; the interrupted one has none.
+    left = sorted(p.name for p in out.iterdir())
+    assert not [n for n in left if n.startswith(".")], left
+    assert all(n in stdout for n in left), (left, stdout)
+    assert len({n.split("-")[0].removesuffix(".rrd") for n in left}) < len(logs), left

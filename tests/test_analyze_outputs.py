@@ -21,7 +21,10 @@ def _rows(n: int) -> list[tuple]:
         f = (lambda x: x) if hit else (lambda x: math.nan)
         rows.append((i * 1e-3, hit, links[i % 4] if hit else "", f(0.1 * i), f(-1.0 / (i + 1)),
                      f(1e-300 * i), f(2.5), f(-0.0), f(1e10 + i), f(3.0), f(4.0), f(7.0 / 3),
-                     hit and i % 2 == 0, "valley" if hit else "", i % 5, f(0.25),
+                     hit and i % 2 == 0, "valley" if hit else "",
+                     ["LOCATED", "AMBIGUOUS", "MODEL DOES NOT FIT"][i % 3] if hit else
+                     "NO CONTACT", " ".join(links[: i % 4]) if hit else "",
+                     "valley rival" if hit else "", f(0.25),
                      math.nan if i % 7 else 0.5, ["onset", "local", "global", ""][i % 4]))
     return rows
 

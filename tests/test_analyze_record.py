@@ -19,7 +19,6 @@ from app.analyze.record import LANDSCAPE_PERIOD
 from app.analyze.write import write_csv
 from conftest import LWR7
 from estimator import RobotModel
-from testsupport.logs import contact_chunks
 
 RATE = 30.0  # [Hz] record rate
 SECONDS = 1.6  # 0.6 s still, 1 s in contact

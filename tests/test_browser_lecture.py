@@ -32,11 +32,16 @@ def _replay_app():
 
 
 def _until(page, predicate, timeout: float = 15.0, what: str = "") -> None:
+    """Wait for ``predicate``, polling every 0.1 s (a Playwright page's own wait when
+    ``page`` is one, so that its events run; else a sleep)."""
     end = time.time() + timeout
     while time.time() < end:
         if predicate():
             return
-        page.wait_for_timeout(100)
+        if hasattr(page, "wait_for_timeout"):
+            page.wait_for_timeout(100)
+        else:
+            time.sleep(0.1)
     raise AssertionError(f"timed out waiting for {what}")
 
 
@@ -49,11 +54,13 @@ def test_the_why_of_a_long_replay_reason_is_read_in_full_wrapped_in_the_panel(br
     app, th = _replay_app()
     try:
         b = app.shared()
-        b.inputs.put("touch", 0)  # touch 1: a flat valley, rivals and an implausible force
+        b.inputs.put("touch", 0)  # touch 1: a flat valley and an implausible force
         _until(b.panel, lambda: b.last_view.replay.index == 0 and len(
-            _clauses(b.last_view.reason)) >= 3, what="touch 1's three-part reason")
+            _clauses(b.last_view.reason)) >= 2, what="touch 1's two-part reason")
         reason = b.last_view.reason
-        assert len(reason) > 250, reason  # one of the long ones the issue measured
+        # The verdict's sentence (~190 characters: the links, the valley, the force), 5x
+        # what the one-line box showed (~35 characters).
+        assert len(reason) > 150, reason
         page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
         page.goto(app.url)
         page.wait_for_selector("#tc-why", timeout=30000)
