@@ -575,3 +575,30 @@ def test_replay_reports_the_estimator_settings_ignored_and_leaves_them(franka_it
     v = s.step({"method": "direct", "tracking": True, "snr_db": 0.0}).view
     want = franka_items[0].estimate  # replay_items' own estimate, not a new one
     assert s.settings == before and (v.estimate.s, v.estimate.phi) == (want.s, want.phi)
+
+
+@pytest.mark.parametrize("tilt_deg", [10.0, 20.0, 40.0])
+def test_a_tilted_force_the_normal_model_rejects_says_the_cone_would(tilt_deg):
+    """Issue 20: when a person tilts the force beyond what the normal model explains, the
+    app says the friction cone would (tilt within atan(friction) = 26.6 deg) or that even
+    it would not; with the cone chosen, or a radial force, it says nothing of the kind.
+    The lean printed is the tilt the slider set (app.truth.radial_contact builds the force
+    at that angle to the inward normal; the app measures it back from the true force and
+    the point's axis point), to the degree."""
+    s = Session("lwr7", seed=0)
+    v = s.step({"tilt": math.radians(tilt_deg)}).view
+    assert str(v.status) == "MODEL DOES NOT FIT", v.reason  # 40 dB: a 10 deg lean is seen
+    assert v.reason.startswith(verdict(s.robot, v.estimate).sentence)
+    assert f"The force leans {tilt_deg:.0f} deg off the link's normal" in v.reason
+    cone = math.degrees(math.atan(0.5))
+    if tilt_deg <= cone:
+        assert "the friction cone (Estimator tab, Force model: cone, up to 27 deg) would" \
+            " explain it" in v.reason
+    else:
+        assert "beyond the friction cone's 27 deg too" in v.reason
+    with_cone = s.step({"force_model": "cone"}).view
+    assert "leans" not in with_cone.reason
+    if tilt_deg <= cone:
+        assert str(with_cone.status) == "LOCATED", with_cone.reason  # the cone explains it
+    radial = s.step({"force_model": "normal", "tilt": 0.0}).view
+    assert str(radial.status) == "LOCATED" and "leans" not in radial.reason

@@ -66,6 +66,43 @@ def estimate_status(est: ContactEstimate, robot: RobotModel) -> tuple[Status, st
     return Status(v.word), v.sentence
 
 
+def lean_deg(truth) -> float:
+    """[deg] How far a true force leans off its link's inward normal at its surface point
+    (0: the paper's radial force; nan: no force, or the point on the axis)."""
+    n = np.asarray(truth.axis_point) - np.asarray(truth.surface_point)
+    f = np.asarray(truth.force)
+    nn, fn = float(np.linalg.norm(n)), float(np.linalg.norm(f))
+    if nn == 0.0 or fn == 0.0:
+        return math.nan
+    return math.degrees(math.acos(float(np.clip(f @ n / (nn * fn), -1.0, 1.0))))
+
+
+CONE_HINT_DEG = 1.0
+"""[deg] A true force leaning more than this off the normal, with the normal model's fit
+rejected, makes the app say that the friction cone would explain it (the normal model has
+no lean at all; 1 deg is the noise-free fits' scale of model error, method.md)."""
+
+
+def cone_hint(status: Status, frame: Frame, settings: Settings) -> str:
+    """The sentence the status adds when the normal force model does not fit a true force
+    that leans off the normal (a simulated contact: the truth is known): what the
+    friction-cone model would explain, or that even it would not. "" otherwise."""
+    if (status != Status.MODEL_DOES_NOT_FIT or settings.force_model != "normal"
+            or frame.mode not in ("static", "moving") or not (frame.truths or (frame.truth,))[0]):
+        return ""
+    leans = [lean_deg(t) for t in (frame.truths or (frame.truth,)) if t is not None]
+    lean = max((x for x in leans if math.isfinite(x)), default=0.0)
+    if lean <= CONE_HINT_DEG:
+        return ""
+    cone = math.degrees(math.atan(EstimatorOptions().friction))
+    if lean <= cone:
+        return (f". The force leans {lean:.0f} deg off the link's normal, which the normal "
+                f"model cannot explain: the friction cone (Estimator tab, Force model: cone, "
+                f"up to {cone:.0f} deg) would explain it")
+    return (f". The force leans {lean:.0f} deg off the link's normal: beyond the normal "
+            f"model and beyond the friction cone's {cone:.0f} deg too")
+
+
 def _same_but_noise(a: EstimatorOptions, b: EstimatorOptions) -> bool:
     """Whether two options differ at most in noise_std, within a factor 2 (or both 0)."""
     if replace(a, noise_std=b.noise_std) != b:
@@ -189,7 +226,8 @@ class Pipeline:
 
     def _status(self, est, frame: Frame, threshold: float, settings: Settings):
         if est is not None:
-            return estimate_status(est, self.robot)
+            status, reason = estimate_status(est, self.robot)
+            return status, reason + cone_hint(status, frame, settings)
         norm = float(np.linalg.norm(frame.tau))
         truth = frame.truth
         if frame.live is not None and frame.live.step < 0:
