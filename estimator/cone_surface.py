@@ -110,20 +110,7 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
             m += extra.size
     m = len(rows)
     n, d, c, s = n[:m], d[:m], c[:m], s[:m]
-    A, e0 = Vo[0], Vo[6]
-    r = np.where(n > 0, n / np.sqrt(d), 0.0)
-    lam = np.where(n > 0, n / d, 0.0)
-    # The normal force (the cone's axis) is feasible too: a sampled surface search that
-    # falls short of it keeps it (the cone model never fits worse than the normal one).
-    r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
-    w = np.empty((3, len(lam)))
-    w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
-    axis = r_axis > r
-    if axis.any():
-        w[:, axis] = 0.0
-        w[0, axis] = e0[axis] / A[axis]
-        r = np.where(axis, r_axis, r)
-    r = np.minimum(r, 1.0)
+    r, w = _best_force(n, d, c, s, Vo[0], Vo[6], mu)
     narrow = low[d_low < VERY_NARROW * dmean[low]]
     if narrow.size:
         r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
@@ -212,11 +199,17 @@ def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
     best_a = best_a[np.argmax(best_sc, axis=0), rows]
     _, _, _, n, d = _score(Wz, best_a, floor, values=True)
     c, s = np.cos(best_a), np.sin(best_a)
-    A = Vo[0]
+    return _best_force(n, d, c, s, Vo[0], e0, mu)
+
+
+def _best_force(n, d, c, s, A, e0, mu: float):
+    """The cosine r (M,) and the force w (3, M) (per unit of the amplitude's scale) of the
+    surface force at azimuth (cos, sin) = (c, s) with its n, d (M,), or of the normal force
+    (the cone's axis: e0 / sqrt(A)) where that fits better: it is feasible too, so a surface
+    search that falls short of it keeps it (the cone model never fits worse than the normal
+    one). r is at most 1."""
     r = np.where(n > 0, n / np.sqrt(d), 0.0)
     lam = np.where(n > 0, n / d, 0.0)
-    # The normal force (the cone's axis) is feasible too: a surface search that falls short
-    # of it keeps it (the cone model never fits worse than the normal one).
     r_axis = np.where((e0 > 0) & (A > 0), e0 / np.sqrt(A), 0.0)
     w = np.empty((3, len(lam)))
     w[0], w[1], w[2] = lam, (mu * c) * lam, (mu * s) * lam
