@@ -78,13 +78,16 @@ def make_pushes(name: str, n: int, seed: int, tilt: float = 0.0, f: float = 20.0
     out = []
     while len(out) < n:
         q = 0.5 * (lo + hi) + 0.4 * (hi - lo) * rng.uniform(-1, 1, m.nq)
-        tau = _push(m, d, q, geoms[rng.integers(len(geoms))], rng, tilt, f)
+        tau = push_torque(m, d, q, geoms[rng.integers(len(geoms))], rng, tilt, f)
         if np.linalg.norm(tau) > 1e-3 * f:
             out.append((q, tau))
     return out
 
 
-def _push(m, d, q, g, rng, tilt: float, f: float) -> np.ndarray:
+def push_torque(m, d, q, g, rng, tilt: float, f: float) -> np.ndarray:
+    """[N m] (nv,) MuJoCo's joint torques of a push of f [N] on geom g at q: a random point
+    of its middle 90 %, a random direction normal to the axis, tilted by ``tilt`` [rad]
+    toward a random tangent (rng draws: place, phi, tangent)."""
     d.qpos[:] = q
     mujoco.mj_kinematics(m, d)
     mujoco.mj_comPos(m, d)
@@ -221,7 +224,7 @@ def _repush(name: str, q, seed: int) -> np.ndarray:
     geoms = [g for g in range(m.ngeom)
              if int(m.geom_type[g]) in cyl and m.body_jntnum[m.geom_bodyid[g]] > 0]
     rng = np.random.default_rng(seed)
-    return _push(m, d, q, geoms[rng.integers(len(geoms))], rng, 0.0, 20.0)
+    return push_torque(m, d, q, geoms[rng.integers(len(geoms))], rng, 0.0, 20.0)
 
 
 def _track(put, kind, name, snr, j, robot, twin, rng, steps, opts, n_contacts=1):

@@ -31,6 +31,7 @@ import mujoco
 import numpy as np
 
 from app.robots import ROBOTS
+from benchmarks.golden import push_torque
 from estimator import ContactEstimator, RobotModel
 from estimator.ambiguity import rival_tolerance
 from estimator.options import FORCE_MODELS
@@ -61,20 +62,7 @@ def make_contacts(name: str, n: int, seed: int, links=None, tilt: float = 0.0, f
     while len(out) < n:
         q = 0.5 * (lo + hi) + 0.4 * (hi - lo) * rng.uniform(-1, 1, m.nq)
         g, body = geoms[rng.integers(len(geoms))]
-        d.qpos[:] = q
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        R = d.geom_xmat[g].reshape(3, 3)
-        radius, half = m.geom_size[g][:2]
-        axis = d.geom_xpos[g] + rng.uniform(-0.9, 0.9) * half * R[:, 2]
-        phi = rng.uniform(-np.pi, np.pi)
-        u = np.cos(phi) * R[:, 0] + np.sin(phi) * R[:, 1]
-        gamma = rng.uniform(-np.pi, np.pi)
-        tangent = np.cos(gamma) * R[:, 2] + np.sin(gamma) * np.cross(R[:, 2], u)
-        direction = np.cos(tilt) * u + np.sin(tilt) * tangent
-        tau = np.zeros(m.nv)
-        mujoco.mj_applyFT(m, d, f * direction, np.zeros(3), axis - radius * u,
-                          m.geom_bodyid[g], tau)
+        tau = push_torque(m, d, q, g, rng, tilt, f)
         if np.linalg.norm(tau) > 1e-3 * f:
             out.append((q, tau, body))
     return out
