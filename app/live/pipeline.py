@@ -171,6 +171,7 @@ class Pipeline:
         timings = dict(frame.timings)
         est = land = image = None
         status, reason, event, threshold = Status.ERROR, frame.error, "", 0.0
+        v = None  # the verdict (None: ERROR)
         if not frame.error:
             try:
                 t0 = time.perf_counter()
@@ -178,10 +179,10 @@ class Pipeline:
                 threshold = est_obj.thresholds.on
                 est, event = self._estimate(est_obj, frame, settings)
                 timings["estimate"] = time.perf_counter() - t0
-                status, reason = self._status(est, frame, threshold, settings)
+                status, reason, v = self._judge(est, frame, threshold, settings)
                 land, image = self._landscape(est_obj, frame, est, settings, timings)
             except (EstimatorError, ValueError) as exc:
-                status, reason, est = Status.ERROR, str(exc), None
+                status, reason, est, v = Status.ERROR, str(exc), None, None
         if len(frame.truths) > 1 or (est is not None and len(est.contacts) > 1):
             per_contact = _errors_per_contact(est, frame.truths)
             errors = per_contact[0] if per_contact else None
@@ -196,8 +197,7 @@ class Pipeline:
                           pair_map=pm, truths=frame.truths, second=frame.second,
                           max_contacts=frame.options.max_contacts, two_note=frame.two_note,
                           ambiguity=est.ambiguity if status == Status.AMBIGUOUS else "",
-                          verdict=None if status == Status.ERROR else verdict(
-                              self.robot, est, reason))
+                          verdict=v)
 
     def _pair_map(self, frame: Frame, est, settings: Settings, timings):
         """The (s1, s2) landscape when two contacts are estimated (Landscape on)."""
@@ -224,10 +224,18 @@ class Pipeline:
         est = est_obj.estimate(frame.q, frame.tau)
         return est, f"global ({settings.method})" if est is not None else ""
 
-    def _status(self, est, frame: Frame, threshold: float, settings: Settings):
-        if est is not None:
-            status, reason = estimate_status(est, self.robot)
-            return status, reason + cone_hint(status, frame, settings)
+    def _judge(self, est, frame: Frame, threshold: float, settings: Settings):
+        """(status, reason, verdict) of the frame's estimate (None: why no contact): the
+        verdict made once, its word the status, its sentence the reason (and the cone's hint)."""
+        if est is None:
+            status, reason = self._no_contact(frame, threshold, settings)
+            return status, reason, verdict(self.robot, None, reason)
+        v = verdict(self.robot, est)
+        status = Status(v.word)
+        return status, v.sentence + cone_hint(status, frame, settings), v
+
+    def _no_contact(self, frame: Frame, threshold: float, settings: Settings):
+        """(NO CONTACT, why) of a frame without an estimate."""
         norm = float(np.linalg.norm(frame.tau))
         truth = frame.truth
         if frame.live is not None and frame.live.step < 0:
