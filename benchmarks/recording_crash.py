@@ -27,10 +27,11 @@ import sys
 import tempfile
 import textwrap
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
+
+from testsupport.recordings import steps_in
 
 REPO = Path(__file__).resolve().parents[1]
 RERUN = Path(sys.executable).with_name("rerun")
@@ -51,20 +52,6 @@ WRITER = textwrap.dedent("""
             print(i, time.monotonic(), flush=True)
             time.sleep(0.005)
 """)
-
-
-def steps_in(path: Path) -> list[int]:
-    """The step numbers of /plots/torque/measured in a (maybe footerless) recording."""
-    from rerun.chunk import RrdReader
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        reader = RrdReader(path)
-    steps = []
-    for chunk in reader.stream():
-        if chunk.entity_path == "/plots/torque/measured" and not chunk.is_static:
-            steps += chunk.to_record_batch().column("step").to_pylist()
-    return sorted(steps)
 
 
 def kill_once(tmp: Path, delay: float) -> tuple[bool, bool, float, int]:

@@ -18,7 +18,6 @@ import subprocess
 import sys
 import textwrap
 import time
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +28,7 @@ from rerun.chunk import RrdReader  # noqa: E402
 
 from app.recording.recorder import RunRecorder  # noqa: E402
 from app.recording.stop import Stopped, StopRequest, install  # noqa: E402
+from testsupport.recordings import steps_in  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RERUN_BIN = Path(sys.executable).with_name("rerun")
@@ -49,17 +49,6 @@ WRITER = textwrap.dedent("""
             print(i, rec.steps_flushed, flush=True)
             time.sleep(0.005)
 """)
-
-
-def steps_in(path: Path) -> list[int]:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # "no footer": expected for a killed writer
-        reader = RrdReader(path)
-    steps = []
-    for chunk in reader.stream():
-        if chunk.entity_path == "/plots/torque/measured" and not chunk.is_static:
-            steps += chunk.to_record_batch().column("step").to_pylist()
-    return sorted(steps)
 
 
 def test_the_default_flush_interval_is_a_tenth_of_a_second(tmp_path):
