@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import random
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,6 +144,23 @@ class MujocoTruth:
         lo, hi = self.m.jnt_range[:, 0], self.m.jnt_range[:, 1]
         mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
         return mid + shrink * half * rng.uniform(-1, 1, self.m.nq)
+
+
+LOOPBACK_DDS = (  # as in shared/reference/live-dds.md: 127.0.0.1 only, no multicast
+    '<General><Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>'
+    "<AllowMulticast>false</AllowMulticast></General>"
+    '<Discovery><Peers><Peer address="127.0.0.1"/></Peers>'
+    "<ParticipantIndex>auto</ParticipantIndex></Discovery>"
+)
+
+
+@pytest.fixture
+def domain(monkeypatch) -> int:
+    """A DDS domain of the test's own, on loopback only (for this process and its children:
+    every DDS participant a test starts uses LOOPBACK_DDS)."""
+    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK_DDS)
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    return random.SystemRandom().randrange(1, 230)
 
 
 @pytest.fixture

@@ -22,7 +22,6 @@ pytest.importorskip("cyclonedds")
 pytest.importorskip("rosbags")
 
 from test_live_watch import (  # noqa: E402
-    LOOPBACK,
     REST,
     analyze,
     finished,
@@ -42,14 +41,6 @@ from app.ros.watch import WatchOptions  # noqa: E402
 from estimator import verdict  # noqa: E402
 
 FRAME = 1 / 30  # [s] the app's loop period while a live view shows
-
-
-@pytest.fixture
-def domain(monkeypatch) -> int:
-    """A DDS domain of the test's own, on loopback only (as in tests/test_live_watch.py)."""
-    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK)
-    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
-    return random.SystemRandom().randrange(1, 230)
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,6 @@ behind. Loopback only, a random domain per test."""
 
 from __future__ import annotations
 
-import random
 import signal
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 from live_ros2_publisher import JointState  # noqa: E402  (the tests' own ROS 2 types)
-from test_live_watch import LOOPBACK, PUBLISHER, read  # noqa: E402
+from test_live_watch import PUBLISHER, read  # noqa: E402
 
 from app.__main__ import main  # noqa: E402
 from app.analyze.pipeline import cached_robot  # noqa: E402
@@ -33,13 +32,6 @@ from app.analyze.write import write_bag, write_csv  # noqa: E402
 from conftest import REPO  # noqa: E402
 
 FRANKA = "/franka_robot_state_broadcaster"
-
-
-@pytest.fixture
-def domain(monkeypatch) -> int:
-    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK)
-    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
-    return random.SystemRandom().randrange(1, 230)
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,6 @@ its own drawn at random, so parallel runs do not see each other.
 from __future__ import annotations
 
 import csv
-import random
 import re
 import subprocess
 import sys
@@ -30,23 +29,9 @@ from app.analyze.write import write_bag  # noqa: E402
 from conftest import REPO  # noqa: E402
 
 PUBLISHER = REPO / "tests" / "live_ros2_publisher.py"
-LOOPBACK = (  # as in shared/reference/live-dds.md: 127.0.0.1 only, no multicast
-    '<General><Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>'
-    "<AllowMulticast>false</AllowMulticast></General>"
-    '<Discovery><Peers><Peer address="127.0.0.1"/></Peers>'
-    "<ParticipantIndex>auto</ParticipantIndex></Discovery>"
-)
 FRANKA = "/franka_robot_state_broadcaster"
 RATE = 200.0  # [Hz] of the published samples: the estimator keeps up with every one here
 REST = 0.5  # [s] the watch's tare window
-
-
-@pytest.fixture
-def domain(monkeypatch) -> int:
-    """A DDS domain of the test's own, on loopback only (for this process and its children)."""
-    monkeypatch.setenv("CYCLONEDDS_URI", LOOPBACK)
-    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
-    return random.SystemRandom().randrange(1, 230)
 
 
 @pytest.fixture(scope="module")
