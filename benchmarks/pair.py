@@ -36,6 +36,15 @@ pose (80 % of the joint ranges); a *single* is one such push. Rows:
 * ``single path``: median ms of ``estimate()`` with ``max_contacts=1`` on the singles
   (compare with ``python -m benchmarks.estimator`` on the main branch).
 
+``--base TREE`` instead runs two trees side by side (benchmarks.pair_side: a subprocess
+each, ABBA-interleaved, the same jobs): ``--n`` noise-free doubles and ``--n`` 40 dB doubles
+per robot (the rows' own doubles, the same seed), the two-contact estimate of each timed
+in both trees, and the answers compared (every discrete field equal, floats within 1e-9).
+Prints median / p95 [ms] of wall clock, thread CPU and process CPU over the estimates that
+gave two contacts in both trees, base / new, and the count of different answers::
+
+    python -m benchmarks.pair --base /work/wt-base --n 40
+
 The contact particle filter peer's published figures are printed beside them.
 """
 
@@ -43,6 +52,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -155,13 +165,62 @@ def at_40db(robot, truth, n, rng) -> dict:
             "skipped": skipped, "one_rejects": np.mean(rejected1), "ms1": np.median(ms1)}
 
 
+def _jobs(name: str, truth: PairTruth, n: int, rng) -> list:
+    """[(kind, job)]: n noise-free and n 40 dB doubles as pair_side jobs."""
+    path = str(Path(ROBOTS[name]).resolve())
+    jobs = []
+    for kind in ("clean", "40 dB"):
+        for _ in range(n):
+            q, cs = double(truth, rng)
+            tau, sigma = truth.torques(q, cs), 0.0
+            if kind != "clean":
+                tau, sigma = _noisy(tau, rng)
+            jobs.append((kind, [path, q.tolist(), tau.tolist(), sigma]))
+    return jobs
+
+
+def compare(args) -> int:
+    """--base: the two trees' two-contact estimates side by side (module doc)."""
+    from benchmarks import pair_side
+
+    new = Path(__file__).resolve().parent.parent
+    print(f"base {args.base.resolve()}  vs  new {new}: two-contact estimate() (max_contacts=2, "
+          f"default options), {args.n} noise-free and {args.n} 40 dB doubles per robot, "
+          f"ABBA-interleaved")
+    for name in args.robots:
+        jobs = _jobs(name, PairTruth(ROBOTS[name]), args.n, np.random.default_rng(args.seed))
+        t0 = time.perf_counter()
+        res = pair_side.side_by_side(args.base, new, [j for _, j in jobs])
+        diff = [(i, d) for i, (b, w) in enumerate(res)
+                if (d := pair_side.differences(b["a"], w["a"]))]
+        both = [(b, w) for b, w in res if b["a"]["n"] == 2 and w["a"]["n"] == 2]
+        print(f"\n{name}: {len(both)} of {len(res)} estimates two contacts in both trees; "
+              f"{len(res) - len(diff)} answers the same, {len(diff)} different "
+              f"({time.perf_counter() - t0:.0f} s)")
+        for i, d in diff[:10]:
+            print(f"  job {i} ({jobs[i][0]}): {d}")
+        for clock, col in (("wall", 0), ("thread CPU", 1), ("process CPU", 2)):
+            tb = 1e3 * np.array([b["t"][col] for b, _ in both])
+            tn = 1e3 * np.array([w["t"][col] for _, w in both])
+            if len(tb):
+                mb, pb, mn, pn = (np.median(tb), np.percentile(tb, 95), np.median(tn),
+                                  np.percentile(tn, 95))
+                print(f"{name}: {clock:11s} [ms] median / p95: base {mb:6.1f} / {pb:6.1f}, "
+                      f"new {mn:6.1f} / {pn:6.1f}; base/new {mb / mn:4.2f}x / {pb / pn:4.2f}x")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=100, help="cases per row and robot")
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS),
                     help="robots to run")
     ap.add_argument("--seed", type=int, default=0, help="random seed")
+    ap.add_argument("--base", type=Path, default=None,
+                    help="a tree to run side by side with this one (timing and answers)")
     args = ap.parse_args(argv)
+    if args.base is not None:
+        return compare(args)
     print(PEER)
     for name in args.robots:
         robot, truth = RobotModel.from_mjcf(ROBOTS[name]), PairTruth(ROBOTS[name])

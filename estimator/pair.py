@@ -135,11 +135,8 @@ def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.nd
     """
     B = columns(meas, grid.segment, grid.t)  # (K, nv, 2)
     U = _orthonormal(B, RIDGE * meas.scale)  # (K, nv, 2)
-    K = len(U)
     c = np.einsum("knp,n->kp", U, meas.m)  # (K, 2)
-    flat = U.transpose(1, 2, 0).reshape(U.shape[1], 2 * K)  # first columns, then second
-    Wf = np.ascontiguousarray(flat.T) @ flat  # (2K, 2K)
-    w00, w01, w10, w11 = Wf[:K, :K], Wf[:K, K:], Wf[K:, :K], Wf[K:, K:]
+    w00, w01, w10, w11 = _gram_blocks(U)
     ci0, ci1 = c[:, 0, None], c[:, 1, None]  # the row contact i
     d0 = c[None, :, 0] - (w00 * ci0 + w10 * ci1)
     d1 = c[None, :, 1] - (w01 * ci0 + w11 * ci1)
@@ -155,6 +152,18 @@ def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.nd
     cost = 1.0 - np.sqrt(cos2)
     cost = np.minimum(cost, cost.T)  # the same pair both ways: keep the better rounding
     return np.where(separation, cost, 1.0)
+
+
+def _gram_blocks(U: np.ndarray):
+    """(W00, W01, W10, W11), each (K, K): W_ab[i, j] = U[i, :, a] . U[j, :, b] for U
+    (K, nv, 2). Four products of (K, nv) by (nv, K), not one (2K, 2K): OpenBLAS runs a
+    product over its threads when M N K passes 2^18, and on a loaded machine the threads'
+    hand-off costs 15 ms where the product itself takes 0.1 ms (seen on the Panda, K =
+    159); each block stays under that size up to K ~ 190 at nv = 7, and its entries are
+    the same dot products (bit for bit)."""
+    U0, U1 = np.ascontiguousarray(U[:, :, 0]), np.ascontiguousarray(U[:, :, 1])
+    w01 = U0 @ U1.T
+    return U0 @ U0.T, w01, w01.T, U1 @ U1.T
 
 
 def _orthonormal(B: np.ndarray, tol: float) -> np.ndarray:
