@@ -159,11 +159,23 @@ def _gram_blocks(U: np.ndarray):
     (K, nv, 2). Four products of (K, nv) by (nv, K), not one (2K, 2K): OpenBLAS runs a
     product over its threads when M N K passes 2^18, and on a loaded machine the threads'
     hand-off costs 15 ms where the product itself takes 0.1 ms (seen on the Panda, K =
-    159); each block stays under that size up to K ~ 190 at nv = 7, and its entries are
-    the same dot products (bit for bit)."""
+    159); each product is cut into row blocks under that size (_product), and its entries
+    are the same dot products (bit for bit)."""
     U0, U1 = np.ascontiguousarray(U[:, :, 0]), np.ascontiguousarray(U[:, :, 1])
-    w01 = U0 @ U1.T
-    return U0 @ U0.T, w01, w01.T, U1 @ U1.T
+    w01 = _product(U0, U1)
+    return _product(U0, U0), w01, w01.T, _product(U1, U1)
+
+
+_UNTHREADED = 1 << 18
+"""M N K of a matrix product under which OpenBLAS keeps to one thread."""
+
+
+def _product(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """X @ Y.T for X (K, n), Y (K', n), in row blocks small enough to stay on one thread."""
+    rows = max(1, _UNTHREADED // max(1, Y.shape[0] * X.shape[1]))
+    if rows >= len(X):
+        return X @ Y.T
+    return np.concatenate([X[i : i + rows] @ Y.T for i in range(0, len(X), rows)])
 
 
 def _orthonormal(B: np.ndarray, tol: float) -> np.ndarray:
@@ -197,42 +209,47 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
 
     Variable projection: the residual ``r(s1, s2) = m - A (A^T A)^+ A^T m`` (nv,) has the
     force eliminated; its Jacobian in (s1, s2) by central differences, evaluated in the
-    same batch as the trial point (a rejected step reuses the last Jacobian). Returns
-    (s (M, 2), cost (M,), evaluations).
+    same batch as the trial point (a rejected step reuses the last Jacobian). Each seed's
+    steps are its own (a batch only shares the numpy calls): the seeds still moving are
+    kept packed, and a settled one leaves the batch. Returns (s (M, 2), cost (M,),
+    evaluations).
     """
     s = np.clip(np.array(s0, dtype=float), lo, hi)
     M = len(s)
-    mu = np.full(M, 1e-3)
-    r, J = _evaluate(robot, meas, k, s, lo, hi)
+    w = _Seeds.of(robot, meas, k, lo, hi)
+    r, J = _evaluate_seeds(meas, robot.total_length, w, s)
     f = np.sum(r * r, axis=1)
     evals = 5 * M
-    active = np.ones(M, dtype=bool)
+    ia, sa, fa, mu = np.arange(M), s.copy(), f.copy(), np.full(M, 1e-3)
     for _ in range(LM_STEPS):
-        if not active.any():
+        if not len(ia):
             break
-        ia = np.flatnonzero(active)
-        Ja = J[ia]
-        JtJ = np.swapaxes(Ja, 1, 2) @ Ja
-        g = np.einsum("mnp,mn->mp", Ja, r[ia])
-        damp = mu[ia, None, None] * (_eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
-                                     + _TINY_EYE2)
+        JtJ = np.swapaxes(J, 1, 2) @ J
+        g = np.einsum("mnp,mn->mp", J, r)
+        damp = mu[:, None, None] * (_eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
+                                    + _TINY_EYE2)
         step = -np.linalg.solve(JtJ + damp, g[..., None])[..., 0]
-        s_new = np.clip(s[ia] + step, lo[ia], hi[ia])
-        r_new, J_new = _evaluate(robot, meas, k[ia], s_new, lo[ia], hi[ia])
+        s_new = np.clip(sa + step, w.lo[:, 0], w.hi[:, 0])
+        r_new, J_new = _evaluate_seeds(meas, robot.total_length, w, s_new)
         f_new = np.sum(r_new * r_new, axis=1)
         evals += 5 * len(ia)
-        f_old = f[ia]
+        f_old = fa.copy()
         better = f_new < f_old
-        moved = np.max(np.abs(s_new - s[ia]), axis=1)
-        jb = ia[better]
-        s[jb], r[jb], f[jb], J[jb] = s_new[better], r_new[better], f_new[better], J_new[better]
+        moved = np.max(np.abs(s_new - sa), axis=1)
+        sa[better], r[better], fa[better], J[better] = (s_new[better], r_new[better],
+                                                         f_new[better], J_new[better])
         gain = f_old - f_new
-        mu[ia] = np.where(better, mu[ia] * 0.3, mu[ia] * 10.0)
+        mu = np.where(better, mu * 0.3, mu * 10.0)
         # Settled: a step too small to matter (0.1 um of arc), a gain below 1e-6 of the
         # residual, damping that no longer finds descent, or an exact fit.
         settled = ((better & ((moved < 1e-7) | (gain < 1e-6 * f_old)))
-                   | (mu[ia] > 1e4) | (f[ia] < 1e-28))
-        active[ia[settled]] = False
+                   | (mu > 1e4) | (fa < 1e-28))
+        if settled.any():
+            s[ia[settled]], f[ia[settled]] = sa[settled], fa[settled]
+            keep = ~settled
+            ia, sa, fa, mu, r, J, w = (ia[keep], sa[keep], fa[keep], mu[keep], r[keep],
+                                       J[keep], w.take(keep))
+    s[ia], f[ia] = sa, fa
     cost = 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0))
     return s, cost, evals
 
@@ -241,17 +258,56 @@ _STEPS = np.array([[0.0, 0.0], [_FD_STEP, 0.0], [-_FD_STEP, 0.0], [0.0, _FD_STEP
                    [0.0, -_FD_STEP]])
 
 
-def _evaluate(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
-              lo: np.ndarray, hi: np.ndarray):
-    """(residual (m, nv), d residual / d (s1, s2) (m, nv, 2)) at pairs s (m, 2) on segments
-    k, the Jacobian by central differences inside the boxes [lo, hi]; one batch."""
-    sp = np.clip(s[:, None, :] + _STEPS[None], lo[:, None], hi[:, None])  # (m, 5, 2)
+class _Seeds(NamedTuple):
+    """What a polish needs of each seed's two segments, gathered once for all its steps."""
+
+    E: np.ndarray
+    """(m, 1, 2, 4, nv) The segments' rows of the measurement's E (columns' makings)."""
+    base: np.ndarray
+    """(m, 1, 2) s at each segment's start."""
+    length: np.ndarray
+    """[m] (m, 1, 2) Each segment's length."""
+    lo: np.ndarray
+    """(m, 1, 2) The boxes' lower ends in s."""
+    hi: np.ndarray
+    """(m, 1, 2) The boxes' upper ends in s."""
+
+    @classmethod
+    def of(cls, robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray,
+           hi: np.ndarray) -> _Seeds:
+        """The seeds on segments k (m, 2) in the boxes [lo, hi] (m, 2)."""
+        return cls(meas.state.E[k][:, None], robot.s_bounds[k][:, None],
+                   robot.lengths[k][:, None], lo[:, None], hi[:, None])
+
+    def take(self, keep: np.ndarray) -> _Seeds:
+        """The seeds where ``keep`` (m,) bool."""
+        return _Seeds(*(a[keep] for a in self))
+
+
+def _evaluate_seeds(meas: Measurement, total_length: float, w: _Seeds, s: np.ndarray):
+    """(residual (m, nv), d residual / d (s1, s2) (m, nv, 2)) at pairs s (m, 2) of the seeds
+    w, the Jacobian by central differences inside their boxes; one batch. The same
+    arithmetic as offsets, columns and pair_columns (A bit for bit: laid out as theirs, the
+    products below sum in the same order)."""
+    sp = np.clip(s[:, None, :] + _STEPS[None], w.lo, w.hi)  # (m, 5, 2)
     sp[:, 0] = s
-    rp = residual(meas, pair_columns(robot, meas, k[:, None], sp))  # (m, 5, nv)
+    t = np.clip((sp - w.base) * total_length, 0.0, w.length)[..., None]  # (m, 5, 2, 1)
+    E = w.E
+    B = np.stack([E[..., 0, :] + t * E[..., 3, :], E[..., 1, :] - t * E[..., 2, :]],
+                 axis=-1)  # (m, 5, 2, nv, 2)
+    A = B.transpose(0, 1, 3, 2, 4).reshape(*sp.shape[:2], -1, 4)  # (m, 5, nv, 4), a copy
+    rp = residual(meas, A)  # (m, 5, nv)
     width = np.maximum(sp[:, 1::2, :] - sp[:, 2::2, :], 1e-300)  # (m, 2, 2)
     J = np.stack([(rp[:, 1] - rp[:, 2]) / width[:, 0, 0, None],
                   (rp[:, 3] - rp[:, 4]) / width[:, 1, 1, None]], axis=-1)
     return rp[:, 0], J
+
+
+def _evaluate(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
+              lo: np.ndarray, hi: np.ndarray):
+    """(residual (m, nv), d residual / d (s1, s2) (m, nv, 2)) at pairs s (m, 2) on segments
+    k, the Jacobian by central differences inside the boxes [lo, hi]; one batch."""
+    return _evaluate_seeds(meas, robot.total_length, _Seeds.of(robot, meas, k, lo, hi), s)
 
 
 def jacobian(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
