@@ -6,7 +6,7 @@ at the top); both get the same jobs (q, tau_ext, noise_std), one job at a time, 
 alternating order (ABBA), so that a busy machine slows both alike. A job answers its times
 (wall clock, this thread's CPU, this process's CPU: OpenBLAS threads included) and the
 answer: how many contacts, each contact's segment, s, point, force, cost, ambiguity kind and
-candidate count, and the rival pairs (segments, s). The parent compares the two answers:
+candidate count, the rival pairs (segments, s) and the evaluation count. The parent compares the two answers:
 every discrete field equal and every float within 1e-9 (relative to max(1, |x|)) is *the
 same*; the others are listed.
 """
@@ -32,7 +32,8 @@ def _answer(e) -> dict:
     cs = sorted(e.contacts, key=lambda c: c.s)
     return {
         "n": len(cs),
-        "ints": [[c.segment, len(c.candidates)] for c in cs] + [[len(e.rival_pairs)]],
+        "ints": [[c.segment, len(c.candidates)] for c in cs] + [[len(e.rival_pairs),
+                                                                e.evaluations]],
         "kinds": [c.ambiguity for c in cs] + [e.ambiguity],
         "floats": [x for c in cs for x in (c.s, *c.point, *c.force, c.cost, c.amplitude)],
         "rivals": sorted([sorted([m.segment, m.s] for m in r) for r in e.rival_pairs]),

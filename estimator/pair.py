@@ -214,16 +214,23 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
     kept packed, and a settled one leaves the batch. Returns (s (M, 2), cost (M,),
     evaluations).
     """
-    s = np.clip(np.array(s0, dtype=float), lo, hi)
-    M = len(s)
-    w = _Seeds.of(robot, meas, k, lo, hi)
-    r, J = _evaluate_seeds(meas, robot.total_length, w, s)
-    f = np.sum(r * r, axis=1)
-    evals = 5 * M
-    ia, sa, fa, mu = np.arange(M), s.copy(), f.copy(), np.full(M, 1e-3)
-    for _ in range(LM_STEPS):
-        if not len(ia):
-            break
+    rows = _polish(robot, meas, k, s0, lo, hi, go_on=False)
+    return rows.s, rows.cost(), int(rows.evals.sum())
+
+
+def _polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
+            lo: np.ndarray, hi: np.ndarray, go_on: bool) -> _Rows:
+    """polish's steps on the seeds (k, s0) in their boxes [lo, hi]; with ``go_on``, each
+    seed that ends on an end of its segment also starts, as it ends, its continuation on
+    the neighbouring segment (_Rows.spawn), in the same batch. Returns the rows (seeds
+    first, then the continuations in the order they started)."""
+    rows = _Rows.of(robot, k, s0, lo, hi)
+    ia = np.arange(len(k))
+    w, sa, mu, steps = _Seeds.of(robot, meas, k, lo, hi), rows.s.copy(), None, None
+    r, J = _evaluate_seeds(meas, robot.total_length, w, sa)
+    fa = np.sum(r * r, axis=1)
+    mu, steps = np.full(len(ia), 1e-3), np.zeros(len(ia), dtype=int)
+    while len(ia):
         JtJ = np.swapaxes(J, 1, 2) @ J
         g = np.einsum("mnp,mn->mp", J, r)
         damp = mu[:, None, None] * (_eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
@@ -232,7 +239,9 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
         s_new = np.clip(sa + step, w.lo[:, 0], w.hi[:, 0])
         r_new, J_new = _evaluate_seeds(meas, robot.total_length, w, s_new)
         f_new = np.sum(r_new * r_new, axis=1)
-        evals += 5 * len(ia)
+        rows.evals[ia] += 5
+        rows.f[ia] = fa  # an active seed's f: a bound on where it ends (LM only descends)
+        steps += 1
         f_old = fa.copy()
         better = f_new < f_old
         moved = np.max(np.abs(s_new - sa), axis=1)
@@ -242,16 +251,114 @@ def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
         mu = np.where(better, mu * 0.3, mu * 10.0)
         # Settled: a step too small to matter (0.1 um of arc), a gain below 1e-6 of the
         # residual, damping that no longer finds descent, or an exact fit.
-        settled = ((better & ((moved < 1e-7) | (gain < 1e-6 * f_old)))
-                   | (mu > 1e4) | (fa < 1e-28))
-        if settled.any():
-            s[ia[settled]], f[ia[settled]] = sa[settled], fa[settled]
-            keep = ~settled
-            ia, sa, fa, mu, r, J, w = (ia[keep], sa[keep], fa[keep], mu[keep], r[keep],
-                                       J[keep], w.take(keep))
-    s[ia], f[ia] = sa, fa
-    cost = 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0))
-    return s, cost, evals
+        done = ((better & ((moved < 1e-7) | (gain < 1e-6 * f_old)))
+                | (mu > 1e4) | (fa < 1e-28) | (steps >= LM_STEPS))
+        if not done.any():
+            continue
+        rows.s[ia[done]], rows.f[ia[done]] = sa[done], fa[done]
+        keep = ~done
+        new = ia[:0]
+        if go_on:  # continuations of the seeds that may still be among the N_CONTINUE best
+            new = rows.spawn(robot, ia[done])
+            keep &= ~rows.hopeless(ia)
+        ia, sa, fa, mu, r, J, w, steps = (ia[keep], sa[keep], fa[keep], mu[keep], r[keep],
+                                          J[keep], w.take(keep), steps[keep])
+        if len(new):  # continuations: their first evaluation, then they join the batch
+            wn = _Seeds.of(robot, meas, rows.k[new], rows.lo[new], rows.hi[new])
+            rn, Jn = _evaluate_seeds(meas, robot.total_length, wn, rows.s[new])
+            ia, sa, fa = np.concatenate([ia, new]), np.concatenate([sa, rows.s[new]]), \
+                np.concatenate([fa, np.sum(rn * rn, axis=1)])
+            mu = np.concatenate([mu, np.full(len(new), 1e-3)])
+            r, J, w = np.concatenate([r, rn]), np.concatenate([J, Jn]), w.join(wn)
+            steps = np.concatenate([steps, np.zeros(len(new), dtype=int)])
+    return rows
+
+
+class _Rows:
+    """The pairs of one polish run: seeds, then continuations (growing as they start)."""
+
+    def __init__(self, k, s, lo, hi, parent, coord):
+        self.k, self.s, self.lo, self.hi = k, s, lo, hi
+        self.f = np.ones(len(k))
+        self.evals = np.full(len(k), 5)  # the first evaluation (5 points)
+        self.parent, self.coord = parent, coord  # -1 for a seed; its seed and coordinate
+
+    @classmethod
+    def of(cls, robot: RobotModel, k, s0, lo, hi) -> _Rows:
+        """Seeds (k, s0) (m, 2) in boxes [lo, hi] (m, 2)."""
+        m = len(k)
+        return cls(np.array(k, dtype=int).reshape(m, 2),
+                   np.clip(np.array(s0, dtype=float), lo, hi).reshape(m, 2),
+                   np.asarray(lo, dtype=float).reshape(m, 2),
+                   np.asarray(hi, dtype=float).reshape(m, 2),
+                   np.full(m, -1), np.full(m, -1))
+
+    def cost(self) -> np.ndarray:
+        return 1.0 - np.sqrt(np.clip(1.0 - self.f, 0.0, 1.0))
+
+    def spawn(self, robot: RobotModel, ended: np.ndarray) -> np.ndarray:
+        """Start the continuations of the ended seeds (rows ``ended``): for each coordinate
+        on an end of its segment, a seed on the neighbouring segment at its near end, the
+        other coordinate where the seed ended (the profile's minimum may lie just across:
+        the backbone can jump or turn between segments). Returns the new rows."""
+        n, add = len(robot.segments), []
+        seeds = ended[self.parent[ended] < 0]  # a continuation goes on no further
+        if not len(seeds):
+            return seeds
+        for i in seeds[~self.outranked(seeds)].tolist():
+            for c in (0, 1):
+                s, lo, hi = self.s[i, c], self.lo[i, c], self.hi[i, c]
+                if not (s <= lo + 1e-12 or s >= hi - 1e-12):
+                    continue
+                step = -1 if s <= lo + 1e-12 else 1
+                nk = int(self.k[i, c]) + step
+                if 0 <= nk < n:
+                    kk, sn = self.k[i].copy(), self.s[i].copy()
+                    kk[c] = nk
+                    sn[c] = robot.s_bounds[nk + 1] if step < 0 else robot.s_bounds[nk]
+                    add.append((kk, sn, i, c))
+        if not add:
+            return np.zeros(0, dtype=int)
+        k2 = np.array([a[0] for a in add])
+        lo2, hi2 = _segment_box(robot, k2)
+        s2 = np.clip(np.array([a[1] for a in add]), lo2, hi2)
+        first = len(self.k)
+        self.k, self.s = np.concatenate([self.k, k2]), np.concatenate([self.s, s2])
+        self.lo, self.hi = np.concatenate([self.lo, lo2]), np.concatenate([self.hi, hi2])
+        self.f = np.concatenate([self.f, np.ones(len(add))])
+        self.evals = np.concatenate([self.evals, np.full(len(add), 5)])
+        self.parent = np.concatenate([self.parent, [a[2] for a in add]])
+        self.coord = np.concatenate([self.coord, [a[3] for a in add]])
+        return np.arange(first, len(self.k))
+
+    def hopeless(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows),) bool: which of ``rows`` are continuations of a seed that cannot be
+        among the N_CONTINUE best: that many other seeds are already sure to end better
+        (their f now is a bound on their end; ties go to the lower index, as a stable
+        argsort's)."""
+        par = self.parent[rows]
+        out = np.zeros(len(rows), dtype=bool)
+        if (par >= 0).any():
+            out[par >= 0] = self.outranked(par[par >= 0])
+        return out
+
+    def outranked(self, seeds: np.ndarray) -> np.ndarray:
+        """(len(seeds),) bool: which of the ended ``seeds`` are sure to be outside the
+        N_CONTINUE best by cost (hopeless)."""
+        m = int(np.count_nonzero(self.parent < 0))
+        c = self.cost()[:m]
+        ci = c[seeds][:, None]
+        j = np.arange(m)[None, :]
+        sure = (c[None, :] < ci) | ((c[None, :] == ci) & (j < seeds[:, None]))
+        return np.count_nonzero(sure & (j != seeds[:, None]), axis=1) >= N_CONTINUE
+
+    def continued(self, best: np.ndarray) -> np.ndarray:
+        """The continuation rows of the seeds ``best`` (in that order, then by coordinate):
+        what a second polish of _continuations(best) would have run."""
+        where = {(int(p), int(c)): i for i, (p, c) in enumerate(zip(self.parent, self.coord,
+                                                                     strict=True)) if p >= 0}
+        return np.array([where[m, c] for m in best.tolist() for c in (0, 1)
+                         if (m, c) in where], dtype=int)
 
 
 _STEPS = np.array([[0.0, 0.0], [_FD_STEP, 0.0], [-_FD_STEP, 0.0], [0.0, _FD_STEP],
@@ -282,6 +389,10 @@ class _Seeds(NamedTuple):
     def take(self, keep: np.ndarray) -> _Seeds:
         """The seeds where ``keep`` (m,) bool."""
         return _Seeds(*(a[keep] for a in self))
+
+    def join(self, other: _Seeds) -> _Seeds:
+        """These seeds, then ``other``."""
+        return _Seeds(*(np.concatenate([a, b]) for a, b in zip(self, other, strict=True)))
 
 
 def _evaluate_seeds(meas: Measurement, total_length: float, w: _Seeds, s: np.ndarray):
@@ -403,28 +514,6 @@ def _segment_box(robot: RobotModel, k: np.ndarray):
     return robot.s_bounds[k], robot.s_bounds[k + 1]
 
 
-def _continuations(robot: RobotModel, k: np.ndarray, s: np.ndarray, lo: np.ndarray,
-                   hi: np.ndarray, cost: np.ndarray):
-    """Seeds (k, s) on the neighbouring segment for each coordinate of the N_CONTINUE best
-    polished pairs that ended on an end of its segment (the profile's minimum may lie just
-    across: the backbone can jump or turn between segments)."""
-    n = len(robot.segments)
-    ks, ss = [], []
-    at_end = (s <= lo + 1e-12) | (s >= hi - 1e-12)
-    best = np.argsort(cost, kind="stable")[:N_CONTINUE]
-    for m, c in zip(*np.nonzero(at_end[best]), strict=True):
-        m = best[m]
-        step = -1 if s[m, c] <= lo[m, c] + 1e-12 else 1
-        nk = int(k[m, c]) + step
-        if 0 <= nk < n:
-            kk, sn = k[m].copy(), s[m].copy()
-            kk[c] = nk
-            sn[c] = robot.s_bounds[nk + 1] if step < 0 else robot.s_bounds[nk]
-            ks.append(kk)
-            ss.append(sn)
-    return np.array(ks, dtype=int).reshape(-1, 2), np.array(ss).reshape(-1, 2)
-
-
 def grid_landscape(robot: RobotModel, meas: Measurement, grid: Grid,
                    separation: float) -> np.ndarray:
     """(K, K) The pair profile on ``grid`` (grid_profile), pairs whose points are closer
@@ -451,14 +540,15 @@ def pair_search(robot: RobotModel, meas: Measurement, grid: Grid, separation: fl
         return None, evals
     k = grid.segment[idx]
     lo, hi = _segment_box(robot, k)
-    s, cost, ev = polish(robot, meas, k, grid.s[idx], lo, hi)
-    evals += ev
-    k2, s2 = _continuations(robot, k, s, lo, hi, cost)
-    if len(k2):  # a coordinate stopped at its segment's end: go on on the next segment
-        lo2, hi2 = _segment_box(robot, k2)
-        s2, cost2, ev = polish(robot, meas, k2, s2, lo2, hi2)
-        k, s, cost = np.concatenate([k, k2]), np.concatenate([s, s2]), np.concatenate([cost, cost2])
-        evals += ev
+    # A coordinate that stops at its segment's end goes on on the next segment: for the
+    # N_CONTINUE best polished seeds (each continuation starts as its seed ends, in the
+    # same batch; those of the other seeds are dropped).
+    rows = _polish(robot, meas, k, grid.s[idx], lo, hi, go_on=True)
+    cost_all, M = rows.cost(), len(idx)
+    take = np.concatenate([np.arange(M),
+                           rows.continued(np.argsort(cost_all[:M], kind="stable")[:N_CONTINUE])])
+    k, s, cost = rows.k[take], rows.s[take], cost_all[take]
+    evals += int(rows.evals[take].sum())
     pts = points_at(robot, meas, k, s)  # (m, 2, 3)
     ok = np.linalg.norm(pts[:, 0] - pts[:, 1], axis=1) >= separation
     dist = pair_distance(pts[:, None], pts[None])  # (m, m)
