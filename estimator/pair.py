@@ -225,49 +225,47 @@ def _polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
     the neighbouring segment (_Rows.spawn), in the same batch. Returns the rows (seeds
     first, then the continuations in the order they started)."""
     rows = _Rows.of(robot, k, s0, lo, hi)
-    ia = np.arange(len(k))
-    w, sa, mu, steps = _Seeds.of(robot, meas, k, lo, hi), rows.s.copy(), None, None
-    r, J = _evaluate_seeds(meas, robot.total_length, w, sa)
-    fa = np.sum(r * r, axis=1)
+    L, ridge = robot.total_length, RIDGE * meas.scale * _eye(4)
+    ia, w, sa = np.arange(len(k)), _Seeds.of(robot, meas, k, lo, hi), rows.s.copy()
+    r, J = _evaluate_seeds(meas, L, w, sa, ridge)
+    fa = np.add.reduce(r * r, axis=1)  # np.sum's kernel: the same bits, one call fewer
     mu, steps = np.full(len(ia), 1e-3), np.zeros(len(ia), dtype=int)
     while len(ia):
         JtJ = np.swapaxes(J, 1, 2) @ J
         g = np.einsum("mnp,mn->mp", J, r)
         damp = mu[:, None, None] * (_eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
                                     + _TINY_EYE2)
-        step = -np.linalg.solve(JtJ + damp, g[..., None])[..., 0]
-        s_new = np.clip(sa + step, w.lo[:, 0], w.hi[:, 0])
-        r_new, J_new = _evaluate_seeds(meas, robot.total_length, w, s_new)
-        f_new = np.sum(r_new * r_new, axis=1)
-        rows.evals[ia] += 5
-        rows.f[ia] = fa  # an active seed's f: a bound on where it ends (LM only descends)
+        step = -_solve_stack(JtJ + damp, g[..., None])[..., 0]
+        s_new = np.minimum(np.maximum(sa + step, w.lo[:, 0]), w.hi[:, 0])  # np.clip
+        r_new, J_new = _evaluate_seeds(meas, L, w, s_new, ridge)
+        f_new = np.add.reduce(r_new * r_new, axis=1)
         steps += 1
-        f_old = fa.copy()
-        better = f_new < f_old
-        moved = np.max(np.abs(s_new - sa), axis=1)
-        sa[better], r[better], fa[better], J[better] = (s_new[better], r_new[better],
-                                                         f_new[better], J_new[better])
-        gain = f_old - f_new
-        mu = np.where(better, mu * 0.3, mu * 10.0)
+        better = f_new < fa
+        moved = np.maximum.reduce(np.abs(s_new - sa), axis=1)
         # Settled: a step too small to matter (0.1 um of arc), a gain below 1e-6 of the
         # residual, damping that no longer finds descent, or an exact fit.
-        done = ((better & ((moved < 1e-7) | (gain < 1e-6 * f_old)))
-                | (mu > 1e4) | (fa < 1e-28) | (steps >= LM_STEPS))
+        done = better & ((moved < 1e-7) | ((fa - f_new) < 1e-6 * fa))
+        sa, r = np.where(better[:, None], s_new, sa), np.where(better[:, None], r_new, r)
+        J, fa = np.where(better[:, None, None], J_new, J), np.where(better, f_new, fa)
+        mu = np.where(better, mu * 0.3, mu * 10.0)
+        done |= (mu > 1e4) | (fa < 1e-28) | (steps >= LM_STEPS)
         if not done.any():
             continue
-        rows.s[ia[done]], rows.f[ia[done]] = sa[done], fa[done]
+        rows.f[ia] = fa  # an active seed's f: a bound on where it ends (LM only descends)
+        ended = ia[done]
+        rows.s[ended], rows.evals[ended] = sa[done], 5 + 5 * steps[done]
         keep = ~done
         new = ia[:0]
         if go_on:  # continuations of the seeds that may still be among the N_CONTINUE best
-            new = rows.spawn(robot, ia[done])
+            new = rows.spawn(robot, ended)
             keep &= ~rows.hopeless(ia)
         ia, sa, fa, mu, r, J, w, steps = (ia[keep], sa[keep], fa[keep], mu[keep], r[keep],
                                           J[keep], w.take(keep), steps[keep])
         if len(new):  # continuations: their first evaluation, then they join the batch
             wn = _Seeds.of(robot, meas, rows.k[new], rows.lo[new], rows.hi[new])
-            rn, Jn = _evaluate_seeds(meas, robot.total_length, wn, rows.s[new])
-            ia, sa, fa = np.concatenate([ia, new]), np.concatenate([sa, rows.s[new]]), \
-                np.concatenate([fa, np.sum(rn * rn, axis=1)])
+            rn, Jn = _evaluate_seeds(meas, L, wn, rows.s[new], ridge)
+            ia, sa, fa = (np.concatenate([ia, new]), np.concatenate([sa, rows.s[new]]),
+                          np.concatenate([fa, np.add.reduce(rn * rn, axis=1)]))
             mu = np.concatenate([mu, np.full(len(new), 1e-3)])
             r, J, w = np.concatenate([r, rn]), np.concatenate([J, Jn]), w.join(wn)
             steps = np.concatenate([steps, np.zeros(len(new), dtype=int)])
@@ -368,8 +366,14 @@ _STEPS = np.array([[0.0, 0.0], [_FD_STEP, 0.0], [-_FD_STEP, 0.0], [0.0, _FD_STEP
 class _Seeds(NamedTuple):
     """What a polish needs of each seed's two segments, gathered once for all its steps."""
 
-    E: np.ndarray
-    """(m, 1, 2, 4, nv) The segments' rows of the measurement's E (columns' makings)."""
+    e0: np.ndarray
+    """(m, 1, 2, nv) Row 0 of each segment's E (the measurement's columns' makings)."""
+    e1: np.ndarray
+    """(m, 1, 2, nv) Row 1."""
+    e2: np.ndarray
+    """(m, 1, 2, nv) Row 2."""
+    e3: np.ndarray
+    """(m, 1, 2, nv) Row 3."""
     base: np.ndarray
     """(m, 1, 2) s at each segment's start."""
     length: np.ndarray
@@ -383,8 +387,10 @@ class _Seeds(NamedTuple):
     def of(cls, robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray,
            hi: np.ndarray) -> _Seeds:
         """The seeds on segments k (m, 2) in the boxes [lo, hi] (m, 2)."""
-        return cls(meas.state.E[k][:, None], robot.s_bounds[k][:, None],
-                   robot.lengths[k][:, None], lo[:, None], hi[:, None])
+        E = meas.state.E[k][:, None]  # (m, 1, 2, 4, nv)
+        return cls(*(np.ascontiguousarray(E[..., i, :]) for i in range(4)),
+                   robot.s_bounds[k][:, None], robot.lengths[k][:, None], lo[:, None],
+                   hi[:, None])
 
     def take(self, keep: np.ndarray) -> _Seeds:
         """The seeds where ``keep`` (m,) bool."""
@@ -395,22 +401,49 @@ class _Seeds(NamedTuple):
         return _Seeds(*(np.concatenate([a, b]) for a, b in zip(self, other, strict=True)))
 
 
-def _evaluate_seeds(meas: Measurement, total_length: float, w: _Seeds, s: np.ndarray):
+try:  # np.linalg.solve's own kernel, without its checks (~5 us a call, dozens a search)
+    from numpy.linalg import _umath_linalg
+
+    def _solve_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """np.linalg.solve(a, b) for float stacks a (..., p, p), b (..., p, 1), a regular
+        (every matrix here has its ridge): the same kernel, so the same bits."""
+        return _umath_linalg.solve(a, b, signature="dd->d")
+except ImportError:  # pragma: no cover - a numpy without the private module
+    _solve_stack = np.linalg.solve
+
+
+def _evaluate_seeds(meas: Measurement, total_length: float, w: _Seeds, s: np.ndarray,
+                    ridge: np.ndarray | None = None):
     """(residual (m, nv), d residual / d (s1, s2) (m, nv, 2)) at pairs s (m, 2) of the seeds
-    w, the Jacobian by central differences inside their boxes; one batch. The same
-    arithmetic as offsets, columns and pair_columns (A bit for bit: laid out as theirs, the
-    products below sum in the same order)."""
-    sp = np.clip(s[:, None, :] + _STEPS[None], w.lo, w.hi)  # (m, 5, 2)
+    w, the Jacobian by central differences inside their boxes; one batch. ``ridge``:
+    RIDGE * meas.scale * I (4, 4), made once a polish. The same arithmetic as offsets,
+    columns, pair_columns and residual (A bit for bit, laid out as theirs, so that the
+    products sum in the same order), in fewer numpy calls (written into place)."""
+    m, nv = len(s), w.e0.shape[-1]
+    sp = np.add(s[:, None, :], _STEPS)  # (m, 5, 2)
+    np.minimum(np.maximum(sp, w.lo, out=sp), w.hi, out=sp)  # np.clip, the same values
     sp[:, 0] = s
-    t = np.clip((sp - w.base) * total_length, 0.0, w.length)[..., None]  # (m, 5, 2, 1)
-    E = w.E
-    B = np.stack([E[..., 0, :] + t * E[..., 3, :], E[..., 1, :] - t * E[..., 2, :]],
-                 axis=-1)  # (m, 5, 2, nv, 2)
-    A = B.transpose(0, 1, 3, 2, 4).reshape(*sp.shape[:2], -1, 4)  # (m, 5, nv, 4), a copy
-    rp = residual(meas, A)  # (m, 5, nv)
+    t = np.subtract(sp, w.base)
+    t *= total_length
+    np.minimum(np.maximum(t, 0.0, out=t), w.length, out=t)
+    t = t[..., None]  # (m, 5, 2, 1) [m] offsets
+    A = np.empty((m, 5, nv, 2, 2))  # (m, 5, nv, contact, column): pair_columns' A
+    At = A.transpose(0, 1, 3, 2, 4)  # (m, 5, contact, nv, column), a view
+    a, b = At[..., 0], At[..., 1]
+    np.add(w.e0, np.multiply(t, w.e3, out=a), out=a)  # a = e0 + t e3
+    np.subtract(w.e1, np.multiply(t, w.e2, out=b), out=b)  # b = e1 - t e2
+    A = A.reshape(m, 5, nv, 4)
+    AT = np.swapaxes(A, -1, -2)
+    N = AT @ A
+    N += RIDGE * meas.scale * _eye(4) if ridge is None else ridge
+    x = _solve_stack(N, (AT @ meas.m)[..., None])
+    rp = meas.m - (A @ x)[..., 0]  # (m, 5, nv)
     width = np.maximum(sp[:, 1::2, :] - sp[:, 2::2, :], 1e-300)  # (m, 2, 2)
-    J = np.stack([(rp[:, 1] - rp[:, 2]) / width[:, 0, 0, None],
-                  (rp[:, 3] - rp[:, 4]) / width[:, 1, 1, None]], axis=-1)
+    J = np.empty((m, nv, 2))
+    np.divide(np.subtract(rp[:, 1], rp[:, 2], out=J[..., 0]), width[:, 0, 0, None],
+              out=J[..., 0])
+    np.divide(np.subtract(rp[:, 3], rp[:, 4], out=J[..., 1]), width[:, 1, 1, None],
+              out=J[..., 1])
     return rp[:, 0], J
 
 
@@ -468,23 +501,26 @@ def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
                 shifted = pad[1 + di : 1 + di + K, 1 + dj : 1 + dj + K]
                 nb = np.minimum(nb, np.where(has[di][:, None] & has[dj][None, :], shifted, 2.0))
     i, j = np.nonzero((C <= nb) & (C < 1.0) & np.triu(np.ones((K, K), dtype=bool), 1))
-    order = np.argsort(C[i, j], kind="stable")
+    costs = C[i, j]
+    order = np.argsort(costs, kind="stable")
     idx = np.stack([i[order], j[order]], axis=1)
-    cand = grid.s[idx]
     kept: list[int] = []
+    near: list[tuple[float, float]] = []  # the kept seeds' (s1, s2)
     level: dict[tuple, list[float]] = {}  # grid costs of kept seeds, by (sample, block)
-    for a in range(len(idx)):
+    gs, sg = grid.s.tolist(), seg.tolist()  # Python floats: the same values, fewer calls
+    for a, (i, j, c) in enumerate(zip(idx[:, 0].tolist(), idx[:, 1].tolist(),
+                                      costs[order].tolist(), strict=True)):
         if len(kept) == n:
             break
-        i, j = int(idx[a, 0]), int(idx[a, 1])
-        block = (int(seg[i]), int(seg[j]))
-        c = float(C[i, j])
+        block = (sg[i], sg[j])
         if any(abs(c - x) <= SEED_LEVEL * x
                for x in level.get((i, block), []) + level.get((j, block), [])):
             continue  # the same valley as a better seed on this sample and segment pair
-        if kept and np.any(np.all(np.abs(cand[kept] - cand[a]) < radius, axis=1)):
+        si, sj = gs[i], gs[j]
+        if any(abs(x - si) < radius and abs(y - sj) < radius for x, y in near):
             continue
         kept.append(a)
+        near.append((si, sj))
         level.setdefault((i, block), []).append(c)
         level.setdefault((j, block), []).append(c)
     return idx[kept]
