@@ -5,8 +5,8 @@ so that its estimator package is the one imported: this file imports nothing of 
 at the top); both get the same jobs (q, tau_ext, noise_std), one job at a time, in
 alternating order (ABBA), so that a busy machine slows both alike. A job answers its times
 (wall clock, this thread's CPU, this process's CPU: OpenBLAS threads included) and the
-answer: how many contacts, each contact's segment, s, point, force, cost, ambiguity kind and
-candidate count, the rival pairs (segments, s) and the evaluation count. The parent compares the two answers:
+answer: how many contacts, each contact's segment, s, point, force, cost, explained torque, interval,
+ambiguity kind and candidate count, the rival pairs (segments, s) and the evaluation count. The parent compares the two answers:
 every discrete field equal and every float within 1e-9 (relative to max(1, |x|)) is *the
 same*; the others are listed.
 """
@@ -35,7 +35,8 @@ def _answer(e) -> dict:
         "ints": [[c.segment, len(c.candidates)] for c in cs] + [[len(e.rival_pairs),
                                                                 e.evaluations]],
         "kinds": [c.ambiguity for c in cs] + [e.ambiguity],
-        "floats": [x for c in cs for x in (c.s, *c.point, *c.force, c.cost, c.amplitude)],
+        "floats": [x for c in cs for x in (c.s, *c.point, *c.force, c.cost, c.amplitude,
+                                           *c.tau_explained, *c.interval)],
         "rivals": sorted([sorted([m.segment, m.s] for m in r) for r in e.rival_pairs]),
     }
 

@@ -529,20 +529,31 @@ def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
 def make_pair(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray) -> PairPoint:
     """The PairPoint on segments k (2,) at coordinates s (2,): both forces from the least
     squares, the contact nearer the base first."""
-    k, s = np.asarray(k), np.asarray(s, dtype=float)
-    if s[1] < s[0]:
-        k, s = k[::-1], s[::-1]
+    return make_pairs(robot, meas, np.asarray(k)[None], np.asarray(s, dtype=float)[None])[0]
+
+
+def make_pairs(robot: RobotModel, meas: Measurement, k: np.ndarray,
+               s: np.ndarray) -> list[PairPoint]:
+    """make_pair of each pair on segments k (n, 2) at coordinates s (n, 2), the least
+    squares of all in one batch (each pair's the same numbers as its own)."""
+    k, s = np.array(k, dtype=int).reshape(-1, 2), np.array(s, dtype=float).reshape(-1, 2)
+    swap = s[:, 1] < s[:, 0]
+    k[swap], s[swap] = k[swap, ::-1], s[swap, ::-1]
     t = offsets(robot, k, s)
-    A = pair_columns(robot, meas, k, s)
+    A = pair_columns(robot, meas, k, s)  # (n, nv, 4)
     cost, x = fit(meas, A)
-    x = meas.tau_norm * x  # [N] (4,) force components along each segment's x, y
-    pts, taus = [], []
-    for i in range(2):
-        a = x[2 * i : 2 * i + 2]
-        pts.append(Point(int(k[i]), float(t[i]), robot.s_of(int(k[i]), float(t[i])),
-                         float(np.arctan2(a[1], a[0])), float(np.hypot(a[0], a[1])), float(cost)))
-        taus.append(A[:, 2 * i : 2 * i + 2] @ a)
-    return PairPoint(pts[0], pts[1], float(cost), (taus[0], taus[1]))
+    x = meas.tau_norm * x  # [N] (n, 4) force components along each segment's x, y
+    out = []
+    for j in range(len(k)):
+        pts, taus, c = [], [], float(cost[j])
+        for i in range(2):
+            a = x[j, 2 * i : 2 * i + 2]
+            kk, tt = int(k[j, i]), float(t[j, i])
+            pts.append(Point(kk, tt, robot.s_of(kk, tt), float(np.arctan2(a[1], a[0])),
+                             float(np.hypot(a[0], a[1])), c))
+            taus.append(A[j, :, 2 * i : 2 * i + 2] @ a)
+        out.append(PairPoint(pts[0], pts[1], c, (taus[0], taus[1])))
+    return out
 
 
 def _segment_box(robot: RobotModel, k: np.ndarray):
@@ -554,8 +565,10 @@ def grid_landscape(robot: RobotModel, meas: Measurement, grid: Grid,
                    separation: float) -> np.ndarray:
     """(K, K) The pair profile on ``grid`` (grid_profile), pairs whose points are closer
     than ``separation`` [m] excluded (cost 1): what pair_search searches."""
-    P = points_at(robot, meas, grid.segment, grid.s)
-    apart = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
+    x, y, z = points_at(robot, meas, grid.segment, grid.s).T
+    dx, dy, dz = x[:, None] - x[None], y[:, None] - y[None], z[:, None] - z[None]
+    # np.linalg.norm's sum, ((dx^2 + dy^2) + dz^2), on (K, K) planes: the same bits, 5x faster
+    apart = np.sqrt(dx * dx + dy * dy + dz * dz) >= separation
     return grid_profile(meas, grid, apart)
 
 
@@ -648,7 +661,7 @@ def analyze(robot: RobotModel, meas: Measurement, scan: Grid, best: PairPoint,
     far = pair_distance(P_best[None], polished.points) >= distance
     near_cost = polished.cost <= best.cost + tol_rival
     idx = np.flatnonzero(far & near_cost)[:max_rivals]
-    rivals = [polished.pair(robot, meas, int(i)) for i in idx]
+    rivals = make_pairs(robot, meas, polished.segment[idx], polished.s[idx])
     P_scan = points_at(robot, meas, scan.segment, scan.s)
     B_scan = columns(meas, scan.segment, scan.t)  # (K, nv, 2)
     members = (best.first, best.second)
