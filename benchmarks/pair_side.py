@@ -5,10 +5,10 @@ so that its estimator package is the one imported: this file imports nothing of 
 at the top); both get the same jobs (q, tau_ext, noise_std), one job at a time, in
 alternating order (ABBA), so that a busy machine slows both alike. A job answers its times
 (wall clock, this thread's CPU, this process's CPU: OpenBLAS threads included) and the
-answer: how many contacts, each contact's segment, s, point, force, cost, explained torque, interval,
-ambiguity kind and candidate count, the rival pairs (segments, s) and the evaluation count. The parent compares the two answers:
-every discrete field equal and every float within 1e-9 (relative to max(1, |x|)) is *the
-same*; the others are listed.
+answer: how many contacts, each contact's segment, s, point, force, cost, explained
+torque, interval, ambiguity kind and candidate count, the rival pairs (segments, s) and the
+evaluation count. The parent compares the two answers: every discrete field equal and every
+float within 1e-9 (relative to max(1, |x|)) is *the same*; the others are listed.
 """
 
 from __future__ import annotations
