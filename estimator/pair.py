@@ -88,6 +88,16 @@ def _eye(p: int) -> np.ndarray:
 
 _TINY_EYE2 = 1e-12 * _eye(2)
 
+try:  # np.linalg.solve's own kernel, without its checks (~5 us a call, dozens a search)
+    from numpy.linalg import _umath_linalg
+
+    def _solve_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """np.linalg.solve(a, b) for float stacks a (..., p, p), b (..., p, 1), a regular
+        (every matrix here has its ridge): the same kernel, so the same bits."""
+        return _umath_linalg.solve(a, b, signature="dd->d")
+except ImportError:  # pragma: no cover - a numpy without the private module
+    _solve_stack = np.linalg.solve
+
 
 def columns(meas: Measurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
     """B(s) = [a(t), b(t)] at segments k, offsets t [m] (any shape S): (*S, nv, 2)."""
@@ -104,7 +114,7 @@ def _solve(meas: Measurement, A: np.ndarray):
     N = np.swapaxes(A, -1, -2) @ A
     c = np.swapaxes(A, -1, -2) @ meas.m
     lam = RIDGE * meas.scale
-    x = np.linalg.solve(N + lam * _eye(N.shape[-1]), c[..., None])[..., 0]
+    x = _solve_stack(N + lam * _eye(N.shape[-1]), c[..., None])[..., 0]
     return x, meas.m - (A @ x[..., None])[..., 0]
 
 
@@ -364,52 +374,41 @@ _STEPS = np.array([[0.0, 0.0], [_FD_STEP, 0.0], [-_FD_STEP, 0.0], [0.0, _FD_STEP
 
 
 class _Seeds(NamedTuple):
-    """What a polish needs of each seed's two segments, gathered once for all its steps."""
+    """What a polish needs of each seed's two segments, gathered once for all its steps
+    (two arrays, so that packing the batch when seeds settle costs two gathers)."""
 
-    e0: np.ndarray
-    """(m, 1, 2, nv) Row 0 of each segment's E (the measurement's columns' makings)."""
-    e1: np.ndarray
-    """(m, 1, 2, nv) Row 1."""
-    e2: np.ndarray
-    """(m, 1, 2, nv) Row 2."""
-    e3: np.ndarray
-    """(m, 1, 2, nv) Row 3."""
-    base: np.ndarray
-    """(m, 1, 2) s at each segment's start."""
-    length: np.ndarray
-    """[m] (m, 1, 2) Each segment's length."""
-    lo: np.ndarray
-    """(m, 1, 2) The boxes' lower ends in s."""
-    hi: np.ndarray
-    """(m, 1, 2) The boxes' upper ends in s."""
+    E: np.ndarray
+    """(m, 4, 1, 2, nv) Each segment's rows of the measurement's E (the columns'
+    makings): E[:, i] is row i, (m, 1, 2, nv)."""
+    box: np.ndarray
+    """(m, 4, 1, 2) Per coordinate: s at its segment's start, its segment's length [m], and
+    the lower and upper ends of its box in s."""
 
     @classmethod
     def of(cls, robot: RobotModel, meas: Measurement, k: np.ndarray, lo: np.ndarray,
            hi: np.ndarray) -> _Seeds:
         """The seeds on segments k (m, 2) in the boxes [lo, hi] (m, 2)."""
-        E = meas.state.E[k][:, None]  # (m, 1, 2, 4, nv)
-        return cls(*(np.ascontiguousarray(E[..., i, :]) for i in range(4)),
-                   robot.s_bounds[k][:, None], robot.lengths[k][:, None], lo[:, None],
-                   hi[:, None])
+        E = np.moveaxis(meas.state.E[k], 2, 1)[:, :, None]  # (m, 4, 1, 2, nv)
+        box = np.stack([robot.s_bounds[k], robot.lengths[k], lo, hi], axis=1)[:, :, None]
+        return cls(np.ascontiguousarray(E), box)
+
+    @property
+    def lo(self) -> np.ndarray:
+        """(m, 1, 2)"""
+        return self.box[:, 2]
+
+    @property
+    def hi(self) -> np.ndarray:
+        """(m, 1, 2)"""
+        return self.box[:, 3]
 
     def take(self, keep: np.ndarray) -> _Seeds:
         """The seeds where ``keep`` (m,) bool."""
-        return _Seeds(*(a[keep] for a in self))
+        return _Seeds(self.E[keep], self.box[keep])
 
     def join(self, other: _Seeds) -> _Seeds:
         """These seeds, then ``other``."""
-        return _Seeds(*(np.concatenate([a, b]) for a, b in zip(self, other, strict=True)))
-
-
-try:  # np.linalg.solve's own kernel, without its checks (~5 us a call, dozens a search)
-    from numpy.linalg import _umath_linalg
-
-    def _solve_stack(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """np.linalg.solve(a, b) for float stacks a (..., p, p), b (..., p, 1), a regular
-        (every matrix here has its ridge): the same kernel, so the same bits."""
-        return _umath_linalg.solve(a, b, signature="dd->d")
-except ImportError:  # pragma: no cover - a numpy without the private module
-    _solve_stack = np.linalg.solve
+        return _Seeds(np.concatenate([self.E, other.E]), np.concatenate([self.box, other.box]))
 
 
 def _evaluate_seeds(meas: Measurement, total_length: float, w: _Seeds, s: np.ndarray,
@@ -419,19 +418,20 @@ def _evaluate_seeds(meas: Measurement, total_length: float, w: _Seeds, s: np.nda
     RIDGE * meas.scale * I (4, 4), made once a polish. The same arithmetic as offsets,
     columns, pair_columns and residual (A bit for bit, laid out as theirs, so that the
     products sum in the same order), in fewer numpy calls (written into place)."""
-    m, nv = len(s), w.e0.shape[-1]
+    m, nv = len(s), w.E.shape[-1]
+    E, box = w.E, w.box
     sp = np.add(s[:, None, :], _STEPS)  # (m, 5, 2)
-    np.minimum(np.maximum(sp, w.lo, out=sp), w.hi, out=sp)  # np.clip, the same values
+    np.minimum(np.maximum(sp, box[:, 2], out=sp), box[:, 3], out=sp)  # np.clip's values
     sp[:, 0] = s
-    t = np.subtract(sp, w.base)
+    t = np.subtract(sp, box[:, 0])
     t *= total_length
-    np.minimum(np.maximum(t, 0.0, out=t), w.length, out=t)
+    np.minimum(np.maximum(t, 0.0, out=t), box[:, 1], out=t)
     t = t[..., None]  # (m, 5, 2, 1) [m] offsets
     A = np.empty((m, 5, nv, 2, 2))  # (m, 5, nv, contact, column): pair_columns' A
     At = A.transpose(0, 1, 3, 2, 4)  # (m, 5, contact, nv, column), a view
     a, b = At[..., 0], At[..., 1]
-    np.add(w.e0, np.multiply(t, w.e3, out=a), out=a)  # a = e0 + t e3
-    np.subtract(w.e1, np.multiply(t, w.e2, out=b), out=b)  # b = e1 - t e2
+    np.add(E[:, 0], np.multiply(t, E[:, 3], out=a), out=a)  # a = e0 + t e3
+    np.subtract(E[:, 1], np.multiply(t, E[:, 2], out=b), out=b)  # b = e1 - t e2
     A = A.reshape(m, 5, nv, 4)
     AT = np.swapaxes(A, -1, -2)
     N = AT @ A
