@@ -18,9 +18,10 @@ range of N, so this is the pseudo-inverse's value where a contact's two columns 
 The search (:func:`pair_search`): the pair profile on a coarse grid of the backbone (all
 pairs at once, the 4 x 4 normal equations eliminated blockwise: 2 x 2 closed forms), its
 best local minima polished by Levenberg-Marquardt on (s1, s2) (variable projection: the
-force is eliminated at every step), all seeds in one batch. Every polished pair within the
-tolerance of the best and 2 cm or more away from it is a *rival pair*; per contact, a scan
-of the other contact's coordinate with this one fixed gives its interval and flat valley.
+force is eliminated at every step; estimator.pairfit), all seeds in one batch. Every
+polished pair within the tolerance of the best and 2 cm or more away from it is a *rival
+pair*; per contact, a scan of the other contact's coordinate with this one fixed gives its
+interval and flat valley.
 
 Two contacts closer than ``min_separation`` are one (a contact patch): such pairs are
 excluded.
@@ -35,6 +36,15 @@ import numpy as np
 
 from .model import RobotModel
 from .objective import Measurement
+from .pairfit import (
+    N_CONTINUE,
+    RIDGE,
+    fit,
+    jacobian,
+    polish,
+    polish_rows,
+    segment_box,
+)
 from .search import Grid, Point, make_grid
 
 PAIR_SPACING = 0.01
@@ -48,16 +58,8 @@ SEED_RADIUS = 1.5
 """Seeds are at least this many grid spacings apart in one of their two coordinates."""
 ALONG_CAP = 0.1
 """[m] The ends of a valley along both points are reported at most this far from the best."""
-N_CONTINUE = 8
-"""How many of the best polished pairs may go on across a segment end."""
 SEED_LEVEL = 1e-3
 """Relative difference of grid costs under which two seeds on one sample are one valley."""
-LM_STEPS = 20
-"""Levenberg-Marquardt iterations of the polish (stops earlier when every seed settled)."""
-RIDGE = 1e-12
-"""N + RIDGE * scale * I stands for N^+ (scale: the largest column energy at this q)."""
-_FD_STEP = 1e-7
-"""Finite-difference step in s for the polish's Jacobian (about 0.1 um of arc)."""
 
 
 @dataclass(frozen=True)
@@ -74,21 +76,6 @@ class PairPoint:
     """[N m] ((nv,), (nv,)) The torque each contact explains."""
 
 
-_EYES: dict[int, np.ndarray] = {}
-
-
-def _eye(p: int) -> np.ndarray:
-    """np.eye(p), read-only, made once (the least squares ask for it hundreds of times)."""
-    eye = _EYES.get(p)
-    if eye is None:
-        eye = _EYES[p] = np.eye(p)
-        eye.setflags(write=False)
-    return eye
-
-
-_TINY_EYE2 = 1e-12 * _eye(2)
-
-
 def columns(meas: Measurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
     """B(s) = [a(t), b(t)] at segments k, offsets t [m] (any shape S): (*S, nv, 2)."""
     E = meas.state.E[k]  # (*S, 4, nv)
@@ -96,30 +83,6 @@ def columns(meas: Measurement, k: np.ndarray, t: np.ndarray) -> np.ndarray:
     a = E[..., 0, :] + t * E[..., 3, :]
     b = E[..., 1, :] - t * E[..., 2, :]
     return np.stack([a, b], axis=-1)
-
-
-def _solve(meas: Measurement, A: np.ndarray):
-    """(x (..., p), residual m - A x (..., nv)) of the least squares of m on the columns A
-    (..., nv, p); x the coefficients of the unit measurement (times |tau_ext|: forces)."""
-    N = np.swapaxes(A, -1, -2) @ A
-    c = np.swapaxes(A, -1, -2) @ meas.m
-    lam = RIDGE * meas.scale
-    x = np.linalg.solve(N + lam * _eye(N.shape[-1]), c[..., None])[..., 0]
-    return x, meas.m - (A @ x[..., None])[..., 0]
-
-
-def fit(meas: Measurement, A: np.ndarray):
-    """Least squares of m on the columns A (..., nv, p): (cost (...), x (..., p)). The cost
-    is 1 - sqrt(1 - |r|^2) from the residual r itself: c^T x would carry the ridge's bias,
-    RIDGE |x|^2, where an exact fit needs large forces."""
-    x, r = _solve(meas, A)
-    f = np.sum(r * r, axis=-1)
-    return 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0)), x
-
-
-def residual(meas: Measurement, A: np.ndarray) -> np.ndarray:
-    """m - A x (..., nv) of the least-squares fit on the columns A (..., nv, p)."""
-    return _solve(meas, A)[1]
 
 
 def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.ndarray:
@@ -135,11 +98,8 @@ def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.nd
     """
     B = columns(meas, grid.segment, grid.t)  # (K, nv, 2)
     U = _orthonormal(B, RIDGE * meas.scale)  # (K, nv, 2)
-    K = len(U)
     c = np.einsum("knp,n->kp", U, meas.m)  # (K, 2)
-    flat = U.transpose(1, 2, 0).reshape(U.shape[1], 2 * K)  # first columns, then second
-    Wf = np.ascontiguousarray(flat.T) @ flat  # (2K, 2K)
-    w00, w01, w10, w11 = Wf[:K, :K], Wf[:K, K:], Wf[K:, :K], Wf[K:, K:]
+    w00, w01, w10, w11 = _gram_blocks(U)
     ci0, ci1 = c[:, 0, None], c[:, 1, None]  # the row contact i
     d0 = c[None, :, 0] - (w00 * ci0 + w10 * ci1)
     d1 = c[None, :, 1] - (w01 * ci0 + w11 * ci1)
@@ -155,6 +115,30 @@ def grid_profile(meas: Measurement, grid: Grid, separation: np.ndarray) -> np.nd
     cost = 1.0 - np.sqrt(cos2)
     cost = np.minimum(cost, cost.T)  # the same pair both ways: keep the better rounding
     return np.where(separation, cost, 1.0)
+
+
+def _gram_blocks(U: np.ndarray):
+    """(W00, W01, W10, W11), each (K, K): W_ab[i, j] = U[i, :, a] . U[j, :, b] for U
+    (K, nv, 2). Four products of (K, nv) by (nv, K), not one (2K, 2K): OpenBLAS runs a
+    product over its threads when M N K passes 2^18, and on a loaded machine the threads'
+    hand-off costs 15 ms where the product itself takes 0.1 ms (seen on the Panda, K =
+    159); each product is cut into row blocks under that size (_product), and its entries
+    are the same dot products (bit for bit)."""
+    U0, U1 = np.ascontiguousarray(U[:, :, 0]), np.ascontiguousarray(U[:, :, 1])
+    w01 = _product(U0, U1)
+    return _product(U0, U0), w01, w01.T, _product(U1, U1)
+
+
+_UNTHREADED = 1 << 18
+"""M N K of a matrix product under which OpenBLAS keeps to one thread."""
+
+
+def _product(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """X @ Y.T for X (K, n), Y (K', n), in row blocks small enough to stay on one thread."""
+    rows = max(1, _UNTHREADED // max(1, Y.shape[0] * X.shape[1]))
+    if rows >= len(X):
+        return X @ Y.T
+    return np.concatenate([X[i : i + rows] @ Y.T for i in range(0, len(X), rows)])
 
 
 def _orthonormal(B: np.ndarray, tol: float) -> np.ndarray:
@@ -178,78 +162,6 @@ def pair_columns(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndar
     (..., nv, 4)."""
     B = columns(meas, k, offsets(robot, k, s))  # (..., 2, nv, 2)
     return np.concatenate([B[..., 0, :, :], B[..., 1, :, :]], axis=-1)
-
-
-def polish(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndarray,
-           lo: np.ndarray, hi: np.ndarray):
-    r"""Levenberg-Marquardt on the pair profile from the pairs s0 (M, 2) on segments k
-    (M, 2), all at once, each coordinate kept in its box [lo, hi] (M, 2) (within its
-    segment).
-
-    Variable projection: the residual ``r(s1, s2) = m - A (A^T A)^+ A^T m`` (nv,) has the
-    force eliminated; its Jacobian in (s1, s2) by central differences, evaluated in the
-    same batch as the trial point (a rejected step reuses the last Jacobian). Returns
-    (s (M, 2), cost (M,), evaluations).
-    """
-    s = np.clip(np.array(s0, dtype=float), lo, hi)
-    M = len(s)
-    mu = np.full(M, 1e-3)
-    r, J = _evaluate(robot, meas, k, s, lo, hi)
-    f = np.sum(r * r, axis=1)
-    evals = 5 * M
-    active = np.ones(M, dtype=bool)
-    for _ in range(LM_STEPS):
-        if not active.any():
-            break
-        ia = np.flatnonzero(active)
-        Ja = J[ia]
-        JtJ = np.swapaxes(Ja, 1, 2) @ Ja
-        g = np.einsum("mnp,mn->mp", Ja, r[ia])
-        damp = mu[ia, None, None] * (_eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
-                                     + _TINY_EYE2)
-        step = -np.linalg.solve(JtJ + damp, g[..., None])[..., 0]
-        s_new = np.clip(s[ia] + step, lo[ia], hi[ia])
-        r_new, J_new = _evaluate(robot, meas, k[ia], s_new, lo[ia], hi[ia])
-        f_new = np.sum(r_new * r_new, axis=1)
-        evals += 5 * len(ia)
-        f_old = f[ia]
-        better = f_new < f_old
-        moved = np.max(np.abs(s_new - s[ia]), axis=1)
-        jb = ia[better]
-        s[jb], r[jb], f[jb], J[jb] = s_new[better], r_new[better], f_new[better], J_new[better]
-        gain = f_old - f_new
-        mu[ia] = np.where(better, mu[ia] * 0.3, mu[ia] * 10.0)
-        # Settled: a step too small to matter (0.1 um of arc), a gain below 1e-6 of the
-        # residual, damping that no longer finds descent, or an exact fit.
-        settled = ((better & ((moved < 1e-7) | (gain < 1e-6 * f_old)))
-                   | (mu[ia] > 1e4) | (f[ia] < 1e-28))
-        active[ia[settled]] = False
-    cost = 1.0 - np.sqrt(np.clip(1.0 - f, 0.0, 1.0))
-    return s, cost, evals
-
-
-_STEPS = np.array([[0.0, 0.0], [_FD_STEP, 0.0], [-_FD_STEP, 0.0], [0.0, _FD_STEP],
-                   [0.0, -_FD_STEP]])
-
-
-def _evaluate(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
-              lo: np.ndarray, hi: np.ndarray):
-    """(residual (m, nv), d residual / d (s1, s2) (m, nv, 2)) at pairs s (m, 2) on segments
-    k, the Jacobian by central differences inside the boxes [lo, hi]; one batch."""
-    sp = np.clip(s[:, None, :] + _STEPS[None], lo[:, None], hi[:, None])  # (m, 5, 2)
-    sp[:, 0] = s
-    rp = residual(meas, pair_columns(robot, meas, k[:, None], sp))  # (m, 5, nv)
-    width = np.maximum(sp[:, 1::2, :] - sp[:, 2::2, :], 1e-300)  # (m, 2, 2)
-    J = np.stack([(rp[:, 1] - rp[:, 2]) / width[:, 0, 0, None],
-                  (rp[:, 3] - rp[:, 4]) / width[:, 1, 1, None]], axis=-1)
-    return rp[:, 0], J
-
-
-def jacobian(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray,
-             lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """d residual / d (s1, s2) (m, nv, 2) at pairs s (m, 2) on segments k, by central
-    differences inside the boxes [lo, hi]."""
-    return _evaluate(robot, meas, k, s, lo, hi)[1]
 
 
 def points_at(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray):
@@ -292,23 +204,26 @@ def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
                 shifted = pad[1 + di : 1 + di + K, 1 + dj : 1 + dj + K]
                 nb = np.minimum(nb, np.where(has[di][:, None] & has[dj][None, :], shifted, 2.0))
     i, j = np.nonzero((C <= nb) & (C < 1.0) & np.triu(np.ones((K, K), dtype=bool), 1))
-    order = np.argsort(C[i, j], kind="stable")
+    costs = C[i, j]
+    order = np.argsort(costs, kind="stable")
     idx = np.stack([i[order], j[order]], axis=1)
-    cand = grid.s[idx]
     kept: list[int] = []
+    near: list[tuple[float, float]] = []  # the kept seeds' (s1, s2)
     level: dict[tuple, list[float]] = {}  # grid costs of kept seeds, by (sample, block)
-    for a in range(len(idx)):
+    gs, sg = grid.s.tolist(), seg.tolist()  # Python floats: the same values, fewer calls
+    for a, (i, j, c) in enumerate(zip(idx[:, 0].tolist(), idx[:, 1].tolist(),
+                                      costs[order].tolist(), strict=True)):
         if len(kept) == n:
             break
-        i, j = int(idx[a, 0]), int(idx[a, 1])
-        block = (int(seg[i]), int(seg[j]))
-        c = float(C[i, j])
+        block = (sg[i], sg[j])
         if any(abs(c - x) <= SEED_LEVEL * x
                for x in level.get((i, block), []) + level.get((j, block), [])):
             continue  # the same valley as a better seed on this sample and segment pair
-        if kept and np.any(np.all(np.abs(cand[kept] - cand[a]) < radius, axis=1)):
+        si, sj = gs[i], gs[j]
+        if any(abs(x - si) < radius and abs(y - sj) < radius for x, y in near):
             continue
         kept.append(a)
+        near.append((si, sj))
         level.setdefault((i, block), []).append(c)
         level.setdefault((j, block), []).append(c)
     return idx[kept]
@@ -317,55 +232,41 @@ def seeds(C: np.ndarray, grid: Grid, n: int, radius: float):
 def make_pair(robot: RobotModel, meas: Measurement, k: np.ndarray, s: np.ndarray) -> PairPoint:
     """The PairPoint on segments k (2,) at coordinates s (2,): both forces from the least
     squares, the contact nearer the base first."""
-    k, s = np.asarray(k), np.asarray(s, dtype=float)
-    if s[1] < s[0]:
-        k, s = k[::-1], s[::-1]
+    return make_pairs(robot, meas, np.asarray(k)[None], np.asarray(s, dtype=float)[None])[0]
+
+
+def make_pairs(robot: RobotModel, meas: Measurement, k: np.ndarray,
+               s: np.ndarray) -> list[PairPoint]:
+    """make_pair of each pair on segments k (n, 2) at coordinates s (n, 2), the least
+    squares of all in one batch (each pair's the same numbers as its own)."""
+    k, s = np.array(k, dtype=int).reshape(-1, 2), np.array(s, dtype=float).reshape(-1, 2)
+    swap = s[:, 1] < s[:, 0]
+    k[swap], s[swap] = k[swap, ::-1], s[swap, ::-1]
     t = offsets(robot, k, s)
-    A = pair_columns(robot, meas, k, s)
+    A = pair_columns(robot, meas, k, s)  # (n, nv, 4)
     cost, x = fit(meas, A)
-    x = meas.tau_norm * x  # [N] (4,) force components along each segment's x, y
-    pts, taus = [], []
-    for i in range(2):
-        a = x[2 * i : 2 * i + 2]
-        pts.append(Point(int(k[i]), float(t[i]), robot.s_of(int(k[i]), float(t[i])),
-                         float(np.arctan2(a[1], a[0])), float(np.hypot(a[0], a[1])), float(cost)))
-        taus.append(A[:, 2 * i : 2 * i + 2] @ a)
-    return PairPoint(pts[0], pts[1], float(cost), (taus[0], taus[1]))
-
-
-def _segment_box(robot: RobotModel, k: np.ndarray):
-    """(lo, hi) in s of segments k (any shape)."""
-    return robot.s_bounds[k], robot.s_bounds[k + 1]
-
-
-def _continuations(robot: RobotModel, k: np.ndarray, s: np.ndarray, lo: np.ndarray,
-                   hi: np.ndarray, cost: np.ndarray):
-    """Seeds (k, s) on the neighbouring segment for each coordinate of the N_CONTINUE best
-    polished pairs that ended on an end of its segment (the profile's minimum may lie just
-    across: the backbone can jump or turn between segments)."""
-    n = len(robot.segments)
-    ks, ss = [], []
-    at_end = (s <= lo + 1e-12) | (s >= hi - 1e-12)
-    best = np.argsort(cost, kind="stable")[:N_CONTINUE]
-    for m, c in zip(*np.nonzero(at_end[best]), strict=True):
-        m = best[m]
-        step = -1 if s[m, c] <= lo[m, c] + 1e-12 else 1
-        nk = int(k[m, c]) + step
-        if 0 <= nk < n:
-            kk, sn = k[m].copy(), s[m].copy()
-            kk[c] = nk
-            sn[c] = robot.s_bounds[nk + 1] if step < 0 else robot.s_bounds[nk]
-            ks.append(kk)
-            ss.append(sn)
-    return np.array(ks, dtype=int).reshape(-1, 2), np.array(ss).reshape(-1, 2)
+    x = meas.tau_norm * x  # [N] (n, 4) force components along each segment's x, y
+    out = []
+    for j in range(len(k)):
+        pts, taus, c = [], [], float(cost[j])
+        for i in range(2):
+            a = x[j, 2 * i : 2 * i + 2]
+            kk, tt = int(k[j, i]), float(t[j, i])
+            pts.append(Point(kk, tt, robot.s_of(kk, tt), float(np.arctan2(a[1], a[0])),
+                             float(np.hypot(a[0], a[1])), c))
+            taus.append(A[j, :, 2 * i : 2 * i + 2] @ a)
+        out.append(PairPoint(pts[0], pts[1], c, (taus[0], taus[1])))
+    return out
 
 
 def grid_landscape(robot: RobotModel, meas: Measurement, grid: Grid,
                    separation: float) -> np.ndarray:
     """(K, K) The pair profile on ``grid`` (grid_profile), pairs whose points are closer
     than ``separation`` [m] excluded (cost 1): what pair_search searches."""
-    P = points_at(robot, meas, grid.segment, grid.s)
-    apart = np.linalg.norm(P[:, None] - P[None], axis=-1) >= separation
+    x, y, z = points_at(robot, meas, grid.segment, grid.s).T
+    dx, dy, dz = x[:, None] - x[None], y[:, None] - y[None], z[:, None] - z[None]
+    # np.linalg.norm's sum, ((dx^2 + dy^2) + dz^2), on (K, K) planes: the same bits, 5x faster
+    apart = np.sqrt(dx * dx + dy * dy + dz * dz) >= separation
     return grid_profile(meas, grid, apart)
 
 
@@ -385,15 +286,16 @@ def pair_search(robot: RobotModel, meas: Measurement, grid: Grid, separation: fl
     if len(idx) == 0:
         return None, evals
     k = grid.segment[idx]
-    lo, hi = _segment_box(robot, k)
-    s, cost, ev = polish(robot, meas, k, grid.s[idx], lo, hi)
-    evals += ev
-    k2, s2 = _continuations(robot, k, s, lo, hi, cost)
-    if len(k2):  # a coordinate stopped at its segment's end: go on on the next segment
-        lo2, hi2 = _segment_box(robot, k2)
-        s2, cost2, ev = polish(robot, meas, k2, s2, lo2, hi2)
-        k, s, cost = np.concatenate([k, k2]), np.concatenate([s, s2]), np.concatenate([cost, cost2])
-        evals += ev
+    lo, hi = segment_box(robot, k)
+    # A coordinate that stops at its segment's end goes on on the next segment: for the
+    # N_CONTINUE best polished seeds (each continuation starts as its seed ends, in the
+    # same batch; those of the other seeds are dropped).
+    rows = polish_rows(robot, meas, k, grid.s[idx], lo, hi, go_on=True)
+    cost_all, M = rows.cost(), len(idx)
+    take = np.concatenate([np.arange(M),
+                           rows.continued(np.argsort(cost_all[:M], kind="stable")[:N_CONTINUE])])
+    k, s, cost = rows.k[take], rows.s[take], cost_all[take]
+    evals += int(rows.evals[take].sum())
     pts = points_at(robot, meas, k, s)  # (m, 2, 3)
     ok = np.linalg.norm(pts[:, 0] - pts[:, 1], axis=1) >= separation
     dist = pair_distance(pts[:, None], pts[None])  # (m, m)
@@ -457,7 +359,7 @@ def analyze(robot: RobotModel, meas: Measurement, scan: Grid, best: PairPoint,
     far = pair_distance(P_best[None], polished.points) >= distance
     near_cost = polished.cost <= best.cost + tol_rival
     idx = np.flatnonzero(far & near_cost)[:max_rivals]
-    rivals = [polished.pair(robot, meas, int(i)) for i in idx]
+    rivals = make_pairs(robot, meas, polished.segment[idx], polished.s[idx])
     P_scan = points_at(robot, meas, scan.segment, scan.s)
     B_scan = columns(meas, scan.segment, scan.t)  # (K, nv, 2)
     members = (best.first, best.second)
@@ -495,7 +397,7 @@ def _along(robot: RobotModel, meas: Measurement, best: PairPoint, tol_rival: flo
     ``d = sqrt(2 tol / lam_min)``. Returns (kind, end pairs)."""
     k = np.array([[best.first.segment, best.second.segment]])
     s = np.array([[best.first.s, best.second.s]])
-    lo, hi = _segment_box(robot, k)
+    lo, hi = segment_box(robot, k)
     J = jacobian(robot, meas, k, s, lo, hi)[0] / robot.total_length  # per m of arc
     lam, V = np.linalg.eigh(J.T @ J)
     lam_min = max(float(lam[0]), 0.0)
