@@ -35,7 +35,7 @@ _EMPTY_SAMPLES.setflags(write=False)
 
 def torque_norm(tau_ext: np.ndarray) -> float:
     """[N m] |tau_ext|, 0 below TINY_TORQUE (the same "no contact" answer everywhere)."""
-    norm = float(np.linalg.norm(tau_ext))
+    norm = math.sqrt(float(tau_ext.dot(tau_ext)))  # np.linalg.norm's own sum, less its calls
     return norm if norm > TINY_TORQUE else 0.0
 
 
@@ -266,14 +266,12 @@ class Judge:
         (None: unambiguous, unjudged), the judged ``reasons`` (reasons.one_contact, or a
         callable that gives them; the implausible force is added here) and how it was found.
 
-        The candidates and the reasons are made on their first read (results.lazy_fields):
-        most answers are read for their point and force alone."""
+        The candidates, the reasons, the explained torque and the contacts are made on their
+        first read (results.lazy_fields): most answers are read for their point and force
+        alone."""
         phi, point, surface, force = self.explain(meas, p)
         body = self.robot.segments[p.segment].body
-        # A fresh array (the normal force's torque) or a copy (the caller's), read-only.
-        tau = (predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude) if tau is None
-               else np.array(tau, dtype=float))
-        tau.setflags(write=False)
+        tau = Once(partial(_explained_torque, meas.state, p, tau))
         ambiguous = bool(amb.candidates) if amb else False
         values = dict(
             s=p.s, phi=phi, body=body, segment=p.segment,
@@ -284,7 +282,6 @@ class Judge:
             ambiguity=amb.kind if ambiguous else "",
             valleys=amb.valleys if amb else (),
             interval=amb.interval if amb else (p.s, p.s),
-            tau_explained=tau,
             tau_norm=meas.tau_norm,
             evaluations=int(evals),
             solve_time=time.perf_counter() - t0,
@@ -297,9 +294,9 @@ class Judge:
         )
         cands = (Once(partial(self._candidates, meas, amb.candidates)) if ambiguous
                  else _NO_CANDIDATES)
-        lazy = {"candidates": cands,
-                "reasons": partial(self._reasons, reasons, p.amplitude, body)}
-        values["contacts"] = (own_contact(values, {"candidates": cands}),)
+        shared = {"candidates": cands, "tau_explained": tau}
+        lazy = {**shared, "reasons": partial(self._reasons, reasons, p.amplitude, body),
+                "contacts": partial(_own_contacts, values, shared)}
         return filled_lazy(ContactEstimate, values, lazy)
 
     def _candidates(self, meas: Measurement, pairs) -> tuple[Candidate, ...]:
@@ -311,6 +308,21 @@ class Judge:
         force's."""
         return (*(judged() if callable(judged) else judged),
                 *rules.implausible_force(amplitude, self.max_force, body))
+
+
+def _explained_torque(state, p: search.Point, tau) -> np.ndarray:
+    """[N m] (nv,) read-only: the normal force's torque at Point ``p`` (``tau`` None), or a
+    float copy of the caller's ``tau``."""
+    tau = (predicted_torque(state, p.segment, p.t, p.phi, p.amplitude) if tau is None
+           else np.array(tau, dtype=float))
+    tau.setflags(write=False)
+    return tau
+
+
+def _own_contacts(values: dict, shared: dict) -> tuple:
+    """The one-contact estimate's ``contacts``: its own Contact (results.own_contact), the
+    thunks ``shared`` with the estimate (one value each for both)."""
+    return (own_contact(values, shared),)
 
 
 def _no_candidates() -> tuple:

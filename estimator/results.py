@@ -93,7 +93,7 @@ def lazy_fields(cls, *names: str):
     read. The class reads as before (``fields``, ``replace``, ``repr``, pickling: every
     field read through getattr, __getstate__ computes the rest)."""
     for name in names:
-        attr = _LazyField(getattr(cls, name))
+        attr = _LazyField(getattr(cls, name, None))  # None: a default_factory field
         attr.__set_name__(cls, name)
         setattr(cls, name, attr)
     cls.__getstate__ = _getstate
@@ -336,8 +336,16 @@ def own_contact(values: dict, lazy: dict | None = None) -> Contact:
                        {name: make for name, make in lazy.items() if name in CONTACT_FIELDS})
 
 
-lazy_fields(Contact, "candidates")
-lazy_fields(ContactEstimate, "candidates", "reasons")
+lazy_fields(Contact, "candidates", "tau_explained")
+lazy_fields(ContactEstimate, "candidates", "reasons", "tau_explained", "contacts")
+
+
+def contact_count(est: ContactEstimate) -> int:
+    """len(est.contacts), without making a one-contact estimate's lazy Contact (judge's)."""
+    lazy = est.__dict__.get(_LAZY)
+    if lazy is not None and "contacts" in lazy:
+        return 1
+    return len(est.contacts)
 
 
 

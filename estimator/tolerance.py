@@ -34,6 +34,9 @@ def chi2_sf(x: float, dof: int) -> float:
     return min(1.0, total)
 
 
+_CHI2_2: dict[float, float] = {}
+
+
 def rival_tolerance(tau_norm: float, noise_std: float, confidence: float, tol_abs: float,
                     model_error: float = 0.0):
     """(tol_rival, tol_flat): cost margins for a rival minimum and for a flat valley.
@@ -44,7 +47,9 @@ def rival_tolerance(tau_norm: float, noise_std: float, confidence: float, tol_ab
     best's by 1 - cos(model_error) whatever the noise, so that much is added to the rival
     tolerance (not to the flatness of valleys, which is a matter of rounding).
     """
-    chi2_2 = -2.0 * np.log1p(-confidence)  # chi-square quantile, 2 dof, closed form
+    chi2_2 = _CHI2_2.get(confidence)
+    if chi2_2 is None:  # chi-square quantile, 2 dof, closed form (kept per confidence)
+        chi2_2 = _CHI2_2[confidence] = -2.0 * np.log1p(-confidence)
     tol_noise = 0.5 * chi2_2 * (noise_std / tau_norm) ** 2
     tol_model = 1.0 - math.cos(model_error)
     return tol_abs + tol_noise + tol_model, tol_abs + 1e-3 * tol_noise

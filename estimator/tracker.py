@@ -23,7 +23,7 @@ from . import reasons as rules
 from .detection import ContactDetector
 from .judge import Judge, torque_norm
 from .objective import WORST_COST, Measurement, scalar_cost
-from .results import ContactEstimate
+from .results import ContactEstimate, contact_count
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (Tracker._watched_rival).
@@ -83,7 +83,7 @@ class Tracker:
         if (prev is not None and self.options.recheck_every > 0
                 and self.steps_since_global >= self.options.recheck_every):
             self.last_fallback = "recheck"
-        if not self.last_fallback and prev is not None and len(prev.contacts) == 2:
+        if not self.last_fallback and prev is not None and contact_count(prev) == 2:
             est, self.last_fallback = multi.track(self, meas, prev, t0)
             if est is not None:
                 self.steps_since_global += 1
@@ -103,8 +103,9 @@ class Tracker:
             self._watch_idx = self._grid_samples(minima)
             self.steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
-            if prev is not None and est is not None and len(est.contacts) != len(prev.contacts):
-                self.last_event = "second_onset" if len(est.contacts) == 2 else "second_release"
+            if (prev is not None and est is not None
+                    and contact_count(est) != contact_count(prev)):
+                self.last_event = "second_onset" if contact_count(est) == 2 else "second_release"
         self.last = est
         return est
 
