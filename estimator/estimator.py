@@ -194,7 +194,7 @@ class ContactEstimator:
         if torque_norm(tau_ext) <= self.thresholds.on:
             return None
         meas = self.judge.measured(q, tau_ext)
-        return self.judge.global_search(meas, method or self.method, t0)[0]
+        return self.judge.global_search(meas, method or self.method, t0, watch=False)[0]
 
 
     @_one_at_a_time

@@ -91,9 +91,10 @@ class Judge:
             tau_norm, self.noise_std, self.confidence, self.cost_tol, self.model_error
         )
 
-    def global_search(self, meas: Measurement, method: str, t0: float):
+    def global_search(self, meas: Measurement, method: str, t0: float, watch: bool = True):
         """The global search and its judgement: (estimate, watched minima) (``judge``), or
-        (None, ()) where no sample of the backbone makes any torque."""
+        (None, ()) where no sample of the backbone makes any torque. ``watch`` False: the
+        minima are not looked up (estimate() has no use for them): ()."""
         if method not in METHODS:
             raise EstimatorError(f"method: expected one of {METHODS}, got {method!r}")
         cm = None
@@ -115,14 +116,16 @@ class Judge:
             best = best_d
         if best is None:  # no sample of the backbone makes any torque
             return None, ()
-        return self.judge(meas, method, best, polished, prof, cm, evals, samples, t0)
+        return self.judge(meas, method, best, polished, prof, cm, evals, samples, t0, watch)
 
-    def judge(self, meas, method, best, polished, prof, cm, evals, samples, t0):
+    def judge(self, meas, method, best, polished, prof, cm, evals, samples, t0,
+              watch: bool = True):
         """The estimate of a searched profile: the deeper basins between its samples (normal
         model), the ambiguity analysis on the samples within reach, the fit test, the
         reasons. ``prof`` is the whole profile, or the tracking windows' (the rest invalid).
 
-        Returns (estimate, minima): minima as ``watch_list`` gives them, for the tracker."""
+        Returns (estimate, minima): minima as ``watch_list`` gives them, for the tracker
+        (``watch`` False: (), not looked up)."""
         dof, fit_p, noise, tol_rival, tol_flat = self.fit(meas, best, cm)
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
@@ -172,7 +175,8 @@ class Judge:
         method = "cone" if cm is not None else method
         why = partial(rules.one_contact, self.robot, meas, best, amb, fit_p, dof,
                       self.ambiguity_distance)  # judged when read (make)
-        minima = self.watch_list(prof, best, polished, tol_rival, (amb.interval, *amb.valleys))
+        minima = (self.watch_list(prof, best, polished, tol_rival, (amb.interval, *amb.valleys))
+                  if watch else ())
         est = self.make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau, why)
         if self.options.max_contacts == 2:  # one contact, or two (estimator.multi's test)
             est = multi.select(self, meas, est, t0)
@@ -197,18 +201,26 @@ class Judge:
     def fit(self, meas: Measurement, best: search.Point, cm):
         """(dof, fit p-value, noise [N m], tol_rival, tol_flat) of the best point: the fit
         test and the ambiguity tolerances (the residual-implied noise included)."""
+        dof, resid, noise, tol_rival, tol_flat = self._fit_parts(meas, best, cm)
+        return dof, fit_pvalue(resid, self.noise_std, dof), noise, tol_rival, tol_flat
+
+    def fit_tolerances(self, meas: Measurement, best: search.Point, cm) -> tuple[float, float]:
+        """(tol_rival, tol_flat) of ``fit`` alone (the same values, no p-value computed)."""
+        return self._fit_parts(meas, best, cm)[3:]
+
+    def _fit_parts(self, meas: Measurement, best: search.Point, cm):
+        """(dof, residual [N m], noise [N m], tol_rival, tol_flat): ``fit`` less the p-value."""
         noise = self.noise_std
         n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
         dof = self.robot.nv - n_fit
         cos = 1.0 - best.cost
         resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
-        fit_p = fit_pvalue(resid, self.noise_std, dof)
         if self.noise_from_residual and dof > 0:
             noise = max(noise, resid / math.sqrt(dof))
         tol_rival, tol_flat = ambiguity.rival_tolerance(
             meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
         )
-        return dof, fit_p, noise, tol_rival, tol_flat
+        return dof, resid, noise, tol_rival, tol_flat
 
     def cone_reach(self, meas: Measurement):
         """cost -> the margin the ambiguity analysis looks within, above a best of that cost

@@ -13,6 +13,7 @@ steps, and, for a tracked pair, estimator.multi.track. Estimates are made by the
 
 from __future__ import annotations
 
+import bisect
 import math
 from functools import partial
 
@@ -196,7 +197,7 @@ class Tracker:
             self.options.local_window + (hi - lo) * self.robot.total_length)
         fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
         if not fallback:
-            dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, None)
+            tol_rival, tol_flat = self.judge.fit_tolerances(meas, point, None)
             if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
                 fallback = "jump"  # the fit got worse beyond the noise: the landscape changed
         if fallback:
@@ -224,6 +225,7 @@ class Tracker:
         if not amb.candidates and self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival,
                                                      local, True):
             return None, "rival"
+        dof, fit_p, noise, _, _ = self.judge.fit(meas, point, None)
         why = partial(rules.one_contact, self.robot, meas, point, amb, fit_p, dof,
                       self.options.ambiguity_distance)  # judged when read (Judge.make)
         return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
@@ -278,19 +280,30 @@ class Tracker:
         the last global search ran, at a segment's end, while the arm moves); the global
         search then judges it."""
         prof = search.sample_profile(meas, self.grid)
-        inside = np.zeros(len(prof.s), dtype=bool)
-        for lo, hi in seen:
-            inside |= (prof.s >= lo) & (prof.s <= hi)
-        if (prof.cost[prof.valid & ~inside] <= limit).any():
+        # The samples within the limit are few (the best's basin): each looked up in the
+        # stretches seen (lo <= s <= hi), in Python floats.
+        hits = prof.s[(prof.cost <= limit) & prof.valid].tolist()
+        if any(not any(lo <= x <= hi for lo, hi in seen) for x in hits):
             return True
-        # Only the minima far from the best, and unjudged, are polished (the rest skipped).
+        # Only the minima far from the best, and unjudged, are polished (the rest skipped):
+        # the samples skipped as index ranges of the sorted grid (bisect).
         reach = 0.49 * self.options.ambiguity_distance / self.robot.total_length
-        skip = np.abs(prof.s - point.s) < reach
+        s_all = self._grid_s()
+        skip = [_near_range(s_all, point.s, reach)]
         if not sharp_inside:
-            skip |= inside
+            skip += [(bisect.bisect_left(s_all, lo), bisect.bisect_right(s_all, hi))
+                     for lo, hi in seen]
+        exclude = np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in skip])
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit,
-                                            exclude_idx=np.flatnonzero(skip))
+                                            exclude_idx=exclude)
         return any(p.cost <= limit for p in sharp)
+
+    def _grid_s(self) -> list[float]:
+        """The grid's s as a Python list (read once)."""
+        s_list = self.__dict__.get("_s_list")
+        if s_list is None:
+            s_list = self._s_list = self.grid.s.tolist()
+        return s_list
 
     def _grid_samples(self, points) -> np.ndarray:
         """(M,) int: the grid sample nearest each (segment, t [m], s) of ``points`` on its
@@ -388,7 +401,7 @@ class Tracker:
             return None, "edge"
         if self._jumped(meas, prev, best.cost):
             return None, "jump"
-        _, _, _, tol_rival, tol_flat = self.judge.fit(meas, best, None)
+        tol_rival, tol_flat = self.judge.fit_tolerances(meas, best, None)
         if best.cost > prev.cost + 2.0 * tol_rival:
             return None, "jump"  # the fit got worse beyond the noise: the landscape changed
         open_edge = search.open_window_edge(
@@ -397,12 +410,33 @@ class Tracker:
         if open_edge:
             return None, open_edge
         evals += sum(b - a for a, b in ranges)
-        est = self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0)[0]
+        est = self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0,
+                               watch=False)[0]
         seen = [(float(self.grid.s[a]), float(self.grid.s[b - 1])) for a, b in ranges]
         if not est.ambiguous and self._unseen_rival(meas, best, best.cost + 2.0 * tol_rival,
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _near_range(s_all: list[float], s0: float, reach: float) -> tuple[int, int]:
+    """[j0, j1): the samples of the sorted ``s_all`` with abs(s - s0) < reach (the very
+    test, in floats: the ends found by bisect, then moved onto it; the set is one stretch,
+    rounded differences being monotone in s)."""
+    n = len(s_all)
+    j0 = bisect.bisect_left(s_all, s0 - reach)
+    while j0 > 0 and abs(s_all[j0 - 1] - s0) < reach:
+        j0 -= 1
+    while j0 < n and not abs(s_all[j0] - s0) < reach:
+        if s_all[j0] > s0:  # past s0 with none inside: empty
+            return j0, j0
+        j0 += 1
+    j1 = max(j0, bisect.bisect_right(s_all, s0 + reach))
+    while j1 < n and abs(s_all[j1] - s0) < reach:
+        j1 += 1
+    while j1 > j0 and not abs(s_all[j1 - 1] - s0) < reach:
+        j1 -= 1
+    return j0, j1
 
 
 def _secant_bound(c: list, t_all: list, col: list, ok: list, j: int) -> float:
