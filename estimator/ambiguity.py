@@ -507,10 +507,14 @@ _SECANTS: dict[int, tuple] = {}
 
 def _secant_table(seg: np.ndarray, t: np.ndarray):
     """Per sample i of a grid (segments ``seg``, offsets ``t`` [m]): the clipped window
-    i - 2 .. i + 2 (K, 5); the four secants' (T_c - T_b, h = T_b - T_a, inf where 0: a
-    clipped index at the grid's ends gives no slope) as (K, 2, 4) [m]; whether sample i
-    has a neighbour of its own segment below and above (K,) bool. Kept for the grids' own
-    (read-only, never changed) arrays, which every profile of a grid shares."""
+    i - 2 .. i + 2 (K, 5); whether sample i has a neighbour of its own segment below and
+    above (K,) bool; and the two secants that bound a basin at i (_unpolished_minima):
+    (K, 4) grid indices (A_x, A_y, B_x, B_y) of the secants' samples and (K, 2, 2) their
+    steps [m] ((T_c - T_b) of x and y, then h = T_b - T_a of x and y, inf where h is 0: a
+    clipped index at the grid's ends gives no slope). The two are (1, 2, 3) and (3, 2, 1)
+    of the window for an inner sample, (0, 1, 2) twice for a segment's last, (4, 3, 2)
+    twice for its first. Kept for the grids' own (read-only, never changed) arrays, which
+    every profile of a grid shares."""
     hit = _SECANTS.get(id(t))
     if hit is not None and hit[0] is t and hit[1] is seg:
         return hit[2]
@@ -520,8 +524,15 @@ def _secant_table(seg: np.ndarray, t: np.ndarray):
     T, S = t[win], seg[win]
     h = T[:, _SECANT_B] - T[:, _SECANT_A]
     steps = np.stack([T[:, _SECANT_C] - T[:, _SECANT_B], np.where(h == 0.0, np.inf, h)],
-                     axis=1)
-    out = (win, steps, (i > 0) & (S[:, 1] == S[:, 2]), (i < n - 1) & (S[:, 3] == S[:, 2]))
+                     axis=1)  # (K, 2, 4): the four secants
+    has_lo = (i > 0) & (S[:, 1] == S[:, 2])
+    has_hi = (i < n - 1) & (S[:, 3] == S[:, 2])
+    # The two secants whose lower value bounds the basin (the same one twice at an end).
+    pick = np.where((has_lo & has_hi)[:, None], [0, 1], np.where(has_lo[:, None], 2, 3))
+    rows = i[:, None]
+    ab = np.concatenate((win[rows, _SECANT_A[pick]], win[rows, _SECANT_B[pick]]), axis=1)
+    st = steps[rows[:, :, None], np.arange(2)[None, :, None], pick[:, None, :]]  # (K, 2, 2)
+    out = (win, has_lo, has_hi, ab, np.ascontiguousarray(st))
     if not (t.flags.writeable or seg.flags.writeable):
         if len(_SECANTS) > 64:  # many grids come and go: start over
             _SECANTS.clear()
@@ -561,22 +572,26 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         threshold = np.where(cost[idx] > limit, threshold, deeper)
     if len(idx) == 0:
         return []
-    # The +-2 neighbours of each minimum (clipped at the grid's ends) and the secants'
-    # offsets there, read from the grid's own table.
-    win, steps, has_lo, has_hi = _secant_table(seg, t)
-    w = win[idx]  # (M, 5)
-    R = np.sqrt(2.0 * np.maximum(cost[w], 0.0))
-    # The four secants, through columns (a, b) extended to column c, as extend(a, b, c):
-    # (1, 2, 3) and (3, 2, 1) bound an inner minimum (the lower of the two), (0, 1, 2) a
-    # segment's last sample (bracket [t[i-1], t[i]]), (4, 3, 2) a segment's first.
-    Rb = R[:, _SECANT_B]
-    ext = Rb + (Rb - R[:, _SECANT_A]) * steps[idx, 0] / steps[idx, 1]  # (M, 4)
-    has_lo, has_hi = has_lo[idx], has_hi[idx]
-    bound = np.where(has_lo & has_hi, np.minimum(ext[:, 0], ext[:, 1]),
-                     np.where(has_lo, ext[:, 2], ext[:, 3]))
-    keep = ~(bound > threshold)  # nan (no bound) polishes
+    # The secants, through samples (a, b) extended to c, as extend(a, b, c) of the window
+    # i - 2 .. i + 2: (1, 2, 3) and (3, 2, 1) bound an inner minimum (the lower of the two),
+    # (0, 1, 2) a segment's last sample (bracket [t[i-1], t[i]]), (4, 3, 2) a segment's
+    # first; the grid's own table holds each sample's two (one twice) and their steps.
+    win, has_lo, has_hi, ab, st = _secant_table(seg, t)
+    R = cost[ab[idx]]  # (M, 4): A_x, A_y, B_x, B_y
+    np.maximum(R, 0.0, out=R)
+    R *= 2.0
+    np.sqrt(R, out=R)  # r = sqrt(2 cost)
+    Rb = R[:, 2:]
+    ext = Rb - R[:, :2]  # Rb + (Rb - Ra) (T_c - T_b) / h, in that order
+    steps = st[idx]
+    ext *= steps[:, 0]
+    ext /= steps[:, 1]
+    ext += Rb
+    keep = ~(np.minimum(ext[:, 0], ext[:, 1]) > threshold)  # nan (no bound) polishes
     if not keep.any():  # no basin reaches the limit: no nearest lookups
         return []
+    w = win[idx]  # (M, 5)
+    has_lo, has_hi = has_lo[idx], has_hi[idx]
     # The minima the search polished already (the nearest samples of ``exclude``).
     done = np.zeros(n, dtype=bool)
     done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True

@@ -58,6 +58,22 @@ def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float
                               cost=cost, tangential=(0.0, 0.0)))
 
 
+_LISTS: dict[int, tuple[np.ndarray, list]] = {}
+
+
+def _as_list(a: np.ndarray) -> list:
+    """``a.tolist()``, kept for the grids' own (read-only, never changed) arrays."""
+    hit = _LISTS.get(id(a))
+    if hit is not None and hit[0] is a:
+        return hit[1]
+    out = a.tolist()
+    if not a.flags.writeable:
+        if len(_LISTS) > 64:  # many grids come and go: start over
+            _LISTS.clear()
+        _LISTS[id(a)] = (a, out)
+    return out
+
+
 def segment_nearest(segment: np.ndarray, t_all: np.ndarray, k: int, t: float) -> int:
     """The index of the sample of segment k nearest offset t [m] (the first of a tie), among
     samples ordered by s (``segment`` (K,) int, ``t_all`` (K,) [m])."""
@@ -397,8 +413,9 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     """
     s_all = grid.s
     half = window / robot.total_length
-    i0 = int(np.searchsorted(s_all, s_prev - half, side="left"))
-    i1 = int(np.searchsorted(s_all, s_prev + half, side="right"))
+    s_list = _as_list(s_all)  # bisect on Python floats: np.searchsorted's answers
+    i0 = bisect.bisect_left(s_list, s_prev - half)
+    i1 = bisect.bisect_right(s_list, s_prev + half)
     i0, i1 = min(i0, len(s_all) - 3), max(i1, i0 + 3)
     k, t = grid.segment[i0:i1], grid.t[i0:i1]
     cost, valid = profile_on_grid(meas, grid.design[:, i0:i1])
