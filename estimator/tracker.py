@@ -23,7 +23,7 @@ from . import ambiguity, cone, multi, search
 from . import reasons as rules
 from .detection import ContactDetector
 from .judge import Judge, torque_norm
-from .objective import WORST_COST, Measurement, scalar_cost
+from .objective import WORST_COST, Measurement, profile_on_grid, scalar_cost
 from .results import ContactEstimate, contact_count
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
@@ -31,6 +31,10 @@ from .results import ContactEstimate, contact_count
 WATCH_REACH = 2
 _WATCH_OFFSETS = tuple(range(-WATCH_REACH, WATCH_REACH + 1))
 _WATCH_WALK = 8  # rounds of following a watched basin downhill per step, at most
+# [cost] A segment's bound 1 - |m_S| must exceed the whole-profile look's limit by this much
+# to be left unsampled (Tracker._look_profile): the computed profile's rounding, at most
+# about 1e-6 where G is nearly singular (RANK_TOL 1e-10: cond(G) up to 1e10 times 1e-16).
+LOOK_MARGIN = 1e-4
 
 
 class Tracker:
@@ -278,8 +282,17 @@ class Tracker:
         ``seen`` or (``sharp_inside``: the windows were searched, not judged) anywhere.
         Such a rival sinks where no watched minimum was (a basin far above the best when
         the last global search ran, at a segment's end, while the arm moves); the global
-        search then judges it."""
-        prof = search.sample_profile(meas, self.grid)
+        search then judges it.
+
+        Only the segments that can hold a sample within the limit are sampled: a radial
+        force on segment k makes no torque on the joints that do not move it, so its
+        cosine with the measurement is at most |m_S| (m = tau_ext / |tau_ext| on the joints
+        S that move k; an exact bound, the masked rows of E being exact zeros), and a
+        segment whose bound 1 - |m_S| exceeds the limit by more than the profile's
+        rounding (LOOK_MARGIN) holds neither such a sample nor such a basin."""
+        prof = self._look_profile(meas, limit)
+        if prof is None:
+            return False
         # The samples within the limit are few (the best's basin): each looked up in the
         # stretches seen (lo <= s <= hi), in Python floats.
         hits = prof.s[(prof.cost <= limit) & prof.valid].tolist()
@@ -297,6 +310,43 @@ class Tracker:
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit,
                                             exclude_idx=exclude)
         return any(p.cost <= limit for p in sharp)
+
+    def _look_profile(self, meas: Measurement, limit: float):
+        """The whole-profile look's ProfileGrid (_unseen_rival): the profile on the samples
+        of the segments whose bound 1 - |m_S| is within the limit (+ LOOK_MARGIN), the
+        others invalid (cost WORST_COST); the whole profile where every segment is in; None
+        where none is."""
+        m = meas.m
+        floor = 1.0 - np.sqrt(meas.state.support @ (m * m))  # (nseg,) lower bound of cost
+        keep = (floor <= limit + LOOK_MARGIN).tolist()
+        if all(keep):
+            return search.sample_profile(meas, self.grid)
+        if not any(keep):
+            return None
+        bounds = self._segment_bounds()
+        ranges: list[list[int]] = []
+        for k, kept in enumerate(keep):
+            if kept:
+                a, b = bounds[k], bounds[k + 1]
+                if ranges and ranges[-1][1] == a:
+                    ranges[-1][1] = b
+                else:
+                    ranges.append([a, b])
+        grid = self.grid
+        cost = np.full(len(grid.s), WORST_COST)
+        valid = np.zeros(len(grid.s), dtype=bool)
+        for a, b in ranges:  # one range (the segments beyond a joint), as a rule: a view
+            cost[a:b], valid[a:b] = profile_on_grid(meas, grid.design[:, a:b])
+        return search.ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+
+    def _segment_bounds(self) -> list[int]:
+        """(nseg + 1,) the grid index where each segment's samples start, and the end."""
+        b = self.__dict__.get("_seg_bounds")
+        if b is None:
+            seg = self.grid.segment
+            b = self._seg_bounds = seg.searchsorted(np.arange(len(self.robot.segments) + 1)
+                                                    ).tolist()
+        return b
 
     def _grid_s(self) -> list[float]:
         """The grid's s as a Python list (read once)."""
