@@ -109,6 +109,9 @@ def check_real(
     """Return ``x`` as a finite float in the interval from ``lo`` to ``hi`` (closed unless
     ``lo_open`` / ``hi_open``), or raise ``error``. Refused: bools, strings, arrays, NaN, inf,
     integers too large for a float."""
+    if type(x) is float and lo <= x <= hi and not (  # the hot path: no message to build
+            (lo_open and x == lo) or (hi_open and x == hi)) and math.isfinite(x):
+        return x
     unit = f" [{unit}]" if unit else ""
     interval = _interval(lo, hi, lo_open, hi_open)
     want = f"a finite real number{unit}" if not interval else f"a real number {interval}{unit}"

@@ -168,6 +168,7 @@ class RobotModel:
         )
         self.s_bounds = bounds  # (nseg + 1,)
         self.s_bounds.setflags(write=False)
+        self._s_bounds_list = bounds.tolist()
         self.lengths = lengths  # [m] (nseg,)
         self.lengths.setflags(write=False)
         self.radii = np.array([seg.radius for seg in self.segments])  # [m] (nseg,)
@@ -399,7 +400,9 @@ class RobotModel:
 
     def s_of(self, segment: int, t: float) -> float:
         """Backbone coordinate of the point at offset t [m] along a segment."""
-        return float(self.s_bounds[segment] + t / self.total_length)
+        # s_bounds as Python floats: the same sum as the array's element's, without numpy's
+        # scalar arithmetic (the polish's and the tracking step's hot path).
+        return float(self._s_bounds_list[segment] + t / self.total_length)
 
     def point(self, q, s: float, state: BackboneState | None = None) -> np.ndarray:
         """[m] (3,) World position of the backbone point at s."""
