@@ -223,3 +223,53 @@ def test_results_filled_directly_are_those_the_dataclasses_build():
         assert vars(p) == vars(built) and p.tangential == (0.0, 0.0)
         with pytest.raises(dataclasses.FrozenInstanceError):
             p.cost = 0.0
+
+
+def test_the_whole_profile_look_samples_only_segments_that_can_hold_a_rival(case):
+    """update()'s look outside its windows (tracker._unseen_rival) samples only the segments
+    whose bound 1 - |m_S| (m on the joints that move the segment) is within its limit: the
+    bound holds below every sample of the whole profile and below a brute force over phi
+    between the samples, and on sliding tracks of a moving arm, clean and 20 dB, the look
+    answers as the look on the whole profile does, every time."""
+    from estimator import tracker as tracker_mod
+
+    robot, contacts = case
+    rng = np.random.default_rng(77)
+    grid = search.make_grid(robot, 0.002)
+    for q, tau in contacts[:6]:
+        meas = measure(robot.backbone(q), tau, robot.lengths)
+        floor = 1.0 - np.sqrt(meas.state.support @ (meas.m * meas.m))
+        prof = search.sample_profile(meas, grid)
+        assert (prof.cost[prof.valid] >= floor[prof.segment[prof.valid]] - 1e-12).all()
+        k = rng.integers(len(robot.segments), size=400)
+        t = rng.uniform(0.0, 1.0, 400) * robot.lengths[k]
+        phi = np.linspace(-np.pi, np.pi, 64, endpoint=False)
+        dense = cost_at(meas, k[None, :], t[None, :], phi[:, None]).min(axis=0)
+        assert (dense >= floor[k] - 1e-12).all()
+    looks, plain = [0, 0], tracker_mod.Tracker._unseen_rival
+
+    def both(self, meas, point, limit, seen, sharp_inside):
+        got = plain(self, meas, point, limit, seen, sharp_inside)
+        self._look_profile = lambda meas, limit: search.sample_profile(meas, self.grid)
+        try:
+            whole = plain(self, meas, point, limit, seen, sharp_inside)
+        finally:
+            del self._look_profile
+        looks[0] += 1
+        looks[1] += got != whole
+        return got
+
+    mp = pytest.MonkeyPatch()
+    mp.setattr(tracker_mod.Tracker, "_unseen_rival", both)
+    try:
+        for q0, tau0 in contacts[:4]:
+            for snr in (None, 20.0):
+                sigma = snr_noise(tau0, snr, rng)[1] if snr else 0.0
+                est = ContactEstimator(robot, noise_std=sigma)
+                dq = rng.uniform(-2e-4, 2e-4, q0.shape)
+                for i in range(25):  # the arm moving, the torques scaled a little each step
+                    noise = rng.normal(0.0, sigma, tau0.shape) if sigma else 0.0
+                    est.update(q0 + i * dq, tau0 * (1.0 + 0.002 * i) + noise)
+    finally:
+        mp.undo()
+    assert looks[0] > 20 and looks[1] == 0
