@@ -350,42 +350,59 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     reaches an end of the window (it may go on beyond; not where that end is the grid's
     own: ``grid_ends`` says which are), or another stretch within the tolerance lies far
     from the best (a rival)."""
-    # A window's few dozen samples in Python floats (numpy's comparisons, products, sums).
-    seg, cost, valid = prof.segment.tolist(), prof.cost.tolist(), prof.valid.tolist()
+    seg, cost = prof.segment, prof.cost
     i_best = _window_nearest(prof, best)
-    level = min(best.cost, cost[i_best])
-    limit = level + tol_rival
-    ok = [v and c <= limit for v, c in zip(valid, cost, strict=True)]
+    level = min(best.cost, float(cost[i_best]))
+    ok = prof.valid & (cost <= level + tol_rival)
     ok[i_best] = True
     basin = _window_run(robot, meas.state, seg, ok, i_best, grid_ends)
     if basin is None:
         return None
     b0, b1 = basin
-    cb = cost[b0 : b1 + 1]
-    cb[i_best - b0] = level  # the best lends its cost to its sample
-    starts, stops = _flat_stretches(cb, seg[b0 : b1 + 1], b0, tol_flat)
+    # The flat stretches inside the basin: within tol_flat of the basin's floor on their
+    # own segment (the best lending its cost to its sample); the basin's samples are sorted
+    # by segment, so each segment's share is one slice.
+    cb = cost[b0 : b1 + 1].copy()
+    cb[i_best - b0] = level
+    sb = seg[b0 : b1 + 1]
+    cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
+    floor = np.empty(len(cb))
+    for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
+        floor[a:b] = cb[a:b].min()
+    flat = cb <= floor + tol_flat
+    flat_brk = (~(flat[1:] & flat[:-1])).nonzero()[0]
+    starts = np.concatenate(([0], flat_brk + 1))
+    stops = np.concatenate((flat_brk, [len(cb) - 1]))
+    keep = flat[starts]
+    starts, stops = starts[keep] + b0, stops[keep] + b0
     # Positions [m] only where a distance is asked: the stretches within the tolerance
     # outside the basin, the basin's ends and the flat stretches' ends.
-    out_i = [i for i in range(len(ok)) if ok[i] and not b0 <= i <= b1]
-    at, dist = _window_places(meas.state, prof, seg, best)
-    if any(dist(i) >= distance for i in out_i):
+    outside = ok.copy()
+    outside[b0 : b1 + 1] = False
+    out_i = outside.nonzero()[0]
+    m, r = len(out_i), len(starts)
+    idx = np.concatenate((out_i, [b0, b1], starts, stops))
+    P, dist = _window_distances(meas.state, prof, best, idx)
+    if (dist[:m] >= distance).any():
         return None
-    ends_d = [dist(b0), dist(b1)]
+    ends_d = dist[m : m + 2].tolist()  # b0, b1
+    P0, P1 = P[m], P[m + 1]
+    chord = P[m + 2 + r :] - P[m + 2 : m + 2 + r]  # [m] (r, 3) across each flat stretch
+    span = np.sqrt(np.add.reduce(chord * chord, axis=1))  # [m] np.linalg.norm's own sum
+    run_d = dist[m + 2 :]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
     valleys, parts = [], []
-    for i0, i1 in zip(starts, stops, strict=True):
-        (x0, y0, w0), (x1, y1, w1) = at(i0), at(i1)
-        cx, cy, cw = x1 - x0, y1 - y0, w1 - w0
-        length = math.sqrt(cx * cx + cy * cy + cw * cw)  # [m] across the flat stretch
+    for j, (i0, i1, length) in enumerate(zip(starts.tolist(), stops.tolist(), span.tolist(),
+                                             strict=True)):
         if length < distance:
             continue
         valleys.append((float(prof.s[i0]), float(prof.s[i1])))
         cands.extend((prof.point(robot, i), "valley_end")
-                     for i in (i0, i1) if dist(i) >= distance)
+                     for i, d in ((i0, run_d[j]), (i1, run_d[r + j])) if d >= distance)
         parts.append(("valley",
             f"flat valley: the torques fit equally well along {length * 100:.0f} cm of "
-            f"{_bodies(robot, prof.segment[i0 : i1 + 1])} (too few joints respond there "
+            f"{_bodies(robot, seg[i0 : i1 + 1])} (too few joints respond there "
             f"to fix the point)"))
     if not valleys and (ends_d[0] >= distance or ends_d[1] >= distance):
         cands = [(prof.point(robot, i), "interval_end") for i, d in zip((b0, b1), ends_d,
@@ -393,81 +410,10 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
                  if d >= distance]
         parts.append(("uncertain",
             f"uncertain: within the noise the torques fit along "
-            f"{np.linalg.norm(np.subtract(at(b1), at(b0))) * 100:.0f} cm of "
-            f"{_bodies(robot, prof.segment[b0 : b1 + 1])}"))
+            f"{np.linalg.norm(P1 - P0) * 100:.0f} cm of {_bodies(robot, sb)}"))
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
-
-
-def _flat_stretches(cb: list, sb: list, b0: int, tol_flat: float):
-    """(starts, stops) of the runs of consecutive samples of a basin (costs ``cb``, segments
-    ``sb``: lists from sample b0 on) within tol_flat of their own segment's floor."""
-    flat, a = [], 0
-    for i in range(1, len(cb) + 1):
-        if i == len(cb) or sb[i] != sb[i - 1]:  # segment [a, i) of the basin
-            f = min(cb[a:i]) + tol_flat
-            flat.extend(c <= f for c in cb[a:i])
-            a = i
-    starts, stops = [], []
-    for i, fl in enumerate(flat):
-        if fl and i > 0 and flat[i - 1]:
-            stops[-1] = i + b0
-        elif fl:
-            starts.append(i + b0)
-            stops.append(i + b0)
-    return starts, stops
-
-
-def _window_places(state, prof: ProfileGrid, seg: list, best: Point):
-    """(at, dist): sample i's backbone point [m] o + t z and its distance [m] from the best
-    point, in Python floats (numpy's products and sums, in its order)."""
-    t_w, origin, z = prof.t.tolist(), state.origin, state.R_world_segment
-    zb, ob = z[best.segment, :, 2].tolist(), origin[best.segment].tolist()
-    bx, by, bz = ob[0] + best.t * zb[0], ob[1] + best.t * zb[1], ob[2] + best.t * zb[2]
-    rows: dict[int, tuple[list, list]] = {}
-
-    def at(i: int) -> tuple[float, float, float]:
-        k = seg[i]
-        if k not in rows:
-            rows[k] = (origin[k].tolist(), z[k, :, 2].tolist())
-        (o0, o1, o2), (z0, z1, z2) = rows[k]
-        ti = t_w[i]
-        return o0 + ti * z0, o1 + ti * z1, o2 + ti * z2
-
-    def dist(i: int) -> float:
-        x, y, w = at(i)
-        dx, dy, dw = x - bx, y - by, w - bz
-        return math.sqrt(dx * dx + dy * dy + dw * dw)
-
-    return at, dist
-
-
-def _window_run(robot: RobotModel, state, seg: list, ok: list, i_best: int,
-                     grid_ends: tuple[bool, bool]) -> tuple[int, int] | None:
-    """[b0, b1]: the run of connected samples (as in analyze) where ``ok`` holds around
-    i_best (``seg``, ``ok``: lists), or None where it reaches an end of the window that is
-    not an end of the grid (``grid_ends``: the first, the last sample)."""
-    n = len(seg)
-    lo = hi = i_best
-    while lo > 0 and ok[lo - 1]:
-        lo -= 1
-    while hi < n - 1 and ok[hi + 1]:
-        hi += 1
-    # A segment boundary inside [lo, hi] that the join test does not bridge ends it sooner.
-    joined = None
-    for i in range(lo, hi):
-        if seg[i + 1] != seg[i]:  # boundary i -- i + 1
-            if joined is None:
-                joined = joined_segments(robot, state).tolist()
-            if not joined[seg[i]]:
-                if i < i_best:
-                    lo = i + 1
-                elif hi > i:
-                    hi = i
-    if (lo == 0 and not grid_ends[0]) or (hi == n - 1 and not grid_ends[1]):
-        return None
-    return lo, hi
 
 
 def _window_nearest(prof: ProfileGrid, p: Point) -> int:
@@ -486,6 +432,44 @@ def _window_nearest(prof: ProfileGrid, p: Point) -> int:
     if not math.isfinite(best_gap):  # not a point of this window's segments: the full search
         return int(_nearest(prof, [p])[0])
     return best_i
+
+
+def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_best: int,
+                grid_ends: tuple[bool, bool]) -> tuple[int, int] | None:
+    """[b0, b1]: the run of connected samples where ``ok`` holds around i_best (connected
+    as in analyze: within a segment, or across a boundary where the segments meet within
+    JOIN_GAP), or None where it reaches an end of the window that is not an end of the grid
+    (``grid_ends``: the first, the last sample)."""
+    n = len(seg)
+    # Candidate ends: the nearest samples that fail ``ok`` on either side.
+    bad = (~ok).nonzero()[0]
+    k = int(bad.searchsorted(i_best))
+    lo = int(bad[k - 1]) + 1 if k > 0 else 0
+    hi = int(bad[k]) - 1 if k < len(bad) else n - 1
+    # A segment boundary inside [lo, hi] that the join test does not bridge ends it sooner.
+    cut = (seg[lo + 1 : hi + 1] != seg[lo:hi]).nonzero()[0] + lo  # boundary i -- i + 1
+    joined = joined_segments(robot, state) if len(cut) else None
+    for i in cut.tolist():
+        if not joined[int(seg[i])]:
+            if i < i_best:
+                lo = i + 1
+            elif hi > i:
+                hi = i
+    if (lo == 0 and not grid_ends[0]) or (hi == n - 1 and not grid_ends[1]):
+        return None
+    return lo, hi
+
+
+def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
+    """([m] (M, 3) backbone points of samples ``idx``, [m] (M,) their distances from the
+    best point)."""
+    k = prof.segment[idx]
+    z = state.R_world_segment[k, :, 2]
+    P = state.origin[k] + prof.t[idx][:, None] * z
+    zb = state.R_world_segment[best.segment, :, 2]
+    best_xyz = state.origin[best.segment] + best.t * zb
+    d = P - best_xyz
+    return P, np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm's own sum, less its calls
 
 
 def _select(robot: RobotModel, cands: list[tuple[Point, str]], n: int):
@@ -523,11 +507,14 @@ _SECANTS: dict[int, tuple] = {}
 
 def _secant_table(seg: np.ndarray, t: np.ndarray):
     """Per sample i of a grid (segments ``seg``, offsets ``t`` [m]): the clipped window
-    i - 2 .. i + 2 (K, 5); has a neighbour of its own segment below, above (K,) bool; the
-    two secants bounding a basin at i (window columns (1, 2, 3) and (3, 2, 1) inside a
-    segment, (0, 1, 2) twice at its last sample, (4, 3, 2) twice at its first) as (K, 4)
-    grid indices (A_x, A_y, B_x, B_y) and (K, 2, 2) steps [m] (T_c - T_b; h = T_b - T_a,
-    inf where 0). Kept for the grids' own (read-only, never changed) arrays."""
+    i - 2 .. i + 2 (K, 5); whether sample i has a neighbour of its own segment below and
+    above (K,) bool; and the two secants that bound a basin at i (_unpolished_minima):
+    (K, 4) grid indices (A_x, A_y, B_x, B_y) of the secants' samples and (K, 2, 2) their
+    steps [m] ((T_c - T_b) of x and y, then h = T_b - T_a of x and y, inf where h is 0: a
+    clipped index at the grid's ends gives no slope). The two are (1, 2, 3) and (3, 2, 1)
+    of the window for an inner sample, (0, 1, 2) twice for a segment's last, (4, 3, 2)
+    twice for its first. Kept for the grids' own (read-only, never changed) arrays, which
+    every profile of a grid shares."""
     hit = _SECANTS.get(id(t))
     if hit is not None and hit[0] is t and hit[1] is seg:
         return hit[2]
