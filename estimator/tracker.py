@@ -316,9 +316,7 @@ class Tracker:
         of the segments whose bound 1 - |m_S| is within the limit (+ LOOK_MARGIN), the
         others invalid (cost WORST_COST); the whole profile where every segment is in; None
         where none is."""
-        m = meas.m
-        floor = 1.0 - np.sqrt(meas.state.support @ (m * m))  # (nseg,) lower bound of cost
-        keep = (floor <= limit + LOOK_MARGIN).tolist()
+        keep = [f <= limit + LOOK_MARGIN for f in _segment_floor(meas)]
         if all(keep):
             return search.sample_profile(meas, self.grid)
         if not any(keep):
@@ -380,7 +378,10 @@ class Tracker:
         # The few samples asked about in Python floats (objective.scalar_cost: the values
         # profile_cost gives), the grid's arrays read as lists once per tracker.
         seg, t_all = self._grid_lists()
+        floor = _segment_floor(meas)  # a segment above the limit holds no such sample
         for i in idx[out].tolist():
+            if floor[seg[i]] > limit + LOOK_MARGIN:
+                continue
             c = scalar_cost(meas, seg[i], t_all[i])
             if (WORST_COST if c is None else c) <= limit:
                 return True
@@ -467,6 +468,18 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _segment_floor(meas: Measurement) -> list[float]:
+    """Per segment, a lower bound of the profile's cost on it: 1 - |m_S| (m = tau / |tau| on
+    the joints S that move the segment; Tracker._unseen_rival says why), kept on the
+    measurement."""
+    floor = meas.__dict__.get("_segment_floor")
+    if floor is None:
+        m = meas.m
+        floor = (1.0 - np.sqrt(meas.state.support @ (m * m))).tolist()
+        meas.__dict__["_segment_floor"] = floor
+    return floor
 
 
 def _near_range(s_all: list[float], s0: float, reach: float) -> tuple[int, int]:
