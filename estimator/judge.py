@@ -35,7 +35,7 @@ _EMPTY_SAMPLES.setflags(write=False)
 
 def torque_norm(tau_ext: np.ndarray) -> float:
     """[N m] |tau_ext|, 0 below TINY_TORQUE (the same "no contact" answer everywhere)."""
-    norm = float(np.linalg.norm(tau_ext))
+    norm = math.sqrt(float(tau_ext.dot(tau_ext)))  # np.linalg.norm's own sum, less its calls
     return norm if norm > TINY_TORQUE else 0.0
 
 
@@ -91,9 +91,10 @@ class Judge:
             tau_norm, self.noise_std, self.confidence, self.cost_tol, self.model_error
         )
 
-    def global_search(self, meas: Measurement, method: str, t0: float):
+    def global_search(self, meas: Measurement, method: str, t0: float, watch: bool = True):
         """The global search and its judgement: (estimate, watched minima) (``judge``), or
-        (None, ()) where no sample of the backbone makes any torque."""
+        (None, ()) where no sample of the backbone makes any torque. ``watch`` False: the
+        minima are not looked up (estimate() has no use for them): ()."""
         if method not in METHODS:
             raise EstimatorError(f"method: expected one of {METHODS}, got {method!r}")
         cm = None
@@ -115,14 +116,16 @@ class Judge:
             best = best_d
         if best is None:  # no sample of the backbone makes any torque
             return None, ()
-        return self.judge(meas, method, best, polished, prof, cm, evals, samples, t0)
+        return self.judge(meas, method, best, polished, prof, cm, evals, samples, t0, watch)
 
-    def judge(self, meas, method, best, polished, prof, cm, evals, samples, t0):
+    def judge(self, meas, method, best, polished, prof, cm, evals, samples, t0,
+              watch: bool = True):
         """The estimate of a searched profile: the deeper basins between its samples (normal
         model), the ambiguity analysis on the samples within reach, the fit test, the
         reasons. ``prof`` is the whole profile, or the tracking windows' (the rest invalid).
 
-        Returns (estimate, minima): minima as ``watch_list`` gives them, for the tracker."""
+        Returns (estimate, minima): minima as ``watch_list`` gives them, for the tracker
+        (``watch`` False: (), not looked up)."""
         dof, fit_p, noise, tol_rival, tol_flat = self.fit(meas, best, cm)
         # The nearest samples of the polished minima, looked up once on the whole profile.
         keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
@@ -172,7 +175,8 @@ class Judge:
         method = "cone" if cm is not None else method
         why = partial(rules.one_contact, self.robot, meas, best, amb, fit_p, dof,
                       self.ambiguity_distance)  # judged when read (make)
-        minima = self.watch_list(prof, best, polished, tol_rival, (amb.interval, *amb.valleys))
+        minima = (self.watch_list(prof, best, polished, tol_rival, (amb.interval, *amb.valleys))
+                  if watch else ())
         est = self.make(meas, best, method, evals, t0, amb, samples, noise, fit_p, tau, why)
         if self.options.max_contacts == 2:  # one contact, or two (estimator.multi's test)
             est = multi.select(self, meas, est, t0)
@@ -197,18 +201,26 @@ class Judge:
     def fit(self, meas: Measurement, best: search.Point, cm):
         """(dof, fit p-value, noise [N m], tol_rival, tol_flat) of the best point: the fit
         test and the ambiguity tolerances (the residual-implied noise included)."""
+        dof, resid, noise, tol_rival, tol_flat = self._fit_parts(meas, best, cm)
+        return dof, fit_pvalue(resid, self.noise_std, dof), noise, tol_rival, tol_flat
+
+    def fit_tolerances(self, meas: Measurement, best: search.Point, cm) -> tuple[float, float]:
+        """(tol_rival, tol_flat) of ``fit`` alone (the same values, no p-value computed)."""
+        return self._fit_parts(meas, best, cm)[3:]
+
+    def _fit_parts(self, meas: Measurement, best: search.Point, cm):
+        """(dof, residual [N m], noise [N m], tol_rival, tol_flat): ``fit`` less the p-value."""
         noise = self.noise_std
         n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
         dof = self.robot.nv - n_fit
         cos = 1.0 - best.cost
         resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
-        fit_p = fit_pvalue(resid, self.noise_std, dof)
         if self.noise_from_residual and dof > 0:
             noise = max(noise, resid / math.sqrt(dof))
         tol_rival, tol_flat = ambiguity.rival_tolerance(
             meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
         )
-        return dof, fit_p, noise, tol_rival, tol_flat
+        return dof, resid, noise, tol_rival, tol_flat
 
     def cone_reach(self, meas: Measurement):
         """cost -> the margin the ambiguity analysis looks within, above a best of that cost
@@ -266,14 +278,12 @@ class Judge:
         (None: unambiguous, unjudged), the judged ``reasons`` (reasons.one_contact, or a
         callable that gives them; the implausible force is added here) and how it was found.
 
-        The candidates and the reasons are made on their first read (results.lazy_fields):
-        most answers are read for their point and force alone."""
+        The candidates, the reasons, the explained torque and the contacts are made on their
+        first read (results.lazy_fields): most answers are read for their point and force
+        alone."""
         phi, point, surface, force = self.explain(meas, p)
         body = self.robot.segments[p.segment].body
-        # A fresh array (the normal force's torque) or a copy (the caller's), read-only.
-        tau = (predicted_torque(meas.state, p.segment, p.t, p.phi, p.amplitude) if tau is None
-               else np.array(tau, dtype=float))
-        tau.setflags(write=False)
+        tau = Once(partial(_explained_torque, meas.state, p, tau))
         ambiguous = bool(amb.candidates) if amb else False
         values = dict(
             s=p.s, phi=phi, body=body, segment=p.segment,
@@ -284,7 +294,6 @@ class Judge:
             ambiguity=amb.kind if ambiguous else "",
             valleys=amb.valleys if amb else (),
             interval=amb.interval if amb else (p.s, p.s),
-            tau_explained=tau,
             tau_norm=meas.tau_norm,
             evaluations=int(evals),
             solve_time=time.perf_counter() - t0,
@@ -297,9 +306,9 @@ class Judge:
         )
         cands = (Once(partial(self._candidates, meas, amb.candidates)) if ambiguous
                  else _NO_CANDIDATES)
-        lazy = {"candidates": cands,
-                "reasons": partial(self._reasons, reasons, p.amplitude, body)}
-        values["contacts"] = (own_contact(values, {"candidates": cands}),)
+        shared = {"candidates": cands, "tau_explained": tau}
+        lazy = {**shared, "reasons": partial(self._reasons, reasons, p.amplitude, body),
+                "contacts": partial(_own_contacts, values, shared)}
         return filled_lazy(ContactEstimate, values, lazy)
 
     def _candidates(self, meas: Measurement, pairs) -> tuple[Candidate, ...]:
@@ -311,6 +320,21 @@ class Judge:
         force's."""
         return (*(judged() if callable(judged) else judged),
                 *rules.implausible_force(amplitude, self.max_force, body))
+
+
+def _explained_torque(state, p: search.Point, tau) -> np.ndarray:
+    """[N m] (nv,) read-only: the normal force's torque at Point ``p`` (``tau`` None), or a
+    float copy of the caller's ``tau``."""
+    tau = (predicted_torque(state, p.segment, p.t, p.phi, p.amplitude) if tau is None
+           else np.array(tau, dtype=float))
+    tau.setflags(write=False)
+    return tau
+
+
+def _own_contacts(values: dict, shared: dict) -> tuple:
+    """The one-contact estimate's ``contacts``: its own Contact (results.own_contact), the
+    thunks ``shared`` with the estimate (one value each for both)."""
+    return (own_contact(values, shared),)
 
 
 def _no_candidates() -> tuple:

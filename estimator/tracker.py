@@ -13,6 +13,7 @@ steps, and, for a tracked pair, estimator.multi.track. Estimates are made by the
 
 from __future__ import annotations
 
+import bisect
 import math
 from functools import partial
 
@@ -22,14 +23,18 @@ from . import ambiguity, cone, multi, search
 from . import reasons as rules
 from .detection import ContactDetector
 from .judge import Judge, torque_norm
-from .objective import WORST_COST, Measurement, scalar_cost
-from .results import ContactEstimate
+from .objective import WORST_COST, Measurement, profile_on_grid, scalar_cost
+from .results import ContactEstimate, contact_count
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (Tracker._watched_rival).
 WATCH_REACH = 2
 _WATCH_OFFSETS = tuple(range(-WATCH_REACH, WATCH_REACH + 1))
 _WATCH_WALK = 8  # rounds of following a watched basin downhill per step, at most
+# [cost] A segment's bound 1 - |m_S| must exceed the whole-profile look's limit by this much
+# to be left unsampled (Tracker._look_profile): the computed profile's rounding, at most
+# about 1e-6 where G is nearly singular (RANK_TOL 1e-10: cond(G) up to 1e10 times 1e-16).
+LOOK_MARGIN = 1e-4
 
 
 class Tracker:
@@ -83,7 +88,7 @@ class Tracker:
         if (prev is not None and self.options.recheck_every > 0
                 and self.steps_since_global >= self.options.recheck_every):
             self.last_fallback = "recheck"
-        if not self.last_fallback and prev is not None and len(prev.contacts) == 2:
+        if not self.last_fallback and prev is not None and contact_count(prev) == 2:
             est, self.last_fallback = multi.track(self, meas, prev, t0)
             if est is not None:
                 self.steps_since_global += 1
@@ -103,8 +108,9 @@ class Tracker:
             self._watch_idx = self._grid_samples(minima)
             self.steps_since_global = 0
             self.last_event = "onset" if prev is None else "global"
-            if prev is not None and est is not None and len(est.contacts) != len(prev.contacts):
-                self.last_event = "second_onset" if len(est.contacts) == 2 else "second_release"
+            if (prev is not None and est is not None
+                    and contact_count(est) != contact_count(prev)):
+                self.last_event = "second_onset" if contact_count(est) == 2 else "second_release"
         self.last = est
         return est
 
@@ -195,7 +201,7 @@ class Tracker:
             self.options.local_window + (hi - lo) * self.robot.total_length)
         fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
         if not fallback:
-            dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, None)
+            tol_rival, tol_flat = self.judge.fit_tolerances(meas, point, None)
             if prev.ambiguity and point.cost > prev.cost + 2.0 * tol_rival:
                 fallback = "jump"  # the fit got worse beyond the noise: the landscape changed
         if fallback:
@@ -223,6 +229,7 @@ class Tracker:
         if not amb.candidates and self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival,
                                                      local, True):
             return None, "rival"
+        dof, fit_p, noise, _, _ = self.judge.fit(meas, point, None)
         why = partial(rules.one_contact, self.robot, meas, point, amb, fit_p, dof,
                       self.options.ambiguity_distance)  # judged when read (Judge.make)
         return self.judge.make(meas, point, "local", evals, t0, amb, None, noise, fit_p,
@@ -275,21 +282,76 @@ class Tracker:
         ``seen`` or (``sharp_inside``: the windows were searched, not judged) anywhere.
         Such a rival sinks where no watched minimum was (a basin far above the best when
         the last global search ran, at a segment's end, while the arm moves); the global
-        search then judges it."""
-        prof = search.sample_profile(meas, self.grid)
-        inside = np.zeros(len(prof.s), dtype=bool)
-        for lo, hi in seen:
-            inside |= (prof.s >= lo) & (prof.s <= hi)
-        if (prof.cost[prof.valid & ~inside] <= limit).any():
+        search then judges it.
+
+        Only the segments that can hold a sample within the limit are sampled: a radial
+        force on segment k makes no torque on the joints that do not move it, so its
+        cosine with the measurement is at most |m_S| (m = tau_ext / |tau_ext| on the joints
+        S that move k; an exact bound, the masked rows of E being exact zeros), and a
+        segment whose bound 1 - |m_S| exceeds the limit by more than the profile's
+        rounding (LOOK_MARGIN) holds neither such a sample nor such a basin."""
+        prof = self._look_profile(meas, limit)
+        if prof is None:
+            return False
+        # The samples within the limit are few (the best's basin): each looked up in the
+        # stretches seen (lo <= s <= hi), in Python floats.
+        hits = prof.s[(prof.cost <= limit) & prof.valid].tolist()
+        if any(not any(lo <= x <= hi for lo, hi in seen) for x in hits):
             return True
-        # Only the minima far from the best, and unjudged, are polished (the rest skipped).
+        # Only the minima far from the best, and unjudged, are polished (the rest skipped):
+        # the samples skipped as index ranges of the sorted grid (bisect).
         reach = 0.49 * self.options.ambiguity_distance / self.robot.total_length
-        skip = np.abs(prof.s - point.s) < reach
+        s_all = self._grid_s()
+        skip = [_near_range(s_all, point.s, reach)]
         if not sharp_inside:
-            skip |= inside
+            skip += [(bisect.bisect_left(s_all, lo), bisect.bisect_right(s_all, hi))
+                     for lo, hi in seen]
+        exclude = np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in skip])
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit,
-                                            exclude_idx=np.flatnonzero(skip))
+                                            exclude_idx=exclude)
         return any(p.cost <= limit for p in sharp)
+
+    def _look_profile(self, meas: Measurement, limit: float):
+        """The whole-profile look's ProfileGrid (_unseen_rival): the profile on the samples
+        of the segments whose bound 1 - |m_S| is within the limit (+ LOOK_MARGIN), the
+        others invalid (cost WORST_COST); the whole profile where every segment is in; None
+        where none is."""
+        keep = [f <= limit + LOOK_MARGIN for f in _segment_floor(meas)]
+        if all(keep):
+            return search.sample_profile(meas, self.grid)
+        if not any(keep):
+            return None
+        bounds = self._segment_bounds()
+        ranges: list[list[int]] = []
+        for k, kept in enumerate(keep):
+            if kept:
+                a, b = bounds[k], bounds[k + 1]
+                if ranges and ranges[-1][1] == a:
+                    ranges[-1][1] = b
+                else:
+                    ranges.append([a, b])
+        grid = self.grid
+        cost = np.full(len(grid.s), WORST_COST)
+        valid = np.zeros(len(grid.s), dtype=bool)
+        for a, b in ranges:  # one range (the segments beyond a joint), as a rule: a view
+            cost[a:b], valid[a:b] = profile_on_grid(meas, grid.design[:, a:b])
+        return search.ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+
+    def _segment_bounds(self) -> list[int]:
+        """(nseg + 1,) the grid index where each segment's samples start, and the end."""
+        b = self.__dict__.get("_seg_bounds")
+        if b is None:
+            seg = self.grid.segment
+            b = self._seg_bounds = seg.searchsorted(np.arange(len(self.robot.segments) + 1)
+                                                    ).tolist()
+        return b
+
+    def _grid_s(self) -> list[float]:
+        """The grid's s as a Python list (read once)."""
+        s_list = self.__dict__.get("_s_list")
+        if s_list is None:
+            s_list = self._s_list = self.grid.s.tolist()
+        return s_list
 
     def _grid_samples(self, points) -> np.ndarray:
         """(M,) int: the grid sample nearest each (segment, t [m], s) of ``points`` on its
@@ -316,7 +378,10 @@ class Tracker:
         # The few samples asked about in Python floats (objective.scalar_cost: the values
         # profile_cost gives), the grid's arrays read as lists once per tracker.
         seg, t_all = self._grid_lists()
+        floor = _segment_floor(meas)  # a segment above the limit holds no such sample
         for i in idx[out].tolist():
+            if floor[seg[i]] > limit + LOOK_MARGIN:
+                continue
             c = scalar_cost(meas, seg[i], t_all[i])
             if (WORST_COST if c is None else c) <= limit:
                 return True
@@ -387,7 +452,7 @@ class Tracker:
             return None, "edge"
         if self._jumped(meas, prev, best.cost):
             return None, "jump"
-        _, _, _, tol_rival, tol_flat = self.judge.fit(meas, best, None)
+        tol_rival, tol_flat = self.judge.fit_tolerances(meas, best, None)
         if best.cost > prev.cost + 2.0 * tol_rival:
             return None, "jump"  # the fit got worse beyond the noise: the landscape changed
         open_edge = search.open_window_edge(
@@ -396,12 +461,45 @@ class Tracker:
         if open_edge:
             return None, open_edge
         evals += sum(b - a for a, b in ranges)
-        est = self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0)[0]
+        est = self.judge.judge(meas, "local", best, polished, prof, None, evals, None, t0,
+                               watch=False)[0]
         seen = [(float(self.grid.s[a]), float(self.grid.s[b - 1])) for a, b in ranges]
         if not est.ambiguous and self._unseen_rival(meas, best, best.cost + 2.0 * tol_rival,
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _segment_floor(meas: Measurement) -> list[float]:
+    """Per segment, a lower bound of the profile's cost on it: 1 - |m_S| (m = tau / |tau| on
+    the joints S that move the segment; Tracker._unseen_rival says why), kept on the
+    measurement."""
+    floor = meas.__dict__.get("_segment_floor")
+    if floor is None:
+        m = meas.m
+        floor = (1.0 - np.sqrt(meas.state.support @ (m * m))).tolist()
+        meas.__dict__["_segment_floor"] = floor
+    return floor
+
+
+def _near_range(s_all: list[float], s0: float, reach: float) -> tuple[int, int]:
+    """[j0, j1): the samples of the sorted ``s_all`` with abs(s - s0) < reach (the very
+    test, in floats: the ends found by bisect, then moved onto it; the set is one stretch,
+    rounded differences being monotone in s)."""
+    n = len(s_all)
+    j0 = bisect.bisect_left(s_all, s0 - reach)
+    while j0 > 0 and abs(s_all[j0 - 1] - s0) < reach:
+        j0 -= 1
+    while j0 < n and not abs(s_all[j0] - s0) < reach:
+        if s_all[j0] > s0:  # past s0 with none inside: empty
+            return j0, j0
+        j0 += 1
+    j1 = max(j0, bisect.bisect_right(s_all, s0 + reach))
+    while j1 < n and abs(s_all[j1] - s0) < reach:
+        j1 += 1
+    while j1 > j0 and not abs(s_all[j1 - 1] - s0) < reach:
+        j1 -= 1
+    return j0, j1
 
 
 def _secant_bound(c: list, t_all: list, col: list, ok: list, j: int) -> float:
