@@ -28,13 +28,30 @@ contact; on links 4-7 ``best`` touches whose most frequent best link is the true
 ``inset`` the true link among the per-sample reported links (candidate_links) over all
 detected samples, ``links`` reported links per detected sample (mean); on links 1-3
 ``true|flag`` touches whose most frequent best link is the true one or whose detected samples
-are mostly flagged (ambiguous, or any reason).
+are mostly flagged (ambiguous, or any reason); ``s`` the wall seconds of the 21 analyses.
+
+**Choosing the default** (issue 20, wave 3; rule and candidates fixed before their run):
+candidates ``normal``, ``normal+1``, ``normal+2``, ``cone``, ``cone+1``, ``cone0.3``,
+``cone0.3+1`` (``cone0.3``: friction 0.3), run as ``python -m benchmarks.real_torques --n 300
+--seed 2 --settings normal normal+1 normal+2 cone cone+1 cone0.3 cone0.3+1``.
+
+1. Eligible: the true link covered (``link``) >= 95 % on both robots' stress mix (all links),
+   and on the Franka touches no fewer detected touches and no lower ``true or flagged 1-3``
+   than ``normal``.
+2. Among the eligible, the fewest links per answer (``links``, mean of the two robots); within
+   0.1 link, the higher Franka ``inset 4-7``, then the higher stress ``best`` (mean).
+3. None eligible: the highest coverage on the worse robot.
+4. Speed gate for ``analyze`` (long logs, ``update()`` on every sample): a setting whose 21
+   Franka analyses take more than 5x ``normal``'s in the same run is not made analyze's
+   default; the best setting by 1-3 that passes the gate is, and the other one is one flag
+   away (README says which and why).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import time
 from collections import Counter
 from dataclasses import dataclass
 
@@ -54,6 +71,11 @@ SETTINGS = {
     "cone+0.5": {"force_model": "cone", "model_error": math.radians(0.5)},
     "cone+1": {"force_model": "cone", "model_error": math.radians(1.0)},
     "cone+2": {"force_model": "cone", "model_error": math.radians(2.0)},
+    # wave 3 candidates (issue 20), fixed before their run: the rule is in the module
+    # docstring ("choosing the default")
+    "normal+1": {"model_error": math.radians(1.0)},
+    "cone0.3": {"force_model": "cone", "friction": 0.3},
+    "cone0.3+1": {"force_model": "cone", "friction": 0.3, "model_error": math.radians(1.0)},
 }
 
 
@@ -66,13 +88,15 @@ def stress_rows(name: str, n: int, seed: int, settings: dict) -> None:
     low = sum(c.link <= 3 for c in cases)
     print(f"\n## stress, {name}: {n} 'real' contacts on every moving link ({low} on links 1-3)")
     print("| setting | link | links | <=2 | best | ident | links id | best id | link 4-7 | "
-          "links 4-7 | best 4-7 | link 1-3 |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "links 4-7 | best 4-7 | link 1-3 | ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for sname, opts in settings.items():
-        rows = []
+        rows, ms = [], []
         for c in cases:
-            e = ContactEstimator(robot, noise_std=c.sigma, onset_sigmas=0.0, **opts).estimate(
-                c.q, c.tau)
+            est = ContactEstimator(robot, noise_std=c.sigma, onset_sigmas=0.0, **opts)
+            t0 = time.perf_counter()
+            e = est.estimate(c.q, c.tau)
+            ms.append(1e3 * (time.perf_counter() - t0))
             links = candidate_links(robot, e)
             valley = any(x.code == "valley" for x in e.reasons)
             rows.append((c.link, c.link in links, len(links), link_of(e.body) == c.link,
@@ -86,7 +110,7 @@ def stress_rows(name: str, n: int, seed: int, settings: dict) -> None:
         print(f"| {sname} | {pct(r[:, 1])} | {r[:, 2].mean():.2f} | {pct(r[:, 2] <= 2)} | "
               f"{pct(r[:, 3])} | {pct(ok)} | {r[ok, 2].mean():.2f} | {pct(r[ok, 3])} | "
               f"{pct(r[hi, 1])} | {r[hi, 2].mean():.2f} | {pct(r[hi, 3])} | "
-              f"{pct(r[lo, 1])} |", flush=True)
+              f"{pct(r[lo, 1])} | {np.median(ms):.1f} |", flush=True)
 
 
 _SEEN: list = []  # (estimate or None) of every update() of the analysis running now
@@ -119,10 +143,11 @@ def franka_rows(settings: dict) -> None:
     logs = franka_logs()
     print(f"\n## franka: {len(logs)} touches through analyze_log (defaults, robot panda)")
     print("| setting | det | best 4-7 | inset 4-7 | links 4-7 | true or flagged 1-3 | "
-          "misses |")
-    print("|---|---|---|---|---|---|---|")
+          "s | misses |")
+    print("|---|---|---|---|---|---|---|---|")
     for sname, opts in settings.items():
         det, best_hi, n_hi, inset, nlinks, tf_lo, n_lo, misses = 0, 0, 0, [], [], 0, 0, []
+        t0 = time.perf_counter()
         for lg in logs:
             _SEEN.clear()
             res = analyze_log(lg.source, _Options(robot="panda", extra=tuple(opts.items())))
@@ -148,7 +173,8 @@ def franka_rows(settings: dict) -> None:
                               f"{len(seen)} samples)")
         print(f"| {sname} | {det}/{len(logs)} | {100 * best_hi / max(n_hi, 1):.0f} | "
               f"{100 * np.mean(inset):.0f} | {np.mean(nlinks):.2f} | "
-              f"{100 * tf_lo / max(n_lo, 1):.0f} | {'; '.join(misses)} |", flush=True)
+              f"{100 * tf_lo / max(n_lo, 1):.0f} | {time.perf_counter() - t0:.0f} | "
+              f"{'; '.join(misses)} |", flush=True)
 
 
 def main(argv=None) -> int:
