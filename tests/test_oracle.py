@@ -1,0 +1,61 @@
+"""The identifiability oracle (app/franka/oracle.py) against answers known without it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.franka.oracle import link_fits
+from benchmarks.identifiability import geoms_by_link
+from estimator import RobotModel
+from testsupport.stress_truth import ROBOTS, Truth
+
+
+@pytest.fixture(scope="module")
+def truth():
+    robot = RobotModel.from_mjcf(ROBOTS["panda"])
+    return Truth(ROBOTS["panda"], robot, min_link=1)
+
+
+def _cases(truth, pert, n, seed):
+    rng = np.random.default_rng(seed)
+    return [truth.case(pert, rng) for _ in range(n)]
+
+
+def test_a_noise_free_push_is_explained_exactly_on_its_own_link(truth):
+    """A normal push ("none") and one tilted within mu 0.5 ("cone"), no noise: the true
+    link's residual is ~0 (the grid search's reach: 1e-4 of |tau|^2, a point within 0.3 mm
+    and 0.6 deg of the true one)."""
+    geoms = geoms_by_link(truth)
+    for pert in ("none", "cone"):
+        for c in _cases(truth, pert, 4, 11):
+            fits = link_fits(truth.m, truth.d, geoms, c.q, c.tau)
+            assert fits.residual[c.link] <= 1e-4 * fits.tau_sq, (pert, c.link)
+
+
+def test_a_proximal_link_leaves_the_distal_joints_torque_unexplained(truth):
+    """A force on link j moves joints 1..j only: its residual is at least the torque on the
+    joints beyond j (exactly that on link 1, whose one joint any force round it can match)."""
+    geoms = geoms_by_link(truth)
+    for c in _cases(truth, "none", 4, 12):
+        fits = link_fits(truth.m, truth.d, geoms, c.q, c.tau)
+        for j, r in fits.residual.items():
+            assert r >= float(c.tau[j:] @ c.tau[j:]) * (1 - 1e-9) - 1e-12, j
+        tail = float(c.tau[1:] @ c.tau[1:])
+        assert fits.residual[1] == pytest.approx(tail, rel=1e-3, abs=1e-9)
+
+
+def test_the_oracle_set_covers_the_true_link_on_the_real_mix(truth):
+    """The benchmark's test on the "real" mix (bias 0.03 N m, 30 dB): the true link is within
+    the 95 % quantile of its own bias and noise in >= 95 % of 40 contacts, less a margin of
+    3 contacts for the sample (binomial sd of 40 x 0.05: 1.4)."""
+    from scipy.stats import ncx2
+
+    geoms = geoms_by_link(truth)
+    hits = 0
+    cases = _cases(truth, "real", 40, 13)
+    for c in cases:
+        nv = len(c.tau)
+        thr = c.sigma**2 * ncx2.ppf(0.95, nv, nv * 0.03**2 / c.sigma**2)
+        hits += c.link in link_fits(truth.m, truth.d, geoms, c.q, c.tau).within(thr)
+    assert hits >= 0.95 * len(cases) - 3
