@@ -150,11 +150,13 @@ class EstimatorOptions:
             )
 
     @classmethod
-    def for_real_torques(cls, **overrides) -> EstimatorOptions:
-        """The settings for torques of a real arm (:data:`REAL_TORQUES`), other options and
-        ``overrides`` (e.g. ``noise_std``) as given: ``EstimatorOptions.for_real_torques(
-        noise_std=0.05)``. Raises EstimatorError for an unknown or bad option."""
-        return cls.from_dict({**REAL_TORQUES, **overrides})
+    def for_real_torques(cls, force_model: str = "cone", **overrides) -> EstimatorOptions:
+        """The settings for torques of a real arm with that force model (:func:`real_torques`:
+        :data:`REAL_TORQUES` for the cone, :data:`REAL_TORQUES_NORMAL` for the normal
+        model), other options and ``overrides`` (e.g. ``noise_std``) as given:
+        ``EstimatorOptions.for_real_torques(noise_std=0.05)``. Raises EstimatorError for an
+        unknown or bad option or force model."""
+        return cls.from_dict({**real_torques(force_model), **overrides})
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
@@ -171,19 +173,36 @@ class EstimatorOptions:
         return cls(**options)
 
 
-REAL_TORQUES = {"force_model": "cone", "friction": 0.5, "model_error": 0.0,
+REAL_TORQUES = {"force_model": "cone", "friction": 0.3, "model_error": 0.0,
                 "noise_from_residual": True}
-"""The option set for real torques (``EstimatorOptions.for_real_torques``): the friction cone
-(friction 0.5, fixed a priori: a hand on a painted shell), no extra ``model_error``, the
-residual-implied noise level on. Chosen on the stress bench over every moving link (not
-links 4-7): ``python -m benchmarks.real_torques --part stress`` (seed 0; tilts within mu 0.5,
-shell +-5 mm, bias 0.03 N m, 30 dB), among the normal model with ``model_error`` 0 / 2 /
-4 deg and the cone with 0 / 0.5 / 1 / 2 deg, by the rule fixed before the run: the fewest
-links per answer among the settings that cover the true link in >= 95 % of the contacts.
-The cone covered 98 % (lwr7) and 100 % (panda) at 3.2 and 2.7 links an answer (1.9 and 1.5
-on links 4-7), the normal model 78 % and 94 %; a ``model_error`` on the cone added links and
-no coverage. Where it applies (analyze, log replay, the Franka replay and report) is the
-app's choice: the README says which default applies where."""
+"""The default for torques of a real arm (``EstimatorOptions.for_real_torques()``): the
+friction cone with friction 0.3, no extra ``model_error``, the residual-implied noise level
+on. Used by the Franka replay and the Franka report, one estimate per touch. Chosen on the
+stress bench over *every moving link* (not links 4-7) and the Franka touches through
+``analyze_log``, by the rule fixed before the run (``benchmarks/real_torques.py``'s docstring,
+"Choosing the default"): ``python -m benchmarks.real_torques --n 300 --seed 2 --settings
+normal normal+1 normal+2 cone cone+1 cone0.3 cone0.3+1``. The cones cover the true link in
+99-100 % (lwr7, panda), the normal model in 83-84 % on lwr7 (not eligible); among the cones
+friction 0.3 names the fewest links (3.03 / 2.35 an answer; friction 0.5: 3.08 / 2.48, within
+0.1) and the true link in the per-sample set of the Franka touches on links 4-7 in 100 %
+(0.5: 92 %). The cone fails the rule's speed gate for ``analyze`` (7-19x the normal model's
+time on the 21 touches): analyze and the log replay use :data:`REAL_TORQUES_NORMAL` by
+default, this one with ``--force-model cone`` (README, "Which default applies where")."""
+
+REAL_TORQUES_NORMAL = {"force_model": "normal", "model_error": math.radians(2.0),
+                       "noise_from_residual": True}
+"""The real-torques setting of the normal model, for long logs (``analyze``, the log
+replay): ``model_error`` 2 deg, the residual-implied noise level on. By the same rule's
+step 3 among the settings that pass the speed gate (the normal model with ``model_error``
+0 / 1 / 2 deg): the highest coverage on the worse robot, 84 % on lwr7 (0 and 1 deg: 83 %),
+96 % on panda."""
+
+
+def real_torques(force_model: str = "cone") -> dict:
+    """The real-torques option set of a force model (a new dict): :data:`REAL_TORQUES` for
+    "cone", :data:`REAL_TORQUES_NORMAL` for "normal"; EstimatorError for another name."""
+    check_choice("force_model", force_model, FORCE_MODELS)
+    return dict(REAL_TORQUES if force_model == "cone" else REAL_TORQUES_NORMAL)
 
 
 def _choice(choices):

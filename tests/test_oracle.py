@@ -59,3 +59,28 @@ def test_the_oracle_set_covers_the_true_link_on_the_real_mix(truth):
         thr = c.sigma**2 * ncx2.ppf(0.95, nv, nv * 0.03**2 / c.sigma**2)
         hits += c.link in link_fits(truth.m, truth.d, geoms, c.q, c.tau).within(thr)
     assert hits >= 0.95 * len(cases) - 3
+
+
+def test_the_cone_fit_is_the_minimum_over_the_cone():
+    """_cone_fit against a brute force over the cone (a dense grid of directions within
+    mu, the best non-negative amplitude along each): never above it by more than the brute
+    force's rounding (1e-9 of |tau|^2; the brute force's grid: 1 deg round the cone, mu / 60
+    inward), and below it by at most that grid's error (1e-3 of |tau|^2); a rank-one
+    A (a force on link 1: only joint 1 moves) included."""
+    from app.franka.oracle import _cone_fit
+
+    rng = np.random.default_rng(3)
+    mu = 0.5
+    rho, a = np.meshgrid(np.linspace(0, mu, 60), np.linspace(0, 2 * np.pi, 360, endpoint=False))
+    dirs = np.stack([np.ones(rho.size), (rho * np.cos(a)).ravel(), (rho * np.sin(a)).ravel()])
+    As = [rng.normal(size=(7, 3)) for _ in range(20)]
+    one = np.zeros((7, 3))
+    one[0, 2] = -0.065
+    for A in [*As, one]:
+        tau = rng.normal(size=7)
+        got = float(_cone_fit(A[None], tau, mu)[0])
+        V = A @ dirs
+        f = np.maximum(0.0, (tau @ V) / np.maximum(np.einsum("jm,jm->m", V, V), 1e-300))
+        brute = float(np.min(np.sum((tau[:, None] - V * f) ** 2, axis=0)))
+        assert got <= brute + 1e-9 * float(tau @ tau)
+        assert got >= brute - 1e-3 * float(tau @ tau)

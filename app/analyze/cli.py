@@ -163,8 +163,10 @@ def add_estimation_arguments(p: argparse.ArgumentParser, rate: bool = True,
                    help="global search: profile (the force angle eliminated exactly) or direct "
                    "(DIRECT over (s, phi), the paper's)")
     g.add_argument("--force-model", choices=FORCE_MODELS, default="normal",
-                   help="normal: only a force normal to the surface (the paper's); cone: "
-                   "within a friction cone (experimental)")
+                   help="the real-torques set of that model (EstimatorOptions."
+                   "for_real_torques): normal (the paper's normal force, model_error 2 deg; "
+                   "the default: fast enough for long logs) or cone (a friction cone of 0.3, "
+                   "the default of the Franka replay and report: a truer set, ~10x slower)")
 
 
 def source_of(path: Path, args) -> LogSource:

@@ -32,6 +32,7 @@ import numpy as np
 from estimator import (
     ContactEstimate,
     ContactEstimator,
+    EstimatorOptions,
     MomentumObserver,
     RobotModel,
     Verdict,
@@ -101,9 +102,15 @@ class AnalysisOptions:
     progress: bool = False
     """Show a progress bar (tqdm)."""
 
+    def estimator_options(self) -> EstimatorOptions:
+        """The estimator's options: the real-torques set of ``force_model``
+        (``EstimatorOptions.for_real_torques``) with this noise level, min_torque, method."""
+        return EstimatorOptions.for_real_torques(
+            self.force_model, noise_std=self.noise_std, min_torque=self.min_torque,
+            method=self.method)
+
     def estimator(self, robot: RobotModel) -> ContactEstimator:
-        return ContactEstimator(robot, noise_std=self.noise_std, min_torque=self.min_torque,
-                                method=self.method, force_model=self.force_model)
+        return ContactEstimator(robot, self.estimator_options())
 
     def settle(self, effort: str) -> float:
         """[s] How long the torques need from the log's start before the tare and the

@@ -93,12 +93,9 @@ def estimator_for(
     )
 
 
-def replay_estimator_options(
-    noise_std: float, noise_from_residual: bool = False, force_model: str = "normal",
-    model_error: float = 0.0,
-) -> EstimatorOptions:
-    """The options of :func:`estimator_for` (the replay's estimator, by the app's cache)."""
-    return EstimatorOptions(
-        noise_std=noise_std, onset_sigmas=0.0, noise_from_residual=noise_from_residual,
-        force_model=force_model, model_error=model_error,
-    )
+def replay_estimator_options(noise_std: float) -> EstimatorOptions:
+    """The Franka replay's options (and the report's "default" setting's): the real-torques
+    default (``EstimatorOptions.for_real_torques()``: the friction cone, friction 0.3, the
+    residual-implied noise level on), the given noise [N m], detection off (the glove label
+    is the detector)."""
+    return EstimatorOptions.for_real_torques(noise_std=noise_std, onset_sigmas=0.0)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["LinkFits", "link_fits"]
+__all__ = ["LinkFits", "link_fits", "model_geoms"]
 
 T_STEP = 0.005
 """[m] Axial grid step of the coarse search."""
@@ -66,12 +66,29 @@ def _cone_fit(A: np.ndarray, tau: np.ndarray, mu: float) -> np.ndarray:
     free = tt - np.einsum("ni,ni->n", x, b)
     inside = (x[:, 0] >= 0) & (np.hypot(x[:, 1], x[:, 2]) <= mu * x[:, 0])
     a = np.linspace(0.0, 2 * np.pi, CONE_STEPS, endpoint=False)
-    rays = np.stack([np.ones_like(a), mu * np.cos(a), mu * np.sin(a)])  # (3, M)
-    V = A @ rays  # (N, nv, M)
+    explained, a_best = _rays(A, tau, mu, np.broadcast_to(a, (len(A), len(a))))
+    step = a[1] - a[0]
+    for _ in range(4):  # finer about the best ray: 5 deg / 4^4, an error ~1e-6 of |tau|^2
+        near = a_best[:, None] + np.linspace(-step, step, 9)[None]
+        more, a_more = _rays(A, tau, mu, near)
+        better = more > explained
+        explained, a_best = np.where(better, more, explained), np.where(better, a_more, a_best)
+        step /= 4
+    edge = tt - explained
+    return np.where(inside, np.maximum(free, 0.0), edge)
+
+
+def _rays(A: np.ndarray, tau: np.ndarray, mu: float, a: np.ndarray) -> tuple:
+    """((N,) the most of |tau|^2 a ray of the cone's boundary explains, (N,) its azimuth)
+    over azimuths a (N, M), the best amplitude >= 0 along each ray."""
+    rays = np.stack([np.ones_like(a), mu * np.cos(a), mu * np.sin(a)], axis=1)  # (N, 3, M)
+    V = np.einsum("nji,nim->njm", A, rays)
     vt = np.einsum("njm,j->nm", V, tau)
     vv = np.einsum("njm,njm->nm", V, V)
-    edge = tt - np.where(vt > 0, vt**2 / np.maximum(vv, 1e-300), 0.0).min(axis=1)
-    return np.where(inside, np.maximum(free, 0.0), edge)
+    gain = np.where(vt > 0, vt**2 / np.maximum(vv, 1e-300), 0.0)
+    k = np.argmax(gain, axis=1)
+    idx = np.arange(len(a))
+    return gain[idx, k], a[idx, k]
 
 
 def _geom_fit(m, d, g: int, tau: np.ndarray, mu: float, dr: float,
@@ -116,6 +133,25 @@ def _geom_min(m, d, g: int, tau: np.ndarray, mu: float, dr: float) -> float:
                        np.concatenate([pp, fp]))
         step_t, step_p = step_t / 4, step_p / 4
     return float(res.min())
+
+
+_CYLINDERS = (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
+
+
+def model_geoms(path, segment_geoms, link_of) -> tuple:
+    """(MuJoCo model, data, link -> geom ids) of an MJCF: its cylinder and capsule geoms
+    named in ``segment_geoms`` (the estimator's segments), grouped by ``link_of(body name)``
+    (links >= 1)."""
+    m = mujoco.MjModel.from_xml_path(str(path))
+    geoms: dict = {}
+    for g in range(m.ngeom):
+        name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+        if int(m.geom_type[g]) not in _CYLINDERS or name not in segment_geoms:
+            continue
+        link = link_of(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]))
+        if link >= 1:
+            geoms.setdefault(link, []).append(g)
+    return m, mujoco.MjData(m), geoms
 
 
 def link_fits(m, d, geoms: dict, q: np.ndarray, tau: np.ndarray, mu: float = 0.5,

@@ -18,7 +18,7 @@ from pathlib import Path
 from app.franka import estimates as fr
 from app.franka.data import Touch, load_touches
 from app.robots import resolve_robot
-from estimator import ContactEstimate, RobotModel, verdict
+from estimator import ContactEstimate, ContactEstimator, RobotModel, verdict
 
 __all__ = ["ReplayItem", "replay_items"]
 
@@ -71,7 +71,8 @@ def replay_items(
             ``load_touches()``, which honours ``$TORQUE_CONTACT_FRANKA_DATA``).
 
     Returns:
-        The items. The estimate is made on ``touch.delta_tau_mean`` at ``touch.q`` with
+        The items. The estimate is made on ``touch.delta_tau_mean`` at ``touch.q`` with the
+        real-torques default (``app.franka.estimates.replay_estimator_options``: the cone),
         ``noise_std`` = the touch's rest noise propagated to the block mean (see
         app/franka/report/) and the glove label as the detector.
 
@@ -86,7 +87,8 @@ def replay_items(
     items = []
     for touch in touches:
         sigma = fr.rest_noise_of_mean(touch)
-        est = fr.estimator_for(robot, sigma).estimate(touch.q, touch.delta_tau_mean)
+        est = ContactEstimator(robot, fr.replay_estimator_options(sigma)).estimate(
+            touch.q, touch.delta_tau_mean)
         items.append(ReplayItem(touch=touch, estimate=est, true_body=f"panda_link{touch.link}",
                                 note=_note(touch, est, robot)))
     return items

@@ -20,6 +20,7 @@ from app.franka.estimates import (
     estimator_for,
     input_noise,
     link_of,
+    replay_estimator_options,
     rest_noise_of_mean,
     rest_std,
 )
@@ -75,6 +76,10 @@ NOISE_SETTINGS: dict[str, str] = {
     "chosen by the stress bench's rule on simulated perturbations, never on these touches; "
     "assets/panda/README.md); the candidate links include the coaxial pair (link k or k+1) "
     "that the estimate's reasons name",
+    "default": "the real-torques default of the Franka replay and this report "
+    "(`EstimatorOptions.for_real_torques()`: the friction cone, friction 0.3, "
+    "noise_from_residual; chosen on the stress bench over every link, "
+    "`benchmarks/real_torques.py`) at the rest level",
     "cone": "the rest level, with the experimental friction-cone force model "
     "(`force_model='cone'`, friction 0.5 fixed before running it: a hand on a painted shell) "
     "and noise_from_residual: the force may lean off the normal, five numbers are fitted (the "
@@ -389,11 +394,12 @@ def _explain_beyond(robot, one: _One, last_sig: int, coax) -> str:
 
 
 def _estimate(robot, touch: Touch, q, tau, sigma: float, setting: str) -> _One:
-    est = estimator_for(
-        robot, sigma, noise_from_residual=setting in ("rest+resid", "model", "cone"),
-        force_model="cone" if setting == "cone" else "normal",
-        model_error=math.radians(MODEL_ERROR_DEG) if setting == "model" else 0.0,
-    )
+    est = ContactEstimator(robot, replay_estimator_options(sigma)) if setting == "default" \
+        else estimator_for(
+            robot, sigma, noise_from_residual=setting in ("rest+resid", "model", "cone"),
+            force_model="cone" if setting == "cone" else "normal",
+            model_error=math.radians(MODEL_ERROR_DEG) if setting == "model" else 0.0,
+        )
     e = est.estimate(q, tau)
     if e is None:
         raise RuntimeError(f"{touch.source_file}: no estimate for a nonzero torque")
@@ -437,7 +443,7 @@ def _row_for(robot, touch, setting, agg, ones: list[_One], last_sig: int, coax) 
     resid = med([o.resid_norm for o in winners])
     if setting == "rest+resid":
         gof = float("nan")
-    elif setting in ("cone", "model"):  # the estimator's own test at the rest level
+    elif setting in ("cone", "model", "default"):  # the estimator's own test, rest level
         gof = med([o.estimate.fit_pvalue for o in winners])
     else:
         gof = med([_gof_pvalue((o.resid_norm / o.sigma) ** 2, nv - N_FIT) for o in winners])
@@ -494,7 +500,7 @@ def run_report(
         keep = np.sort(np.unique(touch.delta_tau, axis=0, return_index=True)[1])
         d_rows, q_rows = touch.delta_tau[keep], touch.q_touch[keep]
         base = {"rest": _rms(rest_std(touch)), "pooled": pooled}
-        base["rest+resid"] = base["model"] = base["cone"] = base["rest"]
+        base["rest+resid"] = base["model"] = base["cone"] = base["default"] = base["rest"]
         last_sig = last_significant_joint(touch.delta_tau_mean, significance_threshold(touch))
         for setting in NOISE_SETTINGS:
             s_row = input_noise(base[setting], n_rest, None)

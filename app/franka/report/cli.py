@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
+from app.analyze.franka import franka_logs
 from app.franka.data import FrankaDataError, default_data_dir, load_touches
 from app.robots import resolve_robot
 from estimator import RobotModel
@@ -19,15 +20,17 @@ from estimator import RobotModel
 from .analysis import DEFAULT_OUT, FrankaReport, TouchRow, run_report
 from .findings import SHARE_COLUMNS, report_text, share_cells
 from .plots import write_plots
+from .targets import touch_targets
 
 __all__ = ["main", "write_report"]
 
 
-def write_report(rep: FrankaReport, out: Path, command: str) -> Path:
-    """Writes report.md, touches.csv, summary.json and the PNGs into out; returns report.md."""
+def write_report(rep: FrankaReport, out: Path, command: str, targets=()) -> Path:
+    """Writes report.md, touches.csv, summary.json and the PNGs into out; returns report.md.
+    ``targets``: :func:`.targets.touch_targets` (its section; none: left out)."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "report.md"
-    path.write_text(report_text(rep, command), encoding="utf-8")
+    path.write_text(report_text(rep, command, targets), encoding="utf-8")
     _write_csv(rep, out / "touches.csv")
     (out / "summary.json").write_text(
         json.dumps({"name": "franka", "command": command, "shares": rep.shares}, indent=2)
@@ -90,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     robot = RobotModel.from_mjcf(resolve_robot(args.robot))
     rep = run_report(touches, robot)
-    path = write_report(rep, Path(args.out), _command(argv))
+    targets = touch_targets(touches, franka_logs(args.data), robot, resolve_robot(args.robot))
+    path = write_report(rep, Path(args.out), _command(argv), targets)
     _print_summary(rep)
     print(f"wrote {path}")
     return 0

@@ -399,10 +399,14 @@ def _target_findings(rep: FrankaReport) -> list[str]:
     return L
 
 
-def report_text(rep: FrankaReport, command: str) -> str:
-    """report.md: the intro, the shares, the confusion tables, the findings, the geometry
-    and the per-touch tables."""
+def report_text(rep: FrankaReport, command: str, targets=()) -> str:
+    """report.md: the intro, issue 20's targets (``targets``: :func:`.targets.touch_targets`;
+    none: no such section), the shares, the confusion tables, the findings, the geometry and
+    the per-touch tables."""
+    from .targets import target_lines
+
     L = _intro(rep, command)
+    L += target_lines(targets) if targets else []
     L += [
         "## Shares",
         "",

@@ -20,6 +20,7 @@ from app.live.modes.base import (
     finite,
 )
 from app.live.records import LogInfo, Settings
+from estimator.options import real_torques
 
 __all__ = ["LogReplayMode"]
 
@@ -177,6 +178,13 @@ class LogReplayMode(Mode):
         return Frame(
             mode=self.name, q=np.array(tl.q[i]), tau_true=tau.copy(), tau=tau, sigma=sigma,
             noise_on=True,  # the log's own noise, as --noise-std states it
-            options=estimator_options(settings, sigma, min_torque=tl.options.min_torque),
+            options=estimator_options(settings, sigma, min_torque=tl.options.min_torque,
+                                      **_real_torques_extra(settings.force_model)),
             time=float(tl.t[i]), restart=restart, log=self.info(),
         )
+
+
+def _real_torques_extra(force_model: str) -> dict:
+    """The real-torques options of that force model (``estimator.options.real_torques``), as
+    ``torque-contact analyze`` uses them, less the force model (the Estimator tab's)."""
+    return {k: v for k, v in real_torques(force_model).items() if k != "force_model"}
