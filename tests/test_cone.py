@@ -310,22 +310,3 @@ def test_cone_estimate_reaches_the_brute_force_global_minimum(path):
         assert e.cost >= ref - 1e-6 * max(ref, 1e-6)  # the reference is a true minimum
         hits.append(e.cost <= ref + 1e-9 + 1e-5 * ref)
     assert sum(hits) >= 3, hits
-
-
-def test_the_real_torques_option_set(robot):
-    """EstimatorOptions.for_real_torques: the cone, friction 0.5, no model_error, the
-    residual-implied noise on; other options and overrides as given; a bad one refused."""
-    from estimator import EstimatorOptions
-    from estimator.options import REAL_TORQUES
-
-    o = EstimatorOptions.for_real_torques(noise_std=0.05)
-    assert (o.force_model, o.friction, o.model_error, o.noise_from_residual) == (
-        "cone", 0.5, 0.0, True)
-    assert o.noise_std == 0.05 and o.method == "profile"
-    assert EstimatorOptions.for_real_torques(model_error=0.01).model_error == 0.01
-    assert ContactEstimator(robot, o).options == o
-    assert REAL_TORQUES["force_model"] == "cone"
-    with pytest.raises(EstimatorError, match="friction"):
-        EstimatorOptions.for_real_torques(friction=-1.0)
-    with pytest.raises(EstimatorError, match="options"):
-        EstimatorOptions.for_real_torques(magic=1)

@@ -52,7 +52,7 @@ DISTAL_TOL = 0.05  # [N m] README: largest distal |mean dtau| is 0.034 N m
 SIGNIFICANT_SIGMAS = 5.0  # joint j is significant above this many input sigmas of joint j
 FREE_ARM = 5e-4  # [m] moment arm below which a force is torque-free on a joint by geometry
 
-SETTINGS = ("rest", "pooled", "rest+resid", "model", "cone")
+SETTINGS = ("rest", "pooled", "rest+resid", "model", "default", "cone")
 AGGREGATIONS = ("mean", "rows")
 EXPECTED_ROW_COLUMNS = [
     "touch", "true link", "est. link", "verdict", "ambiguous", "reasons", "candidate links", "s",
@@ -406,7 +406,7 @@ def test_replay_items_match_the_report(touches, robot, tables):
 
     items = replay_items(robot=robot, data=touches)
     assert [it.touch for it in items] == touches
-    rows = {r["touch"].strip("`"): r for r in tables["noise rest, mean"]}
+    rows = {r["touch"].strip("`"): r for r in tables["noise default, mean"]}
     for it in items:
         assert isinstance(it, ReplayItem)
         assert it.true_body == f"panda_link{it.touch.link}"
