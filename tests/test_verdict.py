@@ -5,11 +5,11 @@ The surfaces, each through its own code path: the app's status strip
 ``torque-contact analyze`` table row (``estimate_row``) and contact summary
 (``ContactSummary.line``), the Rerun recording's events (read back from the file), and the
 Franka report's per-touch line (``mean_row`` / its table cells). The estimates: the 21
-bundled Franka touches (the replay's, = the report's "rest, mean") and a seeded simulated mix
-(lwr7 and panda, 30 dB, radial and tilted pushes). The known answers: the precedence checked
-against the estimate's own fields (an independent path: ``fit_pvalue``, ``ambiguous``, the
-codes and the links worked out here from the segments), and on the Franka touches the
-counts of each word.
+bundled Franka touches (the replay's, = the report's "default, mean") and a seeded
+simulated mix (lwr7 and panda, 30 dB, radial and tilted pushes). The known answers: the
+precedence checked against the estimate's own fields (an independent path: ``fit_pvalue``,
+``ambiguous``, the codes and the links worked out here from the segments), and on the
+Franka touches the counts of each word.
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def test_every_surface_says_the_same_on_the_franka_touches(franka, tmp_path):
         assert v.word == _word_by_hand(robot, e)
         assert set(v.links) == _links_by_hand(robot, e) and v.best == e.body
         _check_analyze(robot, e, v)
-        row = mean_row(robot, item.touch, "rest")  # the report's own path, same estimate
+        row = mean_row(robot, item.touch, "default")  # the report's own path, same estimate
         cells = dict(zip(ROW_COLUMNS, _row_cells(row), strict=True))
         assert row.verdict == cells["verdict"] == v.word
         assert cells["candidate links"] == " ".join(

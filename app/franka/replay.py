@@ -2,9 +2,10 @@
 
 ``replay_items()`` gives one ReplayItem per touch: the touch (recorded pose ``touch.q`` and
 torques), the estimator's answer on the block-mean Delta tau, the MJCF body of the true link
-(to highlight) and a one-line note. It runs the same estimator, with the same rest-noise
-setting, as ``python -m app.franka.report`` (its "rest, mean" table), so the app and the
-report agree. No viser here: the app draws ``estimate.surface_point``, ``estimate.force``
+(to highlight) and a one-line note. It runs the real-torques default
+(``EstimatorOptions.for_real_torques()``: the friction cone) at the touch's rest noise, as
+``python -m app.franka.report`` does (its "default, mean" table), so the app and the report
+agree. No viser here: the app draws ``estimate.surface_point``, ``estimate.force``
 and ``estimate.candidates`` and highlights ``true_body``.
 """
 

@@ -467,7 +467,7 @@ def _row_for(robot, touch, setting, agg, ones: list[_One], last_sig: int, coax) 
 def mean_row(robot: RobotModel, touch: Touch, setting: str = "rest", pooled: float = 0.0,
              coax=None) -> TouchRow:
     """One touch's line of the ``mean`` aggregation under a noise setting (the report's own
-    path; "rest" is the app's Franka replay estimate). ``pooled`` [N m]: the pooled rest
+    path; "default" is the app's Franka replay estimate). ``pooled`` [N m]: the pooled rest
     level (the "pooled" setting only); ``coax``: coaxial_joints at the touch's pose."""
     coax = coax if coax is not None else coaxial_joints(robot, touch.q)
     n_rest = len(_distinct(touch.tau_rest))

@@ -125,7 +125,8 @@ def _why(r: TouchTarget) -> str:
                 f"noise norms up (onset 5)")
     rivals = [k for k in r.as_good if k != r.link]
     twin = (f"links {', '.join(map(str, r.as_good))} explain the torques as well as the true "
-            f"link within the noise (oracle, cone mu 0.5, radius +-5 mm; its best: link "
+            f"link within the noise (oracle on the block mean at its rest noise, cone mu 0.5, "
+            f"radius +-5 mm; its best: link "
             f"{r.oracle_best}): no method with this model can prefer the true link"
             if rivals else "")
     parts = []
@@ -137,8 +138,11 @@ def _why(r: TouchTarget) -> str:
         if r.inset < 0.95:
             parts.append(f"the true link in {100 * r.inset:.0f} % of the samples' sets")
         if r.links > 2:
-            parts.append(f"{r.links:.1f} links a sample" + (f" ({twin})" if twin and
-                                                            r.best == r.link else ""))
+            parts.append(f"{r.links:.1f} links a sample" + (
+                f" ({twin})" if twin and r.best == r.link else "" if twin else
+                f" where the block mean at its rest noise needs {len(r.as_good)} (oracle: "
+                f"links {', '.join(map(str, r.as_good))}): the estimator's tolerance (the noise "
+                f"level its own residual implies, model_error) is wider than the data's"))
     elif r.best != r.link and not r.flagged >= 0.5:
         parts.append(f"LOCATED on link {r.best} in {100 * (1 - r.flagged):.0f} % of the "
                      f"samples, not flagged" + (f": {twin}" if twin else ""))
