@@ -154,13 +154,13 @@ def test_every_surface_says_the_same_on_the_franka_touches(franka, tmp_path):
         verdicts.append(v)
     _check_recording(tmp_path, robot, [vw.q for vw in views], [vw.estimate for vw in views],
                      verdicts)
-    # Known answers (the estimates' own fields, by hand above): 11 touches the fit test
-    # rejects, 6 ambiguous (touch 1: a valley whose best point needs 452 N: the valley is
-    # the story), 4 located; the right or wrong link is said for every word.
+    # Known answers (the estimates' own fields, by hand above), with the replay's real-torques
+    # default (the cone, friction 0.3): 7 touches the fit test rejects (11 with the normal
+    # model), 10 ambiguous, 4 located; the right or wrong link is said for every word.
     words = [v.word for v in verdicts]
     assert (words.count("MODEL DOES NOT FIT"), words.count("AMBIGUOUS"),
-            words.count("LOCATED")) == (11, 6, 4)
-    assert sum(not vw.estimate.model_fits for vw in views) == 11
+            words.count("LOCATED")) == (7, 10, 4)
+    assert sum(not vw.estimate.model_fits for vw in views) == 7
     for view in views:
         h = headline_of(view, readouts(view))
         rp = view.replay
