@@ -428,8 +428,8 @@ def test_replay_franka_shows_the_touched_and_the_estimated_link(browser):
         assert wait_readout(page, "True link", lambda v: "touched" in v).startswith(
             items[0].true_body
         )
-        k = 10  # link 4, d3_6: located on its own link
-        pick(page, "Touch", "link 4: d3_6.csv (config 6)")
+        k = 11  # link 4, d5_1: no flat valley (the cone default names d3_6 a valley: no arrow)
+        pick(page, "Touch", "link 4: d5_1.csv (config 1)")
         end = time.time() + 10
         while time.time() < end and b.session.replay_index != k:
             page.wait_for_timeout(50)
