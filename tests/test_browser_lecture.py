@@ -54,12 +54,12 @@ def test_the_why_of_a_long_replay_reason_is_read_in_full_wrapped_in_the_panel(br
     app, th = _replay_app()
     try:
         b = app.shared()
-        b.inputs.put("touch", 0)  # touch 1: a flat valley and an implausible force
-        _until(b.panel, lambda: b.last_view.replay.index == 0 and len(
-            _clauses(b.last_view.reason)) >= 2, what="touch 1's two-part reason")
+        b.inputs.put("touch", 4)  # touch 5 (f3_6): the fit test rejects it; the best guess
+        _until(b.panel, lambda: b.last_view.replay.index == 4 and len(
+            _clauses(b.last_view.reason)) >= 2, what="touch 5's two-part reason")
         reason = b.last_view.reason
-        # The verdict's sentence (~190 characters: the links, the valley, the force), 5x
-        # what the one-line box showed (~35 characters).
+        # The verdict's sentence (~250 characters with the replay's cone default: the
+        # rejection, the best guess's links), 7x what the one-line box showed (~35).
         assert len(reason) > 150, reason
         page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
         page.goto(app.url)
