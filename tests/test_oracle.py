@@ -84,3 +84,17 @@ def test_the_cone_fit_is_the_minimum_over_the_cone():
         brute = float(np.min(np.sum((tau[:, None] - V * f) ** 2, axis=0)))
         assert got <= brute + 1e-9 * float(tau @ tau)
         assert got >= brute - 1e-3 * float(tau @ tau)
+
+
+def test_the_benchmark_prints_its_per_link_table_smoke():
+    """``python -m benchmarks.identifiability`` on two contacts: the table and its rows."""
+    import subprocess
+    import sys
+
+    from testsupport.stress_truth import REPO
+
+    out = subprocess.run(
+        [sys.executable, "-m", "benchmarks.identifiability", "--n", "2", "--part", "stress",
+         "--robots", "panda", "--setting", "normal"],
+        cwd=REPO, capture_output=True, text=True, timeout=300, check=True).stdout
+    assert "| link | n | oracle cov |" in out and "| all | 2 |" in out
