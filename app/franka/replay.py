@@ -2,9 +2,10 @@
 
 ``replay_items()`` gives one ReplayItem per touch: the touch (recorded pose ``touch.q`` and
 torques), the estimator's answer on the block-mean Delta tau, the MJCF body of the true link
-(to highlight) and a one-line note. It runs the same estimator, with the same rest-noise
-setting, as ``python -m app.franka.report`` (its "rest, mean" table), so the app and the
-report agree. No viser here: the app draws ``estimate.surface_point``, ``estimate.force``
+(to highlight) and a one-line note. It runs the real-torques default
+(``EstimatorOptions.for_real_torques()``: the friction cone) at the touch's rest noise, as
+``python -m app.franka.report`` does (its "default, mean" table), so the app and the report
+agree. No viser here: the app draws ``estimate.surface_point``, ``estimate.force``
 and ``estimate.candidates`` and highlights ``true_body``.
 """
 
@@ -18,7 +19,7 @@ from pathlib import Path
 from app.franka import estimates as fr
 from app.franka.data import Touch, load_touches
 from app.robots import resolve_robot
-from estimator import ContactEstimate, RobotModel, verdict
+from estimator import ContactEstimate, ContactEstimator, RobotModel, verdict
 
 __all__ = ["ReplayItem", "replay_items"]
 
@@ -71,7 +72,8 @@ def replay_items(
             ``load_touches()``, which honours ``$TORQUE_CONTACT_FRANKA_DATA``).
 
     Returns:
-        The items. The estimate is made on ``touch.delta_tau_mean`` at ``touch.q`` with
+        The items. The estimate is made on ``touch.delta_tau_mean`` at ``touch.q`` with the
+        real-torques default (``app.franka.estimates.replay_estimator_options``: the cone),
         ``noise_std`` = the touch's rest noise propagated to the block mean (see
         app/franka/report/) and the glove label as the detector.
 
@@ -86,7 +88,8 @@ def replay_items(
     items = []
     for touch in touches:
         sigma = fr.rest_noise_of_mean(touch)
-        est = fr.estimator_for(robot, sigma).estimate(touch.q, touch.delta_tau_mean)
+        est = ContactEstimator(robot, fr.replay_estimator_options(sigma)).estimate(
+            touch.q, touch.delta_tau_mean)
         items.append(ReplayItem(touch=touch, estimate=est, true_body=f"panda_link{touch.link}",
                                 note=_note(touch, est, robot)))
     return items
