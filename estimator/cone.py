@@ -61,11 +61,12 @@ from .search import Grid, Point, ProfileGrid, grid_minima
 GRID_SPACING = 0.003  # [m] the cone model's profile grid (the normal model's is finer)
 N_PHI = 16  # samples of phi per grid s (22.5 deg), refined at every s
 PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
-POLISH_ROUNDS = 3  # zoom rounds (9 x 9, x 1/4 each) in (t, phi) around each polished minimum
+POLISH_ROUNDS = 6  # Newton rounds (3 x 3 stencils) in (t, phi) around each polished minimum
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
 _SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
+_TIGHT = 1e-12  # a cosine this close to the least-squares bound is the cone's best
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 
 
@@ -228,13 +229,15 @@ def _solve(V: np.ndarray, mu: float, scale: float, cap=np.inf):
     cost = np.where(valid, 1.0 - cos, WORST_COST)
     # The normal force alone: where H is ill-conditioned the ridge leaves the fit a hair
     # short of it, and the cone model never fits worse than the normal one.
-    r_axis = np.where(inside & (e0 > 0), e0 / np.sqrt(A), 0.0)
-    axis = r_axis > cos
+    # Outside the cone too where it fits as well as the bound (within rounding, _TIGHT): on a
+    # link with one joint every force there makes the same torque direction.
+    r_axis = np.where(valid & (e0 > 0), e0 / np.sqrt(A), 0.0)
+    axis = (r_axis > cos) | (~inside & (r_axis >= cos - _TIGHT))
     if axis.any():
         cost = np.where(axis, 1.0 - np.minimum(r_axis, 1.0), cost)
         w[:, axis] = 0.0
         w[0, axis] = (e0 / A)[axis]
-    exact = inside | ~valid
+    exact = inside | axis | ~valid
     w[:, ~valid] = 0.0
     _fill_surface(V, cost, w, exact, mu, cap)
     return cost, w, exact
@@ -403,37 +406,72 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
     return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
 
 
+_STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, -1], [1, 0],
+                     [1, 1]])  # (9, 2) a 3 x 3 stencil in (t, phi), in steps
+_REACH = 4.0  # [stencil steps] the longest Newton step of the polish
+
+
 @_quiet
 def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
-    """Zoom in (t, phi) around profile samples idx: POLISH_ROUNDS rounds of a 9 x 9 grid
-    shrinking x 1/4. Returns (Points, evaluations)."""
+    """Newton steps in (t, phi) from profile samples idx, all minima at once: POLISH_ROUNDS
+    rounds of a 3 x 3 stencil around each minimum's point (steps half the grid spacing and a
+    degree, then half the step taken, between a quarter of the stencil's and all of it), the
+    quadratic of its central differences, and a step to its vertex (at most two stencil
+    widths; on the segment's end where it lies past one, the vertex along that end), the
+    centre of the next round's stencil; where that quadratic is not convex, the best point
+    seen and half the steps. The best point seen is kept. The table is a polynomial in t, so
+    a stencil may reach past a segment's end for the differences (those points are never
+    kept). A long diagonal valley in (t, phi), where a zoom stalls off the valley's floor,
+    is one such step. Returns (Points, evaluations)."""
     k = prof.segment[idx]
-    L = np.asarray(robot.lengths)[k]
+    M = len(idx)
+    L = np.asarray(robot.lengths, dtype=float)[k]
     t, p = prof.t[idx].astype(float), prof.best_phi[idx].astype(float)
     c, f = prof.cost[idx].astype(float), prof.forces[idx] / cm.tau_norm
-    ht, hp = spacing, 2 * np.pi / N_PHI / 4 ** PHI_ROUNDS * 4
-    off = np.linspace(-1.0, 1.0, 9)
-    rows = np.arange(len(idx))
+    x = np.stack([t, p], axis=1)  # (M, 2) the next stencil's centre
+    h = np.tile([0.5 * spacing, math.radians(1.0)], (M, 1))  # (M, 2) its steps
+    rows = np.arange(M)
     evals = 0
     for _ in range(POLISH_ROUNDS):
-        T = np.clip(t[:, None] + ht * off, 0.0, L[:, None])  # (M, 9)
-        P = p[:, None] + hp * off
-        # The grid is a product: the table at its 9 offsets t, times the basis at its 9 phi.
-        V = np.einsum("imtj,mpj->imtp", _t_table(cm, k[:, None], T), _basis(P))
-        c2, f2, _ = _solve(V, mu, cm.scale, cap=c[:, None, None])  # (M, 9, 9)
-        T, P = np.broadcast_arrays(T[:, :, None], P[:, None, :])
+        X = x[:, None, :] + _STENCIL * h[:, None, :]  # (M, 9, 2)
+        T = X[..., 0]
+        c2, f2, _ = _solve(_at(cm, np.broadcast_to(k[:, None], T.shape), T, X[..., 1]), mu,
+                           cm.scale)  # (M, 9), every point exact: the differences need them
         evals += c2.size
-        i = np.argmin(c2.reshape(len(idx), -1), axis=1)
-        cb = c2.reshape(len(idx), -1)[rows, i]
-        better = cb <= c
-        t = np.where(better, T.reshape(len(idx), -1)[rows, i], t)
-        p = np.where(better, P.reshape(len(idx), -1)[rows, i], p)
-        f = np.where(better[:, None], f2.reshape(3, len(idx), -1)[:, rows, i].T, f)
-        c = np.minimum(c, cb)
-        ht, hp = ht / 4, hp / 4
+        on = np.where((T >= 0.0) & (T <= L[:, None]), c2, np.inf)
+        i = np.argmin(on, axis=1)
+        better = on[rows, i] <= c
+        t = np.where(better, T[rows, i], t)
+        p = np.where(better, X[rows, i, 1], p)
+        f = np.where(better[:, None], f2[:, rows, i].T, f)
+        c = np.minimum(c, on[rows, i])
+        x, h = _newton_step(c2, x, h, np.stack([t, p], axis=1), L)
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
-           for m in range(len(idx))]
+           for m in range(M)]
     return pts, evals
+
+
+def _newton_step(c2, x, h, best, L):
+    """The next stencil (centre (M, 2), steps (M, 2)) from a stencil's costs c2 (M, 9)
+    around x (M, 2) with steps h (M, 2): the vertex of the quadratic of its central
+    differences, at most two stencil widths away and with t in [0, L] (M,) (on an end, the
+    quadratic's least along it), or the best point seen (best (M, 2)) where that quadratic
+    is not convex."""
+    C = c2.reshape(-1, 3, 3)  # [t offset, phi offset]
+    gt, gp = (C[:, 2, 1] - C[:, 0, 1]) / 2, (C[:, 1, 2] - C[:, 1, 0]) / 2
+    a = C[:, 2, 1] - 2 * C[:, 1, 1] + C[:, 0, 1]
+    b = C[:, 1, 2] - 2 * C[:, 1, 1] + C[:, 1, 0]
+    e = (C[:, 2, 2] - C[:, 2, 0] - C[:, 0, 2] + C[:, 0, 0]) / 4
+    det = a * b - e * e
+    convex = (a > 0) & (det > 0) & np.isfinite(gt + gp)
+    sd = np.where(convex, det, 1.0)
+    dt = np.minimum(np.maximum(-(b * gt - e * gp) / sd, -_REACH), _REACH)  # in stencil steps
+    dt_end = (np.minimum(np.maximum(x[:, 0] + dt * h[:, 0], 0.0), L) - x[:, 0]) / h[:, 0]
+    dp = np.minimum(np.maximum(-(gp + e * dt_end) / np.where(convex, b, 1.0), -_REACH), _REACH)
+    nxt = x + np.stack([dt_end, dp], axis=1) * h
+    step = np.abs(np.stack([dt_end, dp], axis=1))
+    return (np.where(convex[:, None], nxt, best),
+            np.where(convex[:, None], np.minimum(np.maximum(0.5 * step, 0.25), 2.0) * h, 0.5 * h))
 
 
 @_quiet

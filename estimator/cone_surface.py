@@ -91,27 +91,34 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     two = np.flatnonzero(peaks.any(axis=1))
     # Where d nearly vanishes between the samples the cosine peaks sharply there: a zoom
     # from the sample of least d too (and Newton steps where even that peak is too narrow).
-    dmin, dmean = d_c.min(axis=1), np.abs(d_c.mean(axis=1))
-    low = np.flatnonzero(dmin < NARROW * dmean)
-    a_low = _least_d(Wz[low], _AZ[np.argmin(d_c[low], axis=1)])  # where d is least
-    d_low = _score(Wz[low], a_low, floor[low], values=True)[4]
-    i_low = np.rint(a_low * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1)
-    idx = np.concatenate([rows, two, low])
-    bases = np.concatenate([base, _COARSE[np.argmax(np.where(peaks[two], sc[two], -np.inf), 1)],
-                            i_low])
-    n, d, c, s = _zoom(Wz[idx], bases, floor[idx])
-    m = len(rows)
-    for extra in (two, low):  # the better of the zooms
-        if extra.size:
+    dmean = np.abs(d_c.mean(axis=1))
+    low = np.flatnonzero(d_c.min(axis=1) < NARROW * dmean)
+    extras, bases = [base], [base]
+    if two.size:
+        extras.append(two)
+        bases.append(_COARSE[np.argmax(np.where(peaks[two], sc[two], -np.inf), 1)])
+    narrow = low[:0]
+    if low.size:
+        a_low = _least_d(Wz[low], _AZ[np.argmin(d_c[low], axis=1)])  # where d is least
+        d_low = _score(Wz[low], a_low, floor[low], values=True)[4]
+        extras.append(low)
+        bases.append(np.rint(a_low * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1))
+        narrow = low[d_low < VERY_NARROW * dmean[low]]
+    if len(bases) == 1:
+        n, d, c, s = _zoom(Wz, base, floor)
+    else:
+        idx = np.concatenate([rows, *extras[1:]])
+        n, d, c, s = _zoom(Wz[idx], np.concatenate(bases), floor[idx])
+        m = len(rows)
+        for extra in extras[1:]:  # the better of the zooms
             sl = slice(m, m + extra.size)
             better = n[sl] * np.abs(n[sl]) / d[sl] > n[extra] * np.abs(n[extra]) / d[extra]
             for x in (n, d, c, s):
                 x[extra[better]] = x[sl][better]
             m += extra.size
-    m = len(rows)
-    n, d, c, s = n[:m], d[:m], c[:m], s[:m]
+        m = len(rows)
+        n, d, c, s = n[:m], d[:m], c[:m], s[:m]
     r, w = _best_force(n, d, c, s, Vo[0], Vo[6], mu)
-    narrow = low[d_low < VERY_NARROW * dmean[low]]
     if narrow.size:
         r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
         better = r_n > r[narrow]
