@@ -409,6 +409,7 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
 _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, -1], [1, 0],
                      [1, 1]])  # (9, 2) a 3 x 3 stencil in (t, phi), in steps
 _REACH = 4.0  # [stencil steps] the longest Newton step of the polish
+_CONVERGED = np.array([1e-6, 1e-5])  # [m, rad] stencil steps at which the polish stops
 
 
 @_quiet
@@ -446,6 +447,8 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
         f = np.where(better[:, None], f2[:, rows, i].T, f)
         c = np.minimum(c, on[rows, i])
         x, h = _newton_step(c2, x, h, np.stack([t, p], axis=1), L)
+        if np.all(h < _CONVERGED):  # every stencil below rounding's reach of the cost
+            break
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
            for m in range(M)]
     return pts, evals
