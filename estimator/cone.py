@@ -409,7 +409,7 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
 _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, -1], [1, 0],
                      [1, 1]])  # (9, 2) a 3 x 3 stencil in (t, phi), in steps
 _REACH = 4.0  # [stencil steps] the longest Newton step of the polish
-_CONVERGED = np.array([1e-6, 1e-5])  # [m, rad] stencil steps at which the polish stops
+_CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 
 
 @_quiet
