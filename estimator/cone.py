@@ -61,7 +61,7 @@ from .search import Grid, Point, ProfileGrid, grid_minima
 GRID_SPACING = 0.003  # [m] the cone model's profile grid (the normal model's is finer)
 N_PHI = 16  # samples of phi per grid s (22.5 deg), refined at every s
 PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
-POLISH_ROUNDS = 6  # Newton rounds (3 x 3 stencils) in (t, phi) around each polished minimum
+POLISH_ROUNDS = 8  # Newton rounds (3 x 3 stencils) in (t, phi) around each polished minimum
 N_POLISH = 4  # profile minima polished in (t, phi)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
 _SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
@@ -409,6 +409,7 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray
 _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, -1], [1, 0],
                      [1, 1]])  # (9, 2) a 3 x 3 stencil in (t, phi), in steps
 _REACH = 4.0  # [stencil steps] the longest Newton step of the polish
+_SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 
 
@@ -474,7 +475,7 @@ def _newton_step(c2, x, h, best, L):
     nxt = x + np.stack([dt_end, dp], axis=1) * h
     step = np.abs(np.stack([dt_end, dp], axis=1))
     return (np.where(convex[:, None], nxt, best),
-            np.where(convex[:, None], np.minimum(np.maximum(0.5 * step, 0.25), 2.0) * h, 0.5 * h))
+            np.where(convex[:, None], np.minimum(np.maximum(0.5 * step, _SHRINK), 2.0) * h, 0.5 * h))
 
 
 @_quiet
