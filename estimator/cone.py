@@ -414,7 +414,8 @@ _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polis
 
 
 @_quiet
-def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
+def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu,
+              margin=np.inf):
     """Newton steps in (t, phi) from profile samples idx, all minima at once: POLISH_ROUNDS
     rounds of a 3 x 3 stencil around each minimum's point (steps half the grid spacing and a
     degree, then half the step taken, between a quarter of the stencil's and all of it), the
@@ -424,7 +425,9 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     seen and half the steps. The best point seen is kept. The table is a polynomial in t, so
     a stencil may reach past a segment's end for the differences (those points are never
     kept). A long diagonal valley in (t, phi), where a zoom stalls off the valley's floor,
-    is one such step. Returns (Points, evaluations)."""
+    is one such step. The rounds stop where every stencil is below _CONVERGED, or belongs to a
+    minimum more than ``margin`` above the best one so far (one no answer names).
+    Returns (Points, evaluations)."""
     k = prof.segment[idx]
     M = len(idx)
     L = np.asarray(robot.lengths, dtype=float)[k]
@@ -448,7 +451,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
         f = np.where(better[:, None], f2[:, rows, i].T, f)
         c = np.minimum(c, on[rows, i])
         x, h = _newton_step(c2, x, h, np.stack([t, p], axis=1), L)
-        if np.all(h < _CONVERGED):  # every stencil below rounding's reach of the cost
+        if np.all((h < _CONVERGED).all(axis=1) | (c > c.min() + margin)):
             break
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
            for m in range(M)]
@@ -473,9 +476,8 @@ def _newton_step(c2, x, h, best, L):
     dt_end = (np.minimum(np.maximum(x[:, 0] + dt * h[:, 0], 0.0), L) - x[:, 0]) / h[:, 0]
     dp = np.minimum(np.maximum(-(gp + e * dt_end) / np.where(convex, b, 1.0), -_REACH), _REACH)
     nxt = x + np.stack([dt_end, dp], axis=1) * h
-    step = np.abs(np.stack([dt_end, dp], axis=1))
-    return (np.where(convex[:, None], nxt, best),
-            np.where(convex[:, None], np.minimum(np.maximum(0.5 * step, _SHRINK), 2.0) * h, 0.5 * h))
+    scale = np.minimum(np.maximum(0.5 * np.abs(np.stack([dt_end, dp], axis=1)), _SHRINK), 2.0)
+    return np.where(convex[:, None], nxt, best), np.where(convex[:, None], scale, 0.5) * h
 
 
 @_quiet
@@ -490,7 +492,8 @@ def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: fl
         return None, [], prof, evals
     idx = idx[np.argsort(prof.cost[idx])[:N_POLISH]]
     spacing = float(np.max(np.diff(grid.t)[np.diff(grid.segment) == 0]))
-    points, ev = polish_2d(robot, cm, prof, idx, spacing, mu)
+    margin = np.inf if reach is None else 4.0 * reach(float(prof.cost[idx].min()))
+    points, ev = polish_2d(robot, cm, prof, idx, spacing, mu, margin)
     points.sort(key=lambda p: p.cost)
     return points[0], points, prof, evals + ev
 
