@@ -43,7 +43,8 @@ samples whose bound is within the ambiguity's reach of the best upper bound (con
 normal force at its every phi: such a sample cannot be its s's best). Only the s within
 reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
 neighbours), and in every evaluation a point whose bound is above its s's best so far stays
-a bound. Then N_POLISH minima are polished in (t, phi) and the best's circumference scanned.
+a bound. Then N_POLISH minima are polished in (t, phi) by Newton steps on 3 x 3 stencils
+(polish_2d) and the best's circumference scanned.
 """
 
 from __future__ import annotations

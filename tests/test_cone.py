@@ -295,7 +295,7 @@ def test_cone_estimate_reaches_the_brute_force_global_minimum(path):
     contacts (119 of 120 on lwr7 and panda, clean and 20 dB, 30 a row). What misses: a valley
     diagonal in (t, phi) along the switch between the force inside the cone and on its
     surface (a kink, where the polish's quadratic steps creep: here lwr7's second contact,
-    0.4 % above the reference after the polish's rounds)."""
+    0.24 % above the reference after the polish's rounds)."""
     from conftest import MujocoTruth
     from testsupport.cone_reference import reference_minimum
 
