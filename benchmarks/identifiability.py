@@ -44,20 +44,12 @@ from scipy.stats import chi2, ncx2
 from app.franka.estimates import candidate_links, link_of
 from app.franka.oracle import link_fits
 from estimator import ContactEstimator, RobotModel
-from testsupport.stress_truth import REAL_BIAS, ROBOTS, Truth
+from testsupport.stress_truth import REAL_BIAS, ROBOTS, Truth, geoms_by_link
 
 from .real_torques import SETTINGS
 
 ANALYZE_ONSET = 5.0 * 0.05 * math.sqrt(7)
 """[N m] analyze's default onset on the Panda (5 noise norms of 0.05 N m, 7 joints)."""
-
-
-def geoms_by_link(truth: Truth) -> dict:
-    """link -> the truth's cylinder geoms on it."""
-    out: dict = {}
-    for g in truth.geoms:
-        out.setdefault(truth.links[g], []).append(g)
-    return out
 
 
 def stress_oracle(name: str, n: int, seed: int, setting: str) -> list[tuple]:

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from app.franka.oracle import link_fits
-from benchmarks.identifiability import geoms_by_link
 from estimator import RobotModel
-from testsupport.stress_truth import ROBOTS, Truth
+from testsupport.stress_truth import ROBOTS, Truth, geoms_by_link
 
 
 @pytest.fixture(scope="module")

@@ -152,3 +152,11 @@ class Truth:
 
 def _unit(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
+
+
+def geoms_by_link(truth: Truth) -> dict:
+    """link -> the truth's cylinder geoms on it."""
+    out: dict = {}
+    for g in truth.geoms:
+        out.setdefault(truth.links[g], []).append(g)
+    return out
