@@ -22,6 +22,14 @@ one warm process per tree (imports and robot loaded first: without the ~0.5 s of
 ``import rerun`` that a fresh process pays), best of ``--repeat``.
 
     python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
+    python -m benchmarks.analyze --vs ../base ../main --seconds 3   # three trees
+
+With ``--same TREE`` it checks instead that this tree writes the same outputs as the checkout
+TREE: the tables (byte for byte, row by row) and summaries of the 21 Franka touches (where
+the data is found) and of three generated logs (contact-free, in contact, pushes); it prints
+the differing rows per log and exits 1 if any.
+
+    python -m benchmarks.analyze --same ../main
 """
 
 from __future__ import annotations
@@ -77,15 +85,25 @@ def main(argv=None) -> None:
     p.add_argument("--formats", default="csv,sqlite3,mcap")
     p.add_argument("--rates", default="full,100",
                    help="estimation rates: 'full' (every sample) and/or numbers [Hz]")
-    p.add_argument("--vs", type=Path, metavar="BASE",
-                   help="compare with the checkout BASE (see the module docstring)")
+    p.add_argument("--vs", type=Path, nargs="+", metavar="BASE",
+                   help="compare with the checkout BASE, and other checkouts given after it "
+                   "(see the module docstring)")
+    p.add_argument("--same", type=Path, metavar="TREE",
+                   help="check that this tree writes the same tables and contacts as the "
+                   "checkout TREE (Franka touches and generated logs)")
     p.add_argument("--repeat", type=int, default=3, help="runs per tree and log (--vs)")
     args = p.parse_args(argv)
     robot = RobotModel.from_mjcf(REPO / "assets" / "lwr7" / "lwr7.xml")
+    if args.same is not None:
+        from benchmarks.analyze_vs import same_outputs
+
+        raise SystemExit(1 if same_outputs(args.same.resolve(), (args.seconds or [3.0])[0],
+                                           robot) else 0)
     if args.vs is not None:
         from benchmarks.analyze_vs import compare
 
-        compare(args.vs.resolve(), (args.seconds or [3.0])[0], args.repeat, robot)
+        compare(args.vs[0].resolve(), (args.seconds or [3.0])[0], args.repeat, robot,
+                tuple(v.resolve() for v in args.vs[1:]))
         return
     args.seconds = args.seconds or [10.0, 40.0]
     rates = [None if r == "full" else float(r) for r in args.rates.split(",")]

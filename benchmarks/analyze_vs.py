@@ -1,8 +1,11 @@
-"""``python -m benchmarks.analyze --vs BASE``: this tree's ``analyze`` against another
-checkout's on a contact-free and an in-contact log (see :mod:`benchmarks.analyze`)."""
+"""``python -m benchmarks.analyze --vs BASE [TREE ...]``: this tree's ``analyze`` against other
+checkouts' on a contact-free and an in-contact log (see :mod:`benchmarks.analyze`); and
+``--same TREE``: whether this tree's analyzer writes the same tables and contacts as another
+checkout's (:func:`same_outputs`)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import tempfile
@@ -39,12 +42,15 @@ print(min(none), min(full))
 without outputs and with table and recording, interleaved; prints the minima."""
 
 
-def compare(base: Path, seconds: float, repeat: int, robot: RobotModel) -> None:
-    """Print wall and CPU medians per (log, tree, outputs), the speed-up of this tree and
-    the outputs' share of the analysis time."""
-    trees = {"base": base, "this": REPO}
-    print(f"base = {base}, this = {REPO}; {seconds:g} s logs at 1 kHz, lwr7, --noise-std "
-          f"0.02, default options; {repeat} runs each, trees interleaved (order alternating)")
+def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
+            others: tuple[Path, ...] = ()) -> None:
+    """Print wall and CPU medians per (log, tree, outputs), the speed-up of this tree (and
+    of each of ``others``, named tree1, tree2, ...) against ``base`` and the outputs' share
+    of the analysis time."""
+    trees = {"base": base, **{f"tree{i + 1}": t for i, t in enumerate(others)}, "this": REPO}
+    print(", ".join(f"{k} = {v}" for k, v in trees.items()) + f"; {seconds:g} s logs at 1 kHz, "
+          f"lwr7, --noise-std 0.02, default options; {repeat} runs each, trees interleaved "
+          "(order alternating)")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         logs = {name: write_csv(tmp / f"{name}.csv", robot.joint_names,
@@ -82,11 +88,71 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel) -> None:
             def med(tree, out, i, log_name=log_name):
                 return median(x[i] for x in runs[(log_name, tree, out)])
             for i, what in ((0, "wall"), (2, "CPU")):
-                full_b, full_t = med("base", "table + recording", i), med("this",
-                                                                           "table + recording", i)
                 share = {tree: (med(tree, "table + recording", i) - med(tree, "no outputs", i))
                          / med(tree, "no outputs", i) for tree in trees}
-                print(f"{log_name:13} {what:4}: with outputs this tree is "
-                      f"{full_b / full_t:.2f}x faster than base; outputs' share of the "
-                      f"analysis time: base {100 * share['base']:.0f} %, this "
-                      f"{100 * share['this']:.0f} %")
+                for tree in list(trees)[1:]:
+                    full_b, full_t = (med(x, "table + recording", i) for x in ("base", tree))
+                    print(f"{log_name:13} {what:4}: with outputs {tree} is {full_b / full_t:.2f}x"
+                          f" faster than base; outputs' share of the analysis time: base "
+                          f"{100 * share['base']:.0f} %, {tree} {100 * share[tree]:.0f} %")
+
+
+SAME = """
+import dataclasses, json, sys
+from pathlib import Path
+from app.analyze import AnalysisOptions, LogError, analyze_log, log_source
+out, jobs = Path(sys.argv[1]), []
+try:
+    from app.analyze.franka import franka_logs
+    jobs += [(lg.source.name, lg.source, lg.options(noise_std=0.05)) for lg in franka_logs()]
+except LogError as exc:
+    print(json.dumps(["no franka data", str(exc)]))
+for p in sys.argv[2:]:
+    jobs.append((Path(p).stem, log_source(Path(p)), AnalysisOptions(robot="lwr7", noise_std=0.02)))
+for name, src, opts in jobs:
+    r = analyze_log(src, dataclasses.replace(opts, table=out / (name + ".csv")))
+    print(json.dumps([name, r.samples, r.estimated, r.effort, [str(w) for w in r.tare],
+                      [c.line() for c in r.contacts], r.tare_note]))
+"""
+"""Run in a tree's root: analyzes the 21 Franka touches (panda, tared from their rest rows,
+noise 0.05 N m, as benchmarks.analyze_franka) and the generated logs given (lwr7, noise
+0.02 N m, automatic tare), a table each; prints one JSON line per log: its summary."""
+
+
+def same_outputs(other: Path, seconds: float, robot: RobotModel) -> int:
+    """Analyze the Franka touches and three generated lwr7 logs (contact-free, in contact,
+    a push every 10 s over ``max(seconds, 20)`` s) in this tree and in ``other``; print per
+    log the table rows, the rows whose bytes differ, and whether the summary (samples,
+    effort, tare windows, each contact's line) is equal. Returns the differing rows plus
+    the differing summaries (0: the same outputs)."""
+    from .analyze import chunks
+
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        logs = [write_csv(tmp / f"{name}.csv", robot.joint_names, gen) for name, gen in (
+            ("contact-free", contact_chunks(seconds, robot, push=False)),
+            ("in-contact", contact_chunks(seconds, robot)),
+            ("pushes", chunks(max(seconds, 20.0), robot)))]
+        res = {}
+        for tree, root in (("other", other), ("this", REPO)):
+            out = tmp / tree
+            out.mkdir()
+            r = subprocess.run([sys.executable, "-c", SAME, str(out), *map(str, logs)],
+                               cwd=root, capture_output=True, text=True)
+            if r.returncode != 0:
+                raise SystemExit(f"{root}: the analysis failed: {r.stderr.strip()[-2000:]}")
+            res[tree] = [json.loads(line) for line in r.stdout.splitlines()]
+        print(f"this = {REPO}, other = {other}: tables and summaries, log by log")
+        print(f"{'log':14} {'rows':>6} {'differ':>6}  summary")
+        bad = 0
+        for a, b in zip(res["other"], res["this"], strict=True):
+            if len(a) == 2:  # no Franka data in either tree
+                print(f"{a[0]}: {a[1]}")
+                continue
+            ta = (tmp / "other" / f"{a[0]}.csv").read_text().splitlines()
+            tb = (tmp / "this" / f"{b[0]}.csv").read_text().splitlines()
+            differ = sum(x != y for x, y in zip(ta, tb, strict=False)) + abs(len(ta) - len(tb))
+            bad += differ + (a != b)
+            print(f"{a[0]:14} {len(tb) - 1:6d} {differ:6d}  {'equal' if a == b else 'DIFFERS'}")
+        print(f"differing rows and summaries in all: {bad}")
+        return bad
