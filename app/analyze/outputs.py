@@ -61,6 +61,13 @@ def _csv_field(text: str) -> str:
     return text
 
 
+def _csv_column(texts: list[str]) -> list[str]:
+    """:func:`_csv_field` of each string, each distinct string once (a column repeats a few
+    link names, words and codes)."""
+    field = {t: _csv_field(t) for t in set(texts)}
+    return [field[t] for t in texts]
+
+
 class EstimateTable:
     """Writes rows to ``path``: Parquet when it ends in .parquet (needs pyarrow), else CSV
     (floats written exactly: ``repr``; the bytes ``csv.writer`` writes).
@@ -107,7 +114,7 @@ class EstimateTable:
                  for c, v in zip(COLUMNS, cols, strict=True)}, schema=self._schema))
             return
         text = [list(map(repr, map(float, v))) if i in _FLOATS else
-                list(map(_csv_field, v)) if i in _STRINGS else list(map(str, v))
+                _csv_column(v) if i in _STRINGS else list(map(str, v))
                 for i, v in enumerate(cols)]
         self._file.write("".join(",".join(r) + "\r\n" for r in zip(*text, strict=True)))
 
