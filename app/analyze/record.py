@@ -19,10 +19,13 @@ Memory: at most :data:`BLOCK` column steps are held on the Python side. The file
 every 1 s of wall time, not every 0.1 s as the app's recordings are (a failed or killed
 analysis removes its file anyway), so it has few chunks and is not compacted at close
 (``rerun rrd optimize`` would make it ~15 % smaller, for ~0.4 s of a 3 s log's analysis).
-The Rerun SDK's resident memory still grows with what the full steps log (~0.35 MB per
-second of in-contact log; the app's 30 Hz full steps: ~2 MB/s). When closed, the
-blueprint's time panel is set to loop over the strongest contact, so a viewer opening the
-file lands on it.
+The process' resident memory still grows ~0.33 MB per second of in-contact log (linear up
+to 550 s at ``--rate 100``; the app's 30 Hz full steps: ~2 MB/s), none of it ours: the
+Python heap (tracemalloc, numpy included) and pyarrow's pool stay flat, ``malloc_trim``
+gives back ~15 %, and without a recording it is flat; it is native memory of the Rerun SDK
+(0.41), from the full steps (~0.21 MB/s alone) and the column sends (~0.10 MB/s alone).
+When closed, the blueprint's time panel is set to loop over the strongest contact, so a
+viewer opening the file lands on it.
 """
 
 from __future__ import annotations
