@@ -6,6 +6,7 @@ onset and every 0.5 s of log time in contact; the file verifies with ``rerun rrd
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 from collections import defaultdict
@@ -129,3 +130,27 @@ def test_the_recording_verifies(analyzed):
     r = subprocess.run([str(rerun), "rrd", "verify", str(path)], capture_output=True,
                        text=True, timeout=300)
     assert r.returncode == 0, r.stderr
+
+
+def test_recording_asks_the_sdk_allocator_to_return_freed_pages(tmp_path):
+    """A process that records before importing rerun starts the Rerun SDK's mimalloc heap
+    with MIMALLOC_PURGE_DELAY=0 (half the resident growth of a long in-contact analysis is
+    freed pages it keeps otherwise); mimalloc's own verbose start-up says the option it
+    read. A value the user set is kept."""
+    code = (
+        "import sys; from pathlib import Path; from estimator import RobotModel\n"
+        "from app.analyze.record import LogRecording\n"
+        f"r = LogRecording(Path(sys.argv[1]), RobotModel.from_mjcf({str(LWR7)!r}), 30.0, 'x')\n"
+        "r.close(None)\n"
+    )
+    for given, expected in ((None, "0"), ("250", "250")):
+        env = {k: v for k, v in os.environ.items()
+               if k != "MIMALLOC_PURGE_DELAY"}
+        env["MIMALLOC_VERBOSE"] = "1"
+        if given is not None:
+            env["MIMALLOC_PURGE_DELAY"] = given
+        out = subprocess.run([sys.executable, "-c", code, str(tmp_path / "r.rrd")],
+                             capture_output=True, text=True, env=env, check=True,
+                             cwd=Path(__file__).resolve().parents[1])
+        lines = [ln for ln in out.stderr.splitlines() if "option 'purge_delay'" in ln]
+        assert lines and lines[0].split(":")[-1].split()[0] == expected, out.stderr[-2000:]

@@ -19,11 +19,14 @@ Memory: at most :data:`BLOCK` column steps are held on the Python side. The file
 every 1 s of wall time, not every 0.1 s as the app's recordings are (a failed or killed
 analysis removes its file anyway), so it has few chunks and is not compacted at close
 (``rerun rrd optimize`` would make it ~15 % smaller, for ~0.4 s of a 3 s log's analysis).
-The process' resident memory still grows ~0.33 MB per second of in-contact log (linear up
-to 550 s at ``--rate 100``; the app's 30 Hz full steps: ~2 MB/s), none of it ours: the
-Python heap (tracemalloc, numpy included) and pyarrow's pool stay flat, ``malloc_trim``
-gives back ~15 %, and without a recording it is flat; it is native memory of the Rerun SDK
-(0.41), from the full steps (~0.21 MB/s alone) and the column sends (~0.10 MB/s alone).
+The process' resident memory still grows with a long in-contact log, none of it ours: the
+Python heap (tracemalloc, numpy included) and pyarrow's pool stay flat, and without a
+recording it is flat; it is native memory of the Rerun SDK (0.41, its mimalloc heap), from
+the full steps and the column sends both. About half was pages its allocator keeps after
+they are freed: where the process has not imported rerun yet, the recording sets
+``MIMALLOC_PURGE_DELAY=0`` (unless set), which returns them at once: 0.40-0.48 -> 0.19 MB
+per second of in-contact log (200 s at ``--rate 100``; linear to 550 s before; the same CPU
+time; the app's 30 Hz full steps: ~2 MB/s).
 When closed, the blueprint's time panel is set to loop over the strongest contact, so a
 viewer opening the file lands on it.
 """
@@ -31,6 +34,8 @@ viewer opening the file lands on it.
 from __future__ import annotations
 
 import math
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +60,8 @@ class LogRecording:
     sample, then :meth:`close`."""
 
     def __init__(self, path: Path, robot: RobotModel, rate: float, name: str):
+        if "rerun" not in sys.modules:  # read once, when the SDK's allocator starts
+            os.environ.setdefault("MIMALLOC_PURGE_DELAY", "0")
         from app.recording import RunRecorder
 
         if not (math.isfinite(rate) and rate > 0):
