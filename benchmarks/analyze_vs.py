@@ -145,9 +145,15 @@ def same_outputs(other: Path, seconds: float, robot: RobotModel) -> int:
         print(f"this = {REPO}, other = {other}: tables and summaries, log by log")
         print(f"{'log':14} {'rows':>6} {'differ':>6}  summary")
         bad = 0
-        for a, b in zip(res["other"], res["this"], strict=True):
-            if len(a) == 2:  # no Franka data in either tree
-                print(f"{a[0]}: {a[1]}")
+        other_by_name = {a[0]: a for a in res["other"]}
+        for b in res["this"]:
+            a = other_by_name.get(b[0])
+            if len(b) == 2:  # no Franka data here
+                print(f"{b[0]}: {b[1]}")
+                continue
+            if a is None:
+                print(f"{b[0]:14} only in this tree (the other found no such log)")
+                bad += 1
                 continue
             ta = (tmp / "other" / f"{a[0]}.csv").read_text().splitlines()
             tb = (tmp / "this" / f"{b[0]}.csv").read_text().splitlines()
