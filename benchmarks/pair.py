@@ -179,6 +179,39 @@ def _jobs(name: str, truth: PairTruth, n: int, rng) -> list:
     return jobs
 
 
+def _cost_points(a: dict):
+    """(cost, points (n, 3)) of a pair_side answer (each contact's floats: s, point, force,
+    cost, ...)."""
+    per = len(a["floats"]) // a["n"]
+    f = np.array(a["floats"]).reshape(a["n"], per)
+    return float(f[0, 7]), f[:, 1:4]
+
+
+def _tally(res: list, diff: list) -> str:
+    """What the different answers ``diff`` [(job, why)] of ``res`` [(base, new)] are: a
+    count of contacts or an ambiguity kind changed, and of the others (the same count and
+    kinds) how many have a cost above base's by more than 1e-9 (a better minimum missed)
+    or below it, and how far the estimates' points moved (pair distance, the larger of
+    the two point distances)."""
+    changed, worse, better, moved = 0, 0, 0, []
+    for i, _ in diff:
+        a, b = res[i][0]["a"], res[i][1]["a"]
+        if a["n"] != b["n"] or a["kinds"] != b["kinds"] or a["n"] == 0:
+            changed += 1
+            continue
+        (ca, pa), (cb, pb) = _cost_points(a), _cost_points(b)
+        worse += cb > ca + 1e-9
+        better += cb < ca - 1e-9
+        if a["n"] == 2:
+            moved.append(float(pair_distance(pa, pb)))
+        else:
+            moved.append(float(np.linalg.norm(pa - pb)))
+    far = f"{1e3 * max(moved):.3g}" if moved else "-"
+    return (f"{changed} with another contact count or ambiguity kind; of the other "
+            f"{len(diff) - changed}: cost higher by > 1e-9 {worse}, lower {better}; the "
+            f"points moved by at most {far} mm")
+
+
 def compare(args) -> int:
     """--base: the two trees' two-contact estimates side by side (module doc)."""
     from benchmarks import pair_side
@@ -199,6 +232,8 @@ def compare(args) -> int:
               f"({time.perf_counter() - t0:.0f} s)")
         for i, d in diff[:10]:
             print(f"  job {i} ({jobs[i][0]}): {d}")
+        if diff:
+            print(f"{name}: the different answers, new against base: {_tally(res, diff)}")
         for clock, col in (("wall", 0), ("thread CPU", 1), ("process CPU", 2)):
             tb = 1e3 * np.array([b["t"][col] for b, _ in both])
             tn = 1e3 * np.array([w["t"][col] for _, w in both])

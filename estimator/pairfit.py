@@ -24,6 +24,10 @@ LM_STEPS = 20
 """Levenberg-Marquardt iterations of the polish (stops earlier when every seed settled)."""
 RIDGE = 1e-12
 """N + RIDGE * scale * I stands for N^+ (scale: the largest column energy at this q)."""
+F_EXACT = 1e-16
+"""A seed whose |r|^2 falls below this is settled: an exact fit (|r| 1e-8 of |tau|; a cost
+of 5e-17, eight orders under the default cost_tol). Below it the steps only chase rounding
+along the pair's valley (1e-28 before: noise-free seeds crept on for 10-20 steps)."""
 _FD_STEP = 1e-7
 """Finite-difference step in s for the polish's Jacobian (about 0.1 um of arc)."""
 
@@ -116,7 +120,9 @@ def polish_rows(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndar
         g = np.einsum("mnp,mn->mp", J, r)
         damp = mu[:, None, None] * (eye(2) * np.diagonal(JtJ, axis1=1, axis2=2)[:, None, :]
                                     + _TINY_EYE2)
-        step = -solve_stack(JtJ + damp, g[..., None])[..., 0]
+        H = JtJ + damp
+        step = -solve_stack(H, g[..., None])[..., 0]
+        step, cornered = _bounded(step, g, H, sa, w.lo[:, 0], w.hi[:, 0])
         s_new = np.minimum(np.maximum(sa + step, w.lo[:, 0]), w.hi[:, 0])  # np.clip
         r_new, J_new = _evaluate_seeds(meas, L, w, s_new, ridge)
         f_new = np.add.reduce(r_new * r_new, axis=1)
@@ -129,7 +135,7 @@ def polish_rows(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndar
         sa, r = np.where(better[:, None], s_new, sa), np.where(better[:, None], r_new, r)
         J, fa = np.where(better[:, None, None], J_new, J), np.where(better, f_new, fa)
         mu = np.where(better, mu * 0.3, mu * 10.0)
-        done |= (mu > 1e4) | (fa < 1e-28) | (steps >= LM_STEPS)
+        done |= (mu > 1e4) | (fa < F_EXACT) | (steps >= LM_STEPS) | cornered
         if not done.any():
             continue
         rows.f[ia] = fa  # an active seed's f: a bound on where it ends (LM only descends)
@@ -151,6 +157,25 @@ def polish_rows(robot: RobotModel, meas: Measurement, k: np.ndarray, s0: np.ndar
             r, J, w = np.concatenate([r, rn]), np.concatenate([J, Jn]), w.join(wn)
             steps = np.concatenate([steps, np.zeros(len(new), dtype=int)])
     return rows
+
+
+def _bounded(step: np.ndarray, g: np.ndarray, H: np.ndarray, s: np.ndarray, lo: np.ndarray,
+             hi: np.ndarray):
+    """The LM step (m, 2) kept in the boxes [lo, hi] (m, 2) at s (m, 2) (gradient g (m, 2),
+    damped normal matrix H (m, 2, 2)). A coordinate on an end of its box whose step leaves
+    the box stays there, and the other takes its own damped step -g / H_ii (clipping the
+    coupled step instead moved it slowly along the edge, 20 steps a seed). Where both steps
+    leave, the gradient decides: a coordinate whose own step leaves too stays; both: the
+    seed is settled in its corner. Returns (step, cornered (m,))."""
+    at_lo, at_hi = s <= lo, s >= hi
+    blocked = (at_lo & (step < 0.0)) | (at_hi & (step > 0.0))
+    if not blocked.any():
+        return step, blocked[:, 0]
+    alone = -g / np.diagonal(H, axis1=1, axis2=2)
+    both = blocked[:, :1] & blocked[:, 1:]
+    blocked = np.where(both, (at_lo & (alone < 0.0)) | (at_hi & (alone > 0.0)), blocked)
+    step = np.where(blocked, 0.0, np.where(blocked[:, ::-1], alone, step))
+    return step, blocked[:, 0] & blocked[:, 1]
 
 
 class Rows:

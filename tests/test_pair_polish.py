@@ -106,3 +106,34 @@ def test_the_gram_blocks_are_the_full_product_s():
         for got, want in zip(blocks, (W[:K, :K], W[:K, K:], W[K:, :K], W[K:, K:]),
                              strict=True):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-13)  # sums of 7 products
+
+
+@pytest.mark.parametrize("path", [LWR7, PANDA])
+def test_a_settled_seed_is_a_minimum_in_its_box(path):
+    """Each seed the polish settles before its last step is a minimum of the pair profile in
+    its box: no move of either coordinate by 1e-4 or 1e-3 (in s, about 0.1 and 1 mm, kept
+    in the box, the other coordinate fixed) lowers the cost, computed by pair_columns and
+    fit (the least squares on their own), by more than 1e-6 of it plus 1e-15 (the polish
+    stops at a gain under 1e-6 of |r|^2, or at an exact fit, |r|^2 < pairfit.F_EXACT).
+    A seed on an end of its box has its other coordinate at its own minimum: it is not
+    left part way along the edge (pairfit._bounded)."""
+    on_edge = 0
+    for est, meas in _cases(path, 3, seed=2):
+        robot = est.robot
+        k, s0, lo, hi = _seeds(est, meas)
+        rows = pairfit.polish_rows(robot, meas, k, s0, lo, hi, go_on=False)
+        settled = rows.evals < 5 + 5 * pairfit.LM_STEPS
+        for i in np.nonzero(settled)[0]:
+            s, c = rows.s[i], rows.cost()[i]
+            trials = []
+            for d in (1e-4, -1e-4, 1e-3, -1e-3):
+                for j in (0, 1):
+                    t = s.copy()
+                    t[j] = np.clip(t[j] + d, lo[i, j], hi[i, j])
+                    trials.append(t)
+            trials = np.array(trials)
+            kk = np.repeat(k[i][None], len(trials), axis=0)
+            near, _ = pairfit.fit(meas, pair.pair_columns(robot, meas, kk, trials))
+            assert np.all(near >= c - 1e-6 * c - 1e-15), (i, s, c, near.min())
+            on_edge += bool(np.any((s <= lo[i]) | (s >= hi[i])))
+    assert on_edge > 0  # the cases do have seeds on a box's end
