@@ -192,8 +192,9 @@ def _tally(res: list, diff: list) -> str:
     count of contacts or an ambiguity kind changed, and of the others (the same count and
     kinds) how many have a cost above base's by more than 1e-9 (a better minimum missed)
     or below it, and how far the estimates' points moved (pair distance, the larger of
-    the two point distances)."""
-    changed, worse, better, moved = 0, 0, 0, []
+    the two point distances; those that moved by FAR or more: how many both trees flag
+    as ambiguous, a rival pair or a valley)."""
+    changed, worse, better, moved, far_flagged = 0, 0, 0, [], 0
     for i, _ in diff:
         a, b = res[i][0]["a"], res[i][1]["a"]
         if a["n"] != b["n"] or a["kinds"] != b["kinds"] or a["n"] == 0:
@@ -202,14 +203,15 @@ def _tally(res: list, diff: list) -> str:
         (ca, pa), (cb, pb) = _cost_points(a), _cost_points(b)
         worse += cb > ca + 1e-9
         better += cb < ca - 1e-9
-        if a["n"] == 2:
-            moved.append(float(pair_distance(pa, pb)))
-        else:
-            moved.append(float(np.linalg.norm(pa - pb)))
+        d = pair_distance(pa, pb) if a["n"] == 2 else float(np.linalg.norm(pa - pb))
+        moved.append(float(d))
+        far_flagged += d >= FAR and a["kinds"][-1] in ("rival", "valley")
     far = f"{1e3 * max(moved):.3g}" if moved else "-"
+    n_far = sum(d >= FAR for d in moved)
     return (f"{changed} with another contact count or ambiguity kind; of the other "
             f"{len(diff) - changed}: cost higher by > 1e-9 {worse}, lower {better}; the "
-            f"points moved by at most {far} mm")
+            f"points moved by at most {far} mm, {n_far} by {1e3 * FAR:.0f} mm or more "
+            f"({far_flagged} of them flagged, a rival pair or a valley, in both trees)")
 
 
 def compare(args) -> int:
