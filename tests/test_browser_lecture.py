@@ -563,3 +563,87 @@ def test_the_moving_arms_strip_does_not_flicker(browser, running):
     finally:
         page.close()
     assert app.errors == []
+
+
+def test_hotkeys_work_after_a_click_on_a_checkbox_or_a_dropdown_not_while_typing(
+        browser, running):
+    """R (random contact) right after a click on a checkbox and after a dropdown's choice,
+    with no click on the 3D view between (viser's shortcuts ignored keys while an input had
+    the focus); a key typed into a number box stays typing."""
+    from test_browser import TAB_OF, row
+
+    for label in ("Force model", "Noise on"):
+        TAB_OF.setdefault(label, "Estimator")
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        _until(page, lambda: b.last_view is not None, what="the first view")
+        box = row(page, "Noise on").locator("input").first
+        box.click(force=True)  # a person's click: the checkbox has the focus
+        _until(page, lambda: not b.session.settings.noise_on, what="noise off")
+        assert page.evaluate("document.activeElement.type") == "checkbox"
+        for what in ("after the checkbox", "after the dropdown"):
+            before = b.session.contact
+            focus = page.evaluate("() => { const e = document.activeElement; return [e.tagName,"
+                                  " e.type, e.readOnly, e.getAttribute('role')] }")
+            page.keyboard.press("r")
+            _until(page, lambda before=before: b.session.contact != before,
+                   what=f"R {what} to move the contact (focus on {focus})")
+            if what == "after the checkbox":
+                _pick(page, "Force model", "cone")
+                _until(page, lambda: b.session.settings.force_model == "cone",
+                       what="the cone")
+        # Typing into a number box: "r" is a character typed there, not the hotkey.
+        page.wait_for_timeout(500)
+        before = b.session.contact
+        number = row(page, "|F| (N)").locator("input").last
+        number.click()
+        page.keyboard.press("r")
+        page.wait_for_timeout(1500)
+        assert b.session.contact == before
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def test_the_cone_models_failure_is_named_on_the_strip_not_the_normal_models(
+        browser, running):
+    """A push leaning 70 deg off the normal, the cone model on (its half-angle 27 deg): the
+    estimate is rejected, and the strip names the cone (the estimate's own method, read on
+    the server), not "one normal force"."""
+    import math as _m
+
+    from test_browser import TAB_OF, type_into
+
+    from estimator.options import EstimatorOptions
+
+    TAB_OF.setdefault("Force model", "Estimator")
+    TAB_OF.setdefault("Off-radial tilt (deg)", "Contact")
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        _pick(page, "Force model", "cone")
+        _until(page, lambda: b.session.settings.force_model == "cone", what="the cone")
+        type_into(page, "Off-radial tilt (deg)", "70")
+        _until(page, lambda: b.last_view.estimate is not None and b.last_view.estimate.method
+               == "cone" and str(b.last_view.status) == "MODEL DOES NOT FIT",
+               what="the cone's estimate rejected")
+        strip = page.locator("#tc-status")
+        cone = _m.degrees(_m.atan(EstimatorOptions().friction))
+        _until(page, lambda: "friction cone" in strip.inner_text(), what="the cone on the strip")
+        text = " ".join(strip.inner_text().split())
+        assert "MODEL DOES NOT FIT" in text and f"{cone:.0f}°" in text, text
+        assert "normal force" not in text, text
+        shot(page, "lecture_cone_rejected_strip")
+        # The normal model again: its own line.
+        _pick(page, "Force model", "normal")
+        _until(page, lambda: "one normal force" in strip.inner_text(), what="the normal's line")
+    finally:
+        page.close()
+    assert app.errors == []

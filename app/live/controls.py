@@ -333,6 +333,9 @@ T_FRACTION2 = Control("t_fraction2", "Along link₂ (0-1)", SLIDER, 0.0, 1.0, 0.
 # ---------------------------------------------------------------------------- log replay
 LOG_SEEK = Control("log_seek", "Sample", SLIDER, 0, 1, 1, group=LOG_GROUP, unit=INTEGER)
 """The timeline slider over the sample index (the panel sets ``hi`` to the log's last)."""
+LOG_TIME = Control("log_time", "Go to time (s)", SLIDER, 0.0, 1.0, 0.0001, group=LOG_GROUP)
+"""A log time [s] to seek to (a number box; a click on the timeline writes it: the panel
+sets ``lo`` / ``hi`` to the log's span)."""
 LOG_PLAY = Control("log_play", "Play log", BUTTON, group=LOG_GROUP)
 LOG_BACK = Control("log_step", "Step back", BUTTON, group=LOG_GROUP)
 LOG_FORWARD = Control("log_step", "Step forward", BUTTON, group=LOG_GROUP)
@@ -342,7 +345,7 @@ LOG_SPEED = Control(
 )
 TOUCH_LOG = Control("touch_log", "Replay the touch as a log", BUTTON, group=REPLAY_GROUP)
 """Opens the Franka touch shown (else the first) on the log replay's timeline."""
-LOG_KEYS = frozenset({LOG_SEEK.key, LOG_PLAY.key, LOG_BACK.key, LOG_SPEED.key})
+LOG_KEYS = frozenset({LOG_SEEK.key, LOG_TIME.key, LOG_PLAY.key, LOG_BACK.key, LOG_SPEED.key})
 """Inputs of the log replay (they start it when another mode shows)."""
 
 # ---------------------------------------------------------------------------- the table

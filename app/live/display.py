@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.live import heatmap
+from app.live.pagejs import GO_TO_TIME
 from app.live.records import Status
 from estimator.verdict import Word, word_of
 
@@ -65,6 +66,13 @@ _WHY = {
 }
 """One line per reason code of :attr:`estimator.ContactEstimate.reasons`."""
 
+CONE_REJECTED = ("the torques are not one force within the friction cone ({deg:.0f}° off the "
+                 "normal) at one point (a push leaning further, a second contact or a model "
+                 "error)")
+"""The ``model_rejected`` line of an estimate of the cone force model (``{deg}``: the
+cone's half-angle, atan of the friction coefficient): the cone's failure, not the normal
+model's."""
+
 
 @dataclass(frozen=True)
 class Headline:
@@ -88,7 +96,7 @@ _WHY_PAIR = {
 
 
 def headline(status: Status, reason: str, codes: tuple[str, ...], where: str = "",
-             contacts: int = 0) -> Headline:
+             contacts: int = 0, cone_deg: float | None = None) -> Headline:
     """The strip's word and line for a view's status, reason and the estimate's codes: the
     word by :func:`estimator.verdict.word_of` (the verdict's precedence; the view's status
     is the verdict's word, see app.live.pipeline).
@@ -101,6 +109,8 @@ def headline(status: Status, reason: str, codes: tuple[str, ...], where: str = "
         contacts: with the two-contact estimator, the contacts the estimate holds (1 or 2:
             the line says "two contacts" or "one contact explains the torques"); 0: the
             single-contact estimator.
+        cone_deg: [deg] the estimate came from the friction-cone force model, of this
+            half-angle (its rejection says so, :data:`CONE_REJECTED`); None: the normal model.
     """
     status = Status(status)
     if status in (Status.NO_CONTACT, Status.ERROR):
@@ -108,6 +118,8 @@ def headline(status: Status, reason: str, codes: tuple[str, ...], where: str = "
     word = word_of(codes, spread=status == Status.AMBIGUOUS)  # the verdict's precedence
     if word == Word.MODEL_DOES_NOT_FIT:
         code = "model_rejected" if "model_rejected" in codes else "implausible_force"
+        if code == "model_rejected" and cone_deg is not None:
+            return Headline(Status.MODEL_DOES_NOT_FIT, CONE_REJECTED.format(deg=cone_deg))
         return Headline(Status.MODEL_DOES_NOT_FIT, _WHY[code])
     if word == Word.AMBIGUOUS:
         code = next((c for c in codes if c in _WHY), "")
@@ -495,8 +507,13 @@ def timeline_svg(info, big: bool = False) -> str:
         h = 30 + 26 * k
         label = _text(TIMELINE_W - 14, h - 2, "log time (s)", size=11, anchor="end",
                       fill="#555")
+    go = html.escape(GO_TO_TIME, quote=True)  # a click seeks there (app.live.pagejs)
     return (f'<svg id="tc-timeline" viewBox="0 0 {TIMELINE_W} {h:.0f}" width="100%" '
-            'font-family="sans-serif" role="img" aria-label="log timeline in seconds">'
+            f'data-tc-t0="{float(t0)!r}" data-tc-t1="{float(t1)!r}" data-tc-lx="{lx}" '
+            f'data-tc-pw="{pw}" '
+            f'data-tc-input="{go}" style="cursor:pointer" '
+            'font-family="sans-serif" role="img" aria-label="log timeline in seconds: '
+            'click to seek">'
             + "".join(parts) + label + "</svg>")
 
 

@@ -482,6 +482,11 @@ class Panel:
             self._register(self.log_seek, self._log_seek_control)
             self.log_seek.max = float(info.count - 1)
             self.log_intro.content = log_intro(info)
+        if (self._log_time_control.lo, self._log_time_control.hi) != info.span:
+            lo, hi = info.span
+            self._log_time_control = replace(C.LOG_TIME, lo=lo, hi=hi)
+            self._register(self.log_time, self._log_time_control)
+            self.log_time.min, self.log_time.max = lo, hi
         if self.log_seek.value != info.index:
             self.log_seek.value = float(info.index)
         self._log_playing = info.playing

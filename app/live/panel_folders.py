@@ -17,6 +17,7 @@ import numpy as np
 from app.live import controls as C
 from app.live import display
 from app.live.controls import DROPDOWN, JOINT_KEY, SLIDER, Control, add
+from app.live.pagejs import page_script_html
 from app.live.panel_live import live_folder
 from app.live.panel_text import intro, joint_range, link_name, log_intro, two_line, why_html
 from app.live.readouts import LOG_READOUT_LABELS, READOUT_HINTS, READOUT_LABELS
@@ -36,6 +37,7 @@ the tests read); every other setting's handle is ``panel.<key>``."""
 
 def build(p, gui, setup: PanelSetup) -> None:
     """Every tab and folder of panel ``p`` on ``gui``, and the docked figure panel."""
+    p.page_script = gui.add_html(page_script_html())  # hotkeys anywhere, timeline clicks
     tabs = gui.add_tab_group()
     with tabs.add_tab("Overview"):
         overview_tab(p, gui, setup)
@@ -250,6 +252,12 @@ def log_folder(p, gui, setup: PanelSetup) -> None:
     with gui.add_folder("Log replay", expand_by_default=True):
         p.log_timeline = gui.add_html("")  # in seconds, its contacts marked (display)
         p._timeline_text = ""
+        span = info.span if info is not None else (0.0, 1.0)
+        p._log_time_control = replace(C.LOG_TIME, lo=span[0], hi=span[1])
+        p.log_time = p._on(gui.add_number(
+            C.LOG_TIME.label, span[0], min=span[0], max=span[1], step=C.LOG_TIME.step,
+            hint="Seek to a log time: type it, or click the timeline above"),
+            p._log_time_control)
         p.log_contact = gui.add_dropdown("Go to contact", (PICK,),
                                          hint="Seek to a contact the detector found")
         p._contact_starts: tuple[int, ...] = ()

@@ -7,6 +7,7 @@ import math
 
 from app.live import display, pairmap
 from app.live.records import Status, View
+from estimator.options import EstimatorOptions
 
 __all__ = [
     "dependent_off",
@@ -129,14 +130,17 @@ def headline_of(view: View, texts: dict[str, str]) -> display.Headline:
             "from the truth"
         )
     rp = view.replay
+    cone = None  # the cone model's estimate: its own failure on the strip
+    if est is not None and est.method == "cone":
+        cone = math.degrees(math.atan(EstimatorOptions().friction))  # as the session runs it
     if rp is None:
-        return display.headline(view.status, view.reason, codes, where, count)
+        return display.headline(view.status, view.reason, codes, where, count, cone)
     detail = f"touch {rp.index + 1}/{rp.count}: {rp.true_body} touched"
     if est is not None and rp.estimated_link == rp.true_link:
         where = f"on {est.body}, the touched link (right)"
     elif est is not None:
         where = f"on {est.body}, but {rp.true_body} was touched (wrong link)"
-    h = display.headline(view.status, view.reason, codes, where)
+    h = display.headline(view.status, view.reason, codes, where, cone_deg=cone)
     v = view.verdict
     if est is not None and v is not None:  # right or wrong, whatever the word
         best = "the best is the touched link" if rp.estimated_link == rp.true_link else (

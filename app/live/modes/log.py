@@ -84,7 +84,8 @@ class LogReplayMode(Mode):
         self.play(False)
 
     def apply(self, changes: dict, settings: Settings) -> list[str]:
-        """The timeline's inputs: ``"log_seek"`` (a timeline position), ``"log_step"``
+        """The timeline's inputs: ``"log_seek"`` (a timeline position), ``"log_time"``
+        (a log time [s]: the sample nearest it), ``"log_step"``
         (+-n samples; pauses), ``"log_play"`` (True: play, False: pause), ``"log_speed"``
         [x real time]; the first one rejected stops the rest.
 
@@ -99,6 +100,8 @@ class LogReplayMode(Mode):
                 self.set_speed(finite(changes["log_speed"], "log speed"))
             if "log_seek" in changes:
                 self.seek(changes["log_seek"])
+            if "log_time" in changes:
+                self.seek_time(changes["log_time"])
             if changes.get("log_step"):
                 self.step(int(changes["log_step"]))
             if "log_play" in changes:
@@ -123,6 +126,23 @@ class LogReplayMode(Mode):
             self._restart = True
         self.index = new
         self._anchor = None
+
+    def seek_time(self, t) -> None:
+        """Go to the sample nearest log time ``t`` [s] (clamped to the log's span).
+
+        Raises:
+            ValueError: not a finite number.
+        """
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.integer, np.floating)):
+            raise ValueError(f"log time: expected a number of seconds, got {t!r}")
+        if not np.isfinite(t):
+            raise ValueError(f"log time: expected a finite number of seconds, got {t!r}")
+        times = self.timeline.t
+        if len(times) == 1:
+            self.seek(0)
+            return
+        k = int(np.clip(np.searchsorted(times, float(t)), 1, len(times) - 1))
+        self.seek(k if abs(times[k] - t) < abs(times[k - 1] - t) else k - 1)
 
     def step(self, delta: int) -> None:
         """``delta`` samples forward (negative: back); pauses."""
