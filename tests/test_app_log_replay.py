@@ -404,6 +404,77 @@ def test_browser_log_replay_is_a_first_class_mode(running, timeline, log, robot)
     assert app.errors == []
 
 
+def test_a_log_time_seeks_to_the_nearest_sample_and_a_bad_one_says_why(log, timeline):
+    s = Session("lwr7", log=timeline)
+    t = log["t"]
+    for want in (t[0] - 1.0, 0.4 * t[-1], t[1234] + 0.4 * (t[1235] - t[1234]), t[-1] + 5):
+        v = s.step({"log_time": float(want)}).view
+        assert v.log.index == int(np.argmin(np.abs(t - want))), want
+    out = s.step({"log_time": "soon"})
+    assert out.problems and "log time: expected a number of seconds" in out.problems[0]
+    assert out.view.log.index == len(t) - 1  # unchanged
+
+
+@pytest.mark.browser
+def test_browser_a_click_on_the_timeline_goes_to_that_time(running, timeline, log, robot):
+    """At 1280 x 720, a person clicks the timeline: at 30 % of its track, the sample shown
+    is the log's sample nearest the time under the pointer (from the track's box on the
+    page and the log's own times, within one pixel's time); on a contact's mark, a sample
+    inside that contact, shown as a contact."""
+    import time
+
+    from playwright.sync_api import sync_playwright
+    from test_browser import readout, shot, wait_readout
+
+    from app.live.logmode import contact_spans
+
+    app = running(log=timeline)
+    b = app.shared()
+    spans = contact_spans(timeline, robot.nv)
+    t = log["t"]
+    with sync_playwright() as p:
+        browser = launch(p)
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        try:
+            page.goto(app.url)
+            svg = page.locator("#tc-timeline")
+            svg.wait_for(timeout=30000)
+            track = svg.locator("rect").first.bounding_box()
+            pixel = (t[-1] - t[0]) / track["width"]  # [s] the time one pixel spans
+
+            def click_at(x: float) -> int:
+                before = b.last_view.log.index
+                page.mouse.click(x, track["y"] + track["height"] / 2)
+                end = time.monotonic() + 20
+                while time.monotonic() < end and b.last_view.log.index == before:
+                    page.wait_for_timeout(100)
+                index = b.last_view.log.index
+                assert index != before, "the click did not seek"
+                wait_readout(page, "Log sample", lambda v: v == f"{index} of {len(t)}")
+                return index
+
+            x = track["x"] + 0.3 * track["width"]
+            want_t = t[0] + 0.3 * (t[-1] - t[0])
+            index = click_at(x)
+            assert abs(t[index] - want_t) <= pixel, (t[index], want_t, pixel)
+            # The page shows that sample: its cursor line on the timeline where the click was.
+            cursor = svg.locator("line").first.bounding_box()
+            assert abs(cursor["x"] + cursor["width"] / 2 - x) <= 3, (cursor, x)
+            # A click on the longest contact's mark: a sample inside that contact.
+            longest = max(range(len(spans)), key=lambda i: spans[i][1] - spans[i][0])
+            mark = svg.locator("rect.tc-contact").nth(longest).bounding_box()
+            index = click_at(mark["x"] + mark["width"] / 2)
+            first, last, t0, t1 = spans[longest]
+            assert first <= index <= last and t0 <= t[index] <= t1, (index, spans[longest])
+            assert readout(page, "Detection").startswith("CONTACT")
+            assert b.session.mode == "log"
+            shot(page, "log_replay_timeline_click")
+        finally:
+            page.close()
+            browser.close()
+    assert app.errors == []
+
+
 # ---------------------------------------------------------------------------- Franka touches
 @pytest.fixture(scope="module")
 def touches():
