@@ -647,3 +647,62 @@ def test_the_cone_models_failure_is_named_on_the_strip_not_the_normal_models(
     finally:
         page.close()
     assert app.errors == []
+
+
+def _colour_box(img: np.ndarray, hexc: str, box: dict) -> tuple[int, int, int, int] | None:
+    """(x0, y0, x1, y1) [page px] of the pixels of colour ``hexc`` (its hue within 12 deg,
+    saturated, not dark) inside ``box``; None when there are none."""
+    from test_browser import link_pixels  # noqa: F401  (the same colour rule, per pixel)
+
+    rgb = [int(hexc[i:i + 2], 16) / 255 for i in (1, 3, 5)]
+    x0, y0 = int(box["x"]), int(box["y"])
+    view = img[y0:int(box["y"] + box["height"]), x0:int(box["x"] + box["width"])] / 255.0
+    mx, mn = view.max(2), view.min(2)
+    sat = np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0)
+    r, g, b = view[..., 0], view[..., 1], view[..., 2]
+    hue = np.degrees(np.arctan2(np.sqrt(3) * (g - b), 2 * r - g - b)) % 360
+    import colorsys
+
+    h0 = colorsys.rgb_to_hsv(*rgb)[0] * 360
+    mask = (np.abs((hue - h0 + 180) % 360 - 180) < 12) & (sat > 0.3) & (mx > 0.2)
+    ys, xs = np.nonzero(mask)
+    if not len(ys):
+        return None
+    return x0 + xs.min(), y0 + ys.min(), x0 + xs.max(), y0 + ys.max()
+
+
+@pytest.mark.parametrize("projector", [False, True])
+def test_the_moving_arms_error_plot_has_its_tick_labels_inside_it(browser, running, projector):
+    """The errors-over-time plot of the moving arm, at 1280 x 720 (normal and projector
+    page): each axis' tick labels (drawn in the axis' colour on uPlot's canvas, found by
+    their pixels) lie inside the plot's canvas with a margin: none is cut at its top."""
+    from app.live.panel_folders import ERROR_COLOURS
+
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        if projector:
+            b.inputs.put("projector", True)
+        b.inputs.put("moving", True)
+        _until(page, lambda: len(b.last_view.history[0]) > 5, timeout=40,
+               what=f"errors ({b.session.mode}, {len(b.last_view.history[0])})")
+        page.get_by_role("tab", name="Errors over time").click()
+        canvas = page.locator(".uplot canvas").first
+        canvas.wait_for(timeout=10000)
+        page.wait_for_timeout(1500)
+        b.inputs.put("moving", False)  # still now: one picture of the plot
+        page.wait_for_timeout(1500)
+        box = canvas.bounding_box()
+        img = shot(page, f"lecture_errors_plot{'_projector' if projector else ''}")
+        for colour in ERROR_COLOURS:
+            found = _colour_box(img, colour, box)
+            assert found is not None, colour  # its axis and tick labels are drawn
+            x0, y0, x1, y1 = found
+            assert y0 >= box["y"] + 3, (colour, found, box)  # not cut at the top
+            assert x0 >= box["x"] + 1 and x1 <= box["x"] + box["width"] - 1, (colour, found)
+    finally:
+        page.close()
+    assert app.errors == []

@@ -28,6 +28,10 @@ __all__ = ["build"]
 FIGURE_WIDTH = 440  # [px] the docked landscape panel (the figure scales to it)
 ERROR_COLOURS = (display.PALETTE["blue"], display.PALETTE["purple"], display.PALETTE["green"])
 """Location, direction, amplitude error lines (Okabe-Ito; none is the estimate's orange)."""
+ERRORS_PADDING = (18, 10, 4, 4)
+"""[px] The errors plot's padding (top, right, bottom, left) around its axes: a tick at the
+top of an axis is drawn centred on it, half above the plot (uPlot's own top padding is 0
+here, and cut the top ticks in half)."""
 
 
 _HANDLE_NAMES = {"direct_maxeval": "budget", "snr_db": "snr", "landscape": "landscape_on"}
@@ -357,6 +361,7 @@ def errors_plot(p, gui) -> None:
         ),
         title="Errors since the last onset (tracking mode, moving arm)",
         aspect=1.3,
+        padding=ERRORS_PADDING,
     )
     p._errors_shown = False
 
