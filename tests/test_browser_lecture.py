@@ -706,3 +706,72 @@ def test_the_moving_arms_error_plot_has_its_tick_labels_inside_it(browser, runni
     finally:
         page.close()
     assert app.errors == []
+
+
+def _moving_in_contact(page, b) -> None:
+    """The moving arm played at its slowest, until it presses on the post with an estimate
+    drawn."""
+    b.inputs.put("speed", 0.1)
+    b.inputs.put("moving", True)
+
+    def pressing() -> bool:
+        v = b.last_view
+        return (v is not None and v.mode == "moving" and v.truth is not None
+                and v.truth.magnitude > 5 and v.estimate is not None
+                and b.scene.est_arrow.visible and b.scene.true_arrow.visible)
+
+    _until(page, pressing, timeout=90, what="the moving arm pressing on the post")
+
+
+def test_the_moving_arms_force_arrows_at_the_post_are_in_view_and_not_hidden(browser,
+                                                                            running):
+    """From the camera the moving arm starts with (no F, no orbit): the true (black) and
+    estimated (orange) arrows at the post project inside the 3D view, by the browser's own
+    reported camera, clear of the docked panels; and they are seen, not hidden in the post:
+    the arrows' colours at their projected shafts."""
+    from test_browser import ESTIMATE_LIT, _project, canvas_box, link_pixels
+
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+        _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
+        (client,) = app.server.get_clients().values()
+        _moving_in_contact(page, b)
+        page.wait_for_timeout(2500)  # the camera framed for the mode, the scene drawn
+        box = canvas_box(page)
+        img = shot(page, "lecture_moving_arrows")
+        arrows = {"true": np.asarray(b.scene.true_arrow.points, float)[0],
+                  "estimate": np.asarray(b.scene.est_arrow.points, float)[0]}
+        panels = [page.locator(f'[data-dock-region="{s}"]').first.bounding_box()
+                  for s in ("left", "right")]
+        for name, (tail, head) in arrows.items():
+            for p in (tail, head, (tail + head) / 2):
+                x, y = _project(client.camera, p, box)
+                assert box["x"] + 10 <= x <= box["x"] + box["width"] - 10, (name, x, box)
+                assert box["y"] + 10 <= y <= box["y"] + box["height"] - 10, (name, y, box)
+                for r in panels:
+                    if r is not None:
+                        assert not (r["x"] <= x <= r["x"] + r["width"] and r["y"] <= y
+                                    <= r["y"] + r["height"]), (name, x, y, r)
+        # Seen: the estimate's orange around its shaft's middle (the collar is at the arm's
+        # axis, away from it), the true arrow's near-black there.
+        tail, head = arrows["estimate"]
+        x, y = _project(client.camera, (tail + head) / 2, box)
+        win = {"x": x - 12, "y": y - 12, "width": 24, "height": 24}
+        orange = link_pixels(img, ESTIMATE_LIT, win, hue_tol=15.0)
+        print(f"\norange pixels at the estimate's shaft {orange}")
+        assert orange >= 15, orange
+        tail, head = arrows["true"]
+        x, y = _project(client.camera, (tail + head) / 2, box)
+        patch = img[int(y) - 6:int(y) + 7, int(x) - 6:int(x) + 7].astype(int)
+        dark = int((patch.max(axis=2) < 70).sum())
+        print(f"dark pixels at the true arrow's shaft {dark}")
+        assert dark >= 8, dark
+    finally:
+        page.close()
+    assert app.errors == []

@@ -73,6 +73,10 @@ LABEL_SCALE = 0.9  # labels' font_screen_scale (the projector preset multiplies 
 REPLAY_LABEL_SCALE = 1.1
 FRAME_ASPECT = 0.75  # width / height assumed of a 3D view not yet measured (docked panels)
 GROUND_CLEARANCE = 0.01  # [m] an arrow's tail stays this far above the ground
+POST_RGB = (140, 140, 155)
+POST_OPACITY = 0.3
+"""The moving arm's post: see-through, since the force arrows at the contact (they end at
+the arm's surface, along the post's push) run inside it; at 0.9 it hid them."""
 PROJECTOR_SCALE = 1.8
 """The projector preset: arrows' radii, points and labels grow by this factor."""
 
@@ -123,8 +127,10 @@ def camera_frame(
         aspect: width / height of the 3D view (the narrower side decides the distance).
 
     Looks from the default diagonal (front right, above); in the moving-arm mode from
-    across the line between the base and the post, so that the contact between them
-    faces the camera (from behind the arm it would face away).
+    across the line between the base and the post, above, on the side of the post away
+    from the arm (the arm's tip says which): the contact, on the arm's side that faces the
+    post, then faces the camera, and its arrows (in the see-through post, along its push)
+    lie in front of the arm, not behind it.
     """
     pts = [view.backbone.reshape(-1, 3)]
     for p in (view.truth, view.estimate):
@@ -135,10 +141,11 @@ def camera_frame(
         x, y, r, h = view.obstacle
         pts.append(np.array([[x, y, 0.0], [x, y, h]]))
         u = np.array([x, y, 0.0]) / max(math.hypot(x, y), 1e-9)
-        side = np.array([u[1], -u[0], 0.0])  # across the base-post line, on the -y side
-        if side[1] > 0:
-            side = -side
-        direction = side + np.array([0.0, 0.0, 0.45]) - 0.25 * u
+        side = np.array([u[1], -u[0], 0.0])  # across the base-post line
+        tip = view.backbone.reshape(-1, 3)[-1]
+        if (tip[:2] - np.array([x, y])) @ side[:2] > 0:  # the arm's side of the post:
+            side = -side  # the camera on the other (the contact faces the post)
+        direction = side + np.array([0.0, 0.0, 0.7]) - 0.25 * u
     pts = np.concatenate(pts)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     center = (lo + hi) / 2
@@ -536,7 +543,7 @@ class ArmScene:
         if self.post is None:
             mesh = trimesh.creation.cylinder(radius=r, height=h, sections=40)
             self.post = _add_trimesh(self.scene, f"{self.prefix}/obstacle", mesh,
-                                     color=(140, 140, 155), opacity=0.9, position=(x, y, h / 2))
+                                     color=POST_RGB, opacity=POST_OPACITY, position=(x, y, h / 2))
         self.post.visible = True
 
     def _show_replay(self, view: View) -> None:
