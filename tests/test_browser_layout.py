@@ -230,8 +230,8 @@ def test_keyboard_shortcuts_give_a_random_contact_and_frame_the_arm(browser, run
         while time.time() < end and b.session.contact == before:
             page.wait_for_timeout(100)
         assert b.session.contact != before
-        # F: the camera frames the arm (after the person orbited it away).
-        from app.live.scene import camera_frame
+        # F: the camera frames the arm and its labels (after the person orbited it away).
+        from app.live.framing import frame
 
         end = time.time() + 15
         while time.time() < end and not app.server.get_clients():
@@ -240,7 +240,7 @@ def test_keyboard_shortcuts_give_a_random_contact_and_frame_the_arm(browser, run
         client.camera.position = (3.0, 3.0, 3.0)
         page.wait_for_timeout(500)
         page.keyboard.press("f")
-        want, _ = camera_frame(b.last_view, client.camera.fov, client.camera.aspect)
+        want, _ = frame(b.last_view, client.camera, b.scene)
         end = time.time() + 15
         while time.time() < end and np.linalg.norm(client.camera.position - want) > 0.05:
             page.wait_for_timeout(100)

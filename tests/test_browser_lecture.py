@@ -775,3 +775,72 @@ def test_the_moving_arms_force_arrows_at_the_post_are_in_view_and_not_hidden(bro
     finally:
         page.close()
     assert app.errors == []
+
+
+def _text_extent(img: np.ndarray, band: tuple[int, int], lo: int, hi: int, start: float,
+                 gap: int = 10) -> tuple[int, int] | None:
+    """[page px] The columns of the run of dark (text) pixels in rows ``band`` that holds
+    column ``start`` or begins nearest it, searched in [lo, hi), runs joined over gaps of
+    up to ``gap`` px (the spaces between words)."""
+    rows = img[band[0]:band[1], lo:hi].astype(int)
+    cols = np.flatnonzero((rows.max(axis=2) < 110).sum(axis=0) > 0) + lo
+    if not len(cols):
+        return None
+    runs, a = [], cols[0]
+    for p, q in zip(cols[:-1], cols[1:], strict=True):
+        if q - p > gap:
+            runs.append((a, p))
+            a = q
+    runs.append((a, cols[-1]))
+    return min(runs, key=lambda r: 0 if r[0] <= start <= r[1] else min(abs(r[0] - start),
+                                                                          abs(r[1] - start)))
+
+
+def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser, running):
+    """The projector preset at 1280 x 720 (the 3D view 512 px wide between the panels):
+    after the idle probe labels the links that cannot be located, every shown label's box
+    (its anchor projected by the browser's own camera, its size by app.live.framing's
+    model) lies inside the 3D view, so no panel and no edge cuts it, without F; and the
+    model holds on the page: each label's text, found by its dark pixels on its row, ends
+    inside its modelled box (so the box is not smaller than the text)."""
+    from test_browser import _project, canvas_box, row
+
+    from app.live.framing import label_boxes, pixel_box
+
+    app = running()
+    b = app.shared()
+    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    try:
+        page.goto(app.url)
+        page.wait_for_selector("#tc-why", timeout=30000)
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+        _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
+        (client,) = app.server.get_clients().values()
+        row(page, "Projector display").locator("input").first.check(force=True)
+        _until(page, lambda: b.scene.projector and sum(
+            lb.visible for lb, _ in b.scene.labels()) >= 4, timeout=30,
+            what="the preset on and the probe's labels")
+        page.wait_for_timeout(3000)  # the camera framed again, the page drawn
+        box = canvas_box(page)
+        img = shot(page, "lecture_labels_projector")
+        boxes = label_boxes(b.scene, b.last_view)
+        assert len(boxes) >= 4
+        for lb in boxes:
+            u, v = _project(client.camera, lb.point, box)
+            x0, y0, x1, y1 = pixel_box(lb, u - box["x"], v - box["y"])
+            x0, x1, y0, y1 = x0 + box["x"], x1 + box["x"], y0 + box["y"], y1 + box["y"]
+            assert box["x"] <= x0 and x1 <= box["x"] + box["width"], (lb.text, x0, x1, box)
+            assert box["y"] <= y0 and y1 <= box["y"] + box["height"], (lb.text, y0, y1, box)
+            start = x0 if lb.anchor.endswith("left") else x1
+            band = (int(y0 + 0.3 * (y1 - y0)), int(y1 - 0.3 * (y1 - y0)))
+            run = _text_extent(img, band, int(box["x"]), int(box["x"] + box["width"]),
+                               start)
+            assert run is not None, lb.text
+            # Its far end (the anchor's end meets the arm's dark backbone line).
+            end = run[1] if lb.anchor.endswith("left") else run[0]
+            assert x0 - 3 <= end <= x1 + 3, (lb.text, run, (x0, x1))
+            print(f"\n{lb.text!r}: text {run}, modelled {x0:.0f}-{x1:.0f} px")
+    finally:
+        page.close()
+    assert app.errors == []

@@ -3,10 +3,14 @@ gets its camera framed again (:func:`app.live.scene.camera_frame`), without pres
 
 The rule (:func:`out_of_view`): a point of interest (the true contact point, each estimated
 contact's point) that projects outside the inner :data:`INNER` of the browser's 3D view on
-either axis, or behind its camera, is out of view. The server checks it when those points
-change (a new touch, a seek in a log, the moving arm's next estimate), never while they stay
-put, so a person who orbits away from them is not pulled back; and at most once per
-:data:`MIN_INTERVAL` per browser, so a moving estimate does not shake the camera.
+either axis, or behind its camera, is out of view; so is a 3D label whose box on screen
+(:func:`app.live.framing.label_boxes`) reaches past the view's edge (a label cut by the
+edge or by a docked panel). The camera is then framed on the arm, the contact and the
+labels (:func:`app.live.framing.frame`). The server checks it when those points or the
+labels change (a new touch, a seek in a log, the moving arm's next estimate, the projector
+preset's larger labels), never while they stay put, so a person who orbits away from them
+is not pulled back; and at most once per :data:`MIN_INTERVAL` per browser, so a moving
+estimate does not shake the camera.
 """
 
 from __future__ import annotations
@@ -16,11 +20,10 @@ import time
 
 import numpy as np
 
-__all__ = ["INNER", "MIN_INTERVAL", "follow", "interest", "out_of_view"]
+from app.live.framing import INNER, MARGIN_PX, frame, label_boxes, rotation, screen_bounds
 
-INNER = 0.8
-"""A point must project within this fraction of the half-width and half-height of the 3D
-view (its label, beside it, then fits too in most cases)."""
+__all__ = ["INNER", "MIN_INTERVAL", "follow", "interest", "labels_cut", "out_of_view"]
+
 MIN_INTERVAL = 1.0  # [s] the least time between two framings of one browser's camera
 
 
@@ -34,16 +37,6 @@ def interest(view) -> np.ndarray:
     return np.array(pts).reshape(-1, 3)
 
 
-def _rotation(wxyz) -> np.ndarray:
-    """The (3, 3) rotation of a unit quaternion (w, x, y, z)."""
-    w, x, y, z = (float(v) for v in wxyz)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 def out_of_view(wxyz, position, fov: float, aspect: float, points: np.ndarray,
                 inner: float = INNER) -> bool:
     """Whether any of ``points`` (k, 3) [m] falls outside the inner ``inner`` of a camera's
@@ -52,7 +45,7 @@ def out_of_view(wxyz, position, fov: float, aspect: float, points: np.ndarray,
     """
     if len(points) == 0:
         return False
-    p = (np.asarray(points, dtype=float) - np.asarray(position, dtype=float)) @ _rotation(wxyz)
+    p = (np.asarray(points, dtype=float) - np.asarray(position, dtype=float)) @ rotation(wxyz)
     if np.any(p[:, 2] <= 1e-6):
         return True
     t = math.tan(fov / 2)
@@ -61,15 +54,28 @@ def out_of_view(wxyz, position, fov: float, aspect: float, points: np.ndarray,
     return bool(np.any(np.abs(x) > inner) or np.any(np.abs(y) > inner))
 
 
+def labels_cut(camera, position, look_at, boxes, margin: float = MARGIN_PX / 2,
+               wxyz=None) -> bool:
+    """Whether a label of ``boxes`` reaches past the edge of ``camera``'s view (its size
+    as the browser reported it) when it sits at ``position`` looking at ``look_at``
+    (``wxyz``: the orientation it has, else the one looking there with +z up)."""
+    size = (float(camera.image_width), float(camera.image_height))
+    if not boxes or min(size) <= 0:
+        return False
+    b = screen_bounds(np.asarray(position, float), np.asarray(look_at, float), camera.fov,
+                      size, [], boxes, wxyz=wxyz)
+    return b is None or b[0] < margin or b[1] < margin or b[2] > size[0] - margin or (
+        b[3] > size[1] - margin)
+
+
 def follow(b, view, clients, now: float | None = None) -> None:
     """Frame the cameras of ``clients`` (viser client handles showing binding ``b``, an
     :class:`app.live.server.Binding`) that lost ``view``'s points of interest, when those
     changed since ``b.followed``; one framed less than :data:`MIN_INTERVAL` ago is looked
     at again at ``b.follow_at`` (the loop's next pass then)."""
-    from app.live.scene import camera_frame
-
     pts = interest(view)
-    key = pts.round(3).tobytes()
+    boxes = label_boxes(b.scene, view)
+    key = pts.round(3).tobytes() + repr([(x.text, x.width) for x in boxes]).encode()
     if key == b.followed:
         return
     now = time.monotonic() if now is None else now
@@ -77,14 +83,19 @@ def follow(b, view, clients, now: float | None = None) -> None:
     for client in clients:
         try:
             cam = client.camera
-            if not out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts):
+            lost = out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts)
+            framed = None
+            if not lost and labels_cut(cam, cam.position, cam.look_at, boxes, wxyz=cam.wxyz):
+                framed = frame(view, cam, b.scene)  # a cut label: reframed if that helps
+                lost = not labels_cut(cam, *framed, boxes)
+            if not lost:
                 continue
             last = b.framed.get(client.client_id, -math.inf)
             if now - last < MIN_INTERVAL:
                 waited = True
                 b.follow_at = min(b.follow_at or math.inf, last + MIN_INTERVAL)
                 continue
-            cam.position, cam.look_at = camera_frame(view, cam.fov, cam.aspect)
+            cam.position, cam.look_at = framed or frame(view, cam, b.scene)
             b.framed[client.client_id] = now
         except (AssertionError, ValueError):  # not yet sent its first camera
             continue

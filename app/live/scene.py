@@ -29,15 +29,15 @@ What is drawn:
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 import trimesh
 
+from app.live.framing import FRAME_ASPECT, camera_frame
 from app.live.session import Session, View
 
-__all__ = ["ArmScene", "TRUE_RGB", "ESTIMATE_RGB", "CANDIDATE_RGB", "VALLEY_RGB"]
+__all__ = ["ArmScene", "FRAME_ASPECT", "camera_frame", "TRUE_RGB", "ESTIMATE_RGB",
+           "CANDIDATE_RGB", "VALLEY_RGB"]
 
 # Not red, green or blue: the contact handle's x / y / z axes are drawn at the true contact.
 TRUE_RGB = (20, 20, 20)
@@ -71,7 +71,6 @@ SLEEVE_OPACITY = 0.45
 MAX_SLEEVES = 8  # valley stretches drawn as sleeves (the rest: the backbone line only)
 LABEL_SCALE = 0.9  # labels' font_screen_scale (the projector preset multiplies it)
 REPLAY_LABEL_SCALE = 1.1
-FRAME_ASPECT = 0.75  # width / height assumed of a 3D view not yet measured (docked panels)
 GROUND_CLEARANCE = 0.01  # [m] an arrow's tail stays this far above the ground
 POST_RGB = (140, 140, 155)
 POST_OPACITY = 0.3
@@ -114,45 +113,6 @@ def _z_to(d: np.ndarray) -> np.ndarray:
     axis = np.cross(z, d)
     w = np.sqrt((1.0 + c) / 2.0)
     return np.concatenate([[w], axis / (2.0 * w)])
-
-
-def camera_frame(
-    view: View, fov: float = math.radians(75.0), aspect: float = FRAME_ASPECT
-) -> tuple[np.ndarray, np.ndarray]:
-    """(position, look_at) [m] of a camera that shows the whole arm and the contact.
-
-    Args:
-        view: the arm's pose, the contact and the post.
-        fov: [rad] the camera's vertical field of view.
-        aspect: width / height of the 3D view (the narrower side decides the distance).
-
-    Looks from the default diagonal (front right, above); in the moving-arm mode from
-    across the line between the base and the post, above, on the side of the post away
-    from the arm (the arm's tip says which): the contact, on the arm's side that faces the
-    post, then faces the camera, and its arrows (in the see-through post, along its push)
-    lie in front of the arm, not behind it.
-    """
-    pts = [view.backbone.reshape(-1, 3)]
-    for p in (view.truth, view.estimate):
-        if p is not None:
-            pts.append(np.asarray(p.surface_point)[None])
-    direction = np.array([0.55, -0.8, 0.35])
-    if view.obstacle is not None:
-        x, y, r, h = view.obstacle
-        pts.append(np.array([[x, y, 0.0], [x, y, h]]))
-        u = np.array([x, y, 0.0]) / max(math.hypot(x, y), 1e-9)
-        side = np.array([u[1], -u[0], 0.0])  # across the base-post line
-        tip = view.backbone.reshape(-1, 3)[-1]
-        if (tip[:2] - np.array([x, y])) @ side[:2] > 0:  # the arm's side of the post:
-            side = -side  # the camera on the other (the contact faces the post)
-        direction = side + np.array([0.0, 0.0, 0.7]) - 0.25 * u
-    pts = np.concatenate(pts)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    center = (lo + hi) / 2
-    radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.2) + 0.08
-    d = direction / np.linalg.norm(direction)
-    half = math.atan(math.tan(fov / 2) * min(1.0, aspect))  # the narrower half-angle
-    return center + d * radius / math.sin(half), center
 
 
 def _distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -333,6 +293,8 @@ class ArmScene:
         base greyed and labelled."""
         m = session.sim.model
         self._labels: dict[str, object] = {}
+        self.label_geoms: dict[str, int | None] = {}
+        """Label node -> the geom it hangs on (it moves with it; None: placed in the world)."""
         self._unlocatable: dict[str, str] = {}  # body -> why it cannot be located ("": it can)
         self._body_segments: dict[str, list[int]] = {}
         for k, seg in enumerate(session.robot.segments):
@@ -347,6 +309,7 @@ class ArmScene:
                 font_screen_scale=LABEL_SCALE,
                 anchor="center-left",
             )
+            self.label_geoms[self._labels[body].name] = g
         segment_geoms = {g for g in self._segment_geom if g is not None}
         # The fixed base (geoms on bodies with no joint) makes no torque at all.
         base_geoms = [
@@ -365,8 +328,9 @@ class ArmScene:
                 f"{prefix}/arm/{self._geom_names[base_geoms[0]]}/label",
                 "fixed base: makes no torque",
                 font_screen_scale=LABEL_SCALE,
-                anchor="center-right",
+                anchor="center-left",  # on the links' side: all labels one way, to fit
             )
+            self.label_geoms[self._base_label.name] = base_geoms[0]
 
     def _add_markers(self, scene, prefix: str) -> None:
         """The estimate's backbone point (with an orange collar around the link, so that it
@@ -434,6 +398,14 @@ class ArmScene:
         ]
 
     # ------------------------------------------------------------------ pieces
+    def labels(self) -> list[tuple[object, int | None]]:
+        """Every 3D label, with the geom it hangs on (None: a world position)."""
+        out = [(lb, self.label_geoms.get(lb.name)) for lb in self._labels.values()]
+        if self._base_label is not None:
+            out.append((self._base_label, self.label_geoms.get(self._base_label.name)))
+        return out + [(lb, None) for lb in (self.touched_label, self.estimate_label,
+                                             *self.est_labels)]
+
     def node_opacities(self, opacity: float | None = None) -> dict[str, float]:
         """Scene node -> opacity of each link mesh as drawn with the base ``opacity``
         (default: this scene's): the touched link and the faded rest (replay), else the

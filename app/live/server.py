@@ -36,6 +36,7 @@ import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
 from app.live.follow import follow
+from app.live.framing import frame
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
@@ -411,7 +412,7 @@ class ContactApp:
         for client in clients:
             try:
                 cam = client.camera
-                position, look_at = camera_frame(view, cam.fov, cam.aspect)
+                position, look_at = frame(view, cam, b.scene)  # its labels in view too
                 client.camera.position = position
                 client.camera.look_at = look_at
             except (AssertionError, ValueError):  # not yet sent its first camera
