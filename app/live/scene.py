@@ -158,6 +158,22 @@ def _arrows(points_end: np.ndarray, forces: np.ndarray, implausible: bool = Fals
     return out
 
 
+def _show_post(scene, prefix: str, post, obstacle):
+    """The moving arm's post (x, y, radius, height) [m] shown (made at its first showing),
+    or hidden (``obstacle`` None); returns its node (None: not made yet)."""
+    if obstacle is None:
+        if post is not None:
+            post.visible = False
+        return post
+    x, y, r, h = obstacle
+    if post is None:
+        mesh = trimesh.creation.cylinder(radius=r, height=h, sections=40)
+        post = _add_trimesh(scene, f"{prefix}/obstacle", mesh, color=POST_RGB,
+                            opacity=POST_OPACITY, position=(x, y, h / 2))
+    post.visible = True
+    return post
+
+
 def _line_nodes(scene, nseg: int, prefix: str):
     """(backbone, valleys, sleeves): the backbone, the cyan valleys along it and their
     sleeves (seen through the links: a translucent tube just outside the link's surface)."""
@@ -293,8 +309,7 @@ class ArmScene:
         base greyed and labelled."""
         m = session.sim.model
         self._labels: dict[str, object] = {}
-        self.label_geoms: dict[str, int | None] = {}
-        """Label node -> the geom it hangs on (it moves with it; None: placed in the world)."""
+        self.label_geoms: dict[str, int | None] = {}  # label node -> the geom it hangs on
         self._unlocatable: dict[str, str] = {}  # body -> why it cannot be located ("": it can)
         self._body_segments: dict[str, list[int]] = {}
         for k, seg in enumerate(session.robot.segments):
@@ -400,11 +415,10 @@ class ArmScene:
     # ------------------------------------------------------------------ pieces
     def labels(self) -> list[tuple[object, int | None]]:
         """Every 3D label, with the geom it hangs on (None: a world position)."""
-        out = [(lb, self.label_geoms.get(lb.name)) for lb in self._labels.values()]
-        if self._base_label is not None:
-            out.append((self._base_label, self.label_geoms.get(self._base_label.name)))
-        return out + [(lb, None) for lb in (self.touched_label, self.estimate_label,
-                                             *self.est_labels)]
+        base = (self._base_label,) if self._base_label is not None else ()
+        every = (*self._labels.values(), *base, self.touched_label, self.estimate_label,
+                 *self.est_labels)
+        return [(lb, self.label_geoms.get(lb.name)) for lb in every]
 
     def node_opacities(self, opacity: float | None = None) -> dict[str, float]:
         """Scene node -> opacity of each link mesh as drawn with the base ``opacity``
@@ -505,18 +519,6 @@ class ArmScene:
         self.opacity = float(np.clip(opacity, 0.1, 1.0))
         self._opacity_shown = self.opacity
         self._colour_links()
-
-    def _show_post(self, obstacle) -> None:
-        if obstacle is None:
-            if self.post is not None:
-                self.post.visible = False
-            return
-        x, y, r, h = obstacle
-        if self.post is None:
-            mesh = trimesh.creation.cylinder(radius=r, height=h, sections=40)
-            self.post = _add_trimesh(self.scene, f"{self.prefix}/obstacle", mesh,
-                                     color=POST_RGB, opacity=POST_OPACITY, position=(x, y, h / 2))
-        self.post.visible = True
 
     def _show_replay(self, view: View) -> None:
         rp = view.replay
@@ -673,5 +675,5 @@ class ArmScene:
         else:
             self.valleys.visible = False
         self._show_sleeves(view)
-        self._show_post(view.obstacle)
+        self.post = _show_post(self.scene, self.prefix, self.post, view.obstacle)
         self._show_second(view, dragging2)
