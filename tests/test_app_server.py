@@ -94,6 +94,9 @@ def test_the_force_arrow_tail_handle_turns_the_force_over_the_wire(running):
         await a.drag(tail, "end", name="/force_handle")
         assert await a.wait_for(lambda: abs(math.degrees(s.contact.tilt) - 40.0) < 1e-6)
         assert await a.wait_for(lambda: abs(a.value("Off-radial tilt (deg)") - 40.0) < 0.05)
+        along = lambda: float(b.last_view.truth.force @ d) / float(  # noqa: E731
+            np.linalg.norm(b.last_view.truth.force))
+        assert await a.wait_for(lambda: abs(along() - 1.0) < 1e-9)  # the view is made last
         f = b.last_view.truth.force
         assert float(f @ d) / float(np.linalg.norm(f)) == pytest.approx(1.0, abs=1e-9)
         from app.live.scene import _arrows

@@ -70,17 +70,17 @@ def labels_cut(camera, position, look_at, boxes, margin: float = MARGIN_PX / 2,
 
 def follow(b, view, clients, now: float | None = None) -> None:
     """Frame the cameras of ``clients`` (viser client handles showing binding ``b``, an
-    :class:`app.live.server.Binding`) that lost ``view``'s points of interest, when those
-    changed since ``b.followed``; one framed less than :data:`MIN_INTERVAL` ago is looked
-    at again at ``b.follow_at`` (the loop's next pass then)."""
+    :class:`app.live.server.Binding`) that lost ``view``'s points of interest or cut its
+    labels, when those changed since ``b.followed`` had them for that browser (a new
+    browser: checked once); one framed less than :data:`MIN_INTERVAL` ago is looked at
+    again at ``b.follow_at`` (the loop's next pass then)."""
     pts = interest(view)
     boxes = label_boxes(b.scene, view)
     key = pts.round(3).tobytes() + repr([(x.text, x.width) for x in boxes]).encode()
-    if key == b.followed:
-        return
     now = time.monotonic() if now is None else now
-    waited = False
     for client in clients:
+        if b.followed.get(client.client_id) == key:
+            continue
         try:
             cam = client.camera
             lost = out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts)
@@ -89,15 +89,16 @@ def follow(b, view, clients, now: float | None = None) -> None:
                 framed = frame(view, cam, b.scene)  # a cut label: reframed if that helps
                 lost = not labels_cut(cam, *framed, boxes)
             if not lost:
+                b.followed[client.client_id] = key
                 continue
             last = b.framed.get(client.client_id, -math.inf)
             if now - last < MIN_INTERVAL:
-                waited = True
                 b.follow_at = min(b.follow_at or math.inf, last + MIN_INTERVAL)
                 continue
-            cam.position, cam.look_at = framed or frame(view, cam, b.scene)
+            position, look_at = framed or frame(view, cam, b.scene)
+            with client.atomic():  # one camera message, not two
+                cam.position, cam.look_at = position, look_at
             b.framed[client.client_id] = now
+            b.followed[client.client_id] = key
         except (AssertionError, ValueError):  # not yet sent its first camera
             continue
-    if not waited:
-        b.followed = key

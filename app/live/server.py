@@ -73,10 +73,13 @@ class Binding:
     note: str = ""
     """The gate's latest note (a refused or clamped value) and when it came [s, monotonic]."""
     note_time: float = 0.0
-    followed: bytes = b""
-    """The points of interest the cameras were last checked against (app.live.follow)."""
+    followed: dict = field(default_factory=dict)
+    """client id -> the points of interest and labels its camera was last checked against
+    (app.live.follow)."""
     framed: dict = field(default_factory=dict)
     """client id -> when its camera was last framed to follow [s, monotonic]."""
+    label_state: tuple = ()
+    """The 3D labels as the loop last saw them (shown, text, scale)."""
     follow_at: float = 0.0
     """When to look again at a camera that was framed too recently [s, monotonic; 0: no]."""
     stage_times: deque = field(default_factory=lambda: deque(maxlen=2000))
@@ -425,6 +428,19 @@ class ContactApp:
         clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
         follow(b, view, clients)
 
+    def _follow_due(self, b: Binding) -> bool:
+        """Whether ``b``'s cameras are to be looked at again outside an update: one was
+        framed too recently, a browser has not been checked yet, or the labels changed
+        (the idle probe's, the projector preset's)."""
+        due = bool(b.follow_at) and time.monotonic() >= b.follow_at
+        if due:
+            b.follow_at = 0.0
+        clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
+        new = any(c.client_id not in b.followed for c in clients)
+        labels = tuple((lb.visible, lb.text, lb.font_screen_scale) for lb, _ in b.scene.labels())
+        changed, b.label_state = labels != b.label_state, labels
+        return due or new or changed
+
     def _log(self, b: Binding, view: View) -> None:
         try:
             b.recorder.log_step(
@@ -497,11 +513,9 @@ class ContactApp:
                 except Exception:
                     self.errors.append(traceback.format_exc())
                     log.exception("update failed")
-        for b in list(self.bindings.values()):
-            if b.follow_at and time.monotonic() >= b.follow_at and b.last_view is not None:
-                b.follow_at = 0.0
-                with b.owner.atomic():
-                    self._follow(b, b.last_view)
+        for b in list(self.bindings.values()):  # a camera framed too recently, a new
+            if b.last_view is not None and self._follow_due(b):  # browser, new labels
+                self._follow(b, b.last_view)
         # Idle: probe which links can be located, once the pose has rested a moment.
         for b in list(self.bindings.values()):
             s = b.session
