@@ -17,6 +17,21 @@ pytestmark = [pytest.mark.browser]
 SIZE = (1280, 720)
 
 
+def _new(browser):
+    """A page at the projector's 1280 x 720."""
+    return browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+
+
+def _load(page, url: str, dismiss: bool = False) -> None:
+    """Open the app's ``url`` in ``page`` and wait for its panel (the why); ``dismiss``:
+    close the "Software WebGL rendering detected" notice too (it covers the top left)."""
+    page.goto(url)
+    page.wait_for_selector("#tc-why", timeout=30000)
+    if dismiss:
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+
+
 def _replay_app():
     from app.__main__ import ReplayDataMissing, app_kwargs, parse_args
     from app.live.server import ContactApp
@@ -61,9 +76,8 @@ def test_the_why_of_a_long_replay_reason_is_read_in_full_wrapped_in_the_panel(br
         # The verdict's sentence (~190 characters: the links, the valley, the force), 5x
         # what the one-line box showed (~35 characters).
         assert len(reason) > 150, reason
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        page = _new(browser)
+        _load(page, app.url)
         show_tab(page, "Overview")
         why = page.locator("#tc-why")
         text = lambda: " ".join(why.inner_text().lower().replace(".\n", " ").split())  # noqa: E731
@@ -142,7 +156,7 @@ def test_the_projector_preset_scales_the_whole_page_at_1280x720(browser, running
     from test_browser import row
 
     app = running()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
         page.goto(app.url)
         page.wait_for_selector("#tc-landscape image", timeout=30000)
@@ -290,10 +304,9 @@ def test_no_control_does_nothing_it_is_off_with_the_reason_beside_it(browser, ru
         TAB_OF.setdefault(label, "Estimator")
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         show_tab(page, "Force model")
         off = page.get_by_text("Off here.").first
         off.wait_for(timeout=15000)
@@ -329,9 +342,8 @@ def test_a_typed_snr_in_the_replay_says_it_is_not_used_instead_of_reverting_sile
     app, th = _replay_app()
     try:
         b = app.shared()
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        page = _new(browser)
+        _load(page, app.url)
         show_tab(page, "SNR (dB)")
         off = page.get_by_text("Off here.").first
         off.wait_for(timeout=15000)
@@ -377,7 +389,7 @@ def test_each_viewer_keeps_its_own_projector_preset_and_opacity(browser):
     pages = []
     try:
         for url in (app.control_url, app.url, app.url):
-            pg = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+            pg = _new(browser)
             pg.goto(url)
             pages.append(pg)
             pg.wait_for_selector("#tc-why", timeout=30000)
@@ -451,9 +463,8 @@ def test_the_camera_keeps_every_replay_touch_and_its_estimate_in_view_without_f(
     app, th = _replay_app()
     try:
         b = app.shared()
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        page = _new(browser)
+        _load(page, app.url)
         _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
         (client,) = app.server.get_clients().values()
         box = canvas_box(page)
@@ -495,12 +506,9 @@ def test_a_flat_valley_is_drawn_as_its_stretch_and_rivals_sit_on_the_arm(browser
     orange = tuple(int(ESTIMATE_HEX[i:i + 2], 16) / 255 for i in (1, 3, 5))
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
-        for close in page.locator(".mantine-Notification-closeButton").all():
-            close.click()
+        _load(page, app.url, dismiss=True)
         wait_arm_rendered(page, "valley_before")
         located = link_pixels(shot(page, "valley_located"), orange, canvas_box(page))
         assert b.last_view.status == "LOCATED" and located > 150, located
@@ -537,10 +545,9 @@ def test_the_moving_arms_strip_does_not_flicker(browser, running):
 
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         b.inputs.put("moving", True)
         _until(page, lambda: b.session.mode == "moving" and b.last_view.sim_time, what="moving")
         strip = page.locator("#tc-status > div").first
@@ -576,10 +583,9 @@ def test_hotkeys_work_after_a_click_on_a_checkbox_or_a_dropdown_not_while_typing
         TAB_OF.setdefault(label, "Estimator")
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         _until(page, lambda: b.last_view is not None, what="the first view")
         box = row(page, "Noise on").locator("input").first
         box.click(force=True)  # a person's click: the checkbox has the focus
@@ -624,10 +630,9 @@ def test_the_cone_models_failure_is_named_on_the_strip_not_the_normal_models(
     TAB_OF.setdefault("Off-radial tilt (deg)", "Contact")
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         _pick(page, "Force model", "cone")
         _until(page, lambda: b.session.settings.force_model == "cone", what="the cone")
         type_into(page, "Off-radial tilt (deg)", "70")
@@ -680,10 +685,9 @@ def test_the_moving_arms_error_plot_has_its_tick_labels_inside_it(browser, runni
 
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         if projector:
             b.inputs.put("projector", True)
         b.inputs.put("moving", True)
@@ -733,12 +737,9 @@ def test_the_moving_arms_force_arrows_at_the_post_are_in_view_and_not_hidden(bro
 
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
-        for close in page.locator(".mantine-Notification-closeButton").all():
-            close.click()
+        _load(page, app.url, dismiss=True)
         _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
         (client,) = app.server.get_clients().values()
         _moving_in_contact(page, b)
@@ -809,12 +810,9 @@ def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser,
 
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
-        for close in page.locator(".mantine-Notification-closeButton").all():
-            close.click()
+        _load(page, app.url, dismiss=True)
         _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
         (client,) = app.server.get_clients().values()
         row(page, "Projector display").locator("input").first.check(force=True)
