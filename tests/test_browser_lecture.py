@@ -797,20 +797,46 @@ def _text_extent(img: np.ndarray, band: tuple[int, int], lo: int, hi: int, start
                                                                           abs(r[1] - start)))
 
 
+def _label_boxes_on_page(page, client, scene, view) -> list[tuple]:
+    """(label, (x0, y0, x1, y1) [page px]) of each shown label: its anchor projected by the
+    browser's own camera into the 3D view's box, its size by app.live.framing's model."""
+    from test_browser import _project, canvas_box
+
+    from app.live.framing import label_boxes, pixel_box
+
+    box = canvas_box(page)
+    out = []
+    for lb in label_boxes(scene, view):
+        u, v = _project(client.camera, lb.point, box)
+        x0, y0, x1, y1 = pixel_box(lb, u - box["x"], v - box["y"])
+        out.append((lb, (x0 + box["x"], y0 + box["y"], x1 + box["x"], y1 + box["y"])))
+    return out
+
+
+def _cut(page, rects) -> list[str]:
+    """The labels of ``rects`` that reach past the 3D view's box."""
+    from test_browser import canvas_box
+
+    c = canvas_box(page)
+    return [lb.text for lb, (x0, y0, x1, y1) in rects
+            if x0 < c["x"] or y0 < c["y"] or x1 > c["x"] + c["width"]
+            or y1 > c["y"] + c["height"]]
+
+
 def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser, running):
     """The projector preset at 1280 x 720 (the 3D view 512 px wide between the panels):
     after the idle probe labels the links that cannot be located, every shown label's box
     (its anchor projected by the browser's own camera, its size by app.live.framing's
     model) lies inside the 3D view, so no panel and no edge cuts it, without F; and the
     model holds on the page: each label's text, found by its dark pixels on its row, ends
-    inside its modelled box (so the box is not smaller than the text)."""
-    from test_browser import _project, canvas_box, row
-
-    from app.live.framing import label_boxes, pixel_box
+    inside its modelled box (so the box is not smaller than the text). A browser that
+    connects later, the labels already shown, gets them in its view too."""
+    from test_browser import canvas_box, row
 
     app = running()
     b = app.shared()
     page = _new(browser)
+    later = None
     try:
         _load(page, app.url, dismiss=True)
         _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
@@ -822,14 +848,10 @@ def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser,
         page.wait_for_timeout(3000)  # the camera framed again, the page drawn
         box = canvas_box(page)
         img = shot(page, "lecture_labels_projector")
-        boxes = label_boxes(b.scene, b.last_view)
-        assert len(boxes) >= 4
-        for lb in boxes:
-            u, v = _project(client.camera, lb.point, box)
-            x0, y0, x1, y1 = pixel_box(lb, u - box["x"], v - box["y"])
-            x0, x1, y0, y1 = x0 + box["x"], x1 + box["x"], y0 + box["y"], y1 + box["y"]
-            assert box["x"] <= x0 and x1 <= box["x"] + box["width"], (lb.text, x0, x1, box)
-            assert box["y"] <= y0 and y1 <= box["y"] + box["height"], (lb.text, y0, y1, box)
+        rects = _label_boxes_on_page(page, client, b.scene, b.last_view)
+        assert len(rects) >= 4
+        assert _cut(page, rects) == [], rects
+        for lb, (x0, y0, x1, y1) in rects:
             start = x0 if lb.anchor.endswith("left") else x1
             band = (int(y0 + 0.3 * (y1 - y0)), int(y1 - 0.3 * (y1 - y0)))
             run = _text_extent(img, band, int(box["x"]), int(box["x"] + box["width"]),
@@ -839,6 +861,18 @@ def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser,
             end = run[1] if lb.anchor.endswith("left") else run[0]
             assert x0 - 3 <= end <= x1 + 3, (lb.text, run, (x0, x1))
             print(f"\n{lb.text!r}: text {run}, modelled {x0:.0f}-{x1:.0f} px")
+        # A browser that comes later (its page the normal one; the 3D labels are shared).
+        known = set(app.server.get_clients())
+        later = _new(browser)
+        _load(later, app.url, dismiss=True)
+        _until(later, lambda: set(app.server.get_clients()) - known, what="the later one")
+        other = app.server.get_clients()[max(set(app.server.get_clients()) - known)]
+        _until(later, lambda: not _cut(later, _label_boxes_on_page(
+            later, other, b.scene, b.last_view)), timeout=20,
+            what="the later browser's labels in its view")
+        shot(later, "lecture_labels_later_browser")
     finally:
         page.close()
+        if later is not None:
+            later.close()
     assert app.errors == []

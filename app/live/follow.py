@@ -22,7 +22,7 @@ import numpy as np
 
 from app.live.framing import INNER, MARGIN_PX, frame, label_boxes, rotation, screen_bounds
 
-__all__ = ["INNER", "MIN_INTERVAL", "follow", "interest", "labels_cut", "out_of_view"]
+__all__ = ["INNER", "MIN_INTERVAL", "follow", "follow_due", "interest", "labels_cut", "out_of_view"]
 
 MIN_INTERVAL = 1.0  # [s] the least time between two framings of one browser's camera
 
@@ -71,25 +71,27 @@ def labels_cut(camera, position, look_at, boxes, margin: float = MARGIN_PX / 2,
 def follow(b, view, clients, now: float | None = None) -> None:
     """Frame the cameras of ``clients`` (viser client handles showing binding ``b``, an
     :class:`app.live.server.Binding`) that lost ``view``'s points of interest or cut its
-    labels, when those changed since ``b.followed`` had them for that browser (a new
-    browser: checked once); one framed less than :data:`MIN_INTERVAL` ago is looked at
-    again at ``b.follow_at`` (the loop's next pass then)."""
+    labels, when those (or its view's size: a page laid out again) changed since
+    ``b.followed`` had them for that browser (a new browser: checked once); one framed
+    less than :data:`MIN_INTERVAL` ago is looked at again at ``b.follow_at`` (the loop's
+    next pass then)."""
     pts = interest(view)
     boxes = label_boxes(b.scene, view)
     key = pts.round(3).tobytes() + repr([(x.text, x.width) for x in boxes]).encode()
     now = time.monotonic() if now is None else now
     for client in clients:
-        if b.followed.get(client.client_id) == key:
-            continue
         try:
             cam = client.camera
+            mine = key + repr((cam.image_width, cam.image_height)).encode()  # its view's size
+            if b.followed.get(client.client_id) == mine:
+                continue
             lost = out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts)
             framed = None
             if not lost and labels_cut(cam, cam.position, cam.look_at, boxes, wxyz=cam.wxyz):
                 framed = frame(view, cam, b.scene)  # a cut label: reframed if that helps
                 lost = not labels_cut(cam, *framed, boxes)
             if not lost:
-                b.followed[client.client_id] = key
+                b.followed[client.client_id] = mine
                 continue
             last = b.framed.get(client.client_id, -math.inf)
             if now - last < MIN_INTERVAL:
@@ -99,6 +101,23 @@ def follow(b, view, clients, now: float | None = None) -> None:
             with client.atomic():  # one camera message, not two
                 cam.position, cam.look_at = position, look_at
             b.framed[client.client_id] = now
-            b.followed[client.client_id] = key
+            b.followed[client.client_id] = mine
         except (AssertionError, ValueError):  # not yet sent its first camera
             continue
+
+
+def follow_due(b, clients) -> bool:
+    """Whether the cameras of binding ``b`` (:class:`app.live.server.Binding`) are to be
+    looked at again outside an update (the loop asks each pass): one was framed too
+    recently, a browser of ``clients`` is not checked yet or its view changed size, or the
+    labels changed (the idle probe's, the projector preset's)."""
+    due = bool(b.follow_at) and time.monotonic() >= b.follow_at
+    if due:
+        b.follow_at = 0.0
+    new = any(c.client_id not in b.followed or c.camera.image_width != b.sizes.get(
+        c.client_id) for c in clients)
+    for c in clients:
+        b.sizes[c.client_id] = c.camera.image_width
+    labels = tuple((lb.visible, lb.text, lb.font_screen_scale) for lb, _ in b.scene.labels())
+    changed, b.label_state = labels != b.label_state, labels
+    return due or new or changed

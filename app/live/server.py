@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
-from app.live.follow import follow
+from app.live.follow import follow, follow_due
 from app.live.framing import frame
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
@@ -78,6 +78,8 @@ class Binding:
     (app.live.follow)."""
     framed: dict = field(default_factory=dict)
     """client id -> when its camera was last framed to follow [s, monotonic]."""
+    sizes: dict = field(default_factory=dict)
+    """client id -> its 3D view's width as the loop last saw it [px]."""
     label_state: tuple = ()
     """The 3D labels as the loop last saw them (shown, text, scale)."""
     follow_at: float = 0.0
@@ -428,19 +430,6 @@ class ContactApp:
         clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
         follow(b, view, clients)
 
-    def _follow_due(self, b: Binding) -> bool:
-        """Whether ``b``'s cameras are to be looked at again outside an update: one was
-        framed too recently, a browser has not been checked yet, or the labels changed
-        (the idle probe's, the projector preset's)."""
-        due = bool(b.follow_at) and time.monotonic() >= b.follow_at
-        if due:
-            b.follow_at = 0.0
-        clients = [b.owner] if b.client_id is not None else self.server.get_clients().values()
-        new = any(c.client_id not in b.followed for c in clients)
-        labels = tuple((lb.visible, lb.text, lb.font_screen_scale) for lb, _ in b.scene.labels())
-        changed, b.label_state = labels != b.label_state, labels
-        return due or new or changed
-
     def _log(self, b: Binding, view: View) -> None:
         try:
             b.recorder.log_step(
@@ -514,7 +503,9 @@ class ContactApp:
                     self.errors.append(traceback.format_exc())
                     log.exception("update failed")
         for b in list(self.bindings.values()):  # a camera framed too recently, a new
-            if b.last_view is not None and self._follow_due(b):  # browser, new labels
+            clients = [b.owner] if b.client_id is not None else list(
+                self.server.get_clients().values())
+            if b.last_view is not None and follow_due(b, clients):  # browser, new labels
                 self._follow(b, b.last_view)
         # Idle: probe which links can be located, once the pose has rested a moment.
         for b in list(self.bindings.values()):
