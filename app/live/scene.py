@@ -158,6 +158,32 @@ def _arrows(points_end: np.ndarray, forces: np.ndarray, implausible: bool = Fals
     return out
 
 
+def _show_sleeves(sleeves, segments, view: View) -> None:
+    """A translucent cyan tube around the link over each valley stretch (``sleeves``: the
+    scene's tube nodes, ``segments``: the robot's)."""
+    lines = view.valley_lines[:MAX_SLEEVES]
+    for i, sleeve in enumerate(sleeves):
+        if i >= len(lines):
+            if sleeve.visible:
+                sleeve.visible = False
+            continue
+        a, b = lines[i]
+        length = float(np.linalg.norm(b - a))
+        mid = (a + b) / 2
+        k = int(np.argmin([_distance(mid, *view.backbone[j]) for j in range(len(segments))]))
+        r = segments[k].radius + SLEEVE_GAP
+        sleeve.position = mid
+        sleeve.wxyz = _z_to((b - a) / max(length, 1e-9))
+        sleeve.scale = (r, r, max(length, 0.01))
+        sleeve.visible = True
+
+
+def _short(body: str) -> str:
+    """A body's short name for the projector's 3D labels ("panda_link3" -> "link3")."""
+    tail = body.rsplit("_", 1)[-1]
+    return tail if tail.startswith("link") else body
+
+
 def _show_post(scene, prefix: str, post, obstacle):
     """The moving arm's post (x, y, radius, height) [m] shown (made at its first showing),
     or hidden (``obstacle`` None); returns its node (None: not made yet)."""
@@ -479,9 +505,14 @@ class ArmScene:
             why = "no torque" if all(b == "no torque" for b in bad) else "flat valley"
             part = "" if len(bad) == len(ks) else " (partly)"
             self._unlocatable[body] = f"cannot be located{part}: {why}"
-            label.text = f"{body}: {self._unlocatable[body]}"
+            label.text = self._body_label(body)
             # The replay's touched link says it in its own label (no two labels at one spot).
             label.visible = body != self.highlight
+
+    def _body_label(self, body: str) -> str:
+        """A link's "cannot be located" label (the projector's: short, "link3: flat valley")."""
+        why = self._unlocatable[body]
+        return f"{_short(body)}: {why.split(': ')[-1]}" if self.projector else f"{body}: {why}"
 
     def _k(self) -> float:
         return PROJECTOR_SCALE if self.projector else 1.0
@@ -501,9 +532,13 @@ class ArmScene:
                     setattr(handle, name, v)
         self.est_point.radius = k * EST_POINT_RADIUS
         self.true_point.radius = k * TRUE_POINT_RADIUS
-        for label in [*self._labels.values(), self._base_label]:
-            if label is not None:
-                label.font_screen_scale = k * LABEL_SCALE
+        for body, label in self._labels.items():  # the projector's shorter texts
+            label.font_screen_scale = k * LABEL_SCALE
+            if self._unlocatable.get(body):
+                label.text = self._body_label(body)
+        if self._base_label is not None:
+            self._base_label.font_screen_scale = k * LABEL_SCALE
+            self._base_label.text = "base: no torque" if on else "fixed base: makes no torque"
         for label in (self.touched_label, self.estimate_label, *self.est_labels):
             label.font_screen_scale = k * REPLAY_LABEL_SCALE
         for handle, radii in ((self.true_arrow2, TRUE_ARROW), (self.est_arrow2, EST_ARROW)):
@@ -531,12 +566,14 @@ class ArmScene:
             mids = view.backbone[list(rp.true_segments)].mean(axis=1)  # (n, 3)
             self.touched_label.position = mids[len(mids) // 2] + np.array([0.0, 0.0, 0.06])
         why = self._unlocatable.get(rp.true_body, "")
-        self.touched_label.text = f"touched: {rp.true_body}" + (f" ({why})" if why else "")
+        self.touched_label.text = f"touched: {_short(rp.true_body)}" if self.projector else (
+            f"touched: {rp.true_body}" + (f" ({why})" if why else ""))
         self.touched_label.visible = True
         est = view.estimate
         if est is not None:
             self.estimate_label.position = est.surface_point
-            self.estimate_label.text = f"estimate: {est.body}"
+            name = _short(est.body) if self.projector else est.body
+            self.estimate_label.text = f"estimate: {name}"
             self.estimate_label.visible = True
         else:
             self.estimate_label.visible = False
@@ -571,25 +608,6 @@ class ArmScene:
         self.est_collar.wxyz = _z_to(axis)
         self.est_collar.scale = (r, r, r)
         self.est_collar.visible = True
-
-    def _show_sleeves(self, view: View) -> None:
-        """A translucent cyan tube around the link over each valley stretch."""
-        lines = view.valley_lines[:MAX_SLEEVES]
-        segs = self.session.robot.segments
-        for i, sleeve in enumerate(self.sleeves):
-            if i >= len(lines):
-                if sleeve.visible:
-                    sleeve.visible = False
-                continue
-            a, b = lines[i]
-            length = float(np.linalg.norm(b - a))
-            mid = (a + b) / 2
-            k = int(np.argmin([_distance(mid, *view.backbone[j]) for j in range(len(segs))]))
-            r = segs[k].radius + SLEEVE_GAP
-            sleeve.position = mid
-            sleeve.wxyz = _z_to((b - a) / max(length, 1e-9))
-            sleeve.scale = (r, r, max(length, 0.01))
-            sleeve.visible = True
 
     # ------------------------------------------------------------------ the update
     def _show_second(self, view: View, dragging2: bool) -> None:
@@ -674,6 +692,6 @@ class ArmScene:
             self.valleys.visible = True
         else:
             self.valleys.visible = False
-        self._show_sleeves(view)
+        _show_sleeves(self.sleeves, self.session.robot.segments, view)
         self.post = _show_post(self.scene, self.prefix, self.post, view.obstacle)
         self._show_second(view, dragging2)
