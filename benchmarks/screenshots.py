@@ -9,6 +9,8 @@ fades in under software WebGL) and writes PNGs:
     docs/two.png            (two contacts: noise off, the second contact on)
     docs/projector-1280x720.png   docs/replay-projector.png   (the projector preset on)
 
+The moving arm is shot while it presses on the post (slowed to 0.1x once it does).
+
     .venv/bin/python -m benchmarks.screenshots [--out docs]
 
 Needs Debian's /usr/bin/chromium (never `playwright install`).
@@ -64,6 +66,18 @@ def _shoot(browser, url: str, size: tuple[int, int], path: Path, before=None) ->
     print(f"wrote {path}")
 
 
+def _pressing(b, timeout: float = 60.0) -> None:
+    """Wait until the moving arm presses on the post (a true force over 5 N), then play it
+    at its slowest (0.1x) so that the shots a few seconds later still show the push."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = b.last_view
+        if v is not None and v.truth is not None and v.truth.magnitude > 5:
+            break
+        time.sleep(0.05)
+    b.inputs.put("speed", 0.1)
+
+
 def shoot_two(browser, out: Path) -> None:
     """Two contacts (noise off: the default pair is located), the figure panel scrolled to
     the (s1, s2) map."""
@@ -97,7 +111,7 @@ def main(argv=None) -> None:
             _shoot(browser, app.url, (1280, 720), args.out / "projector-1280x720.png")
             b.inputs.put("projector", False)
             b.inputs.put("moving", True)
-            time.sleep(4.0)  # into the scenario's contact with the post
+            _pressing(b)  # into the scenario's contact with the post, then slowed there
             _shoot(browser, app.url, (1280, 720), args.out / "moving.png")
             _shoot(
                 browser,
