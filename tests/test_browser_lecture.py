@@ -17,6 +17,21 @@ pytestmark = [pytest.mark.browser]
 SIZE = (1280, 720)
 
 
+def _new(browser):
+    """A page at the projector's 1280 x 720."""
+    return browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+
+
+def _load(page, url: str, dismiss: bool = False) -> None:
+    """Open the app's ``url`` in ``page`` and wait for its panel (the why); ``dismiss``:
+    close the "Software WebGL rendering detected" notice too (it covers the top left)."""
+    page.goto(url)
+    page.wait_for_selector("#tc-why", timeout=30000)
+    if dismiss:
+        for close in page.locator(".mantine-Notification-closeButton").all():
+            close.click()
+
+
 def _replay_app():
     from app.__main__ import ReplayDataMissing, app_kwargs, parse_args
     from app.live.server import ContactApp
@@ -61,9 +76,8 @@ def test_the_why_of_a_long_replay_reason_is_read_in_full_wrapped_in_the_panel(br
         # The verdict's sentence (~250 characters with the replay's cone default: the
         # rejection, the best guess's links), 7x what the one-line box showed (~35).
         assert len(reason) > 150, reason
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        page = _new(browser)
+        _load(page, app.url)
         show_tab(page, "Overview")
         why = page.locator("#tc-why")
         text = lambda: " ".join(why.inner_text().lower().replace(".\n", " ").split())  # noqa: E731
@@ -142,7 +156,7 @@ def test_the_projector_preset_scales_the_whole_page_at_1280x720(browser, running
     from test_browser import row
 
     app = running()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
         page.goto(app.url)
         page.wait_for_selector("#tc-landscape image", timeout=30000)
@@ -290,10 +304,9 @@ def test_no_control_does_nothing_it_is_off_with_the_reason_beside_it(browser, ru
         TAB_OF.setdefault(label, "Estimator")
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         show_tab(page, "Force model")
         off = page.get_by_text("Off here.").first
         off.wait_for(timeout=15000)
@@ -329,9 +342,8 @@ def test_a_typed_snr_in_the_replay_says_it_is_not_used_instead_of_reverting_sile
     app, th = _replay_app()
     try:
         b = app.shared()
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        page = _new(browser)
+        _load(page, app.url)
         show_tab(page, "SNR (dB)")
         off = page.get_by_text("Off here.").first
         off.wait_for(timeout=15000)
@@ -377,7 +389,7 @@ def test_each_viewer_keeps_its_own_projector_preset_and_opacity(browser):
     pages = []
     try:
         for url in (app.control_url, app.url, app.url):
-            pg = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+            pg = _new(browser)
             pg.goto(url)
             pages.append(pg)
             pg.wait_for_selector("#tc-why", timeout=30000)
@@ -451,9 +463,8 @@ def test_the_camera_keeps_every_replay_touch_and_its_estimate_in_view_without_f(
     app, th = _replay_app()
     try:
         b = app.shared()
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        page = _new(browser)
+        _load(page, app.url)
         _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
         (client,) = app.server.get_clients().values()
         box = canvas_box(page)
@@ -495,12 +506,9 @@ def test_a_flat_valley_is_drawn_as_its_stretch_and_rivals_sit_on_the_arm(browser
     orange = tuple(int(ESTIMATE_HEX[i:i + 2], 16) / 255 for i in (1, 3, 5))
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
-        for close in page.locator(".mantine-Notification-closeButton").all():
-            close.click()
+        _load(page, app.url, dismiss=True)
         wait_arm_rendered(page, "valley_before")
         located = link_pixels(shot(page, "valley_located"), orange, canvas_box(page))
         assert b.last_view.status == "LOCATED" and located > 150, located
@@ -537,10 +545,9 @@ def test_the_moving_arms_strip_does_not_flicker(browser, running):
 
     app = running()
     b = app.shared()
-    page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+    page = _new(browser)
     try:
-        page.goto(app.url)
-        page.wait_for_selector("#tc-why", timeout=30000)
+        _load(page, app.url)
         b.inputs.put("moving", True)
         _until(page, lambda: b.session.mode == "moving" and b.last_view.sim_time, what="moving")
         strip = page.locator("#tc-status > div").first
@@ -562,4 +569,310 @@ def test_the_moving_arms_strip_does_not_flicker(browser, running):
         print(f"\nstrip word changes {len(changes) - 1}, server status changes {raw}")
     finally:
         page.close()
+    assert app.errors == []
+
+
+def test_hotkeys_work_after_a_click_on_a_checkbox_or_a_dropdown_not_while_typing(
+        browser, running):
+    """R (random contact) right after a click on a checkbox and after a dropdown's choice,
+    with no click on the 3D view between (viser's shortcuts ignored keys while an input had
+    the focus); a key typed into a number box stays typing."""
+    from test_browser import TAB_OF, row
+
+    for label in ("Force model", "Noise on"):
+        TAB_OF.setdefault(label, "Estimator")
+    app = running()
+    b = app.shared()
+    page = _new(browser)
+    try:
+        _load(page, app.url)
+        _until(page, lambda: b.last_view is not None, what="the first view")
+        box = row(page, "Noise on").locator("input").first
+        box.click(force=True)  # a person's click: the checkbox has the focus
+        _until(page, lambda: not b.session.settings.noise_on, what="noise off")
+        assert page.evaluate("document.activeElement.type") == "checkbox"
+        for what in ("after the checkbox", "after the dropdown"):
+            before = b.session.contact
+            focus = page.evaluate("() => { const e = document.activeElement; return [e.tagName,"
+                                  " e.type, e.readOnly, e.getAttribute('role')] }")
+            page.keyboard.press("r")
+            _until(page, lambda before=before: b.session.contact != before,
+                   what=f"R {what} to move the contact (focus on {focus})")
+            if what == "after the checkbox":
+                _pick(page, "Force model", "cone")
+                _until(page, lambda: b.session.settings.force_model == "cone",
+                       what="the cone")
+        # Typing into a number box: "r" is a character typed there, not the hotkey.
+        page.wait_for_timeout(500)
+        before = b.session.contact
+        number = row(page, "|F| (N)").locator("input").last
+        number.click()
+        page.keyboard.press("r")
+        page.wait_for_timeout(1500)
+        assert b.session.contact == before
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def test_the_cone_models_failure_is_named_on_the_strip_not_the_normal_models(
+        browser, running):
+    """A push leaning 70 deg off the normal, the cone model on (its half-angle 27 deg): the
+    estimate is rejected, and the strip names the cone (the estimate's own method, read on
+    the server), not "one normal force"."""
+    import math as _m
+
+    from test_browser import TAB_OF, type_into
+
+    from estimator.options import EstimatorOptions
+
+    TAB_OF.setdefault("Force model", "Estimator")
+    TAB_OF.setdefault("Off-radial tilt (deg)", "Contact")
+    app = running()
+    b = app.shared()
+    page = _new(browser)
+    try:
+        _load(page, app.url)
+        _pick(page, "Force model", "cone")
+        _until(page, lambda: b.session.settings.force_model == "cone", what="the cone")
+        type_into(page, "Off-radial tilt (deg)", "70")
+        _until(page, lambda: b.last_view.estimate is not None and b.last_view.estimate.method
+               == "cone" and str(b.last_view.status) == "MODEL DOES NOT FIT",
+               what="the cone's estimate rejected")
+        strip = page.locator("#tc-status")
+        cone = _m.degrees(_m.atan(EstimatorOptions().friction))
+        _until(page, lambda: "friction cone" in strip.inner_text(), what="the cone on the strip")
+        text = " ".join(strip.inner_text().split())
+        assert "MODEL DOES NOT FIT" in text and f"{cone:.0f}°" in text, text
+        assert "normal force" not in text, text
+        shot(page, "lecture_cone_rejected_strip")
+        # The normal model again: its own line.
+        _pick(page, "Force model", "normal")
+        _until(page, lambda: "one normal force" in strip.inner_text(), what="the normal's line")
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def _colour_box(img: np.ndarray, hexc: str, box: dict) -> tuple[int, int, int, int] | None:
+    """(x0, y0, x1, y1) [page px] of the pixels of colour ``hexc`` (its hue within 12 deg,
+    saturated, not dark) inside ``box``; None when there are none."""
+    from test_browser import link_pixels  # noqa: F401  (the same colour rule, per pixel)
+
+    rgb = [int(hexc[i:i + 2], 16) / 255 for i in (1, 3, 5)]
+    x0, y0 = int(box["x"]), int(box["y"])
+    view = img[y0:int(box["y"] + box["height"]), x0:int(box["x"] + box["width"])] / 255.0
+    mx, mn = view.max(2), view.min(2)
+    sat = np.where(mx > 0, (mx - mn) / np.maximum(mx, 1e-9), 0)
+    r, g, b = view[..., 0], view[..., 1], view[..., 2]
+    hue = np.degrees(np.arctan2(np.sqrt(3) * (g - b), 2 * r - g - b)) % 360
+    import colorsys
+
+    h0 = colorsys.rgb_to_hsv(*rgb)[0] * 360
+    mask = (np.abs((hue - h0 + 180) % 360 - 180) < 12) & (sat > 0.3) & (mx > 0.2)
+    ys, xs = np.nonzero(mask)
+    if not len(ys):
+        return None
+    return x0 + xs.min(), y0 + ys.min(), x0 + xs.max(), y0 + ys.max()
+
+
+@pytest.mark.parametrize("projector", [False, True])
+def test_the_moving_arms_error_plot_has_its_tick_labels_inside_it(browser, running, projector):
+    """The errors-over-time plot of the moving arm, at 1280 x 720 (normal and projector
+    page): each axis' tick labels (drawn in the axis' colour on uPlot's canvas, found by
+    their pixels) lie inside the plot's canvas with a margin: none is cut at its top."""
+    from app.live.panel_folders import ERROR_COLOURS
+
+    app = running()
+    b = app.shared()
+    page = _new(browser)
+    try:
+        _load(page, app.url)
+        if projector:
+            b.inputs.put("projector", True)
+        b.inputs.put("moving", True)
+        _until(page, lambda: len(b.last_view.history[0]) > 5, timeout=40,
+               what=f"errors ({b.session.mode}, {len(b.last_view.history[0])})")
+        page.get_by_role("tab", name="Errors over time").click()
+        canvas = page.locator(".uplot canvas").first
+        canvas.wait_for(timeout=10000)
+        page.wait_for_timeout(1500)
+        b.inputs.put("moving", False)  # still now: one picture of the plot
+        page.wait_for_timeout(1500)
+        box = canvas.bounding_box()
+        img = shot(page, f"lecture_errors_plot{'_projector' if projector else ''}")
+        for colour in ERROR_COLOURS:
+            found = _colour_box(img, colour, box)
+            assert found is not None, colour  # its axis and tick labels are drawn
+            x0, y0, x1, y1 = found
+            assert y0 >= box["y"] + 3, (colour, found, box)  # not cut at the top
+            assert x0 >= box["x"] + 1 and x1 <= box["x"] + box["width"] - 1, (colour, found)
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def _moving_in_contact(page, b) -> None:
+    """The moving arm played at its slowest, until it presses on the post with an estimate
+    drawn."""
+    b.inputs.put("speed", 0.1)
+    b.inputs.put("moving", True)
+
+    def pressing() -> bool:
+        v = b.last_view
+        return (v is not None and v.mode == "moving" and v.truth is not None
+                and v.truth.magnitude > 5 and v.estimate is not None
+                and b.scene.est_arrow.visible and b.scene.true_arrow.visible)
+
+    _until(page, pressing, timeout=90, what="the moving arm pressing on the post")
+
+
+def test_the_moving_arms_force_arrows_at_the_post_are_in_view_and_not_hidden(browser,
+                                                                            running):
+    """From the camera the moving arm starts with (no F, no orbit): the true (black) and
+    estimated (orange) arrows at the post project inside the 3D view, by the browser's own
+    reported camera, clear of the docked panels; and they are seen, not hidden in the post:
+    the arrows' colours at their projected shafts."""
+    from test_browser import ESTIMATE_LIT, _project, canvas_box, link_pixels
+
+    app = running()
+    b = app.shared()
+    page = _new(browser)
+    try:
+        _load(page, app.url, dismiss=True)
+        _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
+        (client,) = app.server.get_clients().values()
+        _moving_in_contact(page, b)
+        page.wait_for_timeout(2500)  # the camera framed for the mode, the scene drawn
+        box = canvas_box(page)
+        img = shot(page, "lecture_moving_arrows")
+        arrows = {"true": np.asarray(b.scene.true_arrow.points, float)[0],
+                  "estimate": np.asarray(b.scene.est_arrow.points, float)[0]}
+        panels = [page.locator(f'[data-dock-region="{s}"]').first.bounding_box()
+                  for s in ("left", "right")]
+        for name, (tail, head) in arrows.items():
+            for p in (tail, head, (tail + head) / 2):
+                x, y = _project(client.camera, p, box)
+                assert box["x"] + 10 <= x <= box["x"] + box["width"] - 10, (name, x, box)
+                assert box["y"] + 10 <= y <= box["y"] + box["height"] - 10, (name, y, box)
+                for r in panels:
+                    if r is not None:
+                        assert not (r["x"] <= x <= r["x"] + r["width"] and r["y"] <= y
+                                    <= r["y"] + r["height"]), (name, x, y, r)
+        # Seen: the estimate's orange around its shaft's middle (the collar is at the arm's
+        # axis, away from it), the true arrow's near-black there.
+        tail, head = arrows["estimate"]
+        x, y = _project(client.camera, (tail + head) / 2, box)
+        win = {"x": x - 12, "y": y - 12, "width": 24, "height": 24}
+        orange = link_pixels(img, ESTIMATE_LIT, win, hue_tol=15.0)
+        print(f"\norange pixels at the estimate's shaft {orange}")
+        assert orange >= 15, orange
+        tail, head = arrows["true"]
+        x, y = _project(client.camera, (tail + head) / 2, box)
+        patch = img[int(y) - 6:int(y) + 7, int(x) - 6:int(x) + 7].astype(int)
+        dark = int((patch.max(axis=2) < 70).sum())
+        print(f"dark pixels at the true arrow's shaft {dark}")
+        assert dark >= 8, dark
+    finally:
+        page.close()
+    assert app.errors == []
+
+
+def _text_extent(img: np.ndarray, band: tuple[int, int], lo: int, hi: int, start: float,
+                 gap: int = 10) -> tuple[int, int] | None:
+    """[page px] The columns of the run of dark (text) pixels in rows ``band`` that holds
+    column ``start`` or begins nearest it, searched in [lo, hi), runs joined over gaps of
+    up to ``gap`` px (the spaces between words)."""
+    rows = img[band[0]:band[1], lo:hi].astype(int)
+    cols = np.flatnonzero((rows.max(axis=2) < 110).sum(axis=0) > 0) + lo
+    if not len(cols):
+        return None
+    runs, a = [], cols[0]
+    for p, q in zip(cols[:-1], cols[1:], strict=True):
+        if q - p > gap:
+            runs.append((a, p))
+            a = q
+    runs.append((a, cols[-1]))
+    return min(runs, key=lambda r: 0 if r[0] <= start <= r[1] else min(abs(r[0] - start),
+                                                                          abs(r[1] - start)))
+
+
+def _label_boxes_on_page(page, client, scene, view) -> list[tuple]:
+    """(label, (x0, y0, x1, y1) [page px]) of each shown label: its anchor projected by the
+    browser's own camera into the 3D view's box, its size by app.live.framing's model."""
+    from test_browser import _project, canvas_box
+
+    from app.live.framing import label_boxes, pixel_box
+
+    box = canvas_box(page)
+    out = []
+    for lb in label_boxes(scene, view):
+        u, v = _project(client.camera, lb.point, box)
+        x0, y0, x1, y1 = pixel_box(lb, u - box["x"], v - box["y"])
+        out.append((lb, (x0 + box["x"], y0 + box["y"], x1 + box["x"], y1 + box["y"])))
+    return out
+
+
+def _cut(page, rects) -> list[str]:
+    """The labels of ``rects`` that reach past the 3D view's box."""
+    from test_browser import canvas_box
+
+    c = canvas_box(page)
+    return [lb.text for lb, (x0, y0, x1, y1) in rects
+            if x0 < c["x"] or y0 < c["y"] or x1 > c["x"] + c["width"]
+            or y1 > c["y"] + c["height"]]
+
+
+def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser, running):
+    """The projector preset at 1280 x 720 (the 3D view 512 px wide between the panels):
+    after the idle probe labels the links that cannot be located, every shown label's box
+    (its anchor projected by the browser's own camera, its size by app.live.framing's
+    model) lies inside the 3D view, so no panel and no edge cuts it, without F; and the
+    model holds on the page: each label's text, found by its dark pixels on its row, ends
+    inside its modelled box (so the box is not smaller than the text). A browser that
+    connects later, the labels already shown, gets them in its view too."""
+    from test_browser import canvas_box, row
+
+    app = running()
+    b = app.shared()
+    page = _new(browser)
+    later = None
+    try:
+        _load(page, app.url, dismiss=True)
+        _until(page, lambda: len(app.server.get_clients()) == 1, what="the browser")
+        (client,) = app.server.get_clients().values()
+        row(page, "Projector display").locator("input").first.check(force=True)
+        _until(page, lambda: b.scene.projector and sum(
+            lb.visible for lb, _ in b.scene.labels()) >= 4, timeout=30,
+            what="the preset on and the probe's labels")
+        page.wait_for_timeout(3000)  # the camera framed again, the page drawn
+        box = canvas_box(page)
+        img = shot(page, "lecture_labels_projector")
+        rects = _label_boxes_on_page(page, client, b.scene, b.last_view)
+        assert len(rects) >= 4
+        assert _cut(page, rects) == [], rects
+        for lb, (x0, y0, x1, y1) in rects:
+            start = x0 if lb.anchor.endswith("left") else x1
+            band = (int(y0 + 0.3 * (y1 - y0)), int(y1 - 0.3 * (y1 - y0)))
+            run = _text_extent(img, band, int(box["x"]), int(box["x"] + box["width"]),
+                               start)
+            assert run is not None, lb.text
+            # Its far end (the anchor's end meets the arm's dark backbone line).
+            end = run[1] if lb.anchor.endswith("left") else run[0]
+            assert x0 - 3 <= end <= x1 + 3, (lb.text, run, (x0, x1))
+            print(f"\n{lb.text!r}: text {run}, modelled {x0:.0f}-{x1:.0f} px")
+        # A browser that comes later (its page the normal one; the 3D labels are shared).
+        known = set(app.server.get_clients())
+        later = _new(browser)
+        _load(later, app.url, dismiss=True)
+        _until(later, lambda: set(app.server.get_clients()) - known, what="the later one")
+        other = app.server.get_clients()[max(set(app.server.get_clients()) - known)]
+        _until(later, lambda: not _cut(later, _label_boxes_on_page(
+            later, other, b.scene, b.last_view)), timeout=20,
+            what="the later browser's labels in its view")
+        shot(later, "lecture_labels_later_browser")
+    finally:
+        page.close()
+        if later is not None:
+            later.close()
     assert app.errors == []

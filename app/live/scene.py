@@ -29,15 +29,15 @@ What is drawn:
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 import trimesh
 
+from app.live.framing import FRAME_ASPECT, camera_frame
 from app.live.session import Session, View
 
-__all__ = ["ArmScene", "TRUE_RGB", "ESTIMATE_RGB", "CANDIDATE_RGB", "VALLEY_RGB"]
+__all__ = ["ArmScene", "FRAME_ASPECT", "camera_frame", "TRUE_RGB", "ESTIMATE_RGB",
+           "CANDIDATE_RGB", "VALLEY_RGB"]
 
 # Not red, green or blue: the contact handle's x / y / z axes are drawn at the true contact.
 TRUE_RGB = (20, 20, 20)
@@ -71,8 +71,11 @@ SLEEVE_OPACITY = 0.45
 MAX_SLEEVES = 8  # valley stretches drawn as sleeves (the rest: the backbone line only)
 LABEL_SCALE = 0.9  # labels' font_screen_scale (the projector preset multiplies it)
 REPLAY_LABEL_SCALE = 1.1
-FRAME_ASPECT = 0.75  # width / height assumed of a 3D view not yet measured (docked panels)
 GROUND_CLEARANCE = 0.01  # [m] an arrow's tail stays this far above the ground
+POST_RGB = (140, 140, 155)
+POST_OPACITY = 0.3
+"""The moving arm's post: see-through, since the force arrows at the contact (they end at
+the arm's surface, along the post's push) run inside it; at 0.9 it hid them."""
 PROJECTOR_SCALE = 1.8
 """The projector preset: arrows' radii, points and labels grow by this factor."""
 
@@ -110,42 +113,6 @@ def _z_to(d: np.ndarray) -> np.ndarray:
     axis = np.cross(z, d)
     w = np.sqrt((1.0 + c) / 2.0)
     return np.concatenate([[w], axis / (2.0 * w)])
-
-
-def camera_frame(
-    view: View, fov: float = math.radians(75.0), aspect: float = FRAME_ASPECT
-) -> tuple[np.ndarray, np.ndarray]:
-    """(position, look_at) [m] of a camera that shows the whole arm and the contact.
-
-    Args:
-        view: the arm's pose, the contact and the post.
-        fov: [rad] the camera's vertical field of view.
-        aspect: width / height of the 3D view (the narrower side decides the distance).
-
-    Looks from the default diagonal (front right, above); in the moving-arm mode from
-    across the line between the base and the post, so that the contact between them
-    faces the camera (from behind the arm it would face away).
-    """
-    pts = [view.backbone.reshape(-1, 3)]
-    for p in (view.truth, view.estimate):
-        if p is not None:
-            pts.append(np.asarray(p.surface_point)[None])
-    direction = np.array([0.55, -0.8, 0.35])
-    if view.obstacle is not None:
-        x, y, r, h = view.obstacle
-        pts.append(np.array([[x, y, 0.0], [x, y, h]]))
-        u = np.array([x, y, 0.0]) / max(math.hypot(x, y), 1e-9)
-        side = np.array([u[1], -u[0], 0.0])  # across the base-post line, on the -y side
-        if side[1] > 0:
-            side = -side
-        direction = side + np.array([0.0, 0.0, 0.45]) - 0.25 * u
-    pts = np.concatenate(pts)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    center = (lo + hi) / 2
-    radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.2) + 0.08
-    d = direction / np.linalg.norm(direction)
-    half = math.atan(math.tan(fov / 2) * min(1.0, aspect))  # the narrower half-angle
-    return center + d * radius / math.sin(half), center
 
 
 def _distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
@@ -189,6 +156,48 @@ def _arrows(points_end: np.ndarray, forces: np.ndarray, implausible: bool = Fals
             length = max((p[2] - GROUND_CLEARANCE) / d[2], 0.0)
         out[i] = (p - length * d, p)
     return out
+
+
+def _show_sleeves(sleeves, segments, view: View) -> None:
+    """A translucent cyan tube around the link over each valley stretch (``sleeves``: the
+    scene's tube nodes, ``segments``: the robot's)."""
+    lines = view.valley_lines[:MAX_SLEEVES]
+    for i, sleeve in enumerate(sleeves):
+        if i >= len(lines):
+            if sleeve.visible:
+                sleeve.visible = False
+            continue
+        a, b = lines[i]
+        length = float(np.linalg.norm(b - a))
+        mid = (a + b) / 2
+        k = int(np.argmin([_distance(mid, *view.backbone[j]) for j in range(len(segments))]))
+        r = segments[k].radius + SLEEVE_GAP
+        sleeve.position = mid
+        sleeve.wxyz = _z_to((b - a) / max(length, 1e-9))
+        sleeve.scale = (r, r, max(length, 0.01))
+        sleeve.visible = True
+
+
+def _short(body: str) -> str:
+    """A body's short name for the projector's 3D labels ("panda_link3" -> "link3")."""
+    tail = body.rsplit("_", 1)[-1]
+    return tail if tail.startswith("link") else body
+
+
+def _show_post(scene, prefix: str, post, obstacle):
+    """The moving arm's post (x, y, radius, height) [m] shown (made at its first showing),
+    or hidden (``obstacle`` None); returns its node (None: not made yet)."""
+    if obstacle is None:
+        if post is not None:
+            post.visible = False
+        return post
+    x, y, r, h = obstacle
+    if post is None:
+        mesh = trimesh.creation.cylinder(radius=r, height=h, sections=40)
+        post = _add_trimesh(scene, f"{prefix}/obstacle", mesh, color=POST_RGB,
+                            opacity=POST_OPACITY, position=(x, y, h / 2))
+    post.visible = True
+    return post
 
 
 def _line_nodes(scene, nseg: int, prefix: str):
@@ -326,6 +335,7 @@ class ArmScene:
         base greyed and labelled."""
         m = session.sim.model
         self._labels: dict[str, object] = {}
+        self.label_geoms: dict[str, int | None] = {}  # label node -> the geom it hangs on
         self._unlocatable: dict[str, str] = {}  # body -> why it cannot be located ("": it can)
         self._body_segments: dict[str, list[int]] = {}
         for k, seg in enumerate(session.robot.segments):
@@ -340,6 +350,7 @@ class ArmScene:
                 font_screen_scale=LABEL_SCALE,
                 anchor="center-left",
             )
+            self.label_geoms[self._labels[body].name] = g
         segment_geoms = {g for g in self._segment_geom if g is not None}
         # The fixed base (geoms on bodies with no joint) makes no torque at all.
         base_geoms = [
@@ -358,8 +369,9 @@ class ArmScene:
                 f"{prefix}/arm/{self._geom_names[base_geoms[0]]}/label",
                 "fixed base: makes no torque",
                 font_screen_scale=LABEL_SCALE,
-                anchor="center-right",
+                anchor="center-left",  # on the links' side: all labels one way, to fit
             )
+            self.label_geoms[self._base_label.name] = base_geoms[0]
 
     def _add_markers(self, scene, prefix: str) -> None:
         """The estimate's backbone point (with an orange collar around the link, so that it
@@ -427,6 +439,13 @@ class ArmScene:
         ]
 
     # ------------------------------------------------------------------ pieces
+    def labels(self) -> list[tuple[object, int | None]]:
+        """Every 3D label, with the geom it hangs on (None: a world position)."""
+        base = (self._base_label,) if self._base_label is not None else ()
+        every = (*self._labels.values(), *base, self.touched_label, self.estimate_label,
+                 *self.est_labels)
+        return [(lb, self.label_geoms.get(lb.name)) for lb in every]
+
     def node_opacities(self, opacity: float | None = None) -> dict[str, float]:
         """Scene node -> opacity of each link mesh as drawn with the base ``opacity``
         (default: this scene's): the touched link and the faded rest (replay), else the
@@ -486,9 +505,14 @@ class ArmScene:
             why = "no torque" if all(b == "no torque" for b in bad) else "flat valley"
             part = "" if len(bad) == len(ks) else " (partly)"
             self._unlocatable[body] = f"cannot be located{part}: {why}"
-            label.text = f"{body}: {self._unlocatable[body]}"
+            label.text = self._body_label(body)
             # The replay's touched link says it in its own label (no two labels at one spot).
             label.visible = body != self.highlight
+
+    def _body_label(self, body: str) -> str:
+        """A link's "cannot be located" label (the projector's: short, "link3: flat valley")."""
+        why = self._unlocatable[body]
+        return f"{_short(body)}: {why.split(': ')[-1]}" if self.projector else f"{body}: {why}"
 
     def _k(self) -> float:
         return PROJECTOR_SCALE if self.projector else 1.0
@@ -508,9 +532,13 @@ class ArmScene:
                     setattr(handle, name, v)
         self.est_point.radius = k * EST_POINT_RADIUS
         self.true_point.radius = k * TRUE_POINT_RADIUS
-        for label in [*self._labels.values(), self._base_label]:
-            if label is not None:
-                label.font_screen_scale = k * LABEL_SCALE
+        for body, label in self._labels.items():  # the projector's shorter texts
+            label.font_screen_scale = k * LABEL_SCALE
+            if self._unlocatable.get(body):
+                label.text = self._body_label(body)
+        if self._base_label is not None:
+            self._base_label.font_screen_scale = k * LABEL_SCALE
+            self._base_label.text = "base: no torque" if on else "fixed base: makes no torque"
         for label in (self.touched_label, self.estimate_label, *self.est_labels):
             label.font_screen_scale = k * REPLAY_LABEL_SCALE
         for handle, radii in ((self.true_arrow2, TRUE_ARROW), (self.est_arrow2, EST_ARROW)):
@@ -527,18 +555,6 @@ class ArmScene:
         self._opacity_shown = self.opacity
         self._colour_links()
 
-    def _show_post(self, obstacle) -> None:
-        if obstacle is None:
-            if self.post is not None:
-                self.post.visible = False
-            return
-        x, y, r, h = obstacle
-        if self.post is None:
-            mesh = trimesh.creation.cylinder(radius=r, height=h, sections=40)
-            self.post = _add_trimesh(self.scene, f"{self.prefix}/obstacle", mesh,
-                                     color=(140, 140, 155), opacity=0.9, position=(x, y, h / 2))
-        self.post.visible = True
-
     def _show_replay(self, view: View) -> None:
         rp = view.replay
         self.set_highlight(rp.true_body if rp is not None else None)
@@ -550,12 +566,14 @@ class ArmScene:
             mids = view.backbone[list(rp.true_segments)].mean(axis=1)  # (n, 3)
             self.touched_label.position = mids[len(mids) // 2] + np.array([0.0, 0.0, 0.06])
         why = self._unlocatable.get(rp.true_body, "")
-        self.touched_label.text = f"touched: {rp.true_body}" + (f" ({why})" if why else "")
+        self.touched_label.text = f"touched: {_short(rp.true_body)}" if self.projector else (
+            f"touched: {rp.true_body}" + (f" ({why})" if why else ""))
         self.touched_label.visible = True
         est = view.estimate
         if est is not None:
             self.estimate_label.position = est.surface_point
-            self.estimate_label.text = f"estimate: {est.body}"
+            name = _short(est.body) if self.projector else est.body
+            self.estimate_label.text = f"estimate: {name}"
             self.estimate_label.visible = True
         else:
             self.estimate_label.visible = False
@@ -590,25 +608,6 @@ class ArmScene:
         self.est_collar.wxyz = _z_to(axis)
         self.est_collar.scale = (r, r, r)
         self.est_collar.visible = True
-
-    def _show_sleeves(self, view: View) -> None:
-        """A translucent cyan tube around the link over each valley stretch."""
-        lines = view.valley_lines[:MAX_SLEEVES]
-        segs = self.session.robot.segments
-        for i, sleeve in enumerate(self.sleeves):
-            if i >= len(lines):
-                if sleeve.visible:
-                    sleeve.visible = False
-                continue
-            a, b = lines[i]
-            length = float(np.linalg.norm(b - a))
-            mid = (a + b) / 2
-            k = int(np.argmin([_distance(mid, *view.backbone[j]) for j in range(len(segs))]))
-            r = segs[k].radius + SLEEVE_GAP
-            sleeve.position = mid
-            sleeve.wxyz = _z_to((b - a) / max(length, 1e-9))
-            sleeve.scale = (r, r, max(length, 0.01))
-            sleeve.visible = True
 
     # ------------------------------------------------------------------ the update
     def _show_second(self, view: View, dragging2: bool) -> None:
@@ -693,6 +692,6 @@ class ArmScene:
             self.valleys.visible = True
         else:
             self.valleys.visible = False
-        self._show_sleeves(view)
-        self._show_post(view.obstacle)
+        _show_sleeves(self.sleeves, self.session.robot.segments, view)
+        self.post = _show_post(self.scene, self.prefix, self.post, view.obstacle)
         self._show_second(view, dragging2)

@@ -35,7 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
-from app.live.follow import follow
+from app.live.follow import follow, follow_due
+from app.live.framing import frame
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
 from app.live.netaddr import browser_urls, check_host
@@ -72,10 +73,15 @@ class Binding:
     note: str = ""
     """The gate's latest note (a refused or clamped value) and when it came [s, monotonic]."""
     note_time: float = 0.0
-    followed: bytes = b""
-    """The points of interest the cameras were last checked against (app.live.follow)."""
+    followed: dict = field(default_factory=dict)
+    """client id -> the points of interest and labels its camera was last checked against
+    (app.live.follow)."""
     framed: dict = field(default_factory=dict)
     """client id -> when its camera was last framed to follow [s, monotonic]."""
+    sizes: dict = field(default_factory=dict)
+    """client id -> its 3D view's width as the loop last saw it [px]."""
+    label_state: tuple = ()
+    """The 3D labels as the loop last saw them (shown, text, scale)."""
     follow_at: float = 0.0
     """When to look again at a camera that was framed too recently [s, monotonic; 0: no]."""
     stage_times: deque = field(default_factory=lambda: deque(maxlen=2000))
@@ -411,7 +417,7 @@ class ContactApp:
         for client in clients:
             try:
                 cam = client.camera
-                position, look_at = camera_frame(view, cam.fov, cam.aspect)
+                position, look_at = frame(view, cam, b.scene)  # its labels in view too
                 client.camera.position = position
                 client.camera.look_at = look_at
             except (AssertionError, ValueError):  # not yet sent its first camera
@@ -496,11 +502,11 @@ class ContactApp:
                 except Exception:
                     self.errors.append(traceback.format_exc())
                     log.exception("update failed")
-        for b in list(self.bindings.values()):
-            if b.follow_at and time.monotonic() >= b.follow_at and b.last_view is not None:
-                b.follow_at = 0.0
-                with b.owner.atomic():
-                    self._follow(b, b.last_view)
+        for b in list(self.bindings.values()):  # a camera framed too recently, a new
+            clients = [b.owner] if b.client_id is not None else list(
+                self.server.get_clients().values())
+            if b.last_view is not None and follow_due(b, clients):  # browser, new labels
+                self._follow(b, b.last_view)
         # Idle: probe which links can be located, once the pose has rested a moment.
         for b in list(self.bindings.values()):
             s = b.session
