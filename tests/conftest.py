@@ -163,6 +163,18 @@ def domain(monkeypatch) -> int:
     return random.SystemRandom().randrange(1, 230)
 
 
+@pytest.fixture(scope="session")
+def touches():
+    """The bundled Franka touches (app.franka.data.load_touches), or the test skipped
+    saying why when the extract is not there. A module may define its own (another path)."""
+    from app.franka.data import FrankaDataError, load_touches
+
+    try:
+        return load_touches()
+    except FrankaDataError as exc:
+        pytest.skip(f"Franka extract not available: {exc}")
+
+
 @pytest.fixture
 def running():
     """Start apps whose loop runs in a thread; stop them all afterwards."""

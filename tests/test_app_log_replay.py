@@ -476,16 +476,6 @@ def test_browser_a_click_on_the_timeline_goes_to_that_time(running, timeline, lo
 
 
 # ---------------------------------------------------------------------------- Franka touches
-@pytest.fixture(scope="module")
-def touches():
-    from app.franka.data import FrankaDataError, load_touches
-
-    try:
-        return load_touches()
-    except FrankaDataError as exc:
-        pytest.skip(f"Franka extract not available: {exc}")
-
-
 def test_a_franka_touch_replays_as_a_log_through_the_adapter(touches):
     """The Franka extract is one more log: a touch's rows on the timeline, tared from its rest
     rows (the loader's tau_bias), each sample estimated as the analysis would."""

@@ -72,16 +72,6 @@ def _lwr7():
     return resolve_robot("lwr7")
 
 
-@pytest.fixture(scope="module")
-def touches():
-    from app.franka.data import FrankaDataError, load_touches
-
-    try:
-        return load_touches()
-    except FrankaDataError as exc:
-        pytest.skip(f"Franka extract not available: {exc}")
-
-
 def test_the_log_replay_uses_analyzes_preset_and_the_estimator_tabs_force_model(touches):
     """A Franka touch opened as a log: the frame's options are analyze's (the normal preset),
     and the Estimator tab's Force model switches them to the cone's preset in one click."""
