@@ -22,14 +22,16 @@ from pathlib import Path
 import numpy as np
 from scipy.stats import chi2
 
+from app.analyze.pipeline import AnalysisOptions
 from app.franka.data import Touch
 from app.franka.estimates import link_of, rest_noise_of_mean, rest_noise_of_row
 from app.franka.oracle import link_fits, model_geoms
-from estimator import RobotModel
+from estimator import RobotModel, options
 
 __all__ = ["FORCE_MODELS", "TouchTarget", "target_lines", "touch_targets"]
 
-FORCE_MODELS = ("normal", "cone")
+_ANALYZE_DEFAULT = AnalysisOptions.force_model  # the dataclass field's default
+FORCE_MODELS = (_ANALYZE_DEFAULT, *(m for m in options.FORCE_MODELS if m != _ANALYZE_DEFAULT))
 """analyze's default force model, then the one a flag away (``--force-model cone``)."""
 
 
