@@ -293,10 +293,15 @@ class Tracker:
         prof = self._look_profile(meas, limit)
         if prof is None:
             return False
-        # The samples within the limit are few (the best's basin): each looked up in the
-        # stretches seen (lo <= s <= hi), in Python floats.
-        hits = prof.s[(prof.cost <= limit) & prof.valid].tolist()
-        if any(not any(lo <= x <= hi for lo, hi in seen) for x in hits):
+        # The samples within the limit (the best's basin, as a rule), looked up in the
+        # stretches seen (lo <= s <= hi): in one stretch (the local step's window) all are
+        # inside it where the lowest and the highest are (the grid's s sorted); in several,
+        # each in Python floats.
+        hits = prof.s[(prof.cost <= limit) & prof.valid]
+        if len(seen) == 1:
+            if len(hits) and (hits[0] < seen[0][0] or hits[-1] > seen[0][1]):
+                return True
+        elif any(not any(lo <= x <= hi for lo, hi in seen) for x in hits.tolist()):
             return True
         # Only the minima far from the best, and unjudged, are polished (the rest skipped):
         # the samples skipped as index ranges of the sorted grid (bisect).

@@ -273,3 +273,42 @@ def test_the_whole_profile_look_samples_only_segments_that_can_hold_a_rival(case
     finally:
         mp.undo()
     assert looks[0] > 20 and looks[1] == 0
+
+
+def test_the_look_in_one_stretch_answers_as_the_sample_by_sample_lookup():
+    """tracker._unseen_rival's one-stretch shortcut (every sample within the limit inside the
+    local window where the lowest and highest are) answers as the sample-by-sample lookup,
+    reached by handing the same stretch twice: on seeded tracks of a static push with
+    0.02 N m noise and of a moving arm (lwr7, panda; the estimator's default options, whose
+    unambiguous answers take the look every step), every look, on the window and on a part
+    of it that leaves out the samples of the best's basin below it (a rival then found)."""
+    from estimator import tracker as tracker_mod
+
+    plain, looks = tracker_mod.Tracker._unseen_rival, [0, 0, 0]
+
+    def both(self, meas, point, limit, seen, sharp_inside):
+        got = plain(self, meas, point, limit, seen, sharp_inside)
+        if len(seen) == 1:  # the window, and a part of it that leaves the best's basin out
+            for part in (seen, [(point.s + 1e-9, seen[0][1])]):
+                one = plain(self, meas, point, limit, part, sharp_inside)
+                looks[0] += 1
+                looks[1] += one != plain(self, meas, point, limit, part * 2, sharp_inside)
+                looks[2] += one
+        return got
+
+    rng = np.random.default_rng(79)
+    mp = pytest.MonkeyPatch()
+    mp.setattr(tracker_mod.Tracker, "_unseen_rival", both)
+    try:
+        for path in (LWR7, PANDA):
+            robot = RobotModel.from_mjcf(path)
+            for q0, tau0 in _contacts(path, 4, seed=78):
+                dq = rng.uniform(-2e-4, 2e-4, q0.shape)
+                for moving in (False, True):
+                    est = ContactEstimator(robot, noise_std=0.02)
+                    for i in range(40):
+                        q = q0 + i * dq if moving else q0
+                        est.update(q, tau0 + rng.normal(0.0, 0.02, tau0.shape))
+    finally:
+        mp.undo()
+    assert looks[0] > 200 and looks[1] == 0 and 0 < looks[2] < looks[0]
