@@ -7,7 +7,8 @@ Two workloads: (1) benchmarks.speed's update() tracks (lwr7, panda, planar4, cle
 the contact sliding, the arm moving: every joint by up to 2e-4 rad a step, so q differs at
 every step); (2) benchmarks.analyze's in-contact log (lwr7, 3 s at 1 kHz, 0.6 s still then
 a 20 N push on link5 while the arm moves), tared by its first 0.5 s' mean and run with the
-analyzer's options (``for_real_torques("normal", noise_std=0.02)``). Each piece below is
+analyzer's options (``for_real_torques("normal", noise_std=0.02)``), and again with the
+estimator's default options (its answers there unambiguous). Each piece below is
 wrapped with a timer (thread CPU time) that counts its own time, less the wrapped pieces it
 calls; printed per workload: update() in all, each piece's share and calls, and, for the
 whole-profile look (Tracker._unseen_rival), how many segments it sampled. The timers cost
@@ -127,8 +128,10 @@ def main(argv=None) -> None:
     _, q, _, tau = next(contact_chunks(args.seconds, lwr7))
     tau = tau - tau[:500].mean(axis=0)  # the analyzer's tare on the still start
     opts = EstimatorOptions.for_real_torques("normal", noise_std=0.02)
-    run([(lwr7, opts, list(zip(q, tau, strict=True)))],
-        "in-contact log (benchmarks.analyze's, the analyzer's options)")
+    log = list(zip(q, tau, strict=True))
+    run([(lwr7, opts, log)], "in-contact log (benchmarks.analyze's, the analyzer's options)")
+    run([(lwr7, EstimatorOptions(noise_std=0.02), log)],
+        "in-contact log, the estimator's default options (noise_std 0.02)")
 
 
 if __name__ == "__main__":
