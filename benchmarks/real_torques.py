@@ -133,7 +133,7 @@ class _Options(AnalysisOptions):
 
     def estimator(self, robot: RobotModel) -> ContactEstimator:
         kw = dict(noise_std=self.noise_std, min_torque=self.min_torque, method=self.method,
-                  force_model=self.force_model)
+                  force_model=self.force_model, onset_sigmas=self.onset_sigmas)
         kw.update(dict(self.extra))
         return _RecordingEstimator(robot, **kw)
 

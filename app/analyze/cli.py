@@ -158,7 +158,12 @@ def add_estimation_arguments(p: argparse.ArgumentParser, rate: bool = True,
                        "every sample)")
     g.add_argument("--noise-std", type=float, default=0.05, help="[N m] per-joint torque noise")
     g.add_argument("--min-torque", type=float, default=0.5,
-                   help="[N m] |tau_ext| below this is no contact")
+                   help="[N m] |tau_ext| below this is no contact (with --onset auto and a "
+                   "measured rest window: the measured onset, floored at min(this, 0.1))")
+    g.add_argument("--onset", choices=("auto", "fixed"), default="auto",
+                   help="auto: the onset measured from the tare's rest windows (5 x their "
+                   "residual's RMS norm + its drift), when there are; fixed: always "
+                   "max(--min-torque, 5 x --noise-std x sqrt(joints))")
     g.add_argument("--method", choices=METHODS, default="profile",
                    help="global search: profile (the force angle eliminated exactly) or direct "
                    "(DIRECT over (s, phi), the paper's)")
@@ -190,7 +195,8 @@ def analysis_options(args, **outputs) -> AnalysisOptions:
         effort=args.effort, observer_gain=args.observer_gain,
         tare="given" if args.rest else args.tare, rest=tuple(args.rest),
         rest_window=args.rest_window, rate=getattr(args, "rate", None),
-        noise_std=args.noise_std, min_torque=args.min_torque, method=args.method,
+        noise_std=args.noise_std, min_torque=args.min_torque,
+        onset=getattr(args, "onset", "auto"), method=args.method,
         force_model=args.force_model, **outputs,
     )
 

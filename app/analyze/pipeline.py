@@ -19,6 +19,7 @@ in: ``--jobs`` maps it over logs in worker processes, ``--scheduler`` over a Das
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -32,6 +33,7 @@ import numpy as np
 from estimator import (
     ContactEstimate,
     ContactEstimator,
+    DetectionThresholds,
     EstimatorOptions,
     MomentumObserver,
     RobotModel,
@@ -41,6 +43,7 @@ from estimator import (
 )
 
 from .logs import LogError, atomic_output
+from .onset import ONSETS, Onset, onset_of
 from .outputs import EstimateTable, LogRecording, estimate_row
 from .robot import LoadedRobot, load_robot
 from .source import LogSource
@@ -88,7 +91,13 @@ class AnalysisOptions:
     noise_std: float = 0.05
     """[N m] Per-joint noise of tau_ext (detection threshold, ambiguity tolerance)."""
     min_torque: float = 0.5
-    """[N m] |tau_ext| below this is no contact, whatever the noise."""
+    """[N m] |tau_ext| below this is no contact, whatever the noise (unless the tare
+    measured the rest: :mod:`app.analyze.onset`)."""
+    onset_sigmas: float = 5.0
+    """The unmeasured onset's margin over noise_std, in noise norms (the estimator's)."""
+    onset: str = "auto"
+    """"auto" (measured from the tare's rest windows when they measured it, else from
+    noise_std and min_torque) or "fixed" (always from noise_std and min_torque)."""
     method: str = "profile"
     """Global search method of the estimator."""
     force_model: str = "normal"
@@ -107,10 +116,16 @@ class AnalysisOptions:
         (``EstimatorOptions.for_real_torques``) with this noise level, min_torque, method."""
         return EstimatorOptions.for_real_torques(
             self.force_model, noise_std=self.noise_std, min_torque=self.min_torque,
-            method=self.method)
+            onset_sigmas=self.onset_sigmas, method=self.method)
 
     def estimator(self, robot: RobotModel) -> ContactEstimator:
         return ContactEstimator(robot, self.estimator_options())
+
+    def estimator_thresholds(self, robot: RobotModel) -> float:
+        """[N m] The unmeasured onset: max(min_torque, onset_sigmas * noise_std * sqrt(nv))."""
+        o = self.estimator_options()
+        return DetectionThresholds.from_noise(robot.nv, o.noise_std, o.min_torque,
+                                              o.onset_sigmas, o.release_ratio).on
 
     def settle(self, effort: str) -> float:
         """[s] How long the torques need from the log's start before the tare and the
@@ -191,6 +206,8 @@ class LogResult:
     """Still windows the automatic tare refused, each "t0-t1 s: why"."""
     tare_note: str = ""
     """Why there is no tare ("" with one, or with ``--tare none``): no rest window found."""
+    onset: Onset | None = None
+    """The onset level used and where it comes from (None: not known)."""
 
     @property
     def throughput(self) -> float:
@@ -315,17 +332,21 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
     effort = effort_of(source, robot, opts)
     tare = tare_of(source, robot, effort, opts)
+    onset = onset_of(tare, opts.estimator_thresholds(robot), opts.min_torque, opts.onset)
+    run_opts = (dataclasses.replace(opts, min_torque=onset.on, onset_sigmas=0.0)
+                if onset.measured else opts)
     settle = opts.settle(effort)
     notes = (f"the observer settles over the log's first {settle:.3f} s (5 / gain): no "
              "tare and no detection before",) if settle else ()
+    notes += (onset.why,)
     with _Outputs(opts, robot, source.label) as out:
-        samples, estimated, span, contacts = _run(source, robot, effort, tare, opts, out)
+        samples, estimated, span, contacts = _run(source, robot, effort, tare, run_opts, out)
         out.focus = _focus(contacts)
     return LogResult(
         log=source.label, robot=robot.name, samples=samples, estimated=estimated,
         duration=span, effort=effort, tare=tare.windows, contacts=contacts, table=opts.table,
         recording=opts.recording, wall_time=time.perf_counter() - t0, notes=notes,
-        tare_refused=tare.refused, tare_note=no_rest_note(tare, opts, robot),
+        tare_refused=tare.refused, tare_note=no_rest_note(tare, opts, robot), onset=onset,
     )
 
 
@@ -348,6 +369,8 @@ def check_options(opts: AnalysisOptions) -> None:
     """Raises LogError for an option outside what the analysis takes."""
     if opts.effort not in EFFORTS:
         raise LogError(f"effort: expected one of {EFFORTS}, got {opts.effort!r}")
+    if opts.onset not in ONSETS:
+        raise LogError(f"onset: expected one of {ONSETS}, got {opts.onset!r}")
     if opts.tare not in TARES:
         raise LogError(f"tare: expected one of {TARES}, got {opts.tare!r}")
     if opts.tare == "given" and not opts.rest:

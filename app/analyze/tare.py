@@ -65,6 +65,17 @@ class RestWindow:
     """"given" (from the command line) or "auto" (found at rest)."""
     why: str = ""
     """Why it was taken: still, quiet and level, with the figures ("" unknown)."""
+    noise: float = float("nan")
+    """[N m] RMS of |tau - bias| over its samples: the rest residual's norm after the tare
+    (the largest of its merged parts'; nan: not measured, under MIN_GAP_SAMPLES samples)."""
+    level: float = float("nan")
+    """[N m] Its drift or jump (:func:`level_of`), the larger (of its merged parts'; nan: not
+    measured)."""
+
+    @property
+    def measured(self) -> bool:
+        """Whether the window measured its residual's noise and level."""
+        return bool(np.isfinite(self.noise) and np.isfinite(self.level))
 
     def line(self) -> str:
         why = f": {self.why}" if self.why else ""
@@ -103,8 +114,18 @@ class _Sums:
             self.sum += tau.sum(axis=0)
             self.t0, self.t1 = min(self.t0, float(t[0])), max(self.t1, float(t[-1]))
 
-    def window(self, found: str, why: str = "") -> RestWindow:
-        return RestWindow(self.t0, self.t1, self.sum / self.n, self.n, found, why)
+    def window(self, found: str, why: str = "", noise: float = float("nan"),
+               level: float = float("nan")) -> RestWindow:
+        return RestWindow(self.t0, self.t1, self.sum / self.n, self.n, found, why, noise, level)
+
+
+def residual_of(tau: np.ndarray) -> tuple[float, float]:
+    """(noise, level) [N m] of a window's torques (n, nv): the RMS of |tau - mean| and the
+    larger of its drift and jump (:func:`level_of`); (nan, nan) under MIN_GAP_SAMPLES."""
+    if len(tau) < MIN_GAP_SAMPLES:
+        return float("nan"), float("nan")
+    noise = float(np.sqrt(np.mean(np.sum(np.square(tau - tau.mean(axis=0)), axis=1))))
+    return noise, max(level_of(tau))
 
 
 def level_of(tau: np.ndarray) -> tuple[float, float]:
@@ -125,13 +146,15 @@ def given_windows(spans, stream, nv: int, settle: float = 0.0) -> Tare:
     (t, q, tau), leaving out the observer's first ``settle`` [s]. Raises LogError for a span
     without samples (after the settling)."""
     sums = [_Sums(nv) for _ in spans]
+    taus: list[list[np.ndarray]] = [[] for _ in spans]
     t_lo, t_hi = np.inf, -np.inf
     for t, _, tau in stream:
         if len(t):
             t_lo, t_hi = min(t_lo, float(t[0])), max(t_hi, float(t[-1]))
-        for (a, b), s in zip(spans, sums, strict=True):
+        for (a, b), s, kept in zip(spans, sums, taus, strict=True):
             m = (t >= max(a, t_lo + settle)) & (t <= b)
             s.add(t[m], tau[m])
+            kept.append(tau[m])
     for (a, b), s in zip(spans, sums, strict=True):
         if s.n == 0:
             after = f" after the observer settles ({settle:.3f} s)" if settle else ""
@@ -139,7 +162,9 @@ def given_windows(spans, stream, nv: int, settle: float = 0.0) -> Tare:
                            f"(the log spans {t_lo:.3f}-{t_hi:.3f} s)")
     why = (f"given; the observer's first {settle:.3f} s left out (it settles)"
            if settle else "given")
-    return Tare(tuple(sorted((s.window("given", why) for s in sums), key=lambda w: w.t_start)))
+    windows = (s.window("given", why, *residual_of(np.concatenate(kept)))
+               for s, kept in zip(sums, taus, strict=True))
+    return Tare(tuple(sorted(windows, key=lambda w: w.t_start)))
 
 
 class RestFinder:
@@ -161,7 +186,7 @@ class RestFinder:
         self.nv, self.threshold, self.window, self.still_tol = nv, threshold, window, still_tol
         self.settle = float(settle)
         self._buf: list[tuple[float, np.ndarray, np.ndarray]] = []
-        self._rest: list[tuple[_Sums, np.ndarray, float, str]] = []  # (sums, q, t_end, why)
+        self._rest: list[list] = []  # [sums, q, t_end, why, noise, level]
         self._q_last_rest: np.ndarray | None = None
         self._bias_last: np.ndarray | None = None
         self._t_first: float | None = None
@@ -225,19 +250,22 @@ class RestFinder:
         why = (f"still ({1e3 * q_range:.2f} mrad), quiet ({spread:.3f} N m), level (drift "
                f"{drift:.3f}, jump {jump:.3f} N m; at most {level:.3g})")
         self._q_last_rest, self._bias_last = q_mean, mean
+        noise, lvl = residual_of(tau)
         if self._rest and same_pose and self._rest[-1][2] >= t[0] - 1.5 * self.window:
-            sums, _, _, why0 = self._rest[-1]
-            sums.add(t, tau)  # continues the last rest window
-            self._rest[-1] = (sums, q_mean, float(t[-1]), why0)
+            last = self._rest[-1]  # continues the last rest window
+            last[0].add(t, tau)
+            last[1:3] = q_mean, float(t[-1])
+            last[4:6] = np.fmax(last[4], noise), np.fmax(last[5], lvl)
             return None
         sums = _Sums(self.nv)
         sums.add(t, tau)
-        self._rest.append((sums, q_mean, float(t[-1]), why))
+        self._rest.append([sums, q_mean, float(t[-1]), why, noise, lvl])
         return None
 
     def tare(self) -> Tare:
         """The windows found (the last, unfinished window is judged too), and those refused."""
         if self._buf and self._buf[-1][0] - self._buf[0][0] >= 0.5 * self.window:
             self._close()
-        return Tare(tuple(s.window("auto", why) for s, _, _, why in self._rest),
+        return Tare(tuple(s.window("auto", why, float(nz), float(lv))
+                          for s, _, _, why, nz, lv in self._rest),
                     tuple(self.refused))
