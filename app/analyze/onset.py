@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 from .tare import Tare
 
-__all__ = ["MEASURED_FLOOR", "ONSET_NOISE_NORMS", "ONSETS", "Onset", "onset_of"]
+__all__ = ["MEASURED_FLOOR", "ONSET_NOISE_NORMS", "ONSETS", "Onset", "measured_on", "onset_of"]
 
 ONSET_NOISE_NORMS = 5.0
 """The measured onset's margin over the rest residual, in its RMS norms."""
@@ -53,22 +53,26 @@ class Onset:
     """One sentence: the figures it comes from."""
 
 
+def measured_on(noise: float, level: float, floor: float = MEASURED_FLOOR) -> float:
+    """[N m] The onset one rest window measures: max(floor, ONSET_NOISE_NORMS * noise +
+    level) (nan when it measured nothing)."""
+    on = ONSET_NOISE_NORMS * noise + level
+    return max(floor, on) if math.isfinite(on) else math.nan
+
+
 def onset_of(tare: Tare, fixed_on: float, min_torque: float, mode: str = "auto") -> Onset:
     """The onset of a log with ``tare``: measured (see the module docstring) or
     ``fixed_on`` [N m] (the estimator's, from noise_std and min_torque [N m])."""
     windows = [w for w in tare.windows if w.measured]
     if mode == "fixed" or not windows:
         why = ("--onset fixed" if mode == "fixed" else
-               "no rest window measured the residual" if tare.windows else "no tare")
+               "no rest window measured the residual" if tare.windows else
+               "no rest window: no tare")
         return Onset(fixed_on, False, f"onset {fixed_on:.3g} N m from --noise-std and "
                      f"--min-torque ({why}: the unmeasured floor)")
     w = max(windows, key=lambda x: ONSET_NOISE_NORMS * x.noise + x.level)
-    level = ONSET_NOISE_NORMS * w.noise + w.level
     floor = min(min_torque, MEASURED_FLOOR)
-    on = max(floor, level)
-    if not math.isfinite(on):
-        return Onset(fixed_on, False, f"onset {fixed_on:.3g} N m (the rest measure is not "
-                     "finite)")
+    on = measured_on(w.noise, w.level, floor)
     return Onset(on, True, f"onset {on:.3g} N m measured at rest ({w.t_start:.3f}-"
                  f"{w.t_end:.3f} s: {ONSET_NOISE_NORMS:g} x residual {w.noise:.3f} + level "
                  f"{w.level:.3f} N m, floor {floor:.3g} N m; unmeasured it would be "

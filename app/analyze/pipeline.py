@@ -43,7 +43,7 @@ from estimator import (
 )
 
 from .logs import LogError, atomic_output
-from .onset import ONSETS, Onset, onset_of
+from .onset import MEASURED_FLOOR, ONSETS, Onset, measured_on, onset_of
 from .outputs import EstimateTable, LogRecording, estimate_row
 from .robot import LoadedRobot, load_robot
 from .source import LogSource
@@ -264,8 +264,10 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
     stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
     if opts.tare == "given":
         return given_windows(opts.rest, stream, robot.nv, opts.settle(effort))
+    rule = (functools.partial(measured_on, floor=min(opts.min_torque, MEASURED_FLOOR))
+            if opts.onset == "auto" else None)
     finder = RestFinder(robot.nv, opts.estimator(robot).thresholds.on, opts.rest_window,
-                        opts.still_tol, opts.settle(effort))
+                        opts.still_tol, opts.settle(effort), rule)
     for t, q, tau in stream:
         finder.feed(t, q, tau)
     return finder.tare()

@@ -26,6 +26,8 @@ it, is taken as rest; give the times then.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,10 +178,14 @@ class RestFinder:
         window: [s] window length.
         still_tol: [rad] largest position range of a still joint within a window.
         settle: [s] the first samples left out (the momentum observer settling; 0: none).
+        measured: (noise, level) [N m] of a rest window -> the onset it measures
+            (:func:`app.analyze.onset.measured_on`), or None. Given, a window at the pose of
+            the last rest is judged against that rest's measured onset where it is lower than
+            ``threshold`` (a weak push on a still arm is no rest: it would be tared away).
     """
 
     def __init__(self, nv: int, threshold: float, window: float = 0.5, still_tol: float = 2e-3,
-                 settle: float = 0.0):
+                 settle: float = 0.0, measured: Callable[[float, float], float] | None = None):
         if not (window > 0 and still_tol > 0 and threshold > 0 and settle >= 0):
             raise LogError(f"tare: expected window, still_tol, threshold > 0 and settle >= 0, "
                            f"got {window}, {still_tol}, {threshold}, {settle}")
@@ -190,6 +196,8 @@ class RestFinder:
         self._q_last_rest: np.ndarray | None = None
         self._bias_last: np.ndarray | None = None
         self._t_first: float | None = None
+        self.measured = measured
+        self._on_last: float | None = None  # [N m] measured at the last rest (None: not)
         self.refused: list[str] = []
 
     def feed(self, t: np.ndarray, q: np.ndarray, tau: np.ndarray) -> None:
@@ -230,21 +238,24 @@ class RestFinder:
         q_range = float(np.max(q.max(axis=0) - q.min(axis=0)))
         if not q_range < self.still_tol:
             return  # the arm moves: not said (most of a moving log)
+        q_mean = q.mean(axis=0)
+        same_pose = (self._q_last_rest is not None
+                     and np.max(np.abs(q_mean - self._q_last_rest)) < self.still_tol)
+        thr = self.threshold  # at the pose of the last rest: the onset it measured, if lower
+        if same_pose and self._on_last is not None:
+            thr = min(thr, self._on_last)
         spread = float(np.max(np.linalg.norm(tau - mean, axis=1)))
         drift, jump = level_of(tau)
-        level = LEVEL_FRACTION * self.threshold
+        level = LEVEL_FRACTION * thr
         t0, t1 = float(t[0]), float(t[-1])
-        if spread > self.threshold:
+        if spread > thr:
             return self._refuse(t0, t1, f"not quiet: a sample {spread:.3f} N m off the mean "
-                                f"(threshold {self.threshold:.3g} N m)")
+                                f"(threshold {thr:.3g} N m)")
         if drift > level or jump > level:
             what = "jumps" if (jump > level and 2 * jump >= drift) else "drifts"
             return self._refuse(t0, t1, f"its level {what}: drift {drift:.3f} N m, jump "
                                 f"{jump:.3f} N m (at most {level:.3g} N m)")
-        q_mean = q.mean(axis=0)
-        same_pose = (self._q_last_rest is not None
-                     and np.max(np.abs(q_mean - self._q_last_rest)) < self.still_tol)
-        if same_pose and np.linalg.norm(mean - self._bias_last) > self.threshold:
+        if same_pose and np.linalg.norm(mean - self._bias_last) > thr:
             return self._refuse(t0, t1, f"a steady push on a still arm: |mean - last rest's| = "
                                 f"{np.linalg.norm(mean - self._bias_last):.3f} N m")
         why = (f"still ({1e3 * q_range:.2f} mrad), quiet ({spread:.3f} N m), level (drift "
@@ -256,10 +267,12 @@ class RestFinder:
             last[0].add(t, tau)
             last[1:3] = q_mean, float(t[-1])
             last[4:6] = np.fmax(last[4], noise), np.fmax(last[5], lvl)
-            return None
-        sums = _Sums(self.nv)
-        sums.add(t, tau)
-        self._rest.append([sums, q_mean, float(t[-1]), why, noise, lvl])
+        else:
+            sums = _Sums(self.nv)
+            sums.add(t, tau)
+            self._rest.append([sums, q_mean, float(t[-1]), why, noise, lvl])
+        on = self.measured(*self._rest[-1][4:6]) if self.measured else math.nan
+        self._on_last = on if math.isfinite(on) else None
         return None
 
     def tare(self) -> Tare:

@@ -53,7 +53,10 @@ class TouchTarget:
     tau: float
     """[N m] |block mean Delta tau|."""
     onset: float
-    """[N m] analyze's onset (its noise_std and min_torque)."""
+    """[N m] analyze's onset for this log (measured from its rest window by the tare, else
+    from its noise_std and min_torque: :mod:`app.analyze.onset`)."""
+    onset_why: str = ""
+    """Where the onset comes from (:attr:`app.analyze.onset.Onset.why`)."""
     margin: float
     """|tau| / (rest noise of one tared row * sqrt(nv)): the detection margin of one sample
     at the touch's own noise (analyze's onset is 5 of them at its assumed noise)."""
@@ -89,7 +92,6 @@ def touch_targets(touches: Sequence[Touch], logs: Sequence, robot: RobotModel,
     out = []
     for fm in FORCE_MODELS:
         opts = AnalysisOptions(robot=str(path), force_model=fm)
-        onset = opts.estimator(robot).thresholds.on
         for t, lg, (as_good, o_best, angle, _) in zip(touches, logs, oracle, strict=True):
             res = analyze_log(lg.source, opts)
             best, reported, words = {}, {}, {}
@@ -108,7 +110,7 @@ def touch_targets(touches: Sequence[Touch], logs: Sequence, robot: RobotModel,
                 inset=reported.get(t.link, 0) / n if n else math.nan,
                 links=sum(reported.values()) / n if n else math.nan,
                 flagged=1.0 - words.get("LOCATED", 0) / n if n else math.nan,
-                tau=tau, onset=onset,
+                tau=tau, onset=res.onset.on, onset_why=res.onset.why,
                 margin=tau / (rest_noise_of_row(t) * math.sqrt(robot.nv)),
                 as_good=as_good, oracle_best=o_best, angle_true=angle))
     return out
@@ -117,12 +119,9 @@ def touch_targets(touches: Sequence[Touch], logs: Sequence, robot: RobotModel,
 def _why(r: TouchTarget) -> str:
     """Why this touch misses a target ("" none missed)."""
     if not r.detected:
-        floor = ("; min_torque alone (0.5 N m) refuses it" if r.tau < 0.5 else
-                 "; it is above min_torque (0.5 N m): the assumed noise decides")
-        return (f"not detected: |Delta tau| {r.tau:.2f} N m is under analyze's onset "
-                f"{r.onset:.2f} N m (5 noise norms of its assumed 0.05 N m, at least "
-                f"min_torque){floor}; at the touch's own rest noise one sample is {r.margin:.0f} "
-                f"noise norms up (onset 5)")
+        return (f"not detected: |Delta tau| {r.tau:.2f} N m is under analyze's "
+                f"{r.onset_why or f'onset {r.onset:.2f} N m'}; at the touch's own rest noise "
+                f"one sample is {r.margin:.0f} noise norms up")
     rivals = [k for k in r.as_good if k != r.link]
     twin = (f"links {', '.join(map(str, r.as_good))} explain the torques as well as the true "
             f"link within the noise (oracle on the block mean at its rest noise, cone mu 0.5, "
