@@ -78,7 +78,16 @@ def test_the_tare_waits_for_the_observer_and_refuses_the_push_plateau(robot, mea
     assert any("a steady push on a still arm" in x for x in r.tare_refused), r.tare_refused
     assert not any(x.startswith("1.1") and "level (" in x for x in r.tare_refused)
     (c,) = r.contacts  # one touch, one contact (the plateau no longer splits it)
-    assert abs(c.start - 0.6) <= 0.01 and abs(c.end - 2.0) <= 0.1, c.line()
+    # The end: the observer's estimate of the push decays by (1 - K dt) a sample after 2.0 s
+    # and the contact ends where it falls under the release level (0.6 x the onset the rest
+    # measured); the noise norm SIGMA sqrt(7) moves that crossing by 3 of it over the
+    # decay's slope there (release level x K).
+    assert r.onset.measured, r.onset
+    off = 0.6 * r.onset.on
+    push = np.linalg.norm(_push_torque(robot))
+    end = 2.0 + 1e-3 * np.log(push / off) / -np.log(1 - GAIN * 1e-3)
+    tol = 3 * SIGMA * np.sqrt(7) / (off * GAIN) + 2e-3
+    assert abs(c.start - 0.6) <= 0.01 and abs(c.end - end) <= tol, (c.line(), end, tol)
     assert c.links[0][0] == "link5"
     text = summary(r)
     assert "tare: 0.100-0.599 s (auto, 500 samples" in text and "tare refused 0.000" in text

@@ -42,6 +42,7 @@ import numpy as np
 from app.analyze import AnalysisOptions, LogError
 from app.analyze.baglog import _pair, select_topics
 from app.analyze.logs import CHUNK, Chunk, stack_rows
+from app.analyze.onset import onset_of
 from app.analyze.pipeline import (
     SETTLING,
     ContactSummary,
@@ -328,7 +329,13 @@ class Watch:
         self.tare = given_windows([window], [(t, q, tau_raw)], self.robot.nv, settle)
         w = self.tare.windows[0]
         self.say(f"tare: {w.line()}")
-        finder = RestFinder(self.robot.nv, self.estimator.thresholds.on,
+        fixed_on = self.estimator.thresholds.on
+        onset = onset_of(self.tare, fixed_on, self.analysis.min_torque, self.analysis.onset)
+        if onset.measured:  # as analyze does (app.analyze.onset)
+            self.estimator = replace(self.analysis, min_torque=onset.on,
+                                     onset_sigmas=0.0).estimator(self.robot)
+        self.say(f"note: {onset.why}")
+        finder = RestFinder(self.robot.nv, fixed_on,
                             self.opts.rest_seconds - settle, self.analysis.still_tol, settle)
         m = t <= window[1]
         finder.feed(t[m], q[m], tau_raw[m])
