@@ -55,8 +55,6 @@ class TouchTarget:
     onset: float
     """[N m] analyze's onset for this log (measured from its rest window by the tare, else
     from its noise_std and min_torque: :mod:`app.analyze.onset`)."""
-    onset_why: str = ""
-    """Where the onset comes from (:attr:`app.analyze.onset.Onset.why`)."""
     margin: float
     """|tau| / (rest noise of one tared row * sqrt(nv)): the detection margin of one sample
     at the touch's own noise (analyze's onset is 5 of them at its assumed noise)."""
@@ -66,6 +64,8 @@ class TouchTarget:
     oracle_best: int
     angle_true: float
     """[deg] Residual angle the true link's best cone force leaves (oracle)."""
+    onset_why: str = ""
+    """Where the onset comes from (:attr:`app.analyze.onset.Onset.why`)."""
 
 
 def _oracle(touches: Sequence[Touch], robot: RobotModel, path) -> list[tuple]:
