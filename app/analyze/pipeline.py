@@ -335,8 +335,7 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     effort = effort_of(source, robot, opts)
     tare = tare_of(source, robot, effort, opts)
     onset = onset_of(tare, opts.estimator_thresholds(robot), opts.min_torque, opts.onset)
-    run_opts = (dataclasses.replace(opts, min_torque=onset.on, onset_sigmas=0.0)
-                if onset.measured else opts)
+    run_opts = detecting(opts, onset)
     settle = opts.settle(effort)
     notes = (f"the observer settles over the log's first {settle:.3f} s (5 / gain): no "
              "tare and no detection before",) if settle else ()
@@ -350,6 +349,13 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
         recording=opts.recording, wall_time=time.perf_counter() - t0, notes=notes,
         tare_refused=tare.refused, tare_note=no_rest_note(tare, opts, robot), onset=onset,
     )
+
+
+def detecting(opts: AnalysisOptions, onset: Onset) -> AnalysisOptions:
+    """``opts`` with the estimator's onset at ``onset`` where it was measured (min_torque =
+    the measured onset, onset_sigmas 0), else ``opts``."""
+    return (dataclasses.replace(opts, min_torque=onset.on, onset_sigmas=0.0)
+            if onset.measured else opts)
 
 
 def no_rest_note(tare: Tare, opts: AnalysisOptions, robot: RobotModel) -> str:

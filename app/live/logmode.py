@@ -18,9 +18,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from app.analyze.logs import LogError
+from app.analyze.onset import onset_of
 from app.analyze.pipeline import (
     AnalysisOptions,
     check_options,
+    detecting,
     effort_of,
     no_rest_note,
     tare_of,
@@ -107,7 +109,9 @@ def load_timeline(source: LogSource, opts: AnalysisOptions, robot: RobotModel,
     return LogTimeline(
         label=source.label, t=_frozen(np.concatenate(ts)), q=_frozen(np.concatenate(qs)),
         tau=_frozen(np.concatenate(taus)), stride=stride, samples=seen, effort=effort,
-        tare=line, options=opts, settle=opts.settle(effort),
+        tare=line, settle=opts.settle(effort),
+        options=detecting(opts, onset_of(tare, opts.estimator_thresholds(robot),
+                                         opts.min_torque, opts.onset)),  # as analyze's
     )
 
 
@@ -143,7 +147,8 @@ def contact_spans(timeline: LogTimeline, nv: int) -> tuple[tuple[int, int, float
     min_torque on ``nv`` joints, as the replay's estimator has them) calls a contact, the
     samples fed in order from the start."""
     opts = timeline.options
-    det = ContactDetector(DetectionThresholds.from_noise(nv, opts.noise_std, opts.min_torque))
+    det = ContactDetector(DetectionThresholds.from_noise(nv, opts.noise_std, opts.min_torque,
+                                                         opts.onset_sigmas))
     out, start = [], None
     norms = np.linalg.norm(np.asarray(timeline.tau, dtype=float), axis=1)
     for i, n in enumerate(norms):

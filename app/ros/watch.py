@@ -51,6 +51,7 @@ from app.analyze.pipeline import (
     _Outputs,
     cached_robot,
     check_options,
+    detecting,
     tau_ext_stream,
 )
 from app.analyze.tare import RestFinder, RestWindow, Tare, given_windows
@@ -332,8 +333,7 @@ class Watch:
         fixed_on = self.estimator.thresholds.on
         onset = onset_of(self.tare, fixed_on, self.analysis.min_torque, self.analysis.onset)
         if onset.measured:  # as analyze does (app.analyze.onset)
-            self.estimator = replace(self.analysis, min_torque=onset.on,
-                                     onset_sigmas=0.0).estimator(self.robot)
+            self.estimator = detecting(self.analysis, onset).estimator(self.robot)
         self.say(f"note: {onset.why}")
         finder = RestFinder(self.robot.nv, fixed_on,
                             self.opts.rest_seconds - settle, self.analysis.still_tol, settle)

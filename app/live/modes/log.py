@@ -199,6 +199,7 @@ class LogReplayMode(Mode):
             mode=self.name, q=np.array(tl.q[i]), tau_true=tau.copy(), tau=tau, sigma=sigma,
             noise_on=True,  # the log's own noise, as --noise-std states it
             options=estimator_options(settings, sigma, min_torque=tl.options.min_torque,
+                                      onset_sigmas=tl.options.onset_sigmas,
                                       **_real_torques_extra(settings.force_model)),
             time=float(tl.t[i]), restart=restart, log=self.info(),
         )
