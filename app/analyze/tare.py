@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -67,10 +67,10 @@ class RestWindow:
     """"given" (from the command line) or "auto" (found at rest)."""
     why: str = ""
     """Why it was taken: still, quiet and level, with the figures ("" unknown)."""
-    noise: float = float("nan")
+    noise: float = field(default=float("nan"), repr=False)
     """[N m] RMS of |tau - bias| over its samples: the rest residual's norm after the tare
     (the largest of its merged parts'; nan: not measured, under MIN_GAP_SAMPLES samples)."""
-    level: float = float("nan")
+    level: float = field(default=float("nan"), repr=False)
     """[N m] Its drift or jump (:func:`level_of`), the larger (of its merged parts'; nan: not
     measured)."""
 
