@@ -26,7 +26,9 @@ it, is taken as rest; give the times then.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -65,6 +67,17 @@ class RestWindow:
     """"given" (from the command line) or "auto" (found at rest)."""
     why: str = ""
     """Why it was taken: still, quiet and level, with the figures ("" unknown)."""
+    noise: float = field(default=float("nan"), repr=False)
+    """[N m] RMS of |tau - bias| over its samples: the rest residual's norm after the tare
+    (the largest of its merged parts'; nan: not measured, under MIN_GAP_SAMPLES samples)."""
+    level: float = field(default=float("nan"), repr=False)
+    """[N m] Its drift or jump (:func:`level_of`), the larger (of its merged parts'; nan: not
+    measured)."""
+
+    @property
+    def measured(self) -> bool:
+        """Whether the window measured its residual's noise and level."""
+        return bool(np.isfinite(self.noise) and np.isfinite(self.level))
 
     def line(self) -> str:
         why = f": {self.why}" if self.why else ""
@@ -103,8 +116,18 @@ class _Sums:
             self.sum += tau.sum(axis=0)
             self.t0, self.t1 = min(self.t0, float(t[0])), max(self.t1, float(t[-1]))
 
-    def window(self, found: str, why: str = "") -> RestWindow:
-        return RestWindow(self.t0, self.t1, self.sum / self.n, self.n, found, why)
+    def window(self, found: str, why: str = "", noise: float = float("nan"),
+               level: float = float("nan")) -> RestWindow:
+        return RestWindow(self.t0, self.t1, self.sum / self.n, self.n, found, why, noise, level)
+
+
+def residual_of(tau: np.ndarray) -> tuple[float, float]:
+    """(noise, level) [N m] of a window's torques (n, nv): the RMS of |tau - mean| and the
+    larger of its drift and jump (:func:`level_of`); (nan, nan) under MIN_GAP_SAMPLES."""
+    if len(tau) < MIN_GAP_SAMPLES:
+        return float("nan"), float("nan")
+    noise = float(np.sqrt(np.mean(np.sum(np.square(tau - tau.mean(axis=0)), axis=1))))
+    return noise, max(level_of(tau))
 
 
 def level_of(tau: np.ndarray) -> tuple[float, float]:
@@ -125,13 +148,15 @@ def given_windows(spans, stream, nv: int, settle: float = 0.0) -> Tare:
     (t, q, tau), leaving out the observer's first ``settle`` [s]. Raises LogError for a span
     without samples (after the settling)."""
     sums = [_Sums(nv) for _ in spans]
+    taus: list[list[np.ndarray]] = [[] for _ in spans]
     t_lo, t_hi = np.inf, -np.inf
     for t, _, tau in stream:
         if len(t):
             t_lo, t_hi = min(t_lo, float(t[0])), max(t_hi, float(t[-1]))
-        for (a, b), s in zip(spans, sums, strict=True):
+        for (a, b), s, kept in zip(spans, sums, taus, strict=True):
             m = (t >= max(a, t_lo + settle)) & (t <= b)
             s.add(t[m], tau[m])
+            kept.append(tau[m])
     for (a, b), s in zip(spans, sums, strict=True):
         if s.n == 0:
             after = f" after the observer settles ({settle:.3f} s)" if settle else ""
@@ -139,7 +164,9 @@ def given_windows(spans, stream, nv: int, settle: float = 0.0) -> Tare:
                            f"(the log spans {t_lo:.3f}-{t_hi:.3f} s)")
     why = (f"given; the observer's first {settle:.3f} s left out (it settles)"
            if settle else "given")
-    return Tare(tuple(sorted((s.window("given", why) for s in sums), key=lambda w: w.t_start)))
+    windows = (s.window("given", why, *residual_of(np.concatenate(kept)))
+               for s, kept in zip(sums, taus, strict=True))
+    return Tare(tuple(sorted(windows, key=lambda w: w.t_start)))
 
 
 class RestFinder:
@@ -151,20 +178,26 @@ class RestFinder:
         window: [s] window length.
         still_tol: [rad] largest position range of a still joint within a window.
         settle: [s] the first samples left out (the momentum observer settling; 0: none).
+        measured: (noise, level) [N m] of a rest window -> the onset it measures
+            (:func:`app.analyze.onset.measured_on`), or None. Given, a window at the pose of
+            the last rest is judged against that rest's measured onset where it is lower than
+            ``threshold`` (a weak push on a still arm is no rest: it would be tared away).
     """
 
     def __init__(self, nv: int, threshold: float, window: float = 0.5, still_tol: float = 2e-3,
-                 settle: float = 0.0):
+                 settle: float = 0.0, measured: Callable[[float, float], float] | None = None):
         if not (window > 0 and still_tol > 0 and threshold > 0 and settle >= 0):
             raise LogError(f"tare: expected window, still_tol, threshold > 0 and settle >= 0, "
                            f"got {window}, {still_tol}, {threshold}, {settle}")
         self.nv, self.threshold, self.window, self.still_tol = nv, threshold, window, still_tol
         self.settle = float(settle)
         self._buf: list[tuple[float, np.ndarray, np.ndarray]] = []
-        self._rest: list[tuple[_Sums, np.ndarray, float, str]] = []  # (sums, q, t_end, why)
+        self._rest: list[list] = []  # [sums, q, t_end, why, noise, level]
         self._q_last_rest: np.ndarray | None = None
         self._bias_last: np.ndarray | None = None
         self._t_first: float | None = None
+        self.measured = measured
+        self._on_last: float | None = None  # [N m] measured at the last rest (None: not)
         self.refused: list[str] = []
 
     def feed(self, t: np.ndarray, q: np.ndarray, tau: np.ndarray) -> None:
@@ -205,39 +238,47 @@ class RestFinder:
         q_range = float(np.max(q.max(axis=0) - q.min(axis=0)))
         if not q_range < self.still_tol:
             return  # the arm moves: not said (most of a moving log)
+        q_mean = q.mean(axis=0)
+        same_pose = (self._q_last_rest is not None
+                     and np.max(np.abs(q_mean - self._q_last_rest)) < self.still_tol)
+        thr = self.threshold  # at the pose of the last rest: the onset it measured, if lower
+        if same_pose and self._on_last is not None:
+            thr = min(thr, self._on_last)
         spread = float(np.max(np.linalg.norm(tau - mean, axis=1)))
         drift, jump = level_of(tau)
-        level = LEVEL_FRACTION * self.threshold
+        level = LEVEL_FRACTION * thr
         t0, t1 = float(t[0]), float(t[-1])
-        if spread > self.threshold:
+        if spread > thr:
             return self._refuse(t0, t1, f"not quiet: a sample {spread:.3f} N m off the mean "
-                                f"(threshold {self.threshold:.3g} N m)")
+                                f"(threshold {thr:.3g} N m)")
         if drift > level or jump > level:
             what = "jumps" if (jump > level and 2 * jump >= drift) else "drifts"
             return self._refuse(t0, t1, f"its level {what}: drift {drift:.3f} N m, jump "
                                 f"{jump:.3f} N m (at most {level:.3g} N m)")
-        q_mean = q.mean(axis=0)
-        same_pose = (self._q_last_rest is not None
-                     and np.max(np.abs(q_mean - self._q_last_rest)) < self.still_tol)
-        if same_pose and np.linalg.norm(mean - self._bias_last) > self.threshold:
+        if same_pose and np.linalg.norm(mean - self._bias_last) > thr:
             return self._refuse(t0, t1, f"a steady push on a still arm: |mean - last rest's| = "
                                 f"{np.linalg.norm(mean - self._bias_last):.3f} N m")
         why = (f"still ({1e3 * q_range:.2f} mrad), quiet ({spread:.3f} N m), level (drift "
                f"{drift:.3f}, jump {jump:.3f} N m; at most {level:.3g})")
         self._q_last_rest, self._bias_last = q_mean, mean
+        noise, lvl = residual_of(tau)
         if self._rest and same_pose and self._rest[-1][2] >= t[0] - 1.5 * self.window:
-            sums, _, _, why0 = self._rest[-1]
-            sums.add(t, tau)  # continues the last rest window
-            self._rest[-1] = (sums, q_mean, float(t[-1]), why0)
-            return None
-        sums = _Sums(self.nv)
-        sums.add(t, tau)
-        self._rest.append((sums, q_mean, float(t[-1]), why))
+            last = self._rest[-1]  # continues the last rest window
+            last[0].add(t, tau)
+            last[1:3] = q_mean, float(t[-1])
+            last[4:6] = np.fmax(last[4], noise), np.fmax(last[5], lvl)
+        else:
+            sums = _Sums(self.nv)
+            sums.add(t, tau)
+            self._rest.append([sums, q_mean, float(t[-1]), why, noise, lvl])
+        on = self.measured(*self._rest[-1][4:6]) if self.measured else math.nan
+        self._on_last = on if math.isfinite(on) else None
         return None
 
     def tare(self) -> Tare:
         """The windows found (the last, unfinished window is judged too), and those refused."""
         if self._buf and self._buf[-1][0] - self._buf[0][0] >= 0.5 * self.window:
             self._close()
-        return Tare(tuple(s.window("auto", why) for s, _, _, why in self._rest),
+        return Tare(tuple(s.window("auto", why, float(nz), float(lv))
+                          for s, _, _, why, nz, lv in self._rest),
                     tuple(self.refused))

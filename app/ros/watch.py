@@ -42,6 +42,7 @@ import numpy as np
 from app.analyze import AnalysisOptions, LogError
 from app.analyze.baglog import _pair, select_topics
 from app.analyze.logs import CHUNK, Chunk, stack_rows
+from app.analyze.onset import onset_of
 from app.analyze.pipeline import (
     SETTLING,
     ContactSummary,
@@ -50,6 +51,7 @@ from app.analyze.pipeline import (
     _Outputs,
     cached_robot,
     check_options,
+    detecting,
     tau_ext_stream,
 )
 from app.analyze.tare import RestFinder, RestWindow, Tare, given_windows
@@ -328,7 +330,12 @@ class Watch:
         self.tare = given_windows([window], [(t, q, tau_raw)], self.robot.nv, settle)
         w = self.tare.windows[0]
         self.say(f"tare: {w.line()}")
-        finder = RestFinder(self.robot.nv, self.estimator.thresholds.on,
+        fixed_on = self.estimator.thresholds.on
+        onset = onset_of(self.tare, fixed_on, self.analysis.min_torque, self.analysis.onset)
+        if onset.measured:  # as analyze does (app.analyze.onset)
+            self.estimator = detecting(self.analysis, onset).estimator(self.robot)
+        self.say(f"note: {onset.why}")
+        finder = RestFinder(self.robot.nv, fixed_on,
                             self.opts.rest_seconds - settle, self.analysis.still_tol, settle)
         m = t <= window[1]
         finder.feed(t[m], q[m], tau_raw[m])
