@@ -26,14 +26,13 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from app.analyze import AnalysisOptions
 from app.live.modes.live import MAX_WINDOW
 from app.ros.watch import LiveStep, Watch, WatchOptions
-from estimator import ContactEstimate
 
 __all__ = ["LINES", "LiveCounts", "LiveEntry", "LiveFeed"]
 
@@ -43,27 +42,21 @@ _KEPT_EVENTS = ("onset", "release")
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
-class LiveEntry:
-    """One estimated sample in the buffer."""
+class LiveEntry(LiveStep):
+    """One estimated sample in the buffer: the watch's LiveStep (its own copies of q and tau)
+    and where the buffer keeps it."""
 
     index: int
     """Its place in the buffer's stream (0, 1, ...: entries kept so far)."""
-    step: int
-    """Index of the sample in the watch's stream (the table's ``step``)."""
-    t: float
-    """[s] Its header stamp."""
-    q: np.ndarray
-    """[rad] (nq,) Joint positions."""
-    tau: np.ndarray
-    """[N m] (nv,) Tared tau_ext the estimator was given."""
-    estimate: ContactEstimate | None
-    event: str
-    """The estimator's ``last_event``."""
-    wall: float
-    """[s] ``time.time()`` when it was estimated (the publisher's clock, on one machine)."""
     arrived: float
     """[s] ``time.monotonic()`` when it reached the buffer: the scrub axis (a publisher's
     restart sends its stamps back; this never goes back)."""
+
+    @classmethod
+    def kept(cls, s: LiveStep, index: int, arrived: float) -> LiveEntry:
+        """``s`` as the buffer's entry ``index`` (q and tau copied: the watch reuses its)."""
+        return cls(**{f.name: getattr(s, f.name) for f in fields(LiveStep)}
+                   | {"q": s.q.copy(), "tau": s.tau.copy()}, index=index, arrived=arrived)
 
 
 @dataclass(frozen=True)
@@ -179,8 +172,7 @@ class LiveFeed:
             if not keep:
                 self._thinned += 1
                 return
-            self._ring.append(LiveEntry(self._kept, s.step, s.t, s.q.copy(), s.tau.copy(),
-                                        s.estimate, s.event, s.wall, now))
+            self._ring.append(LiveEntry.kept(s, self._kept, now))
             self._kept += 1
             self._last_kept = now
             while self._ring and self._ring[0].arrived < now - self.window:
