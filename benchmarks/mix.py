@@ -110,6 +110,30 @@ def agrees(local, glob, options) -> bool:
             or any(lo - 1e-9 <= glob.s <= hi + 1e-9 for lo, hi in spans))
 
 
+def sliding_track(twin, q0, body, snr_db, rng, steps, static=False):
+    """(sigma [N m], [(q, tau), ...]): a contact sliding 1 mm and 0.5 deg a step from a random
+    point of link ``body`` (``twin``'s own torques, 15 N), the arm moving every joint by up to
+    2e-4 rad a step from ``q0`` (or still with ``static``); seeded noise at ``snr_db`` (sigma
+    = rms(tau) / 10^(snr/20) of the first step; None or 0: clean)."""
+    seg = rng.choice([sg for sg in twin.segments if sg.body == body])
+    s0 = seg.s_start + rng.uniform(0.1, 0.9) * (seg.s_end - seg.s_start)
+    phi0 = rng.uniform(-np.pi, np.pi)
+    s_dir = 1.0 if s0 < 0.5 else -1.0
+    dq = np.zeros_like(q0) if static else rng.uniform(-2e-4, 2e-4, q0.shape)
+    tau0 = twin.point_jacobian(q0, s0).T @ (15.0 * twin.direction(q0, s0, phi0))
+    sigma = float(np.sqrt(np.mean(tau0**2)) / 10 ** (snr_db / 20)) if snr_db else 0.0
+    track = []
+    for i in range(steps):
+        q = q0 + i * dq
+        s = s0 + s_dir * i * 1e-3 / twin.total_length
+        phi = phi0 + np.radians(0.5) * i
+        tau = twin.point_jacobian(q, s).T @ (15.0 * twin.direction(q, s, phi))
+        if sigma:
+            tau = tau + rng.normal(0.0, sigma, tau.shape)
+        track.append((q, tau))
+    return sigma, track
+
+
 def time_tracks(robot, twin, contacts, snr_db, rng, opts, steps, static=False):
     """update() on contacts sliding 1 mm and 0.5 deg a step, each from a random point of the
     contact's link (the model's own torques: the tracks time the estimator, not MuJoCo),
@@ -121,22 +145,10 @@ def time_tracks(robot, twin, contacts, snr_db, rng, opts, steps, static=False):
     finds a contact)."""
     times, local, agree, judged = [], 0, 0, 0
     for q0, _, body in contacts:
-        seg = rng.choice([sg for sg in robot.segments if sg.body == body])
-        s0 = seg.s_start + rng.uniform(0.1, 0.9) * (seg.s_end - seg.s_start)
-        phi0 = rng.uniform(-np.pi, np.pi)
-        s_dir = 1.0 if s0 < 0.5 else -1.0
-        dq = np.zeros_like(q0) if static else rng.uniform(-2e-4, 2e-4, q0.shape)
-        tau0 = twin.point_jacobian(q0, s0).T @ (15.0 * twin.direction(q0, s0, phi0))
-        sigma = float(np.sqrt(np.mean(tau0**2)) / 10 ** (snr_db / 20)) if snr_db else 0.0
+        sigma, track = sliding_track(twin, q0, body, snr_db, rng, steps, static)
         est = ContactEstimator(robot, noise_std=sigma, **opts)
         ref = ContactEstimator(twin, noise_std=sigma, **opts)
-        for i in range(steps):
-            q = q0 + i * dq
-            s = s0 + s_dir * i * 1e-3 / robot.total_length
-            phi = phi0 + np.radians(0.5) * i
-            tau = twin.point_jacobian(q, s).T @ (15.0 * twin.direction(q, s, phi))
-            if sigma:
-                tau = tau + rng.normal(0.0, sigma, tau.shape)
+        for q, tau in track:
             t0 = time.perf_counter()
             e = est.update(q, tau)
             times.append(time.perf_counter() - t0)

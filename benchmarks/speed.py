@@ -49,28 +49,7 @@ def _mix():
 
 def _tracks(mix, twin, contacts, snr, rng, steps):
     """[(sigma, [(q, tau), ...]), ...]: mix.time_tracks' torques, computed beforehand."""
-    import numpy as np
-
-    out = []
-    for q0, _, body in contacts:
-        seg = rng.choice([sg for sg in twin.segments if sg.body == body])
-        s0 = seg.s_start + rng.uniform(0.1, 0.9) * (seg.s_end - seg.s_start)
-        phi0 = rng.uniform(-np.pi, np.pi)
-        s_dir = 1.0 if s0 < 0.5 else -1.0
-        dq = rng.uniform(-2e-4, 2e-4, q0.shape)
-        tau0 = twin.point_jacobian(q0, s0).T @ (15.0 * twin.direction(q0, s0, phi0))
-        sigma = float(np.sqrt(np.mean(tau0**2)) / 10 ** (snr / 20)) if snr else 0.0
-        track = []
-        for i in range(steps):
-            q = q0 + i * dq
-            s = s0 + s_dir * i * 1e-3 / twin.total_length
-            phi = phi0 + np.radians(0.5) * i
-            tau = twin.point_jacobian(q, s).T @ (15.0 * twin.direction(q, s, phi))
-            if sigma:
-                tau = tau + rng.normal(0.0, sigma, tau.shape)
-            track.append((q, tau))
-        out.append((sigma, track))
-    return out
+    return [mix.sliding_track(twin, q0, body, snr, rng, steps) for q0, _, body in contacts]
 
 
 def worker(n: int, tracks: int, steps: int, seed: int) -> None:
