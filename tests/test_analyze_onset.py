@@ -21,9 +21,9 @@ import pytest
 from app.analyze import AnalysisOptions, analyze_log, log_source
 from app.analyze.cli import summary
 from app.analyze.write import write_csv
-from app.sim import StaticSim
 from conftest import LWR7
 from estimator import RobotModel
+from testsupport.logs import link5_push
 
 Q = np.array([0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1])  # [rad]
 B = np.array([0.4, -0.7, 0.2, 0.5, -0.3, 0.25, -0.1])  # [N m] |B| = 1.06: over the floor
@@ -38,11 +38,7 @@ def robot():
 
 
 def _push(robot) -> np.ndarray:
-    state = robot.backbone(Q)
-    k = next(i for i, s in enumerate(robot.segments) if s.body == "link5")
-    seg, R = robot.segments[k], state.R_world_segment[k]
-    point = state.origin[k] + 0.5 * seg.length * R[:, 2] + seg.radius * R[:, 0]
-    tau = StaticSim(LWR7).torques(Q, point, -10.0 * R[:, 0], "link5")
+    tau = link5_push(robot, LWR7, Q, 10.0)
     return PUSH * tau / np.linalg.norm(tau)
 
 

@@ -23,9 +23,9 @@ from app.analyze import AnalysisOptions, analyze_log, log_source  # noqa: E402
 from app.analyze.cli import summary  # noqa: E402
 from app.analyze.tare import RestFinder  # noqa: E402
 from app.analyze.write import write_csv  # noqa: E402
-from app.sim import StaticSim  # noqa: E402
 from conftest import LWR7  # noqa: E402
 from estimator import RobotModel  # noqa: E402
+from testsupport.logs import link5_push  # noqa: E402
 
 Q = np.array([0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1])  # [rad] a pose of the lwr7
 B = np.array([0.8, -1.2, 0.5, 0.9, -0.6, 0.45, -0.3])  # [N m] |B| = 2.0: a model offset
@@ -39,11 +39,7 @@ def robot():
 
 
 def _push_torque(robot) -> np.ndarray:
-    state = robot.backbone(Q)
-    k = next(i for i, s in enumerate(robot.segments) if s.body == "link5")
-    seg, R = robot.segments[k], state.R_world_segment[k]
-    axis = state.origin[k] + 0.5 * seg.length * R[:, 2]
-    return StaticSim(LWR7).torques(Q, axis + seg.radius * R[:, 0], -30.0 * R[:, 0], "link5")
+    return link5_push(robot, LWR7, Q, 30.0)
 
 
 @pytest.fixture(scope="module")

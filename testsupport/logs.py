@@ -9,7 +9,7 @@ import numpy as np
 
 from estimator import RobotModel
 
-__all__ = ["BIAS", "DELTA", "Q0", "RATE", "chunks", "contact_chunks"]
+__all__ = ["BIAS", "DELTA", "Q0", "RATE", "chunks", "contact_chunks", "link5_push"]
 
 RATE = 1000.0  # [Hz] of the generated logs
 Q0 = np.array([0.3, 0.6, -0.2, -1.1, 0.4, 0.8, 0.1])  # [rad]
@@ -60,3 +60,16 @@ def contact_chunks(seconds: float, robot: RobotModel, seed: int = 0, push: bool 
             J = robot.point_jacobian(q[i], s_push)
             tau[i] += J.T @ (20.0 * robot.direction(q[i], s_push, 0.0))
     yield t, q, qd, tau
+
+
+def link5_push(robot: RobotModel, mjcf, q: np.ndarray, force: float) -> np.ndarray:
+    """[N m] (nv,) MuJoCo's joint torques (app.sim.StaticSim of ``mjcf``: not the estimator's
+    model) of a ``force`` [N] push into link5's surface at its mid-length (the point at +x of
+    the segment's frame, along -x), the arm at ``q`` [rad]."""
+    from app.sim import StaticSim  # MuJoCo only where a test pushes
+
+    state = robot.backbone(q)
+    k = next(i for i, s in enumerate(robot.segments) if s.body == "link5")
+    seg, R = robot.segments[k], state.R_world_segment[k]
+    point = state.origin[k] + 0.5 * seg.length * R[:, 2] + seg.radius * R[:, 0]
+    return StaticSim(mjcf).torques(q, point, -force * R[:, 0], "link5")
