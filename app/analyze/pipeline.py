@@ -121,7 +121,7 @@ class AnalysisOptions:
     def estimator(self, robot: RobotModel) -> ContactEstimator:
         return ContactEstimator(robot, self.estimator_options())
 
-    def estimator_thresholds(self, robot: RobotModel) -> float:
+    def unmeasured_onset(self, robot: RobotModel) -> float:
         """[N m] The unmeasured onset: max(min_torque, onset_sigmas * noise_std * sqrt(nv))."""
         o = self.estimator_options()
         return DetectionThresholds.from_noise(robot.nv, o.noise_std, o.min_torque,
@@ -266,7 +266,7 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
         return given_windows(opts.rest, stream, robot.nv, opts.settle(effort))
     rule = (functools.partial(measured_on, floor=min(opts.min_torque, MEASURED_FLOOR))
             if opts.onset == "auto" else None)
-    finder = RestFinder(robot.nv, opts.estimator(robot).thresholds.on, opts.rest_window,
+    finder = RestFinder(robot.nv, opts.unmeasured_onset(robot), opts.rest_window,
                         opts.still_tol, opts.settle(effort), rule)
     for t, q, tau in stream:
         finder.feed(t, q, tau)
@@ -334,7 +334,7 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
     effort = effort_of(source, robot, opts)
     tare = tare_of(source, robot, effort, opts)
-    onset = onset_of(tare, opts.estimator_thresholds(robot), opts.min_torque, opts.onset)
+    onset = onset_of(tare, opts.unmeasured_onset(robot), opts.min_torque, opts.onset)
     run_opts = detecting(opts, onset)
     settle = opts.settle(effort)
     notes = (f"the observer settles over the log's first {settle:.3f} s (5 / gain): no "
@@ -365,7 +365,7 @@ def no_rest_note(tare: Tare, opts: AnalysisOptions, robot: RobotModel) -> str:
         return ""
     return (f"no rest window found (still, quiet and level for {opts.rest_window:g} s): the "
             "rest bias stays in tau_ext, and a bias above the onset level "
-            f"({opts.estimator(robot).thresholds.on:.3g} N m) reads as contact; give --rest "
+            f"({opts.unmeasured_onset(robot):.3g} N m) reads as contact; give --rest "
             "T0:T1, or --tare none")
 
 

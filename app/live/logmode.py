@@ -110,7 +110,7 @@ def load_timeline(source: LogSource, opts: AnalysisOptions, robot: RobotModel,
         label=source.label, t=_frozen(np.concatenate(ts)), q=_frozen(np.concatenate(qs)),
         tau=_frozen(np.concatenate(taus)), stride=stride, samples=seen, effort=effort,
         tare=line, settle=opts.settle(effort),
-        options=detecting(opts, onset_of(tare, opts.estimator_thresholds(robot),
+        options=detecting(opts, onset_of(tare, opts.unmeasured_onset(robot),
                                          opts.min_torque, opts.onset)),  # as analyze's
     )
 
