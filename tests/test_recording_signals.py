@@ -100,6 +100,14 @@ def test_stop_request_remembers_and_raises_only_where_told():
         fresh(signal.SIGINT, None)
     import pickle
 
+    # A second signal while the first Stopped is being handled (cleanup, a worker
+    # formatting its result) is remembered, not raised inside that handling.
+    twice = StopRequest()
+    with twice.interruptible():
+        with pytest.raises(Stopped):
+            twice(signal.SIGTERM, None)
+        twice(signal.SIGINT, None)  # returns: remembered only
+    assert twice.signum == signal.SIGINT
     assert pickle.loads(pickle.dumps(Stopped(signal.SIGINT))).signum == signal.SIGINT
     before = signal.getsignal(signal.SIGINT)
     installed = install()

@@ -367,7 +367,7 @@ def _map(jobs, n_jobs: int, stop: StopRequest):
     pool = ProcessPoolExecutor(max_workers=min(n_jobs, len(jobs)),
                                mp_context=get_context("spawn"), initializer=_worker_init)
     try:
-        futures = {pool.submit(_safe, src, opts): src.label for src, opts in jobs}
+        futures = {pool.submit(_worker_task, src, opts): src.label for src, opts in jobs}
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
     try:
@@ -406,11 +406,24 @@ def _result(fut):
         return LogError(f"its worker died ({type(exc).__name__}: {exc})")
 
 
+_WORKER_STOP: StopRequest | None = None
+
+
 def _worker_init() -> None:
-    """A worker: SIGINT / SIGTERM raise Stopped (its analysis removes its temporary files)."""
-    stop = install()
-    stop._interruptible = 1
+    """A worker: SIGINT / SIGTERM remembered; inside a task (:func:`_worker_task`) they
+    raise Stopped (its analysis removes its temporary files). An idle worker (between
+    tasks, in the pool's queue) only remembers: a raise there would end the process with a
+    traceback; its next task, if any, stops at once."""
+    global _WORKER_STOP
+    _WORKER_STOP = install()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
+def _worker_task(src: LogSource, opts: AnalysisOptions):
+    """:func:`_safe` in a worker, interruptible by a signal."""
+    assert _WORKER_STOP is not None, "_worker_init runs first"
+    with _WORKER_STOP.interruptible():
+        return _safe(src, opts)
 
 
 def _safe(src: LogSource, opts: AnalysisOptions):

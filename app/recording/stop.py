@@ -41,6 +41,7 @@ class StopRequest:
         self.signum: int | None = None
         self.on_signal: Callable[[int], None] | None = None
         self._interruptible = 0
+        self._raised = False
         self._previous: dict[int, object] = {}
 
     def __call__(self, signum, frame) -> None:
@@ -48,7 +49,11 @@ class StopRequest:
         self.signum = signum
         if first and self.on_signal is not None:
             self.on_signal(signum)
-        if self._interruptible:
+        # Raise once: a second signal (another Ctrl-C, a pool's second SIGTERM to a worker)
+        # arriving while the first Stopped is being cleaned up or reported would otherwise
+        # raise inside that handling (a traceback printed, a temporary file left).
+        if self._interruptible and not self._raised:
+            self._raised = True
             raise Stopped(signum)
 
     def __bool__(self) -> bool:
@@ -67,6 +72,7 @@ class StopRequest:
     def check(self) -> None:
         """Raise :class:`Stopped` if a signal came."""
         if self.signum is not None:
+            self._raised = True
             raise Stopped(self.signum)
 
     @contextmanager
