@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -330,6 +331,25 @@ def test_the_timelines_contacts_are_the_logged_touch(log, timeline, robot):
     assert sum(b - a + 1 for a, b, _, _ in spans) >= 0.8 * len(truth)
 
 
+@contextmanager
+def _timeline_page(url: str):
+    """(page, the timeline's svg) of the app at ``url`` in Chromium at 1280 x 720, once the
+    timeline is drawn; closed after."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = launch(p)
+        page = browser.new_page(viewport={"width": 1280, "height": 720})
+        try:
+            page.goto(url)
+            svg = page.locator("#tc-timeline")
+            svg.wait_for(timeout=30000)
+            yield page, svg
+        finally:
+            page.close()
+            browser.close()
+
+
 @pytest.mark.browser
 def test_browser_log_replay_is_a_first_class_mode(running, timeline, log, robot):
     """At 1280 x 720: the log's folder first in Overview, its timeline in seconds in view
@@ -337,7 +357,6 @@ def test_browser_log_replay_is_a_first_class_mode(running, timeline, log, robot)
     log (not the moving arm); Play at the end starts over."""
     import time
 
-    from playwright.sync_api import sync_playwright
     from test_browser import canvas_box, row, shot
 
     from app.live.logmode import contact_spans
@@ -345,62 +364,53 @@ def test_browser_log_replay_is_a_first_class_mode(running, timeline, log, robot)
     app = running(log=timeline)
     b = app.shared()
     spans = contact_spans(timeline, robot.nv)
-    with sync_playwright() as p:
-        browser = launch(p)
-        page = browser.new_page(viewport={"width": 1280, "height": 720})
-        try:
-            page.goto(app.url)
-            svg = page.locator("#tc-timeline")
-            svg.wait_for(timeout=30000)
-            box = svg.bounding_box()
-            assert box["y"] >= 0 and box["y"] + box["height"] <= 720, box  # no scrolling
-            readouts = page.get_by_text("Readouts", exact=True).first.bounding_box()
-            assert box["y"] < readouts["y"]  # the timeline comes before the readouts
-            # Ticks in seconds, within the log's span; the touch marked at its time.
-            ticks = [float(t) for t in svg.locator("text").all_text_contents()
-                     if t.replace(".", "", 1).isdigit()]
-            assert len(ticks) >= 3 and all(0 <= t <= timeline.t[-1] + 1e-9 for t in ticks)
-            marks = svg.locator("rect.tc-contact")
-            assert marks.count() == len(spans)
-            track = svg.locator("rect").first.bounding_box()
-            t_touch = log["t"][np.flatnonzero(log["contact"])[0]]
-            x_touch = track["x"] + track["width"] * t_touch / timeline.t[-1]
-            longest = max(range(len(spans)), key=lambda i: spans[i][1] - spans[i][0])
-            mark = marks.nth(longest).bounding_box()
-            assert abs(mark["x"] - x_touch) < 0.05 * track["width"], (mark, x_touch)
-            # Seek by a contact.
-            row(page, "Go to contact").get_by_role("combobox").click()
-            page.get_by_role("option", name=f"Contact {longest + 1}:", exact=False).click()
-            end = time.monotonic() + 20
-            while time.monotonic() < end and b.last_view.log.index != spans[longest][0]:
-                page.wait_for_timeout(100)
-            assert b.last_view.log.index == spans[longest][0]
-            # P plays the log (the 3D view has the focus, as after a click), not the arm.
-            c = canvas_box(page)
-            page.mouse.click(c["x"] + 0.5 * c["width"], c["y"] + 0.9 * c["height"])
-            page.keyboard.press("p")
-            end = time.monotonic() + 20
-            while time.monotonic() < end and not b.last_view.log.playing:
-                page.wait_for_timeout(100)
-            assert b.last_view.log.playing and b.session.mode == "log"
-            page.keyboard.press("p")  # pause
-            while time.monotonic() < end and b.last_view.log.playing:
-                page.wait_for_timeout(100)
-            # At the end, Play starts over from the start.
-            b.inputs.put("log_seek", len(timeline) - 1)
-            while time.monotonic() < end and b.last_view.log.index != len(timeline) - 1:
-                page.wait_for_timeout(100)
-            page.mouse.click(c["x"] + 0.5 * c["width"], c["y"] + 0.9 * c["height"])
-            page.keyboard.press("p")
-            end = time.monotonic() + 20
-            while time.monotonic() < end and not (b.last_view.log.playing and
-                                                  b.last_view.log.index < len(timeline) // 2):
-                page.wait_for_timeout(100)
-            assert b.last_view.log.playing and b.last_view.log.index < len(timeline) // 2
-            shot(page, "log_replay_first_class")
-        finally:
-            page.close()
-            browser.close()
+    with _timeline_page(app.url) as (page, svg):
+        box = svg.bounding_box()
+        assert box["y"] >= 0 and box["y"] + box["height"] <= 720, box  # no scrolling
+        readouts = page.get_by_text("Readouts", exact=True).first.bounding_box()
+        assert box["y"] < readouts["y"]  # the timeline comes before the readouts
+        # Ticks in seconds, within the log's span; the touch marked at its time.
+        ticks = [float(t) for t in svg.locator("text").all_text_contents()
+                 if t.replace(".", "", 1).isdigit()]
+        assert len(ticks) >= 3 and all(0 <= t <= timeline.t[-1] + 1e-9 for t in ticks)
+        marks = svg.locator("rect.tc-contact")
+        assert marks.count() == len(spans)
+        track = svg.locator("rect").first.bounding_box()
+        t_touch = log["t"][np.flatnonzero(log["contact"])[0]]
+        x_touch = track["x"] + track["width"] * t_touch / timeline.t[-1]
+        longest = max(range(len(spans)), key=lambda i: spans[i][1] - spans[i][0])
+        mark = marks.nth(longest).bounding_box()
+        assert abs(mark["x"] - x_touch) < 0.05 * track["width"], (mark, x_touch)
+        # Seek by a contact.
+        row(page, "Go to contact").get_by_role("combobox").click()
+        page.get_by_role("option", name=f"Contact {longest + 1}:", exact=False).click()
+        end = time.monotonic() + 20
+        while time.monotonic() < end and b.last_view.log.index != spans[longest][0]:
+            page.wait_for_timeout(100)
+        assert b.last_view.log.index == spans[longest][0]
+        # P plays the log (the 3D view has the focus, as after a click), not the arm.
+        c = canvas_box(page)
+        page.mouse.click(c["x"] + 0.5 * c["width"], c["y"] + 0.9 * c["height"])
+        page.keyboard.press("p")
+        end = time.monotonic() + 20
+        while time.monotonic() < end and not b.last_view.log.playing:
+            page.wait_for_timeout(100)
+        assert b.last_view.log.playing and b.session.mode == "log"
+        page.keyboard.press("p")  # pause
+        while time.monotonic() < end and b.last_view.log.playing:
+            page.wait_for_timeout(100)
+        # At the end, Play starts over from the start.
+        b.inputs.put("log_seek", len(timeline) - 1)
+        while time.monotonic() < end and b.last_view.log.index != len(timeline) - 1:
+            page.wait_for_timeout(100)
+        page.mouse.click(c["x"] + 0.5 * c["width"], c["y"] + 0.9 * c["height"])
+        page.keyboard.press("p")
+        end = time.monotonic() + 20
+        while time.monotonic() < end and not (b.last_view.log.playing and
+                                              b.last_view.log.index < len(timeline) // 2):
+            page.wait_for_timeout(100)
+        assert b.last_view.log.playing and b.last_view.log.index < len(timeline) // 2
+        shot(page, "log_replay_first_class")
     assert app.errors == []
 
 
@@ -423,7 +433,6 @@ def test_browser_a_click_on_the_timeline_goes_to_that_time(running, timeline, lo
     inside that contact, shown as a contact."""
     import time
 
-    from playwright.sync_api import sync_playwright
     from test_browser import readout, shot, wait_readout
 
     from app.live.logmode import contact_spans
@@ -432,46 +441,37 @@ def test_browser_a_click_on_the_timeline_goes_to_that_time(running, timeline, lo
     b = app.shared()
     spans = contact_spans(timeline, robot.nv)
     t = log["t"]
-    with sync_playwright() as p:
-        browser = launch(p)
-        page = browser.new_page(viewport={"width": 1280, "height": 720})
-        try:
-            page.goto(app.url)
-            svg = page.locator("#tc-timeline")
-            svg.wait_for(timeout=30000)
-            track = svg.locator("rect").first.bounding_box()
-            pixel = (t[-1] - t[0]) / track["width"]  # [s] the time one pixel spans
+    with _timeline_page(app.url) as (page, svg):
+        track = svg.locator("rect").first.bounding_box()
+        pixel = (t[-1] - t[0]) / track["width"]  # [s] the time one pixel spans
 
-            def click_at(x: float) -> int:
-                before = b.last_view.log.index
-                page.mouse.click(x, track["y"] + track["height"] / 2)
-                end = time.monotonic() + 20
-                while time.monotonic() < end and b.last_view.log.index == before:
-                    page.wait_for_timeout(100)
-                index = b.last_view.log.index
-                assert index != before, "the click did not seek"
-                wait_readout(page, "Log sample", lambda v: v == f"{index} of {len(t)}")
-                return index
+        def click_at(x: float) -> int:
+            before = b.last_view.log.index
+            page.mouse.click(x, track["y"] + track["height"] / 2)
+            end = time.monotonic() + 20
+            while time.monotonic() < end and b.last_view.log.index == before:
+                page.wait_for_timeout(100)
+            index = b.last_view.log.index
+            assert index != before, "the click did not seek"
+            wait_readout(page, "Log sample", lambda v: v == f"{index} of {len(t)}")
+            return index
 
-            x = track["x"] + 0.3 * track["width"]
-            want_t = t[0] + 0.3 * (t[-1] - t[0])
-            index = click_at(x)
-            assert abs(t[index] - want_t) <= pixel, (t[index], want_t, pixel)
-            # The page shows that sample: its cursor line on the timeline where the click was.
-            cursor = svg.locator("line").first.bounding_box()
-            assert abs(cursor["x"] + cursor["width"] / 2 - x) <= 3, (cursor, x)
-            # A click on the longest contact's mark: a sample inside that contact.
-            longest = max(range(len(spans)), key=lambda i: spans[i][1] - spans[i][0])
-            mark = svg.locator("rect.tc-contact").nth(longest).bounding_box()
-            index = click_at(mark["x"] + mark["width"] / 2)
-            first, last, t0, t1 = spans[longest]
-            assert first <= index <= last and t0 <= t[index] <= t1, (index, spans[longest])
-            assert readout(page, "Detection").startswith("CONTACT")
-            assert b.session.mode == "log"
-            shot(page, "log_replay_timeline_click")
-        finally:
-            page.close()
-            browser.close()
+        x = track["x"] + 0.3 * track["width"]
+        want_t = t[0] + 0.3 * (t[-1] - t[0])
+        index = click_at(x)
+        assert abs(t[index] - want_t) <= pixel, (t[index], want_t, pixel)
+        # The page shows that sample: its cursor line on the timeline where the click was.
+        cursor = svg.locator("line").first.bounding_box()
+        assert abs(cursor["x"] + cursor["width"] / 2 - x) <= 3, (cursor, x)
+        # A click on the longest contact's mark: a sample inside that contact.
+        longest = max(range(len(spans)), key=lambda i: spans[i][1] - spans[i][0])
+        mark = svg.locator("rect.tc-contact").nth(longest).bounding_box()
+        index = click_at(mark["x"] + mark["width"] / 2)
+        first, last, t0, t1 = spans[longest]
+        assert first <= index <= last and t0 <= t[index] <= t1, (index, spans[longest])
+        assert readout(page, "Detection").startswith("CONTACT")
+        assert b.session.mode == "log"
+        shot(page, "log_replay_timeline_click")
     assert app.errors == []
 
 
