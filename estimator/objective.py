@@ -137,18 +137,39 @@ def quadratic_pieces(meas: Measurement, k: np.ndarray, t: np.ndarray):
     return P[..., 0], P[..., 1], P[..., 2], P[..., 3], P[..., 4]
 
 
-def grid_pieces(meas: Measurement, design: np.ndarray):
+def grid_pieces(meas: Measurement, design: np.ndarray, rows: tuple[int, int] | None = None):
     """(va, vb, Gaa, Gab, Gbb) at every sample of a fixed grid, as one matrix product.
 
     ``design`` is (nseg * 3, K): column i holds (1, t_i, t_i^2) in the rows of sample i's
-    segment and zeros elsewhere (search.make_grid builds it once per grid).
+    segment and zeros elsewhere (search.make_grid builds it once per grid); or, with
+    ``rows`` (r0, r1), its rows r0 .. r1 - 1 alone (design_rows: every nonzero of the
+    columns inside, both ends multiples of ROW_ALIGN or the last row): the same values.
     """
-    return meas.coeffs.reshape(-1, 5).T @ design
+    if rows is None:
+        return meas.coeffs.reshape(-1, 5).T @ design
+    return meas.coeffs.reshape(-1, 5).T[:, rows[0] : rows[1]] @ design
 
 
-def profile_on_grid(meas: Measurement, design: np.ndarray):
-    """profile_cost at every sample of a fixed grid (see grid_pieces). Returns (cost, valid)."""
-    cost, valid, _, _ = _solve_pieces(meas, *grid_pieces(meas, design), want_w=False)
+# The rows of a design that a product may skip come in multiples of this: the left-out
+# terms are exact zeros, and with both ends of the rows kept on multiples of 8 every
+# nonzero term meets the same place in the product's unrolled sum over rows (the BLAS
+# kernels sum 8 at a time), so the values are the full product's bit for bit (checked on
+# lwr7, panda and planar4 at random q and column ranges, and by benchmarks.golden).
+ROW_ALIGN = 8
+
+
+def design_rows(nrows: int, k0: int, k1: int) -> tuple[int, int] | None:
+    """The rows (r0, r1) of a design of ``nrows`` rows that hold segments k0 .. k1 - 1,
+    widened to multiples of ROW_ALIGN (r1 at most nrows); None where that is every row."""
+    r0 = 3 * k0 // ROW_ALIGN * ROW_ALIGN
+    r1 = min(nrows, -(-3 * k1 // ROW_ALIGN) * ROW_ALIGN)
+    return None if r0 == 0 and r1 == nrows else (r0, r1)
+
+
+def profile_on_grid(meas: Measurement, design: np.ndarray, rows: tuple[int, int] | None = None):
+    """profile_cost at every sample of a fixed grid (see grid_pieces; ``rows``: the design
+    given is those rows of it, design_rows). Returns (cost, valid)."""
+    cost, valid, _, _ = _solve_pieces(meas, *grid_pieces(meas, design, rows), want_w=False)
     return cost, valid
 
 

@@ -24,6 +24,7 @@ from .objective import (
     bracket_profile,
     cost_and_gradient,
     cost_at,
+    design_rows,
     pieces_at,
     profile_cost,
     profile_on_grid,
@@ -142,6 +143,13 @@ def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Gr
     for a in (k, t, s, design):
         a.setflags(write=False)
     return Grid(k, t, s, design)
+
+
+def grid_rows(grid, a: int, b: int) -> tuple[int, int] | None:
+    """The design rows that hold the segments of the grid's samples a .. b - 1
+    (objective.design_rows; None: every row)."""
+    seg = _as_list(grid.segment)
+    return design_rows(grid.design.shape[0], seg[a], seg[b - 1] + 1)
 
 
 def sample_profile(meas: Measurement, grid: Grid) -> ProfileGrid:
@@ -319,8 +327,11 @@ def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> 
     the gap between two of them."""
     n = len(grid.s)
     # The ranges' columns of the design side by side (slices: no index gather).
-    design = np.concatenate([grid.design[:, a:b] for a, b in ranges], axis=1)
-    win_cost, win_valid = profile_on_grid(meas, design)
+    # Only the rows of the windows' segments (grid_rows: the same values).
+    rows = grid_rows(grid, ranges[0][0], ranges[-1][1])
+    full = grid.design if rows is None else grid.design[rows[0] : rows[1]]
+    design = np.concatenate([full[:, a:b] for a, b in ranges], axis=1)
+    win_cost, win_valid = profile_on_grid(meas, design, rows)
     cost = np.full(n, WORST_COST)
     valid = np.zeros(n, dtype=bool)
     i = 0
@@ -418,7 +429,9 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     i1 = bisect.bisect_right(s_list, s_prev + half)
     i0, i1 = min(i0, len(s_all) - 3), max(i1, i0 + 3)
     k, t = grid.segment[i0:i1], grid.t[i0:i1]
-    cost, valid = profile_on_grid(meas, grid.design[:, i0:i1])
+    rows = grid_rows(grid, i0, i1)  # the window's segments' rows alone: the same values
+    design = grid.design if rows is None else grid.design[rows[0] : rows[1]]
+    cost, valid = profile_on_grid(meas, design[:, i0:i1], rows)
     n = len(cost)
     i = int(cost.argmin())
     at_edge = (i == 0 and i0 > 0) or (i == n - 1 and i1 < len(s_all))

@@ -339,7 +339,9 @@ class Tracker:
         cost = np.full(len(grid.s), WORST_COST)
         valid = np.zeros(len(grid.s), dtype=bool)
         for a, b in ranges:  # one range (the segments beyond a joint), as a rule: a view
-            cost[a:b], valid[a:b] = profile_on_grid(meas, grid.design[:, a:b])
+            rows = search.grid_rows(grid, a, b)  # its segments' rows alone: the same values
+            design = grid.design if rows is None else grid.design[rows[0] : rows[1]]
+            cost[a:b], valid[a:b] = profile_on_grid(meas, design[:, a:b], rows)
         return search.ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
     def _segment_bounds(self) -> list[int]:
