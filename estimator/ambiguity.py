@@ -321,12 +321,13 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
     samples in [b0, b1] (index pairs into the whole profile)."""
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
-        flat = c <= float(c.min()) + tol_flat
+        flat = c <= float(c[c.argmin()]) + tol_flat  # c.min(), less the method's call
     else:
         flat = np.empty(len(c), dtype=bool)
         cuts = [0, *(np.flatnonzero(sg[1:] != sg[:-1]) + 1).tolist(), len(c)]
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
-            np.less_equal(c[a:b], float(c[a:b].min()) + tol_flat, out=flat[a:b])
+            ca = c[a:b]
+            np.less_equal(ca, float(ca[ca.argmin()]) + tol_flat, out=flat[a:b])
     # The flat samples are few (each segment's floor, and a valley's stretch): grouped in
     # scalar arithmetic.
     runs: list[tuple[int, int]] = []
@@ -368,7 +369,8 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
     floor = np.empty(len(cb))
     for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
-        floor[a:b] = cb[a:b].min()
+        ca = cb[a:b]
+        floor[a:b] = ca[ca.argmin()]  # ca.min(), less the method's call
     flat = cb <= floor + tol_flat
     flat_brk = (~(flat[1:] & flat[:-1])).nonzero()[0]
     starts = np.concatenate(([0], flat_brk + 1))
@@ -383,7 +385,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     m, r = len(out_i), len(starts)
     idx = np.concatenate((out_i, [b0, b1], starts, stops))
     P, dist = _window_distances(meas.state, prof, best, idx)
-    if (dist[:m] >= distance).any():
+    if m and np.count_nonzero(dist[:m] >= distance):  # any(), less the method's call
         return None
     ends_d = dist[m : m + 2].tolist()  # b0, b1
     P0, P1 = P[m], P[m + 1]
@@ -588,7 +590,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     ext /= steps[:, 1]
     ext += Rb
     keep = ~(np.minimum(ext[:, 0], ext[:, 1]) > threshold)  # nan (no bound) polishes
-    if not keep.any():  # no basin reaches the limit: no nearest lookups
+    if not np.count_nonzero(keep):  # no basin reaches the limit: no nearest lookups
         return []
     w = win[idx]  # (M, 5)
     has_lo, has_hi = has_lo[idx], has_hi[idx]
@@ -596,7 +598,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     done = np.zeros(n, dtype=bool)
     done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True
     keep &= ~done[idx]
-    if not keep.any():
+    if not np.count_nonzero(keep):
         return []
     wk = w[keep]
     T = t[wk]
@@ -617,7 +619,7 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
     # look a little wider (insertion point - 4 to + 3), and fall back to the whole segment
     # where that finds none. M is a handful of points: scalar Python on the window is
     # cheaper than numpy calls on (M, 8) arrays.
-    pos = np.searchsorted(prof.s, [p.s for p in points]).tolist()
+    pos = prof.s.searchsorted([p.s for p in points]).tolist()
     known = prof.__dict__.get("_nearest_of", {})  # the polish's (search.remember_nearest)
     out = []
     for p, j in zip(points, pos, strict=True):
@@ -652,9 +654,9 @@ def nearest_on_near(near: ProfileGrid, src: np.ndarray, best_idx: int, keep_idx:
     A sample the reduction left out (the best's, where near_profile chose another) is looked
     up on ``near`` itself."""
     idx = np.concatenate(([best_idx], keep_idx)).astype(np.intp)
-    pos = np.searchsorted(src, idx, side="right") - 1
+    pos = src.searchsorted(idx, side="right") - 1
     lost = (pos < 0) | (src[np.maximum(pos, 0)] != idx)
-    if lost.any():
+    if np.count_nonzero(lost):
         redo = np.flatnonzero(lost)
         pos[redo] = _nearest(near, [points[i] for i in redo.tolist()])
     return pos

@@ -40,6 +40,7 @@ WORST_COST = 1.0
 # exceeds a few points' arithmetic).
 SCALAR_POINTS = 8
 _TINY = float(np.finfo(float).tiny)
+_count = np.count_nonzero
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -206,13 +207,23 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     bound = RANK_TOL * gmax
     bound *= gmax
     regular = det > bound
-    all_regular = bool(regular.all())
+    # all() as a count (np.count_nonzero: a third of the method's call).
+    n_regular = _count(regular)
+    all_regular = n_regular == regular.size
     if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
         cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
-        if not valid.all():
+        if _count(valid) != valid.size:
             cost[~valid] = WORST_COST
         return cost, valid, None, None
-    if not want_w and bool((regular | ~valid).all()):
+    if not want_w and not n_regular and _count(valid) == valid.size:
+        # Rank one everywhere (a planar arm), every sample making torque: the
+        # single-direction form alone (the general path's operations), tr G >= max(Gaa, Gbb)
+        # > 0 leaving no quotient to silence.
+        tr = Gaa + Gbb
+        g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
+        cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
+        return 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0)), valid, None, None
+    if not want_w and _count(regular | ~valid) == regular.size:
         # Only samples that make no torque (the worst cost) are not regular: the full form
         # alone, its quotient there (0 / 0 on a joint axis) silenced.
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -225,7 +236,7 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
             tr = Gaa + Gbb
             g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
             one = (g0 * g0 + g1 * g1) / (tr * tr * tr)
-            if regular.any():
+            if n_regular:
                 full = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
                 cos2 = np.where(regular, full, one)
             else:

@@ -402,7 +402,7 @@ def open_window_edge(prof: ProfileGrid, ranges: list[tuple[int, int]], best: Poi
     best's own window, "basin" for another window, "" when every window is closed."""
     n = len(prof.s)
     cost, valid = prof.cost, prof.valid
-    i_best = int(np.searchsorted(prof.s, best.s))
+    i_best = int(prof.s.searchsorted(best.s))
     for a, b in ranges:
         for edge, inner, inside in ((a, a + 1, a > 0), (b - 1, b - 2, b < n)):
             if not (inside and valid[edge]):

@@ -212,7 +212,8 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
-        spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        dev = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s)
+        spread = float(dev[dev.argmax()]) if len(dev) else 0.0  # max(initial=0), fewer calls
         local = [(float(win.s[0]), float(win.s[-1]))]  # what this step has looked at
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, local, True):
@@ -249,8 +250,8 @@ class Tracker:
             return False
         outside = prof.valid.copy()
         outside[a:b] = False
-        limit = float(inside.min()) + 2.0 * self.judge.tolerances(meas.tau_norm)[0]
-        return bool((prof.cost[outside] <= limit).any())
+        limit = float(inside[inside.argmin()]) + 2.0 * self.judge.tolerances(meas.tau_norm)[0]
+        return bool(np.count_nonzero(prof.cost[outside] <= limit))
 
     def _rival_gone(self, windows, win: search.ProfileGrid, point: search.Point,
                     tol_rival: float, tol_flat: float) -> bool:
@@ -263,7 +264,7 @@ class Tracker:
         ranges, prof = windows
         limit = point.cost + 2.0 * tol_rival
         out = prof.valid & ((prof.s < win.s[0]) | (prof.s > win.s[-1]))
-        if (prof.cost[out] <= limit).any():
+        if np.count_nonzero(prof.cost[out] <= limit):
             return False
         reach = 0.49 * self.options.ambiguity_distance / self.robot.total_length
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit)
@@ -379,7 +380,7 @@ class Tracker:
         basin can move several millimetres a step while the contact moves one."""
         grid, idx = self.grid, self._watch_idx
         s_w = grid.s[idx]
-        out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
+        out = ((s_w < win.s[0]) | (s_w > win.s[-1])).nonzero()[0]  # inside: win judges it
         if len(out) == 0:
             return False
         # The few samples asked about in Python floats (objective.scalar_cost: the values
