@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import EstimatorError, ModelError, check_vector
+from .results import filled
 
 # Joint axes closer than this (sin of the angle between them) count as parallel.
 _PARALLEL_TOL = 1e-9
@@ -378,10 +379,10 @@ class RobotModel:
         E.setflags(write=False)
         J = np.array(J, order="C")  # the state's own copy, row-major as numpy's default
         J.setflags(write=False)
-        return BackboneState(
+        return filled(BackboneState, dict(  # every field: straight into the instance
             q=q, origin=o, R_world_segment=R, E=E, V_world=J[:3], W_world=J[3:],
             support=self._support_mask,
-        )
+        ))
 
     def locate(self, s) -> tuple[np.ndarray, np.ndarray]:
         """Map backbone coordinates s (any shape) to (segment index, axial offset t [m])."""

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .model import BackboneState
+from .results import filled
 
 # det(G) < RANK_TOL * max(G11, G22)^2: G is treated as rank one (method.md).
 RANK_TOL = 1e-10
@@ -103,7 +104,9 @@ def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> M
     H, coeffs_H, scale = _gram(state, lengths)
     e = state.E @ m
     coeffs = (coeffs_H + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
-    return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
+    return filled(Measurement, dict(  # every field (_rows too): straight into the instance
+        state=state, tau_ext=tau_ext, tau_norm=tau_norm, m=m, H=H, e=e, coeffs=coeffs,
+        scale=scale, _rows={}))
 
 
 def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -122,7 +125,8 @@ def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.nda
     g = coeffs_H[:, 2:15:5] + coeffs_H[:, 4:15:5]  # (nseg, 3) powers of t of Gaa + Gbb
     g0 = g[:, 0]
     gL = g0 + L * g[:, 1] + L * L * g[:, 2]
-    out = H, coeffs_H, max(float(np.maximum(g0, gL).max()), _TINY)
+    gmax = np.maximum(g0, gL)
+    out = H, coeffs_H, max(float(gmax[gmax.argmax()]), _TINY)  # .max(), less its call
     state.__dict__["_gram"] = (lengths, out)
     return out
 
