@@ -157,18 +157,51 @@ def grid_pieces(meas: Measurement, design: np.ndarray, rows: tuple[int, int] | N
 
 # The rows of a design that a product may skip come in multiples of this: the left-out
 # terms are exact zeros, and with both ends of the rows kept on multiples of 8 every
-# nonzero term meets the same place in the product's unrolled sum over rows (the BLAS
-# kernels sum 8 at a time), so the values are the full product's bit for bit (checked on
-# lwr7, panda and planar4 at random q and column ranges, and by benchmarks.golden).
+# nonzero term meets the same place in the product's unrolled sum over rows (OpenBLAS's
+# kernels here sum 8 at a time), so the values are the full product's bit for bit (checked
+# on lwr7, panda and planar4 at random q and column ranges: tests/test_speed_paths.py, and
+# by benchmarks.golden). Another BLAS may sum otherwise: _trim_exact probes the one loaded
+# once, and the rows are trimmed only where it gives the full product's values.
 ROW_ALIGN = 8
+_TRIM_EXACT: list[bool] = []
 
 
-def design_rows(nrows: int, k0: int, k1: int) -> tuple[int, int] | None:
+def _trim_exact() -> bool:
+    """Whether this process's matrix product gives a design's row-trimmed product the
+    full one's bits: probed once on seeded designs of the grids' shape (3 rows per segment,
+    (1, t, t^2) in a sample's rows) at the column ranges and trims the searches use."""
+    if not _TRIM_EXACT:
+        rng = np.random.default_rng(24)
+        ok = True
+        for nseg in (4, 7, 21):
+            k = np.sort(rng.integers(0, nseg, 400))
+            t = rng.uniform(0.0, 0.3, 400)
+            design = np.zeros((3 * nseg, 400))
+            for p in range(3):
+                design[3 * k + p, np.arange(400)] = t**p
+            coeffs = rng.normal(0.0, 1.0, (nseg * 3, 5)).T
+            for _ in range(8):
+                a = int(rng.integers(0, 397))
+                b = int(rng.integers(a + 3, 401))
+                rows = design_rows(3 * nseg, int(k[a]), int(k[b - 1]) + 1, probe=False)
+                if rows is not None:
+                    full = coeffs @ design[:, a:b]
+                    cut = coeffs[:, rows[0] : rows[1]] @ design[rows[0] : rows[1], a:b]
+                    ok = ok and bool(np.array_equal(full, cut))
+        _TRIM_EXACT.append(ok)
+    return _TRIM_EXACT[0]
+
+
+def design_rows(nrows: int, k0: int, k1: int, probe: bool = True) -> tuple[int, int] | None:
     """The rows (r0, r1) of a design of ``nrows`` rows that hold segments k0 .. k1 - 1,
-    widened to multiples of ROW_ALIGN (r1 at most nrows); None where that is every row."""
+    widened to multiples of ROW_ALIGN (r1 at most nrows); None where that is every row, or
+    where this process's product would not give the full product's values (_trim_exact;
+    ``probe`` False: not asked)."""
     r0 = 3 * k0 // ROW_ALIGN * ROW_ALIGN
     r1 = min(nrows, -(-3 * k1 // ROW_ALIGN) * ROW_ALIGN)
-    return None if r0 == 0 and r1 == nrows else (r0, r1)
+    if (r0 == 0 and r1 == nrows) or (probe and not _trim_exact()):
+        return None
+    return r0, r1
 
 
 def profile_on_grid(meas: Measurement, design: np.ndarray, rows: tuple[int, int] | None = None):

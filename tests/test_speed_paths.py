@@ -8,7 +8,7 @@ import pytest
 
 from conftest import LWR7, PLANAR4, REPO
 from estimator import RobotModel, search
-from estimator.objective import design_rows, measure, profile_on_grid
+from estimator.objective import _trim_exact, design_rows, measure, profile_on_grid
 
 ROBOTS = {"lwr7": LWR7, "planar4": PLANAR4, "panda": REPO / "assets" / "panda" / "panda.xml"}
 
@@ -36,4 +36,7 @@ def test_row_trimmed_profile_is_the_full_product(name):
         cost, valid = profile_on_grid(meas, grid.design[r0:r1, a:b], rows)
         assert np.array_equal(cost, full_cost) and np.array_equal(valid, full_valid)
         trimmed += 1
+    if not _trim_exact():  # this BLAS sums otherwise: the rows are never trimmed
+        assert trimmed == 0
+        pytest.skip("this process's matrix product gives a row-trimmed design other bits")
     assert trimmed > 0 or name == "planar4"  # planar4's 12 rows: often nothing to leave out
