@@ -367,7 +367,9 @@ def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
         tr = Gaa + Gbb
         g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
         cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
-    return 1.0 - math.sqrt(min(max(cos2, 0.0), 1.0))
+    # min(max(cos2, 0.0), 1.0) as comparisons (the builtins' results, nan included)
+    cos2 = 0.0 if 0.0 > cos2 else cos2
+    return 1.0 - math.sqrt(1.0 if 1.0 < cos2 else cos2)
 
 
 scalar_cost = _cost_scalar

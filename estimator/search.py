@@ -29,10 +29,10 @@ from .objective import (
     profile_cost,
     profile_on_grid,
 )
-from .results import filled
 
 # Polish: samples per bracket (one dense round, then a parabola through the best three).
 _ZOOM_POINTS = 33
+_LAST_INNER = _ZOOM_POINTS - 2  # the last sample with a neighbour on each side
 
 
 @dataclass(frozen=True)
@@ -55,8 +55,13 @@ class Point:
 def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
                   cost: float) -> Point:
     """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part), filled."""
-    return filled(Point, dict(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude,
-                              cost=cost, tangential=(0.0, 0.0)))
+    p = _new(Point)  # results.filled's instance, less its field count check
+    p.__dict__.update(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude, cost=cost,
+                      tangential=(0.0, 0.0))
+    return p
+
+
+_new = object.__new__
 
 
 _LISTS: dict[int, tuple[np.ndarray, list]] = {}
@@ -183,12 +188,19 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     for kk, a, b, row, i in zip(k.tolist(), lo.tolist(), hi.tolist(), cost.tolist(),
                                 cost.argmin(axis=1).tolist(), strict=True):
         d = b - a
-        j = min(max(i, 1), _ZOOM_POINTS - 2)
+        j = 1 if i < 1 else _LAST_INNER if i > _LAST_INNER else i
         c0, c1, c2 = row[j - 1], row[j], row[j + 1]
         h = (a + d * u[1]) - (a + d * u[0])
         denom = c0 - 2.0 * c1 + c2
-        shift = min(max(0.5 * h * (c0 - c2) / denom, -h), h) if denom > 0 else 0.0
-        t = min(max((a + d * u[j]) + shift, a), b)
+        # The clamps min(max(x, lo), hi) as comparisons (the builtins' results, nan included).
+        shift = 0.0
+        if denom > 0:
+            shift = 0.5 * h * (c0 - c2) / denom
+            shift = -h if -h > shift else shift
+            shift = h if h < shift else shift
+        t = (a + d * u[j]) + shift
+        t = a if a > t else t
+        t = b if b < t else t
         c, phi, amp = _profile_at(meas, kk, t)
         evals += 1
         if c > row[i]:  # the vertex is worse than the best sample: keep that
@@ -482,11 +494,16 @@ def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, floa
     if det > RANK_TOL * gmax * gmax:
         w0 = (Gbb * va - Gab * vb) / det
         w1 = (Gaa * vb - Gab * va) / det
-        cost = 1.0 - math.sqrt(min(max(va * w0 + vb * w1, 0.0), 1.0))
+        cos2 = va * w0 + vb * w1
+        # min(max(cos2, 0.0), 1.0) as comparisons (the builtins' results, nan included)
+        cos2 = 0.0 if 0.0 > cos2 else cos2
+        cost = 1.0 - math.sqrt(1.0 if 1.0 < cos2 else cos2)
         return cost, math.atan2(w1, w0), meas.tau_norm * math.hypot(w0, w1)
     tr = Gaa + Gbb  # rank one: the single-direction form
     g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
-    cost = 1.0 - math.sqrt(min(max((g0 * g0 + g1 * g1) / (tr * tr * tr), 0.0), 1.0))
+    cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
+    cos2 = 0.0 if 0.0 > cos2 else cos2  # min(max(cos2, 0.0), 1.0), as above
+    cost = 1.0 - math.sqrt(1.0 if 1.0 < cos2 else cos2)
     return cost, math.atan2(g1, g0), meas.tau_norm * math.hypot(g0, g1) / (tr * tr)
 
 
