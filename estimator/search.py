@@ -159,7 +159,15 @@ def grid_rows(grid, a: int, b: int) -> tuple[int, int] | None:
 
 def sample_profile(meas: Measurement, grid: Grid) -> ProfileGrid:
     cost, valid = profile_on_grid(meas, grid.design)
-    return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+    return profile_grid(meas, grid.s, grid.segment, grid.t, cost, valid)
+
+
+def profile_grid(meas: Measurement, s, segment, t, cost, valid) -> ProfileGrid:
+    """``ProfileGrid(meas, s, segment, t, cost, valid)``, its fields straight into the
+    instance (the generated __init__ sets each through object.__setattr__)."""
+    prof = _new(ProfileGrid)
+    prof.__dict__.update(meas=meas, s=s, segment=segment, t=t, cost=cost, valid=valid)
+    return prof
 
 
 def _points(robot: RobotModel, meas: Measurement, k: np.ndarray, t: np.ndarray) -> list[Point]:
@@ -351,7 +359,7 @@ def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> 
         cost[a:b] = win_cost[i : i + b - a]
         valid[a:b] = win_valid[i : i + b - a]
         i += b - a
-    return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+    return profile_grid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
 
 def near_profile(prof: ProfileGrid, best: Point, reach: float,
@@ -462,7 +470,9 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
         h = 0.5 * (tl[j + 1] - tl[j - 1])
         if denom > 0 and h > 0:
             # p(x) = c1 + (c2 - c0) x / 2h + denom x^2 / 2h^2, vertex clamped to the triple.
-            x = min(max(0.5 * h * (c0 - c2) / denom, -h), h)
+            x = 0.5 * h * (c0 - c2) / denom  # min(max(x, -h), h) as comparisons
+            x = -h if -h > x else x
+            x = h if h < x else x
             pred = c1 + 0.5 * (c2 - c0) * x / h + 0.5 * denom * (x / h) ** 2
             if pred < best_pred:
                 best_pred = pred
@@ -472,8 +482,8 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
         at_vertex = _point_at(robot, meas, *vertex)
         if at_vertex.cost <= point.cost:
             point = at_vertex
-    return point, at_edge, n + (2 if vertex else 1), ProfileGrid(meas, s_all[i0:i1], k, t,
-                                                                  cost, valid)
+    return point, at_edge, n + (2 if vertex else 1), profile_grid(meas, s_all[i0:i1], k, t,
+                                                                   cost, valid)
 
 
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:

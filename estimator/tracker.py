@@ -343,7 +343,7 @@ class Tracker:
             rows = search.grid_rows(grid, a, b)  # its segments' rows alone: the same values
             design = grid.design if rows is None else grid.design[rows[0] : rows[1]]
             cost[a:b], valid[a:b] = profile_on_grid(meas, design[:, a:b], rows)
-        return search.ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+        return search.profile_grid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
     def _segment_bounds(self) -> list[int]:
         """(nseg + 1,) the grid index where each segment's samples start, and the end."""
