@@ -214,9 +214,13 @@ class Judge:
         n_fit = 5 if cm is not None else 2 if self.robot.is_planar else 3
         dof = self.robot.nv - n_fit
         cos = 1.0 - best.cost
-        resid = meas.tau_norm * math.sqrt(max(0.0, 1.0 - cos * cos))  # [N m] |tau - tau_explained|
+        sin2 = 1.0 - cos * cos
+        # max(0.0, sin2) and max(noise, x) as comparisons (the builtins' results, nan included)
+        # [N m] |tau - tau_explained|
+        resid = meas.tau_norm * math.sqrt(sin2 if sin2 > 0.0 else 0.0)
         if self.noise_from_residual and dof > 0:
-            noise = max(noise, resid / math.sqrt(dof))
+            implied = resid / math.sqrt(dof)
+            noise = implied if implied > noise else noise
         tol_rival, tol_flat = ambiguity.rival_tolerance(
             meas.tau_norm, noise, self.confidence, self.cost_tol, self.model_error
         )

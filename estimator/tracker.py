@@ -400,7 +400,10 @@ class Tracker:
         for _ in range(_WATCH_WALK):
             i_w = int(idx[w])
             k_w = seg[i_w]
-            col = [min(max(i_w + d, 0), last) for d in _WATCH_OFFSETS]
+            if WATCH_REACH <= i_w <= last - WATCH_REACH:  # no clipping: the plain range
+                col = list(range(i_w - WATCH_REACH, i_w + WATCH_REACH + 1))
+            else:
+                col = [min(max(i_w + d, 0), last) for d in _WATCH_OFFSETS]
             c, own = [], []
             for i in col:
                 ci = scalar_cost(meas, seg[i], t_all[i])
