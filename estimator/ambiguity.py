@@ -366,24 +366,32 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     cb = cost[b0 : b1 + 1].copy()
     cb[i_best - b0] = level
     sb = seg[b0 : b1 + 1]
-    cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
-    floor = np.empty(len(cb))
-    for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
-        ca = cb[a:b]
-        floor[a:b] = ca[ca.argmin()]  # ca.min(), less the method's call
+    if sb[0] == sb[-1]:  # the usual basin: one segment (the samples are sorted by segment)
+        floor = cb[cb.argmin()]  # cb.min(), less the method's call
+    else:
+        cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
+        floor = np.empty(len(cb))
+        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
+            ca = cb[a:b]
+            floor[a:b] = ca[ca.argmin()]
     flat = cb <= floor + tol_flat
-    flat_brk = (~(flat[1:] & flat[:-1])).nonzero()[0]
-    starts = np.concatenate(([0], flat_brk + 1))
-    stops = np.concatenate((flat_brk, [len(cb) - 1]))
-    keep = flat[starts]
-    starts, stops = starts[keep] + b0, stops[keep] + b0
+    # The flat stretches: runs of consecutive flat samples (few: each segment's floor, and a
+    # valley's stretch), grouped in scalar arithmetic.
+    starts: list[int] = []
+    stops: list[int] = []
+    for i in flat.nonzero()[0].tolist():
+        if stops and stops[-1] == i - 1 + b0:
+            stops[-1] = i + b0
+        else:
+            starts.append(i + b0)
+            stops.append(i + b0)
     # Positions [m] only where a distance is asked: the stretches within the tolerance
     # outside the basin, the basin's ends and the flat stretches' ends.
     outside = ok.copy()
     outside[b0 : b1 + 1] = False
     out_i = outside.nonzero()[0]
     m, r = len(out_i), len(starts)
-    idx = np.concatenate((out_i, [b0, b1], starts, stops))
+    idx = np.concatenate((out_i, [b0, b1, *starts, *stops]))
     P, dist = _window_distances(meas.state, prof, best, idx)
     if m and np.count_nonzero(dist[:m] >= distance):  # any(), less the method's call
         return None
@@ -395,8 +403,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
     valleys, parts = [], []
-    for j, (i0, i1, length) in enumerate(zip(starts.tolist(), stops.tolist(), span.tolist(),
-                                             strict=True)):
+    for j, (i0, i1, length) in enumerate(zip(starts, stops, span.tolist(), strict=True)):
         if length < distance:
             continue
         valleys.append((float(prof.s[i0]), float(prof.s[i1])))
