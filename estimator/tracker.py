@@ -212,8 +212,13 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
-        dev = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s)
-        spread = float(dev[dev.argmax()]) if len(dev) else 0.0  # max(initial=0), fewer calls
+        # The largest |s - s_best| of the samples within the tolerance: at the lowest or the
+        # highest of them (the window's s sorted, and s - s_best rounded monotone in s).
+        near = (win.cost <= point.cost + tol_rival).nonzero()[0]
+        spread = 0.0
+        if len(near):
+            s_best = point.s
+            spread = max(abs(float(win.s[near[0]]) - s_best), abs(float(win.s[near[-1]]) - s_best))
         local = [(float(win.s[0]), float(win.s[-1]))]  # what this step has looked at
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, local, True):
@@ -312,7 +317,8 @@ class Tracker:
         if not sharp_inside:
             skip += [(bisect.bisect_left(s_all, lo), bisect.bisect_right(s_all, hi))
                      for lo, hi in seen]
-        exclude = np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in skip])
+        exclude = (np.arange(*skip[0], dtype=np.intp) if len(skip) == 1 else
+                   np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in skip]))
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit,
                                             exclude_idx=exclude)
         return any(p.cost <= limit for p in sharp)
