@@ -384,16 +384,19 @@ class Tracker:
         as ambiguity.unpolished_minima bounds it) against sqrt(2 limit). The watched
         minima so follow their basins as the arm and the contact move: an exact rival's
         basin can move several millimetres a step while the contact moves one."""
-        grid, idx = self.grid, self._watch_idx
-        s_w = grid.s[idx]
-        out = ((s_w < win.s[0]) | (s_w > win.s[-1])).nonzero()[0]  # inside: win judges it
+        idx = self._watch_idx
+        # The few samples asked about in Python floats (objective.scalar_cost: the values
+        # profile_cost gives), the grid's arrays read as lists once per tracker; the watched
+        # minima outside the window (inside: win judges them) found in them too.
+        s_all = self._grid_s()
+        lo, hi = float(win.s[0]), float(win.s[-1])
+        idx_list = idx.tolist()
+        out = [j for j, i in enumerate(idx_list) if s_all[i] < lo or s_all[i] > hi]
         if len(out) == 0:
             return False
-        # The few samples asked about in Python floats (objective.scalar_cost: the values
-        # profile_cost gives), the grid's arrays read as lists once per tracker.
         seg, t_all = self._grid_lists()
         floor = _segment_floor(meas)  # a segment above the limit holds no such sample
-        for i in idx[out].tolist():
+        for i in [idx_list[j] for j in out]:
             if floor[seg[i]] > limit + LOOK_MARGIN:
                 continue
             c = scalar_cost(meas, seg[i], t_all[i])
