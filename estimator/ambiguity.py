@@ -366,25 +366,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     cb = cost[b0 : b1 + 1].copy()
     cb[i_best - b0] = level
     sb = seg[b0 : b1 + 1]
-    if sb[0] == sb[-1]:  # the usual basin: one segment (the samples are sorted by segment)
-        floor = cb[cb.argmin()]  # cb.min(), less the method's call
-    else:
-        cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
-        floor = np.empty(len(cb))
-        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
-            ca = cb[a:b]
-            floor[a:b] = ca[ca.argmin()]
-    flat = cb <= floor + tol_flat
-    # The flat stretches: runs of consecutive flat samples (few: each segment's floor, and a
-    # valley's stretch), grouped in scalar arithmetic.
-    starts: list[int] = []
-    stops: list[int] = []
-    for i in flat.nonzero()[0].tolist():
-        if stops and stops[-1] == i - 1 + b0:
-            stops[-1] = i + b0
-        else:
-            starts.append(i + b0)
-            stops.append(i + b0)
+    starts, stops = _window_flat(cb, sb, b0, tol_flat)
     # Positions [m] only where a distance is asked: the stretches within the tolerance
     # outside the basin, the basin's ends and the flat stretches' ends.
     outside = ok.copy()
@@ -423,6 +405,28 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
+
+
+def _window_flat(cb: np.ndarray, sb: np.ndarray, b0: int, tol_flat: float):
+    """window_basin's flat stretches of the basin from b0 (costs ``cb``, segments ``sb``):
+    runs of samples within tol_flat of their segment's floor, (starts, stops) lists (few)."""
+    if sb[0] == sb[-1]:  # the usual basin: one segment
+        floor = cb[cb.argmin()]  # cb.min(), less the method's call
+    else:
+        cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
+        floor = np.empty(len(cb))
+        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
+            ca = cb[a:b]
+            floor[a:b] = ca[ca.argmin()]
+    starts: list[int] = []
+    stops: list[int] = []
+    for i in (cb <= floor + tol_flat).nonzero()[0].tolist():
+        if stops and stops[-1] == i - 1 + b0:
+            stops[-1] = i + b0
+        else:
+            starts.append(i + b0)
+            stops.append(i + b0)
+    return starts, stops
 
 
 def _window_nearest(prof: ProfileGrid, p: Point) -> int:

@@ -212,13 +212,7 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
-        # The largest |s - s_best| of the samples within the tolerance: at the lowest or the
-        # highest of them (the window's s sorted, and s - s_best rounded monotone in s).
-        near = (win.cost <= point.cost + tol_rival).nonzero()[0]
-        spread = 0.0
-        if len(near):
-            s_best = point.s
-            spread = max(abs(float(win.s[near[0]]) - s_best), abs(float(win.s[near[-1]]) - s_best))
+        spread = _spread(win, point, tol_rival)
         local = [(float(win.s[0]), float(win.s[-1]))]  # what this step has looked at
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, local, True):
@@ -409,10 +403,7 @@ class Tracker:
         for _ in range(_WATCH_WALK):
             i_w = int(idx[w])
             k_w = seg[i_w]
-            if WATCH_REACH <= i_w <= last - WATCH_REACH:  # no clipping: the plain range
-                col = list(range(i_w - WATCH_REACH, i_w + WATCH_REACH + 1))
-            else:
-                col = [min(max(i_w + d, 0), last) for d in _WATCH_OFFSETS]
+            col = _neighbourhood(i_w, last)
             c, own = [], []
             for i in col:
                 ci = scalar_cost(meas, seg[i], t_all[i])
@@ -488,6 +479,24 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _spread(win: search.ProfileGrid, point: search.Point, tol_rival: float) -> float:
+    """The largest |s - s_best| of the window's samples within the tolerance of ``point``
+    (0 where none is): at the lowest or the highest of them (the window's s sorted, and
+    s - s_best rounded monotone in s)."""
+    near = (win.cost <= point.cost + tol_rival).nonzero()[0]
+    if not len(near):
+        return 0.0
+    s_best = point.s
+    return max(abs(float(win.s[near[0]]) - s_best), abs(float(win.s[near[-1]]) - s_best))
+
+
+def _neighbourhood(i: int, last: int) -> list[int]:
+    """The grid samples i - WATCH_REACH .. i + WATCH_REACH, clipped to [0, last]."""
+    if WATCH_REACH <= i <= last - WATCH_REACH:  # no clipping: the plain range
+        return list(range(i - WATCH_REACH, i + WATCH_REACH + 1))
+    return [min(max(i + d, 0), last) for d in _WATCH_OFFSETS]
 
 
 def _segment_floor(meas: Measurement) -> list[float]:
