@@ -321,12 +321,13 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
     samples in [b0, b1] (index pairs into the whole profile)."""
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
-        flat = c <= float(c.min()) + tol_flat
+        flat = c <= float(c[c.argmin()]) + tol_flat  # c.min(), less the method's call
     else:
         flat = np.empty(len(c), dtype=bool)
         cuts = [0, *(np.flatnonzero(sg[1:] != sg[:-1]) + 1).tolist(), len(c)]
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
-            np.less_equal(c[a:b], float(c[a:b].min()) + tol_flat, out=flat[a:b])
+            ca = c[a:b]
+            np.less_equal(ca, float(ca[ca.argmin()]) + tol_flat, out=flat[a:b])
     # The flat samples are few (each segment's floor, and a valley's stretch): grouped in
     # scalar arithmetic.
     runs: list[tuple[int, int]] = []
@@ -365,25 +366,16 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     cb = cost[b0 : b1 + 1].copy()
     cb[i_best - b0] = level
     sb = seg[b0 : b1 + 1]
-    cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
-    floor = np.empty(len(cb))
-    for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
-        floor[a:b] = cb[a:b].min()
-    flat = cb <= floor + tol_flat
-    flat_brk = (~(flat[1:] & flat[:-1])).nonzero()[0]
-    starts = np.concatenate(([0], flat_brk + 1))
-    stops = np.concatenate((flat_brk, [len(cb) - 1]))
-    keep = flat[starts]
-    starts, stops = starts[keep] + b0, stops[keep] + b0
+    starts, stops = _window_flat(cb, sb, b0, tol_flat)
     # Positions [m] only where a distance is asked: the stretches within the tolerance
     # outside the basin, the basin's ends and the flat stretches' ends.
     outside = ok.copy()
     outside[b0 : b1 + 1] = False
     out_i = outside.nonzero()[0]
     m, r = len(out_i), len(starts)
-    idx = np.concatenate((out_i, [b0, b1], starts, stops))
+    idx = np.concatenate((out_i, [b0, b1, *starts, *stops]))
     P, dist = _window_distances(meas.state, prof, best, idx)
-    if (dist[:m] >= distance).any():
+    if m and np.count_nonzero(dist[:m] >= distance):  # any(), less the method's call
         return None
     ends_d = dist[m : m + 2].tolist()  # b0, b1
     P0, P1 = P[m], P[m + 1]
@@ -393,8 +385,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
     valleys, parts = [], []
-    for j, (i0, i1, length) in enumerate(zip(starts.tolist(), stops.tolist(), span.tolist(),
-                                             strict=True)):
+    for j, (i0, i1, length) in enumerate(zip(starts, stops, span.tolist(), strict=True)):
         if length < distance:
             continue
         valleys.append((float(prof.s[i0]), float(prof.s[i1])))
@@ -414,6 +405,28 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
+
+
+def _window_flat(cb: np.ndarray, sb: np.ndarray, b0: int, tol_flat: float):
+    """window_basin's flat stretches of the basin from b0 (costs ``cb``, segments ``sb``):
+    runs of samples within tol_flat of their segment's floor, (starts, stops) lists (few)."""
+    if sb[0] == sb[-1]:  # the usual basin: one segment
+        floor = cb[cb.argmin()]  # cb.min(), less the method's call
+    else:
+        cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
+        floor = np.empty(len(cb))
+        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
+            ca = cb[a:b]
+            floor[a:b] = ca[ca.argmin()]
+    starts: list[int] = []
+    stops: list[int] = []
+    for i in (cb <= floor + tol_flat).nonzero()[0].tolist():
+        if stops and stops[-1] == i - 1 + b0:
+            stops[-1] = i + b0
+        else:
+            starts.append(i + b0)
+            stops.append(i + b0)
+    return starts, stops
 
 
 def _window_nearest(prof: ProfileGrid, p: Point) -> int:
@@ -588,7 +601,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     ext /= steps[:, 1]
     ext += Rb
     keep = ~(np.minimum(ext[:, 0], ext[:, 1]) > threshold)  # nan (no bound) polishes
-    if not keep.any():  # no basin reaches the limit: no nearest lookups
+    if not np.count_nonzero(keep):  # no basin reaches the limit: no nearest lookups
         return []
     w = win[idx]  # (M, 5)
     has_lo, has_hi = has_lo[idx], has_hi[idx]
@@ -596,7 +609,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     done = np.zeros(n, dtype=bool)
     done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True
     keep &= ~done[idx]
-    if not keep.any():
+    if not np.count_nonzero(keep):
         return []
     wk = w[keep]
     T = t[wk]
@@ -617,7 +630,7 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
     # look a little wider (insertion point - 4 to + 3), and fall back to the whole segment
     # where that finds none. M is a handful of points: scalar Python on the window is
     # cheaper than numpy calls on (M, 8) arrays.
-    pos = np.searchsorted(prof.s, [p.s for p in points]).tolist()
+    pos = prof.s.searchsorted([p.s for p in points]).tolist()
     known = prof.__dict__.get("_nearest_of", {})  # the polish's (search.remember_nearest)
     out = []
     for p, j in zip(points, pos, strict=True):
@@ -652,9 +665,9 @@ def nearest_on_near(near: ProfileGrid, src: np.ndarray, best_idx: int, keep_idx:
     A sample the reduction left out (the best's, where near_profile chose another) is looked
     up on ``near`` itself."""
     idx = np.concatenate(([best_idx], keep_idx)).astype(np.intp)
-    pos = np.searchsorted(src, idx, side="right") - 1
+    pos = src.searchsorted(idx, side="right") - 1
     lost = (pos < 0) | (src[np.maximum(pos, 0)] != idx)
-    if lost.any():
+    if np.count_nonzero(lost):
         redo = np.flatnonzero(lost)
         pos[redo] = _nearest(near, [points[i] for i in redo.tolist()])
     return pos

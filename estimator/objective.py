@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .model import BackboneState
+from .results import filled
 
 # det(G) < RANK_TOL * max(G11, G22)^2: G is treated as rank one (method.md).
 RANK_TOL = 1e-10
@@ -40,6 +41,7 @@ WORST_COST = 1.0
 # exceeds a few points' arithmetic).
 SCALAR_POINTS = 8
 _TINY = float(np.finfo(float).tiny)
+_count = np.count_nonzero
 
 
 @dataclass(frozen=True, eq=False)  # holds arrays: == is identity
@@ -102,7 +104,9 @@ def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> M
     H, coeffs_H, scale = _gram(state, lengths)
     e = state.E @ m
     coeffs = (coeffs_H + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
-    return Measurement(state, tau_ext, tau_norm, m, H, e, coeffs, scale)
+    return filled(Measurement, dict(  # every field (_rows too): straight into the instance
+        state=state, tau_ext=tau_ext, tau_norm=tau_norm, m=m, H=H, e=e, coeffs=coeffs,
+        scale=scale, _rows={}))
 
 
 def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
@@ -121,7 +125,8 @@ def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.nda
     g = coeffs_H[:, 2:15:5] + coeffs_H[:, 4:15:5]  # (nseg, 3) powers of t of Gaa + Gbb
     g0 = g[:, 0]
     gL = g0 + L * g[:, 1] + L * L * g[:, 2]
-    out = H, coeffs_H, max(float(np.maximum(g0, gL).max()), _TINY)
+    gmax = np.maximum(g0, gL)
+    out = H, coeffs_H, max(float(gmax[gmax.argmax()]), _TINY)  # .max(), less its call
     state.__dict__["_gram"] = (lengths, out)
     return out
 
@@ -137,18 +142,72 @@ def quadratic_pieces(meas: Measurement, k: np.ndarray, t: np.ndarray):
     return P[..., 0], P[..., 1], P[..., 2], P[..., 3], P[..., 4]
 
 
-def grid_pieces(meas: Measurement, design: np.ndarray):
+def grid_pieces(meas: Measurement, design: np.ndarray, rows: tuple[int, int] | None = None):
     """(va, vb, Gaa, Gab, Gbb) at every sample of a fixed grid, as one matrix product.
 
     ``design`` is (nseg * 3, K): column i holds (1, t_i, t_i^2) in the rows of sample i's
-    segment and zeros elsewhere (search.make_grid builds it once per grid).
+    segment and zeros elsewhere (search.make_grid builds it once per grid); or, with
+    ``rows`` (r0, r1), its rows r0 .. r1 - 1 alone (design_rows: every nonzero of the
+    columns inside, both ends multiples of ROW_ALIGN or the last row): the same values.
     """
-    return meas.coeffs.reshape(-1, 5).T @ design
+    if rows is None:
+        return meas.coeffs.reshape(-1, 5).T @ design
+    return meas.coeffs.reshape(-1, 5).T[:, rows[0] : rows[1]] @ design
 
 
-def profile_on_grid(meas: Measurement, design: np.ndarray):
-    """profile_cost at every sample of a fixed grid (see grid_pieces). Returns (cost, valid)."""
-    cost, valid, _, _ = _solve_pieces(meas, *grid_pieces(meas, design), want_w=False)
+# The rows of a design that a product may skip come in multiples of this: the left-out
+# terms are exact zeros, and with both ends of the rows kept on multiples of 8 every
+# nonzero term meets the same place in the product's unrolled sum over rows (OpenBLAS's
+# kernels here sum 8 at a time), so the values are the full product's bit for bit (checked
+# on lwr7, panda and planar4 at random q and column ranges: tests/test_speed_paths.py, and
+# by benchmarks.golden). Another BLAS may sum otherwise: _trim_exact probes the one loaded
+# once, and the rows are trimmed only where it gives the full product's values.
+ROW_ALIGN = 8
+_TRIM_EXACT: list[bool] = []
+
+
+def _trim_exact() -> bool:
+    """Whether this process's matrix product gives a design's row-trimmed product the
+    full one's bits: probed once on seeded designs of the grids' shape (3 rows per segment,
+    (1, t, t^2) in a sample's rows) at the column ranges and trims the searches use."""
+    if not _TRIM_EXACT:
+        rng = np.random.default_rng(24)
+        ok = True
+        for nseg in (4, 7, 21):
+            k = np.sort(rng.integers(0, nseg, 400))
+            t = rng.uniform(0.0, 0.3, 400)
+            design = np.zeros((3 * nseg, 400))
+            for p in range(3):
+                design[3 * k + p, np.arange(400)] = t**p
+            coeffs = rng.normal(0.0, 1.0, (nseg * 3, 5)).T
+            for _ in range(8):
+                a = int(rng.integers(0, 397))
+                b = int(rng.integers(a + 3, 401))
+                rows = design_rows(3 * nseg, int(k[a]), int(k[b - 1]) + 1, probe=False)
+                if rows is not None:
+                    full = coeffs @ design[:, a:b]
+                    cut = coeffs[:, rows[0] : rows[1]] @ design[rows[0] : rows[1], a:b]
+                    ok = ok and bool(np.array_equal(full, cut))
+        _TRIM_EXACT.append(ok)
+    return _TRIM_EXACT[0]
+
+
+def design_rows(nrows: int, k0: int, k1: int, probe: bool = True) -> tuple[int, int] | None:
+    """The rows (r0, r1) of a design of ``nrows`` rows that hold segments k0 .. k1 - 1,
+    widened to multiples of ROW_ALIGN (r1 at most nrows); None where that is every row, or
+    where this process's product would not give the full product's values (_trim_exact;
+    ``probe`` False: not asked)."""
+    r0 = 3 * k0 // ROW_ALIGN * ROW_ALIGN
+    r1 = min(nrows, -(-3 * k1 // ROW_ALIGN) * ROW_ALIGN)
+    if (r0 == 0 and r1 == nrows) or (probe and not _trim_exact()):
+        return None
+    return r0, r1
+
+
+def profile_on_grid(meas: Measurement, design: np.ndarray, rows: tuple[int, int] | None = None):
+    """profile_cost at every sample of a fixed grid (see grid_pieces; ``rows``: the design
+    given is those rows of it, design_rows). Returns (cost, valid)."""
+    cost, valid, _, _ = _solve_pieces(meas, *grid_pieces(meas, design, rows), want_w=False)
     return cost, valid
 
 
@@ -185,13 +244,23 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     bound = RANK_TOL * gmax
     bound *= gmax
     regular = det > bound
-    all_regular = bool(regular.all())
+    # all() as a count (np.count_nonzero: a third of the method's call).
+    n_regular = _count(regular)
+    all_regular = n_regular == regular.size
     if all_regular and not want_w:  # det > 0 everywhere: nothing to silence
         cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
-        if not valid.all():
+        if _count(valid) != valid.size:
             cost[~valid] = WORST_COST
         return cost, valid, None, None
-    if not want_w and bool((regular | ~valid).all()):
+    if not want_w and not n_regular and _count(valid) == valid.size:
+        # Rank one everywhere (a planar arm), every sample making torque: the
+        # single-direction form alone (the general path's operations), tr G >= max(Gaa, Gbb)
+        # > 0 leaving no quotient to silence.
+        tr = Gaa + Gbb
+        g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
+        cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
+        return 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0)), valid, None, None
+    if not want_w and _count(regular | ~valid) == regular.size:
         # Only samples that make no torque (the worst cost) are not regular: the full form
         # alone, its quotient there (0 / 0 on a joint axis) silenced.
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -204,7 +273,7 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
             tr = Gaa + Gbb
             g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
             one = (g0 * g0 + g1 * g1) / (tr * tr * tr)
-            if regular.any():
+            if n_regular:
                 full = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
                 cos2 = np.where(regular, full, one)
             else:
@@ -298,7 +367,9 @@ def _cost_scalar(meas: Measurement, k: int, t: float) -> float | None:
         tr = Gaa + Gbb
         g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
         cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
-    return 1.0 - math.sqrt(min(max(cos2, 0.0), 1.0))
+    # min(max(cos2, 0.0), 1.0) as comparisons (the builtins' results, nan included)
+    cos2 = 0.0 if 0.0 > cos2 else cos2
+    return 1.0 - math.sqrt(1.0 if 1.0 < cos2 else cos2)
 
 
 scalar_cost = _cost_scalar

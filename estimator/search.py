@@ -24,14 +24,15 @@ from .objective import (
     bracket_profile,
     cost_and_gradient,
     cost_at,
+    design_rows,
     pieces_at,
     profile_cost,
     profile_on_grid,
 )
-from .results import filled
 
 # Polish: samples per bracket (one dense round, then a parabola through the best three).
 _ZOOM_POINTS = 33
+_LAST_INNER = _ZOOM_POINTS - 2  # the last sample with a neighbour on each side
 
 
 @dataclass(frozen=True)
@@ -54,8 +55,13 @@ class Point:
 def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
                   cost: float) -> Point:
     """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part), filled."""
-    return filled(Point, dict(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude,
-                              cost=cost, tangential=(0.0, 0.0)))
+    p = _new(Point)  # results.filled's instance, less its field count check
+    p.__dict__.update(segment=segment, t=t, s=s, phi=phi, amplitude=amplitude, cost=cost,
+                      tangential=(0.0, 0.0))
+    return p
+
+
+_new = object.__new__
 
 
 _LISTS: dict[int, tuple[np.ndarray, list]] = {}
@@ -144,9 +150,24 @@ def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Gr
     return Grid(k, t, s, design)
 
 
+def grid_rows(grid, a: int, b: int) -> tuple[int, int] | None:
+    """The design rows that hold the segments of the grid's samples a .. b - 1
+    (objective.design_rows; None: every row)."""
+    seg = _as_list(grid.segment)
+    return design_rows(grid.design.shape[0], seg[a], seg[b - 1] + 1)
+
+
 def sample_profile(meas: Measurement, grid: Grid) -> ProfileGrid:
     cost, valid = profile_on_grid(meas, grid.design)
-    return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+    return profile_grid(meas, grid.s, grid.segment, grid.t, cost, valid)
+
+
+def profile_grid(meas: Measurement, s, segment, t, cost, valid) -> ProfileGrid:
+    """``ProfileGrid(meas, s, segment, t, cost, valid)``, its fields straight into the
+    instance (the generated __init__ sets each through object.__setattr__)."""
+    prof = _new(ProfileGrid)
+    prof.__dict__.update(meas=meas, s=s, segment=segment, t=t, cost=cost, valid=valid)
+    return prof
 
 
 def _points(robot: RobotModel, meas: Measurement, k: np.ndarray, t: np.ndarray) -> list[Point]:
@@ -175,12 +196,19 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     for kk, a, b, row, i in zip(k.tolist(), lo.tolist(), hi.tolist(), cost.tolist(),
                                 cost.argmin(axis=1).tolist(), strict=True):
         d = b - a
-        j = min(max(i, 1), _ZOOM_POINTS - 2)
+        j = 1 if i < 1 else _LAST_INNER if i > _LAST_INNER else i
         c0, c1, c2 = row[j - 1], row[j], row[j + 1]
         h = (a + d * u[1]) - (a + d * u[0])
         denom = c0 - 2.0 * c1 + c2
-        shift = min(max(0.5 * h * (c0 - c2) / denom, -h), h) if denom > 0 else 0.0
-        t = min(max((a + d * u[j]) + shift, a), b)
+        # The clamps min(max(x, lo), hi) as comparisons (the builtins' results, nan included).
+        shift = 0.0
+        if denom > 0:
+            shift = 0.5 * h * (c0 - c2) / denom
+            shift = -h if -h > shift else shift
+            shift = h if h < shift else shift
+        t = (a + d * u[j]) + shift
+        t = a if a > t else t
+        t = b if b < t else t
         c, phi, amp = _profile_at(meas, kk, t)
         evals += 1
         if c > row[i]:  # the vertex is worse than the best sample: keep that
@@ -319,8 +347,11 @@ def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> 
     the gap between two of them."""
     n = len(grid.s)
     # The ranges' columns of the design side by side (slices: no index gather).
-    design = np.concatenate([grid.design[:, a:b] for a, b in ranges], axis=1)
-    win_cost, win_valid = profile_on_grid(meas, design)
+    # Only the rows of the windows' segments (grid_rows: the same values).
+    rows = grid_rows(grid, ranges[0][0], ranges[-1][1])
+    full = grid.design if rows is None else grid.design[rows[0] : rows[1]]
+    design = np.concatenate([full[:, a:b] for a, b in ranges], axis=1)
+    win_cost, win_valid = profile_on_grid(meas, design, rows)
     cost = np.full(n, WORST_COST)
     valid = np.zeros(n, dtype=bool)
     i = 0
@@ -328,7 +359,7 @@ def windowed_profile(meas: Measurement, grid, ranges: list[tuple[int, int]]) -> 
         cost[a:b] = win_cost[i : i + b - a]
         valid[a:b] = win_valid[i : i + b - a]
         i += b - a
-    return ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+    return profile_grid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
 
 def near_profile(prof: ProfileGrid, best: Point, reach: float,
@@ -391,7 +422,7 @@ def open_window_edge(prof: ProfileGrid, ranges: list[tuple[int, int]], best: Poi
     best's own window, "basin" for another window, "" when every window is closed."""
     n = len(prof.s)
     cost, valid = prof.cost, prof.valid
-    i_best = int(np.searchsorted(prof.s, best.s))
+    i_best = int(prof.s.searchsorted(best.s))
     for a, b in ranges:
         for edge, inner, inside in ((a, a + 1, a > 0), (b - 1, b - 2, b < n)):
             if not (inside and valid[edge]):
@@ -418,7 +449,9 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
     i1 = bisect.bisect_right(s_list, s_prev + half)
     i0, i1 = min(i0, len(s_all) - 3), max(i1, i0 + 3)
     k, t = grid.segment[i0:i1], grid.t[i0:i1]
-    cost, valid = profile_on_grid(meas, grid.design[:, i0:i1])
+    rows = grid_rows(grid, i0, i1)  # the window's segments' rows alone: the same values
+    design = grid.design if rows is None else grid.design[rows[0] : rows[1]]
+    cost, valid = profile_on_grid(meas, design[:, i0:i1], rows)
     n = len(cost)
     i = int(cost.argmin())
     at_edge = (i == 0 and i0 > 0) or (i == n - 1 and i1 < len(s_all))
@@ -437,7 +470,9 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
         h = 0.5 * (tl[j + 1] - tl[j - 1])
         if denom > 0 and h > 0:
             # p(x) = c1 + (c2 - c0) x / 2h + denom x^2 / 2h^2, vertex clamped to the triple.
-            x = min(max(0.5 * h * (c0 - c2) / denom, -h), h)
+            x = 0.5 * h * (c0 - c2) / denom  # min(max(x, -h), h) as comparisons
+            x = -h if -h > x else x
+            x = h if h < x else x
             pred = c1 + 0.5 * (c2 - c0) * x / h + 0.5 * denom * (x / h) ** 2
             if pred < best_pred:
                 best_pred = pred
@@ -447,8 +482,8 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
         at_vertex = _point_at(robot, meas, *vertex)
         if at_vertex.cost <= point.cost:
             point = at_vertex
-    return point, at_edge, n + (2 if vertex else 1), ProfileGrid(meas, s_all[i0:i1], k, t,
-                                                                  cost, valid)
+    return point, at_edge, n + (2 if vertex else 1), profile_grid(meas, s_all[i0:i1], k, t,
+                                                                   cost, valid)
 
 
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
@@ -469,11 +504,16 @@ def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, floa
     if det > RANK_TOL * gmax * gmax:
         w0 = (Gbb * va - Gab * vb) / det
         w1 = (Gaa * vb - Gab * va) / det
-        cost = 1.0 - math.sqrt(min(max(va * w0 + vb * w1, 0.0), 1.0))
+        cos2 = va * w0 + vb * w1
+        # min(max(cos2, 0.0), 1.0) as comparisons (the builtins' results, nan included)
+        cos2 = 0.0 if 0.0 > cos2 else cos2
+        cost = 1.0 - math.sqrt(1.0 if 1.0 < cos2 else cos2)
         return cost, math.atan2(w1, w0), meas.tau_norm * math.hypot(w0, w1)
     tr = Gaa + Gbb  # rank one: the single-direction form
     g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
-    cost = 1.0 - math.sqrt(min(max((g0 * g0 + g1 * g1) / (tr * tr * tr), 0.0), 1.0))
+    cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
+    cos2 = 0.0 if 0.0 > cos2 else cos2  # min(max(cos2, 0.0), 1.0), as above
+    cost = 1.0 - math.sqrt(1.0 if 1.0 < cos2 else cos2)
     return cost, math.atan2(g1, g0), meas.tau_norm * math.hypot(g0, g1) / (tr * tr)
 
 

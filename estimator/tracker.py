@@ -212,7 +212,7 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
-        spread = np.abs(win.s[win.cost <= point.cost + tol_rival] - point.s).max(initial=0.0)
+        spread = _spread(win, point, tol_rival)
         local = [(float(win.s[0]), float(win.s[-1]))]  # what this step has looked at
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, local, True):
@@ -249,8 +249,8 @@ class Tracker:
             return False
         outside = prof.valid.copy()
         outside[a:b] = False
-        limit = float(inside.min()) + 2.0 * self.judge.tolerances(meas.tau_norm)[0]
-        return bool((prof.cost[outside] <= limit).any())
+        limit = float(inside[inside.argmin()]) + 2.0 * self.judge.tolerances(meas.tau_norm)[0]
+        return bool(np.count_nonzero(prof.cost[outside] <= limit))
 
     def _rival_gone(self, windows, win: search.ProfileGrid, point: search.Point,
                     tol_rival: float, tol_flat: float) -> bool:
@@ -263,7 +263,7 @@ class Tracker:
         ranges, prof = windows
         limit = point.cost + 2.0 * tol_rival
         out = prof.valid & ((prof.s < win.s[0]) | (prof.s > win.s[-1]))
-        if (prof.cost[out] <= limit).any():
+        if np.count_nonzero(prof.cost[out] <= limit):
             return False
         reach = 0.49 * self.options.ambiguity_distance / self.robot.total_length
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit)
@@ -311,7 +311,8 @@ class Tracker:
         if not sharp_inside:
             skip += [(bisect.bisect_left(s_all, lo), bisect.bisect_right(s_all, hi))
                      for lo, hi in seen]
-        exclude = np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in skip])
+        exclude = (np.arange(*skip[0], dtype=np.intp) if len(skip) == 1 else
+                   np.concatenate([np.arange(a, b, dtype=np.intp) for a, b in skip]))
         sharp = ambiguity.unpolished_minima(self.robot, prof, [point], limit,
                                             exclude_idx=exclude)
         return any(p.cost <= limit for p in sharp)
@@ -339,8 +340,10 @@ class Tracker:
         cost = np.full(len(grid.s), WORST_COST)
         valid = np.zeros(len(grid.s), dtype=bool)
         for a, b in ranges:  # one range (the segments beyond a joint), as a rule: a view
-            cost[a:b], valid[a:b] = profile_on_grid(meas, grid.design[:, a:b])
-        return search.ProfileGrid(meas, grid.s, grid.segment, grid.t, cost, valid)
+            rows = search.grid_rows(grid, a, b)  # its segments' rows alone: the same values
+            design = grid.design if rows is None else grid.design[rows[0] : rows[1]]
+            cost[a:b], valid[a:b] = profile_on_grid(meas, design[:, a:b], rows)
+        return search.profile_grid(meas, grid.s, grid.segment, grid.t, cost, valid)
 
     def _segment_bounds(self) -> list[int]:
         """(nseg + 1,) the grid index where each segment's samples start, and the end."""
@@ -375,16 +378,19 @@ class Tracker:
         as ambiguity.unpolished_minima bounds it) against sqrt(2 limit). The watched
         minima so follow their basins as the arm and the contact move: an exact rival's
         basin can move several millimetres a step while the contact moves one."""
-        grid, idx = self.grid, self._watch_idx
-        s_w = grid.s[idx]
-        out = np.flatnonzero((s_w < win.s[0]) | (s_w > win.s[-1]))  # inside: win judges it
+        idx = self._watch_idx
+        # The few samples asked about in Python floats (objective.scalar_cost: the values
+        # profile_cost gives), the grid's arrays read as lists once per tracker; the watched
+        # minima outside the window (inside: win judges them) found in them too.
+        s_all = self._grid_s()
+        lo, hi = float(win.s[0]), float(win.s[-1])
+        idx_list = idx.tolist()
+        out = [j for j, i in enumerate(idx_list) if s_all[i] < lo or s_all[i] > hi]
         if len(out) == 0:
             return False
-        # The few samples asked about in Python floats (objective.scalar_cost: the values
-        # profile_cost gives), the grid's arrays read as lists once per tracker.
         seg, t_all = self._grid_lists()
         floor = _segment_floor(meas)  # a segment above the limit holds no such sample
-        for i in idx[out].tolist():
+        for i in [idx_list[j] for j in out]:
             if floor[seg[i]] > limit + LOOK_MARGIN:
                 continue
             c = scalar_cost(meas, seg[i], t_all[i])
@@ -397,7 +403,7 @@ class Tracker:
         for _ in range(_WATCH_WALK):
             i_w = int(idx[w])
             k_w = seg[i_w]
-            col = [min(max(i_w + d, 0), last) for d in _WATCH_OFFSETS]
+            col = _neighbourhood(i_w, last)
             c, own = [], []
             for i in col:
                 ci = scalar_cost(meas, seg[i], t_all[i])
@@ -473,6 +479,24 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _spread(win: search.ProfileGrid, point: search.Point, tol_rival: float) -> float:
+    """The largest |s - s_best| of the window's samples within the tolerance of ``point``
+    (0 where none is): at the lowest or the highest of them (the window's s sorted, and
+    s - s_best rounded monotone in s)."""
+    near = (win.cost <= point.cost + tol_rival).nonzero()[0]
+    if not len(near):
+        return 0.0
+    s_best = point.s
+    return max(abs(float(win.s[near[0]]) - s_best), abs(float(win.s[near[-1]]) - s_best))
+
+
+def _neighbourhood(i: int, last: int) -> list[int]:
+    """The grid samples i - WATCH_REACH .. i + WATCH_REACH, clipped to [0, last]."""
+    if WATCH_REACH <= i <= last - WATCH_REACH:  # no clipping: the plain range
+        return list(range(i - WATCH_REACH, i + WATCH_REACH + 1))
+    return [min(max(i + d, 0), last) for d in _WATCH_OFFSETS]
 
 
 def _segment_floor(meas: Measurement) -> list[float]:
