@@ -302,6 +302,7 @@ class Judge:
             evaluations=int(evals),
             solve_time=time.perf_counter() - t0,
             method=method,
+            force_model=self.options.force_model,
             samples=frozen(samples) if samples is not None else _EMPTY_SAMPLES,
             noise_std=self.noise_std if noise is None else float(noise),
             fit_pvalue=float(fit_p),

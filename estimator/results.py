@@ -242,6 +242,9 @@ class ContactEstimate(Candidate):
     method: str = "profile"
     """"profile", "direct", "cone" (global searches), "local" (a tracking step), "pair" (a
     global two-contact estimate) or "pair_local" (a tracking step on a pair)."""
+    force_model: str = "normal"
+    """The force model that made it: "normal" (the paper's) or "cone" (the friction cone;
+    its tracking steps too, whose ``method`` is "local")."""
     samples: np.ndarray = field(default_factory=lambda: frozen(np.zeros((0, 2))))
     """(N, 2) The (s, phi) points the search evaluated (the profile's grid at its best phi;
     filled for the profile method only with ``keep_samples=True``; a two-contact estimate

@@ -181,6 +181,7 @@ def test_cone_tracking_takes_local_steps_along_a_slow_slide(robot, lwr7_truth):
         e = est.update(q, c.tau)
         events.append(est.last_event)
         errors.append(np.linalg.norm(e.surface_point - c.surface_point))
+        assert e.force_model == "cone"  # read by the verdict's sentence and the strip
         if est.last_event == "local":
             assert e.method == "local"
             assert e.cost <= fresh.estimate(q, c.tau).cost + 1e-6

@@ -131,7 +131,7 @@ def headline_of(view: View, texts: dict[str, str]) -> display.Headline:
         )
     rp = view.replay
     cone = None  # the cone model's estimate: its own failure on the strip
-    if est is not None and est.method == "cone":
+    if est is not None and est.force_model == "cone":
         cone = math.degrees(math.atan(EstimatorOptions().friction))  # as the session runs it
     if rp is None:
         return display.headline(view.status, view.reason, codes, where, count, cone)
