@@ -15,11 +15,11 @@ from functools import wraps
 
 import numpy as np
 
-from . import cone, multi, pair, search
+from . import batch, cone, multi, pair, search
 from .detection import ContactDetector, DetectionThresholds
 from .errors import EstimatorError, check_choice, check_int, check_real, check_vector
 from .judge import TINY_TORQUE, Judge, torque_norm
-from .model import RobotModel
+from .model import BackboneState, RobotModel
 from .objective import best_over_phi, cost_at
 from .options import (
     FORCE_MODELS,
@@ -179,11 +179,15 @@ class ContactEstimator:
         self.tracker.reset()
 
     @_one_at_a_time
-    def estimate(self, q, tau_ext, method: str | None = None) -> ContactEstimate | None:
+    def estimate(self, q, tau_ext, method: str | None = None,
+                 state: BackboneState | None = None) -> ContactEstimate | None:
         """Global search with no memory. None when |tau_ext| is below the onset threshold
-        (or below :data:`TINY_TORQUE`). ``method`` (one of METHODS) overrides the option."""
+        (or below :data:`TINY_TORQUE`). ``method`` (one of METHODS) overrides the option;
+        ``state``: q's kinematics precomputed (as in ``update``)."""
         t0 = time.perf_counter()
         q, tau_ext = self._check(q, tau_ext)
+        if state is not None:
+            batch.adopt(self.robot, q, state)
         if method is not None:
             method = check_choice("method", method, METHODS)
             if self.force_model == "cone" and method != "profile":
@@ -198,8 +202,13 @@ class ContactEstimator:
 
 
     @_one_at_a_time
-    def update(self, q, tau_ext) -> ContactEstimate | None:
+    def update(self, q, tau_ext, state: BackboneState | None = None) -> ContactEstimate | None:
         """Tracking step. None while there is no contact (with hysteresis).
+
+        ``state``: q's kinematics precomputed for many samples at once
+        (:func:`estimator.batch.states`: the same bits as ``robot.backbone(q)``), used
+        instead of the robot's own; the same answer as without it. EstimatorError for a
+        state of another q or robot.
 
         ``last_event`` says what happened: "onset", "release", "global" (a fallback to the
         global search), "local" or "" (no contact). For a fallback, ``last_fallback`` says
@@ -241,6 +250,8 @@ class ContactEstimator:
         """
         t0 = time.perf_counter()
         q, tau_ext = self._check(q, tau_ext)
+        if state is not None:
+            batch.adopt(self.robot, q, state)
         return self.tracker.step(q, tau_ext, t0)
 
     @_one_at_a_time

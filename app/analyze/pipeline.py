@@ -19,6 +19,7 @@ in: ``--jobs`` maps it over logs in worker processes, ``--scheduler`` over a Das
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import functools
 import math
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from estimator import (
+    BackboneState,
     ContactEstimate,
     ContactEstimator,
     DetectionThresholds,
@@ -41,6 +43,7 @@ from estimator import (
     Word,
     verdict,
 )
+from estimator.batch import states as batch_states
 
 from .logs import LogError, atomic_output
 from .onset import MEASURED_FLOOR, ONSETS, Onset, measured_on, onset_of
@@ -395,37 +398,115 @@ def _focus(contacts: tuple[ContactSummary, ...]) -> tuple[int, int] | None:
 
 
 def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs):
+    """Every sample through the estimator (at ``opts.rate``), into the contact log and the
+    outputs. Returns (samples, estimated, log time span [s], contacts)."""
     from tqdm import tqdm
 
-    est = opts.estimator(robot)
+    steps = _Steps(opts.estimator(robot), robot)
     contacts = _ContactLog(robot)
-    period = 1.0 / opts.rate if opts.rate else 0.0
-    t_next, step, estimated, t_first, t_last = -math.inf, 0, 0, None, None
+    grid = _RateGrid(opts.rate)
+    step, estimated, t_first, t_last = 0, 0, None, None
     settle = opts.settle(effort)
     with tqdm(disable=not opts.progress, unit=" samples", desc=source.label, leave=False) as bar:
         for t, q, tau_raw in tau_ext_stream(source, robot, effort, opts.observer_gain):
+            if not len(t):
+                continue
+            t_first = float(t[0]) if t_first is None else t_first
+            t_last = float(t[-1])
             tau = tau_raw - tare.bias(t, robot.nv)
-            for k in range(len(t)):
-                if settle and t[k] < (t[0] if t_first is None else t_first) + settle:
-                    out.write(step + k, float(t[k]), q[k], tau[k], None, "settling", SETTLING)
-                    continue  # the observer settles: no detection yet
-                if t[k] - t_next >= -1e-6 * period:
-                    if period:  # the next point of the grid t_first + n period
-                        t0 = float(t[0]) if t_first is None else t_first
-                        t_next = t0 + (math.floor((t[k] - t0) / period + 1e-6) + 1) * period
-                    e = est.update(q[k], tau[k])
-                    v = verdict(robot, e)
-                    contacts.add(step + k, float(t[k]), e, v)
-                    out.write(step + k, float(t[k]), q[k], tau[k], e, est.last_event, v)
-                    estimated += 1
-            if len(t):
-                t_first = float(t[0]) if t_first is None else t_first
-                t_last = float(t[-1])
+            ts = t.tolist()
+            settled = 0 if not settle else bisect.bisect_left(ts, t_first + settle)
+            for k in range(settled):  # the observer settles: no detection yet
+                out.write(step + k, ts[k], q[k], tau[k], None, "settling", SETTLING)
+            picked = grid.picks(ts, settled, t_first)
+            steps.chunk(q, tau, picked)
+            for k in picked:
+                e, event, v = steps.update(k)
+                contacts.add(step + k, ts[k], e, v)
+                out.write(step + k, ts[k], q[k], tau[k], e, event, v)
+            estimated += len(picked)
             step += len(t)
             bar.update(len(t))
     if step == 0:
         raise LogError(f"{source.label}: expected samples, found none")
     return step, estimated, t_last - t_first, contacts.finish()
+
+
+class _RateGrid:
+    """Which samples are estimated: every one (no rate), or the first at or after each point
+    of the grid t_first + n / rate (within 1e-6 of a period)."""
+
+    def __init__(self, rate: float | None):
+        self.period = 1.0 / rate if rate else 0.0
+        self.t_next = -math.inf
+
+    def picks(self, ts: list[float], start: int, t_first: float) -> list[int]:
+        """Indices from ``start`` of the chunk's times ``ts`` [s] that are estimated."""
+        period = self.period
+        if not period:
+            return list(range(start, len(ts)))
+        out, t_next, slack = [], self.t_next, -1e-6 * period
+        for k in range(start, len(ts)):
+            if ts[k] - t_next >= slack:
+                t_next = t_first + (math.floor((ts[k] - t_first) / period + 1e-6) + 1) * period
+                out.append(k)
+        self.t_next = t_next
+        return out
+
+
+class _Steps:
+    """The estimator's steps over a chunk's picked samples, with what it makes of them
+    computed for many at once where that gives the same answers:
+
+    * a sample below the onset level while no contact is tracked is no contact (the
+      estimator's detector says the same: :class:`estimator.ContactDetector`, it is not
+      asked);
+    * the kinematics of the samples the estimator may need them for (|tau_ext| at or above
+      the release level) in blocks of :data:`BLOCK` (:func:`estimator.batch.states`, the
+      same bits as the robot's own), handed over with ``update(..., state=)``.
+    """
+
+    BLOCK = 128
+    MARGIN = 1e-9  # relative: the vectorized norm may differ from the estimator's by ulps
+
+    def __init__(self, est: ContactEstimator, robot: RobotModel):
+        self.est, self.robot = est, robot
+        th = est.thresholds
+        self.below_on = th.on * (1.0 - self.MARGIN)  # surely not an onset
+        self.below_off = th.off * (1.0 - self.MARGIN)  # surely no state needed
+        self.none = verdict(robot, None)
+        self._states: dict[int, BackboneState] = {}
+
+    def chunk(self, q: np.ndarray, tau: np.ndarray, picked: list[int]) -> None:
+        """The next chunk: q [rad] (n, nq), tared tau_ext [N m] (n, nv), picked indices."""
+        self.q, self.tau, self._states = q, tau, {}
+        norm = np.sqrt(np.einsum("ij,ij->i", tau, tau)).tolist()
+        # q not finite: every sample to the estimator, which says what is wrong
+        finite = bool(np.isfinite(q).all())
+        self._quiet = [finite and x < self.below_on for x in norm]
+        self._need = [k for k in picked if not norm[k] < self.below_off] if finite else []
+        self._at = 0  # next index into _need not yet given a state
+
+    def update(self, k: int) -> tuple[ContactEstimate | None, str, Verdict]:
+        """(estimate, event, verdict) of sample k."""
+        est = self.est
+        if self._quiet[k] and not est.detector.active:
+            return None, "", self.none
+        state = self._states.pop(k, None)
+        if state is None:
+            state = self._block(k)
+        e = est.update(self.q[k], self.tau[k], state=state)
+        return e, est.last_event, verdict(self.robot, e) if e is not None else self.none
+
+    def _block(self, k: int) -> BackboneState | None:
+        """Sample k's state, with those of the next needing samples (a block)."""
+        need, i = self._need, bisect.bisect_left(self._need, k, self._at)
+        if i == len(need) or need[i] != k:
+            return None
+        ks = need[i:i + self.BLOCK]
+        self._at = i + len(ks)
+        self._states = dict(zip(ks, batch_states(self.robot, self.q[ks]), strict=True))
+        return self._states.pop(k)
 
 
 class _Outputs:
