@@ -259,12 +259,15 @@ def effort_of(source: LogSource, robot: RobotModel, opts: AnalysisOptions) -> st
     return source.effort_kind(robot.joint_names) or "external"
 
 
-def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOptions) -> Tare:
+def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOptions,
+            stream=None) -> Tare:
     """The log's tare as ``opts`` asks (a first pass over the log for "auto" and "given";
-    the analysis subtracts ``Tare.bias(t)`` from each sample's tau_ext)."""
+    the analysis subtracts ``Tare.bias(t)`` from each sample's tau_ext). ``stream``: the
+    log's :func:`tau_ext_stream` (an iterable of its chunks), if one is at hand."""
     if opts.tare == "none":
         return Tare(())
-    stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
+    if stream is None:
+        stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
     if opts.tare == "given":
         return given_windows(opts.rest, stream, robot.nv, opts.settle(effort))
     rule = (functools.partial(measured_on, floor=min(opts.min_torque, MEASURED_FLOOR))
@@ -274,6 +277,39 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
     for t, q, tau in stream:
         finder.feed(t, q, tau)
     return finder.tare()
+
+
+REPLAY_FLOATS = 1 << 20
+"""Numbers of (t, q, tau_ext) (8 MB) the tare's pass over a log keeps for the analysis' pass:
+a log this short (32,768 samples of a 7-joint arm) is read once."""
+
+
+class _Replay:
+    """:func:`tau_ext_stream` of a log as an iterable read more than once: the first pass
+    read through keeps its chunks where they hold at most :data:`REPLAY_FLOATS` numbers, and
+    the next passes hand them again (the same arrays: the passes only read them); a longer
+    log is read anew each pass (``keep`` False: always)."""
+
+    def __init__(self, source: LogSource, robot: RobotModel, effort: str, gain: float,
+                 keep: bool = True):
+        self.args = (source, robot, effort, gain)
+        self._kept: list | None = None
+        self._keep = keep
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, ...]]:
+        if self._kept is not None:
+            yield from self._kept
+            return
+        kept: list | None = [] if self._keep else None
+        size = 0
+        for c in tau_ext_stream(*self.args):
+            if kept is not None:
+                size += c[0].size + c[1].size + c[2].size
+                kept = kept if size <= REPLAY_FLOATS else None
+                if kept is not None:
+                    kept.append(c)
+            yield c
+        self._kept = kept  # read through: kept for the next pass (None: too long)
 
 
 class _ContactLog:
@@ -336,7 +372,8 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     t0 = time.perf_counter()
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
     effort = effort_of(source, robot, opts)
-    tare = tare_of(source, robot, effort, opts)
+    stream = _Replay(source, robot, effort, opts.observer_gain, keep=opts.tare != "none")
+    tare = tare_of(source, robot, effort, opts, stream)
     onset = onset_of(tare, opts.unmeasured_onset(robot), opts.min_torque, opts.onset)
     run_opts = detecting(opts, onset)
     settle = opts.settle(effort)
@@ -344,7 +381,8 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
              "tare and no detection before",) if settle else ()
     notes += (onset.why,)
     with _Outputs(opts, robot, source.label) as out:
-        samples, estimated, span, contacts = _run(source, robot, effort, tare, run_opts, out)
+        samples, estimated, span, contacts = _run(source.label, stream, robot, effort, tare,
+                                                  run_opts, out)
         out.focus = _focus(contacts)
     return LogResult(
         log=source.label, robot=robot.name, samples=samples, estimated=estimated,
@@ -397,18 +435,39 @@ def _focus(contacts: tuple[ContactSummary, ...]) -> tuple[int, int] | None:
     return max(contacts, key=lambda c: c.peak_force).steps
 
 
-def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs):
-    """Every sample through the estimator (at ``opts.rate``), into the contact log and the
-    outputs. Returns (samples, estimated, log time span [s], contacts)."""
+def _progress(label: str, shown: bool):
+    """A tqdm bar of samples (tqdm imported only where one is shown), else a no-op one."""
+    if not shown:
+        return _NoBar()
     from tqdm import tqdm
 
+    return tqdm(unit=" samples", desc=label, leave=False)
+
+
+class _NoBar:
+    """No progress bar (tqdm's calls, doing nothing)."""
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: int) -> None:
+        pass
+
+
+def _run(label: str, stream, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs):
+    """Every sample of ``stream`` (the log's tau_ext_stream) through the estimator (at
+    ``opts.rate``), into the contact log and the outputs. Returns (samples, estimated, log
+    time span [s], contacts)."""
     steps = _Steps(opts.estimator(robot), robot)
     contacts = _ContactLog(robot)
     grid = _RateGrid(opts.rate)
     step, estimated, t_first, t_last = 0, 0, None, None
     settle = opts.settle(effort)
-    with tqdm(disable=not opts.progress, unit=" samples", desc=source.label, leave=False) as bar:
-        for t, q, tau_raw in tau_ext_stream(source, robot, effort, opts.observer_gain):
+    with _progress(label, opts.progress) as bar:
+        for t, q, tau_raw in stream:
             if not len(t):
                 continue
             t_first = float(t[0]) if t_first is None else t_first
@@ -428,7 +487,7 @@ def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs
             step += len(t)
             bar.update(len(t))
     if step == 0:
-        raise LogError(f"{source.label}: expected samples, found none")
+        raise LogError(f"{label}: expected samples, found none")
     return step, estimated, t_last - t_first, contacts.finish()
 
 
