@@ -19,7 +19,9 @@ the trees interleaved, ``--repeat`` times; printed: median and max wall time and
 (user + system: less sensitive to a shared machine), peak RSS, the speed-up, and the
 outputs' share: (time with outputs - time without) / time without; and the same share in
 one warm process per tree (imports and robot loaded first: without the ~0.5 s of
-``import rerun`` that a fresh process pays), best of ``--repeat``.
+``import rerun`` that a fresh process pays), best of ``--repeat``, with the CPU time of the
+analysis' ``ContactEstimator.update`` calls (the estimator's share; the rest is the
+analyzer's, the verdicts and the estimates' fields read on demand included).
 
     python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
     python -m benchmarks.analyze --vs ../base ../main --seconds 3   # three trees

@@ -23,23 +23,34 @@ import sys, time
 from pathlib import Path
 import rerun
 from app.analyze import AnalysisOptions, analyze_log, log_source
+from estimator import ContactEstimator
 src, out = log_source(Path(sys.argv[1])), Path(sys.argv[2])
+update, spent = ContactEstimator.update, [0.0]
+def timed(self, *a, **k):
+    c = time.process_time()
+    try:
+        return update(self, *a, **k)
+    finally:
+        spent[0] += time.process_time() - c
+ContactEstimator.update = timed
 def run(outputs):
     kw = dict(table=out / "t.csv", recording=out / "r.rrd") if outputs else {}
     for name in ("t.csv", "r.rrd"):
         (out / name).unlink(missing_ok=True)
+    spent[0] = 0.0
     c = time.process_time()
     analyze_log(src, AnalysisOptions(robot="lwr7", noise_std=0.02, **kw))
-    return time.process_time() - c
+    return time.process_time() - c, spent[0]
 run(False)  # warm: robot, imports (and the recorder's, below)
 run(True)
 none, full = [], []
 for _ in range(int(sys.argv[3])):
     none.append(run(False)); full.append(run(True))
-print(min(none), min(full))
+print(*min(none), min(full)[0])
 """
 """Times analyze_log in one warm process (rerun imported, robot loaded): CPU of the analysis
-without outputs and with table and recording, interleaved; prints the minima."""
+without outputs (and of the ContactEstimator.update calls in it) and with table and
+recording, interleaved; prints the minima."""
 
 
 def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
@@ -80,9 +91,10 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
                 r = subprocess.run([sys.executable, "-c", IN_PROCESS, str(log), str(out),
                                     str(repeat)], cwd=root, capture_output=True, text=True,
                                    check=True)
-                none, full = map(float, r.stdout.split()[-2:])
-                print(f"  {log_name:13} {tree:5}: analysis {none:6.2f}, with outputs {full:6.2f}"
-                      f": outputs {100 * (full - none) / none:4.0f} % of the analysis")
+                none, upd, full = map(float, r.stdout.split()[-3:])
+                print(f"  {log_name:13} {tree:5}: analysis {none:6.2f} (update() {upd:5.2f}, "
+                      f"the rest {none - upd:5.2f}), with outputs {full:6.2f}: outputs "
+                      f"{100 * (full - none) / none:4.0f} % of the analysis")
         print()
         for log_name in logs:
             def med(tree, out, i, log_name=log_name):

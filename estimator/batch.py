@@ -4,10 +4,12 @@
 (the segment frames and the bilinear pieces E, method.md) with a dozen small numpy calls
 after the Pinocchio call. :func:`states` calls Pinocchio once per configuration and does the
 numpy work for all of them in one pass per step, the same operations on the same operands
-(bit for bit the same states: ``tests/test_batch.py``), at about 40 % of the cost per sample
-of the one-at-a-time path for a 7-joint arm. Each state also carries the part of a
-measurement that depends on the state alone (the Gram matrix of E and the scale,
-``objective.measure``), computed the same way.
+(bit for bit the same states: ``tests/test_batch.py``). Each state also carries the part of
+a measurement that depends on the state alone (the Gram matrix of E, its share of the
+polynomial coefficients and the scale, ``objective._gram``), computed the same way. CPU time
+per configuration with that part, blocks of 128 (``python -m benchmarks.analyze_batch``,
+2026-12-24, this shared 2-core machine): lwr7 61.5 -> 22.8 us, panda 76.7 -> 33.5 us,
+planar4 53.9 -> 17.3 us, 0 of 15,360 states differ.
 
 A state goes to the estimator with ``ContactEstimator.update(q, tau_ext, state=...)`` (or
 ``estimate``): it then takes the place of the robot's own kinematics for that q
