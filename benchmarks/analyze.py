@@ -124,7 +124,8 @@ def main(argv=None) -> None:
                        write_bag(tmp / f"log{seconds:g}-{fmt}", robot.joint_names, gen, fmt))
                 n = int(seconds * RATE)
                 for rate in rates:
-                    wall, mb, _ = run_cli(log, tmp / "out", rate)
+                    # a folder per run: the outputs of one are not in the next one's way
+                    wall, mb, _ = run_cli(log, tmp / f"out-{fmt}-{seconds:g}-{_rate(rate)}", rate)
                     rss.setdefault((fmt, rate), []).append((seconds, mb, wall))
                     print(f"{fmt:8} {seconds:8.0f} {_rate(rate):>6} "
                           f"{n:8d} {wall:9.1f} {n / wall:10.0f} {seconds / wall:11.2f} "

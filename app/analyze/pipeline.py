@@ -279,9 +279,10 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
     return finder.tare()
 
 
-REPLAY_FLOATS = 1 << 20
-"""Numbers of (t, q, tau_ext) (8 MB) the tare's pass over a log keeps for the analysis' pass:
-a log this short (32,768 samples of a 7-joint arm) is read once."""
+REPLAY_FLOATS = 1 << 18
+"""Numbers of (t, q, tau_ext) (2 MB) the tare's pass over a log keeps for the analysis' pass:
+a log this short (17,476 samples of a 7-joint arm) is read once (a longer one's peak memory
+holds this much more)."""
 
 
 class _Replay:
@@ -522,7 +523,8 @@ class _Steps:
       asked);
     * the kinematics of the samples the estimator may need them for (|tau_ext| at or above
       the release level) in blocks of :data:`BLOCK` (:func:`estimator.batch.states`, the
-      same bits as the robot's own), handed over with ``update(..., state=)``.
+      same bits as the robot's own; one state for a run of the same q, as the robot keeps
+      its last), handed over with ``update(..., state=)``.
     """
 
     BLOCK = 128
@@ -564,7 +566,13 @@ class _Steps:
             return None
         ks = need[i:i + self.BLOCK]
         self._at = i + len(ks)
-        self._states = dict(zip(ks, batch_states(self.robot, self.q[ks]), strict=True))
+        qs = self.q[ks]
+        bits = qs.view(np.int64)  # a still arm: the same q bits, one state (as the robot's)
+        new = np.ones(len(ks), dtype=bool)
+        new[1:] = (bits[1:] != bits[:-1]).any(axis=1)
+        made = batch_states(self.robot, qs[new])
+        self._states = {j: made[r] for j, r in zip(ks, (np.cumsum(new) - 1).tolist(),
+                                                   strict=True)}
         return self._states.pop(k)
 
 
