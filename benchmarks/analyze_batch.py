@@ -1,7 +1,7 @@
-"""The analyzer's batched kinematics (:func:`estimator.batch.states`) against the robot's own
-one configuration at a time (``RobotModel.backbone`` and the measurement's Gram part,
-``objective._gram``), interleaved block by block on the same seeded configurations: CPU time
-per configuration (median and p95 over the blocks) and the states whose bits differ.
+"""The analyzer's batched kinematics (``RobotModel.states_for``) against the robot's own one
+configuration at a time (``RobotModel.backbone``), interleaved block by block on the same
+seeded configurations: CPU time per configuration (median and p95 over the blocks) and the
+states whose bits differ.
 
     python -m benchmarks.analyze_batch                 # lwr7, panda, planar4; 40 blocks of 128
     python -m benchmarks.analyze_batch --blocks 100 --block 64 --robots panda
@@ -15,19 +15,13 @@ import time
 import numpy as np
 
 from app.analyze.robot import load_robot
-from estimator.batch import states
-from estimator.objective import _gram
 
 FIELDS = ("q", "origin", "R_world_segment", "E", "V_world", "W_world")
 
 
-def _differs(robot, a, b) -> bool:
-    """Whether two states of one q differ in any bit (the Gram part included)."""
-    if any(getattr(a, f).tobytes() != getattr(b, f).tobytes() for f in FIELDS):
-        return True
-    ga, gb = a.__dict__["_gram"][1], _gram(b, robot.lengths)
-    return ga[0].tobytes() != gb[0].tobytes() or ga[1].tobytes() != gb[1].tobytes() \
-        or ga[2] != gb[2]
+def _differs(a, b) -> bool:
+    """Whether two states of one q differ in any bit."""
+    return any(getattr(a, f).tobytes() != getattr(b, f).tobytes() for f in FIELDS)
 
 
 def compare(name: str, blocks: int, block: int, seed: int = 0) -> None:
@@ -38,17 +32,14 @@ def compare(name: str, blocks: int, block: int, seed: int = 0) -> None:
     for _ in range(blocks):
         qs = lo + rng.random((block, robot.nq)) * (hi - lo)
         c = time.process_time()
-        got = states(robot, qs)
+        got = robot.states_for(qs)
         batched.append((time.process_time() - c) / block)
         c = time.process_time()
         own = []
         for q in qs:
-            robot._last_state = None  # the robot's computation, not its kept state
-            st = robot.backbone(q)
-            _gram(st, robot.lengths)
-            own.append(st)
+            own.append(robot.backbone(q))  # (each q another: the robot computes each)
         single.append((time.process_time() - c) / block)
-        differ += sum(_differs(robot, a, b) for a, b in zip(got, own, strict=True))
+        differ += sum(_differs(a, b) for a, b in zip(got, own, strict=True))
     b, s = np.array(batched) * 1e6, np.array(single) * 1e6
     print(f"{name:8} {len(robot.segments):4d} {blocks * block:7d} {np.median(s):9.1f} "
           f"{np.percentile(s, 95):7.1f} {np.median(b):9.1f} {np.percentile(b, 95):7.1f} "

@@ -15,7 +15,7 @@ from functools import wraps
 
 import numpy as np
 
-from . import batch, cone, multi, pair, search
+from . import cone, multi, pair, search
 from .detection import ContactDetector, DetectionThresholds
 from .errors import EstimatorError, check_choice, check_int, check_real, check_vector
 from .judge import TINY_TORQUE, Judge, torque_norm
@@ -187,7 +187,7 @@ class ContactEstimator:
         t0 = time.perf_counter()
         q, tau_ext = self._check(q, tau_ext)
         if state is not None:
-            batch.adopt(self.robot, q, state)
+            self._keep(q, state)
         if method is not None:
             method = check_choice("method", method, METHODS)
             if self.force_model == "cone" and method != "profile":
@@ -206,9 +206,9 @@ class ContactEstimator:
         """Tracking step. None while there is no contact (with hysteresis).
 
         ``state``: q's kinematics precomputed for many samples at once
-        (:func:`estimator.batch.states`: the same bits as ``robot.backbone(q)``), used
-        instead of the robot's own; the same answer as without it. EstimatorError for a
-        state of another q or robot.
+        (``RobotModel.states_for``: the same bits as ``robot.backbone(q)``), used instead of
+        the robot's own; the same answer as without it. EstimatorError for a state of another
+        q or robot.
 
         ``last_event`` says what happened: "onset", "release", "global" (a fallback to the
         global search), "local" or "" (no contact). For a fallback, ``last_fallback`` says
@@ -251,7 +251,7 @@ class ContactEstimator:
         t0 = time.perf_counter()
         q, tau_ext = self._check(q, tau_ext)
         if state is not None:
-            batch.adopt(self.robot, q, state)
+            self._keep(q, state)
         return self.tracker.step(q, tau_ext, t0)
 
     @_one_at_a_time
@@ -359,6 +359,13 @@ class ContactEstimator:
                 f"got {np.max(np.abs(tau_ext)):.3g} N m"
             )
         return q, tau_ext
+
+    def _keep(self, q: np.ndarray, state: BackboneState) -> None:
+        """Have the robot hand ``state`` for the checked ``q`` (RobotModel.keep_state)."""
+        self.robot.keep_state(state)
+        if state.q.tobytes() != q.tobytes():
+            raise EstimatorError(f"state: expected the state of q = {q.tolist()}, got that of "
+                                 f"q = {state.q.tolist()}")
 
     def _check_nonzero(self, q, tau_ext, what: str):
         """_check, and refuse a torque that is zero or below TINY_TORQUE: no contact."""

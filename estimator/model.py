@@ -438,6 +438,65 @@ class RobotModel:
             f"{self.total_length:.3f} m backbone, {kind})"
         )
 
+    # ------------------------------------------------------------------ many at once
+    def states_for(self, qs) -> list[BackboneState]:
+        """The :class:`BackboneState` of each configuration of ``qs`` (n, nq) [rad]: one
+        Pinocchio call each, the numpy work of :meth:`backbone` for all at once (the same
+        operations on the same operands: the same bits row by row, tests/test_batch.py),
+        each state its own read-only arrays. Hand one to the estimator with
+        ``ContactEstimator.update(q, tau_ext, state=...)`` (:meth:`keep_state`).
+
+        Raises:
+            EstimatorError: ``qs`` not a finite (n, nq) array.
+        """
+        try:
+            qs = np.array(qs, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise EstimatorError(f"qs: expected an (n, {self.nq}) array of joint positions "
+                                 f"[rad], got {type(qs).__name__}") from exc
+        if qs.ndim != 2 or qs.shape[1] != self.nq or not np.isfinite(qs).all():
+            raise EstimatorError(f"qs: expected a finite (n, {self.nq}) array of joint "
+                                 f"positions [rad], got shape {qs.shape}"
+                                 + ("" if qs.ndim != 2 or np.isfinite(qs).all() else
+                                    " with NaN or inf"))
+        n, nseg, nv, joints = len(qs), len(self.segments), self.nv, self._joint_list
+        Tj, J = np.empty((n, len(joints), 4, 4)), np.empty((n, 6, nv))
+        for i in range(n):  # _frames and _jacobian of each q
+            pin.computeJointJacobians(self.model, self.data, qs[i])
+            oMi = self.data.oMi.tolist()
+            Tj[i] = [oMi[j].homogeneous for j in joints]
+            J[i] = self._jacobian()
+        if self._seg_joint_index is not None:
+            Tj = Tj[:, self._seg_joint_index]
+        T = Tj @ self._T_joint_frame  # (n, nseg, 4, 4); then _backbone's steps, batched
+        o, R, V, W = T[:, :, :3, 3], T[:, :, :3, :3], J[:, :3], J[:, 3:]
+        Rxy = R[:, :, :, :2].transpose(0, 1, 3, 2)
+        E = np.empty((n, nseg, 4, nv))
+        SW = ((o @ _SKEW_MAP).reshape(n, 3 * nseg, 3) @ W).reshape(n, nseg, 3, nv)
+        np.matmul(Rxy, V[:, None] - SW, out=E[:, :, :2])
+        np.matmul(Rxy, W[:, None], out=E[:, :, 2:])
+        E *= self._support_rows
+        out = []
+        for i in range(n):  # its own arrays: a state kept does not keep the whole block
+            qi, Ti, Ei, Ji = qs[i].copy(), T[i].copy(), E[i].copy(), J[i].copy()
+            for a in (qi, Ti, Ei, Ji):
+                a.setflags(write=False)
+            out.append(BackboneState(q=qi, origin=Ti[:, :3, 3], R_world_segment=Ti[:, :3, :3],
+                                     E=Ei, V_world=Ji[:3], W_world=Ji[3:],
+                                     support=self._support_mask))
+        return out
+
+    def keep_state(self, state: BackboneState) -> None:
+        """Make ``state`` (one of :meth:`states_for`'s) the robot's last: the next
+        ``backbone_checked`` of a q with the bits of ``state.q`` hands it, as after
+        ``backbone(q)``. Raises EstimatorError for a state not of this robot."""
+        if not isinstance(state, BackboneState) or state.support is not self._support_mask:
+            raise EstimatorError(f"state: expected a BackboneState of this robot ({self.name}, "
+                                 f"RobotModel.states_for), got "
+                                 + ("one of another robot" if isinstance(state, BackboneState)
+                                    else type(state).__name__))
+        self._last_state = state
+
 
 @dataclass(frozen=True)
 class MeshCylinder:

@@ -1,7 +1,7 @@
-"""estimator.batch: the kinematics of many configurations at once, against the robot's own
-one-configuration path (RobotModel.backbone, objective._gram), and the estimator's answers
-with the batched states handed over (update / estimate ``state=``) against its answers
-without them."""
+"""RobotModel.states_for: the kinematics of many configurations at once, against the robot's
+own one-configuration path (RobotModel.backbone), and the estimator's answers with the
+batched states handed over (update / estimate ``state=``) against its answers without
+them."""
 
 from __future__ import annotations
 
@@ -12,8 +12,6 @@ import pytest
 
 from conftest import LWR7, PANDA, PLANAR4
 from estimator import ContactEstimator, EstimatorError, EstimatorOptions, RobotModel
-from estimator.batch import states
-from estimator.objective import _gram
 from testsupport.logs import contact_chunks
 
 FIELDS = ("q", "origin", "R_world_segment", "E", "V_world", "W_world", "support")
@@ -33,25 +31,18 @@ def _configurations(robot: RobotModel, n: int, seed: int = 0) -> np.ndarray:
 
 def test_states_are_the_robots_own_bit_for_bit(robot):
     qs = _configurations(robot, 300)
-    batched = states(robot, qs)
+    batched = robot.states_for(qs)
     assert len(batched) == len(qs)
     for q, b in zip(qs, batched, strict=True):
-        robot._last_state = None  # the robot's own computation, not its cached state
         a = robot.backbone(q)
         for f in FIELDS:
             x, y = getattr(a, f), getattr(b, f)
             assert x.shape == y.shape and x.tobytes() == y.tobytes(), f
             assert not y.flags.writeable or y is x, f  # support: the robot's own mask
-        # measure's state-only part, as objective._gram computes it on the robot's state
-        H, coeffs_H, scale = _gram(a, robot.lengths)
-        kept = b.__dict__["_gram"]
-        assert kept[0] is robot.lengths
-        assert kept[1][0].tobytes() == H.tobytes() and kept[1][1].tobytes() == coeffs_H.tobytes()
-        assert kept[1][2] == scale
     # each state its own arrays: one kept state does not keep the whole batch
     assert all(getattr(batched[0], f).base is None or getattr(batched[0], f).base.size
                < 100 * robot.nv * len(robot.segments) for f in FIELDS[:-1])
-    assert states(robot, np.zeros((0, robot.nq))) == []
+    assert robot.states_for(np.zeros((0, robot.nq))) == []
 
 
 def _same_estimate(a, b) -> None:
@@ -80,13 +71,14 @@ def test_update_with_states_gives_the_same_answers(options):
     q, tau = q[550:], tau[550:]  # 50 samples at rest, then 400 in contact
     plain, batched = ContactEstimator(own, options), ContactEstimator(robot, options)
     found = 0
-    for k, st in enumerate(states(robot, q)):
+    for k, st in enumerate(robot.states_for(q)):
         a = plain.update(q[k], tau[k])
         b = batched.update(q[k], tau[k], state=st)
         _same_estimate(a, b)
         assert plain.last_event == batched.last_event
         found += a is not None
-        assert robot._last_state is st or a is None  # the state handed over was the one used
+        # the state handed over is the one the robot hands for q (its last)
+        assert a is None or robot.backbone_checked(q[k].copy()) is st
         if k % 50 == 0:
             _same_estimate(plain.estimate(q[k], tau[k]), batched.estimate(q[k], tau[k], state=st))
     assert found == 400
@@ -98,13 +90,13 @@ def test_bad_states_are_refused_in_one_line():
     q = _configurations(robot, 2)
     tau = np.full(robot.nv, 1.0)
     est = ContactEstimator(robot)
-    st = states(robot, q)
+    st = robot.states_for(q)
     for state, says in ((st[1], "expected the state of q"), ("E", "expected a BackboneState"),
-                        (states(other, _configurations(other, 1))[0], "of another robot")):
+                        (other.states_for(_configurations(other, 1))[0], "of another robot")):
         with pytest.raises(EstimatorError, match=says) as info:
             est.update(q[0], tau, state=state)
         assert "\n" not in str(info.value)
-    for qs, says in ((q[:, :3], "shape"), (np.full((2, robot.nq), np.nan), "finite"),
+    for qs, says in ((q[:, :3], "shape"), (np.full((2, robot.nq), np.nan), "NaN"),
                      ("qs", "array")):
         with pytest.raises(EstimatorError, match=says):
-            states(robot, qs)
+            robot.states_for(qs)

@@ -43,7 +43,6 @@ from estimator import (
     Word,
     verdict,
 )
-from estimator.batch import states as batch_states
 
 from .logs import LogError, atomic_output
 from .onset import MEASURED_FLOOR, ONSETS, Onset, measured_on, onset_of
@@ -522,7 +521,7 @@ class _Steps:
       estimator's detector says the same: :class:`estimator.ContactDetector`, it is not
       asked);
     * the kinematics of the samples the estimator may need them for (|tau_ext| at or above
-      the release level) in blocks of :data:`BLOCK` (:func:`estimator.batch.states`, the
+      the release level) in blocks of :data:`BLOCK` (``RobotModel.states_for``, the
       same bits as the robot's own; one state for a run of the same q, as the robot keeps
       its last), handed over with ``update(..., state=)``.
     """
@@ -570,7 +569,7 @@ class _Steps:
         bits = qs.view(np.int64)  # a still arm: the same q bits, one state (as the robot's)
         new = np.ones(len(ks), dtype=bool)
         new[1:] = (bits[1:] != bits[:-1]).any(axis=1)
-        made = batch_states(self.robot, qs[new])
+        made = self.robot.states_for(qs[new])
         self._states = {j: made[r] for j, r in zip(ks, (np.cumsum(new) - 1).tolist(),
                                                    strict=True)}
         return self._states.pop(k)
