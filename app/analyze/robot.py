@@ -8,7 +8,6 @@ per link how well it fits.
 
 from __future__ import annotations
 
-import importlib.metadata
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -99,6 +98,8 @@ class _MeshFitter:
 
 def erd_root() -> Path | None:
     """``share/example-robot-data/robots`` of the installed example-robot-data, or None."""
+    import importlib.metadata  # here: ~20 ms of a start-up that asks for no such robot
+
     try:
         files = importlib.metadata.files("example-robot-data") or []
     except importlib.metadata.PackageNotFoundError:
