@@ -19,7 +19,9 @@ the trees interleaved, ``--repeat`` times; printed: median and max wall time and
 (user + system: less sensitive to a shared machine), peak RSS, the speed-up, and the
 outputs' share: (time with outputs - time without) / time without; and the same share in
 one warm process per tree (imports and robot loaded first: without the ~0.5 s of
-``import rerun`` that a fresh process pays), best of ``--repeat``.
+``import rerun`` that a fresh process pays), best of ``--repeat``, with the CPU time of the
+analysis' ``ContactEstimator.update`` calls (the estimator's share; the rest is the
+analyzer's, the verdicts and the estimates' fields read on demand included).
 
     python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
     python -m benchmarks.analyze --vs ../base ../main --seconds 3   # three trees
@@ -122,7 +124,8 @@ def main(argv=None) -> None:
                        write_bag(tmp / f"log{seconds:g}-{fmt}", robot.joint_names, gen, fmt))
                 n = int(seconds * RATE)
                 for rate in rates:
-                    wall, mb, _ = run_cli(log, tmp / "out", rate)
+                    # a folder per run: the outputs of one are not in the next one's way
+                    wall, mb, _ = run_cli(log, tmp / f"out-{fmt}-{seconds:g}-{_rate(rate)}", rate)
                     rss.setdefault((fmt, rate), []).append((seconds, mb, wall))
                     print(f"{fmt:8} {seconds:8.0f} {_rate(rate):>6} "
                           f"{n:8d} {wall:9.1f} {n / wall:10.0f} {seconds / wall:11.2f} "

@@ -19,6 +19,7 @@ in: ``--jobs`` maps it over logs in worker processes, ``--scheduler`` over a Das
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import functools
 import math
@@ -31,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from estimator import (
+    BackboneState,
     ContactEstimate,
     ContactEstimator,
     DetectionThresholds,
@@ -256,12 +258,15 @@ def effort_of(source: LogSource, robot: RobotModel, opts: AnalysisOptions) -> st
     return source.effort_kind(robot.joint_names) or "external"
 
 
-def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOptions) -> Tare:
+def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOptions,
+            stream=None) -> Tare:
     """The log's tare as ``opts`` asks (a first pass over the log for "auto" and "given";
-    the analysis subtracts ``Tare.bias(t)`` from each sample's tau_ext)."""
+    the analysis subtracts ``Tare.bias(t)`` from each sample's tau_ext). ``stream``: the
+    log's :func:`tau_ext_stream` (an iterable of its chunks), if one is at hand."""
     if opts.tare == "none":
         return Tare(())
-    stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
+    if stream is None:
+        stream = tau_ext_stream(source, robot, effort, opts.observer_gain)
     if opts.tare == "given":
         return given_windows(opts.rest, stream, robot.nv, opts.settle(effort))
     rule = (functools.partial(measured_on, floor=min(opts.min_torque, MEASURED_FLOOR))
@@ -271,6 +276,40 @@ def tare_of(source: LogSource, robot: RobotModel, effort: str, opts: AnalysisOpt
     for t, q, tau in stream:
         finder.feed(t, q, tau)
     return finder.tare()
+
+
+REPLAY_FLOATS = 1 << 18
+"""Numbers of (t, q, tau_ext) (2 MB) the tare's pass over a log keeps for the analysis' pass:
+a log this short (17,476 samples of a 7-joint arm) is read once (a longer one's peak memory
+holds this much more)."""
+
+
+class _Replay:
+    """:func:`tau_ext_stream` of a log as an iterable read more than once: the first pass
+    read through keeps its chunks where they hold at most :data:`REPLAY_FLOATS` numbers, and
+    the next passes hand them again (the same arrays: the passes only read them); a longer
+    log is read anew each pass (``keep`` False: always)."""
+
+    def __init__(self, source: LogSource, robot: RobotModel, effort: str, gain: float,
+                 keep: bool = True):
+        self.args = (source, robot, effort, gain)
+        self._kept: list | None = None
+        self._keep = keep
+
+    def __iter__(self) -> Iterator[tuple[np.ndarray, ...]]:
+        if self._kept is not None:
+            yield from self._kept
+            return
+        kept: list | None = [] if self._keep else None
+        size = 0
+        for c in tau_ext_stream(*self.args):
+            if kept is not None:
+                size += c[0].size + c[1].size + c[2].size
+                kept = kept if size <= REPLAY_FLOATS else None
+                if kept is not None:
+                    kept.append(c)
+            yield c
+        self._kept = kept  # read through: kept for the next pass (None: too long)
 
 
 class _ContactLog:
@@ -333,7 +372,8 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
     t0 = time.perf_counter()
     robot = cached_robot(opts.robot, tuple(opts.package_dirs)).robot
     effort = effort_of(source, robot, opts)
-    tare = tare_of(source, robot, effort, opts)
+    stream = _Replay(source, robot, effort, opts.observer_gain, keep=opts.tare != "none")
+    tare = tare_of(source, robot, effort, opts, stream)
     onset = onset_of(tare, opts.unmeasured_onset(robot), opts.min_torque, opts.onset)
     run_opts = detecting(opts, onset)
     settle = opts.settle(effort)
@@ -341,7 +381,8 @@ def analyze_log(source: LogSource, opts: AnalysisOptions = AnalysisOptions()) ->
              "tare and no detection before",) if settle else ()
     notes += (onset.why,)
     with _Outputs(opts, robot, source.label) as out:
-        samples, estimated, span, contacts = _run(source, robot, effort, tare, run_opts, out)
+        samples, estimated, span, contacts = _run(source.label, stream, robot, effort, tare,
+                                                  run_opts, out)
         out.focus = _focus(contacts)
     return LogResult(
         log=source.label, robot=robot.name, samples=samples, estimated=estimated,
@@ -394,38 +435,144 @@ def _focus(contacts: tuple[ContactSummary, ...]) -> tuple[int, int] | None:
     return max(contacts, key=lambda c: c.peak_force).steps
 
 
-def _run(source, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs):
+def _progress(label: str, shown: bool):
+    """A tqdm bar of samples (tqdm imported only where one is shown), else a no-op one."""
+    if not shown:
+        return _NoBar()
     from tqdm import tqdm
 
-    est = opts.estimator(robot)
+    return tqdm(unit=" samples", desc=label, leave=False)
+
+
+class _NoBar:
+    """No progress bar (tqdm's calls, doing nothing)."""
+
+    def __enter__(self) -> _NoBar:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def update(self, n: int) -> None:
+        pass
+
+
+def _run(label: str, stream, robot, effort, tare: Tare, opts: AnalysisOptions, out: _Outputs):
+    """Every sample of ``stream`` (the log's tau_ext_stream) through the estimator (at
+    ``opts.rate``), into the contact log and the outputs. Returns (samples, estimated, log
+    time span [s], contacts)."""
+    steps = _Steps(opts.estimator(robot), robot)
     contacts = _ContactLog(robot)
-    period = 1.0 / opts.rate if opts.rate else 0.0
-    t_next, step, estimated, t_first, t_last = -math.inf, 0, 0, None, None
+    grid = _RateGrid(opts.rate)
+    step, estimated, t_first, t_last = 0, 0, None, None
     settle = opts.settle(effort)
-    with tqdm(disable=not opts.progress, unit=" samples", desc=source.label, leave=False) as bar:
-        for t, q, tau_raw in tau_ext_stream(source, robot, effort, opts.observer_gain):
+    with _progress(label, opts.progress) as bar:
+        for t, q, tau_raw in stream:
+            if not len(t):
+                continue
+            t_first = float(t[0]) if t_first is None else t_first
+            t_last = float(t[-1])
             tau = tau_raw - tare.bias(t, robot.nv)
-            for k in range(len(t)):
-                if settle and t[k] < (t[0] if t_first is None else t_first) + settle:
-                    out.write(step + k, float(t[k]), q[k], tau[k], None, "settling", SETTLING)
-                    continue  # the observer settles: no detection yet
-                if t[k] - t_next >= -1e-6 * period:
-                    if period:  # the next point of the grid t_first + n period
-                        t0 = float(t[0]) if t_first is None else t_first
-                        t_next = t0 + (math.floor((t[k] - t0) / period + 1e-6) + 1) * period
-                    e = est.update(q[k], tau[k])
-                    v = verdict(robot, e)
-                    contacts.add(step + k, float(t[k]), e, v)
-                    out.write(step + k, float(t[k]), q[k], tau[k], e, est.last_event, v)
-                    estimated += 1
-            if len(t):
-                t_first = float(t[0]) if t_first is None else t_first
-                t_last = float(t[-1])
+            ts = t.tolist()
+            settled = 0 if not settle else bisect.bisect_left(ts, t_first + settle)
+            for k in range(settled):  # the observer settles: no detection yet
+                out.write(step + k, ts[k], q[k], tau[k], None, "settling", SETTLING)
+            picked = grid.picks(ts, settled, t_first)
+            steps.chunk(q, tau, picked)
+            for k in picked:
+                e, event, v = steps.update(k)
+                contacts.add(step + k, ts[k], e, v)
+                out.write(step + k, ts[k], q[k], tau[k], e, event, v)
+            estimated += len(picked)
             step += len(t)
             bar.update(len(t))
     if step == 0:
-        raise LogError(f"{source.label}: expected samples, found none")
+        raise LogError(f"{label}: expected samples, found none")
     return step, estimated, t_last - t_first, contacts.finish()
+
+
+class _RateGrid:
+    """Which samples are estimated: every one (no rate), or the first at or after each point
+    of the grid t_first + n / rate (within 1e-6 of a period)."""
+
+    def __init__(self, rate: float | None):
+        self.period = 1.0 / rate if rate else 0.0
+        self.t_next = -math.inf
+
+    def picks(self, ts: list[float], start: int, t_first: float) -> list[int]:
+        """Indices from ``start`` of the chunk's times ``ts`` [s] that are estimated."""
+        period = self.period
+        if not period:
+            return list(range(start, len(ts)))
+        out, t_next, slack = [], self.t_next, -1e-6 * period
+        for k in range(start, len(ts)):
+            if ts[k] - t_next >= slack:
+                t_next = t_first + (math.floor((ts[k] - t_first) / period + 1e-6) + 1) * period
+                out.append(k)
+        self.t_next = t_next
+        return out
+
+
+class _Steps:
+    """The estimator's steps over a chunk's picked samples, with what it makes of them
+    computed for many at once where that gives the same answers:
+
+    * a sample below the onset level while no contact is tracked is no contact (the
+      estimator's detector says the same: :class:`estimator.ContactDetector`, it is not
+      asked);
+    * the kinematics of the samples the estimator may need them for (|tau_ext| at or above
+      the release level) in blocks of :data:`BLOCK` (``RobotModel.states_for``, the
+      same bits as the robot's own; one state for a run of the same q, as the robot keeps
+      its last), handed over with ``update(..., state=)``.
+    """
+
+    BLOCK = 128
+    MARGIN = 1e-9  # relative: the vectorized norm may differ from the estimator's by ulps
+
+    def __init__(self, est: ContactEstimator, robot: RobotModel):
+        self.est, self.robot = est, robot
+        th = est.thresholds
+        self.below_on = th.on * (1.0 - self.MARGIN)  # surely not an onset
+        self.below_off = th.off * (1.0 - self.MARGIN)  # surely no state needed
+        self.none = verdict(robot, None)
+        self._states: dict[int, BackboneState] = {}
+
+    def chunk(self, q: np.ndarray, tau: np.ndarray, picked: list[int]) -> None:
+        """The next chunk: q [rad] (n, nq), tared tau_ext [N m] (n, nv), picked indices."""
+        self.q, self.tau, self._states = q, tau, {}
+        norm = np.sqrt(np.einsum("ij,ij->i", tau, tau)).tolist()
+        # q not finite: every sample to the estimator, which says what is wrong
+        finite = bool(np.isfinite(q).all())
+        self._quiet = [finite and x < self.below_on for x in norm]
+        self._need = [k for k in picked if not norm[k] < self.below_off] if finite else []
+        self._at = 0  # next index into _need not yet given a state
+
+    def update(self, k: int) -> tuple[ContactEstimate | None, str, Verdict]:
+        """(estimate, event, verdict) of sample k."""
+        est = self.est
+        if self._quiet[k] and not est.detector.active:
+            return None, "", self.none
+        state = self._states.pop(k, None)
+        if state is None:
+            state = self._block(k)
+        e = est.update(self.q[k], self.tau[k], state=state)
+        return e, est.last_event, verdict(self.robot, e) if e is not None else self.none
+
+    def _block(self, k: int) -> BackboneState | None:
+        """Sample k's state, with those of the next needing samples (a block)."""
+        need, i = self._need, bisect.bisect_left(self._need, k, self._at)
+        if i == len(need) or need[i] != k:
+            return None
+        ks = need[i:i + self.BLOCK]
+        self._at = i + len(ks)
+        qs = self.q[ks]
+        bits = qs.view(np.int64)  # a still arm: the same q bits, one state (as the robot's)
+        new = np.ones(len(ks), dtype=bool)
+        new[1:] = (bits[1:] != bits[:-1]).any(axis=1)
+        made = self.robot.states_for(qs[new])
+        self._states = {j: made[r] for j, r in zip(ks, (np.cumsum(new) - 1).tolist(),
+                                                   strict=True)}
+        return self._states.pop(k)
 
 
 class _Outputs:
