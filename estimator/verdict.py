@@ -180,7 +180,8 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
         fit = next(r for r in est.reasons if r.code in (ReasonCode.MODEL_REJECTED,
                                                           ReasonCode.IMPLAUSIBLE_FORCE))
         if fit.code == ReasonCode.MODEL_REJECTED:
-            force = "force within the friction cone" if est.force_model == "cone" else "normal force"
+            force = ("force within the friction cone" if est.force_model == "cone"
+                     else "normal force")
             why = (f"the torques are not those of one {force} at one point within the "
                    f"sensor noise (residual {est.residual_angle_deg:.1f} deg, fit p = "
                    f"{est.fit_pvalue:.1g}){_FIT_WHY}")
