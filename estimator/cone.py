@@ -65,7 +65,6 @@ PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
 POLISH_ROUNDS = 8  # Newton rounds (3 x 3 stencils) in (t, phi) around each polished minimum
 N_POLISH = 2  # profile minima polished in (t, phi) (4 found no more of the brute force's minima)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
-_SIDES = np.array([-1.0, 1.0])  # a phi round's neighbours, in steps
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
 _TIGHT = 1e-12  # a cosine this close to the least-squares bound is the cone's best
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
@@ -369,31 +368,58 @@ def _refine_phi(TT, c, p, w, side, h: float, mu: float, scale: float):
     a parabola through the best point and its neighbours at -+ h / 4^round [rad] and an
     evaluation at its vertex, the best of the four kept. The first round's neighbours are the
     samples ``side`` (R, 2) (bounds where not exact, as an evaluation would return them: a
-    point above its s's best so far need not be exact).
+    point above its s's best so far need not be exact). The next round's neighbours are
+    evaluated with this round's vertex, around both the vertex and the best before it (the
+    next centre is one of the two, but for a neighbour that beat both: then its vertex is
+    itself), so each round is one call.
     TT (9, R, 6), c (R,), p [rad] (R,), w (R, 3). Returns (cost, phi, w) at the best."""
     rows = np.arange(len(c))
-
-    def at(phi):  # (R, n) phi -> cost (R, n), w (R, n, 3)
-        cost, wn, _ = _solve(np.einsum("irj,rnj->irn", TT, _basis(phi)), mu, scale,
-                             cap=c[:, None])
-        return cost, wn.transpose(1, 2, 0)
-
+    fs = np.zeros((len(c), 2, 3))  # the neighbours' forces (the first round's: never picked)
+    lone = rows[:0]
     for k in range(PHI_ROUNDS):
-        if k:
-            c2, f2 = at(p[:, None] + h * _SIDES)  # (R, 2): p - h, p + h
-        else:
-            c2, f2 = side, np.zeros((len(c), 2, 3))  # no better than c: never picked
-        denom = c2[:, 0] - 2 * c + c2[:, 1]
-        x = 0.5 * h * (c2[:, 0] - c2[:, 1]) / denom
+        denom = side[:, 0] - 2 * c + side[:, 1]
+        x = 0.5 * h * (side[:, 0] - side[:, 1]) / np.where(denom > 0, denom, 1.0)
         x = np.where(denom > 0, np.minimum(np.maximum(x, -h), h), 0.0)
-        c_v, f_v = at((p + x)[:, None])
-        cand_c = np.column_stack([c, c2, c_v])  # (R, 4)
-        cand_p = np.column_stack([p, p - h, p + h, p + x])
-        cand_f = np.concatenate([w[:, None], f2, f_v], axis=1)  # (R, 4, 3)
+        g = 0.25 * h
+        if k < PHI_ROUNDS - 1:  # the vertex, then -+ g around the best so far and the vertex
+            v = p + x
+            pts = np.column_stack([v, p - g, p + g, v - g, v + g])
+            cost, wn = _phi_at(TT, rows, pts, c, mu, scale)
+        else:  # the vertex; the lone best's neighbours at -+ h instead (its vertex unknown)
+            pts = np.column_stack([p + x, p - h, p + h])
+            r = np.concatenate([rows, lone, lone])
+            cf, wf = _phi_at(TT, r, np.concatenate([pts[:, 0], pts[lone, 1], pts[lone, 2]]),
+                             c[r], mu, scale)
+            cost, wn = np.full((len(c), 3), np.inf), np.zeros((len(c), 3, 3))
+            m, L = len(c), len(lone)
+            cost[:, 0], cost[lone, 1], cost[lone, 2] = cf[:m], cf[m:m + L], cf[m + L:]
+            wn[:, 0], wn[lone, 1], wn[lone, 2] = wf[:m], wf[m:m + L], wf[m + L:]
+            side[lone], fs[lone] = cost[lone, 1:3], wn[lone, 1:3]
+        # (R, 4): p, the vertex, p - h, p + h (a vertex clamped to a neighbour is that point)
+        cand_c = np.column_stack([c, cost[:, 0], side])
+        cand_p = np.column_stack([p, pts[:, 0], p - h, p + h])
+        cand_f = np.concatenate([w[:, None], wn[:, :1], fs], axis=1)  # (R, 4, 3)
         pick = np.argmin(cand_c, axis=1)
         c, p, w = cand_c[rows, pick], cand_p[rows, pick], cand_f[rows, pick]
-        h *= 0.25
+        if k < PHI_ROUNDS - 1:
+            at_v = (pick == 1)[:, None]  # the next neighbours: around the vertex or the best
+            side = np.where(at_v, cost[:, 3:5], cost[:, 1:3])
+            fs = np.where(at_v[..., None], wn[:, 3:5], wn[:, 1:3])
+            lone = np.flatnonzero(pick >= 2)  # a neighbour beat both: no neighbours of its own
+            side[lone] = c[lone, None]
+            h = g
     return c, p, w
+
+
+def _phi_at(TT, r, phi, cap, mu: float, scale: float):
+    """Cost (r.shape + ...) and w (..., 3) at rows r of TT (9, R, 6) and angles phi (r's shape
+    or (len(r), n)) [rad], each capped at its row's cap (as _solve)."""
+    if phi.ndim == 2:
+        cost, w, _ = _solve(np.einsum("irj,rnj->irn", TT, _basis(phi)), mu, scale,
+                            cap=cap[:, None])
+        return cost, np.moveaxis(w, 0, -1)
+    cost, w, _ = _solve(np.einsum("irj,rj->ir", TT[:, r], _basis(phi)), mu, scale, cap=cap)
+    return cost, w.T
 
 
 def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray:
@@ -438,11 +464,13 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     h = np.tile([0.5 * spacing, math.radians(1.0)], (M, 1))  # (M, 2) its steps
     rows = np.arange(M)
     evals = 0
+    tab = cm.table[:, :, k].transpose(2, 0, 1, 3).reshape(M, 27, 6)  # (M, 3 x 9, 6)
     for _ in range(POLISH_ROUNDS):
         X = x[:, None, :] + _STENCIL * h[:, None, :]  # (M, 9, 2)
         T = X[..., 0]
-        c2, f2, _ = _solve(_at(cm, np.broadcast_to(k[:, None], T.shape), T, X[..., 1]), mu,
-                           cm.scale)  # (M, 9), every point exact: the differences need them
+        P = (tab @ _basis(X[..., 1]).transpose(0, 2, 1)).reshape(M, 3, 9, 9)  # powers of t
+        V = (P[:, 0] + T[:, None] * (P[:, 1] + T[:, None] * P[:, 2])).transpose(1, 0, 2)
+        c2, f2, _ = _solve(V, mu, cm.scale)  # (M, 9), every point exact: the differences need them
         evals += c2.size
         on = np.where((T >= 0.0) & (T <= L[:, None]), c2, np.inf)
         i = np.argmin(on, axis=1)
