@@ -68,6 +68,7 @@ CIRCLE = 180  # samples of phi around the best's circle for its arc within the t
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
 _TIGHT = 1e-12  # a cosine this close to the least-squares bound is the cone's best
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
+_FAINT = 1e-6  # |normal torque|^2 / scale below which its cosine is not read off e0 / sqrt(A)
 
 
 _PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
@@ -331,17 +332,20 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     V = TT @ _PHI_BASIS  # (9, K, N_PHI)
     cost, w, exact = _solve(V, mu, cm.scale, cap=-np.inf)  # (K, N_PHI): bounds, inside exact
     cap = np.inf
+    row_ub = _row_bound(V, cost, exact, cm.scale)
     if reach is not None:
-        # An upper bound of the best: the best exact point, or the exact cost at the few
-        # lowest bounds. (Those not below the best exact point cannot lower it: skipped.)
-        ub = float(np.min(cost[exact], initial=np.inf))
+        # An upper bound of the best: the best exact point or normal force (the least row
+        # bound); where the few lowest bounds are far below it (more than its reach: the
+        # surface's best may be much better), the exact cost at those. (Those not below it
+        # cannot lower it: skipped.)
+        ub = float(row_ub.min())
         low = np.argpartition(cost.ravel(), 8)[:8]
-        low = low[cost.ravel()[low] < ub]
+        low = low[cost.ravel()[low] < ub - reach(ub)]
         if low.size:
             ub = min(ub, float(_solve(V.reshape(9, -1)[:, low], mu, cm.scale)[0].min()))
         cap = ub + reach(ub)
     bound = cost.copy()
-    _fill_surface(V, cost, w, exact, mu, np.minimum(cap, _row_bound(V, cost, exact)))
+    _fill_surface(V, cost, w, exact, mu, np.minimum(cap, row_ub))
     rows = np.arange(K)
     j = np.argmin(cost, axis=1)
     c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
@@ -422,14 +426,17 @@ def _phi_at(TT, r, phi, cap, mu: float, scale: float):
     return cost, w.T
 
 
-def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray) -> np.ndarray:
+def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray, scale: float) -> np.ndarray:
     """(K, 1) An upper bound of each grid s's best over phi (V (9, K, N_PHI) and _solve's
     cost and exact of the least squares): the least of its exact points and of the normal
     force alone at every phi (in the cone, so no better than the cone's best there). A point
     whose lower bound is above it cannot be that s's best, and its surface need not be
-    searched; a margin keeps the bound's rounding off that decision."""
+    searched; a margin keeps the bound's rounding off that decision. The normal force counts
+    only where its torque is more than _FAINT of the largest (scale): below, e0 / sqrt(A) is
+    a ratio of roundings, even far above 1."""
     A, e0 = V[0], V[6]
-    normal = np.where((e0 > 0) & (A > 0), 1.0 - e0 / np.sqrt(A), WORST_COST)
+    ok = (e0 > 0) & (A > _FAINT * scale)
+    normal = np.where(ok, 1.0 - e0 / np.sqrt(np.where(ok, A, 1.0)), WORST_COST)
     return np.where(exact, cost, normal).min(axis=1, keepdims=True) + 1e-9
 
 
@@ -438,6 +445,7 @@ _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, 
 _REACH = 4.0  # [stencil steps] the longest Newton step of the polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
+_SETTLED = 4  # polish rounds after which a minimum half the margin above the best stops
 
 
 @_quiet
@@ -465,7 +473,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     rows = np.arange(M)
     evals = 0
     tab = cm.table[:, :, k].transpose(2, 0, 1, 3).reshape(M, 27, 6)  # (M, 3 x 9, 6)
-    for _ in range(POLISH_ROUNDS):
+    for r in range(POLISH_ROUNDS):
         X = x[:, None, :] + _STENCIL * h[:, None, :]  # (M, 9, 2)
         T = X[..., 0]
         P = (tab @ _basis(X[..., 1]).transpose(0, 2, 1)).reshape(M, 3, 9, 9)  # powers of t
@@ -480,7 +488,11 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
         f = np.where(better[:, None], f2[:, rows, i].T, f)
         c = np.minimum(c, on[rows, i])
         x, h = _newton_step(c2, x, h, np.stack([t, p], axis=1), L)
-        if np.all((h < _CONVERGED).all(axis=1) | (c > c.min() + margin)):
+        # Done: a stencil below _CONVERGED, or a minimum beyond ``margin`` of the best so
+        # far, or from the _SETTLED-th round on beyond half of it (it would have to gain
+        # more than that to come within a quarter of it: no answer reads its digits).
+        far = c > c.min() + (margin if r + 1 < _SETTLED else 0.5 * margin)
+        if np.all((h < _CONVERGED).all(axis=1) | far):
             break
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
            for m in range(M)]
