@@ -312,3 +312,33 @@ def test_cone_estimate_reaches_the_brute_force_global_minimum(path):
         assert e.cost >= ref - 1e-6 * max(ref, 1e-6)  # the reference is a true minimum
         hits.append(e.cost <= ref + 1e-9 + 1e-5 * ref)
     assert sum(hits) >= 3, hits
+
+
+@pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
+def test_cone_profile_is_exact_within_reach_and_a_bound_beyond(path):
+    """The global search's profile (cone_search with the estimator's reach), every link, 20 deg
+    tilted pushes, clean and 20 dB: a sample marked exact has the cost of the best force in
+    the cone at its own phi (best_in_cone, to 1e-10: the same closed forms at the wrapped
+    phi, the surface's azimuth search from another start; seen 1.6e-12); a sample not exact
+    is a lower bound above the reach of the best (the ambiguity analysis never reads it),
+    which needs the profile's upper bound of the best to be one: the normal force's cosine
+    e0 / sqrt(A) where its torque is rounding (A ~ 1e-20 of the largest) is a ratio of
+    roundings, once -2.4e7, which made every sample a bound."""
+    from conftest import MujocoTruth
+
+    robot = RobotModel.from_mjcf(path)
+    truth = MujocoTruth(path)
+    rng = np.random.default_rng(31)
+    for i in range(6):
+        q, _, _, _, c = _tilted(truth, rng, range(len(truth.cyl)), TILT)
+        sigma = 0.1 * np.sqrt(np.mean(c.tau**2)) if i % 2 else 0.0
+        tau = c.tau + rng.normal(0, sigma, c.tau.shape) if sigma else c.tau
+        est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
+        meas = est.judge.measured(q, tau)
+        reach = est.judge.cone_reach(meas)
+        cm = cone_measure(robot, meas.state, meas.tau_ext)
+        best, _, prof, _ = cone.cone_search(robot, cm, meas, est.judge.cone_grid, 0.5, reach)
+        ex = prof.exact & prof.valid
+        cost, _ = best_in_cone(cm, prof.segment[ex], prof.t[ex], prof.best_phi[ex], 0.5)
+        assert np.max(np.abs(cost - prof.cost[ex])) < 1e-10
+        assert np.all(prof.cost[~prof.exact] > best.cost + reach(best.cost))
