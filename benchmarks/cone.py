@@ -3,6 +3,7 @@ against an independent brute force (prints figures, asserts nothing).
 
     python -m benchmarks.cone                  # 60 contacts, 6 tracks per robot and noise
     python -m benchmarks.cone --n 200 --n-ref 100 --robots lwr7,panda
+    python -m benchmarks.cone --n 30 --against /path/to/other/tree   # this tree vs another
 
 The mix is benchmarks.mix's: every link of lwr7 and panda (planar4 with ``--robots``),
 MuJoCo pushes tilted 20 deg off the normal (inside the cone of friction 0.5), clean and at
@@ -20,6 +21,11 @@ angles, Newton steps, its best minima polished by Nelder-Mead; nothing of estima
 from __future__ import annotations
 
 import argparse
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -62,6 +68,70 @@ def found_share(robot, cone_out, n_ref):
     return float(np.mean(hits)) if hits else float("nan"), len(hits)
 
 
+# Run from a tree's root (its own estimator imported): the cone's estimate() on pickled cases,
+# each on a fresh estimator warmed on another contact; thread CPU time [ms] and cost per case.
+_WORKER = """
+import pickle, sys, time
+from app.robots import ROBOTS
+from estimator import ContactEstimator, RobotModel
+cases = pickle.load(open(sys.argv[1], "rb"))
+robots = {n: RobotModel.from_mjcf(ROBOTS[n]) for n in {c[0] for c in cases}}
+out = []
+for name, q, tau, sigma, wq, wtau in cases:
+    est = ContactEstimator(robots[name], noise_std=sigma, force_model="cone")
+    est.estimate(wq, wtau)
+    t0 = time.thread_time()
+    e = est.estimate(q, tau)
+    out.append((1e3 * (time.thread_time() - t0), e.cost))
+pickle.dump(out, open(sys.argv[2], "wb"))
+"""
+
+
+def against(tree: str, args) -> int:
+    """The cone's estimate() in this tree and in ``tree``, on the same contacts, each tree in
+    its own process from its root, alternately (--rounds times, the order flipped each round):
+    per robot and noise the median thread CPU time [ms], the least of the rounds a contact
+    (CPU time and the least: the other processes of a shared machine add to wall-clock time,
+    and to no run less than to its least), and how many costs differ by more than 1e-9."""
+    trees = {"this": os.getcwd(), "other": os.path.abspath(tree)}
+    cases, rows = [], []
+    for name in args.robots.split(","):
+        contacts = mix.make_contacts(name, args.n, args.seed, None, TILT)
+        for snr in (None, 20.0):
+            rng = np.random.default_rng(args.seed + 1)
+            for i, (q, tau, _) in enumerate(contacts):
+                tau_in, sigma = mix.noisy(tau, rng, snr) if snr else (tau, 0.0)
+                cases.append((name, q, tau_in, sigma, *contacts[i - 1][:2]))
+                rows.append((name, "clean" if snr is None else "20 dB"))
+    times = {k: [] for k in trees}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "cases.pkl")
+        with open(path, "wb") as f:
+            pickle.dump(cases, f)
+        for r in range(args.rounds):
+            for k in (("this", "other") if r % 2 == 0 else ("other", "this")):
+                out = os.path.join(tmp, f"{k}.pkl")
+                subprocess.run([sys.executable, "-c", _WORKER, path, out], cwd=trees[k],
+                               env={**os.environ, "PYTHONPATH": trees[k]}, check=True)
+                with open(out, "rb") as f:
+                    times[k].append(pickle.load(f))
+    t = {k: np.min([[x[0] for x in run] for run in v], axis=0) for k, v in times.items()}
+    cost = {k: np.array([x[1] for x in v[-1]]) for k, v in times.items()}
+    print(f"the cone's estimate(), thread CPU ms (median, least of {args.rounds} runs a contact); "
+          f"this tree {trees['this']} vs {trees['other']}")
+    keys = np.array([f"{a} {b}" for a, b in rows])
+    for key in [*dict.fromkeys(keys), "all"]:
+        m = keys == key if key != "all" else np.ones(len(keys), bool)
+        a, b = t["this"][m], t["other"][m]
+        print(f"{key:14s} this {np.median(a):7.3f} p95 {np.percentile(a, 95):7.3f} | other "
+              f"{np.median(b):7.3f} p95 {np.percentile(b, 95):7.3f} | "
+              f"x{np.median(b) / np.median(a):.2f}")
+    diff = np.abs(cost["this"] - cost["other"]) > 1e-9
+    print(f"costs differing by more than 1e-9: {int(diff.sum())} of {len(diff)}; lower here: "
+          f"{int((diff & (cost['this'] < cost['other'])).sum())}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -72,7 +142,12 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=60, help="update() steps per track")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--robots", default="lwr7,panda")
+    ap.add_argument("--against", metavar="TREE",
+                    help="instead: the cone's estimate() here vs in another tree (CPU time)")
+    ap.add_argument("--rounds", type=int, default=3, help="with --against: runs per tree")
     args = ap.parse_args(argv)
+    if args.against:
+        return against(args.against, args)
     print(f"all links, pushes {np.degrees(TILT):.0f} deg off the normal, 20 N; estimate(): "
           f"{args.n} contacts a row; update(): {args.tracks} tracks x {args.steps} steps, the "
           f"arm moving; global: the cone vs the brute force on {args.n_ref} a row")
