@@ -10,8 +10,10 @@ MuJoCo pushes tilted 20 deg off the normal (inside the cone of friction 0.5), cl
 20 dB (sigma = rms(tau) / 10, the estimator told it), the arm moving during the update()
 tracks. Per row, both models on the same contacts, interleaved call by call:
 ``estimate()`` median and p95 [ms] (a fresh estimator, warmed on another contact: the
-kinematics of a new q), ``update()`` median and p95 [ms] over every step of the sliding
-tracks (global fallbacks included) and the share of local steps; for the cone, ``global``:
+kinematics of a new q), ``update()`` median, p95 and p99 [ms] over every step of the sliding
+tracks (global fallbacks included), the share of local steps and ``differ``: of the local
+answers checked against a global estimate() of the same sample, those whose best link differs
+or whose cost exceeds the global's by more than its rival tolerance; for the cone, ``global``:
 the share of the first ``--n-ref`` contacts where estimate()'s cost is within 1e-9 + 1e-5 x
 the reference's of the minimum of testsupport/cone_reference.py (a brute force every 2 mm
 and 3 deg, closed forms of the best force on the cone's boundary for a grid of boundary
@@ -33,6 +35,7 @@ import numpy as np
 from app.robots import ROBOTS
 from benchmarks import mix
 from estimator import ContactEstimator, RobotModel
+from estimator.ambiguity import rival_tolerance
 from estimator.options import FORCE_MODELS
 from testsupport.cone_reference import reference_minimum
 
@@ -57,6 +60,35 @@ def time_rows(robot, contacts, snr, seed):
             if model == "cone":
                 cone_out.append((q, tau, e))
     return times, cone_out
+
+
+def time_tracks(robot, twin, contacts, snr, rng, opts, steps):
+    """update() on mix.sliding_track's tracks (the arm moving): (times [ms], local share,
+    local answers checked, disagreements). Each local answer is checked against a global
+    estimate() of the same sample by a second estimator on ``twin`` (outside the timing): it
+    disagrees where its best link differs from the global's or its cost exceeds the global's
+    by more than the global answer's rival tolerance."""
+    times, local, checked, bad = [], 0, 0, 0
+    for q0, _, body in contacts:
+        sigma, track = mix.sliding_track(twin, q0, body, snr, rng, steps)
+        est = ContactEstimator(robot, noise_std=sigma, **opts)
+        ref = ContactEstimator(twin, noise_std=sigma, **opts)
+        for q, tau in track:
+            t0 = time.perf_counter()
+            e = est.update(q, tau)
+            times.append(1e3 * (time.perf_counter() - t0))
+            if est.last_event != "local":
+                continue
+            local += 1
+            g = ref.estimate(q, tau)
+            if g is None:
+                continue
+            checked += 1
+            o = est.options
+            tol = rival_tolerance(g.tau_norm, g.noise_std, o.confidence, o.cost_tol,
+                                  o.model_error)[0]
+            bad += e.body != g.body or e.cost > g.cost + tol
+    return np.asarray(times), local / max(len(times), 1), checked, bad
 
 
 def found_share(robot, cone_out, n_ref):
@@ -152,8 +184,10 @@ def main(argv=None) -> int:
           f"{args.n} contacts a row; update(): {args.tracks} tracks x {args.steps} steps, the "
           f"arm moving; global: the cone vs the brute force on {args.n_ref} a row")
     print(f"{'robot':8s} {'noise':5s} | {'model':6s} {'estimate ms':>11s} {'p95':>7s} | "
-          f"{'update ms':>9s} {'p95':>7s} {'local':>6s} | {'global':>7s}")
-    all_t = {m: {"estimate": [], "update": []} for m in MODELS}
+          f"{'update ms':>9s} {'p95':>7s} {'p99':>7s} {'local':>6s} {'differ':>7s} | "
+          f"{'global':>7s}")
+    all_t = {m: {"estimate": [], "update": [], "checked": 0, "bad": 0, "local": 0}
+             for m in MODELS}
     for name in args.robots.split(","):
         robot = RobotModel.from_mjcf(ROBOTS[name])
         twin = RobotModel.from_mjcf(ROBOTS[name])
@@ -163,21 +197,28 @@ def main(argv=None) -> int:
             share, n_ref = found_share(robot, cone_out, args.n_ref)
             for model in MODELS:
                 rng = np.random.default_rng(args.seed + 2)
-                t_u, loc, _ = mix.time_tracks(robot, twin, contacts[: args.tracks], snr, rng,
-                                              {"force_model": model}, args.steps)
+                t_u, loc, checked, bad = time_tracks(robot, twin, contacts[: args.tracks], snr,
+                                                     rng, {"force_model": model}, args.steps)
                 t_e = np.asarray(times[model])
-                all_t[model]["estimate"].extend(t_e)
-                all_t[model]["update"].extend(t_u)
+                row = all_t[model]
+                row["estimate"].extend(t_e)
+                row["update"].extend(t_u)
+                row["checked"] += checked
+                row["bad"] += bad
+                row["local"] += round(loc * len(t_u))
                 glob = f"{100 * share:6.1f}%" if model == "cone" else f"{'':7s}"
                 print(f"{name:8s} {'clean' if snr is None else '20 dB':5s} | {model:6s} "
                       f"{np.median(t_e):11.3f} {np.percentile(t_e, 95):7.3f} | "
-                      f"{np.median(t_u):9.3f} {np.percentile(t_u, 95):7.3f} {100 * loc:5.1f}% | "
+                      f"{np.median(t_u):9.3f} {np.percentile(t_u, 95):7.3f} "
+                      f"{np.percentile(t_u, 99):7.3f} {100 * loc:5.1f}% {bad:3d}/{checked:<3d} | "
                       f"{glob}", flush=True)
     for model in MODELS:
-        e, u = np.asarray(all_t[model]["estimate"]), np.asarray(all_t[model]["update"])
+        row = all_t[model]
+        e, u = np.asarray(row["estimate"]), np.asarray(row["update"])
         print(f"all rows, {model:6s}: estimate() median {np.median(e):.3f} ms p95 "
               f"{np.percentile(e, 95):.3f}; update() median {np.median(u):.3f} ms p95 "
-              f"{np.percentile(u, 95):.3f}")
+              f"{np.percentile(u, 95):.3f} p99 {np.percentile(u, 99):.3f}; local "
+              f"{100 * row['local'] / max(len(u), 1):.1f}%, differ {row['bad']}/{row['checked']}")
     return 0
 
 

@@ -541,9 +541,10 @@ def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: fl
 
 @_quiet
 def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev: float,
-               window: float, mu: float):
+               window: float, mu: float, reach=None):
     """Tracking step of the cone model: the profile on the grid's samples within +- window
-    [m] of arc around the previous s, then the (t, phi) polish of the best sample.
+    [m] of arc around the previous s (exact within ``reach``, as cone_profile), then the
+    (t, phi) polish of the best sample.
     Returns (Point, at_edge, evaluations, the window's ConeProfile, whether the window
     reaches the grid's (first, last) sample), like search.local_search."""
     half = window / robot.total_length
@@ -551,7 +552,7 @@ def cone_local(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, s_prev:
     i1 = int(np.searchsorted(grid.s, s_prev + half, side="right"))
     i0, i1 = min(i0, len(grid.s) - 3), max(i1, i0 + 3)
     sub = Grid(grid.segment[i0:i1], grid.t[i0:i1], grid.s[i0:i1], grid.design[:, i0:i1])
-    prof, evals = cone_profile(cm, meas, sub, mu)
+    prof, evals = cone_profile(cm, meas, sub, mu, reach)
     i = int(np.argmin(prof.cost))
     at_edge = (i == 0 and i0 > 0) or (i == len(sub.s) - 1 and i1 < len(grid.s))
     spacing = float(np.max(np.diff(grid.t)[np.diff(grid.segment) == 0]))

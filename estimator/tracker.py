@@ -153,9 +153,14 @@ class Tracker:
         judge: the basin reaches its edge, or another stretch within the tolerance lies in
         it far from the best."""
         cm = cone.cone_measure(self.robot, meas.state, meas.tau_ext)
-        point, at_edge, evals, win, ends = cone.cone_local(
-            self.robot, cm, meas, self.judge.cone_grid, prev.s, window, self.options.friction,
-        )
+        # The window exact within the ambiguity's reach; where that edges or jumps (a row
+        # whose samples of phi hide a deeper minimum is refined only without it), exact.
+        for reach in (self.judge.cone_reach(meas), None):
+            point, at_edge, evals, win, ends = cone.cone_local(
+                self.robot, cm, meas, self.judge.cone_grid, prev.s, window,
+                self.options.friction, reach=reach)
+            if not (at_edge or self._jumped(meas, prev, point.cost)):
+                break
         if at_edge:
             return None, "edge"
         if self._jumped(meas, prev, point.cost):
