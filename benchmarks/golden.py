@@ -254,7 +254,8 @@ def _differs(a, b, tol: float) -> bool:
     return a != b
 
 
-def compare(path_a: Path, path_b: Path, tol: float, show: int) -> int:
+def compare(path_a: Path, path_b: Path, tol: float, show: int,
+            ignore: frozenset[str] = frozenset()) -> int:
     A = [json.loads(line) for line in path_a.open()]
     B = [json.loads(line) for line in path_b.open()]
     if len(A) != len(B):
@@ -272,7 +273,7 @@ def compare(path_a: Path, path_b: Path, tol: float, show: int) -> int:
         if (ra is None) != (rb is None):
             fields = ["<None>"]
         elif ra is not None:
-            fields = [f for f in sorted(set(ra) | set(rb))
+            fields = [f for f in sorted((set(ra) | set(rb)) - ignore)
                       if f not in ra or f not in rb or _differs(ra[f], rb[f], tol)]
         fields += [f for f in ("event", "fallback") if a.get(f) != b.get(f)]
         if fields:
@@ -304,10 +305,13 @@ def main(argv=None) -> int:
     c.add_argument("b", type=Path)
     c.add_argument("--tol", type=float, default=0.0, help="relative float tolerance")
     c.add_argument("--show", type=int, default=20, help="differing records to list")
+    c.add_argument("--ignore", default="", help="comma-separated result fields not compared "
+                   "(a field one tree does not have: force_model against trees before it)")
     args = ap.parse_args(argv)
     if args.cmd == "record":
         return record(args.out, args.n, args.tracks, args.steps, args.seed)
-    return compare(args.a, args.b, args.tol, args.show)
+    ignore = frozenset(f for f in args.ignore.split(",") if f)
+    return compare(args.a, args.b, args.tol, args.show, ignore)
 
 
 if __name__ == "__main__":
