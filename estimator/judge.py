@@ -22,7 +22,16 @@ from .errors import EstimatorError
 from .model import RobotModel
 from .objective import Measurement, measure, predicted_torque
 from .options import METHODS, EstimatorOptions
-from .results import Candidate, ContactEstimate, Once, filled, filled_lazy, frozen, own_contact
+from .results import (
+    Candidate,
+    ContactEstimate,
+    Once,
+    ReasonCode,
+    filled,
+    filled_lazy,
+    frozen,
+    own_contact,
+)
 
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.
@@ -313,8 +322,28 @@ class Judge:
                  else _NO_CANDIDATES)
         shared = {"candidates": cands, "tau_explained": tau}
         lazy = {**shared, "reasons": partial(self._reasons, reasons, p.amplitude, body),
-                "contacts": partial(_own_contacts, values, shared)}
+                "contacts": partial(_own_contacts, values, shared),
+                "_candidate_bodies": (partial(self._bodies, amb.candidates) if ambiguous
+                                      else _NO_CANDIDATES)}
+        if isinstance(reasons, tuple) or (isinstance(reasons, partial)
+                                          and reasons.func is rules.one_contact
+                                          and not reasons.keywords):
+            lazy["_codes"] = Once(partial(self._codes, reasons, p.amplitude))
         return filled_lazy(ContactEstimate, values, lazy)
+
+    def _bodies(self, pairs) -> tuple[str, ...]:
+        """The bodies of ``_candidates``' Candidates, without making them."""
+        segs = self.robot.segments
+        return tuple(segs[q.segment].body for q, _ in pairs)
+
+    def _codes(self, judged, amplitude: float) -> tuple:
+        """The codes of ``_reasons``' Reasons (``judged``: a tuple of Reasons, or a partial
+        of reasons.one_contact), without making the sentences."""
+        codes = (tuple(r.code for r in judged) if isinstance(judged, tuple)
+                 else rules.one_contact_codes(*judged.args))
+        if amplitude > self.max_force:  # reasons.implausible_force's rule
+            codes = (*codes, ReasonCode.IMPLAUSIBLE_FORCE)
+        return codes
 
     def _candidates(self, meas: Measurement, pairs) -> tuple[Candidate, ...]:
         """The Candidates of an AmbiguityResult's (Point, kind) pairs."""

@@ -92,6 +92,18 @@ def one_contact(robot: RobotModel, meas: Measurement, best: Point, amb, fit_p: f
                     *model_rejected(fit_p, dof)])
 
 
+def one_contact_codes(robot: RobotModel, meas: Measurement, best: Point, amb, fit_p: float,
+                      dof: int, distance: float) -> tuple[ReasonCode, ...]:
+    """The codes of ``one_contact``'s reasons, in their order: the same rules, no sentences
+    (``dof`` only names the fit test's degrees of freedom in its sentence)."""
+    codes = [ReasonCode(code) for code, _ in amb.parts] if amb.candidates else []
+    if coaxial_boundary(robot, meas, best, distance) is not None:
+        codes.append(ReasonCode.COAXIAL)
+    if fit_p < FIT_LEVEL:
+        codes.append(ReasonCode.MODEL_REJECTED)
+    return tuple(sorted(codes, key=REASON_CODES.index))
+
+
 def two_contacts(contacts, rival_pairs, max_force: float, judged: bool) -> tuple[Reason, ...]:
     """The reasons of a two-contact estimate: a contact's implausible force, and where its
     ambiguity was judged (``judged``: a global pair estimate) the flat valleys and wide

@@ -43,6 +43,7 @@ def filled(cls, values: dict):
 
 _LAZY = "_lazy"
 """The instance __dict__ key of a result's not yet computed fields: {field name: thunk}."""
+_NONE: dict = {}
 
 
 class Once:
@@ -101,9 +102,11 @@ def lazy_fields(cls, *names: str):
 
 
 def _getstate(self):
-    """The instance's __dict__ with every lazy field computed (the thunks do not pickle)."""
+    """The instance's __dict__ with every lazy field computed (the thunks do not pickle; a
+    name with a leading underscore is a shortcut to a property's value, not a field)."""
     for name in list(self.__dict__.get(_LAZY, ())):
-        getattr(self, name)
+        if not name.startswith("_"):
+            getattr(self, name)
     state = dict(self.__dict__)
     state.pop(_LAZY, None)
     return state
@@ -111,7 +114,10 @@ def _getstate(self):
 
 def filled_lazy(cls, values: dict, lazy: dict):
     """``filled``, some fields given as thunks (``lazy``: {name: callable}, the class's
-    ``lazy_fields``), each called on the field's first read."""
+    ``lazy_fields``), each called on the field's first read. Two more keys a
+    ContactEstimate reads where given: "_codes" (its ``codes``) and "_candidate_bodies"
+    (its ``candidate_bodies``), the same values without making the reasons or the
+    candidates."""
     obj = object.__new__(cls)
     obj.__dict__.update(values)
     obj.__dict__[_LAZY] = lazy
@@ -285,8 +291,22 @@ class ContactEstimate(Candidate):
 
     @property
     def codes(self) -> tuple[str, ...]:
-        """The codes of ``reasons``, e.g. ("rival", "model_rejected")."""
+        """The codes of ``reasons``, e.g. ("rival", "model_rejected") (where the estimate was
+        made with a shortcut to them: without making the reasons' sentences)."""
+        make = self.__dict__.get(_LAZY, _NONE).get("_codes")
+        if make is not None:
+            return make()
         return tuple(r.code for r in self.reasons)
+
+    @property
+    def candidate_bodies(self) -> tuple[str, ...]:
+        """The candidates' MJCF bodies, best first: ``tuple(c.body for c in candidates)``
+        (where the estimate was made with a shortcut to them: without making the
+        candidates)."""
+        make = self.__dict__.get(_LAZY, _NONE).get("_candidate_bodies")
+        if make is not None:
+            return make()
+        return tuple(c.body for c in self.candidates)
 
     @property
     def model_fits(self) -> bool:
@@ -349,6 +369,16 @@ def contact_count(est: ContactEstimate) -> int:
     if lazy is not None and "contacts" in lazy:
         return 1
     return len(est.contacts)
+
+
+def contacts_view(est: ContactEstimate) -> tuple:
+    """``est.contacts`` for reading body, candidates (``candidate_bodies``) and interval;
+    for a one-contact estimate whose Contact is not made yet, (est,): that Contact would
+    hold the estimate's own values of these (judge's, without making it)."""
+    lazy = est.__dict__.get(_LAZY)
+    if lazy is not None and "contacts" in lazy:
+        return (est,)
+    return est.contacts
 
 
 

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 from .errors import EstimatorError
 from .model import RobotModel
-from .results import ContactEstimate, ReasonCode
+from .results import ContactEstimate, ReasonCode, contact_count, contacts_view
 
 __all__ = ["DOUBT_CODES", "Verdict", "Word", "verdict", "word_of"]
 
@@ -110,12 +110,15 @@ class Verdict:
 
 def reported_links(robot: RobotModel, est: ContactEstimate) -> tuple[str, ...]:
     """The MJCF bodies an estimate reports, in the module docstring's order."""
-    named = [c.body for c in est.contacts]
-    named += [x.body for c in est.contacts for x in c.candidates]
-    named += [x.body for x in est.candidates]
-    named += [b for r in est.reasons if r.code == ReasonCode.COAXIAL for b in r.bodies]
+    contacts = contacts_view(est)
+    named = [c.body for c in contacts]
+    for c in contacts:
+        named += (c.candidate_bodies if c is est else [x.body for x in c.candidates])
+    named += est.candidate_bodies
+    if ReasonCode.COAXIAL in est.codes:
+        named += [b for r in est.reasons if r.code == ReasonCode.COAXIAL for b in r.bodies]
     named += [x.body for pair in est.rival_pairs for x in pair]
-    spans = [c.interval for c in est.contacts] + [est.interval, *est.valleys]
+    spans = [c.interval for c in contacts] + [est.interval, *est.valleys]
     spans = [(lo, hi) for lo, hi in spans if hi > lo]
     if spans:
         starts, ends, bodies = _segments(robot)
@@ -145,7 +148,7 @@ def _or(links) -> str:
 
 
 def _where(est: ContactEstimate) -> str:
-    if len(est.contacts) == 2:
+    if contact_count(est) == 2:
         return f"two contacts, on {est.contacts[0].body} and {est.contacts[1].body}"
     return f"on {est.body}"
 
@@ -172,21 +175,21 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
                              f"got {type(robot).__name__} and {type(est).__name__}")
     codes = tuple(ReasonCode(c) for c in est.codes)
     links = reported_links(robot, est)
-    n = len(est.contacts)
-    own = {c.body for c in est.contacts}
+    n = contact_count(est)
+    own = {c.body for c in contacts_view(est)}
     others = tuple(b for b in links if b not in own)
     word = word_of(codes, spread=est.ambiguous or bool(others))
     if word == Word.MODEL_DOES_NOT_FIT:
-        fit = next(r for r in est.reasons if r.code in (ReasonCode.MODEL_REJECTED,
-                                                          ReasonCode.IMPLAUSIBLE_FORCE))
-        if fit.code == ReasonCode.MODEL_REJECTED:
+        fit = next(c for c in codes if c in (ReasonCode.MODEL_REJECTED,
+                                              ReasonCode.IMPLAUSIBLE_FORCE))
+        if fit == ReasonCode.MODEL_REJECTED:
             force = ("force within the friction cone" if est.force_model == "cone"
                      else "normal force")
             why = (f"the torques are not those of one {force} at one point within the "
                    f"sensor noise (residual {est.residual_angle_deg:.1f} deg, fit p = "
                    f"{est.fit_pvalue:.1g}){_FIT_WHY}")
         else:
-            why = fit.detail
+            why = next(r.detail for r in est.reasons if r.code == fit)
         also = f", also {' '.join(others)}" if others else ""
         return Verdict(word, codes, f"{why}; best guess {_where(est)}{also}", links, n)
     if word == Word.AMBIGUOUS:
@@ -196,6 +199,7 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
             where = f"on {_or(links)}" if len(links) > 1 else f"on {est.body}, not at one place"
         else:
             where = _where(est) + (f", or {' '.join(others)}" if others else "")
-        odd = [r.detail for r in est.reasons if r.code == ReasonCode.IMPLAUSIBLE_FORCE]
+        odd = ([r.detail for r in est.reasons if r.code == ReasonCode.IMPLAUSIBLE_FORCE]
+               if ReasonCode.IMPLAUSIBLE_FORCE in codes else [])
         return Verdict(word, codes, "; ".join([f"{where}: {why}", *odd[:1]]), links, n)
     return Verdict(word, codes, _where(est), links, n)

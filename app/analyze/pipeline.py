@@ -336,7 +336,7 @@ class _ContactLog:
         c["links"][e.body] += 1
         c["words"][v.word] += 1
         c["reported"].update(v.links)
-        c["cands"].update(x.body for x in e.candidates)
+        c["cands"].update(e.candidate_bodies)
         if e.ambiguous:
             c["amb"] += 1
             c["kinds"].add(e.ambiguity)
