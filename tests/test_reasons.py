@@ -133,3 +133,41 @@ def test_a_model_error_as_large_as_the_truths_angle_covers_the_truth(lwr7_truth,
 def test_bad_max_force_or_model_error_is_refused_with_its_name(robot, opts):
     with pytest.raises(EstimatorError, match=next(iter(opts))):
         ContactEstimator(robot, **opts)
+
+
+def test_the_codes_and_candidate_bodies_shortcuts_equal_the_made_reasons_and_candidates(
+        lwr7_truth, robot):
+    """``codes`` and ``candidate_bodies`` of a fresh estimate (made from the rules'
+    predicates and the ambiguity's points, without sentences or Candidates) against the
+    reasons and candidates made in full, and the verdict against that of a pickled copy
+    (every field made, no shortcut): global searches and tracking steps, coaxial, ambiguous,
+    rejected and implausible cases among them."""
+    import pickle
+
+    from estimator import EstimatorOptions, verdict
+
+    rng = np.random.default_rng(11)
+    seen: set[str] = set()
+    geoms = ["link2_geom", "link4_geom", "link5_geom", "link6_geom", "link7_geom"]
+    for i in range(24):
+        q = lwr7_truth.random_q(rng)
+        c = _contact(lwr7_truth, q, geoms[i % len(geoms)], float(rng.uniform(0.01, 0.99)),
+                     float(rng.uniform(-3, 3)))
+        opts = EstimatorOptions(noise_std=0.02 if i % 3 else 0.2,
+                                max_force=10.0 if i % 4 == 0 else 1000.0)
+        est = ContactEstimator(robot, opts)
+        for k in range(4):
+            tau = c.tau + rng.normal(0.0, 0.02, robot.nv)
+            qk = q + 1e-3 * k
+            fresh = est.estimate(qk, tau) if k == 0 else est.update(qk, tau)
+            if fresh is None:
+                continue
+            v, codes, bodies = verdict(robot, fresh), fresh.codes, fresh.candidate_bodies
+            full = pickle.loads(pickle.dumps(fresh))  # made in full, then copied
+            assert v == verdict(robot, full)
+            assert bodies == tuple(x.body for x in full.candidates)
+            assert codes == tuple(r.code for r in full.reasons) == fresh.codes
+            seen.update(codes)
+            seen.add(v.word)
+    assert {"coaxial", "implausible_force", "rival", "AMBIGUOUS", "LOCATED",
+            "MODEL DOES NOT FIT"} <= seen, seen
