@@ -27,6 +27,8 @@ from .search import Point
 FIT_LEVEL = 1e-3
 """The fit test's level: ``fit_pvalue`` below it is "model_rejected"."""
 
+_CODE = {c.value: c for c in ReasonCode}  # ReasonCode(value), a dict's look-up
+
 # The candidates' kind that stands for each ambiguity code (ambiguity.AmbiguityResult).
 _KIND_OF = {"valley": "valley_end", "uncertain": "interval_end", "rival": "minimum"}
 
@@ -96,7 +98,7 @@ def one_contact_codes(robot: RobotModel, meas: Measurement, best: Point, amb, fi
                       dof: int, distance: float) -> tuple[ReasonCode, ...]:
     """The codes of ``one_contact``'s reasons, in their order: the same rules, no sentences
     (``dof`` only names the fit test's degrees of freedom in its sentence)."""
-    codes = [ReasonCode(code) for code, _ in amb.parts] if amb.candidates else []
+    codes = [_CODE[code] for code, _ in amb.parts] if amb.candidates else []
     if coaxial_boundary(robot, meas, best, distance) is not None:
         codes.append(ReasonCode.COAXIAL)
     if fit_p < FIT_LEVEL:
@@ -140,23 +142,28 @@ def coaxial_boundary(robot: RobotModel, meas: Measurement, best: Point, distance
     is within ``distance`` of such a boundary.
     """
     coaxial = _coaxial_joints(robot, meas.state)
+    k = best.segment
+    if k - 1 not in coaxial and k not in coaxial:
+        return None
     state = meas.state
     segs = robot.segments
-    for a in (best.segment - 1, best.segment):
+    # Scalar arithmetic on 3-vectors: the point's distance to the two boundary ends.
+    o, R = state.origin, state.R_world_segment
+    t = best.t
+    (ox, oy, oz), (zx, zy, zz) = o[k].tolist(), R[k, :, 2].tolist()
+    px, py, pz = ox + t * zx, oy + t * zy, oz + t * zz  # the best point [m]
+    for a in (k - 1, k):
         j = coaxial.get(a)
         if j is None:
             continue
         b = a + 1
-        # Scalar arithmetic on 3-vectors: the point's distance to the two boundary ends.
-        o, z = state.origin, state.R_world_segment[:, :, 2]
-        best_xyz = [p + best.t * d for p, d in zip(o[best.segment].tolist(),
-                                                   z[best.segment].tolist(), strict=True)]
-        end_a = [p + robot.lengths[a] * d for p, d in zip(o[a].tolist(), z[a].tolist(),
-                                                          strict=True)]
-        ea = [p - x for p, x in zip(end_a, best_xyz, strict=True)]
-        eb = [p - x for p, x in zip(o[b].tolist(), best_xyz, strict=True)]
-        if min(math.sqrt(ea[0] * ea[0] + ea[1] * ea[1] + ea[2] * ea[2]),
-               math.sqrt(eb[0] * eb[0] + eb[1] * eb[1] + eb[2] * eb[2])) < distance:
+        length = float(robot.lengths[a])
+        (ax, ay, az), (zx, zy, zz) = o[a].tolist(), R[a, :, 2].tolist()
+        ex, ey, ez = ax + length * zx - px, ay + length * zy - py, az + length * zz - pz
+        (bx, by, bz) = o[b].tolist()
+        fx, fy, fz = bx - px, by - py, bz - pz
+        if min(math.sqrt(ex * ex + ey * ey + ez * ez),
+               math.sqrt(fx * fx + fy * fy + fz * fz)) < distance:
             return segs[a].body, segs[b].body, j + 1
     return None
 

@@ -112,9 +112,10 @@ def reported_links(robot: RobotModel, est: ContactEstimate) -> tuple[str, ...]:
     """The MJCF bodies an estimate reports, in the module docstring's order."""
     contacts = contacts_view(est)
     named = [c.body for c in contacts]
+    bodies = est.candidate_bodies
     for c in contacts:
-        named += (c.candidate_bodies if c is est else [x.body for x in c.candidates])
-    named += est.candidate_bodies
+        named += bodies if c is est else [x.body for x in c.candidates]
+    named += bodies
     if ReasonCode.COAXIAL in est.codes:
         named += [b for r in est.reasons if r.code == ReasonCode.COAXIAL for b in r.bodies]
     named += [x.body for pair in est.rival_pairs for x in pair]
@@ -173,7 +174,7 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
     if not isinstance(est, ContactEstimate) or not isinstance(robot, RobotModel):
         raise EstimatorError(f"verdict: expected a RobotModel and a ContactEstimate or None, "
                              f"got {type(robot).__name__} and {type(est).__name__}")
-    codes = tuple(ReasonCode(c) for c in est.codes)
+    codes = tuple(c if c.__class__ is ReasonCode else ReasonCode(c) for c in est.codes)
     links = reported_links(robot, est)
     n = contact_count(est)
     own = {c.body for c in contacts_view(est)}
