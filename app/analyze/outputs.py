@@ -8,6 +8,7 @@ well (:func:`~app.analyze.logs.atomic_output`), so a failed analysis leaves noth
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,8 @@ def estimate_row(t: float, e: ContactEstimate | None, tau: np.ndarray, event: st
     if e is None:
         return (t, False, "", _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False, "",
                 str(v.word), "", "", _NAN, _NAN, event)
-    residual = float(np.linalg.norm(tau - e.tau_explained))
+    d = tau - e.tau_explained
+    residual = math.sqrt(d.dot(d))  # np.linalg.norm's own sum and sqrt, less its calls
     return (t, True, e.body, e.s, e.phi, *e.surface_point.tolist(), *e.force.tolist(),
             e.amplitude, e.ambiguous, e.ambiguity, str(v.word), v.links_text,
             " ".join(v.codes), residual, e.fit_pvalue, event)
