@@ -22,7 +22,15 @@ from .errors import EstimatorError
 from .model import RobotModel
 from .objective import Measurement, measure, predicted_torque
 from .options import METHODS, EstimatorOptions
-from .results import Candidate, ContactEstimate, Once, filled, filled_lazy, frozen, own_contact
+from .results import (
+    Candidate,
+    ContactEstimate,
+    Once,
+    filled,
+    filled_lazy,
+    frozen,
+    own_contact,
+)
 
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.
@@ -313,8 +321,15 @@ class Judge:
                  else _NO_CANDIDATES)
         shared = {"candidates": cands, "tau_explained": tau}
         lazy = {**shared, "reasons": partial(self._reasons, reasons, p.amplitude, body),
-                "contacts": partial(_own_contacts, values, shared)}
+                "contacts": partial(_own_contacts, values, shared),
+                "_candidate_bodies": (partial(self._bodies, amb.candidates) if ambiguous
+                                      else _NO_CANDIDATES)}
         return filled_lazy(ContactEstimate, values, lazy)
+
+    def _bodies(self, pairs) -> tuple[str, ...]:
+        """The bodies of ``_candidates``' Candidates, without making them."""
+        segs = self.robot.segments
+        return tuple(segs[q.segment].body for q, _ in pairs)
 
     def _candidates(self, meas: Measurement, pairs) -> tuple[Candidate, ...]:
         """The Candidates of an AmbiguityResult's (Point, kind) pairs."""
