@@ -876,3 +876,83 @@ def test_no_3d_label_is_cut_by_the_views_edge_with_the_projector_preset(browser,
         if later is not None:
             later.close()
     assert app.errors == []
+
+
+def _arm_top(page, client, scene, view) -> float:
+    """[page px] The highest point of the arm on the page: every vertex of its meshes (as
+    the scene placed them for ``view``) projected by the browser's own reported camera
+    into the 3D view's box."""
+    from test_browser import _project, canvas_box
+
+    from app.live.framing import rotation
+
+    box = canvas_box(page)
+    tops = []
+    for g, mesh in scene._meshes.items():
+        verts = np.asarray(mesh.vertices, dtype=float)
+        world = verts @ rotation(view.geom_wxyz[g]).T + np.asarray(view.geom_pos[g], float)
+        tops.append(min(_project(client.camera, p, box)[1] for p in world))
+    return min(tops)
+
+
+def _arm_clear_of_strip(page, client, b) -> tuple[float, float]:
+    """([page px] the strip's bottom, the arm's top) once the arm is below the strip (or
+    after 15 s) and has stayed there 1.5 s (no later framing moves it back)."""
+    strip = page.locator("#tc-status")
+
+    def now() -> tuple[float, float]:
+        box = strip.bounding_box()
+        while box is None:  # the strip being written again (a new touch's text)
+            page.wait_for_timeout(50)
+            box = strip.bounding_box()
+        return box["y"] + box["height"], _arm_top(page, client, b.scene, b.last_view)
+
+    end = time.time() + 15
+    while time.time() < end and not now()[0] < now()[1]:
+        page.wait_for_timeout(200)
+    page.wait_for_timeout(1500)
+    return now()
+
+
+def test_the_replays_arm_is_framed_below_the_status_strip_with_and_without_projector(browser):
+    """The Franka replay at 1280 x 720, its strip (up to six lines: the word, the why, the
+    touch) over the top of the 3D view. Without F, on every touch (the camera following
+    them), the arm's highest mesh vertex, projected by the browser's own reported camera,
+    lies below the strip's box on the page (measured, not modelled), and so do the 3D
+    labels' modelled boxes: with the normal page, and in a browser that opens it with the
+    projector preset's larger strip (which covered the arm on touches 5, 9, 14 and 21 before
+    framing kept out of the strip's band)."""
+    app, th = _replay_app()
+    b = app.shared()
+    page = None
+    try:
+        for projector in (False, True):
+            if projector:
+                b.inputs.put("projector", True)
+                _until(page, lambda: b.scene.projector and b.panel.big, what="the preset")
+                page.close()
+            known = set(app.server.get_clients())
+            page = _new(browser)
+            _load(page, app.url, dismiss=True)
+            _until(page, lambda k=known: set(app.server.get_clients()) - k, what="the browser")
+            client = app.server.get_clients()[max(set(app.server.get_clients()) - known)]
+            under = []
+            for i in range(len(b.session.replay_items())):
+                b.inputs.put("touch", i)
+                _until(page, lambda i=i: b.last_view.replay.index == i, what=f"touch {i + 1}")
+                bottom, top = _arm_clear_of_strip(page, client, b)
+                rects = _label_boxes_on_page(page, client, b.scene, b.last_view)
+                cut = [lb.text for lb, r in rects if r[1] < bottom]
+                print(f"projector={projector} touch {i + 1}: strip bottom {bottom:.0f} px, "
+                      f"arm top {top:.0f} px")
+                if top <= bottom or cut:
+                    under.append((i + 1, round(bottom), round(top), cut))
+            shot(page, f"lecture_replay_strip_{'projector' if projector else 'normal'}")
+            assert under == [], (projector, under)
+    finally:
+        if page is not None:
+            page.close()
+        app.stop()
+        th.join(5)
+        app.close()
+    assert app.errors == []

@@ -20,9 +20,18 @@ import time
 
 import numpy as np
 
-from app.live.framing import INNER, MARGIN_PX, frame, label_boxes, rotation, screen_bounds
+from app.live.framing import (
+    INNER,
+    MARGIN_PX,
+    frame,
+    label_boxes,
+    rotation,
+    screen_bounds,
+    strip_inset,
+)
 
-__all__ = ["INNER", "MIN_INTERVAL", "follow", "follow_due", "interest", "labels_cut", "out_of_view"]
+__all__ = ["INNER", "MIN_INTERVAL", "follow", "follow_due", "interest", "labels_cut", "out_of_view",
+           "strip_top"]
 
 MIN_INTERVAL = 1.0  # [s] the least time between two framings of one browser's camera
 
@@ -54,17 +63,34 @@ def out_of_view(wxyz, position, fov: float, aspect: float, points: np.ndarray,
     return bool(np.any(np.abs(x) > inner) or np.any(np.abs(y) > inner))
 
 
+def strip_top(b, camera) -> float:
+    """[px] The status strip's band at the top of ``camera``'s view (a viser camera
+    handle) for binding ``b``: :func:`app.live.framing.strip_inset` of what its panel's
+    strip says, at its preset's size, in that view's width."""
+    panel = getattr(b, "panel", None)
+    return strip_inset(getattr(panel, "headline", None), getattr(panel, "big", False),
+                       float(camera.image_width))
+
+
 def labels_cut(camera, position, look_at, boxes, margin: float = MARGIN_PX / 2,
-               wxyz=None) -> bool:
+               wxyz=None, top: float = 0.0, arm=()) -> bool:
     """Whether a label of ``boxes`` reaches past the edge of ``camera``'s view (its size
-    as the browser reported it) when it sits at ``position`` looking at ``look_at``
-    (``wxyz``: the orientation it has, else the one looking there with +z up)."""
+    as the browser reported it), or it or a point of ``arm`` (k, 3) [m] into the band of
+    ``top`` [px] at its top (the status strip's), when it sits at ``position`` looking at
+    ``look_at`` (``wxyz``: the orientation it has, else the one looking there with +z up).
+    The arm's points count with the usable view's outer 5 % around them (its radius)."""
     size = (float(camera.image_width), float(camera.image_height))
-    if not boxes or min(size) <= 0:
+    if min(size) <= 0:
         return False
-    b = screen_bounds(np.asarray(position, float), np.asarray(look_at, float), camera.fov,
-                      size, [], boxes, wxyz=wxyz)
-    return b is None or b[0] < margin or b[1] < margin or b[2] > size[0] - margin or (
+    position, look_at = np.asarray(position, float), np.asarray(look_at, float)
+    if top > 0 and len(arm):
+        a = screen_bounds(position, look_at, camera.fov, size, arm, [], 0.9, wxyz, top)
+        if a is None or a[1] < top + margin:
+            return True
+    if not boxes:
+        return False
+    b = screen_bounds(position, look_at, camera.fov, size, [], boxes, wxyz=wxyz)
+    return b is None or b[0] < margin or b[1] < margin + top or b[2] > size[0] - margin or (
         b[3] > size[1] - margin)
 
 
@@ -77,19 +103,22 @@ def follow(b, view, clients, now: float | None = None) -> None:
     next pass then)."""
     pts = interest(view)
     boxes = label_boxes(b.scene, view)
+    arm = view.backbone.reshape(-1, 3)
     key = pts.round(3).tobytes() + repr([(x.text, x.width) for x in boxes]).encode()
     now = time.monotonic() if now is None else now
     for client in clients:
         try:
             cam = client.camera
-            mine = key + repr((cam.image_width, cam.image_height)).encode()  # its view's size
+            top = strip_top(b, cam)  # its view's size, the strip's band in it:
+            mine = key + repr((cam.image_width, cam.image_height, round(top))).encode()
             if b.followed.get(client.client_id) == mine:
                 continue
             lost = out_of_view(cam.wxyz, cam.position, cam.fov, cam.aspect, pts)
             framed = None
-            if not lost and labels_cut(cam, cam.position, cam.look_at, boxes, wxyz=cam.wxyz):
-                framed = frame(view, cam, b.scene)  # a cut label: reframed if that helps
-                lost = not labels_cut(cam, *framed, boxes)
+            if not lost and labels_cut(cam, cam.position, cam.look_at, boxes, wxyz=cam.wxyz,
+                                       top=top, arm=arm):
+                framed = frame(view, cam, b.scene, top)  # a cut label: reframed if it helps
+                lost = not labels_cut(cam, *framed, boxes, top=top, arm=arm)
             if not lost:
                 b.followed[client.client_id] = mine
                 continue
@@ -97,7 +126,7 @@ def follow(b, view, clients, now: float | None = None) -> None:
             if now - last < MIN_INTERVAL:
                 b.follow_at = min(b.follow_at or math.inf, last + MIN_INTERVAL)
                 continue
-            position, look_at = framed or frame(view, cam, b.scene)
+            position, look_at = framed or frame(view, cam, b.scene, top)
             with client.atomic():  # one camera message, not two
                 cam.position, cam.look_at = position, look_at
             b.framed[client.client_id] = now

@@ -27,7 +27,7 @@ from app.live.records import View
 
 __all__ = ["EM_PX", "FRAME_ASPECT", "LINE_PX", "LabelBox", "MARGIN_PX", "camera_frame",
            "fit", "frame", "label_boxes", "pixel_box", "rotation",
-           "screen_bounds", "text_em"]
+           "screen_bounds", "strip_inset", "text_em"]
 
 FRAME_ASPECT = 0.75  # width / height assumed of a 3D view not yet measured (docked panels)
 EM_PX = 12.4  # [px] a label's width per em of text (text_em) per unit of font_screen_scale
@@ -38,6 +38,16 @@ INNER = 0.8
 """The points of interest stay within this fraction of the view's half-width and
 half-height (:data:`app.live.follow.INNER`, the rule that reframes)."""
 MAX_BACK = 2.0  # the farthest :func:`fit` backs a camera off, x its framed distance
+STRIP_FONTS = {False: ((32, 1.15), (17, 1.25), (14, 1.2)), True: ((40, 1.15), (24, 1.25),
+                                                                    (18, 1.2))}
+"""[px, line height in em] The status strip's word, line and detail
+(:func:`app.live.display.status_html`; the projector preset's: ``projector_css``)."""
+STRIP_TOP_PX, STRIP_PAD_PX, STRIP_SIDE_PX = 10.0, 10.0, 24.0 + 32.0
+"""[px] The strip's top, its padding (top and bottom together) and what its text lacks of
+the 3D view's width (its max-width margin and its side padding)."""
+STRIP_EM = 1.04
+"""[em per text_em unit] The strip's text (its word bold): 0.98-1.02 measured on this
+machine's screenshots at 1280 x 720; rounded up, so that a line wraps early, not late."""
 
 
 @dataclass(frozen=True)
@@ -134,6 +144,37 @@ def camera_frame(
 
 
 
+def strip_inset(headline, projector: bool, width: float) -> float:
+    """[px] The status strip's bottom edge below the window's (and the 3D view's) top, plus
+    :data:`MARGIN_PX`: the band framing keeps the arm, the contact and the labels out of.
+    ``headline``: what the strip says (an :class:`app.live.display.Headline`; None: 0);
+    ``projector``: its larger type; ``width`` [px]: the 3D view's width (the strip's
+    lines wrap within it)."""
+    if headline is None or not getattr(headline, "word", ""):
+        return 0.0
+    avail = max(float(width) - STRIP_SIDE_PX, 80.0)
+    h = STRIP_TOP_PX + STRIP_PAD_PX + MARGIN_PX
+    word = headline.word
+    texts = (str(getattr(word, "value", word)), headline.why, getattr(headline, "detail", ""))
+    for text, (px, lh) in zip(texts, STRIP_FONTS[bool(projector)], strict=True):
+        if text:
+            k = 1.0 if text is texts[0] else STRIP_EM  # the word: 1.01 measured, one line
+            h += _lines(text, avail / (k * px)) * px * lh
+    return h
+
+
+def _lines(text: str, em: float) -> int:
+    """How many lines ``text`` takes, wrapped at spaces in ``em`` (:func:`text_em`) a line."""
+    n, used = 1, 0.0
+    for word in text.split():
+        w = text_em(word)
+        if used and used + text_em(" ") + w > em:
+            n, used = n + 1, w
+        else:
+            used += (text_em(" ") if used else 0.0) + w
+    return n
+
+
 def _axes(position: np.ndarray, look_at: np.ndarray) -> np.ndarray:
     """(3, 3) rows: right, down, forward of a camera at ``position`` looking at ``look_at``
     with +z up (OpenCV axes, as viser's)."""
@@ -145,12 +186,13 @@ def _axes(position: np.ndarray, look_at: np.ndarray) -> np.ndarray:
 
 
 def screen_bounds(position, look_at, fov, size, points, boxes, inner: float = 1.0,
-                  wxyz=None):
+                  wxyz=None, top: float = 0.0):
     """(u0, v0, u1, v1) [px] the points' and the labels' extent in a view of ``size``
-    (width, height) [px], each point counted as the box of the view's outer ``1 - inner``
-    around it (so that inside the view means within its inner ``inner``); None when one
-    is behind the camera. ``wxyz``: the camera's orientation as the browser reports it
-    (viser's camera-to-world; default: looking at ``look_at`` with +z up)."""
+    (width, height) [px], each point counted as the box of the usable view's outer
+    ``1 - inner`` around it (so that inside the view means within its inner ``inner``;
+    the usable view: below ``top`` [px], the strip's band); None when one is behind the
+    camera. ``wxyz``: the camera's orientation as the browser reports it (viser's
+    camera-to-world; default: looking at ``look_at`` with +z up)."""
     w, h = size
     axes = _axes(position, look_at) if wxyz is None else rotation(wxyz).T
     f = (h / 2) / math.tan(fov / 2)
@@ -160,7 +202,7 @@ def screen_bounds(position, look_at, fov, size, points, boxes, inner: float = 1.
         if z <= 1e-6:
             return None
         u, v = w / 2 + f * x / z, h / 2 + f * y / z
-        du, dv = (1 - inner) * w / 2, (1 - inner) * h / 2
+        du, dv = (1 - inner) * w / 2, (1 - inner) * (h - top) / 2
         rects.append((u - du, v - dv, u + du, v + dv) if box is None else pixel_box(box, u, v))
     r = np.array(rects)
     return r[:, 0].min(), r[:, 1].min(), r[:, 2].max(), r[:, 3].max()
@@ -168,35 +210,39 @@ def screen_bounds(position, look_at, fov, size, points, boxes, inner: float = 1.
 
 def fit(position, look_at, fov: float, size: tuple[float, float], points, boxes,
         margin: float = MARGIN_PX, rounds: int = 40, inner: float = INNER,
-        max_back: float = MAX_BACK) -> tuple[np.ndarray, np.ndarray]:
+        max_back: float = MAX_BACK, top: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The camera (position, look_at) [m] panned (and backed off, 12 % a round, to at most
     ``max_back`` x its distance) until ``points`` (k, 3) [m], within the view's inner
     ``inner``, and the labels ``boxes`` lie inside a view of ``size`` [px] with ``margin``
-    [px]; the last try after ``rounds`` when they cannot (a label wider than the view)."""
+    [px], below its top ``top`` [px] (the status strip's band, :func:`strip_inset`); the
+    last try after ``rounds`` when they cannot (a label wider than the view)."""
     position, look_at = np.array(position, float), np.array(look_at, float)
     w, h = size
     f = (h / 2) / math.tan(fov / 2)
     far = max_back * float(np.linalg.norm(position - look_at))
     for _ in range(rounds):
-        b = screen_bounds(position, look_at, fov, size, points, boxes, inner)
+        b = screen_bounds(position, look_at, fov, size, points, boxes, inner, top=top)
         if b is None:
             break
         u0, v0, u1, v1 = b
-        if u0 >= margin and v0 >= margin and u1 <= w - margin and v1 <= h - margin:
+        if u0 >= margin and v0 >= top + margin and u1 <= w - margin and v1 <= h - margin:
             break
         right, down, _ = _axes(position, look_at)
         depth = float(np.linalg.norm(look_at - position))
-        shift = (right * ((u0 + u1) / 2 - w / 2) + down * ((v0 + v1) / 2 - h / 2)) * depth / f
+        shift = (right * ((u0 + u1) / 2 - w / 2)
+                 + down * ((v0 + v1) / 2 - (h + top) / 2)) * depth / f
         position, look_at = position + shift, look_at + shift
-        if (u1 - u0 > w - 2 * margin or v1 - v0 > h - 2 * margin) and depth * 1.12 <= far:
+        if (u1 - u0 > w - 2 * margin or v1 - v0 > h - top - 2 * margin) and (
+                depth * 1.12 <= far):
             position = look_at + (position - look_at) * 1.12
     return position, look_at
 
 
-def frame(view: View, camera, scene=None) -> tuple[np.ndarray, np.ndarray]:
+def frame(view: View, camera, scene=None, top: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(position, look_at) [m] for a browser's ``camera`` (a viser camera handle): the arm
     and the contact (:func:`camera_frame`), then its labels too (:func:`fit`, once the
-    browser has said its view's size) of ``scene`` (an :class:`app.live.scene.ArmScene`)."""
+    browser has said its view's size) of ``scene`` (an :class:`app.live.scene.ArmScene`),
+    all below ``top`` [px] (the status strip's band: :func:`strip_inset`)."""
     position, look_at = camera_frame(view, camera.fov, camera.aspect)
     size = (float(camera.image_width), float(camera.image_height))
     if scene is None or min(size) <= 0:
@@ -206,4 +252,4 @@ def frame(view: View, camera, scene=None) -> tuple[np.ndarray, np.ndarray]:
         if p is not None:
             pts.append(np.asarray(p.surface_point, dtype=float)[None])
     return fit(position, look_at, camera.fov, size, np.concatenate(pts),
-               label_boxes(scene, view))
+               label_boxes(scene, view), top=top)

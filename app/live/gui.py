@@ -163,6 +163,7 @@ class Panel:
         # Fixed at the top of the window: on screen whatever the panel does.
         self.status_strip = gui.add_html(display.status_html(display.Headline("", "")))
         self._strip_text = ""
+        self.headline: display.Headline | None = None  # the strip's, once shown
         self._strip_shown: display.Headline | None = None
         self._strip_since: tuple | None = None  # (a new word, the scenario time it came)
         self.page_style = gui.add_html("")  # the projector preset's page style, or empty
@@ -405,6 +406,7 @@ class Panel:
         On the moving arm a new word waits :data:`STRIP_HOLD` of scenario time (its last
         headline shown till then), so that the strip does not flicker."""
         h = self._held(view, headline_of(view, texts))
+        self.headline = h  # what framing keeps the arm clear of (app.live.follow.strip_top)
         strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
         if strip != self._strip_text:
             self.status_strip.content = strip

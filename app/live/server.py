@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from app.live.controls import DRAG2_KEY, FRAME, PROJECTOR, self_synced
-from app.live.follow import follow, follow_due
+from app.live.follow import follow, follow_due, strip_top
 from app.live.framing import frame
 from app.live.guard import MAX_CLIENT_SESSIONS, MAX_CLIENTS, MAX_MESSAGE, Gate, capped_server
 from app.live.gui import Inputs, Panel
@@ -417,7 +417,7 @@ class ContactApp:
         for client in clients:
             try:
                 cam = client.camera
-                position, look_at = frame(view, cam, b.scene)  # its labels in view too
+                position, look_at = frame(view, cam, b.scene, strip_top(b, cam))  # labels too
                 client.camera.position = position
                 client.camera.look_at = look_at
             except (AssertionError, ValueError):  # not yet sent its first camera
