@@ -916,12 +916,12 @@ def _arm_clear_of_strip(page, client, b) -> tuple[float, float]:
 
 def test_the_replays_arm_is_framed_below_the_status_strip_with_and_without_projector(browser):
     """The Franka replay at 1280 x 720, its strip (up to six lines: the word, the why, the
-    touch) over the top of the 3D view. Without F, on every touch (the camera following
-    them), the arm's highest mesh vertex, projected by the browser's own reported camera,
-    lies below the strip's box on the page (measured, not modelled), and so do the 3D
-    labels' modelled boxes: with the normal page, and in a browser that opens it with the
-    projector preset's larger strip (which covered the arm on touches 5, 9, 14 and 21 before
-    framing kept out of the strip's band)."""
+    touch) over the top of the 3D view. Without F, on every touch (every third with the
+    normal page; the camera following them), the arm's highest mesh vertex, projected by
+    the browser's own reported camera, lies below the strip's box on the page (measured,
+    not modelled), and so do the 3D labels' modelled boxes: with the normal page, and in a
+    browser that opens it with the projector preset's larger strip (which covered the arm
+    on touches 5, 9, 14 and 21 before framing kept out of the strip's band)."""
     app, th = _replay_app()
     b = app.shared()
     page = None
@@ -937,7 +937,9 @@ def test_the_replays_arm_is_framed_below_the_status_strip_with_and_without_proje
             _until(page, lambda k=known: set(app.server.get_clients()) - k, what="the browser")
             client = app.server.get_clients()[max(set(app.server.get_clients()) - known)]
             under = []
-            for i in range(len(b.session.replay_items())):
+            # Every touch with the preset's larger strip; every third with the normal one
+            # (its strip is 2-3 lines: the suite's time, not the check, sets the stride).
+            for i in range(0, len(b.session.replay_items()), 1 if projector else 3):
                 b.inputs.put("touch", i)
                 _until(page, lambda i=i: b.last_view.replay.index == i, what=f"touch {i + 1}")
                 bottom, top = _arm_clear_of_strip(page, client, b)
