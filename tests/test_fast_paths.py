@@ -198,11 +198,15 @@ def test_results_filled_directly_are_those_the_dataclasses_build():
                 names = {f.name for f in dataclasses.fields(obj)}
                 for name in names:  # the lazy fields (results.lazy_fields) made on read
                     getattr(obj, name)
-                assert set(vars(obj)) - {"_lazy"} == names and not vars(obj).get("_lazy")
+                # Every field made; what may stay lazy is a shortcut to a property's value
+                # (a leading underscore: ContactEstimate.candidate_bodies), not a field.
+                left = [k for k in vars(obj).get("_lazy", ()) if not k.startswith("_")]
+                assert set(vars(obj)) - {"_lazy"} == names and not left, left
                 with pytest.raises(dataclasses.FrozenInstanceError):
                     obj.s = 0.0
                 assert not (obj.point.flags.writeable or obj.force.flags.writeable
                             or obj.surface_point.flags.writeable)
+            assert e.candidate_bodies == tuple(c.body for c in e.candidates)
             built = ContactEstimate(**{f.name: getattr(e, f.name)
                                        for f in dataclasses.fields(e) if f.name != "contacts"})
             assert type(e.contacts[0]) is Contact and len(e.contacts) == 1
