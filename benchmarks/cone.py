@@ -62,33 +62,21 @@ def time_rows(robot, contacts, snr, seed):
     return times, cone_out
 
 
+def same_link_within_tolerance(local, glob, options) -> bool:
+    """Whether a local answer names the global estimate()'s best link at a cost not above
+    the global's by more than its rival tolerance (the ``differ`` column counts the rest)."""
+    tol = rival_tolerance(glob.tau_norm, glob.noise_std, options.confidence, options.cost_tol,
+                          options.model_error)[0]
+    return local.body == glob.body and not local.cost > glob.cost + tol
+
+
 def time_tracks(robot, twin, contacts, snr, rng, opts, steps):
     """update() on mix.sliding_track's tracks (the arm moving): (times [ms], local share,
-    local answers checked, disagreements). Each local answer is checked against a global
-    estimate() of the same sample by a second estimator on ``twin`` (outside the timing): it
-    disagrees where its best link differs from the global's or its cost exceeds the global's
-    by more than the global answer's rival tolerance."""
-    times, local, checked, bad = [], 0, 0, 0
-    for q0, _, body in contacts:
-        sigma, track = mix.sliding_track(twin, q0, body, snr, rng, steps)
-        est = ContactEstimator(robot, noise_std=sigma, **opts)
-        ref = ContactEstimator(twin, noise_std=sigma, **opts)
-        for q, tau in track:
-            t0 = time.perf_counter()
-            e = est.update(q, tau)
-            times.append(1e3 * (time.perf_counter() - t0))
-            if est.last_event != "local":
-                continue
-            local += 1
-            g = ref.estimate(q, tau)
-            if g is None:
-                continue
-            checked += 1
-            o = est.options
-            tol = rival_tolerance(g.tau_norm, g.noise_std, o.confidence, o.cost_tol,
-                                  o.model_error)[0]
-            bad += e.body != g.body or e.cost > g.cost + tol
-    return np.asarray(times), local / max(len(times), 1), checked, bad
+    local answers checked, disagreements), each local answer checked against a global
+    estimate() of the same sample (mix.checked_tracks, same_link_within_tolerance)."""
+    times, local, checked, same = mix.checked_tracks(robot, twin, contacts, snr, rng, opts,
+                                                     steps, same_link_within_tolerance)
+    return times, local / max(len(times), 1), checked, checked - same
 
 
 def found_share(robot, cone_out, n_ref):

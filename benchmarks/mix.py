@@ -143,7 +143,17 @@ def time_tracks(robot, twin, contacts, snr_db, rng, opts, steps, static=False):
     estimates, so that the timed estimator's model sees only its own calls. Returns (times
     [ms], local share, share of the local answers that agree with estimate() where that
     finds a contact)."""
-    times, local, agree, judged = [], 0, 0, 0
+    times, local, judged, agree = checked_tracks(robot, twin, contacts, snr_db, rng, opts,
+                                                 steps, agrees, static)
+    return times, local / max(len(times), 1), agree / max(judged, 1)
+
+
+def checked_tracks(robot, twin, contacts, snr_db, rng, opts, steps, check, static=False):
+    """time_tracks' timed update() calls, each local answer checked by ``check(local,
+    global, options) -> bool`` against estimate() of the same sample on ``twin`` (outside
+    the timing). Returns (times [ms], local steps, local answers checked (estimate() found a
+    contact), those ``check`` passed)."""
+    times, local, judged, passed = [], 0, 0, 0
     for q0, _, body in contacts:
         sigma, track = sliding_track(twin, q0, body, snr_db, rng, steps, static)
         est = ContactEstimator(robot, noise_std=sigma, **opts)
@@ -156,8 +166,8 @@ def time_tracks(robot, twin, contacts, snr_db, rng, opts, steps, static=False):
                 local += 1
                 g = ref.estimate(q, tau)  # None below the onset threshold (no hysteresis)
                 judged += g is not None
-                agree += g is not None and agrees(e, g, est.options)
-    return np.array(times) * 1e3, local / max(len(times), 1), agree / max(judged, 1)
+                passed += g is not None and check(e, g, est.options)
+    return np.array(times) * 1e3, local, judged, passed
 
 
 def main(argv=None):
