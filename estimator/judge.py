@@ -22,15 +22,7 @@ from .errors import EstimatorError
 from .model import RobotModel
 from .objective import Measurement, measure, predicted_torque
 from .options import METHODS, EstimatorOptions
-from .results import (
-    Candidate,
-    ContactEstimate,
-    Once,
-    filled,
-    filled_lazy,
-    frozen,
-    own_contact,
-)
+from .results import Candidate, ContactEstimate, Once, filled, filled_lazy, frozen, own_contact
 
 # [N m] |tau_ext| at or below this is no torque at all: its squares underflow, and
 # (noise_std / |tau_ext|)^2 stays finite for any noise_std <= MAX_TORQUE.

@@ -174,7 +174,7 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
     if not isinstance(est, ContactEstimate) or not isinstance(robot, RobotModel):
         raise EstimatorError(f"verdict: expected a RobotModel and a ContactEstimate or None, "
                              f"got {type(robot).__name__} and {type(est).__name__}")
-    codes = tuple(c if c.__class__ is ReasonCode else ReasonCode(c) for c in est.codes)
+    codes = tuple(ReasonCode(c) for c in est.codes)
     links = reported_links(robot, est)
     n = contact_count(est)
     own = {c.body for c in contacts_view(est)}
