@@ -163,7 +163,6 @@ class Panel:
         # Fixed at the top of the window: on screen whatever the panel does.
         self.status_strip = gui.add_html(display.status_html(display.Headline("", "")))
         self._strip_text = ""
-        self.headline: display.Headline | None = None  # the strip's, once shown
         self._strip_shown: display.Headline | None = None
         self._strip_since: tuple | None = None  # (a new word, the scenario time it came)
         self.page_style = gui.add_html("")  # the projector preset's page style, or empty
@@ -401,12 +400,17 @@ class Panel:
             self.why.content = content
             self._why_text = content
 
+    @property
+    def headline(self) -> display.Headline | None:
+        """The strip's headline as shown (None before the first): what framing keeps the
+        arm clear of (app.live.follow.strip_top)."""
+        return self._strip_shown
+
     def _show_strip(self, view: View, texts: dict[str, str]) -> display.Headline:
         """The status strip: written only when its text changes. Returns its headline.
         On the moving arm a new word waits :data:`STRIP_HOLD` of scenario time (its last
         headline shown till then), so that the strip does not flicker."""
         h = self._held(view, headline_of(view, texts))
-        self.headline = h  # what framing keeps the arm clear of (app.live.follow.strip_top)
         strip = display.status_html(h, FIGURE_WIDTH, PANEL_WIDTH)
         if strip != self._strip_text:
             self.status_strip.content = strip
