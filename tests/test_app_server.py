@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -365,6 +366,33 @@ def test_cli_rejects_a_bad_robot_and_bad_numbers():
     assert r.returncode == 2 and "dB" in r.stderr
     r = _run_cli("--port", "99999")
     assert r.returncode == 2 and "port" in r.stderr
+
+
+def test_stop_on_the_loops_own_thread_never_waits_for_the_wake_lock():
+    """SIGTERM's handler calls app.stop() on the main thread, where `python -m app` runs the
+    loop; the signal can land while the loop's Event.wait or Event.clear holds the wake
+    event's lock. A CI run hung there for good (stop() set the event, which waits for that
+    lock). Here the loop's thread holds the lock and calls stop(): it must return with the
+    lock still held. If it waited, the timer would free it after 10 s and ``locked()`` says
+    so."""
+    app = ContactApp("lwr7", port=0, seed=0)
+    try:
+        threading.Timer(0.2, app.stop).start()  # another thread ends a first run() ...
+        app.run()  # ... on this thread: the loop's thread from here on
+        lock = app._wake._cond._lock  # the Lock an interrupted wait or clear holds
+        lock.acquire()
+        rescue = threading.Timer(10.0, lock.release)
+        rescue.start()
+        app.stop()
+        held_after_stop = lock.locked()
+        rescue.cancel()
+        if held_after_stop:
+            lock.release()
+        assert held_after_stop, "stop() waited for the wake lock (a signal handler hangs)"
+        app.run()  # stopped: returns at once
+    finally:
+        app.close()
+    assert app.errors == []
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -44,6 +44,7 @@ from app.live.ownview import OwnViews
 from app.live.presenter import Presenter
 from app.live.scene import ArmScene, camera_frame
 from app.live.session import LANDSCAPE_SIZE, Session, View
+from app.recording.stop import StopFlag
 from app.robots import camera_of
 
 __all__ = ["Binding", "ContactApp", "MOVING_RATE"]
@@ -170,8 +171,9 @@ class ContactApp:
         self.record = Path(record) if record is not None else None
         self.errors: list[str] = []
         """Tracebacks of exceptions the loop caught (it keeps running)."""
-        self._stop = threading.Event()
+        self._stop = StopFlag()  # set by the SIGTERM handler too: no lock
         self._wake = threading.Event()
+        self._loop_thread: threading.Thread | None = None
         self._lock = threading.Lock()  # guards _joined / _left
         self._joined: list = []
         self._left: list[int] = []
@@ -526,13 +528,19 @@ class ContactApp:
 
     def run(self) -> None:
         """Run the loop until :meth:`stop` (or Ctrl-C in the caller)."""
+        self._loop_thread = threading.current_thread()
         while not self._stop.is_set():
             self.step(timeout=0.25)
 
     def stop(self) -> None:
-        """End the loop, close recorders, stop the server."""
+        """End the loop after its current step; safe from any thread and from a signal
+        handler. Another thread wakes the loop's wait; on the loop's own thread (where a
+        signal handler runs when the loop is in the main thread) there is no wait to wake,
+        and setting the wake event there could wait forever for the lock that the
+        interrupted ``wait`` or ``clear`` holds."""
         self._stop.set()
-        self._wake.set()
+        if threading.current_thread() is not self._loop_thread:
+            self._wake.set()
 
     def close(self) -> None:
         self.stop()

@@ -18,9 +18,30 @@ import signal
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["SIGNALS", "StopRequest", "Stopped", "install"]
+__all__ = ["SIGNALS", "StopFlag", "StopRequest", "Stopped", "install"]
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class StopFlag:
+    """A stop flag that a signal handler may set, read by a loop that polls it.
+
+    Not a :class:`threading.Event`: its ``set`` takes the lock that its ``wait`` and
+    ``clear`` hold for a moment, so a SIGTERM handler that sets one while the main thread is
+    inside one of those waits for itself forever (a CI run saw ``python -m app`` hang after
+    SIGTERM that way). Setting this is one attribute store: no lock, safe from a handler and
+    from any thread."""
+
+    __slots__ = ("_set",)
+
+    def __init__(self):
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
 
 
 class Stopped(BaseException):  # noqa: N818 (not an error: a request, like KeyboardInterrupt)

@@ -25,7 +25,6 @@ once through ``notice``, never a traceback):
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -33,6 +32,7 @@ from dataclasses import dataclass, field
 
 from app.analyze.baglog import JOINT_STATE, BagTopics
 from app.analyze.logs import LogError, match_joints
+from app.recording.stop import StopFlag
 
 from .cdr import JointStateReader
 from .qos import READER_DEPTH, domain_id, reader_qos
@@ -163,7 +163,7 @@ class Feed:
         self._conns = {n: Conn(n) for n in self._names}
         self._clocks = {n: _TopicClock(n) for n in self._names}
         self._buf: deque = deque()  # (conn, t_ns, msg) taken, checked, not yet yielded
-        self._stop = threading.Event()
+        self._stop = StopFlag()  # the signal handler of `watch`/`publish` sets it: no lock
         self._order: dict[tuple[str, ...], tuple | None] = {}  # names -> (idx, need)
         self._said: set[str] = set()
         self._last_wall: float | None = None  # wall time of the last message taken

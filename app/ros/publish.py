@@ -17,12 +17,12 @@ fell at the end.
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
 from app.analyze.source import LogSource
+from app.recording.stop import StopFlag
 
 from .cdr import JointStateWriter
 from .qos import domain_id, writer_qos
@@ -97,7 +97,7 @@ class Publisher:
                        qos=writer_qos(qos))
             for n in dds_names
         ]
-        self._stop = threading.Event()
+        self._stop = StopFlag()  # the signal handler of `watch`/`publish` sets it: no lock
         self._cdr = JointStateWriter()
 
     def stop(self) -> None:
