@@ -533,11 +533,9 @@ class ContactApp:
             self.step(timeout=0.25)
 
     def stop(self) -> None:
-        """End the loop after its current step; safe from any thread and from a signal
-        handler. Another thread wakes the loop's wait; on the loop's own thread (where a
-        signal handler runs when the loop is in the main thread) there is no wait to wake,
-        and setting the wake event there could wait forever for the lock that the
-        interrupted ``wait`` or ``clear`` holds."""
+        """End the loop after its current step; safe from a signal handler. Only another
+        thread wakes the loop: on its own thread (a handler's) nothing waits, and the wake
+        event's set could wait forever for the lock an interrupted wait/clear holds."""
         self._stop.set()
         if threading.current_thread() is not self._loop_thread:
             self._wake.set()
