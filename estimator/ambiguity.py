@@ -371,21 +371,19 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     # outside the basin, the basin's ends and the flat stretches' ends.
     outside = ok.copy()
     outside[b0 : b1 + 1] = False
-    out_i = outside.nonzero()[0]
-    m, r = len(out_i), len(starts)
-    idx = np.concatenate((out_i, [b0, b1, *starts, *stops]))
-    P, dist = _window_distances(meas.state, prof, best, idx)
-    if m and np.count_nonzero(dist[:m] >= distance):  # any(), less the method's call
+    out_i = outside.nonzero()[0].tolist()
+    pos = _window_positions(meas.state, prof, best)
+    if any(pos(i)[1] >= distance for i in out_i):  # a stretch far from the best: a rival
         return None
-    ends_d = dist[m : m + 2].tolist()  # b0, b1
-    P0, P1 = P[m], P[m + 1]
-    chord = P[m + 2 + r :] - P[m + 2 : m + 2 + r]  # [m] (r, 3) across each flat stretch
-    span = np.sqrt(np.add.reduce(chord * chord, axis=1))  # [m] np.linalg.norm's own sum
-    run_d = dist[m + 2 :]
+    (P0, d0), (P1, d1) = pos(b0), pos(b1)
+    ends_d = [d0, d1]
+    r = len(starts)
+    run_d = [pos(i)[1] for i in starts] + [pos(i)[1] for i in stops]
+    span = [_norm3(pos(i1)[0], pos(i0)[0]) for i0, i1 in zip(starts, stops, strict=True)]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
     valleys, parts = [], []
-    for j, (i0, i1, length) in enumerate(zip(starts, stops, span.tolist(), strict=True)):
+    for j, (i0, i1, length) in enumerate(zip(starts, stops, span, strict=True)):
         if length < distance:
             continue
         valleys.append((float(prof.s[i0]), float(prof.s[i1])))
@@ -401,7 +399,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
                  if d >= distance]
         parts.append(("uncertain",
             f"uncertain: within the noise the torques fit along "
-            f"{np.linalg.norm(P1 - P0) * 100:.0f} cm of {_bodies(robot, sb)}"))
+            f"{_norm_np(P1, P0) * 100:.0f} cm of {_bodies(robot, sb)}"))
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(_select(robot, cands, max_candidates), tuple(valleys), interval,
                            "; ".join(text for _, text in parts), kind, tuple(parts))
@@ -473,22 +471,53 @@ def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_bes
     return lo, hi
 
 
-def _window_distances(state, prof: ProfileGrid, best: Point, idx: np.ndarray):
-    """([m] (M, 3) backbone points of samples ``idx``, [m] (M,) their distances from the
-    best point)."""
-    k = prof.segment[idx]
-    z = state.R_world_segment[k, :, 2]
-    P = state.origin[k] + prof.t[idx][:, None] * z
-    zb = state.R_world_segment[best.segment, :, 2]
-    best_xyz = state.origin[best.segment] + best.t * zb
-    d = P - best_xyz
-    return P, np.sqrt(np.add.reduce(d * d, axis=1))  # np.linalg.norm's own sum, less its calls
+def _window_positions(state, prof: ProfileGrid, best: Point):
+    """i -> ([m] (x, y, z) backbone point of window sample i, [m] its distance from the best
+    point), in scalar arithmetic: numpy's elementwise products and sums per component, the
+    squares summed left to right as np.add.reduce sums a row of three (the same bits).
+    Each segment's origin and axis are read once."""
+    axes: dict[int, tuple] = {}
+
+    def axis(k: int) -> tuple:
+        a = axes.get(k)
+        if a is None:
+            a = axes[k] = (*state.origin[k].tolist(), *state.R_world_segment[k, :, 2].tolist())
+        return a
+
+    ox, oy, oz, zx, zy, zz = axis(best.segment)
+    t = best.t
+    bx, by, bz = ox + t * zx, oy + t * zy, oz + t * zz
+    seg, ts = prof.segment, prof.t
+
+    def pos(i: int) -> tuple[tuple[float, float, float], float]:
+        ox, oy, oz, zx, zy, zz = axis(int(seg[i]))
+        t = float(ts[i])
+        x, y, z = ox + t * zx, oy + t * zy, oz + t * zz
+        dx, dy, dz = x - bx, y - by, z - bz
+        return (x, y, z), math.sqrt(dx * dx + dy * dy + dz * dz)
+
+    return pos
+
+
+def _norm3(a: tuple, b: tuple) -> float:
+    """[m] |a - b| of two 3-vectors: window_positions' arithmetic."""
+    dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def _norm_np(a: tuple, b: tuple) -> float:
+    """[m] np.linalg.norm(a - b) of two 3-vectors, less its calls: the sqrt of the
+    difference's dot with itself, as np.linalg.norm computes a vector's norm."""
+    x = np.subtract(a, b)
+    return math.sqrt(float(x.dot(x)))
 
 
 def _select(robot: RobotModel, cands: list[tuple[Point, str]], n: int):
     """At most n candidates, best first, every body among them named before a body's second
     candidate is kept (valley ends on one link must not crowd out a rival on another)."""
     cands = sorted(cands, key=lambda c: c[0].cost)
+    if len(cands) <= n:  # every one kept: the sorted list itself
+        return tuple(cands)
     seen: set[str] = set()
     first, rest = [], []
     for c in cands:

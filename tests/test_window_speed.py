@@ -1,0 +1,76 @@
+"""The tracking step's scalar shortcuts (issue 24) give the numpy paths' values bit for bit:
+window_basin's positions and distances (ambiguity._window_positions) against the vectorised
+form it replaced, its interval length against np.linalg.norm, and _select's every-one-kept
+shortcut against the body-first selection, on seeded q, torques and windows of three
+robots."""
+
+import numpy as np
+import pytest
+
+from conftest import LWR7, PLANAR4, REPO
+from estimator import RobotModel, ambiguity, search
+from estimator.objective import measure
+
+ROBOTS = {"lwr7": LWR7, "planar4": PLANAR4, "panda": REPO / "assets" / "panda" / "panda.xml"}
+
+
+def _numpy_distances(state, prof, best, idx):
+    """The vectorised positions and distances (the form before the scalar shortcut)."""
+    k = prof.segment[idx]
+    P = state.origin[k] + prof.t[idx][:, None] * state.R_world_segment[k, :, 2]
+    zb = state.R_world_segment[best.segment, :, 2]
+    d = P - (state.origin[best.segment] + best.t * zb)
+    return P, np.sqrt(np.add.reduce(d * d, axis=1))
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_window_positions_are_the_numpy_values(name):
+    robot = RobotModel.from_mjcf(ROBOTS[name])
+    grid = search.make_grid(robot, 0.002)
+    rng = np.random.default_rng(24)
+    n = len(grid.s)
+    for _ in range(40):
+        meas = measure(robot.backbone(rng.uniform(robot.lower, robot.upper)),
+                       rng.normal(0.0, 1.0, robot.nv), robot.lengths)
+        a = int(rng.integers(0, n - 20))
+        b = int(rng.integers(a + 3, min(n, a + 300) + 1))
+        prof = search.profile_grid(meas, grid.s[a:b], grid.segment[a:b], grid.t[a:b],
+                                   np.zeros(b - a), np.ones(b - a, dtype=bool))
+        best = prof.point(robot, int(rng.integers(0, b - a)))
+        idx = rng.integers(0, b - a, 12)
+        P, dist = _numpy_distances(meas.state, prof, best, idx)
+        pos = ambiguity._window_positions(meas.state, prof, best)
+        got = [pos(int(i)) for i in idx]
+        assert [p for p, _ in got] == [tuple(row) for row in P.tolist()]
+        assert [d for _, d in got] == dist.tolist()
+        for i, j in zip(idx[:6].tolist(), idx[6:].tolist(), strict=True):
+            chord = P[idx.tolist().index(j)] - P[idx.tolist().index(i)]
+            assert ambiguity._norm3(pos(j)[0], pos(i)[0]) == float(
+                np.sqrt(np.add.reduce(chord * chord)))
+            assert ambiguity._norm_np(pos(j)[0], pos(i)[0]) == float(np.linalg.norm(chord))
+
+
+def _body_first(robot, cands, n):
+    """The selection without the shortcut: best first, every body before a body's second."""
+    cands = sorted(cands, key=lambda c: c[0].cost)
+    seen, first, rest = set(), [], []
+    for c in cands:
+        body = robot.segments[c[0].segment].body
+        (rest if body in seen else first).append(c)
+        seen.add(body)
+    keep = {id(c) for c in (first + rest)[:n]}
+    return tuple(c for c in cands if id(c) in keep)
+
+
+def test_select_keeping_every_candidate_is_the_body_first_selection():
+    robot = RobotModel.from_mjcf(LWR7)
+    grid = search.make_grid(robot, 0.002)
+    rng = np.random.default_rng(7)
+    meas = measure(robot.backbone(rng.uniform(robot.lower, robot.upper)),
+                   rng.normal(0.0, 1.0, robot.nv), robot.lengths)
+    for _ in range(30):
+        idx = rng.integers(0, len(grid.s), int(rng.integers(0, 10)))
+        cands = [(search._point_at(robot, meas, int(grid.segment[i]), float(grid.t[i])),
+                  str(rng.choice(["interval_end", "valley_end"]))) for i in idx]
+        for n in (8, 2):  # the default max_candidates (shortcut when all fit), and fewer
+            assert ambiguity._select(robot, cands, n) == _body_first(robot, cands, n)
