@@ -369,9 +369,12 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     starts, stops = _window_flat(cb, sb, b0, tol_flat)
     # Positions [m] only where a distance is asked: the stretches within the tolerance
     # outside the basin, the basin's ends and the flat stretches' ends.
-    outside = ok.copy()
-    outside[b0 : b1 + 1] = False
-    out_i = outside.nonzero()[0].tolist()
+    # (every sample of the basin holds ``ok``: the rest of its count lies outside)
+    if np.count_nonzero(ok) > b1 - b0 + 1:
+        out_i = ok.nonzero()[0].tolist()
+        out_i = [i for i in out_i if i < b0 or i > b1]
+    else:
+        out_i = []
     pos = _window_positions(meas.state, prof, best)
     if any(pos(i)[1] >= distance for i in out_i):  # a stretch far from the best: a rival
         return None
@@ -457,7 +460,10 @@ def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_bes
     k = int(bad.searchsorted(i_best))
     lo = int(bad[k - 1]) + 1 if k > 0 else 0
     hi = int(bad[k]) - 1 if k < len(bad) else n - 1
-    # A segment boundary inside [lo, hi] that the join test does not bridge ends it sooner.
+    # A segment boundary inside [lo, hi] that the join test does not bridge ends it sooner
+    # (none where both ends lie on one segment: a window's segments never decrease).
+    if seg[lo] == seg[hi]:
+        return _run_or_none(lo, hi, n, grid_ends)
     cut = (seg[lo + 1 : hi + 1] != seg[lo:hi]).nonzero()[0] + lo  # boundary i -- i + 1
     joined = joined_segments(robot, state) if len(cut) else None
     for i in cut.tolist():
@@ -466,6 +472,12 @@ def _window_run(robot: RobotModel, state, seg: np.ndarray, ok: np.ndarray, i_bes
                 lo = i + 1
             elif hi > i:
                 hi = i
+    return _run_or_none(lo, hi, n, grid_ends)
+
+
+def _run_or_none(lo: int, hi: int, n: int, grid_ends: tuple[bool, bool]):
+    """(lo, hi), or None where the run reaches an end of the window of n samples that is not
+    an end of the grid."""
     if (lo == 0 and not grid_ends[0]) or (hi == n - 1 and not grid_ends[1]):
         return None
     return lo, hi
