@@ -18,7 +18,7 @@ the default outputs (table and recording) and with none (``--no-table --no-recor
 the trees interleaved, ``--repeat`` times; printed: median and max wall time and CPU time
 (user + system: less sensitive to a shared machine), peak RSS, the speed-up, and the
 outputs' share: (time with outputs - time without) / time without; and the same share in
-one warm process per tree (imports and robot loaded first: without the ~0.5 s of
+one warm process per tree and round (imports and robot loaded first: without the ~0.5 s of
 ``import rerun`` that a fresh process pays), best of ``--repeat``, with the CPU time of the
 analysis' ``ContactEstimator.update`` calls (the estimator's share; the rest is the
 analyzer's, the verdicts and the estimates' fields read on demand included).

@@ -83,15 +83,20 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
             print(f"{log_name:13} {tree:5} {out_name:18} {median(w):12.2f} {max(w):6.2f} "
                   f"{median(c):11.2f} {max(c):6.2f} {max(x[1] for x in xs):13.0f}")
         print("\nin one warm process (imports and robot loaded first; CPU [s], best of "
-              f"{repeat}, interleaved):")
+              f"{repeat} rounds, a process per tree and round, trees interleaved):")
         for log_name, log in logs.items():
-            for tree, root in trees.items():
-                out = tmp / f"warm-{tree}"
-                out.mkdir(exist_ok=True)
-                r = subprocess.run([sys.executable, "-c", IN_PROCESS, str(log), str(out),
-                                    str(repeat)], cwd=root, capture_output=True, text=True,
-                                   check=True)
-                none, upd, full = map(float, r.stdout.split()[-3:])
+            warm: dict[str, list] = {}
+            for r in range(repeat):  # one warm process per tree and round, order alternating
+                order = list(trees.items()) if r % 2 == 0 else list(trees.items())[::-1]
+                for tree, root in order:
+                    out = tmp / f"warm-{tree}"
+                    out.mkdir(exist_ok=True)
+                    p = subprocess.run([sys.executable, "-c", IN_PROCESS, str(log), str(out),
+                                        "1"], cwd=root, capture_output=True, text=True,
+                                       check=True)
+                    warm.setdefault(tree, []).append(tuple(map(float, p.stdout.split()[-3:])))
+            for tree in trees:
+                (none, upd), full = min(x[:2] for x in warm[tree]), min(x[2] for x in warm[tree])
                 print(f"  {log_name:13} {tree:5}: analysis {none:6.2f} (update() {upd:5.2f}, "
                       f"the rest {none - upd:5.2f}), with outputs {full:6.2f}: outputs "
                       f"{100 * (full - none) / none:4.0f} % of the analysis")

@@ -335,7 +335,9 @@ class _ContactLog:
         c.update(end=t, last=step, n=c["n"] + 1)
         c["links"][e.body] += 1
         c["words"][v.word] += 1
-        c["reported"].update(v.links)
+        reported = c["reported"]
+        for b in v.links:  # Counter.update's counts, less its checks (a few links)
+            reported[b] += 1
         c["cands"].update(e.candidate_bodies)
         if e.ambiguous:
             c["amb"] += 1
