@@ -94,7 +94,9 @@ class LogRecording:
             if len(self._rows) >= BLOCK:
                 self._send()
             return
-        self._send()
+        # The held column steps stay held: each row carries its own step and time, so the
+        # viewer places them as it would had they been sent first (a send per block, not
+        # per full step: 7 -> 1 on a 3 s in-contact log).
         self.recorder.log_step(step, q=q, tau_measured=tau, estimate=e, sim_time=t,
                                event=event)
         self.full_steps += 1
