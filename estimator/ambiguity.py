@@ -381,8 +381,9 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     (P0, d0), (P1, d1) = pos(b0), pos(b1)
     ends_d = [d0, d1]
     r = len(starts)
-    run_d = [pos(i)[1] for i in starts] + [pos(i)[1] for i in stops]
-    span = [_norm3(pos(i1)[0], pos(i0)[0]) for i0, i1 in zip(starts, stops, strict=True)]
+    p_start, p_stop = [pos(i) for i in starts], [pos(i) for i in stops]
+    run_d = [d for _, d in p_start] + [d for _, d in p_stop]
+    span = [_norm3(b[0], a[0]) for a, b in zip(p_start, p_stop, strict=True)]
     interval = (min(float(prof.s[b0]), best.s), max(float(prof.s[b1]), best.s))
     cands: list[tuple[Point, str]] = []
     valleys, parts = [], []

@@ -218,9 +218,8 @@ class Tracker:
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
         spread = _spread(win, point, tol_rival)
-        local = [(float(win.s[0]), float(win.s[-1]))]  # what this step has looked at
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
-            if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, local, True):
+            if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, _seen(win), True):
                 return None, "rival"
             return self.judge.make(meas, point, "local", evals, t0), ""
         grid_s = self.grid.s
@@ -232,7 +231,7 @@ class Tracker:
         if amb is None:
             return self._local_judged(meas, prev, t0, windows)
         if not amb.candidates and self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival,
-                                                     local, True):
+                                                     _seen(win), True):
             return None, "rival"
         dof, fit_p, noise, _, _ = self.judge.fit(meas, point, None)
         why = partial(rules.one_contact, self.robot, meas, point, amb, fit_p, dof,
@@ -484,6 +483,11 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _seen(win: search.ProfileGrid) -> list[tuple[float, float]]:
+    """[(s_lo, s_hi)]: the stretch a local step's window looked at (Tracker._unseen_rival)."""
+    return [(float(win.s[0]), float(win.s[-1]))]
 
 
 def _spread(win: search.ProfileGrid, point: search.Point, tol_rival: float) -> float:
