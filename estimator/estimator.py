@@ -227,7 +227,7 @@ class ContactEstimator:
         The local step of the profile method: the window of ``local_window`` around the
         previous estimate's interval; where its basin spreads to half the ambiguity distance,
         the basin and its flat valleys judged on the window's samples
-        (ambiguity.window_basin; for a rival, only where it has gone: nothing within twice
+        (window.window_basin; for a rival, only where it has gone: nothing within twice
         the tolerance in the windows below); where that cannot judge, or a minimum the last
         global search polished outside the window comes within twice the tolerance of the
         best, windows around the interval, every valley, every candidate and the last global

@@ -5,7 +5,7 @@ and release with hysteresis), the last answer, the steps since the last global s
 the watch state (the grid minima the last global search left outside the tracked windows,
 followed as the arm moves, so that a rival appearing there sends the step to the judged
 windows or the global search). The steps themselves: the local window of the profile (its
-basin judged on the window, ambiguity.window_basin), the windowed step that judges every
+basin judged on the window, window.window_basin), the windowed step that judges every
 window as the global search judges the whole profile, the cone model's and nlopt's local
 steps, and, for a tracked pair, estimator.multi.track. Estimates are made by the judge
 (estimator.judge).
@@ -25,6 +25,7 @@ from .detection import ContactDetector
 from .judge import Judge, torque_norm
 from .objective import WORST_COST, Measurement, profile_on_grid, scalar_cost
 from .results import ContactEstimate, contact_count
+from .window import window_basin
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (Tracker._watched_rival).
@@ -148,7 +149,7 @@ class Tracker:
     def _local_cone(self, meas: Measurement, prev: ContactEstimate, window: float, t0: float):
         """The cone model's tracking step (cone.cone_local), judged on its window as the
         global search judges the whole profile: the basin at the noise level and its flat
-        valleys (ambiguity.window_basin: an "uncertain" interval keeps its ends as
+        valleys (window.window_basin: an "uncertain" interval keeps its ends as
         candidates), then the circumference. Falls back ("basin") where the window cannot
         judge: the basin reaches its edge, or another stretch within the tolerance lies in
         it far from the best."""
@@ -166,7 +167,7 @@ class Tracker:
         if self._jumped(meas, prev, point.cost):
             return None, "jump"
         dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, cm)
-        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+        amb = window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
                                      tol_flat=tol_flat, distance=self.options.ambiguity_distance,
                                      max_candidates=self.options.max_candidates, grid_ends=ends)
         if amb is None:
@@ -183,7 +184,7 @@ class Tracker:
         """The profile's tracking step: the window around the previous estimate (its
         interval's middle; the interval's width and ``local_window`` on each side: a wide
         noise basin's minimum moves widely from step to step), judged with the one-basin
-        analysis (ambiguity.window_basin) where the basin spreads to half the ambiguity
+        analysis (window.window_basin) where the basin spreads to half the ambiguity
         distance; where that cannot judge (another stretch within the tolerance) or a
         minimum the last global search polished outside the window comes within twice the
         tolerance (a rival then out of it), the windowed step judges (_local_judged).
@@ -223,7 +224,7 @@ class Tracker:
                 return None, "rival"
             return self.judge.make(meas, point, "local", evals, t0), ""
         grid_s = self.grid.s
-        amb = ambiguity.window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
+        amb = window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
                                      tol_flat=tol_flat, distance=distance,
                                      max_candidates=self.options.max_candidates,
                                      grid_ends=(bool(win.s[0] <= grid_s[0]),

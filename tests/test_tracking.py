@@ -15,6 +15,7 @@ from estimator import (
     RobotModel,
     ambiguity,
     search,
+    window,
 )
 from estimator.ambiguity import rival_tolerance
 from estimator.objective import measure
@@ -323,7 +324,7 @@ def test_tracking_without_a_watch_never_answers_an_ambiguous_contact_locally(opt
 
 
 def test_a_basin_that_reaches_the_tip_is_judged_on_its_window():
-    """ambiguity.window_basin on a tracking window that ends at the grid's own end (the
+    """window.window_basin on a tracking window that ends at the grid's own end (the
     tip): with ``grid_ends`` saying so it gives the whole profile's analysis (estimate()'s
     path) exactly, the basin closed by the end of the arm; without, it cannot judge (None:
     the basin might go on beyond the window)."""
@@ -347,11 +348,11 @@ def test_a_basin_that_reaches_the_tip_is_judged_on_its_window():
         _, _, _, win = search.local_search(robot, meas, grid, 0.5 * (lo + hi),
                                            0.05 + (hi - lo) * robot.total_length)
         assert win.s[-1] == grid.s[-1] and win.s[0] > 0.0  # the window ends at the tip
-        amb = ambiguity.window_basin(robot, meas, win, best, grid_ends=(False, True), **kw)
+        amb = window.window_basin(robot, meas, win, best, grid_ends=(False, True), **kw)
         assert amb is not None
         assert (amb.kind, amb.interval, amb.valleys) == (whole.kind, whole.interval, ())
         assert [(p.segment, p.t, p.cost, k) for p, k in amb.candidates] == [
             (p.segment, p.t, p.cost, k) for p, k in whole.candidates]
-        assert ambiguity.window_basin(robot, meas, win, best, **kw) is None
+        assert window.window_basin(robot, meas, win, best, **kw) is None
         judged += 1
     assert judged >= 3

@@ -1,5 +1,5 @@
 """The tracking step's scalar shortcuts (issue 24) give the numpy paths' values bit for bit:
-window_basin's positions and distances (ambiguity._window_positions) against the vectorised
+window_basin's positions and distances (window._window_positions) against the vectorised
 form it replaced, its interval length against np.linalg.norm, and _select's every-one-kept
 shortcut against the body-first selection, on seeded q, torques and windows of three
 robots."""
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import LWR7, PLANAR4, REPO
-from estimator import RobotModel, ambiguity, search
+from estimator import RobotModel, ambiguity, search, window
 from estimator.objective import measure
 
 ROBOTS = {"lwr7": LWR7, "planar4": PLANAR4, "panda": REPO / "assets" / "panda" / "panda.xml"}
@@ -39,15 +39,15 @@ def test_window_positions_are_the_numpy_values(name):
         best = prof.point(robot, int(rng.integers(0, b - a)))
         idx = rng.integers(0, b - a, 12)
         P, dist = _numpy_distances(meas.state, prof, best, idx)
-        pos = ambiguity._window_positions(meas.state, prof, best)
+        pos = window._window_positions(meas.state, prof, best)
         got = [pos(int(i)) for i in idx]
         assert [p for p, _ in got] == [tuple(row) for row in P.tolist()]
         assert [d for _, d in got] == dist.tolist()
         for i, j in zip(idx[:6].tolist(), idx[6:].tolist(), strict=True):
             chord = P[idx.tolist().index(j)] - P[idx.tolist().index(i)]
-            assert ambiguity._norm3(pos(j)[0], pos(i)[0]) == float(
+            assert window._norm3(pos(j)[0], pos(i)[0]) == float(
                 np.sqrt(np.add.reduce(chord * chord)))
-            assert ambiguity._norm_np(pos(j)[0], pos(i)[0]) == float(np.linalg.norm(chord))
+            assert window._norm_np(pos(j)[0], pos(i)[0]) == float(np.linalg.norm(chord))
 
 
 def _body_first(robot, cands, n):
@@ -73,4 +73,4 @@ def test_select_keeping_every_candidate_is_the_body_first_selection():
         cands = [(search._point_at(robot, meas, int(grid.segment[i]), float(grid.t[i])),
                   str(rng.choice(["interval_end", "valley_end"]))) for i in idx]
         for n in (8, 2):  # the default max_candidates (shortcut when all fit), and fewer
-            assert ambiguity._select(robot, cands, n) == _body_first(robot, cands, n)
+            assert ambiguity.select_candidates(robot, cands, n) == _body_first(robot, cands, n)
