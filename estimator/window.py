@@ -61,7 +61,9 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
     else:
         out_i = []
     pos = _window_positions(meas.state, prof, best)
-    if any(pos(i)[1] >= distance for i in out_i):  # a stretch far from the best: a rival
+    # A stretch far from the best: a rival (many samples: numpy's form, the same bits).
+    if (_any_far(meas.state, prof, best, out_i, distance) if len(out_i) > _SCALAR_MAX
+            else any(pos(i)[1] >= distance for i in out_i)):
         return None
     (P0, d0), (P1, d1) = pos(b0), pos(b1)
     ends_d = [d0, d1]
@@ -195,6 +197,19 @@ def _window_positions(state, prof: ProfileGrid, best: Point):
         return (x, y, z), math.sqrt(dx * dx + dy * dy + dz * dz)
 
     return pos
+
+
+_SCALAR_MAX = 16  # samples outside the basin placed in Python floats, at most
+
+
+def _any_far(state, prof: ProfileGrid, best: Point, idx: list[int], distance: float) -> bool:
+    """Whether a window sample of ``idx`` lies ``distance`` [m] or more from the best point:
+    _window_positions' distances in numpy (the same operations elementwise, the squares
+    summed left to right), for many samples at once."""
+    k = prof.segment[idx]
+    P = state.origin[k] + prof.t[idx][:, None] * state.R_world_segment[k, :, 2]
+    d = P - (state.origin[best.segment] + best.t * state.R_world_segment[best.segment, :, 2])
+    return bool(np.count_nonzero(np.sqrt(np.add.reduce(d * d, axis=1)) >= distance))
 
 
 def _norm3(a: tuple, b: tuple) -> float:

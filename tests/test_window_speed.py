@@ -43,6 +43,9 @@ def test_window_positions_are_the_numpy_values(name):
         got = [pos(int(i)) for i in idx]
         assert [p for p, _ in got] == [tuple(row) for row in P.tolist()]
         assert [d for _, d in got] == dist.tolist()
+        for far in (0.0, float(np.median(dist)), float(dist.max()), 1.1 * float(dist.max())):
+            assert window._any_far(meas.state, prof, best, idx.tolist(), far) == any(
+                d >= far for _, d in got)
         for i, j in zip(idx[:6].tolist(), idx[6:].tolist(), strict=True):
             chord = P[idx.tolist().index(j)] - P[idx.tolist().index(i)]
             assert window._norm3(pos(j)[0], pos(i)[0]) == float(
