@@ -24,7 +24,7 @@ from collections import Counter
 import numpy as np
 
 from app.robots import ROBOTS as PATHS
-from estimator import ContactEstimator, EstimatorOptions, RobotModel, ambiguity, judge, search
+from estimator import ContactEstimator, EstimatorOptions, RobotModel, judge, search
 from estimator import tracker as tracker_mod
 from testsupport.logs import contact_chunks
 
@@ -34,7 +34,7 @@ from . import speed
 PIECES = (
     (judge.Judge, "measured", "kinematics + measure"),
     (search, "local_search", "local_search"),
-    (ambiguity, "window_basin", "window_basin"),
+    (tracker_mod, "window_basin", "window_basin"),
     (tracker_mod.Tracker, "_watched_rival", "watched minima"),
     (tracker_mod.Tracker, "_unseen_rival", "whole-profile look"),
     (tracker_mod.Tracker, "_local_judged", "windowed judged step"),
