@@ -90,7 +90,7 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
                  if d >= distance]
         parts.append(("uncertain",
             f"uncertain: within the noise the torques fit along "
-            f"{_norm_np(P1, P0) * 100:.0f} cm of {bodies_text(robot, sb)}"))
+            f"{_norm_np(P1, P0) * 100:.0f} cm of {_basin_bodies(robot, sb)}"))
     kind = "valley" if valleys else "uncertain" if cands else ""
     return AmbiguityResult(select_candidates(robot, cands, max_candidates), tuple(valleys),
                            interval, "; ".join(text for _, text in parts), kind, tuple(parts))
@@ -212,6 +212,13 @@ def _any_far(state, prof: ProfileGrid, best: Point, idx: list[int], distance: fl
     return bool(np.count_nonzero(np.sqrt(np.add.reduce(d * d, axis=1)) >= distance))
 
 
+def _basin_bodies(robot: RobotModel, sb: np.ndarray) -> str:
+    """bodies_text of a basin's segments ``sb`` (never decreasing): its one body where the
+    basin lies on one segment."""
+    k0 = int(sb[0])
+    return robot.segments[k0].body if k0 == int(sb[-1]) else bodies_text(robot, sb)
+
+
 def _norm3(a: tuple, b: tuple) -> float:
     """[m] |a - b| of two 3-vectors: window_positions' arithmetic."""
     dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]
@@ -221,5 +228,5 @@ def _norm3(a: tuple, b: tuple) -> float:
 def _norm_np(a: tuple, b: tuple) -> float:
     """[m] np.linalg.norm(a - b) of two 3-vectors, less its calls: the sqrt of the
     difference's dot with itself, as np.linalg.norm computes a vector's norm."""
-    x = np.subtract(a, b)
+    x = np.array([a[0] - b[0], a[1] - b[1], a[2] - b[2]])  # np.subtract's differences
     return math.sqrt(float(x.dot(x)))
