@@ -77,3 +77,14 @@ def test_select_keeping_every_candidate_is_the_body_first_selection():
                   str(rng.choice(["interval_end", "valley_end"]))) for i in idx]
         for n in (8, 2):  # the default max_candidates (shortcut when all fit), and fewer
             assert ambiguity.select_candidates(robot, cands, n) == _body_first(robot, cands, n)
+
+
+def test_basin_bodies_is_bodies_text():
+    robot = RobotModel.from_mjcf(LWR7)
+    grid = search.make_grid(robot, 0.002)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        a = int(rng.integers(0, len(grid.s) - 1))
+        b = int(rng.integers(a + 1, min(len(grid.s), a + 200) + 1))
+        sb = grid.segment[a:b]
+        assert window._basin_bodies(robot, sb) == ambiguity.bodies_text(robot, sb)
