@@ -54,6 +54,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .cone_newton import newton_polish
 from .cone_surface import on_surface
 from .model import BackboneState, RobotModel
 from .objective import NOTHING_TOL, WORST_COST
@@ -445,6 +446,7 @@ _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, 
 _REACH = 4.0  # [stencil steps] the longest Newton step of the polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
+_EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
 _SETTLED = 4  # polish rounds after which a minimum half the margin above the best stops
 
 
@@ -464,10 +466,43 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     minimum more than ``margin`` above the best one so far (one no answer names).
     Returns (Points, evaluations)."""
     k = prof.segment[idx]
-    M = len(idx)
     L = np.asarray(robot.lengths, dtype=float)[k]
     t, p = prof.t[idx].astype(float), prof.best_phi[idx].astype(float)
     c, f = prof.cost[idx].astype(float), prof.forces[idx] / cm.tau_norm
+    evals = len(idx)
+    loose = np.flatnonzero(~prof.exact[idx])  # a bound only (beyond reach): solved first
+    if loose.size:
+        c[loose], w0, _ = _solve(_at(cm, k[loose], t[loose], p[loose]), mu, cm.scale)
+        f[loose] = w0.T
+        evals += loose.size
+    # Newton steps with closed-form derivatives first (estimator.cone_newton); where those
+    # do not converge to a point at least as good, the stencils below from the best seen.
+    t2, p2, conv = newton_polish(cm.table, k, t, p, np.arctan2(f[:, 2], f[:, 1]), L, mu)
+    c2, w2, _ = _solve(_at(cm, k, t2, p2), mu, cm.scale)
+    better = c2 <= c
+    t, p, c = np.where(better, t2, t), np.where(better, p2, p), np.where(better, c2, c)
+    f = np.where(better[:, None], w2.T, f)
+    # The stencils where Newton stopped short: not for a minimum beyond ``margin`` of the
+    # best (the stencils' first round would stop it: no answer names it) nor for a fit
+    # already exact to rounding (cost <= _EXACT_FIT: on a link with few joints the exact
+    # fits form a valley, where the Hessian is singular).
+    rest = np.flatnonzero(~(conv & better) & (c <= c.min() + margin) & (c > _EXACT_FIT))
+    if rest.size:
+        t[rest], p[rest], c[rest], f[rest], ev = _stencil_polish(
+            cm, k[rest], L[rest], t[rest], p[rest], c[rest], f[rest], spacing, mu, margin,
+            float(c.min()))
+        evals += ev
+    pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
+           for m in range(len(idx))]
+    return pts, evals
+
+
+def _stencil_polish(cm, k, L, t, p, c, f, spacing, mu, margin, best=np.inf):
+    """polish_2d's stencil rounds from M points (segment k, its length L [m], t [m], phi
+    [rad], cost, force over |tau_ext| (M, 3)); ``best``: the least cost of the other
+    polished minima (for ``margin``). Returns the best seen (t, phi, cost, f) and the
+    evaluations."""
+    M = len(k)
     x = np.stack([t, p], axis=1)  # (M, 2) the next stencil's centre
     h = np.tile([0.5 * spacing, math.radians(1.0)], (M, 1))  # (M, 2) its steps
     rows = np.arange(M)
@@ -491,12 +526,10 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
         # Done: a stencil below _CONVERGED, or a minimum beyond ``margin`` of the best so
         # far, or from the _SETTLED-th round on beyond half of it (it would have to gain
         # more than that to come within a quarter of it: no answer reads its digits).
-        far = c > c.min() + (margin if r + 1 < _SETTLED else 0.5 * margin)
+        far = c > min(c.min(), best) + (margin if r + 1 < _SETTLED else 0.5 * margin)
         if np.all((h < _CONVERGED).all(axis=1) | far):
             break
-    pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
-           for m in range(M)]
-    return pts, evals
+    return t, p, c, f, evals
 
 
 def _newton_step(c2, x, h, best, L):
