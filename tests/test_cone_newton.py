@@ -1,0 +1,123 @@
+"""The cone model's Newton polish (estimator/cone_newton.py): its closed-form derivatives
+against finite differences, and the fast path (Newton steps, then the exact solve) against
+the exact one (the 3 x 3 stencil polish on the exact cone fit) on seeded contacts."""
+
+import numpy as np
+import pytest
+
+from conftest import LWR7, PANDA
+from estimator import ContactEstimator, RobotModel, cone
+from estimator import cone_newton as cn
+from estimator.cone import cone_measure
+
+MU = 0.5
+
+
+@pytest.fixture(scope="module")
+def lwr7():
+    return RobotModel.from_mjcf(LWR7)
+
+
+def _measurement(robot, seed):
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-1.0, 1.0, robot.nq)
+    return cone_measure(robot, robot.backbone(q), rng.normal(size=robot.nv)), rng
+
+
+def test_table_derivatives_are_the_tables_values_and_their_differences(lwr7):
+    """Values equal cone._at (the same table, the estimator's product); first and second
+    derivatives in t and phi equal central differences of those values (steps 1e-5 for the
+    first, 1e-3 for the second: their error ~1e-10 and ~1e-7 of the entries' scale,
+    asserted to 1e-7 and 1e-6)."""
+    cm, rng = _measurement(lwr7, 40)
+    h, h2 = 1e-5, 1e-3
+    for _ in range(6):
+        k, t, phi = int(rng.integers(2, 7)), rng.uniform(0.0, 0.1), rng.uniform(-3.0, 3.0)
+
+        def at(t, phi, k=k):
+            return cone._at(cm, np.array([k]), np.array([t]), np.array([phi]))[:, 0]
+
+        D = np.array(cn.table_derivatives(cm.table[:, :, k], t, phi))
+        scale = np.abs(D[0]).max()
+        assert np.allclose(D[0], at(t, phi), rtol=0, atol=1e-12 * scale)
+        fd = [(at(t + h, phi) - at(t - h, phi)) / (2 * h),
+              (at(t, phi + h) - at(t, phi - h)) / (2 * h),
+              (at(t + h2, phi) - 2 * at(t, phi) + at(t - h2, phi)) / h2**2,
+              (at(t + h2, phi + h2) - at(t + h2, phi - h2) - at(t - h2, phi + h2)
+               + at(t - h2, phi - h2)) / (4 * h2 * h2),
+              (at(t, phi + h2) - 2 * at(t, phi) + at(t, phi - h2)) / h2**2]
+        for i, d in enumerate(fd, start=1):
+            tol = 1e-7 if i < 3 else 1e-6
+            assert np.allclose(D[i], d, rtol=0, atol=tol * max(scale, np.abs(D[i]).max()))
+
+
+@pytest.mark.parametrize("surface", [False, True], ids=["inside", "surface"])
+def test_joint_gradient_and_hessian_equal_finite_differences(lwr7, surface):
+    """F = 2 e.w - w^T H w in (t, phi, w) (inside) and (t, phi, lam, a) (on the cone's
+    surface, w = lam (1, mu cos a, mu sin a)), at random points and forces: the gradient
+    equals central differences of F, the Hessian central differences of the gradient (step
+    1e-5; seen 3e-11 relative, asserted to 1e-7); with t frozen, the same entries less t's."""
+    cm, rng = _measurement(lwr7, 41)
+
+    def derivs(z, k, free_t=True):
+        t, phi, *y = z
+        D6 = cn.table_derivatives(cm.table[:, :, k], t, phi)
+        if surface:
+            w = [y[0] * x for x in cn._dirs(y[1], MU)[0]]
+            return cn.joint_derivatives(D6, w, True, y[0], y[1], MU, free_t)
+        return cn.joint_derivatives(D6, list(y), False, 0.0, 0.0, MU, free_t)
+
+    h = 1e-5
+    for _ in range(5):
+        k = int(rng.integers(3, 7))
+        y = [rng.uniform(0.5, 2.0), rng.uniform(-3, 3)] if surface else list(rng.normal(size=3))
+        z = np.array([rng.uniform(0.0, 0.1), rng.uniform(-3.0, 3.0), *y])
+        _, g, G = derivs(z, k)
+        g, G = np.array(g), np.array(G)
+        eye = np.eye(len(z)) * h
+        g_fd = np.array([(derivs(z + d, k)[0] - derivs(z - d, k)[0]) / (2 * h) for d in eye])
+        G_fd = np.array([(np.array(derivs(z + d, k)[1]) - np.array(derivs(z - d, k)[1]))
+                         / (2 * h) for d in eye])
+        assert np.abs(g - g_fd).max() <= 1e-7 * np.abs(g).max()
+        assert np.abs(G - G_fd).max() <= 1e-7 * np.abs(G).max()
+        _, g1, G1 = derivs(z, k, free_t=False)
+        assert np.allclose(g1, g[1:]) and np.allclose(G1, G[1:, 1:])
+
+
+@pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
+def test_newton_polish_equals_the_stencil_polish_or_is_better(path):
+    """Seeded contacts on every link (benchmarks.mix, tilted 20 deg, clean and 20 dB): from
+    the same profile minima, polish_2d (Newton steps with the closed forms, then the exact
+    solve; the stencils where Newton stops short) reaches a cost no higher than the stencil
+    polish alone (the exact path on the exact cone fit) by more than 1e-9 + 1e-6 of it, and
+    its points' costs are the exact cone fit at their (t, phi) (best_in_cone at the wrapped
+    phi, its surface azimuth searched from another start: to 1e-12 + 1e-7 of the cost, the
+    azimuth search's resolution; seen 4e-8 relative on a panda link)."""
+    from benchmarks import mix
+
+    robot = RobotModel.from_mjcf(path)
+    name = "lwr7" if path == LWR7 else "panda"
+    rng = np.random.default_rng(42)
+    spacing = cone.GRID_SPACING
+    for i, (q, tau, _) in enumerate(mix.make_contacts(name, 8, 43, None, np.radians(20.0))):
+        tau, sigma = mix.noisy(tau, rng, 20.0) if i % 2 else (tau, 0.0)
+        est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
+        meas = est.judge.measured(q, tau)
+        cm = cone_measure(robot, meas.state, meas.tau_ext)
+        prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU, est.judge.cone_reach(meas))
+        idx = cone.grid_minima(prof)
+        idx = idx[np.argsort(prof.cost[idx])[:cone.N_POLISH]]
+        fast, _ = cone.polish_2d(robot, cm, prof, idx, spacing, MU)
+        k = prof.segment[idx]
+        L = np.asarray(robot.lengths, dtype=float)[k]
+        with np.errstate(divide="ignore", invalid="ignore"):  # as the estimator's searches
+            c0, w0, _ = cone._solve(cone._at(cm, k, prof.t[idx], prof.best_phi[idx]), MU,
+                                    cm.scale)
+            _, _, slow, _, _ = cone._stencil_polish(cm, k, L, prof.t[idx].astype(float),
+                                                    prof.best_phi[idx].astype(float), c0, w0.T,
+                                                    spacing, MU, np.inf)
+        for p, c_slow in zip(fast, slow, strict=True):
+            assert p.cost <= c_slow + 1e-9 + 1e-6 * c_slow
+            exact, _ = cone.best_in_cone(cm, np.array([p.segment]), np.array([p.t]),
+                                         np.array([p.phi]), MU)
+            assert abs(exact[0] - p.cost) <= 1e-12 + 1e-7 * p.cost
