@@ -89,13 +89,14 @@ def found_share(robot, cone_out, n_ref):
 
 
 # Run from a tree's root (its own estimator imported): the cone's estimate() on pickled cases,
-# each on a fresh estimator warmed on another contact; thread CPU time [ms] and cost per case.
+# each on a fresh estimator warmed on another contact, then update() along pickled tracks;
+# thread CPU time [ms] and cost per case and per step.
 _WORKER = """
 import pickle, sys, time
 from app.robots import ROBOTS
 from estimator import ContactEstimator, RobotModel
-cases = pickle.load(open(sys.argv[1], "rb"))
-robots = {n: RobotModel.from_mjcf(ROBOTS[n]) for n in {c[0] for c in cases}}
+cases, tracks = pickle.load(open(sys.argv[1], "rb"))
+robots = {n: RobotModel.from_mjcf(ROBOTS[n]) for n in {c[0] for c in cases + tracks}}
 out = []
 for name, q, tau, sigma, wq, wtau in cases:
     est = ContactEstimator(robots[name], noise_std=sigma, force_model="cone")
@@ -103,7 +104,16 @@ for name, q, tau, sigma, wq, wtau in cases:
     t0 = time.thread_time()
     e = est.estimate(q, tau)
     out.append((1e3 * (time.thread_time() - t0), e.cost))
-pickle.dump(out, open(sys.argv[2], "wb"))
+steps = []
+for name, sigma, track in tracks:
+    est = ContactEstimator(robots[name], noise_std=sigma, force_model="cone")
+    for i, (q, tau) in enumerate(track):
+        t0 = time.thread_time()
+        e = est.update(q, tau)
+        dt = 1e3 * (time.thread_time() - t0)
+        if i:  # the first step is the onset's global search
+            steps.append((dt, e.cost if e is not None else float("nan"), est.last_event))
+pickle.dump((out, steps), open(sys.argv[2], "wb"))
 """
 
 
@@ -114,20 +124,26 @@ def against(tree: str, args) -> int:
     (CPU time and the least: the other processes of a shared machine add to wall-clock time,
     and to no run less than to its least), and how many costs differ by more than 1e-9."""
     trees = {"this": os.getcwd(), "other": os.path.abspath(tree)}
-    cases, rows = [], []
+    cases, rows, tracks, track_rows = [], [], [], []
     for name in args.robots.split(","):
         contacts = mix.make_contacts(name, args.n, args.seed, None, TILT)
+        twin = RobotModel.from_mjcf(ROBOTS[name])
         for snr in (None, 20.0):
             rng = np.random.default_rng(args.seed + 1)
             for i, (q, tau, _) in enumerate(contacts):
                 tau_in, sigma = mix.noisy(tau, rng, snr) if snr else (tau, 0.0)
                 cases.append((name, q, tau_in, sigma, *contacts[i - 1][:2]))
                 rows.append((name, "clean" if snr is None else "20 dB"))
+            rng = np.random.default_rng(args.seed + 2)
+            for q0, _, body in contacts[: args.tracks]:
+                sigma, track = mix.sliding_track(twin, q0, body, snr, rng, args.steps)
+                tracks.append((name, sigma, track))
+                track_rows += [(name, "clean" if snr is None else "20 dB")] * (args.steps - 1)
     times = {k: [] for k in trees}
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "cases.pkl")
         with open(path, "wb") as f:
-            pickle.dump(cases, f)
+            pickle.dump((cases, tracks), f)
         for r in range(args.rounds):
             for k in (("this", "other") if r % 2 == 0 else ("other", "this")):
                 out = os.path.join(tmp, f"{k}.pkl")
@@ -135,8 +151,8 @@ def against(tree: str, args) -> int:
                                env={**os.environ, "PYTHONPATH": trees[k]}, check=True)
                 with open(out, "rb") as f:
                     times[k].append(pickle.load(f))
-    t = {k: np.min([[x[0] for x in run] for run in v], axis=0) for k, v in times.items()}
-    cost = {k: np.array([x[1] for x in v[-1]]) for k, v in times.items()}
+    t = {k: np.min([[x[0] for x in run[0]] for run in v], axis=0) for k, v in times.items()}
+    cost = {k: np.array([x[1] for x in v[-1][0]]) for k, v in times.items()}
     print(f"the cone's estimate(), thread CPU ms (median, least of {args.rounds} runs a contact); "
           f"this tree {trees['this']} vs {trees['other']}")
     keys = np.array([f"{a} {b}" for a, b in rows])
@@ -149,7 +165,34 @@ def against(tree: str, args) -> int:
     diff = np.abs(cost["this"] - cost["other"]) > 1e-9
     print(f"costs differing by more than 1e-9: {int(diff.sum())} of {len(diff)}; lower here: "
           f"{int((diff & (cost['this'] < cost['other'])).sum())}")
+    if tracks:
+        _print_updates(times, track_rows, args)
     return 0
+
+
+def _print_updates(times, track_rows, args) -> None:
+    """against()'s update() lines: per robot and noise the median and p95 thread CPU time
+    [ms] of every step after the onset (the least of the rounds a step), the share of local
+    steps, and how many steps' costs differ between the trees by more than 1e-9."""
+    u = {k: np.min([[x[0] for x in run[1]] for run in v], axis=0) for k, v in times.items()}
+    last = {k: v[-1][1] for k, v in times.items()}
+    print(f"the cone's update(), thread CPU ms ({args.tracks} tracks x {args.steps} steps a row, "
+          f"the arm moving; the onset not counted)")
+    keys = np.array([f"{a} {b}" for a, b in track_rows])
+    for key in [*dict.fromkeys(keys), "all"]:
+        m = keys == key if key != "all" else np.ones(len(keys), bool)
+        a, b = u["this"][m], u["other"][m]
+        loc = {k: np.mean([x[2] == "local" for x, mm in zip(last[k], m, strict=True) if mm])
+               for k in last}
+        print(f"{key:14s} this {np.median(a):7.3f} p95 {np.percentile(a, 95):7.3f} local "
+              f"{100 * loc['this']:5.1f}% | other {np.median(b):7.3f} p95 "
+              f"{np.percentile(b, 95):7.3f} local {100 * loc['other']:5.1f}% | "
+              f"x{np.median(b) / np.median(a):.2f}")
+    ca = np.array([x[1] for x in last["this"]])
+    cb = np.array([x[1] for x in last["other"]])
+    diff = ~(np.abs(ca - cb) <= 1e-9)
+    print(f"update() costs differing by more than 1e-9: {int(diff.sum())} of {len(diff)}; lower "
+          f"here: {int((diff & (ca < cb)).sum())}")
 
 
 def main(argv=None) -> int:
