@@ -469,16 +469,18 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     L = np.asarray(robot.lengths, dtype=float)[k]
     t, p = prof.t[idx].astype(float), prof.best_phi[idx].astype(float)
     c, f = prof.cost[idx].astype(float), prof.forces[idx] / cm.tau_norm
-    evals = len(idx)
-    loose = np.flatnonzero(~prof.exact[idx])  # a bound only (beyond reach): solved first
-    if loose.size:
-        c[loose], w0, _ = _solve(_at(cm, k[loose], t[loose], p[loose]), mu, cm.scale)
-        f[loose] = w0.T
-        evals += loose.size
-    # Newton steps with closed-form derivatives first (estimator.cone_newton); where those
-    # do not converge to a point at least as good, the stencils below from the best seen.
+    # Newton steps with closed-form derivatives first (estimator.cone_newton; from a sample
+    # that is a bound only, beyond reach, with its least-squares force's azimuth), then the
+    # exact cost at their ends, and at those bounds' own points, in one call; where Newton
+    # does not converge to a point at least as good, the stencils below from the best seen.
     t2, p2, conv = newton_polish(cm.table, k, t, p, np.arctan2(f[:, 2], f[:, 1]), L, mu)
-    c2, w2, _ = _solve(_at(cm, k, t2, p2), mu, cm.scale)
+    loose = np.flatnonzero(~prof.exact[idx])
+    M = len(idx)
+    kk, tt, pp = (np.concatenate([x, x0[loose]]) for x, x0 in ((k, k), (t2, t), (p2, p)))
+    c2, w2, _ = _solve(_at(cm, kk, tt, pp), mu, cm.scale)
+    evals = len(kk)
+    c[loose], f[loose] = c2[M:], w2[:, M:].T
+    c2, w2 = c2[:M], w2[:, :M]
     better = c2 <= c
     t, p, c = np.where(better, t2, t), np.where(better, p2, p), np.where(better, c2, c)
     f = np.where(better[:, None], w2.T, f)
