@@ -447,23 +447,16 @@ _REACH = 4.0  # [stencil steps] the longest Newton step of the polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 _EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
-_SETTLED = 4  # polish rounds after which a minimum half the margin above the best stops
+_NO_FIT = 0.5  # ... and at or above which (60 deg off: nothing in the cone fits there)
 
 
 @_quiet
-def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu,
-              margin=np.inf):
-    """Newton steps in (t, phi) from profile samples idx, all minima at once: POLISH_ROUNDS
-    rounds of a 3 x 3 stencil around each minimum's point (steps half the grid spacing and a
-    degree, then half the step taken, between a quarter of the stencil's and all of it), the
-    quadratic of its central differences, and a step to its vertex (at most two stencil
-    widths; on the segment's end where it lies past one, the vertex along that end), the
-    centre of the next round's stencil; where that quadratic is not convex, the best point
-    seen and half the steps. The best point seen is kept. The table is a polynomial in t, so
-    a stencil may reach past a segment's end for the differences (those points are never
-    kept). A long diagonal valley in (t, phi), where a zoom stalls off the valley's floor,
-    is one such step. The rounds stop where every stencil is below _CONVERGED, or belongs to a
-    minimum more than ``margin`` above the best one so far (one no answer names).
+def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
+    """The minima at profile samples idx polished in (t, phi): Newton steps on the fit with
+    closed-form derivatives (estimator.cone_newton.newton_polish), its ends' exact cost
+    (_solve) kept where no worse than the start; where Newton stopped short of convergence
+    (a link with few joints, a Hessian not negative definite), the stencil rounds of
+    _stencil_polish from the best seen. The best point seen is kept.
     Returns (Points, evaluations)."""
     k = prof.segment[idx]
     L = np.asarray(robot.lengths, dtype=float)[k]
@@ -484,33 +477,39 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     better = c2 <= c
     t, p, c = np.where(better, t2, t), np.where(better, p2, p), np.where(better, c2, c)
     f = np.where(better[:, None], w2.T, f)
-    # The stencils where Newton stopped short: not for a minimum beyond ``margin`` of the
-    # best (the stencils' first round would stop it: no answer names it) nor for a fit
-    # already exact to rounding (cost <= _EXACT_FIT: on a link with few joints the exact
-    # fits form a valley, where the Hessian is singular).
-    rest = np.flatnonzero(~(conv & better) & (c <= c.min() + margin) & (c > _EXACT_FIT))
+    # The stencils where Newton stopped short (all their rounds: on a link with few joints
+    # H is singular, Newton stops, and a minimum far above the best can fall to a rival's
+    # cost in a narrow valley), but not for a fit already exact to rounding (cost <=
+    # _EXACT_FIT: there the exact fits form a valley) nor where nothing in the cone fits
+    # (cost >= _NO_FIT: the force's torque points away, no rival of any answer).
+    rest = np.flatnonzero(~(conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
     if rest.size:
         t[rest], p[rest], c[rest], f[rest], ev = _stencil_polish(
-            cm, k[rest], L[rest], t[rest], p[rest], c[rest], f[rest], spacing, mu, margin,
-            float(c.min()))
+            cm, k[rest], L[rest], t[rest], p[rest], c[rest], f[rest], spacing, mu)
         evals += ev
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
            for m in range(len(idx))]
     return pts, evals
 
 
-def _stencil_polish(cm, k, L, t, p, c, f, spacing, mu, margin, best=np.inf):
-    """polish_2d's stencil rounds from M points (segment k, its length L [m], t [m], phi
-    [rad], cost, force over |tau_ext| (M, 3)); ``best``: the least cost of the other
-    polished minima (for ``margin``). Returns the best seen (t, phi, cost, f) and the
-    evaluations."""
+def _stencil_polish(cm, k, L, t, p, c, f, spacing, mu):
+    """Stencil rounds from M points (segment k, its length L [m], t [m], phi [rad], cost,
+    force over |tau_ext| (M, 3)), all at once: POLISH_ROUNDS rounds of a 3 x 3 stencil
+    around each point (steps half the grid spacing and a degree, then half the step taken,
+    between a quarter of the stencil's and all of it), the quadratic of its central
+    differences, and a step to its vertex (at most two stencil widths; on the segment's end
+    where it lies past one, the vertex along that end), the centre of the next round's
+    stencil; where that quadratic is not convex, the best point seen and half the steps.
+    The table is a polynomial in t, so a stencil may reach past a segment's end for the
+    differences (those points are never kept). The rounds stop where every stencil is below
+    _CONVERGED. Returns the best seen (t, phi, cost, f) and the evaluations."""
     M = len(k)
     x = np.stack([t, p], axis=1)  # (M, 2) the next stencil's centre
     h = np.tile([0.5 * spacing, math.radians(1.0)], (M, 1))  # (M, 2) its steps
     rows = np.arange(M)
     evals = 0
     tab = cm.table[:, :, k].transpose(2, 0, 1, 3).reshape(M, 27, 6)  # (M, 3 x 9, 6)
-    for r in range(POLISH_ROUNDS):
+    for _ in range(POLISH_ROUNDS):
         X = x[:, None, :] + _STENCIL * h[:, None, :]  # (M, 9, 2)
         T = X[..., 0]
         P = (tab @ _basis(X[..., 1]).transpose(0, 2, 1)).reshape(M, 3, 9, 9)  # powers of t
@@ -525,11 +524,7 @@ def _stencil_polish(cm, k, L, t, p, c, f, spacing, mu, margin, best=np.inf):
         f = np.where(better[:, None], f2[:, rows, i].T, f)
         c = np.minimum(c, on[rows, i])
         x, h = _newton_step(c2, x, h, np.stack([t, p], axis=1), L)
-        # Done: a stencil below _CONVERGED, or a minimum beyond ``margin`` of the best so
-        # far, or from the _SETTLED-th round on beyond half of it (it would have to gain
-        # more than that to come within a quarter of it: no answer reads its digits).
-        far = c > min(c.min(), best) + (margin if r + 1 < _SETTLED else 0.5 * margin)
-        if np.all((h < _CONVERGED).all(axis=1) | far):
+        if np.all((h < _CONVERGED).all(axis=1)):
             break
     return t, p, c, f, evals
 
@@ -568,8 +563,7 @@ def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: fl
         return None, [], prof, evals
     idx = idx[np.argsort(prof.cost[idx])[:N_POLISH]]
     spacing = float(np.max(np.diff(grid.t)[np.diff(grid.segment) == 0]))
-    margin = np.inf if reach is None else 4.0 * reach(float(prof.cost[idx].min()))
-    points, ev = polish_2d(robot, cm, prof, idx, spacing, mu, margin)
+    points, ev = polish_2d(robot, cm, prof, idx, spacing, mu)
     points.sort(key=lambda p: p.cost)
     return points[0], points, prof, evals + ev
 

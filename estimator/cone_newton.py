@@ -194,7 +194,8 @@ def newton_polish(table: np.ndarray, k: np.ndarray, t: np.ndarray, phi: np.ndarr
                   a: np.ndarray, L: np.ndarray, mu: float, iters=NEWTON_ITERS):
     """Newton steps on F (module docstring) from M points (segment k, offset t [m], normal
     angle phi [rad], surface azimuth a [rad] of their best force where on the surface; all
-    (M,)), t kept in [0, L] (M,) [m] (on an end, along it). A step that lowers c^2 is halved
+    (M,)), t kept in [0, L] (M,) [m] (on an end, along it while the gradient in t points
+    out of the segment). A step that lowers c^2 is halved
     (the point goes back half way): across the boundary between inside and surface c^2 is
     smooth once, not twice.
     Returns (t, phi, converged) (M,): where each point stopped (the caller evaluates them
@@ -220,7 +221,12 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
             return t, phi, False
         if not inside:
             a = a_s
-        F, g, G = joint_derivatives(D6, w, not inside, lam, a, mu, free_t=not on_end)
+        F, g, G = joint_derivatives(D6, w, not inside, lam, a, mu)
+        # On an end, along it while the fit would gain past it (the gradient in t points
+        # out); free again where it points back in (the best along the end is no minimum).
+        on_end = on_end and (g[0] > 0 if t >= L else g[0] < 0)
+        if on_end:
+            g, G = g[1:], [row[1:] for row in G[1:]]
         if F < F_old:  # back half way; a point halved to nothing stops
             back = tuple(0.5 * x for x in back)
             t, phi, a = t - back[0], phi - back[1], a - back[2]

@@ -115,7 +115,7 @@ def test_newton_polish_equals_the_stencil_polish_or_is_better(path):
                                     cm.scale)
             _, _, slow, _, _ = cone._stencil_polish(cm, k, L, prof.t[idx].astype(float),
                                                     prof.best_phi[idx].astype(float), c0, w0.T,
-                                                    spacing, MU, np.inf)
+                                                    spacing, MU)
         for p, c_slow in zip(fast, slow, strict=True):
             assert p.cost <= c_slow + 1e-9 + 1e-6 * c_slow
             exact, _ = cone.best_in_cone(cm, np.array([p.segment]), np.array([p.t]),
