@@ -43,8 +43,11 @@ samples whose bound is within the ambiguity's reach of the best upper bound (con
 normal force at its every phi: such a sample cannot be its s's best). Only the s within
 reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
 neighbours), and in every evaluation a point whose bound is above its s's best so far stays
-a bound. Then N_POLISH minima are polished in (t, phi) by Newton steps on 3 x 3 stencils
-(polish_2d) and the best's circumference scanned.
+a bound. Then N_POLISH minima are polished in (t, phi) (polish_2d): Newton steps on the fit
+c^2 = max_w 2 e.w - w^T H w jointly in (t, phi, w) with closed-form gradients and Hessians
+(estimator.cone_newton: H and e are polynomials in t and quadratic forms in cos, sin phi),
+their ends solved exactly; the 3 x 3 stencils of _stencil_polish only where Newton stops
+short (a link with few joints, where H is singular). Then the best's circumference scanned.
 """
 
 from __future__ import annotations
@@ -63,7 +66,7 @@ from .search import Grid, Point, ProfileGrid, grid_minima
 GRID_SPACING = 0.003  # [m] the cone model's profile grid (the normal model's is finer)
 N_PHI = 16  # samples of phi per grid s (22.5 deg), refined at every s
 PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
-POLISH_ROUNDS = 8  # Newton rounds (3 x 3 stencils) in (t, phi) around each polished minimum
+POLISH_ROUNDS = 8  # stencil rounds (3 x 3) in (t, phi) where the Newton polish stops short
 N_POLISH = 2  # profile minima polished in (t, phi) (4 found no more of the brute force's minima)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
@@ -443,7 +446,7 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray, scale: float)
 
 _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, -1], [1, 0],
                      [1, 1]])  # (9, 2) a 3 x 3 stencil in (t, phi), in steps
-_REACH = 4.0  # [stencil steps] the longest Newton step of the polish
+_REACH = 4.0  # [stencil steps] the longest step of the stencil polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 _EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
