@@ -293,10 +293,10 @@ def test_cone_estimate_reaches_the_brute_force_global_minimum(path):
     estimator/cone.py) within 1e-9 + 1e-5 of it (the reference's own polish stops at ~1e-7
     relative), on at least 3 of 4 contacts, and never below it (the reference is a true
     minimum). The issue's target is 99 %; benchmarks/cone.py measures the rate on more
-    contacts (119 of 120 on lwr7 and panda, clean and 20 dB, 30 a row). What misses: a valley
-    diagonal in (t, phi) along the switch between the force inside the cone and on its
-    surface (a kink, where the polish's quadratic steps creep: here lwr7's second contact,
-    0.24 % above the reference after the polish's rounds)."""
+    contacts (120 of 120 on lwr7 and panda, clean and 20 dB, 30 a row, with the Newton
+    polish of estimator/cone_newton.py; 119 with the stencil polish alone, whose quadratic
+    steps crept along a valley diagonal in (t, phi) at the switch between the force inside
+    the cone and on its surface: here lwr7's second contact, then 0.24 % above)."""
     from conftest import MujocoTruth
     from testsupport.cone_reference import reference_minimum
 
