@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-NEWTON_ITERS = 8  # Newton steps of the polish at most
+NEWTON_ITERS = 16  # Newton steps of the polish at most (one ~50 us, a stencil round ~0.4 ms)
 MAX_DT = 0.03  # [m] the longest step in t (ten of the cone grid's spacings)
 MAX_DPHI = 0.5  # [rad] the longest step in phi
 MAX_DA = 0.4  # [rad] the longest step in the surface azimuth a
@@ -151,8 +151,8 @@ def joint_derivatives(D6, w, surface: bool, lam: float, a: float, mu: float, fre
 def _newton_direction(g, G):
     """The Newton step -G^-1 g of a maximum (Cholesky of -G, diagonally scaled), or where
     -G is not positive definite (a valley's floor: a singular Hessian) the least ridge of
-    REGULARIZE on the scaled diagonal that makes it so (a step of Levenberg's); None where
-    none does."""
+    REGULARIZE on the scaled diagonal that makes it so (a step of Levenberg's); with the
+    ridge used. (None, None) where none does."""
     n = len(g)
     sc = [1.0 / math.sqrt(abs(G[i][i])) if G[i][i] != 0 else 0.0 for i in range(n)]
     if 0.0 in sc:
@@ -163,8 +163,8 @@ def _newton_direction(g, G):
         z = _cholesky_solve([[M[i][j] + (ridge if i == j else 0.0) for j in range(n)]
                              for i in range(n)], b)
         if z is not None:
-            return [z[i] * sc[i] for i in range(n)]
-    return None
+            return [z[i] * sc[i] for i in range(n)], ridge
+    return None, None
 
 
 def _cholesky_solve(M, b):
@@ -234,7 +234,7 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
                 return t, phi, False
             continue
         F_old = F
-        step = _newton_direction(g, G)
+        step, _ = _newton_direction(g, G)
         if step is None or not all(map(math.isfinite, step)):
             return t, phi, False
         if 0.5 * sum(gi * si for gi, si in zip(g, step, strict=True)) < GAIN:
