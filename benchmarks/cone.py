@@ -191,8 +191,10 @@ def _print_updates(times, track_rows, args) -> None:
     ca = np.array([x[1] for x in last["this"]])
     cb = np.array([x[1] for x in last["other"]])
     diff = ~(np.abs(ca - cb) <= 1e-9)
+    up = diff & ~(ca < cb)
+    worst = float(np.max((ca - cb)[up], initial=0.0))
     print(f"update() costs differing by more than 1e-9: {int(diff.sum())} of {len(diff)}; lower "
-          f"here: {int((diff & (ca < cb)).sum())}")
+          f"here: {int((diff & (ca < cb)).sum())}; the most higher here: {worst:.2g}")
 
 
 def main(argv=None) -> int:
