@@ -26,6 +26,7 @@ products alone in numpy (table_derivatives).
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
@@ -35,7 +36,7 @@ MAX_DPHI = 0.5  # [rad] the longest step in phi
 MAX_DA = 0.4  # [rad] the longest step in the surface azimuth a
 AZ_STEPS = 3  # Newton steps on the azimuth alone at every point of the polish
 GAIN = 1e-14  # predicted gain in c^2 (about twice that in cost) below which a point is done
-REGULARIZE = (0.0, 1e-8, 1e-6, 1e-4, 1e-2)  # ridges on the scaled -Hessian's diagonal, in turn
+REGULARIZE = (0.0, 1e-6, 1e-4, 1e-2, 0.1, 1.0, 10.0)  # ridges on the scaled -Hessian, in turn
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which a point is left to the exact path
 
 
@@ -148,23 +149,28 @@ def joint_derivatives(D6, w, surface: bool, lam: float, a: float, mu: float, fre
     return _quad(V, w), g, G
 
 
-def _newton_direction(g, G):
+def _newton_direction(g, G, fits):
     """The Newton step -G^-1 g of a maximum (Cholesky of -G, diagonally scaled), or where
-    -G is not positive definite (a valley's floor: a singular Hessian) the least ridge of
-    REGULARIZE on the scaled diagonal that makes it so (a step of Levenberg's); with the
-    ridge used. (None, None) where none does."""
+    -G is not positive definite (a saddle, a valley's floor) the least ridge of REGULARIZE
+    on the scaled diagonal that makes it so and whose step ``fits`` (a bool of the step: a
+    ridge barely above the least eigenvalue's size gives a step of any length); the last
+    ridge's step where none fits. Returns (step, ridge), (None, None) where no ridge makes
+    -G positive definite."""
     n = len(g)
     sc = [1.0 / math.sqrt(abs(G[i][i])) if G[i][i] != 0 else 0.0 for i in range(n)]
     if 0.0 in sc:
-        return None
+        return None, None
     M = [[-G[i][j] * sc[i] * sc[j] for j in range(n)] for i in range(n)]
     b = [g[i] * sc[i] for i in range(n)]
+    found = None, None
     for ridge in REGULARIZE:
         z = _cholesky_solve([[M[i][j] + (ridge if i == j else 0.0) for j in range(n)]
                              for i in range(n)], b)
         if z is not None:
-            return [z[i] * sc[i] for i in range(n)], ridge
-    return None, None
+            found = [z[i] * sc[i] for i in range(n)], ridge
+            if ridge == 0.0 or fits(found[0]):
+                return found
+    return found
 
 
 def _cholesky_solve(M, b):
@@ -210,6 +216,18 @@ def newton_polish(table: np.ndarray, k: np.ndarray, t: np.ndarray, phi: np.ndarr
     return out_t, out_p, conv
 
 
+def _fits(on_end: bool, inside: bool, w, lam: float, step) -> bool:
+    """Whether a step of _polish_one (its variables: t unless ``on_end``, phi, then w
+    inside the cone or (lam, a) on its surface) stays within the longest steps and changes
+    the force by at most its own size."""
+    x = step if on_end else step[1:]
+    if abs(x[0]) > MAX_DPHI or (not on_end and abs(step[0]) > MAX_DT):
+        return False
+    if inside:
+        return math.sqrt(x[1] ** 2 + x[2] ** 2 + x[3] ** 2) <= math.sqrt(_dot(w, w))
+    return abs(x[1]) <= lam and abs(x[2]) <= MAX_DA
+
+
 def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: int):
     """newton_polish at one point (its segment's table Tk (3, 9, 6)): (t, phi, converged)."""
     on_end = False
@@ -224,7 +242,8 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
         F, g, G = joint_derivatives(D6, w, not inside, lam, a, mu)
         # On an end, along it while the fit would gain past it (the gradient in t points
         # out); free again where it points back in (the best along the end is no minimum).
-        on_end = on_end and (g[0] > 0 if t >= L else g[0] < 0)
+        # (A step halved back from an end leaves it.)
+        on_end = on_end and ((t >= L and g[0] > 0) or (t <= 0.0 and g[0] < 0))
         if on_end:
             g, G = g[1:], [row[1:] for row in G[1:]]
         if F < F_old:  # back half way; a point halved to nothing stops
@@ -234,11 +253,11 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
                 return t, phi, False
             continue
         F_old = F
-        step, _ = _newton_direction(g, G)
+        step, ridge = _newton_direction(g, G, partial(_fits, on_end, inside, w, lam))
         if step is None or not all(map(math.isfinite, step)):
             return t, phi, False
         if 0.5 * sum(gi * si for gi, si in zip(g, step, strict=True)) < GAIN:
-            return t, phi, True
+            return t, phi, ridge == 0.0  # a ridged step's gain is no measure of convergence
         dt, step = (step[0], step[1:]) if not on_end else (0.0, step)
         dp, da = step[0], (step[2] if not inside else 0.0)
         # The whole step scaled down to the longest steps (its direction kept), and to the
