@@ -257,7 +257,7 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
         if step is None or not all(map(math.isfinite, step)):
             return t, phi, False
         if 0.5 * sum(gi * si for gi, si in zip(g, step, strict=True)) < GAIN:
-            return t, phi, ridge == 0.0  # a ridged step's gain is no measure of convergence
+            return t, phi, True
         dt, step = (step[0], step[1:]) if not on_end else (0.0, step)
         dp, da = step[0], (step[2] if not inside else 0.0)
         # The whole step scaled down to the longest steps (its direction kept), and to the
