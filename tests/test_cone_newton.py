@@ -121,3 +121,34 @@ def test_newton_polish_equals_the_stencil_polish_or_is_better(path):
             exact, _ = cone.best_in_cone(cm, np.array([p.segment]), np.array([p.t]),
                                          np.array([p.phi]), MU)
             assert abs(exact[0] - p.cost) <= 1e-12 + 1e-7 * p.cost
+
+
+def test_newton_polish_on_a_sliding_tracks_flat_valley():
+    """A 20 dB sample of benchmarks.cone's update() tracks (lwr7, track 0, step 11: a valley
+    falling toward link4's start) where an indefinite Hessian once gave a ridged step of
+    hundreds of times the force and the polish stopped 1.4 % above the stencil polish's
+    cost: polish_2d's minima no higher than the stencils' from the same profile minima (by
+    1e-9 + 1e-6 of them, as above)."""
+    from app.robots import ROBOTS
+    from benchmarks import mix
+
+    robot = RobotModel.from_mjcf(LWR7)
+    twin = RobotModel.from_mjcf(ROBOTS["lwr7"])
+    q0, _, body = mix.make_contacts("lwr7", 1, 0, None, np.radians(20.0))[0]
+    sigma, track = mix.sliding_track(twin, q0, body, 20.0, np.random.default_rng(2), 12)
+    q, tau = track[11]
+    est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
+    meas = est.judge.measured(q, tau)
+    cm = cone_measure(robot, meas.state, meas.tau_ext)
+    prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU, est.judge.cone_reach(meas))
+    idx = cone.grid_minima(prof)
+    idx = idx[np.argsort(prof.cost[idx])[:cone.N_POLISH]]
+    fast, _ = cone.polish_2d(robot, cm, prof, idx, cone.GRID_SPACING, MU)
+    k = prof.segment[idx]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c0, w0, _ = cone._solve(cone._at(cm, k, prof.t[idx], prof.best_phi[idx]), MU, cm.scale)
+        _, _, slow, _, _ = cone._stencil_polish(
+            cm, k, np.asarray(robot.lengths, dtype=float)[k], prof.t[idx].astype(float),
+            prof.best_phi[idx].astype(float), c0, w0.T, cone.GRID_SPACING, MU)
+    for p, c_slow in zip(fast, slow, strict=True):
+        assert p.cost <= c_slow + 1e-9 + 1e-6 * c_slow
