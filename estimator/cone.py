@@ -43,8 +43,11 @@ samples whose bound is within the ambiguity's reach of the best upper bound (con
 normal force at its every phi: such a sample cannot be its s's best). Only the s within
 reach are refined in phi (PHI_ROUNDS parabola rounds, the first through the samples' own
 neighbours), and in every evaluation a point whose bound is above its s's best so far stays
-a bound. Then N_POLISH minima are polished in (t, phi) by Newton steps on 3 x 3 stencils
-(polish_2d) and the best's circumference scanned.
+a bound. Then N_POLISH minima are polished in (t, phi) (polish_2d): Newton steps on the fit
+c^2 = max_w 2 e.w - w^T H w jointly in (t, phi, w) with closed-form gradients and Hessians
+(estimator.cone_newton: H and e are polynomials in t and quadratic forms in cos, sin phi),
+their ends solved exactly; the 3 x 3 stencils of _stencil_polish only where Newton stops
+short (a link with few joints, where H is singular). Then the best's circumference scanned.
 """
 
 from __future__ import annotations
@@ -54,6 +57,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .cone_newton import newton_polish
 from .cone_surface import on_surface
 from .model import BackboneState, RobotModel
 from .objective import NOTHING_TOL, WORST_COST
@@ -62,7 +66,7 @@ from .search import Grid, Point, ProfileGrid, grid_minima
 GRID_SPACING = 0.003  # [m] the cone model's profile grid (the normal model's is finer)
 N_PHI = 16  # samples of phi per grid s (22.5 deg), refined at every s
 PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
-POLISH_ROUNDS = 8  # Newton rounds (3 x 3 stencils) in (t, phi) around each polished minimum
+POLISH_ROUNDS = 8  # stencil rounds (3 x 3) in (t, phi) where the Newton polish stops short
 N_POLISH = 2  # profile minima polished in (t, phi) (4 found no more of the brute force's minima)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
 _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
@@ -442,38 +446,73 @@ def _row_bound(V: np.ndarray, cost: np.ndarray, exact: np.ndarray, scale: float)
 
 _STENCIL = np.array([[-1.0, -1], [-1, 0], [-1, 1], [0, -1], [0, 0], [0, 1], [1, -1], [1, 0],
                      [1, 1]])  # (9, 2) a 3 x 3 stencil in (t, phi), in steps
-_REACH = 4.0  # [stencil steps] the longest Newton step of the polish
+_REACH = 4.0  # [stencil steps] the longest step of the stencil polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
-_SETTLED = 4  # polish rounds after which a minimum half the margin above the best stops
+_EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
+_NO_FIT = 0.5  # ... and at or above which (60 deg off: nothing in the cone fits there)
 
 
 @_quiet
-def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu,
-              margin=np.inf):
-    """Newton steps in (t, phi) from profile samples idx, all minima at once: POLISH_ROUNDS
-    rounds of a 3 x 3 stencil around each minimum's point (steps half the grid spacing and a
-    degree, then half the step taken, between a quarter of the stencil's and all of it), the
-    quadratic of its central differences, and a step to its vertex (at most two stencil
-    widths; on the segment's end where it lies past one, the vertex along that end), the
-    centre of the next round's stencil; where that quadratic is not convex, the best point
-    seen and half the steps. The best point seen is kept. The table is a polynomial in t, so
-    a stencil may reach past a segment's end for the differences (those points are never
-    kept). A long diagonal valley in (t, phi), where a zoom stalls off the valley's floor,
-    is one such step. The rounds stop where every stencil is below _CONVERGED, or belongs to a
-    minimum more than ``margin`` above the best one so far (one no answer names).
+def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, spacing, mu):
+    """The minima at profile samples idx polished in (t, phi): Newton steps on the fit with
+    closed-form derivatives (estimator.cone_newton.newton_polish), its ends' exact cost
+    (_solve) kept where no worse than the start; where Newton stopped short of convergence
+    (a link with few joints, a Hessian not negative definite), the stencil rounds of
+    _stencil_polish from the best seen. The best point seen is kept.
     Returns (Points, evaluations)."""
     k = prof.segment[idx]
-    M = len(idx)
     L = np.asarray(robot.lengths, dtype=float)[k]
     t, p = prof.t[idx].astype(float), prof.best_phi[idx].astype(float)
     c, f = prof.cost[idx].astype(float), prof.forces[idx] / cm.tau_norm
+    # Newton steps with closed-form derivatives first (estimator.cone_newton; from a sample
+    # that is a bound only, beyond reach, with its least-squares force's azimuth), then the
+    # exact cost at their ends, and at those bounds' own points, in one call; where Newton
+    # does not converge to a point at least as good, the stencils below from the best seen.
+    t2, p2, conv = newton_polish(cm.table, k, t, p, np.arctan2(f[:, 2], f[:, 1]), L, mu)
+    loose = np.flatnonzero(~prof.exact[idx])
+    M = len(idx)
+    kk, tt, pp = (np.concatenate([x, x0[loose]]) for x, x0 in ((k, k), (t2, t), (p2, p)))
+    c2, w2, _ = _solve(_at(cm, kk, tt, pp), mu, cm.scale)
+    evals = len(kk)
+    c[loose], f[loose] = c2[M:], w2[:, M:].T
+    c2, w2 = c2[:M], w2[:, :M]
+    better = c2 <= c
+    t, p, c = np.where(better, t2, t), np.where(better, p2, p), np.where(better, c2, c)
+    f = np.where(better[:, None], w2.T, f)
+    # The stencils where Newton stopped short (all their rounds: on a link with few joints
+    # H is singular, Newton stops, and a minimum far above the best can fall to a rival's
+    # cost in a narrow valley), but not for a fit already exact to rounding (cost <=
+    # _EXACT_FIT: there the exact fits form a valley) nor where nothing in the cone fits
+    # (cost >= _NO_FIT: the force's torque points away, no rival of any answer).
+    rest = np.flatnonzero(~(conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
+    if rest.size:
+        t[rest], p[rest], c[rest], f[rest], ev = _stencil_polish(
+            cm, k[rest], L[rest], t[rest], p[rest], c[rest], f[rest], spacing, mu)
+        evals += ev
+    pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
+           for m in range(len(idx))]
+    return pts, evals
+
+
+def _stencil_polish(cm, k, L, t, p, c, f, spacing, mu):
+    """Stencil rounds from M points (segment k, its length L [m], t [m], phi [rad], cost,
+    force over |tau_ext| (M, 3)), all at once: POLISH_ROUNDS rounds of a 3 x 3 stencil
+    around each point (steps half the grid spacing and a degree, then half the step taken,
+    between a quarter of the stencil's and all of it), the quadratic of its central
+    differences, and a step to its vertex (at most two stencil widths; on the segment's end
+    where it lies past one, the vertex along that end), the centre of the next round's
+    stencil; where that quadratic is not convex, the best point seen and half the steps.
+    The table is a polynomial in t, so a stencil may reach past a segment's end for the
+    differences (those points are never kept). The rounds stop where every stencil is below
+    _CONVERGED. Returns the best seen (t, phi, cost, f) and the evaluations."""
+    M = len(k)
     x = np.stack([t, p], axis=1)  # (M, 2) the next stencil's centre
     h = np.tile([0.5 * spacing, math.radians(1.0)], (M, 1))  # (M, 2) its steps
     rows = np.arange(M)
     evals = 0
     tab = cm.table[:, :, k].transpose(2, 0, 1, 3).reshape(M, 27, 6)  # (M, 3 x 9, 6)
-    for r in range(POLISH_ROUNDS):
+    for _ in range(POLISH_ROUNDS):
         X = x[:, None, :] + _STENCIL * h[:, None, :]  # (M, 9, 2)
         T = X[..., 0]
         P = (tab @ _basis(X[..., 1]).transpose(0, 2, 1)).reshape(M, 3, 9, 9)  # powers of t
@@ -488,15 +527,9 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
         f = np.where(better[:, None], f2[:, rows, i].T, f)
         c = np.minimum(c, on[rows, i])
         x, h = _newton_step(c2, x, h, np.stack([t, p], axis=1), L)
-        # Done: a stencil below _CONVERGED, or a minimum beyond ``margin`` of the best so
-        # far, or from the _SETTLED-th round on beyond half of it (it would have to gain
-        # more than that to come within a quarter of it: no answer reads its digits).
-        far = c > c.min() + (margin if r + 1 < _SETTLED else 0.5 * margin)
-        if np.all((h < _CONVERGED).all(axis=1) | far):
+        if np.all((h < _CONVERGED).all(axis=1)):
             break
-    pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
-           for m in range(M)]
-    return pts, evals
+    return t, p, c, f, evals
 
 
 def _newton_step(c2, x, h, best, L):
@@ -533,8 +566,7 @@ def cone_search(robot: RobotModel, cm: ConeMeasurement, meas, grid: Grid, mu: fl
         return None, [], prof, evals
     idx = idx[np.argsort(prof.cost[idx])[:N_POLISH]]
     spacing = float(np.max(np.diff(grid.t)[np.diff(grid.segment) == 0]))
-    margin = np.inf if reach is None else 4.0 * reach(float(prof.cost[idx].min()))
-    points, ev = polish_2d(robot, cm, prof, idx, spacing, mu, margin)
+    points, ev = polish_2d(robot, cm, prof, idx, spacing, mu)
     points.sort(key=lambda p: p.cost)
     return points[0], points, prof, evals + ev
 
