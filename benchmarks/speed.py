@@ -18,7 +18,11 @@ clean and 20 dB (sigma = rms(tau) / 10 per joint, told to the estimator), defaul
   are computed before the timed calls.
 
 Prints the median, p95 (and p99 for update()) [ms] of each tree per robot and over the whole
-mix, and base / this tree of each figure. Wall clock of this process's calls: the machine
+mix, and base / this tree of each figure. ``--causes``: also each tree's update() steps by
+cause (what the step did, ``last_event``; why it fell back to the global search,
+``last_fallback``; whether the windowed judge ran, ``Tracker._local_judged``; the previous
+answer's ambiguity), with their count, how many took over 1 ms and their median / p95 /
+max [ms] of thread CPU time: what sets the p99. Wall clock of this process's calls: the machine
 may be shared, hence the interleaving; asserts nothing.
 """
 
@@ -52,8 +56,38 @@ def _tracks(mix, twin, contacts, snr, rng, steps):
     return [mix.sliding_track(twin, q0, body, snr, rng, steps) for q0, _, body in contacts]
 
 
-def worker(n: int, tracks: int, steps: int, seed: int) -> None:
-    """Build the mix, then answer one job a line on stdin with its times [s] on stdout."""
+def _judged_flag():
+    """[flag]: set True by each call of Tracker._local_judged (the windowed judge) of the
+    imported tree, where it has one (an attribute of the class, wrapped)."""
+    flag = [False]
+    try:
+        from estimator.tracker import Tracker
+    except ImportError:  # a tree before the tracker's module
+        return flag
+    judged = getattr(Tracker, "_local_judged", None)
+    if judged is None:
+        return flag
+
+    def wrapped(self, *a, **k):
+        flag[0] = True
+        return judged(self, *a, **k)
+
+    Tracker._local_judged = wrapped
+    return flag
+
+
+def _cause(est, prev, judged: bool) -> str:
+    """One update() step's cause: event, fallback, judged or not, the previous ambiguity."""
+    tr = getattr(est, "tracker", est)
+    event = getattr(tr, "last_event", "?") or "-"
+    fallback = getattr(tr, "last_fallback", "") or "-"
+    was = "none" if prev is None else (prev.ambiguity or "plain")
+    return f"{event}/{fallback}/{'judged' if judged else 'window'}/{was}"
+
+
+def worker(n: int, tracks: int, steps: int, seed: int, causes: bool = False) -> None:
+    """Build the mix, then answer one job a line on stdin with its times [s] on stdout
+    (a "causes" job: [cause, CPU time [s]] per step)."""
     import numpy as np
 
     from app.robots import ROBOTS as PATHS
@@ -71,6 +105,7 @@ def worker(n: int, tracks: int, steps: int, seed: int) -> None:
             work[name, snr] = (contacts, pushes,
                                _tracks(mix, twin, contacts[:tracks], snr, rng, steps))
         ContactEstimator(robots[name]).estimate(*contacts[0][:2])  # the robot's own caches
+    flag = _judged_flag() if causes else None
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         kind, name, snr, i = json.loads(line)
@@ -84,6 +119,17 @@ def worker(n: int, tracks: int, steps: int, seed: int) -> None:
             t0, c0 = time.perf_counter(), time.thread_time()
             est.estimate(contacts[i][0], tau_in)
             times.append((time.perf_counter() - t0, time.thread_time() - c0))
+        elif kind == "causes":
+            sigma, track = track_list[i]
+            est = ContactEstimator(robot, noise_std=sigma)
+            prev = None
+            for q, tau in track:
+                flag[0] = False
+                c0 = time.thread_time()
+                now = est.update(q, tau)
+                dt = time.thread_time() - c0
+                times.append((_cause(est, prev, flag[0]), dt))
+                prev = now
         else:
             sigma, track = track_list[i]
             est = ContactEstimator(robot, noise_std=sigma)
@@ -102,7 +148,7 @@ class Tree:
         env = {**os.environ, "PYTHONPATH": str(root)}
         cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--n", str(args.n),
                "--tracks", str(args.tracks), "--steps", str(args.steps), "--seed",
-               str(args.seed)]
+               str(args.seed)] + (["--causes"] if args.causes else [])
         self.root = root
         self.proc = subprocess.Popen(cmd, cwd=root, env=env, stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, text=True)
@@ -139,10 +185,12 @@ def main(argv=None) -> int:
     ap.add_argument("--tracks", type=int, default=6, help="update() tracks per robot and noise")
     ap.add_argument("--steps", type=int, default=100, help="steps per update() track")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--causes", action="store_true",
+                    help="also each tree's update() steps by cause (what sets the p99)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        worker(args.n, args.tracks, args.steps, args.seed)
+        worker(args.n, args.tracks, args.steps, args.seed, args.causes)
         return 0
     import numpy as np
 
@@ -159,8 +207,6 @@ def main(argv=None) -> int:
         order = (0, 1) if j % 2 == 0 else (1, 0)
         for w in order:
             res[job[0], job[1]][w].extend((1e3 * a, 1e3 * b) for a, b in trees[w].run(list(job)))
-    for tr in trees:
-        tr.close()
     print(f"base {trees[0].root}  vs  new {trees[1].root}: the mix of benchmarks.mix (all links, "
           f"clean and 20 dB, default options, the arm moving); {args.n} estimate() pushes and "
           f"{args.tracks} x {args.steps} update() steps per robot and noise, ABBA-interleaved, "
@@ -179,7 +225,34 @@ def main(argv=None) -> int:
                 print(f"{kind:9s} {name:8s} {len(new):5d} | {_figures(base):>28s} | "
                       f"{_figures(new):>27s} | {ratio[0]:7.2f}x {ratio[1]:5.2f}x "
                       f"{ratio[2]:5.2f}x")
+    if args.causes:
+        _print_causes(trees, args)
+    for tr in trees:
+        tr.close()
     return 0
+
+
+def _print_causes(trees, args) -> None:
+    """Each tree's update() steps by cause (a second, untimed-against-each-other pass: the
+    tracks once more, each step's thread CPU time [ms] and cause)."""
+    import numpy as np
+
+    for tr in trees:
+        by: dict[str, list[float]] = {}
+        for name in ROBOTS:
+            for snr in NOISES:
+                for j in range(args.tracks):
+                    for cause, dt in tr.run(["causes", name, snr, j]):
+                        by.setdefault(cause, []).append(1e3 * dt)
+        total = sum(len(v) for v in by.values())
+        over = sum(int((np.asarray(v) > 1.0).sum()) for v in by.values())
+        print(f"update() by cause, {tr.root} ({total} steps, {over} over 1 ms; thread CPU "
+              "time [ms]; event/fallback/windowed judge or window alone/previous ambiguity)")
+        print(f"{'cause':44s} {'n':>5s} {'>1ms':>5s} {'median':>7s} {'p95':>7s} {'max':>7s}")
+        for cause, v in sorted(by.items(), key=lambda kv: -int((np.asarray(kv[1]) > 1).sum())):
+            t = np.asarray(v)
+            print(f"{cause:44s} {len(t):5d} {int((t > 1.0).sum()):5d} {np.median(t):7.3f} "
+                  f"{np.percentile(t, 95):7.3f} {t.max():7.3f}")
 
 
 if __name__ == "__main__":
