@@ -123,7 +123,7 @@ class Tracker:
     def _jumped(self, meas: Measurement, prev: ContactEstimate, cost: float) -> bool:
         """The local cost jumped: the contact moved too far or changed."""
         tol_rival, _ = self.judge.tolerances(meas.tau_norm)
-        return cost > 2.0 * prev.cost + 4.0 * tol_rival + 1e-6
+        return cost > 2.0 * prev.cost + _jump_margin(tol_rival)
 
     def _local_step(self, meas: Measurement, prev: ContactEstimate, t0: float):
         """The tracking step of an estimate with no valley or rival (or of the cone model
@@ -275,7 +275,7 @@ class Tracker:
         if any(p.cost <= limit and abs(p.s - point.s) >= reach for p in sharp):
             return False
         return not search.open_window_edge(prof, ranges, point, reach=tol_rival + tol_flat,
-                                           margin=4.0 * tol_rival + 1e-6)
+                                           margin=_jump_margin(tol_rival))
 
     def _unseen_rival(self, meas: Measurement, point: search.Point, limit: float,
                       seen: list[tuple[float, float]], sharp_inside: bool) -> bool:
@@ -473,7 +473,7 @@ class Tracker:
             return None, "jump"  # the fit got worse beyond the noise: the landscape changed
         open_edge = search.open_window_edge(
             prof, ranges, best, reach=tol_rival + tol_flat,
-            margin=4.0 * tol_rival + 1e-6)
+            margin=_jump_margin(tol_rival))
         if open_edge:
             return None, open_edge
         evals += sum(b - a for a, b in ranges)
@@ -484,6 +484,12 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _jump_margin(tol_rival: float) -> float:
+    """[1] The cost change read as a changed landscape (a jump of the local cost, a window
+    edge that falls outward to within it): four rival tolerances, at least 1e-6."""
+    return 4.0 * tol_rival + 1e-6
 
 
 def _seen(win: search.ProfileGrid) -> list[tuple[float, float]]:
