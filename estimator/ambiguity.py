@@ -111,8 +111,8 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
                                            far, tol_flat, distance)
 
     # 3. Rival minima elsewhere, within the noise tolerance.
-    rivals = _rival_runs(robot, prof, cost, link, ok_runs, b0, dist, polished, near, cands,
-                         valleys, span, distance, tol_flat)
+    rivals = _rival_runs(robot, prof, cost, link, ok_runs, b0, dist, dist_l, polished, near,
+                         cands, valleys, span, distance, tol_flat)
     if rivals:
         reasons.append(_rival_part(robot, rivals, best, tol_rival))
     kinds = {k for _, k in cands}
@@ -142,14 +142,14 @@ def _rival_part(robot: RobotModel, rivals: list[Point], best: Point, tol_rival: 
 
 
 def _rival_runs(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
-                ok_runs, b0: int, dist: np.ndarray, polished: list[Point], near: list[int],
-                cands: list, valleys: list, span, distance: float, tol_flat: float):
+                ok_runs, b0: int, dist: np.ndarray, dist_l: list[float], polished: list[Point],
+                near: list[int], cands: list, valleys: list, span, distance: float,
+                tol_flat: float):
     """The rival minima of analyze's step 3: each run within the tolerance other than the
-    best's (``b0`` its start) that reaches ``distance`` [m] from the best (``dist`` (K,)),
-    its lowest far point (a polished one where the run holds one) appended to ``cands``,
-    and its flat stretch (a valley, with its ends) to ``valleys`` and ``cands``. Returns
-    the rivals' Points."""
-    dist_l = dist.tolist()
+    best's (``b0`` its start) that reaches ``distance`` [m] from the best (``dist`` (K,),
+    ``dist_l`` the same as a list), its lowest far point (a polished one where the run
+    holds one) appended to ``cands``, and its flat stretch (a valley, with its ends) to
+    ``valleys`` and ``cands``. Returns the rivals' Points."""
     rivals: list[Point] = []
     for i0, i1 in ok_runs:
         # A run that starts within ``distance`` of the best (across a gap the join test
@@ -458,19 +458,18 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     keep = ~(np.minimum(ext[:, 0], ext[:, 1]) > threshold)  # nan (no bound) polishes
     if not np.count_nonzero(keep):  # no basin reaches the limit: no nearest lookups
         return []
-    w = win[idx]  # (M, 5)
-    has_lo, has_hi = has_lo[idx], has_hi[idx]
     # The minima the search polished already (the nearest samples of ``exclude``).
     done = np.zeros(n, dtype=bool)
     done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True
     keep &= ~done[idx]
-    if not np.count_nonzero(keep):
+    ik = idx[keep]  # the kept minima's samples: their windows looked up once, not all M
+    if not len(ik):
         return []
-    wk = w[keep]
+    wk = win[ik]  # (m, 5)
     T = t[wk]
-    lo = np.where(has_lo[keep], T[:, 1], T[:, 2])
-    hi = np.where(has_hi[keep], T[:, 3], T[:, 2])
-    points = polish(robot, prof.meas, seg[idx[keep]], lo, hi)[0]
+    lo = np.where(has_lo[ik], T[:, 1], T[:, 2])
+    hi = np.where(has_hi[ik], T[:, 3], T[:, 2])
+    points = polish(robot, prof.meas, seg[ik], lo, hi)[0]
     remember_nearest(prof, points, wk[:, 1:4].ravel().tolist())
     return points
 
