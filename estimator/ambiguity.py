@@ -328,14 +328,20 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
             ca = c[a:b]
             np.less_equal(ca, float(ca[ca.argmin()]) + tol_flat, out=flat[a:b])
-    # The flat samples are few (each segment's floor, and a valley's stretch): grouped in
-    # scalar arithmetic.
+    # The flat samples are few (each segment's floor) or a valley's stretch (a hundred and
+    # more): grouped in scalar arithmetic on Python lists (an array's element read costs
+    # more than the whole list's conversion).
     runs: list[tuple[int, int]] = []
+    lk = link.tolist()
+    start = last = -2
     for i in flat.nonzero()[0].tolist():
-        if runs and runs[-1][1] == i - 1 + b0 and link[i - 1]:
-            runs[-1] = (runs[-1][0], i + b0)
-        else:
-            runs.append((i + b0, i + b0))
+        if i != last + 1 or not lk[i - 1]:  # a new run (i - 1 not flat, or not linked)
+            if last >= 0:
+                runs.append((start + b0, last + b0))
+            start = i
+        last = i
+    if last >= 0:
+        runs.append((start + b0, last + b0))
     return runs
 
 def select_candidates(robot: RobotModel, cands: list[tuple[Point, str]], n: int):
