@@ -185,16 +185,15 @@ def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
                 link: np.ndarray) -> tuple[int, int] | None:
     """The maximal run [j0, j1] of connected valid samples with cost <= ``level`` that
     holds sample i, or None where sample i is not one of them: grown from i in scalar
-    arithmetic (such a run is a few samples; a valley's, a few dozen)."""
-    def inside(j: int) -> bool:
-        return bool(valid[j]) and float(cost[j]) <= level
-
-    if not inside(i):
+    arithmetic (such a run is a few samples; a valley's, a few dozen), each element read as
+    a Python scalar (``item``: float(cost[j]) and bool(valid[j]), less the numpy scalars)."""
+    c, v, lk = cost.item, valid.item, link.item
+    if not (v(i) and c(i) <= level):
         return None
-    j0, j1 = i, i
-    while j0 > 0 and link[j0 - 1] and inside(j0 - 1):
+    j0, j1, last = i, i, len(cost) - 1
+    while j0 > 0 and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
         j0 -= 1
-    while j1 < len(cost) - 1 and link[j1] and inside(j1 + 1):
+    while j1 < last and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
         j1 += 1
     return j0, j1
 

@@ -83,3 +83,19 @@ def test_unpolished_brackets_are_the_previous_ones(name, monkeypatch):
             assert a.tolist() == b.tolist()
         assert len(points) == len(seg)
     assert asked > 0
+
+
+def test_run_around_is_the_run_of_runs():
+    """_run_around (grown in scalars from i) is the run of _runs' grouping that holds i."""
+    rng = np.random.default_rng(7)
+    for _ in range(400):
+        k = int(rng.integers(1, 120))
+        cost = np.where(rng.random(k) < 0.6, 0.0, rng.random(k))
+        cost[rng.random(k) < 0.05] = np.nan
+        valid = rng.random(k) < 0.9
+        link = rng.random(max(k - 1, 0)) < 0.9
+        level = float(rng.choice([0.0, 0.3, 0.9]))
+        i = int(rng.integers(0, k))
+        mask = valid & (cost <= level)
+        want = next(((a, b) for a, b in ambiguity._runs(mask, link) if a <= i <= b), None)
+        assert ambiguity._run_around(i, level, cost, valid, link) == want
