@@ -61,10 +61,8 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
     samples of ``prof`` nearest [best, *polished] (nearest_samples), where the caller has
     them (with ``refine=False``)."""
     state = meas.state
-    z = state.R_world_segment[:, :, 2]
     seg = prof.segment
-    P = state.origin[seg] + prof.t[:, None] * z[seg]  # [m] (K, 3)
-    best_xyz = state.origin[best.segment] + best.t * z[best.segment]
+    P, dist = sample_distances(state, prof, best)  # [m] (K, 3), (K,) from the best point
     # Consecutive samples are connected inside a segment, and across a boundary when the
     # two segments meet (within JOIN_GAP) at this q.
     link = (seg[1:] == seg[:-1]) | joined_segments(robot, state)[seg[:-1]]  # (K-1,) i -- i+1
@@ -87,8 +85,6 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
     cost = _lent_costs(prof, [best, *polished], [i_best, *near])
     level = min(best.cost, float(cost[i_best]))
 
-    d = P - best_xyz
-    dist = np.sqrt((d * d).sum(axis=1))  # [m] (K,) from the best point
     dist_l = dist.tolist()
 
     def far(i: int) -> bool:
@@ -122,6 +118,19 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
         select_candidates(robot, cands, max_candidates), tuple(valleys), interval,
         "; ".join(text for _, text in reasons), kind, tuple(reasons),
     )
+
+
+def sample_distances(state, prof: ProfileGrid, best: Point) -> tuple[np.ndarray, np.ndarray]:
+    """([m] (K, 3) positions o + t z of ``prof``'s samples, [m] (K,) their distances from
+    ``best``'s point), world frame: the rows gathered with ``take`` (the fancy index's rows,
+    at less cost) and each row's squares summed left to right as np.add.reduce sums a row
+    of three (the same bits; the columns' adds cost less: tests/test_judge_speed.py)."""
+    z = state.R_world_segment[:, :, 2]
+    seg = prof.segment
+    P = state.origin.take(seg, axis=0) + prof.t[:, None] * z.take(seg, axis=0)
+    d = P - (state.origin[best.segment] + best.t * z[best.segment])
+    d *= d
+    return P, np.sqrt(d[:, 0] + d[:, 1] + d[:, 2])
 
 
 def _runs(mask: np.ndarray, link: np.ndarray) -> list[tuple[int, int]]:

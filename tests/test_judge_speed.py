@@ -99,3 +99,28 @@ def test_run_around_is_the_run_of_runs():
         mask = valid & (cost <= level)
         want = next(((a, b) for a, b in ambiguity._runs(mask, link) if a <= i <= b), None)
         assert ambiguity._run_around(i, level, cost, valid, link) == want
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_sample_distances_are_the_fancy_index_and_sum_values(name):
+    """analyze's positions and distances (ambiguity.sample_distances) against the form they
+    replaced: the fancy index and ndarray.sum over the rows."""
+    robot = RobotModel.from_mjcf(ROBOTS[name])
+    grid = search.make_grid(robot, 0.002)
+    rng = np.random.default_rng(24)
+    n = len(grid.s)
+    for _ in range(40):
+        state = robot.backbone(rng.uniform(robot.lower, robot.upper))
+        meas = measure(state, rng.normal(0.0, 1.0, robot.nv), robot.lengths)
+        a = int(rng.integers(0, n - 3))
+        b = int(rng.integers(a + 1, n + 1))
+        prof = search.profile_grid(meas, grid.s[a:b], grid.segment[a:b], grid.t[a:b],
+                                   np.zeros(b - a), np.ones(b - a, dtype=bool))
+        best = prof.point(robot, int(rng.integers(0, b - a)))
+        z = state.R_world_segment[:, :, 2]
+        seg = prof.segment
+        P0 = state.origin[seg] + prof.t[:, None] * z[seg]
+        d = P0 - (state.origin[best.segment] + best.t * z[best.segment])
+        P, dist = ambiguity.sample_distances(state, prof, best)
+        assert P.tobytes() == P0.tobytes()
+        assert dist.tobytes() == np.sqrt((d * d).sum(axis=1)).tobytes()
