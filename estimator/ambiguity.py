@@ -459,13 +459,13 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     # (0, 1, 2) a segment's last sample (bracket [t[i-1], t[i]]), (4, 3, 2) a segment's
     # first; the grid's own table holds each sample's two (one twice) and their steps.
     win, has_lo, has_hi, ab, st = _secant_table(seg, t)
-    R = cost[ab[idx]]  # (M, 4): A_x, A_y, B_x, B_y
+    R = cost.take(ab.take(idx, axis=0))  # (M, 4): A_x, A_y, B_x, B_y (take: fewer calls')
     np.maximum(R, 0.0, out=R)
     R *= 2.0
     np.sqrt(R, out=R)  # r = sqrt(2 cost)
     Rb = R[:, 2:]
     ext = Rb - R[:, :2]  # Rb + (Rb - Ra) (T_c - T_b) / h, in that order
-    steps = st[idx]
+    steps = st.take(idx, axis=0)
     ext *= steps[:, 0]
     ext /= steps[:, 1]
     ext += Rb
