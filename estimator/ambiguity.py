@@ -61,10 +61,8 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
     samples of ``prof`` nearest [best, *polished] (nearest_samples), where the caller has
     them (with ``refine=False``)."""
     state = meas.state
-    z = state.R_world_segment[:, :, 2]
     seg = prof.segment
-    P = state.origin[seg] + prof.t[:, None] * z[seg]  # [m] (K, 3)
-    best_xyz = state.origin[best.segment] + best.t * z[best.segment]
+    P, dist = sample_distances(state, prof, best)  # [m] (K, 3), (K,) from the best point
     # Consecutive samples are connected inside a segment, and across a boundary when the
     # two segments meet (within JOIN_GAP) at this q.
     link = (seg[1:] == seg[:-1]) | joined_segments(robot, state)[seg[:-1]]  # (K-1,) i -- i+1
@@ -87,8 +85,6 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
     cost = _lent_costs(prof, [best, *polished], [i_best, *near])
     level = min(best.cost, float(cost[i_best]))
 
-    d = P - best_xyz
-    dist = np.sqrt((d * d).sum(axis=1))  # [m] (K,) from the best point
     dist_l = dist.tolist()
 
     def far(i: int) -> bool:
@@ -111,8 +107,8 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
                                            far, tol_flat, distance)
 
     # 3. Rival minima elsewhere, within the noise tolerance.
-    rivals = _rival_runs(robot, prof, cost, link, ok_runs, b0, dist, polished, near, cands,
-                         valleys, span, distance, tol_flat)
+    rivals = _rival_runs(robot, prof, cost, link, ok_runs, b0, dist, dist_l, polished, near,
+                         cands, valleys, span, distance, tol_flat)
     if rivals:
         reasons.append(_rival_part(robot, rivals, best, tol_rival))
     kinds = {k for _, k in cands}
@@ -122,6 +118,19 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
         select_candidates(robot, cands, max_candidates), tuple(valleys), interval,
         "; ".join(text for _, text in reasons), kind, tuple(reasons),
     )
+
+
+def sample_distances(state, prof: ProfileGrid, best: Point) -> tuple[np.ndarray, np.ndarray]:
+    """([m] (K, 3) positions o + t z of ``prof``'s samples, [m] (K,) their distances from
+    ``best``'s point), world frame: the rows gathered with ``take`` (the fancy index's rows,
+    at less cost) and each row's squares summed left to right as np.add.reduce sums a row
+    of three (the same bits; the columns' adds cost less: tests/test_judge_speed.py)."""
+    z = state.R_world_segment[:, :, 2]
+    seg = prof.segment
+    P = state.origin.take(seg, axis=0) + prof.t[:, None] * z.take(seg, axis=0)
+    d = P - (state.origin[best.segment] + best.t * z[best.segment])
+    d *= d
+    return P, np.sqrt(d[:, 0] + d[:, 1] + d[:, 2])
 
 
 def _runs(mask: np.ndarray, link: np.ndarray) -> list[tuple[int, int]]:
@@ -142,14 +151,14 @@ def _rival_part(robot: RobotModel, rivals: list[Point], best: Point, tol_rival: 
 
 
 def _rival_runs(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
-                ok_runs, b0: int, dist: np.ndarray, polished: list[Point], near: list[int],
-                cands: list, valleys: list, span, distance: float, tol_flat: float):
+                ok_runs, b0: int, dist: np.ndarray, dist_l: list[float], polished: list[Point],
+                near: list[int], cands: list, valleys: list, span, distance: float,
+                tol_flat: float):
     """The rival minima of analyze's step 3: each run within the tolerance other than the
-    best's (``b0`` its start) that reaches ``distance`` [m] from the best (``dist`` (K,)),
-    its lowest far point (a polished one where the run holds one) appended to ``cands``,
-    and its flat stretch (a valley, with its ends) to ``valleys`` and ``cands``. Returns
-    the rivals' Points."""
-    dist_l = dist.tolist()
+    best's (``b0`` its start) that reaches ``distance`` [m] from the best (``dist`` (K,),
+    ``dist_l`` the same as a list), its lowest far point (a polished one where the run
+    holds one) appended to ``cands``, and its flat stretch (a valley, with its ends) to
+    ``valleys`` and ``cands``. Returns the rivals' Points."""
     rivals: list[Point] = []
     for i0, i1 in ok_runs:
         # A run that starts within ``distance`` of the best (across a gap the join test
@@ -185,16 +194,15 @@ def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
                 link: np.ndarray) -> tuple[int, int] | None:
     """The maximal run [j0, j1] of connected valid samples with cost <= ``level`` that
     holds sample i, or None where sample i is not one of them: grown from i in scalar
-    arithmetic (such a run is a few samples; a valley's, a few dozen)."""
-    def inside(j: int) -> bool:
-        return bool(valid[j]) and float(cost[j]) <= level
-
-    if not inside(i):
+    arithmetic (such a run is a few samples; a valley's, a few dozen), each element read as
+    a Python scalar (``item``: float(cost[j]) and bool(valid[j]), less the numpy scalars)."""
+    c, v, lk = cost.item, valid.item, link.item
+    if not (v(i) and c(i) <= level):
         return None
-    j0, j1 = i, i
-    while j0 > 0 and link[j0 - 1] and inside(j0 - 1):
+    j0, j1, last = i, i, len(cost) - 1
+    while j0 > 0 and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
         j0 -= 1
-    while j1 < len(cost) - 1 and link[j1] and inside(j1 + 1):
+    while j1 < last and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
         j1 += 1
     return j0, j1
 
@@ -328,14 +336,20 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
         for a, b in zip(cuts[:-1], cuts[1:], strict=True):  # each segment's samples
             ca = c[a:b]
             np.less_equal(ca, float(ca[ca.argmin()]) + tol_flat, out=flat[a:b])
-    # The flat samples are few (each segment's floor, and a valley's stretch): grouped in
-    # scalar arithmetic.
+    # The flat samples are few (each segment's floor) or a valley's stretch (a hundred and
+    # more): grouped in scalar arithmetic on Python lists (an array's element read costs
+    # more than the whole list's conversion).
     runs: list[tuple[int, int]] = []
+    lk = link.tolist()
+    start = last = -2
     for i in flat.nonzero()[0].tolist():
-        if runs and runs[-1][1] == i - 1 + b0 and link[i - 1]:
-            runs[-1] = (runs[-1][0], i + b0)
-        else:
-            runs.append((i + b0, i + b0))
+        if i != last + 1 or not lk[i - 1]:  # a new run (i - 1 not flat, or not linked)
+            if last >= 0:
+                runs.append((start + b0, last + b0))
+            start = i
+        last = i
+    if last >= 0:
+        runs.append((start + b0, last + b0))
     return runs
 
 def select_candidates(robot: RobotModel, cands: list[tuple[Point, str]], n: int):
@@ -445,32 +459,31 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     # (0, 1, 2) a segment's last sample (bracket [t[i-1], t[i]]), (4, 3, 2) a segment's
     # first; the grid's own table holds each sample's two (one twice) and their steps.
     win, has_lo, has_hi, ab, st = _secant_table(seg, t)
-    R = cost[ab[idx]]  # (M, 4): A_x, A_y, B_x, B_y
+    R = cost.take(ab.take(idx, axis=0))  # (M, 4): A_x, A_y, B_x, B_y (take: fewer calls')
     np.maximum(R, 0.0, out=R)
     R *= 2.0
     np.sqrt(R, out=R)  # r = sqrt(2 cost)
     Rb = R[:, 2:]
     ext = Rb - R[:, :2]  # Rb + (Rb - Ra) (T_c - T_b) / h, in that order
-    steps = st[idx]
+    steps = st.take(idx, axis=0)
     ext *= steps[:, 0]
     ext /= steps[:, 1]
     ext += Rb
     keep = ~(np.minimum(ext[:, 0], ext[:, 1]) > threshold)  # nan (no bound) polishes
     if not np.count_nonzero(keep):  # no basin reaches the limit: no nearest lookups
         return []
-    w = win[idx]  # (M, 5)
-    has_lo, has_hi = has_lo[idx], has_hi[idx]
     # The minima the search polished already (the nearest samples of ``exclude``).
     done = np.zeros(n, dtype=bool)
     done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True
     keep &= ~done[idx]
-    if not np.count_nonzero(keep):
+    ik = idx[keep]  # the kept minima's samples: their windows looked up once, not all M
+    if not len(ik):
         return []
-    wk = w[keep]
+    wk = win[ik]  # (m, 5)
     T = t[wk]
-    lo = np.where(has_lo[keep], T[:, 1], T[:, 2])
-    hi = np.where(has_hi[keep], T[:, 3], T[:, 2])
-    points = polish(robot, prof.meas, seg[idx[keep]], lo, hi)[0]
+    lo = np.where(has_lo[ik], T[:, 1], T[:, 2])
+    hi = np.where(has_hi[ik], T[:, 3], T[:, 2])
+    points = polish(robot, prof.meas, seg[ik], lo, hi)[0]
     remember_nearest(prof, points, wk[:, 1:4].ravel().tolist())
     return points
 
