@@ -53,30 +53,32 @@ def test_window_positions_are_the_numpy_values(name):
             assert window._norm_np(pos(j)[0], pos(i)[0]) == float(np.linalg.norm(chord))
 
 
-def _body_first(robot, cands, n):
-    """The selection without the shortcut: best first, every body before a body's second."""
-    cands = sorted(cands, key=lambda c: c[0].cost)
-    seen, first, rest = set(), [], []
-    for c in cands:
-        body = robot.segments[c[0].segment].body
-        (rest if body in seen else first).append(c)
-        seen.add(body)
-    keep = {id(c) for c in (first + rest)[:n]}
-    return tuple(c for c in cands if id(c) in keep)
-
-
-def test_select_keeping_every_candidate_is_the_body_first_selection():
+def test_select_candidates_keeps_the_best_of_every_body_first():
+    """select_candidates' promise, checked as properties (not a copy of its loop): at most n,
+    best first; all of them where they fit (the shortcut); else as many bodies named as n
+    allows, each body's kept candidates its best ones."""
     robot = RobotModel.from_mjcf(LWR7)
     grid = search.make_grid(robot, 0.002)
     rng = np.random.default_rng(7)
     meas = measure(robot.backbone(rng.uniform(robot.lower, robot.upper)),
                    rng.normal(0.0, 1.0, robot.nv), robot.lengths)
+    body = lambda c: robot.segments[c[0].segment].body  # noqa: E731
     for _ in range(30):
         idx = rng.integers(0, len(grid.s), int(rng.integers(0, 10)))
         cands = [(search._point_at(robot, meas, int(grid.segment[i]), float(grid.t[i])),
                   str(rng.choice(["interval_end", "valley_end"]))) for i in idx]
+        ranked = sorted(cands, key=lambda c: c[0].cost)
         for n in (8, 2):  # the default max_candidates (shortcut when all fit), and fewer
-            assert ambiguity.select_candidates(robot, cands, n) == _body_first(robot, cands, n)
+            kept = ambiguity.select_candidates(robot, cands, n)
+            if len(cands) <= n:
+                assert kept == tuple(ranked)
+                continue
+            assert len(kept) == n and list(kept) == [c for c in ranked if c in kept]
+            assert len({body(c) for c in kept}) == min(n, len({body(c) for c in cands}))
+            for b in {body(c) for c in kept}:
+                mine = [c for c in ranked if body(c) == b]
+                assert [c for c in kept if body(c) == b] == mine[: len(
+                    [c for c in kept if body(c) == b])]
 
 
 def test_basin_bodies_is_bodies_text():
