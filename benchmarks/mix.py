@@ -24,53 +24,19 @@ of sigma = rms(tau) / 10 per joint, and the estimator told that sigma (``noise_s
 from __future__ import annotations
 
 import argparse
-import re
 import time
 
-import mujoco
 import numpy as np
 
 from app.robots import ROBOTS
-from benchmarks.golden import push_torque
 from estimator import ContactEstimator, RobotModel
 from estimator.ambiguity import rival_tolerance
 from estimator.options import FORCE_MODELS
-
-CYLINDRICAL = (int(mujoco.mjtGeom.mjGEOM_CYLINDER), int(mujoco.mjtGeom.mjGEOM_CAPSULE))
-
-
-def link_number(body: str) -> int:
-    """The link number a body name ends with ("panda_link5" -> 5)."""
-    m = re.search(r"(\d+)$", body)
-    return int(m.group(1)) if m else 0
-
-
-def make_contacts(name: str, n: int, seed: int, links=None, tilt: float = 0.0, f: float = 20.0):
-    """n contacts (q, tau, body) from MuJoCo alone, on cylinders of the given link numbers
-    (all when None); ``tilt`` [rad] leans the force off the normal toward a random tangent."""
-    m = mujoco.MjModel.from_xml_path(str(ROBOTS[name]))
-    d = mujoco.MjData(m)
-    geoms = []
-    for g in range(m.ngeom):
-        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
-        if (int(m.geom_type[g]) in CYLINDRICAL and m.body_jntnum[m.geom_bodyid[g]] > 0
-                and (links is None or link_number(body) in links)):
-            geoms.append((g, body))
-    rng = np.random.default_rng(seed)
-    lo, hi = m.jnt_range[:, 0], m.jnt_range[:, 1]
-    out = []
-    while len(out) < n:
-        q = 0.5 * (lo + hi) + 0.4 * (hi - lo) * rng.uniform(-1, 1, m.nq)
-        g, body = geoms[rng.integers(len(geoms))]
-        tau = push_torque(m, d, q, g, rng, tilt, f)
-        if np.linalg.norm(tau) > 1e-3 * f:
-            out.append((q, tau, body))
-    return out
-
-
-def noisy(tau, rng, snr_db=20.0):
-    sigma = float(np.sqrt(np.mean(tau**2)) / 10 ** (snr_db / 20))
-    return tau + rng.normal(0.0, sigma, tau.shape), sigma
+from testsupport.contacts import (  # noqa: F401 (the mix's inputs, used from here too)
+    make_contacts,
+    noisy,
+    sliding_track,
+)
 
 
 def time_estimates(robot, contacts, snr_db, rng, opts, dense):
@@ -108,30 +74,6 @@ def agrees(local, glob, options) -> bool:
     spans = [local.interval, *local.valleys]
     return (any(np.linalg.norm(p - glob.point) < distance for p in near)
             or any(lo - 1e-9 <= glob.s <= hi + 1e-9 for lo, hi in spans))
-
-
-def sliding_track(twin, q0, body, snr_db, rng, steps, static=False):
-    """(sigma [N m], [(q, tau), ...]): a contact sliding 1 mm and 0.5 deg a step from a random
-    point of link ``body`` (``twin``'s own torques, 15 N), the arm moving every joint by up to
-    2e-4 rad a step from ``q0`` (or still with ``static``); seeded noise at ``snr_db`` (sigma
-    = rms(tau) / 10^(snr/20) of the first step; None or 0: clean)."""
-    seg = rng.choice([sg for sg in twin.segments if sg.body == body])
-    s0 = seg.s_start + rng.uniform(0.1, 0.9) * (seg.s_end - seg.s_start)
-    phi0 = rng.uniform(-np.pi, np.pi)
-    s_dir = 1.0 if s0 < 0.5 else -1.0
-    dq = np.zeros_like(q0) if static else rng.uniform(-2e-4, 2e-4, q0.shape)
-    tau0 = twin.point_jacobian(q0, s0).T @ (15.0 * twin.direction(q0, s0, phi0))
-    sigma = float(np.sqrt(np.mean(tau0**2)) / 10 ** (snr_db / 20)) if snr_db else 0.0
-    track = []
-    for i in range(steps):
-        q = q0 + i * dq
-        s = s0 + s_dir * i * 1e-3 / twin.total_length
-        phi = phi0 + np.radians(0.5) * i
-        tau = twin.point_jacobian(q, s).T @ (15.0 * twin.direction(q, s, phi))
-        if sigma:
-            tau = tau + rng.normal(0.0, sigma, tau.shape)
-        track.append((q, tau))
-    return sigma, track
 
 
 def time_tracks(robot, twin, contacts, snr_db, rng, opts, steps, static=False):

@@ -86,14 +86,15 @@ def test_joint_gradient_and_hessian_equal_finite_differences(lwr7, surface):
 
 @pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
 def test_newton_polish_equals_the_stencil_polish_or_is_better(path):
-    """Seeded contacts on every link (benchmarks.mix, tilted 20 deg, clean and 20 dB): from
+    """Seeded contacts on every link (testsupport.contacts, benchmarks.mix's; tilted 20 deg,
+    clean and 20 dB): from
     the same profile minima, polish_2d (Newton steps with the closed forms, then the exact
     solve; the stencils where Newton stops short) reaches a cost no higher than the stencil
     polish alone (the exact path on the exact cone fit) by more than 1e-9 + 1e-6 of it, and
     its points' costs are the exact cone fit at their (t, phi) (best_in_cone at the wrapped
     phi, its surface azimuth searched from another start: to 1e-12 + 1e-7 of the cost, the
     azimuth search's resolution; seen 4e-8 relative on a panda link)."""
-    from benchmarks import mix
+    from testsupport import contacts as mix
 
     robot = RobotModel.from_mjcf(path)
     name = "lwr7" if path == LWR7 else "panda"
@@ -130,7 +131,7 @@ def test_newton_polish_on_a_sliding_tracks_flat_valley():
     cost: polish_2d's minima no higher than the stencils' from the same profile minima (by
     1e-9 + 1e-6 of them, as above)."""
     from app.robots import ROBOTS
-    from benchmarks import mix
+    from testsupport import contacts as mix
 
     robot = RobotModel.from_mjcf(LWR7)
     twin = RobotModel.from_mjcf(ROBOTS["lwr7"])
