@@ -84,6 +84,25 @@ def test_joint_gradient_and_hessian_equal_finite_differences(lwr7, surface):
         assert np.allclose(g1, g[1:]) and np.allclose(G1, G[1:, 1:])
 
 
+def _newton_and_stencils(robot, q, tau, sigma):
+    """(the cone measurement, polish_2d's points, the stencil polish's costs) from the same
+    N_POLISH lowest profile minima of (q, tau) at noise ``sigma``."""
+    est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
+    meas = est.judge.measured(q, tau)
+    cm = cone_measure(robot, meas.state, meas.tau_ext)
+    prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU, est.judge.cone_reach(meas))
+    idx = cone.grid_minima(prof)
+    idx = idx[np.argsort(prof.cost[idx])[:cone.N_POLISH]]
+    fast, _ = cone.polish_2d(robot, cm, prof, idx, cone.GRID_SPACING, MU)
+    k = prof.segment[idx]
+    with np.errstate(divide="ignore", invalid="ignore"):  # as the estimator's searches
+        c0, w0, _ = cone._solve(cone._at(cm, k, prof.t[idx], prof.best_phi[idx]), MU, cm.scale)
+        _, _, slow, _, _ = cone._stencil_polish(
+            cm, k, np.asarray(robot.lengths, dtype=float)[k], prof.t[idx].astype(float),
+            prof.best_phi[idx].astype(float), c0, w0.T, cone.GRID_SPACING, MU)
+    return cm, fast, slow
+
+
 @pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
 def test_newton_polish_equals_the_stencil_polish_or_is_better(path):
     """Seeded contacts on every link (testsupport.contacts, benchmarks.mix's; tilted 20 deg,
@@ -99,24 +118,9 @@ def test_newton_polish_equals_the_stencil_polish_or_is_better(path):
     robot = RobotModel.from_mjcf(path)
     name = "lwr7" if path == LWR7 else "panda"
     rng = np.random.default_rng(42)
-    spacing = cone.GRID_SPACING
     for i, (q, tau, _) in enumerate(mix.make_contacts(name, 8, 43, None, np.radians(20.0))):
         tau, sigma = mix.noisy(tau, rng, 20.0) if i % 2 else (tau, 0.0)
-        est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
-        meas = est.judge.measured(q, tau)
-        cm = cone_measure(robot, meas.state, meas.tau_ext)
-        prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU, est.judge.cone_reach(meas))
-        idx = cone.grid_minima(prof)
-        idx = idx[np.argsort(prof.cost[idx])[:cone.N_POLISH]]
-        fast, _ = cone.polish_2d(robot, cm, prof, idx, spacing, MU)
-        k = prof.segment[idx]
-        L = np.asarray(robot.lengths, dtype=float)[k]
-        with np.errstate(divide="ignore", invalid="ignore"):  # as the estimator's searches
-            c0, w0, _ = cone._solve(cone._at(cm, k, prof.t[idx], prof.best_phi[idx]), MU,
-                                    cm.scale)
-            _, _, slow, _, _ = cone._stencil_polish(cm, k, L, prof.t[idx].astype(float),
-                                                    prof.best_phi[idx].astype(float), c0, w0.T,
-                                                    spacing, MU)
+        cm, fast, slow = _newton_and_stencils(robot, q, tau, sigma)
         for p, c_slow in zip(fast, slow, strict=True):
             assert p.cost <= c_slow + 1e-9 + 1e-6 * c_slow
             exact, _ = cone.best_in_cone(cm, np.array([p.segment]), np.array([p.t]),
@@ -138,18 +142,6 @@ def test_newton_polish_on_a_sliding_tracks_flat_valley():
     q0, _, body = mix.make_contacts("lwr7", 1, 0, None, np.radians(20.0))[0]
     sigma, track = mix.sliding_track(twin, q0, body, 20.0, np.random.default_rng(2), 12)
     q, tau = track[11]
-    est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
-    meas = est.judge.measured(q, tau)
-    cm = cone_measure(robot, meas.state, meas.tau_ext)
-    prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU, est.judge.cone_reach(meas))
-    idx = cone.grid_minima(prof)
-    idx = idx[np.argsort(prof.cost[idx])[:cone.N_POLISH]]
-    fast, _ = cone.polish_2d(robot, cm, prof, idx, cone.GRID_SPACING, MU)
-    k = prof.segment[idx]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        c0, w0, _ = cone._solve(cone._at(cm, k, prof.t[idx], prof.best_phi[idx]), MU, cm.scale)
-        _, _, slow, _, _ = cone._stencil_polish(
-            cm, k, np.asarray(robot.lengths, dtype=float)[k], prof.t[idx].astype(float),
-            prof.best_phi[idx].astype(float), c0, w0.T, cone.GRID_SPACING, MU)
+    _, fast, slow = _newton_and_stencils(robot, q, tau, sigma)
     for p, c_slow in zip(fast, slow, strict=True):
         assert p.cost <= c_slow + 1e-9 + 1e-6 * c_slow
