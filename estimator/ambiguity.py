@@ -120,14 +120,16 @@ def analyze(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point
     )
 
 
-def sample_distances(state, prof: ProfileGrid, best: Point) -> tuple[np.ndarray, np.ndarray]:
-    """([m] (K, 3) positions o + t z of ``prof``'s samples, [m] (K,) their distances from
-    ``best``'s point), world frame: the rows gathered with ``take`` (the fancy index's rows,
-    at less cost) and each row's squares summed left to right as np.add.reduce sums a row
-    of three (the same bits; the columns' adds cost less: tests/test_judge_speed.py)."""
+def sample_distances(state, prof: ProfileGrid, best: Point,
+                     idx=None) -> tuple[np.ndarray, np.ndarray]:
+    """([m] (K, 3) positions o + t z of ``prof``'s samples (those of ``idx`` where given),
+    [m] (K,) their distances from ``best``'s point), world frame: the rows gathered with
+    ``take`` (the fancy index's rows, at less cost) and each row's squares summed left to
+    right as np.add.reduce sums a row of three (the same bits; the columns' adds cost less:
+    tests/test_judge_speed.py)."""
     z = state.R_world_segment[:, :, 2]
-    seg = prof.segment
-    P = state.origin.take(seg, axis=0) + prof.t[:, None] * z.take(seg, axis=0)
+    seg, t = (prof.segment, prof.t) if idx is None else (prof.segment[idx], prof.t[idx])
+    P = state.origin.take(seg, axis=0) + t[:, None] * z.take(seg, axis=0)
     d = P - (state.origin[best.segment] + best.t * z[best.segment])
     d *= d
     return P, np.sqrt(d[:, 0] + d[:, 1] + d[:, 2])

@@ -16,6 +16,7 @@ from .ambiguity import (
     bodies_text,
     joined_segments,
     nearest_samples,
+    sample_distances,
     select_candidates,
 )
 from .model import RobotModel
@@ -204,12 +205,9 @@ _SCALAR_MAX = 16  # samples outside the basin placed in Python floats, at most
 
 def _any_far(state, prof: ProfileGrid, best: Point, idx: list[int], distance: float) -> bool:
     """Whether a window sample of ``idx`` lies ``distance`` [m] or more from the best point:
-    _window_positions' distances in numpy (the same operations elementwise, the squares
-    summed left to right), for many samples at once."""
-    k = prof.segment[idx]
-    P = state.origin[k] + prof.t[idx][:, None] * state.R_world_segment[k, :, 2]
-    d = P - (state.origin[best.segment] + best.t * state.R_world_segment[best.segment, :, 2])
-    return bool(np.count_nonzero(np.sqrt(np.add.reduce(d * d, axis=1)) >= distance))
+    _window_positions' distances in numpy (analyze's sample_distances: the same operations
+    elementwise, the squares summed left to right), for many samples at once."""
+    return bool(np.count_nonzero(sample_distances(state, prof, best, idx)[1] >= distance))
 
 
 def _basin_bodies(robot: RobotModel, sb: np.ndarray) -> str:
