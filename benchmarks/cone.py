@@ -155,16 +155,9 @@ def against(tree: str, args) -> int:
     cost = {k: np.array([x[1] for x in v[-1][0]]) for k, v in times.items()}
     print(f"the cone's estimate(), thread CPU ms (median, least of {args.rounds} runs a contact); "
           f"this tree {trees['this']} vs {trees['other']}")
-    keys = np.array([f"{a} {b}" for a, b in rows])
-    for key in [*dict.fromkeys(keys), "all"]:
-        m = keys == key if key != "all" else np.ones(len(keys), bool)
-        a, b = t["this"][m], t["other"][m]
-        print(f"{key:14s} this {np.median(a):7.3f} p95 {np.percentile(a, 95):7.3f} | other "
-              f"{np.median(b):7.3f} p95 {np.percentile(b, 95):7.3f} | "
-              f"x{np.median(b) / np.median(a):.2f}")
-    diff = np.abs(cost["this"] - cost["other"]) > 1e-9
-    print(f"costs differing by more than 1e-9: {int(diff.sum())} of {len(diff)}; lower here: "
-          f"{int((diff & (cost['this'] < cost['other'])).sum())}")
+    _print_rows(rows, t["this"], t["other"])
+    n, total, lower, _ = _cost_diff(cost["this"], cost["other"])
+    print(f"costs differing by more than 1e-9: {n} of {total}; lower here: {lower}")
     if tracks:
         _print_updates(times, track_rows, args)
     return 0
@@ -178,23 +171,36 @@ def _print_updates(times, track_rows, args) -> None:
     last = {k: v[-1][1] for k, v in times.items()}
     print(f"the cone's update(), thread CPU ms ({args.tracks} tracks x {args.steps} steps a row, "
           f"the arm moving; the onset not counted)")
-    keys = np.array([f"{a} {b}" for a, b in track_rows])
+    local = {k: np.array([x[2] == "local" for x in v]) for k, v in last.items()}
+    _print_rows(track_rows, u["this"], u["other"],
+                lambda m, k: f" local {100 * np.mean(local[k][m]):5.1f}%")
+    n, total, lower, worst = _cost_diff(np.array([x[1] for x in last["this"]]),
+                                        np.array([x[1] for x in last["other"]]))
+    print(f"update() costs differing by more than 1e-9: {n} of {total}; lower here: {lower}; "
+          f"the most higher here: {worst:.2g}")
+
+
+def _print_rows(rows, this, other, extra=None) -> None:
+    """against()'s table: per (robot, noise) of ``rows`` (one a sample) and over all, each
+    tree's median and p95 [ms] of its samples ``this`` / ``other`` and the ratio of the
+    medians; ``extra(m, "this" | "other")``: more of a tree's figures for the samples m."""
+    keys = np.array([f"{a} {b}" for a, b in rows])
     for key in [*dict.fromkeys(keys), "all"]:
         m = keys == key if key != "all" else np.ones(len(keys), bool)
-        a, b = u["this"][m], u["other"][m]
-        loc = {k: np.mean([x[2] == "local" for x, mm in zip(last[k], m, strict=True) if mm])
-               for k in last}
-        print(f"{key:14s} this {np.median(a):7.3f} p95 {np.percentile(a, 95):7.3f} local "
-              f"{100 * loc['this']:5.1f}% | other {np.median(b):7.3f} p95 "
-              f"{np.percentile(b, 95):7.3f} local {100 * loc['other']:5.1f}% | "
+        a, b = this[m], other[m]
+        ea, eb = (extra(m, "this"), extra(m, "other")) if extra else ("", "")
+        print(f"{key:14s} this {np.median(a):7.3f} p95 {np.percentile(a, 95):7.3f}{ea} | "
+              f"other {np.median(b):7.3f} p95 {np.percentile(b, 95):7.3f}{eb} | "
               f"x{np.median(b) / np.median(a):.2f}")
-    ca = np.array([x[1] for x in last["this"]])
-    cb = np.array([x[1] for x in last["other"]])
+
+
+def _cost_diff(ca: np.ndarray, cb: np.ndarray) -> tuple[int, int, int, float]:
+    """(costs differing by more than 1e-9 (NaN, no answer, differs), of how many, how many
+    of them lower in ``ca``, the most ``ca`` is higher by)."""
     diff = ~(np.abs(ca - cb) <= 1e-9)
     up = diff & ~(ca < cb)
-    worst = float(np.max((ca - cb)[up], initial=0.0))
-    print(f"update() costs differing by more than 1e-9: {int(diff.sum())} of {len(diff)}; lower "
-          f"here: {int((diff & (ca < cb)).sum())}; the most higher here: {worst:.2g}")
+    return (int(diff.sum()), len(diff), int((diff & (ca < cb)).sum()),
+            float(np.max((ca - cb)[up], initial=0.0)))
 
 
 def main(argv=None) -> int:
