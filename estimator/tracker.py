@@ -168,8 +168,8 @@ class Tracker:
             return None, "jump"
         dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, cm)
         amb = window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
-                                     tol_flat=tol_flat, distance=self.options.ambiguity_distance,
-                                     max_candidates=self.options.max_candidates, grid_ends=ends)
+                           tol_flat=tol_flat, distance=self.options.ambiguity_distance,
+                           max_candidates=self.options.max_candidates, grid_ends=ends)
         if amb is None:
             return None, "basin"
         amb, _ = cone.circumference(self.robot, cm, point, amb, tol=tol_rival,
@@ -225,10 +225,10 @@ class Tracker:
             return self.judge.make(meas, point, "local", evals, t0), ""
         grid_s = self.grid.s
         amb = window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
-                                     tol_flat=tol_flat, distance=distance,
-                                     max_candidates=self.options.max_candidates,
-                                     grid_ends=(bool(win.s[0] <= grid_s[0]),
-                                                bool(win.s[-1] >= grid_s[-1])))
+                           tol_flat=tol_flat, distance=distance,
+                           max_candidates=self.options.max_candidates,
+                           grid_ends=(bool(win.s[0] <= grid_s[0]),
+                                      bool(win.s[-1] >= grid_s[-1])))
         if amb is None:
             return self._local_judged(meas, prev, t0, windows)
         if not amb.candidates and self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival,
