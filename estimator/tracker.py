@@ -160,11 +160,12 @@ class Tracker:
             point, at_edge, evals, win, ends = cone.cone_local(
                 self.robot, cm, meas, self.judge.cone_grid, prev.s, window,
                 self.options.friction, reach=reach)
-            if not (at_edge or self._jumped(meas, prev, point.cost)):
+            jumped = not at_edge and self._jumped(meas, prev, point.cost)
+            if not (at_edge or jumped):
                 break
         if at_edge:
             return None, "edge"
-        if self._jumped(meas, prev, point.cost):
+        if jumped:
             return None, "jump"
         dof, fit_p, noise, tol_rival, tol_flat = self.judge.fit(meas, point, cm)
         amb = window_basin(self.robot, meas, win, point, tol_rival=tol_rival,
