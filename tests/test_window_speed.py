@@ -90,3 +90,38 @@ def test_basin_bodies_is_bodies_text():
         b = int(rng.integers(a + 1, min(len(grid.s), a + 200) + 1))
         sb = grid.segment[a:b]
         assert window._basin_bodies(robot, sb) == ambiguity.bodies_text(robot, sb)
+
+
+def _flat_runs_by_loop(cb, sb, b0, tol_flat):
+    """The flat stretches sample by sample (the form before the grouped runs): each
+    segment's floor, then consecutive flat samples joined."""
+    floor = np.array([cb[sb == k].min() for k in sb.tolist()])
+    starts, stops = [], []
+    for i in range(len(cb)):
+        if cb[i] <= floor[i] + tol_flat:
+            if stops and stops[-1] == i - 1 + b0:
+                stops[-1] = i + b0
+            else:
+                starts.append(i + b0)
+                stops.append(i + b0)
+    return starts, stops
+
+
+def test_window_flat_groups_runs_as_the_loop():
+    """_window_flat's runs (grouped in numpy past _FLAT_SCALAR flat samples, in Python
+    below) are the sample-by-sample loop's, on seeded basins of one to three segments,
+    few and many flat samples, runs touching the basin's ends."""
+    rng = np.random.default_rng(24)
+    sizes = set()
+    for _ in range(600):
+        n = int(rng.integers(1, 400))
+        sb = np.sort(rng.integers(0, int(rng.integers(1, 4)), n))
+        cb = rng.uniform(0.0, 1.0, n) * rng.choice([1e-6, 1e-3, 1.0])
+        if rng.random() < 0.5:  # long flat stretches: plateaus at the floor
+            cb[rng.random(n) < rng.uniform(0.2, 0.95)] = 0.0
+        tol_flat = float(rng.choice([0.0, 1e-7, 1e-4, 0.5]))
+        b0 = int(rng.integers(0, 500))
+        want = _flat_runs_by_loop(cb, sb, b0, tol_flat)
+        assert window._window_flat(cb, sb, b0, tol_flat) == want
+        sizes.add(sum(b - a + 1 for a, b in zip(*want, strict=True)) > window._FLAT_SCALAR)
+    assert sizes == {True, False}  # both branches ran
