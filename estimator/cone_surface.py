@@ -67,7 +67,19 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
     (AZIMUTH_ROUNDS, _zoom) from the best of those, and from another local maximum among the
     samples where there is one; the narrow peaks again by _on_surface_newton. Returns (cos (M,),
-    w (3, M))."""
+    w (3, M)).
+
+    Where e0 + mu |(e1, e2)| <= 0 (-e in the dual cone) no force of the cone has e . w > 0:
+    cos 0 and w 0 there without a search (the search's own answer, about a fifth of the
+    points on the realistic mix)."""
+    e0, e1, e2 = Vo[6:]
+    live = e0 + mu * np.hypot(e1, e2) > 0
+    if not live.all():
+        r, w = np.zeros(len(a0)), np.zeros((3, len(a0)))
+        idx = np.flatnonzero(live)
+        if idx.size:
+            r[idx], w[:, idx] = on_surface(Vo[:, idx], a0[idx], mu)
+        return r, w
     if len(a0) > _CHUNK:  # keeps each matrix product on one thread (BLAS splits big ones)
         parts = [on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
                  for i in range(0, len(a0), _CHUNK)]
