@@ -84,6 +84,11 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
         parts = [on_surface(Vo[:, i:i + _CHUNK], a0[i:i + _CHUNK], mu)
                  for i in range(0, len(a0), _CHUNK)]
         return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts], 1)
+    return _search(Vo, a0, mu)
+
+
+def _search(Vo: np.ndarray, a0: np.ndarray, mu: float):
+    """on_surface's search at M <= _CHUNK points where some force of the cone has e.w > 0."""
     Wz = Vo.T @ surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
     d0, n0 = Wz[:, 6:7], Wz[:, 7:8]
     floor = _D_FLOOR * d0[:, 0]
