@@ -132,7 +132,21 @@ class Grid(NamedTuple):
 
 
 def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Grid:
-    """Sample offsets per segment (both ends included) at about ``spacing`` [m]."""
+    """Sample offsets per segment (both ends included) at about ``spacing`` [m].
+
+    Kept on the robot: every estimator of one robot and spacing shares the grid (its arrays
+    read-only), and with it the tables kept for a grid's arrays (_as_list, _segment_starts,
+    ambiguity._secant_table), warm from the first estimate of any of them."""
+    kept = robot.__dict__.setdefault("_grids", {})
+    key = (float(spacing), int(min_per_segment))
+    grid = kept.get(key)
+    if grid is None:
+        grid = kept[key] = _make_grid(robot, spacing, min_per_segment)
+    return grid
+
+
+def _make_grid(robot: RobotModel, spacing: float, min_per_segment: int) -> Grid:
+    """make_grid's work."""
     ks, ts = [], []
     for seg in robot.segments:
         n = max(min_per_segment, int(np.ceil(seg.length / spacing)) + 1)
