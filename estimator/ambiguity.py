@@ -25,7 +25,14 @@ import numpy as np
 
 from .model import RobotModel
 from .objective import Measurement
-from .search import Point, ProfileGrid, grid_minima, polish, remember_nearest, segment_nearest
+from .search import (
+    Point,
+    ProfileGrid,
+    grid_minima,
+    nearest_of_segment,
+    polish,
+    remember_nearest,
+)
 from .tolerance import chi2_sf as chi2_sf  # the ambiguity tolerances' statistics, re-exported
 from .tolerance import rival_tolerance as rival_tolerance
 
@@ -264,7 +271,7 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
     idx = nearest.tolist()
     cost = _lent_costs(prof, [best, *polished], idx)
     i_best = idx[0]
-    i_near = segment_nearest(seg, t, best.segment, best.t)  # near_profile's nearest sample
+    i_near = nearest_of_segment(prof, best)  # near_profile's nearest sample
     level = min(best.cost, float(cost[i_best]))
     if i_near != i_best or level + tol_rival > min(best.cost, float(prof.cost[i_near])) + (
             tol_rival + tol_flat):
@@ -500,14 +507,23 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
     # look a little wider (insertion point - 4 to + 3), and fall back to the whole segment
     # where that finds none. M is a handful of points: scalar Python on the window is
     # cheaper than numpy calls on (M, 8) arrays.
-    pos = prof.s.searchsorted([p.s for p in points]).tolist()
     known = prof.__dict__.get("_nearest_of", {})  # the polish's (search.remember_nearest)
     out = []
-    for p, j in zip(points, pos, strict=True):
+    missed = []  # the points the polish did not keep, looked up below
+    for p in points:
         hit = known.get(id(p))
         if hit is not None and hit[0] is p:
             out.append(hit[1])
+        else:
+            out.append(-1)
+            missed.append(p)
+    if not missed:
+        return np.array(out, dtype=np.intp)
+    pos = iter(prof.s.searchsorted([p.s for p in missed]).tolist())
+    for m, p in enumerate(points):
+        if out[m] >= 0:
             continue
+        j = next(pos)
         a, b = min(max(j - 4, 0), n - 1), min(j + 3, n - 1) + 1
         k, t = p.segment, p.t
         best_i, best_gap = a, math.inf
@@ -522,7 +538,7 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
             same = np.flatnonzero(seg == k)
             if len(same):
                 best_i = int(same[np.argmin(np.abs(t_all[same] - t) + 1e-12 * ~valid[same])])
-        out.append(best_i)
+        out[m] = best_i
     return np.array(out, dtype=np.intp)
 
 

@@ -145,16 +145,19 @@ class Judge:
                 dof, fit_p, noise, tol_rival, tol_flat = self.fit(meas, best, cm)
                 keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
             best_idx = int(keep_idx[0])
-            keep_idx = np.concatenate((keep_idx[1:], ambiguity.nearest_samples(prof, more)))
-            polished = [*polished, *more]
+            if more:  # [best, *polished, *more]'s nearest samples (intp), best first
+                all_idx = np.concatenate((keep_idx, ambiguity.nearest_samples(prof, more)))
+                polished = [*polished, *more]
+            else:
+                all_idx = keep_idx
+            keep_idx = all_idx[1:]
         else:
             best_idx = int(keep_idx[0])
             keep_idx = keep_idx[1:]
         amb = None
         if cm is None:  # one basin and nothing else within the tolerance: read off directly
             amb = ambiguity.lone_basin(
-                self.robot, meas, prof, best, polished,
-                np.concatenate(([best_idx], keep_idx)).astype(np.intp), tol_rival=tol_rival,
+                self.robot, meas, prof, best, polished, all_idx, tol_rival=tol_rival,
                 tol_flat=tol_flat, distance=self.ambiguity_distance,
                 max_candidates=self.max_candidates)
         if amb is None:

@@ -309,29 +309,52 @@ def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
         lo.append(t[3 * m] if seg[3 * m] == kk else t[3 * m + 1])
         hi.append(t[3 * m + 2] if seg[3 * m + 2] == kk else t[3 * m + 1])
     points, evals = polish(robot, prof.meas, k, lo, hi)
-    remember_nearest(prof, points, near)
+    remember_nearest(prof, points, near, seg, t)
     points.sort(key=lambda p: p.cost)
     return points[0], points, evals
 
 
-def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int]) -> None:
+def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int],
+                     seg: list | None = None, t: list | None = None) -> None:
     """Keep on ``prof`` the sample of its own segment nearest each polished point, from the
-    three samples of its bracket (``around``: i - 1, i, i + 1 per point, clipped, flat):
-    the point lies between the outer two, so its nearest samples are among them, and they
-    are looked at in ambiguity._nearest's order with its gaps (the first of a tie, a valid
-    sample before an invalid one at the same place). ambiguity._nearest reads them."""
-    seg, t = prof.segment[around].tolist(), prof.t[around].tolist()
+    three samples of its bracket (``around``: i - 1, i, i + 1 per point, clipped, flat;
+    ``seg``, ``t``: their segments and offsets as lists, where the caller has them): the
+    point lies between the outer two, so its nearest samples are among them, and they are
+    looked at in ambiguity._nearest's order with its gaps (the first of a tie, a valid
+    sample before an invalid one at the same place). ambiguity._nearest reads them; and
+    segment_nearest's answer for the point (the first of a tie, validity aside), which
+    nearest_of_segment reads."""
+    if seg is None:
+        seg, t = prof.segment[around].tolist(), prof.t[around].tolist()
     ok = prof.valid[around].tolist()
     known = prof.__dict__.setdefault("_nearest_of", {})
     for m, p in enumerate(points):
         best_i, best_gap = around[3 * m], math.inf
+        near_i, near_gap = best_i, math.inf
+        pk, pt = p.segment, p.t
         for c in range(3 * m, 3 * m + 3):
-            gap = (abs(t[c] - p.t) if seg[c] == p.segment else math.inf) + (0.0 if ok[c]
-                                                                              else 1e-12)
+            if seg[c] != pk:
+                continue
+            d = abs(t[c] - pt)
+            gap = d + (0.0 if ok[c] else 1e-12)
             if gap < best_gap:
                 best_i, best_gap = around[c], gap
+            if d < near_gap:
+                near_i, near_gap = around[c], d
         if math.isfinite(best_gap):
-            known[id(p)] = (p, best_i)
+            known[id(p)] = (p, best_i, near_i)
+
+
+def nearest_of_segment(prof: ProfileGrid, p: Point) -> int:
+    """``segment_nearest(prof.segment, prof.t, p.segment, p.t)``: kept by remember_nearest
+    for a polished point of ``prof``, else looked up."""
+    hit = prof.__dict__.get("_nearest_of", _NO_HITS).get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[2]
+    return segment_nearest(prof.segment, prof.t, p.segment, p.t)
+
+
+_NO_HITS: dict = {}
 
 
 def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[int, int]]:
@@ -397,7 +420,7 @@ def near_profile_with_source(prof: ProfileGrid, best: Point, reach: float,
     """near_profile, and (K',) int: the index in ``prof`` each of its samples comes from (a
     breaker: the sample after it), non-decreasing."""
     seg, t, cost = prof.segment, prof.t, prof.cost
-    i_best = segment_nearest(seg, t, best.segment, best.t)
+    i_best = nearest_of_segment(prof, best)
     keep = prof.valid & (cost <= min(best.cost, float(cost[i_best])) + reach)
     keep[i_best] = True
     if keep_idx is not None:  # the nearest samples of polished minima (they lend their cost)
