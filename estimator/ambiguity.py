@@ -216,11 +216,12 @@ def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
     return j0, j1
 
 
-def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
+def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link,
                  b0: int, b1: int, span, far, tol_flat: float, distance: float):
     """analyze's step 2 on the best's basin, the run [b0, b1] of ``prof`` (every sample of
     it within the tolerance; ``cost`` with the polished points' costs lent; ``link``
-    (b1 - b0,) bool: samples i and i + 1 connected, for i in [b0, b1)): flat valleys
+    (b1 - b0,) bool: samples i and i + 1 connected, for i in [b0, b1), or None: all are):
+    flat valleys
     inside it, stretches where the profile stays within tol_flat of its own minimum on
     that segment (noise may tilt the basin so that the best lies just beside the valley,
     never inside it), their far ends "valley_end" candidates; else the basin's far ends
@@ -283,12 +284,12 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
     if b1 - b0 + 1 != len(inside):  # more than one stretch: a rival may be among them
         return None
     state = meas.state
-    if seg[b0] == seg[b1]:  # the usual basin: one segment, every pair linked
-        link = np.ones(b1 - b0, dtype=bool)
-    else:
-        link = (seg[b0 + 1 : b1 + 1] == seg[b0:b1]) | joined_segments(robot, state)[seg[b0:b1]]
-        if not link.all():  # two segments that do not meet: two runs
+    k0, k1 = int(seg[b0]), int(seg[b1])
+    if k0 != k1:  # the samples are linked where each boundary between its segments joins
+        joined = joined_segments(robot, state)
+        if not all(joined[k0:k1].tolist()):  # two segments that do not meet: two runs
             return None
+    link = None  # every pair of the basin's samples linked (the usual basin: one segment)
     # Positions [m] of the few samples asked about, in scalar arithmetic (the products and
     # sums analyze computes per component): o + t z of the sample's segment.
     origin, z = state.origin.tolist(), state.R_world_segment[:, :, 2].tolist()
@@ -331,10 +332,14 @@ def joined_segments(robot: RobotModel, state) -> np.ndarray:
     return joined
 
 
-def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1: int,
+# _flat_runs groups at most this many flat samples in scalar arithmetic (more: numpy's).
+_SCALAR_RUNS = 24
+
+
+def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray | None, b0: int, b1: int,
                tol_flat: float) -> list[tuple[int, int]]:
     """The runs of connected samples in [b0, b1] (``link`` (b1 - b0,) bool: i and i + 1
-    connected) whose cost is within ``tol_flat`` of the floor of their own segment's
+    connected; None: every pair connected) whose cost is within ``tol_flat`` of the floor of their own segment's
     samples in [b0, b1] (index pairs into the whole profile)."""
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
@@ -348,11 +353,23 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
     # The flat samples are few (each segment's floor) or a valley's stretch (a hundred and
     # more): grouped in scalar arithmetic on Python lists (an array's element read costs
     # more than the whole list's conversion).
+    nz = flat.nonzero()[0]
+    if len(nz) > _SCALAR_RUNS:  # a valley's stretch: its breaks found in a few numpy passes
+        new = np.empty(len(nz), dtype=bool)  # nz[j] starts a run
+        new[0] = True
+        np.not_equal(nz[1:] - nz[:-1], 1, out=new[1:])
+        if link is not None:
+            new[1:] |= ~link[nz[1:] - 1]
+        last_of = np.empty(len(nz), dtype=bool)  # nz[j] ends one
+        last_of[:-1] = new[1:]
+        last_of[-1] = True
+        return list(zip((nz[new] + b0).tolist(), (nz[last_of] + b0).tolist(), strict=True))
     runs: list[tuple[int, int]] = []
-    lk = link.tolist()
+    lk = link.tolist() if link is not None else None
     start = last = -2
-    for i in flat.nonzero()[0].tolist():
-        if i != last + 1 or not lk[i - 1]:  # a new run (i - 1 not flat, or not linked)
+    for i in nz.tolist():
+        if i != last + 1 or (lk is not None and not lk[i - 1]):  # a new run (i - 1 not
+            # flat, or not linked)
             if last >= 0:
                 runs.append((start + b0, last + b0))
             start = i

@@ -214,10 +214,21 @@ def profile_on_grid(meas: Measurement, design: np.ndarray, rows: tuple[int, int]
 def bracket_profile(meas: Measurement, k: np.ndarray, T: np.ndarray) -> np.ndarray:
     """profile_cost on rows of offsets, one segment per row: k (M,), T (M, Z) [m] -> (M, Z),
     the pieces as one batched product of each segment's coefficients with (1, t, t^2)."""
-    powers = np.empty((T.shape[0], 3, T.shape[1]))  # (M, 3, Z): 1, t, t^2
+    return bracket_profile_of(meas, k, _bracket_powers(T))
+
+
+def _bracket_powers(T: np.ndarray) -> np.ndarray:
+    """(M, 3, Z): 1, t, t^2 of offsets T (M, Z) [m]."""
+    powers = np.empty((T.shape[0], 3, T.shape[1]))
     powers[:, 0] = 1.0
     powers[:, 1] = T
     np.multiply(T, T, out=powers[:, 2])
+    return powers
+
+
+def bracket_profile_of(meas: Measurement, k, powers: np.ndarray) -> np.ndarray:
+    """bracket_profile of the offsets' powers (M, 3, Z) (1, t, t^2: the rows 1 and 2 filled
+    by the caller, t^2 as t * t)."""
     P = meas.coeffs[k].transpose(0, 2, 1) @ powers  # (M, 5, Z)
     # The pieces as five contiguous (M, Z) blocks (one copy): the elementwise passes below
     # walk strided views of P at about three times the cost.
@@ -260,12 +271,8 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
         g0, g1 = Gaa * va + Gab * vb, Gab * va + Gbb * vb
         cos2 = (g0 * g0 + g1 * g1) / (tr * tr * tr)
         return 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0)), valid, None, None
-    if not want_w and _count(regular | ~valid) == regular.size:
-        # Only samples that make no torque (the worst cost) are not regular: the full form
-        # alone, its quotient there (0 / 0 on a joint axis) silenced.
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cost = _full_form(va, vb, Gaa, Gab, Gbb, det)
-        return np.where(valid, cost, WORST_COST), valid, None, None
+    if not want_w:
+        return _mixed_form(va, vb, Gaa, Gab, Gbb, det, valid, regular, n_regular), valid, None, None
     with np.errstate(divide="ignore", invalid="ignore"):
         if all_regular:
             cos2 = (Gbb * va * va - 2.0 * Gab * va * vb + Gaa * vb * vb) / det
@@ -280,8 +287,6 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
                 cos2 = one
         cost = 1.0 - np.sqrt(np.minimum(np.maximum(cos2, 0.0), 1.0))
         cost = np.where(valid, cost, WORST_COST)
-        if not want_w:
-            return cost, valid, None, None
         w0 = (Gbb * va - Gab * vb) / det
         w1 = (Gaa * vb - Gab * va) / det
         if not all_regular:
@@ -291,10 +296,56 @@ def _solve_pieces(meas: Measurement, va, vb, Gaa, Gab, Gbb, want_w: bool):
     return cost, valid, w0, w1
 
 
-def _full_form(va, vb, Gaa, Gab, Gbb, det):
-    """1 - sqrt(v^T G^-1 v), clipped to [0, 1]: the profile's cost where G is regular."""
-    # In place, in the order of (Gbb va va - 2 Gab va vb + Gaa vb vb) / det: the same
-    # values, a third of the temporaries.
+def _mixed_form(va, vb, Gaa, Gab, Gbb, det, valid, regular, n_regular: int):
+    """The profile's cost where G is regular at some samples only, or some make no torque:
+    the full form where regular, the single-direction form elsewhere, WORST_COST where
+    invalid (_solve_pieces' general path, the same values: each form's operations in its
+    order, elementwise), in place. The single-direction form is computed only on the
+    stretch from the first to the last sample that is not regular (on a spatial arm the
+    links near the base; everywhere on a planar one), the full form only where some
+    sample is regular; the quotients silenced where a sample makes no torque (0 / 0)."""
+    n = regular.size
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if n_regular:
+            cos2 = _full_cos2(va, vb, Gaa, Gab, Gbb, det)
+            irregular = ~regular
+            if _count(irregular & valid):
+                nz = irregular.nonzero()[0]
+                a, b = int(nz[0]), int(nz[-1]) + 1
+                one = _one_cos2(va[a:b], vb[a:b], Gaa[a:b], Gab[a:b], Gbb[a:b])
+                np.copyto(cos2[a:b], one, where=irregular[a:b])
+        else:
+            cos2 = _one_cos2(va, vb, Gaa, Gab, Gbb)
+        np.maximum(cos2, 0.0, out=cos2)
+        np.minimum(cos2, 1.0, out=cos2)
+        np.sqrt(cos2, out=cos2)
+    cost = np.subtract(1.0, cos2, out=cos2)
+    if _count(valid) != n:
+        cost[~valid] = WORST_COST
+    return cost
+
+
+def _one_cos2(va, vb, Gaa, Gab, Gbb):
+    """(g0 g0 + g1 g1) / (tr tr tr), g = G v, tr = Gaa + Gbb: the single-direction form's
+    cos^2 in its order of operations, in place (new arrays only)."""
+    g0 = Gaa * va
+    x = Gab * vb
+    g0 += x  # g0 = Gaa va + Gab vb
+    g1 = Gab * va
+    np.multiply(Gbb, vb, out=x)
+    g1 += x  # g1 = Gab va + Gbb vb
+    g0 *= g0
+    g1 *= g1
+    g0 += g1
+    tr = Gaa + Gbb
+    np.multiply(tr, tr, out=g1)
+    g1 *= tr
+    g0 /= g1
+    return g0
+
+
+def _full_cos2(va, vb, Gaa, Gab, Gbb, det):
+    """(Gbb va va - 2 Gab va vb + Gaa vb vb) / det in that order, in place (a new array)."""
     cos2 = Gbb * va
     cos2 *= va
     x = 2.0 * Gab
@@ -305,6 +356,14 @@ def _full_form(va, vb, Gaa, Gab, Gbb, det):
     x *= vb
     cos2 += x
     cos2 /= det
+    return cos2
+
+
+def _full_form(va, vb, Gaa, Gab, Gbb, det):
+    """1 - sqrt(v^T G^-1 v), clipped to [0, 1]: the profile's cost where G is regular."""
+    # In place, in the order of (Gbb va va - 2 Gab va vb + Gaa vb vb) / det: the same
+    # values, a third of the temporaries.
+    cos2 = _full_cos2(va, vb, Gaa, Gab, Gbb, det)
     np.maximum(cos2, 0.0, out=cos2)
     np.minimum(cos2, 1.0, out=cos2)
     np.sqrt(cos2, out=cos2)

@@ -21,7 +21,7 @@ from .objective import (
     WORST_COST,
     Measurement,
     best_over_phi,
-    bracket_profile,
+    bracket_profile_of,
     cost_and_gradient,
     cost_at,
     design_rows,
@@ -200,14 +200,23 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     sample and its neighbours; the parabola's vertex is kept only where it is no worse.
     Returns (list of M Points, evaluations).
     """
-    k = np.asarray(k)
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    cost = bracket_profile(meas, k, lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS))
+    k_list = k if type(k) is list else k.tolist()
+    lo_list = lo if type(lo) is list else lo.tolist()
+    hi_list = hi if type(hi) is list else hi.tolist()
+    lo, hi = np.array(lo_list, dtype=float), np.array(hi_list, dtype=float)
+    # The brackets' offsets lo + (hi - lo) u written straight into their powers (1, t, t^2).
+    powers = np.empty((len(k_list), 3, _ZOOM_POINTS))
+    powers[:, 0] = 1.0
+    T = powers[:, 1]
+    np.multiply((hi - lo)[:, None], _unit_grid(_ZOOM_POINTS), out=T)
+    T += lo[:, None]
+    np.multiply(T, T, out=powers[:, 2])
+    cost = bracket_profile_of(meas, k_list, powers)
     points, evals = [], cost.size
     # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
     # numpy calls on arrays of four); offsets as the bracket's samples, lo + (hi - lo) u.
     u = _unit_list(_ZOOM_POINTS)
-    for kk, a, b, row, i in zip(k.tolist(), lo.tolist(), hi.tolist(), cost.tolist(),
+    for kk, a, b, row, i in zip(k_list, lo_list, hi_list, cost.tolist(),
                                 cost.argmin(axis=1).tolist(), strict=True):
         d = b - a
         j = 1 if i < 1 else _LAST_INNER if i > _LAST_INNER else i
