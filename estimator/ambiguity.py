@@ -209,10 +209,21 @@ def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
     if not (v(i) and c(i) <= level):
         return None
     j0, j1, last = i, i, len(cost) - 1
-    while j0 > 0 and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
+    stop = max(i - _SCALAR_RUNS, 0)
+    while j0 > stop and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
         j0 -= 1
-    while j1 < last and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
+    if j0 == stop > 0 and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
+        # A long run (a valley's): the rest of its left part in numpy passes, the same test.
+        go = link[:j0] & valid[:j0] & (cost[:j0] <= level)  # j may join j + 1, j < j0
+        bad = (~go).nonzero()[0]
+        j0 = int(bad[-1]) + 1 if len(bad) else 0
+    stop = min(i + _SCALAR_RUNS, last)
+    while j1 < stop and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
         j1 += 1
+    if j1 == stop < last and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
+        go = link[j1:] & valid[j1 + 1 :] & (cost[j1 + 1 :] <= level)  # j + 1 joins j >= j1
+        bad = (~go).nonzero()[0]
+        j1 = j1 + int(bad[0]) if len(bad) else last
     return j0, j1
 
 
@@ -339,8 +350,8 @@ _SCALAR_RUNS = 24
 def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray | None, b0: int, b1: int,
                tol_flat: float) -> list[tuple[int, int]]:
     """The runs of connected samples in [b0, b1] (``link`` (b1 - b0,) bool: i and i + 1
-    connected; None: every pair connected) whose cost is within ``tol_flat`` of the floor of their own segment's
-    samples in [b0, b1] (index pairs into the whole profile)."""
+    connected; None: every pair connected) whose cost is within ``tol_flat`` of the floor
+    of their own segment's samples in [b0, b1] (index pairs into the whole profile)."""
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
         flat = c <= float(c[c.argmin()]) + tol_flat  # c.min(), less the method's call
@@ -462,7 +473,6 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     deeper than the best between two samples. Returns the polished Points.
     """
     seg, t, cost = prof.segment, prof.t, prof.cost
-    n = len(seg)
     idx = grid_minima(prof)
     threshold = math.sqrt(2.0 * limit)
     if floor is None:
@@ -499,12 +509,14 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     if not np.count_nonzero(keep):  # no basin reaches the limit: no nearest lookups
         return []
     # The minima the search polished already (the nearest samples of ``exclude``).
-    done = np.zeros(n, dtype=bool)
-    done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True
-    keep &= ~done[idx]
-    ik = idx[keep]  # the kept minima's samples: their windows looked up once, not all M
-    if not len(ik):
+    # The kept minima's samples (a few: looked up as Python ints), their windows looked up
+    # once, not all M.
+    done = _nearest(prof, exclude) if exclude_idx is None else np.asarray(exclude_idx)
+    done = set(done.tolist())
+    ik = [i for i in idx[keep].tolist() if i not in done]
+    if not ik:
         return []
+    ik = np.array(ik, dtype=np.intp)
     wk = win[ik]  # (m, 5)
     T = t[wk]
     lo = np.where(has_lo[ik], T[:, 1], T[:, 2])
