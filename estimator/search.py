@@ -139,14 +139,8 @@ def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Gr
     ambiguity._secant_table), warm from the first estimate of any of them."""
     kept = robot.__dict__.setdefault("_grids", {})
     key = (float(spacing), int(min_per_segment))
-    grid = kept.get(key)
-    if grid is None:
-        grid = kept[key] = _make_grid(robot, spacing, min_per_segment)
-    return grid
-
-
-def _make_grid(robot: RobotModel, spacing: float, min_per_segment: int) -> Grid:
-    """make_grid's work."""
+    if key in kept:
+        return kept[key]
     ks, ts = [], []
     for seg in robot.segments:
         n = max(min_per_segment, int(np.ceil(seg.length / spacing)) + 1)
@@ -161,7 +155,8 @@ def _make_grid(robot: RobotModel, spacing: float, min_per_segment: int) -> Grid:
         design[3 * k + p, cols] = t**p
     for a in (k, t, s, design):
         a.setflags(write=False)
-    return Grid(k, t, s, design)
+    kept[key] = grid = Grid(k, t, s, design)
+    return grid
 
 
 def grid_rows(grid, a: int, b: int) -> tuple[int, int] | None:
@@ -357,13 +352,10 @@ def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int],
 def nearest_of_segment(prof: ProfileGrid, p: Point) -> int:
     """``segment_nearest(prof.segment, prof.t, p.segment, p.t)``: kept by remember_nearest
     for a polished point of ``prof``, else looked up."""
-    hit = prof.__dict__.get("_nearest_of", _NO_HITS).get(id(p))
+    hit = prof.__dict__.get("_nearest_of", {}).get(id(p))
     if hit is not None and hit[0] is p:
         return hit[2]
     return segment_nearest(prof.segment, prof.t, p.segment, p.t)
-
-
-_NO_HITS: dict = {}
 
 
 def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[int, int]]:
