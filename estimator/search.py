@@ -141,6 +141,8 @@ def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Gr
     key = (float(spacing), int(min_per_segment))
     if key in kept:
         return kept[key]
+    if len(kept) >= 8:  # a sweep over many spacings: the oldest grid goes
+        kept.pop(next(iter(kept)))
     ks, ts = [], []
     for seg in robot.segments:
         n = max(min_per_segment, int(np.ceil(seg.length / spacing)) + 1)
