@@ -487,7 +487,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         # sqrt(2 COST_ROUND) where r is near 0.
         r_round = min(math.sqrt(2.0 * COST_ROUND), COST_ROUND / max(r_floor, 1e-300))
         deeper = r_floor * (1.0 - _BELOW) - r_round
-        threshold = np.where(cost[idx] > limit, threshold, deeper)
+        threshold = np.where(cost.take(idx) > limit, threshold, deeper)
     if len(idx) == 0:
         return []
     # The secants, through samples (a, b) extended to c, as extend(a, b, c) of the window
@@ -517,11 +517,11 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     if not ik:
         return []
     ik = np.array(ik, dtype=np.intp)
-    wk = win[ik]  # (m, 5)
-    T = t[wk]
-    lo = np.where(has_lo[ik], T[:, 1], T[:, 2])
-    hi = np.where(has_hi[ik], T[:, 3], T[:, 2])
-    points = polish(robot, prof.meas, seg[ik], lo, hi)[0]
+    wk = win.take(ik, axis=0)  # (m, 5)
+    T = t.take(wk)
+    lo = np.where(has_lo.take(ik), T[:, 1], T[:, 2])
+    hi = np.where(has_hi.take(ik), T[:, 3], T[:, 2])
+    points = polish(robot, prof.meas, seg.take(ik), lo, hi)[0]
     remember_nearest(prof, points, wk[:, 1:4].ravel().tolist())
     return points
 

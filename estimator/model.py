@@ -331,7 +331,7 @@ class RobotModel:
         oMi = self.data.oMi.tolist()  # one call for the placements' wrappers (read at once)
         T_world_joint = np.array([oMi[j].homogeneous for j in self._joint_list])
         if self._seg_joint_index is not None:  # several segments on one joint
-            T_world_joint = T_world_joint[self._seg_joint_index]
+            T_world_joint = T_world_joint.take(self._seg_joint_index, axis=0)
         return T_world_joint @ T_joint_frame  # (nseg, 4, 4) world <- segment start
 
     def _jacobian(self) -> np.ndarray:

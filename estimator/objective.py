@@ -229,7 +229,7 @@ def _bracket_powers(T: np.ndarray) -> np.ndarray:
 def bracket_profile_of(meas: Measurement, k, powers: np.ndarray) -> np.ndarray:
     """bracket_profile of the offsets' powers (M, 3, Z) (1, t, t^2: the rows 1 and 2 filled
     by the caller, t^2 as t * t)."""
-    P = meas.coeffs[k].transpose(0, 2, 1) @ powers  # (M, 5, Z)
+    P = meas.coeffs.take(k, axis=0).transpose(0, 2, 1) @ powers  # (M, 5, Z)
     # The pieces as five contiguous (M, Z) blocks (one copy): the elementwise passes below
     # walk strided views of P at about three times the cost.
     return _solve_pieces(meas, *np.ascontiguousarray(P.transpose(1, 0, 2)), want_w=False)[0]

@@ -304,12 +304,13 @@ def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
     idx = grid_minima(prof)
     if len(idx) == 0:
         return None, [], 0
-    sel = idx[prof.cost[idx].argsort()[:n_polish]].tolist()
+    sel = idx.take(prof.cost.take(idx).argsort()[:n_polish]).tolist()  # take: a fancy
+    # index's values, at less cost
     # Each minimum's bracket: its neighbours on its own segment (itself at a segment's end),
     # gathered in one lookup and read as Python numbers.
     last = len(prof.s) - 1
     near = [j for i in sel for j in (max(i - 1, 0), i, min(i + 1, last))]
-    seg, t = prof.segment[near].tolist(), prof.t[near].tolist()
+    seg, t = prof.segment.take(near).tolist(), prof.t.take(near).tolist()
     k, lo, hi = seg[1::3], [], []
     for m, kk in enumerate(k):
         lo.append(t[3 * m] if seg[3 * m] == kk else t[3 * m + 1])
@@ -332,7 +333,7 @@ def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int],
     nearest_of_segment reads."""
     if seg is None:
         seg, t = prof.segment[around].tolist(), prof.t[around].tolist()
-    ok = prof.valid[around].tolist()
+    ok = prof.valid.take(around).tolist()
     known = prof.__dict__.setdefault("_nearest_of", {})
     for m, p in enumerate(points):
         best_i, best_gap = around[3 * m], math.inf
