@@ -243,6 +243,8 @@ def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link,
     valleys: list[tuple[float, float]] = []
     reasons: list[tuple[str, str]] = []
     for i0, i1 in _flat_runs(seg, cost, link, b0, b1, tol_flat):
+        if i0 == i1:  # one sample (a basin's floor): no length, below any distance (> 0)
+            continue
         length = span(i0, i1)
         if length < distance:
             continue
