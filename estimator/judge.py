@@ -292,26 +292,27 @@ class Judge:
         body = self.robot.segments[p.segment].body
         tau = Once(partial(_explained_torque, meas.state, p, tau))
         ambiguous = bool(amb.candidates) if amb else False
-        values = dict(
-            s=p.s, phi=phi, body=body, segment=p.segment,
-            point=point, surface_point=surface, force=force, cost=p.cost, kind="minimum",
-            amplitude=p.amplitude,
-            ambiguous=ambiguous,
-            reason=amb.reason if ambiguous else "",
-            ambiguity=amb.kind if ambiguous else "",
-            valleys=amb.valleys if amb else (),
-            interval=amb.interval if amb else (p.s, p.s),
-            tau_norm=meas.tau_norm,
-            evaluations=int(evals),
-            solve_time=time.perf_counter() - t0,
-            method=method,
-            force_model=self.options.force_model,
-            samples=frozen(samples) if samples is not None else _EMPTY_SAMPLES,
-            noise_std=self.noise_std if noise is None else float(noise),
-            fit_pvalue=float(fit_p),
-            rival_pairs=(),
-            selection="",
-        )
+        values = {  # a literal: fewer calls than dict(**keywords)
+            "s": p.s, "phi": phi, "body": body, "segment": p.segment,
+            "point": point, "surface_point": surface, "force": force, "cost": p.cost,
+            "kind": "minimum",
+            "amplitude": p.amplitude,
+            "ambiguous": ambiguous,
+            "reason": amb.reason if ambiguous else "",
+            "ambiguity": amb.kind if ambiguous else "",
+            "valleys": amb.valleys if amb else (),
+            "interval": amb.interval if amb else (p.s, p.s),
+            "tau_norm": meas.tau_norm,
+            "evaluations": int(evals),
+            "solve_time": time.perf_counter() - t0,
+            "method": method,
+            "force_model": self.options.force_model,
+            "samples": frozen(samples) if samples is not None else _EMPTY_SAMPLES,
+            "noise_std": self.noise_std if noise is None else float(noise),
+            "fit_pvalue": float(fit_p),
+            "rival_pairs": (),
+            "selection": "",
+        }
         cands = (Once(partial(self._candidates, meas, amb.candidates)) if ambiguous
                  else _NO_CANDIDATES)
         shared = {"candidates": cands, "tau_explained": tau}
