@@ -25,7 +25,14 @@ import numpy as np
 
 from .model import RobotModel
 from .objective import Measurement
-from .search import Point, ProfileGrid, grid_minima, polish, remember_nearest, segment_nearest
+from .search import (
+    Point,
+    ProfileGrid,
+    grid_minima,
+    nearest_of_segment,
+    polish,
+    remember_nearest,
+)
 from .tolerance import chi2_sf as chi2_sf  # the ambiguity tolerances' statistics, re-exported
 from .tolerance import rival_tolerance as rival_tolerance
 
@@ -202,18 +209,30 @@ def _run_around(i: int, level: float, cost: np.ndarray, valid: np.ndarray,
     if not (v(i) and c(i) <= level):
         return None
     j0, j1, last = i, i, len(cost) - 1
-    while j0 > 0 and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
+    stop = max(i - _SCALAR_RUNS, 0)
+    while j0 > stop and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
         j0 -= 1
-    while j1 < last and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
+    if j0 == stop > 0 and lk(j0 - 1) and v(j0 - 1) and c(j0 - 1) <= level:
+        # A long run (a valley's): the rest of its left part in numpy passes, the same test.
+        go = link[:j0] & valid[:j0] & (cost[:j0] <= level)  # j may join j + 1, j < j0
+        bad = (~go).nonzero()[0]
+        j0 = int(bad[-1]) + 1 if len(bad) else 0
+    stop = min(i + _SCALAR_RUNS, last)
+    while j1 < stop and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
         j1 += 1
+    if j1 == stop < last and lk(j1) and v(j1 + 1) and c(j1 + 1) <= level:
+        go = link[j1:] & valid[j1 + 1 :] & (cost[j1 + 1 :] <= level)  # j + 1 joins j >= j1
+        bad = (~go).nonzero()[0]
+        j1 = j1 + int(bad[0]) if len(bad) else last
     return j0, j1
 
 
-def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: np.ndarray,
+def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link,
                  b0: int, b1: int, span, far, tol_flat: float, distance: float):
     """analyze's step 2 on the best's basin, the run [b0, b1] of ``prof`` (every sample of
     it within the tolerance; ``cost`` with the polished points' costs lent; ``link``
-    (b1 - b0,) bool: samples i and i + 1 connected, for i in [b0, b1)): flat valleys
+    (b1 - b0,) bool: samples i and i + 1 connected, for i in [b0, b1), or None: all are):
+    flat valleys
     inside it, stretches where the profile stays within tol_flat of its own minimum on
     that segment (noise may tilt the basin so that the best lies just beside the valley,
     never inside it), their far ends "valley_end" candidates; else the basin's far ends
@@ -224,6 +243,8 @@ def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link: n
     valleys: list[tuple[float, float]] = []
     reasons: list[tuple[str, str]] = []
     for i0, i1 in _flat_runs(seg, cost, link, b0, b1, tol_flat):
+        if i0 == i1:  # one sample (a basin's floor): no length, below any distance (> 0)
+            continue
         length = span(i0, i1)
         if length < distance:
             continue
@@ -264,7 +285,7 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
     idx = nearest.tolist()
     cost = _lent_costs(prof, [best, *polished], idx)
     i_best = idx[0]
-    i_near = segment_nearest(seg, t, best.segment, best.t)  # near_profile's nearest sample
+    i_near = nearest_of_segment(prof, best)  # near_profile's nearest sample
     level = min(best.cost, float(cost[i_best]))
     if i_near != i_best or level + tol_rival > min(best.cost, float(prof.cost[i_near])) + (
             tol_rival + tol_flat):
@@ -276,12 +297,12 @@ def lone_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Po
     if b1 - b0 + 1 != len(inside):  # more than one stretch: a rival may be among them
         return None
     state = meas.state
-    if seg[b0] == seg[b1]:  # the usual basin: one segment, every pair linked
-        link = np.ones(b1 - b0, dtype=bool)
-    else:
-        link = (seg[b0 + 1 : b1 + 1] == seg[b0:b1]) | joined_segments(robot, state)[seg[b0:b1]]
-        if not link.all():  # two segments that do not meet: two runs
+    k0, k1 = int(seg[b0]), int(seg[b1])
+    if k0 != k1:  # the samples are linked where each boundary between its segments joins
+        joined = joined_segments(robot, state)
+        if not all(joined[k0:k1].tolist()):  # two segments that do not meet: two runs
             return None
+    link = None  # every pair of the basin's samples linked (the usual basin: one segment)
     # Positions [m] of the few samples asked about, in scalar arithmetic (the products and
     # sums analyze computes per component): o + t z of the sample's segment.
     origin, z = state.origin.tolist(), state.R_world_segment[:, :, 2].tolist()
@@ -324,11 +345,15 @@ def joined_segments(robot: RobotModel, state) -> np.ndarray:
     return joined
 
 
-def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1: int,
+# _flat_runs groups at most this many flat samples in scalar arithmetic (more: numpy's).
+_SCALAR_RUNS = 24
+
+
+def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray | None, b0: int, b1: int,
                tol_flat: float) -> list[tuple[int, int]]:
     """The runs of connected samples in [b0, b1] (``link`` (b1 - b0,) bool: i and i + 1
-    connected) whose cost is within ``tol_flat`` of the floor of their own segment's
-    samples in [b0, b1] (index pairs into the whole profile)."""
+    connected; None: every pair connected) whose cost is within ``tol_flat`` of the floor
+    of their own segment's samples in [b0, b1] (index pairs into the whole profile)."""
     c, sg = cost[b0 : b1 + 1], seg[b0 : b1 + 1]
     if sg[0] == sg[-1]:  # the usual basin: one segment
         flat = c <= float(c[c.argmin()]) + tol_flat  # c.min(), less the method's call
@@ -341,11 +366,23 @@ def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray, b0: int, b1:
     # The flat samples are few (each segment's floor) or a valley's stretch (a hundred and
     # more): grouped in scalar arithmetic on Python lists (an array's element read costs
     # more than the whole list's conversion).
+    nz = flat.nonzero()[0]
+    if len(nz) > _SCALAR_RUNS:  # a valley's stretch: its breaks found in a few numpy passes
+        new = np.empty(len(nz), dtype=bool)  # nz[j] starts a run
+        new[0] = True
+        np.not_equal(nz[1:] - nz[:-1], 1, out=new[1:])
+        if link is not None:
+            new[1:] |= ~link[nz[1:] - 1]
+        last_of = np.empty(len(nz), dtype=bool)  # nz[j] ends one
+        last_of[:-1] = new[1:]
+        last_of[-1] = True
+        return list(zip((nz[new] + b0).tolist(), (nz[last_of] + b0).tolist(), strict=True))
     runs: list[tuple[int, int]] = []
-    lk = link.tolist()
+    lk = link.tolist() if link is not None else None
     start = last = -2
-    for i in flat.nonzero()[0].tolist():
-        if i != last + 1 or not lk[i - 1]:  # a new run (i - 1 not flat, or not linked)
+    for i in nz.tolist():
+        if i != last + 1 or (lk is not None and not lk[i - 1]):  # a new run (i - 1 not
+            # flat, or not linked)
             if last >= 0:
                 runs.append((start + b0, last + b0))
             start = i
@@ -438,7 +475,6 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     deeper than the best between two samples. Returns the polished Points.
     """
     seg, t, cost = prof.segment, prof.t, prof.cost
-    n = len(seg)
     idx = grid_minima(prof)
     threshold = math.sqrt(2.0 * limit)
     if floor is None:
@@ -453,7 +489,7 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
         # sqrt(2 COST_ROUND) where r is near 0.
         r_round = min(math.sqrt(2.0 * COST_ROUND), COST_ROUND / max(r_floor, 1e-300))
         deeper = r_floor * (1.0 - _BELOW) - r_round
-        threshold = np.where(cost[idx] > limit, threshold, deeper)
+        threshold = np.where(cost.take(idx) > limit, threshold, deeper)
     if len(idx) == 0:
         return []
     # The secants, through samples (a, b) extended to c, as extend(a, b, c) of the window
@@ -475,17 +511,19 @@ def _unpolished_minima(robot, prof: ProfileGrid, exclude: list[Point], limit: fl
     if not np.count_nonzero(keep):  # no basin reaches the limit: no nearest lookups
         return []
     # The minima the search polished already (the nearest samples of ``exclude``).
-    done = np.zeros(n, dtype=bool)
-    done[_nearest(prof, exclude) if exclude_idx is None else exclude_idx] = True
-    keep &= ~done[idx]
-    ik = idx[keep]  # the kept minima's samples: their windows looked up once, not all M
-    if not len(ik):
+    # The kept minima's samples (a few: looked up as Python ints), their windows looked up
+    # once, not all M.
+    done = _nearest(prof, exclude) if exclude_idx is None else np.asarray(exclude_idx)
+    done = set(done.tolist())
+    ik = [i for i in idx[keep].tolist() if i not in done]
+    if not ik:
         return []
-    wk = win[ik]  # (m, 5)
-    T = t[wk]
-    lo = np.where(has_lo[ik], T[:, 1], T[:, 2])
-    hi = np.where(has_hi[ik], T[:, 3], T[:, 2])
-    points = polish(robot, prof.meas, seg[ik], lo, hi)[0]
+    ik = np.array(ik, dtype=np.intp)
+    wk = win.take(ik, axis=0)  # (m, 5)
+    T = t.take(wk)
+    lo = np.where(has_lo.take(ik), T[:, 1], T[:, 2])
+    hi = np.where(has_hi.take(ik), T[:, 3], T[:, 2])
+    points = polish(robot, prof.meas, seg.take(ik), lo, hi)[0]
     remember_nearest(prof, points, wk[:, 1:4].ravel().tolist())
     return points
 
@@ -500,14 +538,23 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
     # look a little wider (insertion point - 4 to + 3), and fall back to the whole segment
     # where that finds none. M is a handful of points: scalar Python on the window is
     # cheaper than numpy calls on (M, 8) arrays.
-    pos = prof.s.searchsorted([p.s for p in points]).tolist()
     known = prof.__dict__.get("_nearest_of", {})  # the polish's (search.remember_nearest)
     out = []
-    for p, j in zip(points, pos, strict=True):
+    missed = []  # the points the polish did not keep, looked up below
+    for p in points:
         hit = known.get(id(p))
         if hit is not None and hit[0] is p:
             out.append(hit[1])
+        else:
+            out.append(-1)
+            missed.append(p)
+    if not missed:
+        return np.array(out, dtype=np.intp)
+    pos = iter(prof.s.searchsorted([p.s for p in missed]).tolist())
+    for m, p in enumerate(points):
+        if out[m] >= 0:
             continue
+        j = next(pos)
         a, b = min(max(j - 4, 0), n - 1), min(j + 3, n - 1) + 1
         k, t = p.segment, p.t
         best_i, best_gap = a, math.inf
@@ -522,7 +569,7 @@ def _nearest(prof: ProfileGrid, points: list[Point]) -> np.ndarray:
             same = np.flatnonzero(seg == k)
             if len(same):
                 best_i = int(same[np.argmin(np.abs(t_all[same] - t) + 1e-12 * ~valid[same])])
-        out.append(best_i)
+        out[m] = best_i
     return np.array(out, dtype=np.intp)
 
 

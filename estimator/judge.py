@@ -145,16 +145,19 @@ class Judge:
                 dof, fit_p, noise, tol_rival, tol_flat = self.fit(meas, best, cm)
                 keep_idx = ambiguity.nearest_samples(prof, [best, *polished])
             best_idx = int(keep_idx[0])
-            keep_idx = np.concatenate((keep_idx[1:], ambiguity.nearest_samples(prof, more)))
-            polished = [*polished, *more]
+            if more:  # [best, *polished, *more]'s nearest samples (intp), best first
+                all_idx = np.concatenate((keep_idx, ambiguity.nearest_samples(prof, more)))
+                polished = [*polished, *more]
+            else:
+                all_idx = keep_idx
+            keep_idx = all_idx[1:]
         else:
             best_idx = int(keep_idx[0])
             keep_idx = keep_idx[1:]
         amb = None
         if cm is None:  # one basin and nothing else within the tolerance: read off directly
             amb = ambiguity.lone_basin(
-                self.robot, meas, prof, best, polished,
-                np.concatenate(([best_idx], keep_idx)).astype(np.intp), tol_rival=tol_rival,
+                self.robot, meas, prof, best, polished, all_idx, tol_rival=tol_rival,
                 tol_flat=tol_flat, distance=self.ambiguity_distance,
                 max_candidates=self.max_candidates)
         if amb is None:
@@ -289,26 +292,27 @@ class Judge:
         body = self.robot.segments[p.segment].body
         tau = Once(partial(_explained_torque, meas.state, p, tau))
         ambiguous = bool(amb.candidates) if amb else False
-        values = dict(
-            s=p.s, phi=phi, body=body, segment=p.segment,
-            point=point, surface_point=surface, force=force, cost=p.cost, kind="minimum",
-            amplitude=p.amplitude,
-            ambiguous=ambiguous,
-            reason=amb.reason if ambiguous else "",
-            ambiguity=amb.kind if ambiguous else "",
-            valleys=amb.valleys if amb else (),
-            interval=amb.interval if amb else (p.s, p.s),
-            tau_norm=meas.tau_norm,
-            evaluations=int(evals),
-            solve_time=time.perf_counter() - t0,
-            method=method,
-            force_model=self.options.force_model,
-            samples=frozen(samples) if samples is not None else _EMPTY_SAMPLES,
-            noise_std=self.noise_std if noise is None else float(noise),
-            fit_pvalue=float(fit_p),
-            rival_pairs=(),
-            selection="",
-        )
+        values = {  # a literal: fewer calls than dict(**keywords)
+            "s": p.s, "phi": phi, "body": body, "segment": p.segment,
+            "point": point, "surface_point": surface, "force": force, "cost": p.cost,
+            "kind": "minimum",
+            "amplitude": p.amplitude,
+            "ambiguous": ambiguous,
+            "reason": amb.reason if ambiguous else "",
+            "ambiguity": amb.kind if ambiguous else "",
+            "valleys": amb.valleys if amb else (),
+            "interval": amb.interval if amb else (p.s, p.s),
+            "tau_norm": meas.tau_norm,
+            "evaluations": int(evals),
+            "solve_time": time.perf_counter() - t0,
+            "method": method,
+            "force_model": self.options.force_model,
+            "samples": frozen(samples) if samples is not None else _EMPTY_SAMPLES,
+            "noise_std": self.noise_std if noise is None else float(noise),
+            "fit_pvalue": float(fit_p),
+            "rival_pairs": (),
+            "selection": "",
+        }
         cands = (Once(partial(self._candidates, meas, amb.candidates)) if ambiguous
                  else _NO_CANDIDATES)
         shared = {"candidates": cands, "tau_explained": tau}

@@ -21,7 +21,7 @@ from .objective import (
     WORST_COST,
     Measurement,
     best_over_phi,
-    bracket_profile,
+    bracket_profile_of,
     cost_and_gradient,
     cost_at,
     design_rows,
@@ -132,7 +132,17 @@ class Grid(NamedTuple):
 
 
 def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Grid:
-    """Sample offsets per segment (both ends included) at about ``spacing`` [m]."""
+    """Sample offsets per segment (both ends included) at about ``spacing`` [m].
+
+    Kept on the robot: every estimator of one robot and spacing shares the grid (its arrays
+    read-only), and with it the tables kept for a grid's arrays (_as_list, _segment_starts,
+    ambiguity._secant_table), warm from the first estimate of any of them."""
+    kept = robot.__dict__.setdefault("_grids", {})
+    key = (float(spacing), int(min_per_segment))
+    if key in kept:
+        return kept[key]
+    if len(kept) >= 8:  # a sweep over many spacings: the oldest grid goes
+        kept.pop(next(iter(kept)))
     ks, ts = [], []
     for seg in robot.segments:
         n = max(min_per_segment, int(np.ceil(seg.length / spacing)) + 1)
@@ -147,7 +157,8 @@ def make_grid(robot: RobotModel, spacing: float, min_per_segment: int = 8) -> Gr
         design[3 * k + p, cols] = t**p
     for a in (k, t, s, design):
         a.setflags(write=False)
-    return Grid(k, t, s, design)
+    kept[key] = grid = Grid(k, t, s, design)
+    return grid
 
 
 def grid_rows(grid, a: int, b: int) -> tuple[int, int] | None:
@@ -186,14 +197,23 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     sample and its neighbours; the parabola's vertex is kept only where it is no worse.
     Returns (list of M Points, evaluations).
     """
-    k = np.asarray(k)
-    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-    cost = bracket_profile(meas, k, lo[:, None] + (hi - lo)[:, None] * _unit_grid(_ZOOM_POINTS))
+    k_list = k if type(k) is list else k.tolist()
+    lo_list = lo if type(lo) is list else lo.tolist()
+    hi_list = hi if type(hi) is list else hi.tolist()
+    lo, hi = np.array(lo_list, dtype=float), np.array(hi_list, dtype=float)
+    # The brackets' offsets lo + (hi - lo) u written straight into their powers (1, t, t^2).
+    powers = np.empty((len(k_list), 3, _ZOOM_POINTS))
+    powers[:, 0] = 1.0
+    T = powers[:, 1]
+    np.multiply((hi - lo)[:, None], _unit_grid(_ZOOM_POINTS), out=T)
+    T += lo[:, None]
+    np.multiply(T, T, out=powers[:, 2])
+    cost = bracket_profile_of(meas, k_list, powers)
     points, evals = [], cost.size
     # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
     # numpy calls on arrays of four); offsets as the bracket's samples, lo + (hi - lo) u.
     u = _unit_list(_ZOOM_POINTS)
-    for kk, a, b, row, i in zip(k.tolist(), lo.tolist(), hi.tolist(), cost.tolist(),
+    for kk, a, b, row, i in zip(k_list, lo_list, hi_list, cost.tolist(),
                                 cost.argmin(axis=1).tolist(), strict=True):
         d = b - a
         j = 1 if i < 1 else _LAST_INNER if i > _LAST_INNER else i
@@ -284,40 +304,61 @@ def polish_minima(robot: RobotModel, prof: ProfileGrid, n_polish: int):
     idx = grid_minima(prof)
     if len(idx) == 0:
         return None, [], 0
-    sel = idx[prof.cost[idx].argsort()[:n_polish]].tolist()
+    sel = idx.take(prof.cost.take(idx).argsort()[:n_polish]).tolist()  # take: a fancy
+    # index's values, at less cost
     # Each minimum's bracket: its neighbours on its own segment (itself at a segment's end),
     # gathered in one lookup and read as Python numbers.
     last = len(prof.s) - 1
     near = [j for i in sel for j in (max(i - 1, 0), i, min(i + 1, last))]
-    seg, t = prof.segment[near].tolist(), prof.t[near].tolist()
+    seg, t = prof.segment.take(near).tolist(), prof.t.take(near).tolist()
     k, lo, hi = seg[1::3], [], []
     for m, kk in enumerate(k):
         lo.append(t[3 * m] if seg[3 * m] == kk else t[3 * m + 1])
         hi.append(t[3 * m + 2] if seg[3 * m + 2] == kk else t[3 * m + 1])
     points, evals = polish(robot, prof.meas, k, lo, hi)
-    remember_nearest(prof, points, near)
+    remember_nearest(prof, points, near, seg, t)
     points.sort(key=lambda p: p.cost)
     return points[0], points, evals
 
 
-def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int]) -> None:
+def remember_nearest(prof: ProfileGrid, points: list[Point], around: list[int],
+                     seg: list | None = None, t: list | None = None) -> None:
     """Keep on ``prof`` the sample of its own segment nearest each polished point, from the
-    three samples of its bracket (``around``: i - 1, i, i + 1 per point, clipped, flat):
-    the point lies between the outer two, so its nearest samples are among them, and they
-    are looked at in ambiguity._nearest's order with its gaps (the first of a tie, a valid
-    sample before an invalid one at the same place). ambiguity._nearest reads them."""
-    seg, t = prof.segment[around].tolist(), prof.t[around].tolist()
-    ok = prof.valid[around].tolist()
+    three samples of its bracket (``around``: i - 1, i, i + 1 per point, clipped, flat;
+    ``seg``, ``t``: their segments and offsets as lists, where the caller has them): the
+    point lies between the outer two, so its nearest samples are among them, and they are
+    looked at in ambiguity._nearest's order with its gaps (the first of a tie, a valid
+    sample before an invalid one at the same place). ambiguity._nearest reads them; and
+    segment_nearest's answer for the point (the first of a tie, validity aside), which
+    nearest_of_segment reads."""
+    if seg is None:
+        seg, t = prof.segment[around].tolist(), prof.t[around].tolist()
+    ok = prof.valid.take(around).tolist()
     known = prof.__dict__.setdefault("_nearest_of", {})
     for m, p in enumerate(points):
         best_i, best_gap = around[3 * m], math.inf
+        near_i, near_gap = best_i, math.inf
+        pk, pt = p.segment, p.t
         for c in range(3 * m, 3 * m + 3):
-            gap = (abs(t[c] - p.t) if seg[c] == p.segment else math.inf) + (0.0 if ok[c]
-                                                                              else 1e-12)
+            if seg[c] != pk:
+                continue
+            d = abs(t[c] - pt)
+            gap = d + (0.0 if ok[c] else 1e-12)
             if gap < best_gap:
                 best_i, best_gap = around[c], gap
+            if d < near_gap:
+                near_i, near_gap = around[c], d
         if math.isfinite(best_gap):
-            known[id(p)] = (p, best_i)
+            known[id(p)] = (p, best_i, near_i)
+
+
+def nearest_of_segment(prof: ProfileGrid, p: Point) -> int:
+    """``segment_nearest(prof.segment, prof.t, p.segment, p.t)``: kept by remember_nearest
+    for a polished point of ``prof``, else looked up."""
+    hit = prof.__dict__.get("_nearest_of", {}).get(id(p))
+    if hit is not None and hit[0] is p:
+        return hit[2]
+    return segment_nearest(prof.segment, prof.t, p.segment, p.t)
 
 
 def window_ranges(grid, spans, total_length: float, half: float) -> list[tuple[int, int]]:
@@ -383,7 +424,7 @@ def near_profile_with_source(prof: ProfileGrid, best: Point, reach: float,
     """near_profile, and (K',) int: the index in ``prof`` each of its samples comes from (a
     breaker: the sample after it), non-decreasing."""
     seg, t, cost = prof.segment, prof.t, prof.cost
-    i_best = segment_nearest(seg, t, best.segment, best.t)
+    i_best = nearest_of_segment(prof, best)
     keep = prof.valid & (cost <= min(best.cost, float(cost[i_best])) + reach)
     keep[i_best] = True
     if keep_idx is not None:  # the nearest samples of polished minima (they lend their cost)
