@@ -451,6 +451,10 @@ _SHRINK = 0.25  # the least factor of the stencil from one polish round to the n
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 _EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
 _NO_FIT = 0.5  # ... and at or above which (60 deg off: nothing in the cone fits there)
+# ... nor at or below this many times the ridge's own cost of an exact fit (_ridge_floor):
+# the exact fits of a flat valley, 1.00-1.05 times it on the mix, where the stencils only
+# move the point along the valley for a gain below the ridge's rounding.
+_EXACT_RIDGE = 2.0
 
 
 @_quiet
@@ -484,8 +488,11 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     # H is singular, Newton stops, and a minimum far above the best can fall to a rival's
     # cost in a narrow valley), but not for a fit already exact to rounding (cost <=
     # _EXACT_FIT: there the exact fits form a valley) nor where nothing in the cone fits
-    # (cost >= _NO_FIT: the force's torque points away, no rival of any answer).
+    # (cost >= _NO_FIT: the force's torque points away, no rival of any answer), nor for
+    # a fit exact but for the ridge's own cost (_EXACT_RIDGE times _ridge_floor).
     rest = np.flatnonzero(~(conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
+    if rest.size:  # an exact fit but for the ridge's own cost: no stencils either
+        rest = rest[c[rest] > _EXACT_RIDGE * _ridge_floor(cm, k[rest], t[rest], p[rest], f[rest])]
     if rest.size:
         t[rest], p[rest], c[rest], f[rest], ev = _stencil_polish(
             cm, k[rest], L[rest], t[rest], p[rest], c[rest], f[rest], spacing, mu)
@@ -493,6 +500,16 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     pts = [_as_point(robot, int(k[m]), float(t[m]), float(p[m]), cm.tau_norm * f[m], float(c[m]))
            for m in range(len(idx))]
     return pts, evals
+
+
+def _ridge_floor(cm: ConeMeasurement, k, t, p, f) -> np.ndarray:
+    """(M,) The cost the ridge alone gives an exact fit at the points (segment k, t [m],
+    phi [rad]) with forces f (M, 3) over |tau_ext|: with H + rho I for H (rho = _RIDGE
+    tr H), e^T (H + rho I)^-1 e = 1 - rho |w|^2 + O(rho^2) where e = H w, e^T w = 1, so
+    1 - cos = rho |w|^2 / 2 (first order; on the mix's noise-free pushes the exact fits'
+    cost is 1.00-1.05 times it, 5e-13 to 9e-11)."""
+    V = _at(cm, k, t, p)
+    return 0.5 * _RIDGE * (V[0] + V[3] + V[5]) * np.einsum("mi,mi->m", f, f)
 
 
 def _stencil_polish(cm, k, L, t, p, c, f, spacing, mu):
