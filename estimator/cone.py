@@ -73,6 +73,11 @@ _RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays
 _TIGHT = 1e-12  # a cosine this close to the least-squares bound is the cone's best
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 _FAINT = 1e-6  # |normal torque|^2 / scale below which its cosine is not read off e0 / sqrt(A)
+# A cost at or below this many times the ridge's own cost of an exact fit (_ridge_floor) is
+# an exact fit (on the mix's, 1.00-1.05 times it): the profile does not refine its phi, nor
+# polish_2d run its stencils, which would only move it along a flat valley of exact fits
+# for a gain below the ridge's rounding.
+_EXACT_RIDGE = 2.0
 
 
 _PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
@@ -354,7 +359,10 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     j = np.argmin(cost, axis=1)
     c, p, f = cost[rows, j], _PHI[j], w[:, rows, j].T
     evals = cost.size
-    r = np.flatnonzero(c <= cap)  # the s whose phi is refined
+    r = np.flatnonzero(c <= cap)  # the s whose phi is refined, but for those whose fit is
+    # exact but for the ridge's own cost (a flat valley: refining would move phi along it)
+    fine = c[r] <= _EXACT_RIDGE * _ridge_floor(V[:, r, j[r]], f[r])
+    r, fine = r[~fine], r[fine]
     h = 2 * np.pi / N_PHI
     # The neighbours of each refined s's best sample, as an evaluation capped at its cost
     # returns them: exact where their bound is below it, the bound elsewhere.
@@ -364,7 +372,7 @@ def cone_profile(cm: ConeMeasurement, meas, grid: Grid, mu: float, reach=None):
     evals += (3 * PHI_ROUNDS - 2) * len(r)
     c[r], p[r], f[r] = cr, pr, fr
     ok = exact.all(axis=1)
-    ok[r] = True
+    ok[r], ok[fine] = True, True  # (the best sample of a fine s is exact: see _row_bound)
     p = np.arctan2(np.sin(p), np.cos(p))
     prof = ConeProfile(meas=meas, s=grid.s, segment=k, t=t, cost=c, valid=c < WORST_COST,
                        cone=cm, best_phi=p, forces=cm.tau_norm * f, exact=ok)
@@ -451,10 +459,6 @@ _SHRINK = 0.25  # the least factor of the stencil from one polish round to the n
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 _EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
 _NO_FIT = 0.5  # ... and at or above which (60 deg off: nothing in the cone fits there)
-# ... nor at or below this many times the ridge's own cost of an exact fit (_ridge_floor):
-# the exact fits of a flat valley, 1.00-1.05 times it on the mix, where the stencils only
-# move the point along the valley for a gain below the ridge's rounding.
-_EXACT_RIDGE = 2.0
 
 
 @_quiet
@@ -492,7 +496,8 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     # a fit exact but for the ridge's own cost (_EXACT_RIDGE times _ridge_floor).
     rest = np.flatnonzero(~(conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
     if rest.size:  # an exact fit but for the ridge's own cost: no stencils either
-        rest = rest[c[rest] > _EXACT_RIDGE * _ridge_floor(cm, k[rest], t[rest], p[rest], f[rest])]
+        floor = _ridge_floor(_at(cm, k[rest], t[rest], p[rest]), f[rest])
+        rest = rest[c[rest] > _EXACT_RIDGE * floor]
     if rest.size:
         t[rest], p[rest], c[rest], f[rest], ev = _stencil_polish(
             cm, k[rest], L[rest], t[rest], p[rest], c[rest], f[rest], spacing, mu)
@@ -502,13 +507,12 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     return pts, evals
 
 
-def _ridge_floor(cm: ConeMeasurement, k, t, p, f) -> np.ndarray:
-    """(M,) The cost the ridge alone gives an exact fit at the points (segment k, t [m],
-    phi [rad]) with forces f (M, 3) over |tau_ext|: with H + rho I for H (rho = _RIDGE
-    tr H), e^T (H + rho I)^-1 e = 1 - rho |w|^2 + O(rho^2) where e = H w, e^T w = 1, so
+def _ridge_floor(V: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(M,) The cost the ridge alone gives an exact fit at M points (V (9, M) as _solve's)
+    with forces f (M, 3) over |tau_ext|: with H + rho I for H (rho = _RIDGE tr H),
+    e^T (H + rho I)^-1 e = 1 - rho |w|^2 + O(rho^2) where e = H w, e^T w = 1, so
     1 - cos = rho |w|^2 / 2 (first order; on the mix's noise-free pushes the exact fits'
     cost is 1.00-1.05 times it, 5e-13 to 9e-11)."""
-    V = _at(cm, k, t, p)
     return 0.5 * _RIDGE * (V[0] + V[3] + V[5]) * np.einsum("mi,mi->m", f, f)
 
 
