@@ -74,9 +74,9 @@ _TIGHT = 1e-12  # a cosine this close to the least-squares bound is the cone's b
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 _FAINT = 1e-6  # |normal torque|^2 / scale below which its cosine is not read off e0 / sqrt(A)
 # A cost at or below this many times the ridge's own cost of an exact fit (_ridge_floor) is
-# an exact fit (on the mix's, 1.00-1.05 times it): the profile does not refine its phi, nor
-# polish_2d run its stencils, which would only move it along a flat valley of exact fits
-# for a gain below the ridge's rounding.
+# an exact fit (the mix's bests 1.00-1.05 times it, true points up to 1.1: tests/test_cone):
+# the profile does not refine its phi, nor polish_2d run its stencils, which would only
+# move it along a flat valley of exact fits for a gain below the ridge's rounding.
 _EXACT_RIDGE = 2.0
 
 
@@ -512,7 +512,7 @@ def _ridge_floor(V: np.ndarray, f: np.ndarray) -> np.ndarray:
     with forces f (M, 3) over |tau_ext|: with H + rho I for H (rho = _RIDGE tr H),
     e^T (H + rho I)^-1 e = 1 - rho |w|^2 + O(rho^2) where e = H w, e^T w = 1, so
     1 - cos = rho |w|^2 / 2 (first order; on the mix's noise-free pushes the exact fits'
-    cost is 1.00-1.05 times it, 5e-13 to 9e-11)."""
+    best costs are 1.00-1.05 times it, 5e-13 to 9e-11)."""
     return 0.5 * _RIDGE * (V[0] + V[3] + V[5]) * np.einsum("mi,mi->m", f, f)
 
 

@@ -343,3 +343,44 @@ def test_cone_profile_is_exact_within_reach_and_a_bound_beyond(path):
         cost, _ = best_in_cone(cm, prof.segment[ex], prof.t[ex], prof.best_phi[ex], 0.5)
         assert np.max(np.abs(cost - prof.cost[ex])) < 1e-10
         assert np.all(prof.cost[~prof.exact] > best.cost + reach(best.cost))
+
+
+def test_an_exact_fit_costs_the_ridge_floor(robot, lwr7_truth):
+    """At the true surface point of a noise-free push on every link (MuJoCo's torques: an
+    exact fit), the cost of the best cone force is cone._ridge_floor's first-order cost of
+    the ridge, rho |w|^2 / 2 (rho = _RIDGE tr H), to 20 % (seen 1.00-1.095 here, 1.00-1.05
+    for the estimates' bests on the mix): the bar (_EXACT_RIDGE = 2 floors) below which the
+    profile's refinement in phi and the stencils are skipped catches exact fits, and
+    nothing that fits worse than twice that."""
+    rng = np.random.default_rng(40)
+    ratios = []
+    for _ in range(14):
+        q, k, phi, _, c = _tilted(lwr7_truth, rng, range(7), TILT)
+        cm = cone_measure(robot, robot.backbone(q), c.tau)
+        kk, tt, pp = np.array([k]), np.array([c.t]), np.array([phi])
+        cost, f = best_in_cone(cm, kk, tt, pp, 0.5)
+        floor = cone._ridge_floor(cone._at(cm, kk, tt, pp), f / cm.tau_norm)
+        ratios.append(cost[0] / floor[0])
+    assert 0.9 < min(ratios) and max(ratios) < 1.2, ratios
+
+
+def test_exact_fits_in_a_flat_valley_skip_the_polish_and_keep_the_answer(robot, lwr7_truth,
+                                                                         monkeypatch):
+    """Noise-free pushes on lwr7's links 1-2 (two joints respond: a flat valley of exact
+    fits): with the exact-fit skips (_EXACT_RIDGE) the estimate names the same link, kind
+    and valleys as with them off (_EXACT_RIDGE = 0: every s refined, every stencil run),
+    at a cost within two ridge floors (the skips move the point along the valley only),
+    in fewer evaluations."""
+    rng = np.random.default_rng(41)
+    est = ContactEstimator(robot, force_model="cone")
+    fewer = 0
+    for _ in range(4):
+        q, _, _, _, c = _tilted(lwr7_truth, rng, [0, 1], TILT)
+        e = est.estimate(q, c.tau)
+        with monkeypatch.context() as m:
+            m.setattr(cone, "_EXACT_RIDGE", 0.0)
+            full = est.estimate(q, c.tau)
+        assert (e.body, e.ambiguity, e.valleys) == (full.body, full.ambiguity, full.valleys)
+        assert e.cost <= full.cost + 1e-11  # two floors (~1e-12 each) above the exact fit
+        fewer += e.evaluations < full.evaluations
+    assert fewer >= 2
