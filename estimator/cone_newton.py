@@ -176,23 +176,36 @@ def _newton_direction(g, G, fits):
 def _cholesky_solve(M, b):
     """M^-1 b (M symmetric (n, n) lists) by Cholesky, or None where M is not positive
     definite (a pivot <= 1e-12: M's diagonal is about 1)."""
+    # The sums accumulated from 0 left to right in plain loops: the values of sum() over a
+    # generator (CPython 3.11 adds floats in order), at half the cost.
     n = len(b)
     L = [[0.0] * n for _ in range(n)]
     for i in range(n):
+        Li = L[i]
         for j in range(i + 1):
-            x = M[i][j] - sum(L[i][k] * L[j][k] for k in range(j))
+            Lj = L[j]
+            acc = 0
+            for k in range(j):
+                acc += Li[k] * Lj[k]
+            x = M[i][j] - acc
             if i == j:
                 if not x > 1e-12:
                     return None
-                L[i][i] = math.sqrt(x)
+                Li[i] = math.sqrt(x)
             else:
-                L[i][j] = x / L[j][j]
+                Li[j] = x / Lj[j]
     y = [0.0] * n
     for i in range(n):
-        y[i] = (b[i] - sum(L[i][k] * y[k] for k in range(i))) / L[i][i]
+        Li, acc = L[i], 0
+        for k in range(i):
+            acc += Li[k] * y[k]
+        y[i] = (b[i] - acc) / Li[i]
     z = [0.0] * n
     for i in reversed(range(n)):
-        z[i] = (y[i] - sum(L[k][i] * z[k] for k in range(i + 1, n))) / L[i][i]
+        acc = 0
+        for k in range(i + 1, n):
+            acc += L[k][i] * z[k]
+        z[i] = (y[i] - acc) / L[i][i]
     return z
 
 
