@@ -7,8 +7,9 @@ over the azimuth a of the tangential part. n and d are trigonometric polynomials
 (on_surface: N_AZIMUTH samples and the least-squares force's own azimuth, zoom rounds on a
 table of N_TABLE azimuths and a parabola's vertex). Where W^T H W nearly vanishes at some
 azimuth (a link with few joints) the cosine peaks sharply there, narrower than the zoom's
-first round: those points (NARROW) are solved again by Newton steps on the azimuth, from the
-best sample and from the least d (_on_surface_newton), the better answer kept.
+first round: at those points (NARROW) d's two local minima are found (_least_d2) and
+Newton steps on the azimuth (_polish) start from the zoom's answer and from the peak near
+each minimum, the better answer kept.
 """
 
 from __future__ import annotations
@@ -18,16 +19,17 @@ import numpy as np
 N_AZIMUTH = 16  # samples of the tangential part's azimuth on the cone's surface (22.5 deg)
 N_TABLE = 4096  # the azimuths the surface search zooms on (0.088 deg apart)
 AZIMUTH_ROUNDS = (64, 8, 1)  # steps [table entries] of its zoom rounds, offsets -4..4 each
-NEWTON_STEPS = 6  # Newton steps on the azimuth (the narrow peaks)
-MAX_STEP = 0.4  # [rad] the largest Newton step on the azimuth
-DMIN_STEPS = 3  # Newton steps toward the least W^T H W (the second start)
+MAX_STEP = 0.4  # [rad] the largest Newton step on d (_least_d2)
+DMIN_STEPS = 3  # Newton steps toward each local minimum of W^T H W (_least_d2)
+POLISH_STEPS = 3  # Newton steps of the polish near d's minima (_polish)
 NARROW = 0.02  # least / mean d over the samples below which the peak may lie between them
-VERY_NARROW = 1e-3  # ... below which it may be narrower than the zoom's first round
 _TABLE_STEP = 2 * np.pi / N_TABLE  # [rad]
 # Least W^T H W on the cone's surface, relative to its mean over the azimuth: below it the
 # torque of W is rounding, and n / sqrt(d) of two roundings could even exceed 1.
 _D_FLOOR = 1e-9
 _CHUNK = 1300  # points per matrix product of the surface search (BLAS threads from ~1400)
+# Newton's divisions meet d' = 0 or n = 0 at some starts: those iterates are never kept.
+_QUIET = np.errstate(divide="ignore", invalid="ignore", over="ignore")
 _TURNS = np.array([1.0, 1.0, 2.0])  # Z_n, Z_1, Z_2 turn by a, a, 2 a
 
 
@@ -66,7 +68,7 @@ def on_surface(Vo: np.ndarray, a0: np.ndarray, mu: float):
     n / sqrt(d) where n > 0): N_AZIMUTH samples and the least-squares force's own azimuth a0
     (M,), zoom rounds of nine around the best on the table of N_TABLE azimuths
     (AZIMUTH_ROUNDS, _zoom) from the best of those, and from another local maximum among the
-    samples where there is one; the narrow peaks again by _on_surface_newton. Returns (cos (M,),
+    samples where there is one; the narrow peaks again by _polish. Returns (cos (M,),
     w (3, M)).
 
     Where e0 + mu |(e1, e2)| <= 0 (-e in the dual cone) no force of the cone has e . w > 0:
@@ -107,7 +109,7 @@ def _search(Vo: np.ndarray, a0: np.ndarray, mu: float):
     peaks[rows, j] = False
     two = np.flatnonzero(peaks.any(axis=1))
     # Where d nearly vanishes between the samples the cosine peaks sharply there: a zoom
-    # from the sample of least d too (and Newton steps where even that peak is too narrow).
+    # from the least d too, and Newton steps near both of d's minima (_polish).
     dmean = np.abs(d_c.mean(axis=1))
     low = np.flatnonzero(d_c.min(axis=1) < NARROW * dmean)
     extras, bases = [base], [base]
@@ -116,11 +118,11 @@ def _search(Vo: np.ndarray, a0: np.ndarray, mu: float):
         bases.append(_COARSE[np.argmax(np.where(peaks[two], sc[two], -np.inf), 1)])
     narrow = low[:0]
     if low.size:
-        a_low = _least_d(Wz[low], _AZ[np.argmin(d_c[low], axis=1)])  # where d is least
-        d_low = _score(Wz[low], a_low, floor[low], values=True)[4]
+        W8 = np.ascontiguousarray(Wz[low].T)  # (8, m) rows, for the Newton steps
+        ad = _least_d2(W8, d_c[low])  # (2, m) d's two local minima (the least first)
         extras.append(low)
-        bases.append(np.rint(a_low * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1))
-        narrow = low[d_low < VERY_NARROW * dmean[low]]
+        bases.append(np.rint(ad[0] * (1 / _TABLE_STEP)).astype(np.intp) & (N_TABLE - 1))
+        narrow = np.flatnonzero(_d_at(W8, ad[0]) < NARROW * dmean[low])
     if len(bases) == 1:
         n, d, c, s = _zoom(Wz, base, floor)
     else:
@@ -136,11 +138,14 @@ def _search(Vo: np.ndarray, a0: np.ndarray, mu: float):
         m = len(rows)
         n, d, c, s = n[:m], d[:m], c[:m], s[:m]
     r, w = _best_force(n, d, c, s, Vo[0], Vo[6], mu)
-    if narrow.size:
-        r_n, w_n = _on_surface_newton(Vo[:, narrow], a0[narrow], mu)
-        better = r_n > r[narrow]
-        r[narrow[better]] = r_n[better]
-        w[:, narrow[better]] = w_n[:, better]
+    if narrow.size:  # the peaks near d's minima, narrower than the zoom's rounds
+        idx = low[narrow]
+        a_z = np.arctan2(s[idx], c[idx])
+        a_n, n_n, d_n = _polish(W8[:, narrow], a_z, ad[:, narrow], floor[idx])
+        r_n, w_n = _best_force(n_n, d_n, np.cos(a_n), np.sin(a_n), Vo[0, idx], Vo[6, idx], mu)
+        better = r_n > r[idx]
+        r[idx[better]] = r_n[better]
+        w[:, idx[better]] = w_n[:, better]
     return r, w
 
 
@@ -176,56 +181,6 @@ def _zoom(Wz: np.ndarray, base: np.ndarray, floor: np.ndarray):
     return n, d, np.where(better, c, _COS[base]), np.where(better, s, _SIN[base])
 
 
-def _on_surface_newton(Vo: np.ndarray, a0: np.ndarray, mu: float):
-    r"""Best force on the cone's surface: max over the azimuth a of n(a) / sqrt(d(a)),
-    n = e . W, d = W^T H W, W = (1, mu cos a, mu sin a), at M points (Vo (9, M) as _solve's V).
-
-    n and d are trigonometric polynomials of degree 1 and 2 in a (closed forms):
-
-        n(a) = e0 + Re(Z_n e^{-ia}),   Z_n = mu (e1 + i e2)
-        d(a) = A + mu^2 (D + F) / 2 + Re(Z_1 e^{-ia}) + Re(Z_2 e^{-2ia}),
-               Z_1 = 2 mu (B + i C),   Z_2 = mu^2 ((D - F) / 2 + i E)
-
-    so their values at N_AZIMUTH azimuths of all M points are one matrix product, and their
-    derivatives in a closed forms too. Four starts: the best of those samples, the best other
-    local maximum among them, the least-squares force's own azimuth a0 (M,), and where d is
-    least (near a zero of d, where W makes almost no torque, the cosine peaks sharply: a link
-    with few joints).
-    From each, NEWTON_STEPS Newton steps on log n - log d / 2 (each at most about the peak's
-    width, sqrt(least / mean d) [rad], and MAX_STEP; a step of that size uphill where the
-    curvature is not negative); the best azimuth seen
-    is kept. Returns (cos (M,), w (3, M))."""
-    Wz = Vo.T @ surface_map(mu)  # (M, 8): Z_n, Z_1, Z_2 as (Re, Im), d0, e0
-    rows = np.arange(len(a0))
-    Bc = Wz[:, :6] @ _COARSE_BASIS  # (M, 2 N_AZIMUTH)
-    d0, e0 = Wz[:, 6], Wz[:, 7]
-    floor = _D_FLOOR * d0
-    n_c = e0[:, None] + Bc[:, :N_AZIMUTH]
-    d_c = np.maximum(d0[:, None] + Bc[:, N_AZIMUTH:], floor[:, None])
-    sc = n_c * np.abs(n_c) / d_c
-    j = np.argmax(sc, axis=1)
-    peaks = (sc > sc[:, _PREV]) & (sc >= sc[:, _NEXT])
-    second = np.argmax(np.where(peaks, sc, -np.inf) - np.inf * (np.arange(N_AZIMUTH) == j[:, None]),
-                       axis=1)
-    a = np.stack([_AZ[j], _AZ[second], a0, _least_d(Wz, _AZ[np.argmin(d_c, axis=1)])])  # starts
-    # Steps at most about the peak's width near a zero of d (sqrt of least / mean d), and
-    # at most MAX_STEP.
-    lim = np.minimum(MAX_STEP, np.sqrt(d_c.min(axis=1) / np.abs(d_c.mean(axis=1)) + 1e-8))
-    best_sc, best_a = np.full(a.shape, -np.inf), a.copy()
-    for i in range(NEWTON_STEPS + 1):
-        sc, g1, g2, n = _score(Wz, a, floor, derivatives=i < NEWTON_STEPS)
-        better = sc > best_sc
-        best_sc, best_a = np.where(better, sc, best_sc), np.where(better, a, best_a)
-        if i == NEWTON_STEPS:
-            break
-        step = np.where(g2 < 0, -g1 / g2, np.sign(g1) * lim)
-        a = a + np.where(n > 0, np.minimum(np.maximum(step, -lim), lim), 0.0)
-    best_a = best_a[np.argmax(best_sc, axis=0), rows]
-    _, _, _, n, d = _score(Wz, best_a, floor, values=True)
-    c, s = np.cos(best_a), np.sin(best_a)
-    return _best_force(n, d, c, s, Vo[0], e0, mu)
-
-
 def _best_force(n, d, c, s, A, e0, mu: float):
     """The cosine r (M,) and the force w (3, M) (per unit of the amplitude's scale) of the
     surface force at azimuth (cos, sin) = (c, s) with its n, d (M,), or of the normal force
@@ -245,18 +200,81 @@ def _best_force(n, d, c, s, A, e0, mu: float):
     return np.minimum(r, 1.0), w
 
 
-def _least_d(Wz, a):
-    """The azimuths [rad] (M,) where d of _on_surface's points is least: DMIN_STEPS Newton
-    steps on d from a (M,) (at most MAX_STEP each; d is smooth there, its logarithm not)."""
-    _, _, u, v, x, y, _, _ = Wz.T
+@_QUIET
+def _least_d2(W8, d_c):
+    """d's two local minima [rad] (2, m) of m points (W8 (8, m) rows as surface_map's columns,
+    d_c (m, N_AZIMUTH) d at the samples): DMIN_STEPS Newton steps on d from the least sample
+    and from the least other local minimum among the samples (else the opposite azimuth);
+    the lower of the two first. d is a trigonometric polynomial of degree 2: two minima at
+    most, and the cosine's narrow peaks lie near them."""
+    _, _, u, v, x, y, _, _ = W8
+    rows = np.arange(d_c.shape[0])
+    j1 = np.argmin(d_c, axis=1)
+    dl = (d_c < d_c[:, _PREV]) & (d_c <= d_c[:, _NEXT])
+    dl[rows, j1] = False
+    j2 = np.argmin(np.where(dl, d_c, np.inf), axis=1)
+    j2 = np.where(dl[rows, j2], j2, (j1 + N_AZIMUTH // 2) % N_AZIMUTH)
+    a = _AZ[np.stack([j1, j2])]
     for _ in range(DMIN_STEPS):
         c, s = np.cos(a), np.sin(a)
         c2, s2 = c * c - s * s, 2 * c * s
         d1 = v * c - u * s + 2 * (y * c2 - x * s2)
-        d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)
-        step = np.where(d2 > 0, -d1 / np.where(d2 > 0, d2, 1.0), -np.sign(d1) * MAX_STEP)
+        d2 = -(u * c + v * s) - 4 * (x * c2 + y * s2)  # d'' (> 0 near a minimum)
+        step = -d1 / np.abs(d2)  # downhill either way
         a = a + np.minimum(np.maximum(step, -MAX_STEP), MAX_STEP)
-    return a
+    swap = _d_at(W8, a[1]) < _d_at(W8, a[0])
+    return np.where(swap, a[::-1], a)
+
+
+def _d_at(W8, a):
+    """d at azimuths a (m,) [rad] of _least_d2's points (no floor)."""
+    _, _, u, v, x, y, d0, _ = W8
+    c, s = np.cos(a), np.sin(a)
+    return d0 + u * c + v * s + x * (c * c - s * s) + y * (2 * c * s)
+
+
+@_QUIET
+def _polish(W8, a_z, ad, floor):
+    """Newton steps on log n - log d / 2 at m points (W8 (8, m)) from three starts: the
+    zoom's azimuth a_z (m,) and, near d's two minima ad (2, m), the peak of n / sqrt(d) with
+    n linear and d quadratic there (d = dm + k t^2: t = n' dm / (k n)). Each step at most
+    the dip's width sqrt(dm / k) (or t, and at most the zoom's second round), uphill where
+    the curvature is not negative; the best azimuth seen is kept. Returns (a, n, d) (m,)."""
+    p, q, u, v, x, y, d0, e0 = W8
+    c, s = np.cos(ad), np.sin(ad)
+    c2, s2 = c * c - s * s, 2 * c * s
+    n = e0 + p * c + q * s
+    dm = np.maximum(d0 + u * c + v * s + x * c2 + y * s2, floor)
+    k = np.maximum(0.5 * (-(u * c + v * s) - 4 * (x * c2 + y * s2)), 1e-300)  # d'' / 2
+    cap = 64 * _TABLE_STEP  # the zoom's first round
+    t = np.minimum(np.maximum((q * c - p * s) * dm / (k * n), -cap), cap)
+    lim = np.minimum(np.maximum(np.sqrt(dm / k), np.abs(t)), cap)
+    a = np.concatenate([a_z[None], ad + t])  # (3, m)
+    lim = np.concatenate([np.full((1, len(a_z)), cap), lim])
+    best_sc, best_a = np.full(a.shape, -np.inf), a
+    for i in range(POLISH_STEPS + 1):
+        c, s = np.cos(a), np.sin(a)
+        c2, s2 = c * c - s * s, 2 * c * s
+        nt = p * c + q * s
+        n = nt + e0
+        g, h = u * c + v * s, x * c2 + y * s2  # d = d0 + g + h, d'' = -(g + 4 h)
+        d = np.maximum(d0 + g + h, floor)
+        sc = n * np.abs(n) / d
+        better = sc > best_sc
+        best_sc, best_a = np.where(better, sc, best_sc), np.where(better, a, best_a)
+        if i == POLISH_STEPS:
+            break
+        rn = (q * c - p * s) / n
+        rd = (v * c - u * s + 2 * (y * c2 - x * s2)) / d
+        g1 = rn - 0.5 * rd
+        g2 = 0.5 * ((g + 4 * h) / d + rd * rd) - nt / n - rn * rn
+        step = g1 / np.abs(g2)  # Newton's where g2 < 0, else uphill
+        a = np.where(better, a + np.minimum(np.maximum(step, -lim), lim), 0.5 * (a + best_a))
+    rows = np.arange(len(a_z))
+    a = best_a[np.argmax(best_sc, axis=0), rows]
+    c, s = np.cos(a), np.sin(a)
+    n = e0 + p * c + q * s
+    return a, n, np.maximum(_d_at(W8, a), floor)
 
 
 def _score(Wz, a, floor, derivatives=False, values=False):
