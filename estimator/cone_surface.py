@@ -111,7 +111,9 @@ def _search(Vo: np.ndarray, a0: np.ndarray, mu: float):
     # Where d nearly vanishes between the samples the cosine peaks sharply there: a zoom
     # from the least d too, and Newton steps near both of d's minima (_polish).
     dmean = np.abs(d_c.mean(axis=1))
-    low = np.flatnonzero(d_c.min(axis=1) < NARROW * dmean)
+    jd = np.argmin(d_c, axis=1)  # d's least sample, and the parabola's vertex through it
+    y0, y1, y2 = d_c[rows, _PREV[jd]], d_c[rows, jd], d_c[rows, _NEXT[jd]]
+    low = np.flatnonzero(y1 - (y0 - y2) ** 2 / (8 * np.abs(y0 - 2 * y1 + y2)) < NARROW * dmean)
     extras, bases = [base], [base]
     if two.size:
         extras.append(two)
