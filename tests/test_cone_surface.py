@@ -120,3 +120,48 @@ def test_a_link_whose_torque_sees_only_the_tangential_force():
     assert np.allclose(cos, exact, rtol=1e-12, atol=0), (cos - exact)
     assert np.all(w[2] > 0)  # (w1 is free to order eps: every such force turns the joint alike)
     assert np.allclose(np.hypot(w[1], w[2]), MU * w[0], rtol=1e-9)
+
+
+# (A, B, C, D, E, F, e0, e1, e2, a0) of six points recorded from the cone's estimate() on the
+# mix (benchmarks/cone_surface_kkt --capture), where d = W^T H W dips to 2.5e-7 .. 1e-3 of
+# its mean at one or two azimuths and the search before the polish near d's minima fell
+# short by 0.02 .. 0.18 (0.817, 0.861, 0.872, 0.892, 0.892, 0.975).
+_NARROW = np.array([
+    [2.8662809975553963e-07, 1.2482653550641026e-06, -3.477708349297677e-05,
+     5.436195625752221e-06, -0.00015145419861191384, 0.004442330567582075,
+     -5.536590899788267e-05, -0.00024111853368577905, 0.021542454452074367, 0.038692611097856],
+    [0.02123961371755521, 0.030059673784211958, 0.037430000137089046, 0.12008969649919107,
+     0.037769396136470935, 0.06894277764625117, -0.005044613818615023, 0.2704510723151705,
+     -0.06331451055647741, -0.6137274245381285],
+    [3.5596164782077234e-05, 0.00038755324401847736, 1.406881560571574e-05,
+     0.004219485944255433, 0.0001531742299072301, 5.63588196639641e-06,
+     -0.004434350445009076, -0.04827899047003631, -0.0015706121743460362, 1.61147357489958],
+    [3.5596164782077234e-05, 0.00038755324401847736, 1.406881560571574e-05,
+     0.004219485944255433, 0.0001531742299072301, 5.63588196639641e-06,
+     -0.004593428690614163, -0.0500109548690617, -0.00164023748179407, 1.611829320593164],
+    [8.909300398023085e-06, 0.00019400001607473583, 2.408040386515463e-06,
+     0.004224350350031609, 5.243507941637421e-05, 1.7276962342835234e-06,
+     -0.0019234117249641363, -0.04188229031109407, 0.00026656426270120454, 1.5967240662147806],
+    [2.3803321292482106e-06, 5.183173202213455e-05, 8.585088691307151e-05,
+     0.001128635964786216, 0.0018694030625321322, 0.003105274705750214,
+     -0.0012692331585822763, -0.02763755202812907, -0.04410259071103694, 2.630427141832233],
+])
+
+
+def test_narrow_peaks_near_either_minimum_of_the_torque_of_w():
+    """Where W^T H W nearly vanishes at an azimuth (links with few joints) the cosine peaks
+    there, narrower than the zoom's rounds, and the better peak may lie near d's shallower
+    minimum: on the six recorded points cos is no less than the best of 4e5 boundary angles
+    (1.6e-5 rad apart, the peaks >= 5e-4 wide) less 1e-9, at least 0.99 (the scan's), and
+    the cosine its own force makes (within 1e-9 relative: d there is 2.5e-7 of its terms,
+    so n / sqrt(d) carries about 1e-10 of rounding)."""
+    Vo, a0 = _NARROW[:, :9].T.copy(), _NARROW[:, 9].copy()
+    H = np.array([[[A, B, C], [B, D, E], [C, E, F]] for A, B, C, D, E, F in Vo[:6].T])
+    e = Vo[6:].T
+    with np.errstate(all="ignore"):
+        cos, w = cone_surface.on_surface(Vo, a0, MU)
+    scan = _scan(H, e, 400_000)
+    assert np.all(scan > 0.99)
+    assert np.all(cos >= scan - 1e-9), cos - scan
+    own = np.einsum("mi,mi->m", e, w.T) / np.sqrt(np.einsum("mi,mij,mj->m", w.T, H, w.T))
+    assert np.allclose(cos, np.minimum(own, 1.0), rtol=1e-9, atol=0)
