@@ -74,12 +74,14 @@ class EstimateTable:
     """Writes rows to ``path``: Parquet when it ends in .parquet (needs pyarrow), else CSV
     (floats written exactly: ``repr``; the bytes ``csv.writer`` writes).
 
-    Rows are held in columns (one list per column) and written every :data:`_BATCH` rows,
-    a column at a time (``repr`` mapped over a column; one Parquet row group)."""
+    Rows are held as :func:`estimate_row`'s tuples of floats and strings (no estimate is
+    kept: a block of them would be garbage collector work and memory) and written every
+    :data:`_BATCH` rows, a column at a time (``repr`` mapped over a column; one Parquet
+    row group)."""
 
     def __init__(self, path: Path, parquet: bool):
         self.path, self.parquet, self.rows = path, parquet, 0
-        self._cols: list[list] = [[] for _ in COLUMNS]
+        self._held: list[tuple] = []  # rows not yet written
         if parquet:
             try:
                 import pyarrow as pa
@@ -100,16 +102,24 @@ class EstimateTable:
 
     def write(self, row: tuple) -> None:
         """One row (see :data:`COLUMNS`, :func:`estimate_row`)."""
-        for col, v in zip(self._cols, row, strict=True):
-            col.append(v)
+        self._held.append(row)
         self.rows += 1
-        if len(self._cols[0]) >= _BATCH:
+        if len(self._held) >= _BATCH:
+            self._flush()
+
+    def add(self, t: float, e: ContactEstimate | None, tau: np.ndarray, event: str,
+            v: Verdict) -> None:
+        """``write(estimate_row(t, e, tau, event, v))``."""
+        self._held.append(estimate_row(t, e, tau, event, v))
+        self.rows += 1
+        if len(self._held) >= _BATCH:
             self._flush()
 
     def _flush(self) -> None:
-        cols, self._cols = self._cols, [[] for _ in COLUMNS]
-        if not cols[0]:
+        held, self._held = self._held, []
+        if not held:
             return
+        cols = list(zip(*held, strict=True))  # the rows' tuples (floats, strings) as columns
         if self.parquet:
             self._writer.write_table(self._pa.table(
                 {c: self._pa.array(v, type=self._schema.field(c).type)

@@ -46,7 +46,7 @@ from estimator import (
 
 from .logs import LogError, atomic_output
 from .onset import MEASURED_FLOOR, ONSETS, Onset, measured_on, onset_of
-from .outputs import EstimateTable, LogRecording, estimate_row
+from .outputs import EstimateTable, LogRecording
 from .robot import LoadedRobot, load_robot
 from .source import LogSource
 from .tare import SETTLE_TIME_CONSTANTS, RestFinder, Tare, given_windows
@@ -607,7 +607,7 @@ class _Outputs:
 
     def write(self, step: int, t: float, q, tau, e, event: str, v: Verdict) -> None:
         if self.table is not None:
-            self.table.write(estimate_row(t, e, tau, event, v))
+            self.table.add(t, e, tau, event, v)
         if self.recording is not None:
             self.recording.log(step, t, q, tau, e, event)
 

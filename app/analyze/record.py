@@ -88,65 +88,101 @@ class LogRecording:
                 or (e is not None) != self._had_estimate
                 or (e is not None and t >= self._next_full))
         self._had_estimate = e is not None
-        if not full:
-            self._rows.append((step, t, np.array(q, dtype=float), np.array(tau, dtype=float),
-                               e, self.recorder.event_lines(event, e)))
-            if len(self._rows) >= BLOCK:
-                self._send()
-            return
-        # The held column steps stay held: each row carries its own step and time, so the
-        # viewer places them as it would had they been sent first (a send per block, not
-        # per full step: 7 -> 1 on a 3 s in-contact log).
-        self.recorder.log_step(step, q=q, tau_measured=tau, estimate=e, sim_time=t,
-                               event=event)
-        self.full_steps += 1
-        self._next_full = t + LANDSCAPE_PERIOD
+        q, tau = np.array(q, dtype=float), np.array(tau, dtype=float)
+        self._rows.append((step, t, q, tau, e, self.recorder.event_lines(event, e), full))
+        if full:
+            # The views' images and markers now (RunRecorder.log_views, what log_step logs
+            # there); the step's other entities with the column steps' (_send).
+            rec = self.recorder.rec
+            rec.set_time("step", sequence=int(step))
+            rec.set_time("sim_time", duration=float(t))
+            self.recorder.log_views(q, tau, e)
+            self.full_steps += 1
+            self._next_full = t + LANDSCAPE_PERIOD
+        if len(self._rows) >= BLOCK:
+            self._send()
 
     def _send(self) -> None:
-        """Send the held column steps: one send_columns per entity."""
+        """Send the held steps: one send_columns per entity (and kind of row). Each row
+        carries its own step and time, so the viewer places them as had they been logged
+        one by one (the full steps' views were, in :meth:`log`)."""
         rows, self._rows = self._rows, []
         if not rows:
             return
         import rerun as rr
 
         rec = self.recorder.rec
-        for step, t, _, _, _, lines in rows:
+        for step, t, _, _, _, lines, _ in rows:
             if lines:
                 rec.set_time("step", sequence=int(step))
                 rec.set_time("sim_time", duration=float(t))
                 for text, level in lines:
                     self.recorder.log_event(text, level)
         steps = np.array([r[0] for r in rows], dtype=np.int64)
-        times = np.array([r[1] for r in rows], dtype=float)
-        index = [rr.TimeColumn("step", sequence=steps), rr.TimeColumn("sim_time", duration=times)]
-        states = [self.robot.backbone(r[2]) for r in rows]
+        # [ns] sim_time as each kind of step had it: TimeColumn's conversion of seconds
+        # (truncated) at the column steps, set_time's (rounded) at the full steps
+        times = (np.array([r[1] for r in rows], dtype=float) * 1e9).astype("timedelta64[ns]")
+        for i, r in enumerate(rows):
+            if r[6]:
+                times[i] = np.timedelta64(round(1e9 * float(r[1])), "ns")
+
+        def index(rows_at):
+            """The time columns at the rows ``rows_at`` (indices into ``rows``)."""
+            return [rr.TimeColumn("step", sequence=steps[rows_at]),
+                    rr.TimeColumn("sim_time", duration=times[rows_at])]
+
+        every = slice(None)
+        states = self.robot.states_for(np.array([r[2] for r in rows]))
         origin = np.array([s.origin for s in states])  # (n, nseg, 3)
         R = np.array([s.R_world_segment for s in states])  # (n, nseg, 3, 3)
         for k in range(origin.shape[1]):
-            rr.send_columns(f"world/arm/segment_{k}", index, rr.Transform3D.columns(
+            rr.send_columns(f"world/arm/segment_{k}", index(every), rr.Transform3D.columns(
                 translation=origin[:, k], mat3x3=R[:, k]), recording=rec)
         ends = origin + self.robot.lengths[None, :, None] * R[:, :, :, 2]
         strips = np.stack([origin, ends], axis=2).reshape(-1, 2, 3)  # (n nseg, 2, 3)
-        rr.send_columns("world/arm/backbone", index, rr.LineStrips3D.columns(
-            strips=list(strips)).partition([origin.shape[1]] * len(rows)), recording=rec)
+        rr.send_columns("world/arm/backbone", index(every), rr.LineStrips3D.columns(
+            strips=strips).partition([origin.shape[1]] * len(rows)), recording=rec)
         nv = self.robot.nv
         tau = np.array([r[3] for r in rows])
-        rr.send_columns("plots/torque/measured", index, rr.Scalars.columns(
+        rr.send_columns("plots/torque/measured", index(every), rr.Scalars.columns(
             scalars=tau.ravel()).partition([nv] * len(rows)), recording=rec)
         hit = [i for i, r in enumerate(rows) if r[4] is not None]
         if hit:
-            self._send_estimates([rows[i][4] for i in hit], [states[i] for i in hit],
-                                 [rr.TimeColumn("step", sequence=steps[hit]),
-                                  rr.TimeColumn("sim_time", duration=times[hit])])
+            self._send_estimates([rows[i] for i in hit], [states[i] for i in hit],
+                                 lambda at: index([hit[j] for j in at]))
+        full = [i for i, r in enumerate(rows) if r[6]]
+        if full:
+            self._send_clears([rows[i][4] is None for i in full], index, np.array(full))
 
-    def _send_estimates(self, es: list[ContactEstimate], states, index) -> None:
-        """The estimate's columns at the column steps that have one."""
+    def _send_clears(self, bare: list[bool], index, full: np.ndarray) -> None:
+        """The recursive clears of the full steps ``full`` (row indices; ``bare``: which of
+        them have no estimate), as RunRecorder.log_step logs them: the truths' and the
+        second contact's entities at each, the estimate's at those without one."""
         import rerun as rr
 
-        from app.recording.layout import EST_COLOR, VALLEY_COLOR
+        from app.recording.contacts import CONTACTS_ENTITIES, SECOND_TRUTH_ENTITIES
+        from app.recording.recorder import ESTIMATE_ENTITIES, TRUTH_ENTITIES
+
+        rec = self.recorder.rec
+        none = full[np.array(bare)]
+        for paths, at in ((ESTIMATE_ENTITIES, none), (TRUTH_ENTITIES, full),
+                          (SECOND_TRUTH_ENTITIES + CONTACTS_ENTITIES, full)):
+            if len(at):
+                clear = rr.Clear.columns(is_recursive=[True] * len(at))
+                for path in paths:
+                    rr.send_columns(path, index(at), clear, recording=rec)
+
+    def _send_estimates(self, rows: list[tuple], states, index_at) -> None:
+        """The estimate's columns at the held steps that have one (``rows``; ``index_at``:
+        the time columns at given positions in ``rows``)."""
+        import rerun as rr
+
+        from app.recording.layout import EST_COLOR, RIVAL_COLOR, VALLEY_COLOR
 
         rec, k, nv = self.recorder.rec, self.recorder.force_scale, self.robot.nv
+        es = [r[4] for r in rows]
         n = len(es)
+        index = index_at(range(n))
         rr.send_columns("plots/torque/explained", index, rr.Scalars.columns(
             scalars=np.concatenate([e.tau_explained for e in es])).partition([nv] * n),
             recording=rec)
@@ -167,11 +203,17 @@ class LogRecording:
         rr.send_columns("world/estimate/force", index, rr.Arrows3D.columns(
             origins=P - F, vectors=F, labels=[f"estimate {e.amplitude:.1f} N" for e in es]),
             recording=rec)
-        cands = [c for e in es for c in e.candidates]
+        # A full step logs its rivals with their colour and radius, or clears them (none);
+        # a column step sends its rivals (none: an empty batch).
+        full = [i for i, r in enumerate(rows) if r[6]]
+        bare = [i for i in full if not es[i].candidates]
+        drawn = [i for i in range(n) if not (rows[i][6] and not es[i].candidates)]
+        at = index_at(drawn)
+        cands = [c for i in drawn for c in es[i].candidates]
         CF = k * np.array([c.force for c in cands]).reshape(-1, 3)
         CP = np.array([c.surface_point for c in cands]).reshape(-1, 3)
-        rr.send_columns("world/estimate/candidates", index, rr.Arrows3D.columns(
-            origins=CP - CF, vectors=CF).partition([len(e.candidates) for e in es]),
+        rr.send_columns("world/estimate/candidates", at, rr.Arrows3D.columns(
+            origins=CP - CF, vectors=CF).partition([len(es[i].candidates) for i in drawn]),
             recording=rec)
         strips, colors, lengths = [], [], []
         for e, state in zip(es, states, strict=True):
@@ -181,6 +223,24 @@ class LogRecording:
             lengths.append(len(spans))
         rr.send_columns("world/estimate/interval", index, rr.LineStrips3D.columns(
             strips=strips, colors=colors).partition(lengths), recording=rec)
+        if not full:
+            return
+        # The full steps' styles (what their log calls add to the column steps' fields).
+        styled = [i for i in full if es[i].candidates]
+        for path, cols, rows_at in (
+            ("world/estimate/point", rr.Points3D.columns(
+                colors=[EST_COLOR] * len(full), radii=[0.012] * len(full)), full),
+            ("world/estimate/force", rr.Arrows3D.columns(
+                colors=[EST_COLOR] * len(full), radii=[0.006] * len(full)), full),
+            ("world/estimate/candidates", rr.Arrows3D.columns(
+                colors=[RIVAL_COLOR] * len(styled), radii=[0.003] * len(styled)), styled),
+            ("world/estimate/candidates", rr.Clear.columns(
+                is_recursive=[False] * len(bare)), bare),
+            ("world/estimate/interval", rr.LineStrips3D.columns(
+                radii=[0.004] * len(full)), full),
+        ):
+            if rows_at:
+                rr.send_columns(path, index_at(rows_at), cols, recording=rec)
 
     def close(self, focus: tuple[int, int] | None, discard: bool = False) -> None:
         """Send what is held and close the file; ``focus`` = (first, last) step of the
@@ -202,3 +262,4 @@ class LogRecording:
             )
             self.recorder.rec.send_blueprint(bp, make_active=True, make_default=True)
         self.recorder.close(compact_file=False)
+

@@ -95,8 +95,8 @@ from .layout import (
     StaticLayout,
 )
 
-__all__ = ["COMPACT_AFTER", "FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder", "compact",
-           "verdict_line"]
+__all__ = ["COMPACT_AFTER", "ESTIMATE_ENTITIES", "FORCE_SCALE", "LEVELS", "RecordingError",
+           "RunRecorder", "TRUTH_ENTITIES", "compact", "verdict_line"]
 
 FORCE_SCALE = 0.005
 """[m / N] Arrow length per newton: 20 N draws 10 cm."""
@@ -117,6 +117,9 @@ _TRUTH_ENTITIES = (
     "plots/s/true", "plots/phi/true", "plots/force/true", "plots/error",
 )
 
+ESTIMATE_ENTITIES, TRUTH_ENTITIES = _ESTIMATE_ENTITIES, _TRUTH_ENTITIES
+"""What :meth:`RunRecorder.log_step` clears (recursively) on a step without an estimate, and
+without a truth."""
 
 COMPACT_AFTER = 1.0
 """[s] Wall time open after which :meth:`RunRecorder.close` compacts the file (the batcher
@@ -333,6 +336,16 @@ class RunRecorder(StaticLayout):
         self.steps_logged += 1
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
+
+    def log_views(self, q: np.ndarray, tau: np.ndarray, estimate: ContactEstimate | None) -> None:
+        """The landscape and profile views of one step at the current time, as
+        :meth:`log_step` logs them (the cost image and profile computed from q [rad] (nq,)
+        and tau [N m] (nv,), checked by the caller, when there is an estimate, else cleared;
+        the estimate's markers on them); for a caller that sends the step's other entities
+        in columns (:mod:`app.analyze.record`)."""
+        self._log_landscape(q, tau, estimate, None)
+        if estimate is not None:
+            self._log_estimate_2d(estimate)
 
     def _log_arm(self, state: BackboneState) -> None:
         rec = self.rec
