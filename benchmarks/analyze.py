@@ -17,14 +17,20 @@ while the arm moves); each tree runs ``analyze`` in a fresh process from its own
 the default outputs (table and recording) and with none (``--no-table --no-recording``),
 the trees interleaved, ``--repeat`` times; printed: median and max wall time and CPU time
 (user + system: less sensitive to a shared machine), peak RSS, the speed-up, and the
-outputs' share: (time with outputs - time without) / time without; and the same share in
-one warm process per tree and round (imports and robot loaded first: without the ~0.5 s of
-``import rerun`` that a fresh process pays), best of ``--repeat``, with the CPU time of the
-analysis' ``ContactEstimator.update`` calls (the estimator's share; the rest is the
-analyzer's, the verdicts and the estimates' fields read on demand included).
+outputs' share in a fresh process: (time with outputs - time without) / time without
+(``import rerun`` and the recorder's start included: ~0.5 s, a fixed cost per process); and
+in one warm process per tree and round (imports and robot loaded first), ``--rounds`` pairs of
+runs (without outputs, with) in each, medians over all: the analysis, its
+``ContactEstimator.update`` calls (the estimator's share; the rest is the analyzer's, the
+verdicts and the estimates' fields read on demand included), the run with outputs and the
+outputs' own CPU time (thread time in their calls, the lazy fields they read included, plus
+Rerun's threads), and their share of the analysis measured within each run (outputs / (run -
+outputs): a loaded machine slows both parts of one run alike, where a difference of two runs
+reads the load as the outputs'); ``--warm-only`` prints the warm figures alone.
 
     python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
     python -m benchmarks.analyze --vs ../base ../main --seconds 3   # three trees
+    python -m benchmarks.analyze --vs ../base --warm-only --repeat 3 --rounds 3
 
 With ``--same TREE`` it checks instead that this tree writes the same outputs as the checkout
 TREE: the tables (byte for byte, row by row) and summaries of the 21 Franka touches (where
@@ -94,6 +100,9 @@ def main(argv=None) -> None:
                    help="check that this tree writes the same tables and contacts as the "
                    "checkout TREE (Franka touches and generated logs)")
     p.add_argument("--repeat", type=int, default=3, help="runs per tree and log (--vs)")
+    p.add_argument("--rounds", type=int, default=2,
+                   help="pairs of warm runs in each warm process (--vs)")
+    p.add_argument("--warm-only", action="store_true", help="--vs: the warm figures alone")
     args = p.parse_args(argv)
     robot = RobotModel.from_mjcf(REPO / "assets" / "lwr7" / "lwr7.xml")
     if args.same is not None:
@@ -105,7 +114,7 @@ def main(argv=None) -> None:
         from benchmarks.analyze_vs import compare
 
         compare(args.vs[0].resolve(), (args.seconds or [3.0])[0], args.repeat, robot,
-                tuple(v.resolve() for v in args.vs[1:]))
+                tuple(v.resolve() for v in args.vs[1:]), args.rounds, args.warm_only)
         return
     args.seconds = args.seconds or [10.0, 40.0]
     rates = [None if r == "full" else float(r) for r in args.rates.split(",")]

@@ -22,39 +22,75 @@ IN_PROCESS = """
 import sys, time
 from pathlib import Path
 import rerun
-from app.analyze import AnalysisOptions, analyze_log, log_source
+from app.analyze import AnalysisOptions, analyze_log, log_source, pipeline
 from estimator import ContactEstimator
 src, out = log_source(Path(sys.argv[1])), Path(sys.argv[2])
-update, spent = ContactEstimator.update, [0.0]
-def timed(self, *a, **k):
-    c = time.process_time()
-    try:
-        return update(self, *a, **k)
-    finally:
-        spent[0] += time.process_time() - c
-ContactEstimator.update = timed
+spent = {"update": 0.0, "outputs": 0.0}
+def timed(f, key):
+    def g(*a, **k):
+        c = time.thread_time()
+        try:
+            return f(*a, **k)
+        finally:
+            spent[key] += time.thread_time() - c
+    return g
+ContactEstimator.update = timed(ContactEstimator.update, "update")
+for name in ("__enter__", "write", "__exit__"):
+    setattr(pipeline._Outputs, name, timed(getattr(pipeline._Outputs, name), "outputs"))
 def run(outputs):
     kw = dict(table=out / "t.csv", recording=out / "r.rrd") if outputs else {}
     for name in ("t.csv", "r.rrd"):
         (out / name).unlink(missing_ok=True)
-    spent[0] = 0.0
-    c = time.process_time()
+    spent.update(update=0.0, outputs=0.0)
+    c, main = time.process_time(), time.thread_time()
     analyze_log(src, AnalysisOptions(robot="lwr7", noise_std=0.02, **kw))
-    return time.process_time() - c, spent[0]
+    cpu, main = time.process_time() - c, time.thread_time() - main
+    return cpu, spent["update"], spent["outputs"] + (cpu - main)
 run(False)  # warm: robot, imports (and the recorder's, below)
 run(True)
-none, full = [], []
 for _ in range(int(sys.argv[3])):
-    none.append(run(False)); full.append(run(True))
-print(*min(none), min(full)[0])
+    print(*run(False), *run(True))
 """
-"""Times analyze_log in one warm process (rerun imported, robot loaded): CPU of the analysis
-without outputs (and of the ContactEstimator.update calls in it) and with table and
-recording, interleaved; prints the minima."""
+"""Times analyze_log in one warm process (rerun imported, robot loaded), without outputs and
+with table and recording, interleaved, ``argv[3]`` rounds; prints a line per round: CPU time,
+update() thread time and the outputs' CPU time of each run (the outputs': thread time in the
+_Outputs calls, lazy fields they read included, plus the other threads' CPU: Rerun's)."""
+
+
+def warm_share(logs: dict, trees: dict, repeat: int, rounds: int, tmp: Path) -> None:
+    """Print per log and tree the warm figures of :data:`IN_PROCESS` (one process per tree and
+    round, trees interleaved, ``rounds`` pairs of runs in each): medians of the analysis, its
+    update() calls, the run with outputs and the outputs' own CPU time; their share of the
+    analysis measured within each run (outputs / (run - outputs): the load slows both
+    alike) and, for comparison, by difference ((with - without) / without, pairs of runs)."""
+    print(f"\nin one warm process (imports and robot loaded first; CPU [s], medians over {repeat} "
+          f"processes per tree x {rounds} rounds, trees interleaved):")
+    for log_name, log in logs.items():
+        warm: dict[str, list] = {}
+        for r in range(repeat):  # one warm process per tree and round, order alternating
+            order = list(trees.items()) if r % 2 == 0 else list(trees.items())[::-1]
+            for tree, root in order:
+                out = tmp / f"warm-{tree}"
+                out.mkdir(exist_ok=True)
+                p = subprocess.run([sys.executable, "-c", IN_PROCESS, str(log), str(out),
+                                    str(rounds)], cwd=root, capture_output=True, text=True,
+                                   check=True)
+                warm.setdefault(tree, []).extend(
+                    tuple(map(float, line.split())) for line in p.stdout.splitlines()[-rounds:])
+        for tree in trees:
+            xs = warm[tree]
+            none, upd = median(x[0] for x in xs), median(x[1] for x in xs)
+            full, outs = median(x[3] for x in xs), median(x[5] for x in xs)
+            within = sorted(x[5] / (x[3] - x[5]) for x in xs)
+            diff = median((x[3] - x[0]) / x[0] for x in xs)
+            print(f"  {log_name:13} {tree:5}: analysis {none:6.3f} (update() {upd:5.3f}, the "
+                  f"rest {none - upd:5.3f}), with outputs {full:6.3f}, the outputs {outs:5.3f}: "
+                  f"{100 * median(within):4.1f} % of the analysis (runs {100 * within[0]:.0f}"
+                  f"-{100 * within[-1]:.0f} %; by difference {100 * diff:3.0f} %)")
 
 
 def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
-            others: tuple[Path, ...] = ()) -> None:
+            others: tuple[Path, ...] = (), rounds: int = 2, warm_only: bool = False) -> None:
     """Print wall and CPU medians per (log, tree, outputs), the speed-up of this tree (and
     of each of ``others``, named tree1, tree2, ...) against ``base`` and the outputs' share
     of the analysis time."""
@@ -67,6 +103,9 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
         logs = {name: write_csv(tmp / f"{name}.csv", robot.joint_names,
                                 contact_chunks(seconds, robot, push=push))
                 for name, push in (("contact-free", False), ("in-contact", True))}
+        if warm_only:
+            warm_share(logs, trees, repeat, rounds, tmp)
+            return
         runs: dict[tuple, list] = {}
         for log_name, log in logs.items():
             for r in range(repeat):
@@ -82,24 +121,7 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
             w, c = [x[0] for x in xs], [x[2] for x in xs]
             print(f"{log_name:13} {tree:5} {out_name:18} {median(w):12.2f} {max(w):6.2f} "
                   f"{median(c):11.2f} {max(c):6.2f} {max(x[1] for x in xs):13.0f}")
-        print("\nin one warm process (imports and robot loaded first; CPU [s], best of "
-              f"{repeat} rounds, a process per tree and round, trees interleaved):")
-        for log_name, log in logs.items():
-            warm: dict[str, list] = {}
-            for r in range(repeat):  # one warm process per tree and round, order alternating
-                order = list(trees.items()) if r % 2 == 0 else list(trees.items())[::-1]
-                for tree, root in order:
-                    out = tmp / f"warm-{tree}"
-                    out.mkdir(exist_ok=True)
-                    p = subprocess.run([sys.executable, "-c", IN_PROCESS, str(log), str(out),
-                                        "1"], cwd=root, capture_output=True, text=True,
-                                       check=True)
-                    warm.setdefault(tree, []).append(tuple(map(float, p.stdout.split()[-3:])))
-            for tree in trees:
-                (none, upd), full = min(x[:2] for x in warm[tree]), min(x[2] for x in warm[tree])
-                print(f"  {log_name:13} {tree:5}: analysis {none:6.2f} (update() {upd:5.2f}, "
-                      f"the rest {none - upd:5.2f}), with outputs {full:6.2f}: outputs "
-                      f"{100 * (full - none) / none:4.0f} % of the analysis")
+        warm_share(logs, trees, repeat, rounds, tmp)
         print()
         for log_name in logs:
             def med(tree, out, i, log_name=log_name):
@@ -110,7 +132,8 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
                 for tree in list(trees)[1:]:
                     full_b, full_t = (med(x, "table + recording", i) for x in ("base", tree))
                     print(f"{log_name:13} {what:4}: with outputs {tree} is {full_b / full_t:.2f}x"
-                          f" faster than base; outputs' share of the analysis time: base "
+                          f" faster than base; the outputs' share in a fresh process (import "
+                          f"rerun and the recorder's start included): base "
                           f"{100 * share['base']:.0f} %, {tree} {100 * share[tree]:.0f} %")
 
 

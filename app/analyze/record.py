@@ -1,21 +1,30 @@
 """The Rerun recording of an analyzed log: the app's entities and blueprint
 (:class:`app.recording.RunRecorder`), with what a review needs logged at the record rate in
-columns (``rerun.send_columns``, one call per entity and block) instead of one ``log`` call
-per entity and step.
+columns (``rerun.send_columns``, one call per entity, kind of row and block) instead of one
+``log`` call per entity and step.
 
 Two kinds of recorded step:
 
-* a *full* step (:meth:`RunRecorder.log_step`: every entity, the cost landscape computed
-  and drawn): the first step, every onset, release and other estimator event but "local"
-  and "global", and, in contact, one step every :data:`LANDSCAPE_PERIOD` of log time;
+* a *full* step (what :meth:`RunRecorder.log_step` logs: every entity, the cost landscape
+  computed and drawn): the first step, every onset, release and other estimator event but
+  "local" and "global", and, in contact, one step every :data:`LANDSCAPE_PERIOD` of log
+  time;
 * a *column* step, at ``rate`` [Hz] between them: the arm (segment transforms, backbone),
   the measured and explained torques, the estimate's point, force arrow, rival arrows and s
-  interval on the arm, and the scalar plots (s, phi, |F|, cost, evaluations, solve time),
-  buffered and sent every :data:`BLOCK` steps. The landscape and profile views keep the
-  last full step's image and markers; the text log gets every line a full step would
-  (ambiguity start, graver, end; a switch to global search).
+  interval on the arm, and the scalar plots (s, phi, |F|, cost, evaluations, solve time).
+  The landscape and profile views keep the last full step's image and markers; the text
+  log gets every line a full step would (ambiguity start, graver, end; a switch to global
+  search).
 
-Memory: at most :data:`BLOCK` column steps are held on the Python side. The file is flushed
+Both kinds are held and sent every :data:`BLOCK` steps, each row at its own step and time
+(sim_time as the log call had it: rounded to the nanosecond at a full step, truncated at a
+column step), so the file holds what per-step ``log`` calls wrote (entities, components,
+values): a full step's landscape is computed at the step (:mod:`app.analyze.views`), its
+clears, styles and views are sent with the block. On a 3 s in-contact log (6 full steps,
+89 steps) that is ~30 sends instead of ~270 ``log`` calls.
+
+Memory: at most :data:`BLOCK` steps are held on the Python side (a full step's cost image
+as float16: 64 kB). The file is flushed
 every 1 s of wall time, not every 0.1 s as the app's recordings are (a failed or killed
 analysis removes its file anyway), so it has few chunks and is not compacted at close
 (``rerun rrd optimize`` would make it ~15 % smaller, for ~0.4 s of a 3 s log's analysis).
@@ -89,16 +98,15 @@ class LogRecording:
                 or (e is not None and t >= self._next_full))
         self._had_estimate = e is not None
         q, tau = np.array(q, dtype=float), np.array(tau, dtype=float)
-        self._rows.append((step, t, q, tau, e, self.recorder.event_lines(event, e), full))
-        if full:
-            # The views' images and markers now (RunRecorder.log_views, what log_step logs
-            # there); the step's other entities with the column steps' (_send).
-            rec = self.recorder.rec
-            rec.set_time("step", sequence=int(step))
-            rec.set_time("sim_time", duration=float(t))
-            self.recorder.log_views(q, tau, e)
+        views = None
+        if full:  # the landscape now (64 kB held), sent with the block (app.analyze.views)
+            from .views import landscape_view
+
+            views = landscape_view(self.recorder, q, tau, e)
             self.full_steps += 1
             self._next_full = t + LANDSCAPE_PERIOD
+        self._rows.append((step, t, q, tau, e, self.recorder.event_lines(event, e), full,
+                           views))
         if len(self._rows) >= BLOCK:
             self._send()
 
@@ -112,7 +120,7 @@ class LogRecording:
         import rerun as rr
 
         rec = self.recorder.rec
-        for step, t, _, _, _, lines, _ in rows:
+        for step, t, _, _, _, lines, _, _ in rows:
             if lines:
                 rec.set_time("step", sequence=int(step))
                 rec.set_time("sim_time", duration=float(t))
@@ -152,7 +160,11 @@ class LogRecording:
                                  lambda at: index([hit[j] for j in at]))
         full = [i for i, r in enumerate(rows) if r[6]]
         if full:
+            from .views import send_views
+
             self._send_clears([rows[i][4] is None for i in full], index, np.array(full))
+            send_views(self.recorder, [rows[i][7] for i in full], [rows[i][4] for i in full],
+                       lambda at: index([full[j] for j in at]))
 
     def _send_clears(self, bare: list[bool], index, full: np.ndarray) -> None:
         """The recursive clears of the full steps ``full`` (row indices; ``bare``: which of

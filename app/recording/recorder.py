@@ -337,16 +337,6 @@ class RunRecorder(StaticLayout):
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
-    def log_views(self, q: np.ndarray, tau: np.ndarray, estimate: ContactEstimate | None) -> None:
-        """The landscape and profile views of one step at the current time, as
-        :meth:`log_step` logs them (the cost image and profile computed from q [rad] (nq,)
-        and tau [N m] (nv,), checked by the caller, when there is an estimate, else cleared;
-        the estimate's markers on them); for a caller that sends the step's other entities
-        in columns (:mod:`app.analyze.record`)."""
-        self._log_landscape(q, tau, estimate, None)
-        if estimate is not None:
-            self._log_estimate_2d(estimate)
-
     def _log_arm(self, state: BackboneState) -> None:
         rec = self.rec
         for k in range(len(self.robot.segments)):
