@@ -67,12 +67,21 @@ def _columns(path: Path) -> dict[str, dict[int, dict]]:
         b = chunk.to_record_batch()
         if "step" not in b.schema.names:
             continue
-        cols = {n: b.column(n).to_pylist() for n in b.schema.names
+        cols = {n: _pylist(b.column(n)) for n in b.schema.names
                 if n not in ("rerun.controls.RowId", "log_time")}  # wall-clock nanoseconds
         for i, step in enumerate(cols["step"]):
             rows[str(chunk.entity_path)].setdefault(step, {}).update(
                 {n: v[i] for n, v in cols.items() if v[i] is not None})
     return rows
+
+
+def _pylist(column) -> list:
+    """A column's values; durations (sim_time) as integer nanoseconds."""
+    import pyarrow as pa
+
+    if pa.types.is_duration(column.type):
+        column = column.cast(pa.int64())
+    return column.to_pylist()
 
 
 def _with(rows, path: str, column: str) -> list[int]:
@@ -120,6 +129,40 @@ def test_each_recorded_step_holds_the_estimators_values(analyzed):
     landscape = _with(rows, "/landscape/cost", "DepthImage:buffer")
     assert landscape == [k for k in full if estimates[k] is not None]
     assert len(landscape) == math.ceil((t[hit[-1]] - t[hit[0]]) / LANDSCAPE_PERIOD + 1e-9)
+
+
+def test_each_full_step_holds_what_the_apps_recorder_logs(analyzed, tmp_path):
+    """The full steps, sent in columns with the block, hold what RunRecorder.log_step (the
+    app's recorder, a log call per entity) writes for the same sample and estimate (the
+    independent run's): every entity, component and value at that step, sim_time
+    included (the log's times off the millisecond grid: a log call rounds seconds to
+    nanoseconds where a time column truncates); the solve time (wall clock) and the text
+    log (its lines depend on the steps between) left out."""
+    from app.recording import RunRecorder
+
+    robot, _, t, q, estimates, events = analyzed
+    tau = push_log(robot, SECONDS)[2]
+    t = 4.2838888176 + t * (1.0 + 1e-7)  # odd times, as a Franka log's
+    path = tmp_path / "odd.rrd"
+    log = write_csv(tmp_path / "odd.csv", robot.joint_names, [(t, q, None, tau)])
+    analyze_log(log_source(log), AnalysisOptions(robot="lwr7", tare="none", noise_std=0.02,
+                                                 recording=path, record_rate=RATE))
+    full = _expected_steps(t, estimates, events)[1]
+    assert len(full) >= 3
+    assert all(round(1e9 * t[k]) != int(1e9 * t[k]) for k in full)  # the two conversions differ
+    with RunRecorder(tmp_path / "ref.rrd", robot, flush_interval=1.0) as ref:
+        for k in full:
+            ref.log_step(k, q=q[k], tau_measured=tau[k], estimate=estimates[k],
+                         sim_time=float(t[k]), event=events[k])
+    want, got = _columns(tmp_path / "ref.rrd"), _columns(path)
+    skip = ("/events", "/plots/search/solve_time_ms")
+    entities = {e for e in want if e not in skip}
+    assert len(entities) >= 40
+    for k in full:
+        at_k = {e for e in got if k in got[e] and e not in skip}
+        assert at_k == {e for e in entities if k in want[e]}, k
+        for e in at_k:
+            assert got[e][k] == want[e][k], (k, e)
 
 
 def test_the_recording_verifies(analyzed):
