@@ -165,6 +165,26 @@ def test_each_full_step_holds_what_the_apps_recorder_logs(analyzed, tmp_path):
             assert got[e][k] == want[e][k], (k, e)
 
 
+def test_blocks_of_any_size_hold_the_same_rows(analyzed, tmp_path, monkeypatch):
+    """Held steps sent in blocks of 5 steps or 2 full steps (the block boundaries fall
+    between a full step and its column steps): the same rows as one block, entity by
+    entity and step by step (solve time aside)."""
+    import app.analyze.record as record
+
+    robot, path, t, q, estimates, events = analyzed
+    monkeypatch.setattr(record, "BLOCK", 5)
+    monkeypatch.setattr(record, "FULL_BLOCK", 2)
+    small = tmp_path / "small.rrd"
+    tau = push_log(robot, SECONDS)[2]
+    log = write_csv(tmp_path / "push.csv", robot.joint_names, [(t, q, None, tau)])
+    analyze_log(log_source(log), AnalysisOptions(robot="lwr7", tare="none", noise_std=0.02,
+                                                 recording=small, record_rate=RATE))
+    want, got = _columns(path), _columns(small)
+    want.pop("/plots/search/solve_time_ms")
+    got.pop("/plots/search/solve_time_ms")
+    assert got == want
+
+
 def test_the_recording_verifies(analyzed):
     path = analyzed[1]
     rerun = Path(sys.executable).with_name("rerun")

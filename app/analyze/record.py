@@ -23,8 +23,8 @@ values): a full step's landscape is computed at the step (:mod:`app.analyze.view
 clears, styles and views are sent with the block. On a 3 s in-contact log (6 full steps,
 89 steps) that is ~30 sends instead of ~270 ``log`` calls.
 
-Memory: at most :data:`BLOCK` steps are held on the Python side (a full step's cost image
-as float16: 64 kB). The file is flushed
+Memory: at most :data:`BLOCK` steps are held on the Python side, of them at most
+:data:`FULL_BLOCK` full steps (a full step's cost image as float16: 64 kB). The file is flushed
 every 1 s of wall time, not every 0.1 s as the app's recordings are (a failed or killed
 analysis removes its file anyway), so it has few chunks and is not compacted at close
 (``rerun rrd optimize`` would make it ~15 % smaller, for ~0.4 s of a 3 s log's analysis).
@@ -53,12 +53,14 @@ from estimator import ContactEstimate, RobotModel
 
 from .logs import LogError
 
-__all__ = ["BLOCK", "FULL_EVENTS", "LANDSCAPE_PERIOD", "LogRecording"]
+__all__ = ["BLOCK", "FULL_BLOCK", "FULL_EVENTS", "LANDSCAPE_PERIOD", "LogRecording"]
 
 LANDSCAPE_PERIOD = 0.5
 """[s] of log time between two full steps (landscape and profile) while in contact."""
 BLOCK = 1024
-"""Column steps held before they are sent."""
+"""Steps held before they are sent."""
+FULL_BLOCK = 64
+"""Full steps held before they are sent (4 MB of cost images)."""
 FULL_EVENTS = ("onset", "release", "second_onset", "second_release")
 """Estimator events that make a full step (and are always recorded, whatever the rate)."""
 
@@ -81,6 +83,7 @@ class LogRecording:
         self._next = self._next_full = -math.inf
         self._had_estimate: bool | None = None
         self._rows: list[tuple] = []
+        self._full_held = 0
         self.steps = 0
         """Steps recorded (full and column)."""
         self.full_steps = 0
@@ -104,17 +107,18 @@ class LogRecording:
 
             views = landscape_view(self.recorder, q, tau, e)
             self.full_steps += 1
+            self._full_held += 1
             self._next_full = t + LANDSCAPE_PERIOD
         self._rows.append((step, t, q, tau, e, self.recorder.event_lines(event, e), full,
                            views))
-        if len(self._rows) >= BLOCK:
+        if len(self._rows) >= BLOCK or self._full_held >= FULL_BLOCK:
             self._send()
 
     def _send(self) -> None:
         """Send the held steps: one send_columns per entity (and kind of row). Each row
         carries its own step and time, so the viewer places them as had they been logged
         one by one (the full steps' views were, in :meth:`log`)."""
-        rows, self._rows = self._rows, []
+        rows, self._rows, self._full_held = self._rows, [], 0
         if not rows:
             return
         import rerun as rr
