@@ -609,7 +609,7 @@ class _Outputs:
         if self.table is not None:
             self.table.add(t, e, tau, event, v)
         if self.recording is not None:
-            self.recording.log(step, t, q, tau, e, event)
+            self.recording.log(step, t, q, tau, e, event, v)
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if self.table is not None:

@@ -49,7 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator import ContactEstimate, RobotModel
+from estimator import ContactEstimate, RobotModel, Verdict
 
 from .logs import LogError
 
@@ -89,9 +89,11 @@ class LogRecording:
         self.full_steps = 0
         """Full steps recorded (each with a landscape when in contact)."""
 
-    def log(self, step: int, t: float, q, tau, e: ContactEstimate | None, event: str) -> None:
+    def log(self, step: int, t: float, q, tau, e: ContactEstimate | None, event: str,
+            v: Verdict | None = None) -> None:
         """One estimated sample: step index, t [s], q [rad] (nq,), tau [N m] (nv,) tared
-        tau_ext, the estimate (None: no contact) and the estimator's last event."""
+        tau_ext, the estimate (None: no contact), the estimator's last event and the
+        estimate's verdict (None: made where needed)."""
         if t < self._next and event not in FULL_EVENTS:
             return
         self._next = t + self.period
@@ -109,7 +111,7 @@ class LogRecording:
             self.full_steps += 1
             self._full_held += 1
             self._next_full = t + LANDSCAPE_PERIOD
-        self._rows.append((step, t, q, tau, e, self.recorder.event_lines(event, e), full,
+        self._rows.append((step, t, q, tau, e, self.recorder.event_lines(event, e, v), full,
                            views))
         if len(self._rows) >= BLOCK or self._full_held >= FULL_BLOCK:
             self._send()

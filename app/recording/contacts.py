@@ -84,7 +84,7 @@ def log_pair(rec: rr.RecordingStream, robot: RobotModel, q, tau, e: ContactEstim
 
 
 def event_lines(robot: RobotModel, event: str | None, e: ContactEstimate | None,
-                word: str) -> tuple[list[tuple[str, str]], str]:
+                word: str, v: Verdict | None = None) -> tuple[list[tuple[str, str]], str]:
     """The text log's (text, level) lines for one step, and the verdict word to carry to
     the next (``word``: the verdict word logged last, "" after a step without contact).
 
@@ -92,7 +92,8 @@ def event_lines(robot: RobotModel, event: str | None, e: ContactEstimate | None,
     "second_release" are told in words, "global" only as a switch from tracking, "local"
     and "" not at all, anything else verbatim. The estimate's verdict
     (:func:`estimator.verdict`: the word every surface says) is logged when its word
-    changes (the sentence's numbers change every step)."""
+    changes (the sentence's numbers change every step); ``v``: that verdict, where the
+    caller has it (else made here)."""
     lines: list[tuple[str, str]] = []
     if event == "onset" and e is not None:
         lines.append((f"contact onset: {e.body}, s = {e.s:.3f}, |F| = {e.amplitude:.1f} N "
@@ -114,7 +115,7 @@ def event_lines(robot: RobotModel, event: str | None, e: ContactEstimate | None,
         lines.append((f"switch to global search (tracking lost){where}", "INFO"))
     elif event and event not in ("local", "global"):
         lines.append((str(event), "INFO"))
-    v = verdict(robot, e) if e is not None else None
+    v = None if e is None else v if v is not None else verdict(robot, e)
     if v is not None and v.word != word:
         lines.append((verdict_line(v), "INFO" if v.word == Word.LOCATED else "WARN"))
     return lines, (v.word if v is not None else "")

@@ -78,7 +78,14 @@ import rerun as rr
 
 from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
-from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
+from estimator import (
+    BackboneState,
+    ContactEstimate,
+    ContactEstimator,
+    Landscape,
+    RobotModel,
+    Verdict,
+)
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS
 
@@ -523,11 +530,12 @@ class RunRecorder(StaticLayout):
         for text, level in self.event_lines(event, e):
             self.log_event(text, level)
 
-    def event_lines(self, event: str | None, e: ContactEstimate | None) -> list[tuple[str, str]]:
+    def event_lines(self, event: str | None, e: ContactEstimate | None,
+                    v: Verdict | None = None) -> list[tuple[str, str]]:
         """The text log's (text, level) lines that :meth:`log_step` would log for this
         event and estimate, not logged (the caller logs them at its step); the ambiguity
         state moves on as if they were."""
-        lines, self._word = event_lines(self.robot, event, e, self._word)
+        lines, self._word = event_lines(self.robot, event, e, self._word, v)
         return lines
 
     # ------------------------------------------------------------------ public helpers
