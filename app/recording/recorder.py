@@ -78,7 +78,14 @@ import rerun as rr
 
 from app.metrics import contact_errors, location_error_mm
 from app.truth import Truth
-from estimator import BackboneState, ContactEstimate, ContactEstimator, Landscape, RobotModel
+from estimator import (
+    BackboneState,
+    ContactEstimate,
+    ContactEstimator,
+    Landscape,
+    RobotModel,
+    Verdict,
+)
 from estimator.errors import check_vector
 from estimator.options import FORCE_MODELS
 
@@ -95,8 +102,8 @@ from .layout import (
     StaticLayout,
 )
 
-__all__ = ["COMPACT_AFTER", "FORCE_SCALE", "LEVELS", "RecordingError", "RunRecorder", "compact",
-           "verdict_line"]
+__all__ = ["COMPACT_AFTER", "ESTIMATE_ENTITIES", "FORCE_SCALE", "LEVELS", "RecordingError",
+           "RunRecorder", "TRUTH_ENTITIES", "compact", "verdict_line"]
 
 FORCE_SCALE = 0.005
 """[m / N] Arrow length per newton: 20 N draws 10 cm."""
@@ -117,6 +124,9 @@ _TRUTH_ENTITIES = (
     "plots/s/true", "plots/phi/true", "plots/force/true", "plots/error",
 )
 
+ESTIMATE_ENTITIES, TRUTH_ENTITIES = _ESTIMATE_ENTITIES, _TRUTH_ENTITIES
+"""What :meth:`RunRecorder.log_step` clears (recursively) on a step without an estimate, and
+without a truth."""
 
 COMPACT_AFTER = 1.0
 """[s] Wall time open after which :meth:`RunRecorder.close` compacts the file (the batcher
@@ -520,11 +530,12 @@ class RunRecorder(StaticLayout):
         for text, level in self.event_lines(event, e):
             self.log_event(text, level)
 
-    def event_lines(self, event: str | None, e: ContactEstimate | None) -> list[tuple[str, str]]:
+    def event_lines(self, event: str | None, e: ContactEstimate | None,
+                    v: Verdict | None = None) -> list[tuple[str, str]]:
         """The text log's (text, level) lines that :meth:`log_step` would log for this
         event and estimate, not logged (the caller logs them at its step); the ambiguity
         state moves on as if they were."""
-        lines, self._word = event_lines(self.robot, event, e, self._word)
+        lines, self._word = event_lines(self.robot, event, e, self._word, v)
         return lines
 
     # ------------------------------------------------------------------ public helpers
