@@ -110,24 +110,34 @@ class Verdict:
 
 def reported_links(robot: RobotModel, est: ContactEstimate) -> tuple[str, ...]:
     """The MJCF bodies an estimate reports, in the module docstring's order."""
-    contacts = contacts_view(est)
-    named = [c.body for c in contacts]
+    return _reported(robot, est, contacts_view(est), est.codes)
+
+
+def _reported(robot: RobotModel, est: ContactEstimate, contacts: tuple,
+              codes: tuple) -> tuple[str, ...]:
+    """:func:`reported_links` with the estimate's ``contacts_view`` and codes read."""
     bodies = est.candidate_bodies
-    for c in contacts:
-        named += bodies if c is est else [x.body for x in c.candidates]
-    named += bodies
-    if ReasonCode.COAXIAL in est.codes:
+    if len(contacts) == 1 and contacts[0] is est:  # one contact: its own values are est's
+        named = [est.body, *bodies]  # (+ bodies again: each name once, the order the same)
+        spans = [est.interval, *est.valleys]  # (its own interval is est.interval)
+    else:
+        named = [c.body for c in contacts]
+        for c in contacts:
+            named += bodies if c is est else [x.body for x in c.candidates]
+        named += bodies
+        spans = [c.interval for c in contacts] + [est.interval, *est.valleys]
+    if ReasonCode.COAXIAL in codes:
         named += [b for r in est.reasons if r.code == ReasonCode.COAXIAL for b in r.bodies]
-    named += [x.body for pair in est.rival_pairs for x in pair]
-    spans = [c.interval for c in contacts] + [est.interval, *est.valleys]
+    if est.rival_pairs:
+        named += [x.body for pair in est.rival_pairs for x in pair]
     spans = [(lo, hi) for lo, hi in spans if hi > lo]
     if spans:
-        starts, ends, bodies = _segments(robot)
+        starts, ends, segs = _segments(robot)
         covered: set[int] = set()
         for lo, hi in spans:  # segments with s_start <= hi and s_end >= lo (1e-12 slack)
             covered.update(range(bisect.bisect_left(ends, lo - 1e-12),
                                  bisect.bisect_right(starts, hi + 1e-12)))
-        named += [bodies[k] for k in sorted(covered)]
+        named += [segs[k] for k in sorted(covered)]
     return tuple(dict.fromkeys(named))
 
 
@@ -174,10 +184,12 @@ def verdict(robot: RobotModel, est: ContactEstimate | None, no_contact: str = ""
     if not isinstance(est, ContactEstimate) or not isinstance(robot, RobotModel):
         raise EstimatorError(f"verdict: expected a RobotModel and a ContactEstimate or None, "
                              f"got {type(robot).__name__} and {type(est).__name__}")
-    codes = tuple(ReasonCode(c) for c in est.codes)
-    links = reported_links(robot, est)
+    raw = est.codes
+    codes = raw if all(type(c) is ReasonCode for c in raw) else tuple(map(ReasonCode, raw))
+    contacts = contacts_view(est)
+    links = _reported(robot, est, contacts, codes)
     n = contact_count(est)
-    own = {c.body for c in contacts_view(est)}
+    own = {c.body for c in contacts}
     others = tuple(b for b in links if b not in own)
     word = word_of(codes, spread=est.ambiguous or bool(others))
     if word == Word.MODEL_DOES_NOT_FIT:
