@@ -26,7 +26,10 @@ verdicts and the estimates' fields read on demand included), the run with output
 outputs' own CPU time (thread time in their calls, the lazy fields they read included, plus
 Rerun's threads), and their share of the analysis measured within each run (outputs / (run -
 outputs): a loaded machine slows both parts of one run alike, where a difference of two runs
-reads the load as the outputs'); ``--warm-only`` prints the warm figures alone.
+reads the load as the outputs'); then, per log, this tree's floor with the default outputs:
+its CPU time without outputs plus ``import rerun``'s (measured in ``--repeat`` fresh
+processes), and the speed-up over BASE that bounds while the recording imports Rerun;
+``--warm-only`` prints the warm figures alone.
 
     python -m benchmarks.analyze --vs ../base --seconds 3 --repeat 3
     python -m benchmarks.analyze --vs ../base ../main --seconds 3   # three trees

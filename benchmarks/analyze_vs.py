@@ -56,6 +56,39 @@ with table and recording, interleaved, ``argv[3]`` rounds; prints a line per rou
 update() thread time and the outputs' CPU time of each run (the outputs': thread time in the
 _Outputs calls, lazy fields they read included, plus the other threads' CPU: Rerun's)."""
 
+RERUN_IMPORT = """
+import resource
+def cpu():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+import app.analyze.cli
+c = cpu()
+import rerun
+print(cpu() - c)
+"""
+"""Run in a tree's root: prints the CPU time [s] of ``import rerun`` after the analyzer's own
+imports (numpy, Pinocchio, the estimator loaded), in a fresh process."""
+
+
+def rerun_import_cpu(root: Path, repeat: int) -> float:
+    """Median over ``repeat`` fresh processes of :data:`RERUN_IMPORT`'s time [s CPU]."""
+    return median(float(subprocess.run([sys.executable, "-c", RERUN_IMPORT], cwd=root,
+                                       check=True, capture_output=True, text=True).stdout)
+                  for _ in range(repeat))
+
+
+def floors(logs, runs: dict, repeat: int) -> None:
+    """Print, per log, this tree's least CPU time with the default outputs while they
+    import Rerun: its run without outputs plus ``import rerun``, as if the table and the
+    recording cost nothing else; and the speed-up over base that bounds."""
+    rr = rerun_import_cpu(REPO, repeat)
+    for log_name in logs:
+        bare, base = (median(x[2] for x in runs[(log_name, tree, out)]) for tree, out in
+                      (("this", "no outputs"), ("base", "table + recording")))
+        print(f"{log_name:13} CPU : this tree with free outputs but Rerun imported: no outputs"
+              f" {bare:.2f} + import rerun {rr:.2f} = {bare + rr:.2f} s: at most "
+              f"{base / (bare + rr):.2f}x faster than base")
+
 
 def warm_share(logs: dict, trees: dict, repeat: int, rounds: int, tmp: Path) -> None:
     """Print per log and tree the warm figures of :data:`IN_PROCESS` (one process per tree and
@@ -135,6 +168,7 @@ def compare(base: Path, seconds: float, repeat: int, robot: RobotModel,
                           f" faster than base; the outputs' share in a fresh process (import "
                           f"rerun and the recorder's start included): base "
                           f"{100 * share['base']:.0f} %, {tree} {100 * share[tree]:.0f} %")
+        floors(logs, runs, repeat)
 
 
 SAME = """
