@@ -110,10 +110,7 @@ class EstimateTable:
     def add(self, t: float, e: ContactEstimate | None, tau: np.ndarray, event: str,
             v: Verdict) -> None:
         """``write(estimate_row(t, e, tau, event, v))``."""
-        self._held.append(estimate_row(t, e, tau, event, v))
-        self.rows += 1
-        if len(self._held) >= _BATCH:
-            self._flush()
+        self.write(estimate_row(t, e, tau, event, v))
 
     def _flush(self) -> None:
         held, self._held = self._held, []

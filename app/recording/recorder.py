@@ -110,23 +110,20 @@ FORCE_SCALE = 0.005
 LEVELS = ("CRITICAL", "ERROR", "WARN", "INFO", "DEBUG", "TRACE")
 """Text log levels the viewer knows."""
 
-# Estimate entities cleared on a step without an estimate (so nothing stale stays shown);
-# the landscape image and profile curve are cleared when there is no landscape to show.
-_ESTIMATE_ENTITIES = (
+# What RunRecorder.log_step clears (recursively) on a step without an estimate (so nothing
+# stale stays shown), and without a truth; the landscape image and profile curve are
+# cleared when there is no landscape to show.
+ESTIMATE_ENTITIES = (
     "world/estimate",
     "landscape/samples", "landscape/candidates", "landscape/estimate",
     "profile/estimate", "profile/interval", "profile/valleys",
     "plots/s/estimate", "plots/phi/estimate", "plots/force/estimate", "plots/error",
     "plots/search", "plots/torque/explained",
 )
-_TRUTH_ENTITIES = (
+TRUTH_ENTITIES = (
     "world/truth", "landscape/truth", "profile/truth",
     "plots/s/true", "plots/phi/true", "plots/force/true", "plots/error",
 )
-
-ESTIMATE_ENTITIES, TRUTH_ENTITIES = _ESTIMATE_ENTITIES, _TRUTH_ENTITIES
-"""What :meth:`RunRecorder.log_step` clears (recursively) on a step without an estimate, and
-without a truth."""
 
 COMPACT_AFTER = 1.0
 """[s] Wall time open after which :meth:`RunRecorder.close` compacts the file (the batcher
@@ -324,14 +321,14 @@ class RunRecorder(StaticLayout):
         self._log_torques(tau, estimate)
         self._log_landscape(q, tau, estimate, landscape)
         if estimate is None:
-            for path in _ESTIMATE_ENTITIES:
+            for path in ESTIMATE_ENTITIES:
                 rec.log(path, rr.Clear(recursive=True))
         else:
             self._log_estimate_3d(state, estimate)
             self._log_estimate_2d(estimate)
             self._log_estimate_scalars(estimate)
         if truth is None:
-            for path in _TRUTH_ENTITIES:
+            for path in TRUTH_ENTITIES:
                 rec.log(path, rr.Clear(recursive=True))
         else:
             self._log_truth(truth)
