@@ -211,24 +211,18 @@ def profile_on_grid(meas: Measurement, design: np.ndarray, rows: tuple[int, int]
     return cost, valid
 
 
-def bracket_profile(meas: Measurement, k: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """profile_cost on rows of offsets, one segment per row: k (M,), T (M, Z) [m] -> (M, Z),
-    the pieces as one batched product of each segment's coefficients with (1, t, t^2)."""
-    return bracket_profile_of(meas, k, _bracket_powers(T))
-
-
-def _bracket_powers(T: np.ndarray) -> np.ndarray:
-    """(M, 3, Z): 1, t, t^2 of offsets T (M, Z) [m]."""
-    powers = np.empty((T.shape[0], 3, T.shape[1]))
+def bracket_profile(meas: Measurement, k, lo: np.ndarray, hi: np.ndarray,
+                    u: np.ndarray) -> np.ndarray:
+    """profile_cost on brackets, one segment per row: k (M,) (array or list), offsets
+    lo + (hi - lo) u [m] with lo, hi (M,) and u (Z,) or (M, Z) in [0, 1] -> (M, Z), the
+    pieces as one batched product of each segment's coefficients with (1, t, t^2) (the
+    offsets written straight into their powers, t^2 as t * t)."""
+    powers = np.empty((len(lo), 3, np.shape(u)[-1]))
     powers[:, 0] = 1.0
-    powers[:, 1] = T
+    T = powers[:, 1]
+    np.multiply((hi - lo)[:, None], u, out=T)
+    T += lo[:, None]
     np.multiply(T, T, out=powers[:, 2])
-    return powers
-
-
-def bracket_profile_of(meas: Measurement, k, powers: np.ndarray) -> np.ndarray:
-    """bracket_profile of the offsets' powers (M, 3, Z) (1, t, t^2: the rows 1 and 2 filled
-    by the caller, t^2 as t * t)."""
     P = meas.coeffs.take(k, axis=0).transpose(0, 2, 1) @ powers  # (M, 5, Z)
     # The pieces as five contiguous (M, Z) blocks (one copy): the elementwise passes below
     # walk strided views of P at about three times the cost.

@@ -21,7 +21,7 @@ from .objective import (
     WORST_COST,
     Measurement,
     best_over_phi,
-    bracket_profile_of,
+    bracket_profile,
     cost_and_gradient,
     cost_at,
     design_rows,
@@ -201,14 +201,7 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     lo_list = lo if type(lo) is list else lo.tolist()
     hi_list = hi if type(hi) is list else hi.tolist()
     lo, hi = np.array(lo_list, dtype=float), np.array(hi_list, dtype=float)
-    # The brackets' offsets lo + (hi - lo) u written straight into their powers (1, t, t^2).
-    powers = np.empty((len(k_list), 3, _ZOOM_POINTS))
-    powers[:, 0] = 1.0
-    T = powers[:, 1]
-    np.multiply((hi - lo)[:, None], _unit_grid(_ZOOM_POINTS), out=T)
-    T += lo[:, None]
-    np.multiply(T, T, out=powers[:, 2])
-    cost = bracket_profile_of(meas, k_list, powers)
+    cost = bracket_profile(meas, k_list, lo, hi, _unit_grid(_ZOOM_POINTS))
     points, evals = [], cost.size
     # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
     # numpy calls on arrays of four); offsets as the bracket's samples, lo + (hi - lo) u.

@@ -41,8 +41,9 @@ def test_grid_and_bracket_costs_are_best_over_phi_bit_for_bit(name):
         ref, _, _, ref_valid = _closed_form_on(meas, grid)
         assert _same_bits(cost, ref) and np.array_equal(valid, ref_valid)
         k = rng.integers(0, len(robot.segments), 4)
-        T = rng.uniform(0.0, 1.0, (4, 33)) * robot.lengths[k][:, None]
-        got = bracket_profile(meas, k, T)
+        u = rng.uniform(0.0, 1.0, (4, 33))
+        T = robot.lengths[k][:, None] * u  # lo + (hi - lo) u with lo = 0: the same bits
+        got = bracket_profile(meas, k, np.zeros(4), robot.lengths[k], u)
         powers = np.stack([np.ones_like(T), T, T * T], axis=1)
         pieces = np.ascontiguousarray((meas.coeffs[k].transpose(0, 2, 1) @ powers)
                                       .transpose(1, 0, 2))
