@@ -13,6 +13,7 @@ import numpy as np
 
 from .ambiguity import (
     AmbiguityResult,
+    _flat_runs,
     bodies_text,
     joined_segments,
     nearest_samples,
@@ -99,35 +100,10 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
 
 def _window_flat(cb: np.ndarray, sb: np.ndarray, b0: int, tol_flat: float):
     """window_basin's flat stretches of the basin from b0 (costs ``cb``, segments ``sb``):
-    runs of samples within tol_flat of their segment's floor, (starts, stops) lists (few).
-    The runs found where consecutive flat samples' indices step by more than one (a few
-    flat samples: in Python, cheaper than numpy's calls)."""
-    if sb[0] == sb[-1]:  # the usual basin: one segment
-        floor = cb[cb.argmin()]  # cb.min(), less the method's call
-    else:
-        cut = (sb[1:] != sb[:-1]).nonzero()[0] + 1
-        floor = np.empty(len(cb))
-        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), len(cb)], strict=True):
-            ca = cb[a:b]
-            floor[a:b] = ca[ca.argmin()]
-    flat = (cb <= floor + tol_flat).nonzero()[0]
-    if len(flat) > _FLAT_SCALAR:
-        brk = (np.diff(flat) != 1).nonzero()[0]
-        flat += b0
-        return ([int(flat[0]), *flat[brk + 1].tolist()],
-                [*flat[brk].tolist(), int(flat[-1])])
-    starts: list[int] = []
-    stops: list[int] = []
-    for i in flat.tolist():
-        if stops and stops[-1] == i - 1 + b0:
-            stops[-1] = i + b0
-        else:
-            starts.append(i + b0)
-            stops.append(i + b0)
-    return starts, stops
-
-
-_FLAT_SCALAR = 24  # flat samples grouped into runs in Python, at most
+    runs of samples within tol_flat of their segment's floor, consecutive samples joined
+    (ambiguity._flat_runs on the basin, every pair linked), as (starts, stops) lists."""
+    runs = _flat_runs(sb, cb, None, 0, len(cb) - 1, tol_flat)
+    return [a + b0 for a, _ in runs], [b + b0 for _, b in runs]
 
 
 def _window_nearest(prof: ProfileGrid, p: Point) -> int:

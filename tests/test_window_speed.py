@@ -108,9 +108,9 @@ def _flat_runs_by_loop(cb, sb, b0, tol_flat):
 
 
 def test_window_flat_groups_runs_as_the_loop():
-    """_window_flat's runs (grouped in numpy past _FLAT_SCALAR flat samples, in Python
-    below) are the sample-by-sample loop's, on seeded basins of one to three segments,
-    few and many flat samples, runs touching the basin's ends."""
+    """_window_flat's runs (ambiguity._flat_runs: grouped in numpy past _SCALAR_RUNS flat
+    samples, in Python below) are the sample-by-sample loop's, on seeded basins of one to
+    three segments, few and many flat samples, runs touching the basin's ends."""
     rng = np.random.default_rng(24)
     sizes = set()
     for _ in range(600):
@@ -123,5 +123,5 @@ def test_window_flat_groups_runs_as_the_loop():
         b0 = int(rng.integers(0, 500))
         want = _flat_runs_by_loop(cb, sb, b0, tol_flat)
         assert window._window_flat(cb, sb, b0, tol_flat) == want
-        sizes.add(sum(b - a + 1 for a, b in zip(*want, strict=True)) > window._FLAT_SCALAR)
+        sizes.add(sum(b - a + 1 for a, b in zip(*want, strict=True)) > ambiguity._SCALAR_RUNS)
     assert sizes == {True, False}  # both branches ran
