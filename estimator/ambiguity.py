@@ -242,7 +242,7 @@ def _basin_kinds(robot: RobotModel, prof: ProfileGrid, cost: np.ndarray, link,
     cands: list[tuple[Point, str]] = []
     valleys: list[tuple[float, float]] = []
     reasons: list[tuple[str, str]] = []
-    for i0, i1 in _flat_runs(seg, cost, link, b0, b1, tol_flat):
+    for i0, i1 in flat_runs(seg, cost, link, b0, b1, tol_flat):
         if i0 == i1:  # one sample (a basin's floor): no length, below any distance (> 0)
             continue
         length = span(i0, i1)
@@ -345,11 +345,11 @@ def joined_segments(robot: RobotModel, state) -> np.ndarray:
     return joined
 
 
-# _flat_runs groups at most this many flat samples in scalar arithmetic (more: numpy's).
+# flat_runs groups at most this many flat samples in scalar arithmetic (more: numpy's).
 _SCALAR_RUNS = 24
 
 
-def _flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray | None, b0: int, b1: int,
+def flat_runs(seg: np.ndarray, cost: np.ndarray, link: np.ndarray | None, b0: int, b1: int,
                tol_flat: float) -> list[tuple[int, int]]:
     """The runs of connected samples in [b0, b1] (``link`` (b1 - b0,) bool: i and i + 1
     connected; None: every pair connected) whose cost is within ``tol_flat`` of the floor

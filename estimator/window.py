@@ -13,8 +13,8 @@ import numpy as np
 
 from .ambiguity import (
     AmbiguityResult,
-    _flat_runs,
     bodies_text,
+    flat_runs,
     joined_segments,
     nearest_samples,
     sample_distances,
@@ -101,8 +101,8 @@ def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: 
 def _window_flat(cb: np.ndarray, sb: np.ndarray, b0: int, tol_flat: float):
     """window_basin's flat stretches of the basin from b0 (costs ``cb``, segments ``sb``):
     runs of samples within tol_flat of their segment's floor, consecutive samples joined
-    (ambiguity._flat_runs on the basin, every pair linked), as (starts, stops) lists."""
-    runs = _flat_runs(sb, cb, None, 0, len(cb) - 1, tol_flat)
+    (ambiguity.flat_runs on the basin, every pair linked), as (starts, stops) lists."""
+    runs = flat_runs(sb, cb, None, 0, len(cb) - 1, tol_flat)
     return [a + b0 for a, _ in runs], [b + b0 for _, b in runs]
 
 

@@ -87,7 +87,7 @@ def test_flat_runs_in_numpy_are_the_walks_runs(use_link, monkeypatch):
         want = _walk_runs(cost <= 1e-9, link)
         for scalar in (0, 10_000):  # every run found in numpy, then in the scalar loop
             monkeypatch.setattr(ambiguity, "_SCALAR_RUNS", scalar)
-            got = ambiguity._flat_runs(seg, cost, link, 0, n - 1, 1e-9)
+            got = ambiguity.flat_runs(seg, cost, link, 0, n - 1, 1e-9)
             assert got == want
 
 

@@ -1,5 +1,5 @@
 """The judgement's scalar shortcuts (issue 24) give the whole-array paths' answers exactly:
-ambiguity._flat_runs' grouping of the flat samples (scalar, on Python lists) against
+ambiguity.flat_runs' grouping of the flat samples (scalar, on Python lists) against
 ambiguity._runs' whole-array grouping of the same mask, and _unpolished_minima's brackets
 (the kept minima's windows looked up once) against the windows of every minimum then the
 kept ones, on seeded costs, links and profiles of three robots."""
@@ -31,7 +31,7 @@ def test_flat_runs_group_as_runs_does():
         b0 = int(rng.integers(0, k))
         b1 = int(rng.integers(b0, k))
         tol_flat = float(rng.choice([0.0, 1e-6, 1e-4]))
-        got = ambiguity._flat_runs(seg, cost, link[b0:b1], b0, b1, tol_flat)
+        got = ambiguity.flat_runs(seg, cost, link[b0:b1], b0, b1, tol_flat)
         flat = _flat_mask(seg, cost, b0, b1, tol_flat)
         want = [(i0 + b0, i1 + b0) for i0, i1 in ambiguity._runs(flat, link[b0:b1])]
         assert got == want

@@ -108,7 +108,7 @@ def _flat_runs_by_loop(cb, sb, b0, tol_flat):
 
 
 def test_window_flat_groups_runs_as_the_loop():
-    """_window_flat's runs (ambiguity._flat_runs: grouped in numpy past _SCALAR_RUNS flat
+    """_window_flat's runs (ambiguity.flat_runs: grouped in numpy past _SCALAR_RUNS flat
     samples, in Python below) are the sample-by-sample loop's, on seeded basins of one to
     three segments, few and many flat samples, runs touching the basin's ends."""
     rng = np.random.default_rng(24)
