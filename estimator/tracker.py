@@ -422,11 +422,27 @@ class Tracker:
                 return False
             j = min(here, key=lambda j: c[j])
             idx[w] = col[j]
-            if c[j] <= limit or _secant_bound(c, t_all, col, own, j) <= threshold:
+            if c[j] <= limit or (_secant_bound(c, t_all, col, own, j) <= threshold
+                                 and self._polished_within(meas, col, own, j, limit)):
                 return True
             if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
                 return False  # a minimum inside its neighbourhood: followed
         return False  # still downhill after the walk: followed on the next turn
+
+    def _polished_within(self, meas: Measurement, col: list[int], own: list[bool], j: int,
+                         limit: float) -> bool:
+        """Whether the basin at sample col[j] (a watched minimum's lowest sample, whose
+        secant bound reaches the limit) reaches ``limit`` once polished on its bracket: its
+        neighbours on its own segment (itself at a segment's end), search.polish, as the
+        windowed judge and the global search polish a grid minimum. The secant bound is
+        loose where a basin is sharp (an exact rival's V, noise-free); the polish decides
+        it."""
+        seg, t_all = self._grid_lists()
+        i = col[j]
+        lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
+        hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]
+        point = search.polish(self.robot, meas, [seg[i]], [lo], [hi])[0][0]
+        return point.cost <= limit
 
     def _grid_lists(self) -> tuple[list[int], list[float]]:
         """The grid's segments and offsets [m] as Python lists (read once)."""
