@@ -25,7 +25,7 @@ from .detection import ContactDetector
 from .judge import Judge, torque_norm
 from .objective import WORST_COST, Measurement, profile_on_grid, scalar_cost
 from .results import ContactEstimate, contact_count
-from .window import window_basin
+from .window import window_basin, window_polish
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (Tracker._watched_rival).
@@ -207,7 +207,8 @@ class Tracker:
             self.robot, meas, self.grid, 0.5 * (lo + hi),
             self.options.local_window + (hi - lo) * self.robot.total_length)
         if not at_edge:
-            point, evals = _polished(self.robot, win, point, evals)
+            point, more = window_polish(self.robot, win, point)
+            evals += more
         fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
         if not fallback:
             tol_rival, tol_flat = self.judge.fit_tolerances(meas, point, None)
@@ -503,19 +504,6 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
-
-
-def _polished(robot, win: search.ProfileGrid, point: search.Point, evals: int):
-    """(Point, evaluations) of the window step: the window's best grid minimum polished on
-    its bracket (search.polish_minima, as the global search and the windowed judge polish
-    theirs: the same samples of the same grid, so the same answer), kept where it is no
-    worse than local_search's parabola through the grid samples (``point``). The parabola
-    stops short on a sharp noise-free basin (clean Panda tracks: cost up to 7e-8 where the
-    polish reaches 1e-15, force up to 4 % off)."""
-    best, _, ev = search.polish_minima(robot, win, 1)
-    if best is not None and best.cost <= point.cost:
-        point = best
-    return point, evals + ev
 
 
 def _jump_margin(tol_rival: float) -> float:

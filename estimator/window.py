@@ -21,7 +21,78 @@ from .ambiguity import (
 )
 from .model import RobotModel
 from .objective import Measurement
-from .search import Point, ProfileGrid
+from .search import (
+    _LAST_INNER,
+    _ZOOM_POINTS,
+    Point,
+    ProfileGrid,
+    _normal_point,
+    _profile_at,
+    _unit_list,
+    grid_minima,
+)
+
+
+def window_polish(robot: RobotModel, win: ProfileGrid, point: Point) -> tuple[Point, int]:
+    """(Point, evaluations): the window's best grid minimum polished on its bracket as
+    search.polish_minima(robot, win, 1) polishes it (its neighbours on its own segment, the
+    bracket's _ZOOM_POINTS offsets, the parabola through the lowest and its neighbours, the
+    vertex kept where no worse), kept where no worse than ``point`` (local_search's answer).
+    The zoom's samples are evaluated one at a time, from the one nearest ``point`` downhill
+    to a local minimum of the zoom (about 6 evaluations instead of 33): polish's answer
+    (to rounding) wherever the profile has one minimum on the bracket, as a basin sampled
+    at the grid spacing has; elsewhere another zoom minimum's, still no worse than
+    ``point``. local_search's one parabola through the grid samples stops short on a sharp
+    noise-free basin (the clean Panda: cost up to 7e-8 where the polish reaches 1e-15)."""
+    idx = grid_minima(win)
+    if not len(idx):
+        return point, 0
+    c_all = win.cost
+    i = int(idx[int(c_all[idx].argmin())])
+    seg, t_all, last = win.segment, win.t, len(c_all) - 1
+    k = int(seg[i])
+    a = float(t_all[i - 1]) if i > 0 and seg[i - 1] == k else float(t_all[i])
+    b = float(t_all[i + 1]) if i < last and seg[i + 1] == k else float(t_all[i])
+    d = b - a
+    if not d > 0.0:
+        return point, 0
+    u, meas, row = _unit_list(_ZOOM_POINTS), win.meas, {}
+
+    def at(m: int) -> float:
+        c = row.get(m)
+        if c is None:
+            c = row[m] = _profile_at(meas, k, a + d * u[m])[0]
+        return c
+
+    guess = (point.t - a) / d if point.segment == k else 0.5
+    m = min(max(round(guess * (_ZOOM_POINTS - 1)), 0), _ZOOM_POINTS - 1)
+    while True:  # downhill to the first of a tie, as argmin finds it on a unimodal row
+        if m > 0 and at(m - 1) <= at(m):
+            m -= 1
+        elif m < _ZOOM_POINTS - 1 and at(m + 1) < at(m):
+            m += 1
+        else:
+            break
+    j = 1 if m < 1 else _LAST_INNER if m > _LAST_INNER else m
+    c0, c1, c2 = at(j - 1), at(j), at(j + 1)
+    h = (a + d * u[1]) - (a + d * u[0])
+    denom = c0 - 2.0 * c1 + c2
+    shift = 0.0  # search.polish's vertex, clamps and fallback, in the same arithmetic
+    if denom > 0:
+        shift = 0.5 * h * (c0 - c2) / denom
+        shift = -h if -h > shift else shift
+        shift = h if h < shift else shift
+    t = (a + d * u[j]) + shift
+    t = a if a > t else t
+    t = b if b < t else t
+    c, phi, amp = _profile_at(meas, k, t)
+    if c > at(m):
+        t = a + d * u[m]
+        c, phi, amp = _profile_at(meas, k, t)
+    evals = len(row) + 1 + (t == a + d * u[m])
+    if c <= point.cost:
+        point = _normal_point(k, t, robot.s_of(k, t), phi, amp, c)
+    return point, evals
 
 
 def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point, *,
