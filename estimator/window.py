@@ -29,7 +29,6 @@ from .search import (
     _normal_point,
     _profile_at,
     _unit_list,
-    grid_minima,
 )
 
 
@@ -44,15 +43,15 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point) -> tuple[Po
     at the grid spacing has; elsewhere another zoom minimum's, still no worse than
     ``point``. local_search's one parabola through the grid samples stops short on a sharp
     noise-free basin (the clean Panda: cost up to 7e-8 where the polish reaches 1e-15)."""
-    idx = grid_minima(win)
-    if not len(idx):
+    # The lowest sample (the first of a tie): the window's lowest grid minimum (local_search
+    # has left the window's inner edges to the fallback), without grid_minima's arrays.
+    i = int(win.cost.argmin())
+    if not win.valid.item(i):
         return point, 0
-    c_all = win.cost
-    i = int(idx[int(c_all[idx].argmin())])
-    seg, t_all, last = win.segment, win.t, len(c_all) - 1
-    k = int(seg[i])
-    a = float(t_all[i - 1]) if i > 0 and seg[i - 1] == k else float(t_all[i])
-    b = float(t_all[i + 1]) if i < last and seg[i + 1] == k else float(t_all[i])
+    seg, t_all, last = win.segment, win.t, len(win.cost) - 1
+    k = seg.item(i)
+    a = t_all.item(i - 1) if i > 0 and seg.item(i - 1) == k else t_all.item(i)
+    b = t_all.item(i + 1) if i < last and seg.item(i + 1) == k else t_all.item(i)
     d = b - a
     if not d > 0.0:
         return point, 0
