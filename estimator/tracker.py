@@ -206,9 +206,8 @@ class Tracker:
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self.grid, 0.5 * (lo + hi),
             self.options.local_window + (hi - lo) * self.robot.total_length)
-        if not at_edge:
-            point, more = window_polish(self.robot, win, point)
-            evals += more
+        if not at_edge:  # polished as the global search polishes its minima
+            point, evals = window_polish(self.robot, win, point, evals)
         fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
         if not fallback:
             tol_rival, tol_flat = self.judge.fit_tolerances(meas, point, None)
@@ -423,27 +422,12 @@ class Tracker:
                 return False
             j = min(here, key=lambda j: c[j])
             idx[w] = col[j]
-            if c[j] <= limit or (_secant_bound(c, t_all, col, own, j) <= threshold
-                                 and self._polished_within(meas, col, own, j, limit)):
+            if c[j] <= limit or _reaches(self.robot, meas, (seg, t_all), c, col, own, j,
+                                         limit, threshold):
                 return True
             if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
                 return False  # a minimum inside its neighbourhood: followed
         return False  # still downhill after the walk: followed on the next turn
-
-    def _polished_within(self, meas: Measurement, col: list[int], own: list[bool], j: int,
-                         limit: float) -> bool:
-        """Whether the basin at sample col[j] (a watched minimum's lowest sample, whose
-        secant bound reaches the limit) reaches ``limit`` once polished on its bracket: its
-        neighbours on its own segment (itself at a segment's end), search.polish, as the
-        windowed judge and the global search polish a grid minimum. The secant bound is
-        loose where a basin is sharp (an exact rival's V, noise-free); the polish decides
-        it."""
-        seg, t_all = self._grid_lists()
-        i = col[j]
-        lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
-        hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]
-        point = search.polish(self.robot, meas, [seg[i]], [lo], [hi])[0][0]
-        return point.cost <= limit
 
     def _grid_lists(self) -> tuple[list[int], list[float]]:
         """The grid's segments and offsets [m] as Python lists (read once)."""
@@ -504,6 +488,24 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _reaches(robot, meas: Measurement, lists: tuple[list[int], list[float]], c: list,
+             col: list[int], own: list[bool], j: int, limit: float, threshold: float) -> bool:
+    """Whether the basin at grid sample col[j] (a watched minimum's lowest sample, of cost
+    c[j] above ``limit``; ``lists``: Tracker._grid_lists) may reach ``limit``: its secant
+    bound (_secant_bound) within ``threshold``, and then the basin polished on its bracket
+    (its neighbours on its own segment, itself at a segment's end; search.polish, as the
+    windowed judge and the global search polish a grid minimum) within ``limit``. The
+    secant bound is loose where a basin is sharp (an exact rival's V, noise-free: polished
+    1e2-1e6 x above the limit on the Panda); the polish decides it."""
+    seg, t_all = lists
+    if _secant_bound(c, t_all, col, own, j) > threshold:
+        return False
+    i = col[j]
+    lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
+    hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]
+    return search.polish(robot, meas, [seg[i]], [lo], [hi])[0][0].cost <= limit
 
 
 def _jump_margin(tol_rival: float) -> float:

@@ -32,29 +32,31 @@ from .search import (
 )
 
 
-def window_polish(robot: RobotModel, win: ProfileGrid, point: Point) -> tuple[Point, int]:
-    """(Point, evaluations): the window's best grid minimum polished on its bracket as
-    search.polish_minima(robot, win, 1) polishes it (its neighbours on its own segment, the
-    bracket's _ZOOM_POINTS offsets, the parabola through the lowest and its neighbours, the
-    vertex kept where no worse), kept where no worse than ``point`` (local_search's answer).
-    The zoom's samples are evaluated one at a time, from the one nearest ``point`` downhill
-    to a local minimum of the zoom (about 6 evaluations instead of 33): polish's answer
-    (to rounding) wherever the profile has one minimum on the bracket, as a basin sampled
-    at the grid spacing has; elsewhere another zoom minimum's, still no worse than
-    ``point``. local_search's one parabola through the grid samples stops short on a sharp
-    noise-free basin (the clean Panda: cost up to 7e-8 where the polish reaches 1e-15)."""
+def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
+                  evals: int = 0) -> tuple[Point, int]:
+    """(Point, ``evals`` + its evaluations): the window's best grid minimum polished on
+    its bracket as search.polish_minima(robot, win, 1) polishes it (its neighbours on its
+    own segment, the bracket's _ZOOM_POINTS offsets, the parabola through the lowest and
+    its neighbours, the vertex kept where no worse), kept where no worse than ``point``
+    (local_search's answer). The zoom's samples are evaluated one at a time, from the one
+    nearest ``point`` downhill to a local minimum of the zoom (about 4-6 evaluations
+    instead of 33): polish's answer (to rounding) wherever the profile has one minimum on
+    the bracket, as a basin sampled at the grid spacing has; elsewhere another zoom
+    minimum's, still no worse than ``point``. local_search's one parabola through the grid
+    samples stops short on a sharp noise-free basin (the clean Panda: cost up to 7e-8
+    where the polish reaches 1e-15)."""
     # The lowest sample (the first of a tie): the window's lowest grid minimum (local_search
     # has left the window's inner edges to the fallback), without grid_minima's arrays.
     i = int(win.cost.argmin())
     if not win.valid.item(i):
-        return point, 0
+        return point, evals
     seg, t_all, last = win.segment, win.t, len(win.cost) - 1
     k = seg.item(i)
     a = t_all.item(i - 1) if i > 0 and seg.item(i - 1) == k else t_all.item(i)
     b = t_all.item(i + 1) if i < last and seg.item(i + 1) == k else t_all.item(i)
     d = b - a
     if not d > 0.0:
-        return point, 0
+        return point, evals
     u, meas, row = _unit_list(_ZOOM_POINTS), win.meas, {}
 
     def at(m: int) -> float:
@@ -88,7 +90,7 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point) -> tuple[Po
     if c > at(m):
         t = a + d * u[m]
         c, phi, amp = _profile_at(meas, k, t)
-    evals = len(row) + 1 + (t == a + d * u[m])
+    evals += len(row) + 1 + (t == a + d * u[m])
     if c <= point.cost:
         point = _normal_point(k, t, robot.s_of(k, t), phi, amp, c)
     return point, evals
