@@ -67,13 +67,17 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
 
     guess = (point.t - a) / d if point.segment == k else 0.5
     m = min(max(round(guess * (_ZOOM_POINTS - 1)), 0), _ZOOM_POINTS - 1)
-    while True:  # downhill to the first of a tie, as argmin finds it on a unimodal row
-        if m > 0 and at(m - 1) <= at(m):
+    # Downhill to the first of a tie, as argmin finds it on a unimodal row: to the left on
+    # <=, else to the right on < (one way: the sample it came from is higher).
+    cm, top = at(m), _ZOOM_POINTS - 1
+    if m > 0 and at(m - 1) <= cm:
+        while m > 0 and at(m - 1) <= cm:
             m -= 1
-        elif m < _ZOOM_POINTS - 1 and at(m + 1) < at(m):
+            cm = row[m]
+    else:
+        while m < top and at(m + 1) < cm:
             m += 1
-        else:
-            break
+            cm = row[m]
     j = 1 if m < 1 else _LAST_INNER if m > _LAST_INNER else m
     c0, c1, c2 = at(j - 1), at(j), at(j + 1)
     h = (a + d * u[1]) - (a + d * u[0])
@@ -87,7 +91,7 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
     t = a if a > t else t
     t = b if b < t else t
     c, phi, amp = _profile_at(meas, k, t)
-    if c > at(m):
+    if c > cm:
         t = a + d * u[m]
         c, phi, amp = _profile_at(meas, k, t)
     evals += len(row) + 1 + (t == a + d * u[m])
