@@ -206,7 +206,7 @@ class Tracker:
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self.grid, 0.5 * (lo + hi),
             self.options.local_window + (hi - lo) * self.robot.total_length)
-        if not at_edge:  # polished as the global search polishes its minima
+        if not (at_edge or self.options.noise_std):  # exact data: as the global polishes
             point, evals = window_polish(self.robot, win, point, evals)
         fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
         if not fallback:
@@ -422,8 +422,8 @@ class Tracker:
                 return False
             j = min(here, key=lambda j: c[j])
             idx[w] = col[j]
-            if c[j] <= limit or _reaches(self.robot, meas, (seg, t_all), c, col, own, j,
-                                         limit, threshold):
+            if c[j] <= limit or _reaches(self, meas, (seg, t_all), c, col, own, j, limit,
+                                         threshold):
                 return True
             if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
                 return False  # a minimum inside its neighbourhood: followed
@@ -490,18 +490,23 @@ class Tracker:
         return est, ""
 
 
-def _reaches(robot, meas: Measurement, lists: tuple[list[int], list[float]], c: list,
-             col: list[int], own: list[bool], j: int, limit: float, threshold: float) -> bool:
+def _reaches(tracker: Tracker, meas: Measurement, lists: tuple[list[int], list[float]],
+             c: list, col: list[int], own: list[bool], j: int, limit: float,
+             threshold: float) -> bool:
     """Whether the basin at grid sample col[j] (a watched minimum's lowest sample, of cost
     c[j] above ``limit``; ``lists``: Tracker._grid_lists) may reach ``limit``: its secant
-    bound (_secant_bound) within ``threshold``, and then the basin polished on its bracket
-    (its neighbours on its own segment, itself at a segment's end; search.polish, as the
-    windowed judge and the global search polish a grid minimum) within ``limit``. The
-    secant bound is loose where a basin is sharp (an exact rival's V, noise-free: polished
-    1e2-1e6 x above the limit on the Panda); the polish decides it."""
+    bound (_secant_bound) within ``threshold``, and then, on exact data (no ``noise_std``,
+    where the window step is polished as the windowed judge's answer is), the basin
+    polished on its bracket (its neighbours on its own segment, itself at a segment's end;
+    search.polish, as the windowed judge and the global search polish a grid minimum)
+    within ``limit``. The secant bound is loose where a basin is sharp (an exact rival's V,
+    noise-free: polished 1e2-1e6 x above the limit on the Panda); the polish decides it."""
     seg, t_all = lists
     if _secant_bound(c, t_all, col, own, j) > threshold:
         return False
+    if tracker.options.noise_std:
+        return True  # the judged step answers, as before the window step polished
+    robot = tracker.robot
     i = col[j]
     lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
     hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]
