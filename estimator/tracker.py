@@ -206,8 +206,6 @@ class Tracker:
         point, at_edge, evals, win = search.local_search(
             self.robot, meas, self.grid, 0.5 * (lo + hi),
             self.options.local_window + (hi - lo) * self.robot.total_length)
-        if not (at_edge or self.options.noise_std):  # exact data: as the global polishes
-            point, evals = window_polish(self.robot, win, point, evals)
         fallback = "edge" if at_edge else "jump" if self._jumped(meas, prev, point.cost) else ""
         if not fallback:
             tol_rival, tol_flat = self.judge.fit_tolerances(meas, point, None)
@@ -221,6 +219,8 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
+        if not self.options.noise_std or self.__dict__.get("_watch_polished") is meas:
+            point, evals = window_polish(self.robot, win, point, evals)  # as the global's
         spread = _spread(win, point, tol_rival)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, _seen(win), True):
@@ -495,18 +495,18 @@ def _reaches(tracker: Tracker, meas: Measurement, lists: tuple[list[int], list[f
              threshold: float) -> bool:
     """Whether the basin at grid sample col[j] (a watched minimum's lowest sample, of cost
     c[j] above ``limit``; ``lists``: Tracker._grid_lists) may reach ``limit``: its secant
-    bound (_secant_bound) within ``threshold``, and then, on exact data (no ``noise_std``,
-    where the window step is polished as the windowed judge's answer is), the basin
-    polished on its bracket (its neighbours on its own segment, itself at a segment's end;
-    search.polish, as the windowed judge and the global search polish a grid minimum)
-    within ``limit``. The secant bound is loose where a basin is sharp (an exact rival's V,
-    noise-free: polished 1e2-1e6 x above the limit on the Panda); the polish decides it."""
+    bound (_secant_bound) within ``threshold``, and then the basin polished on its bracket
+    (its neighbours on its own segment, itself at a segment's end; search.polish, as the
+    windowed judge and the global search polish a grid minimum) within ``limit``; a step
+    that goes on past it has its window step polished (window.window_polish) as the
+    windowed judge's answer would be, noise told or not. The secant bound is loose where a
+    basin is sharp (an exact rival's V, noise-free: polished 1e2-1e6 x above the limit on
+    the Panda); the polish decides it."""
     seg, t_all = lists
     if _secant_bound(c, t_all, col, own, j) > threshold:
         return False
-    if tracker.options.noise_std:
-        return True  # the judged step answers, as before the window step polished
     robot = tracker.robot
+    tracker._watch_polished = meas  # this step's window step polished too, as the judge's
     i = col[j]
     lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
     hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]
