@@ -25,7 +25,7 @@ from .detection import ContactDetector
 from .judge import Judge, torque_norm
 from .objective import WORST_COST, Measurement, profile_on_grid, scalar_cost
 from .results import ContactEstimate, contact_count
-from .window import window_basin
+from .window import window_basin, window_polish
 
 # Grid samples on each side of a watched minimum that a tracking step looks at: the minimum
 # follows the lowest of them (Tracker._watched_rival).
@@ -219,6 +219,8 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
+        if not self.options.noise_std or self.__dict__.get("_watch_polished") is meas:
+            point, evals = window_polish(self.robot, win, point, evals)  # as the global's
         spread = _spread(win, point, tol_rival)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
             if self._unseen_rival(meas, point, point.cost + 2.0 * tol_rival, _seen(win), True):
@@ -420,7 +422,8 @@ class Tracker:
                 return False
             j = min(here, key=lambda j: c[j])
             idx[w] = col[j]
-            if c[j] <= limit or _secant_bound(c, t_all, col, own, j) <= threshold:
+            if c[j] <= limit or _reaches(self, meas, (seg, t_all), c, col, own, j, limit,
+                                         threshold):
                 return True
             if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
                 return False  # a minimum inside its neighbourhood: followed
@@ -485,6 +488,29 @@ class Tracker:
                                                     seen, False):
             return None, "rival"
         return est, ""
+
+
+def _reaches(tracker: Tracker, meas: Measurement, lists: tuple[list[int], list[float]],
+             c: list, col: list[int], own: list[bool], j: int, limit: float,
+             threshold: float) -> bool:
+    """Whether the basin at grid sample col[j] (a watched minimum's lowest sample, of cost
+    c[j] above ``limit``; ``lists``: Tracker._grid_lists) may reach ``limit``: its secant
+    bound (_secant_bound) within ``threshold``, and then the basin polished on its bracket
+    (its neighbours on its own segment, itself at a segment's end; search.polish, as the
+    windowed judge and the global search polish a grid minimum) within ``limit``; a step
+    that goes on past it has its window step polished (window.window_polish) as the
+    windowed judge's answer would be, noise told or not. The secant bound is loose where a
+    basin is sharp (an exact rival's V, noise-free: polished 1e2-1e6 x above the limit on
+    the Panda); the polish decides it."""
+    seg, t_all = lists
+    if _secant_bound(c, t_all, col, own, j) > threshold:
+        return False
+    robot = tracker.robot
+    tracker._watch_polished = meas  # this step's window step polished too, as the judge's
+    i = col[j]
+    lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
+    hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]
+    return search.polish(robot, meas, [seg[i]], [lo], [hi])[0][0].cost <= limit
 
 
 def _jump_margin(tol_rival: float) -> float:

@@ -22,7 +22,83 @@ from .ambiguity import (
 )
 from .model import RobotModel
 from .objective import Measurement
-from .search import Point, ProfileGrid
+from .search import (
+    _LAST_INNER,
+    _ZOOM_POINTS,
+    Point,
+    ProfileGrid,
+    _normal_point,
+    _profile_at,
+    _unit_list,
+)
+
+
+def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
+                  evals: int = 0) -> tuple[Point, int]:
+    """(Point, ``evals`` + its evaluations): the window's best grid minimum polished on
+    its bracket as search.polish_minima(robot, win, 1) polishes it (its neighbours on its
+    own segment, the bracket's _ZOOM_POINTS offsets, the parabola through the lowest and
+    its neighbours, the vertex kept where no worse), kept where no worse than ``point``
+    (local_search's answer). The zoom's samples are evaluated one at a time, from the one
+    nearest ``point`` downhill to a local minimum of the zoom (about 4-6 evaluations
+    instead of 33): polish's answer (to rounding) wherever the profile has one minimum on
+    the bracket, as a basin sampled at the grid spacing has; elsewhere another zoom
+    minimum's, still no worse than ``point``. local_search's one parabola through the grid
+    samples stops short on a sharp noise-free basin (the clean Panda: cost up to 7e-8
+    where the polish reaches 1e-15)."""
+    # The lowest sample (the first of a tie): the window's lowest grid minimum (local_search
+    # has left the window's inner edges to the fallback), without grid_minima's arrays.
+    i = int(win.cost.argmin())
+    if not win.valid.item(i):
+        return point, evals
+    seg, t_all, last = win.segment, win.t, len(win.cost) - 1
+    k = seg.item(i)
+    a = t_all.item(i - 1) if i > 0 and seg.item(i - 1) == k else t_all.item(i)
+    b = t_all.item(i + 1) if i < last and seg.item(i + 1) == k else t_all.item(i)
+    d = b - a
+    if not d > 0.0:
+        return point, evals
+    u, meas, row = _unit_list(_ZOOM_POINTS), win.meas, {}
+
+    def at(m: int) -> float:
+        c = row.get(m)
+        if c is None:
+            c = row[m] = _profile_at(meas, k, a + d * u[m])[0]
+        return c
+
+    guess = (point.t - a) / d if point.segment == k else 0.5
+    m = min(max(round(guess * (_ZOOM_POINTS - 1)), 0), _ZOOM_POINTS - 1)
+    # Downhill to the first of a tie, as argmin finds it on a unimodal row: to the left on
+    # <=, else to the right on < (one way: the sample it came from is higher).
+    cm, top = at(m), _ZOOM_POINTS - 1
+    if m > 0 and at(m - 1) <= cm:
+        while m > 0 and at(m - 1) <= cm:
+            m -= 1
+            cm = row[m]
+    else:
+        while m < top and at(m + 1) < cm:
+            m += 1
+            cm = row[m]
+    j = 1 if m < 1 else _LAST_INNER if m > _LAST_INNER else m
+    c0, c1, c2 = at(j - 1), at(j), at(j + 1)
+    h = (a + d * u[1]) - (a + d * u[0])
+    denom = c0 - 2.0 * c1 + c2
+    shift = 0.0  # search.polish's vertex, clamps and fallback, in the same arithmetic
+    if denom > 0:
+        shift = 0.5 * h * (c0 - c2) / denom
+        shift = -h if -h > shift else shift
+        shift = h if h < shift else shift
+    t = (a + d * u[j]) + shift
+    t = a if a > t else t
+    t = b if b < t else t
+    c, phi, amp = _profile_at(meas, k, t)
+    if c > cm:
+        t = a + d * u[m]
+        c, phi, amp = _profile_at(meas, k, t)
+    evals += len(row) + 1 + (t == a + d * u[m])
+    if c <= point.cost:
+        point = _normal_point(k, t, robot.s_of(k, t), phi, amp, c)
+    return point, evals
 
 
 def window_basin(robot: RobotModel, meas: Measurement, prof: ProfileGrid, best: Point, *,
