@@ -31,8 +31,8 @@ from .objective import (
 )
 
 # Polish: samples per bracket (one dense round, then a parabola through the best three).
-_ZOOM_POINTS = 33
-_LAST_INNER = _ZOOM_POINTS - 2  # the last sample with a neighbour on each side
+ZOOM_POINTS = 33
+LAST_INNER = ZOOM_POINTS - 2  # the last sample with a neighbour on each side
 
 
 @dataclass(frozen=True)
@@ -52,7 +52,7 @@ class Point:
     """[N] Friction-cone model only: the force along the segment axis z and along z x u."""
 
 
-def _normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
+def normal_point(segment: int, t: float, s: float, phi: float, amplitude: float,
                   cost: float) -> Point:
     """``Point(segment, t, s, phi, amplitude, cost)`` (no tangential part), filled."""
     p = _new(Point)  # results.filled's instance, less its field count check
@@ -193,7 +193,7 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     """Minimize the profile on brackets [lo, hi] [m] of segments k ((M,) arrays or lists
     each), all at once.
 
-    One dense round of _ZOOM_POINTS samples per bracket, then a parabola through the best
+    One dense round of ZOOM_POINTS samples per bracket, then a parabola through the best
     sample and its neighbours; the parabola's vertex is kept only where it is no worse.
     Returns (list of M Points, evaluations).
     """
@@ -201,15 +201,15 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     lo_list = lo if type(lo) is list else lo.tolist()
     hi_list = hi if type(hi) is list else hi.tolist()
     lo, hi = np.array(lo_list, dtype=float), np.array(hi_list, dtype=float)
-    cost = bracket_profile(meas, k_list, lo, hi, _unit_grid(_ZOOM_POINTS))
+    cost = bracket_profile(meas, k_list, lo, hi, _unit_grid(ZOOM_POINTS))
     points, evals = [], cost.size
     # The vertices and their fallbacks in scalar arithmetic (a few brackets: cheaper than
     # numpy calls on arrays of four); offsets as the bracket's samples, lo + (hi - lo) u.
-    u = _unit_list(_ZOOM_POINTS)
+    u = unit_list(ZOOM_POINTS)
     for kk, a, b, row, i in zip(k_list, lo_list, hi_list, cost.tolist(),
                                 cost.argmin(axis=1).tolist(), strict=True):
         d = b - a
-        j = 1 if i < 1 else _LAST_INNER if i > _LAST_INNER else i
+        j = 1 if i < 1 else LAST_INNER if i > LAST_INNER else i
         c0, c1, c2 = row[j - 1], row[j], row[j + 1]
         h = (a + d * u[1]) - (a + d * u[0])
         denom = c0 - 2.0 * c1 + c2
@@ -222,13 +222,13 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
         t = (a + d * u[j]) + shift
         t = a if a > t else t
         t = b if b < t else t
-        c, phi, amp = _profile_at(meas, kk, t)
+        c, phi, amp = profile_at(meas, kk, t)
         evals += 1
         if c > row[i]:  # the vertex is worse than the best sample: keep that
             t = a + d * u[i]
-            c, phi, amp = _profile_at(meas, kk, t)
+            c, phi, amp = profile_at(meas, kk, t)
             evals += 1
-        points.append(_normal_point(kk, t, robot.s_of(kk, t), phi, amp, c))
+        points.append(normal_point(kk, t, robot.s_of(kk, t), phi, amp, c))
     return points, evals
 
 
@@ -523,11 +523,11 @@ def local_search(robot: RobotModel, meas: Measurement, grid, s_prev: float, wind
 def _point_at(robot: RobotModel, meas: Measurement, k: int, t: float) -> Point:
     """One profile point with its phi and amplitude in scalar arithmetic (the tracking step's
     and the candidates' hot path): the same closed forms as objective.best_over_phi."""
-    cost, phi, amp = _profile_at(meas, k, t)
-    return _normal_point(k, t, robot.s_of(k, t), phi, amp, cost)
+    cost, phi, amp = profile_at(meas, k, t)
+    return normal_point(k, t, robot.s_of(k, t), phi, amp, cost)
 
 
-def _profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:
+def profile_at(meas: Measurement, k: int, t: float) -> tuple[float, float, float]:
     """(cost, phi [rad], amplitude [N]) of the profile at offset t [m] of segment k, in
     scalar arithmetic: objective.best_over_phi's closed forms."""
     va, vb, Gaa, Gab, Gbb = pieces_at(meas, k, t)
@@ -600,7 +600,7 @@ def _unit_grid(n: int, _cache: dict = {}) -> np.ndarray:  # noqa: B006 (a delibe
     return _cache[n]
 
 
-def _unit_list(n: int, _cache: dict = {}) -> list[float]:  # noqa: B006 (a deliberate cache)
+def unit_list(n: int, _cache: dict = {}) -> list[float]:  # noqa: B006 (a deliberate cache)
     """_unit_grid(n) as a list of Python floats."""
     if n not in _cache:
         _cache[n] = _unit_grid(n).tolist()

@@ -68,6 +68,7 @@ class Tracker:
         # The last global search's watched minima, as grid indices that follow their basins.
         self._watch_idx: np.ndarray = np.zeros(0, dtype=np.intp)
         self._watch_turn = 0  # which watched minimum a tracking step follows next
+        self.watch_polished: Measurement | None = None  # its window step polished: _reaches
 
     def step(self, q: np.ndarray, tau_ext: np.ndarray, t0: float) -> ContactEstimate | None:
         """The tracking step of checked (q [rad] (nq,), tau_ext [N m] (nv,)), started at
@@ -219,7 +220,7 @@ class Tracker:
             return self._local_judged(meas, prev, t0, windows)
         if len(self._watch_idx) and self._watched_rival(meas, win, point.cost + 2.0 * tol_rival):
             return self._local_judged(meas, prev, t0, windows)
-        if not self.options.noise_std or self.__dict__.get("_watch_polished") is meas:
+        if not self.options.noise_std or self.watch_polished is meas:
             point, evals = window_polish(self.robot, win, point, evals)  # as the global's
         spread = _spread(win, point, tol_rival)
         if spread * L < 0.49 * distance:  # the basin spans less than the distance: alone
@@ -406,7 +407,6 @@ class Tracker:
                 return True
         w = int(out[self._watch_turn % len(out)])
         self._watch_turn += 1
-        threshold = math.sqrt(2.0 * max(limit, 0.0))
         last = len(seg) - 1
         for _ in range(_WATCH_WALK):
             i_w = int(idx[w])
@@ -422,8 +422,7 @@ class Tracker:
                 return False
             j = min(here, key=lambda j: c[j])
             idx[w] = col[j]
-            if c[j] <= limit or _reaches(self, meas, (seg, t_all), c, col, own, j, limit,
-                                         threshold):
+            if c[j] <= limit or _reaches(self, meas, (seg, t_all), c, col, own, j, limit):
                 return True
             if not (j in (0, len(col) - 1) and self._goes_on(col[j], j == 0)):
                 return False  # a minimum inside its neighbourhood: followed
@@ -491,11 +490,10 @@ class Tracker:
 
 
 def _reaches(tracker: Tracker, meas: Measurement, lists: tuple[list[int], list[float]],
-             c: list, col: list[int], own: list[bool], j: int, limit: float,
-             threshold: float) -> bool:
+             c: list, col: list[int], own: list[bool], j: int, limit: float) -> bool:
     """Whether the basin at grid sample col[j] (a watched minimum's lowest sample, of cost
     c[j] above ``limit``; ``lists``: Tracker._grid_lists) may reach ``limit``: its secant
-    bound (_secant_bound) within ``threshold``, and then the basin polished on its bracket
+    bound (_secant_bound) within sqrt(2 limit), and then the basin polished on its bracket
     (its neighbours on its own segment, itself at a segment's end; search.polish, as the
     windowed judge and the global search polish a grid minimum) within ``limit``; a step
     that goes on past it has its window step polished (window.window_polish) as the
@@ -503,10 +501,10 @@ def _reaches(tracker: Tracker, meas: Measurement, lists: tuple[list[int], list[f
     basin is sharp (an exact rival's V, noise-free: polished 1e2-1e6 x above the limit on
     the Panda); the polish decides it."""
     seg, t_all = lists
-    if _secant_bound(c, t_all, col, own, j) > threshold:
+    if _secant_bound(c, t_all, col, own, j) > math.sqrt(2.0 * max(limit, 0.0)):
         return False
     robot = tracker.robot
-    tracker._watch_polished = meas  # this step's window step polished too, as the judge's
+    tracker.watch_polished = meas  # this step's window step polished too, as the judge's
     i = col[j]
     lo = t_all[col[j - 1]] if j > 0 and own[j - 1] else t_all[i]
     hi = t_all[col[j + 1]] if j < len(col) - 1 and own[j + 1] else t_all[i]

@@ -23,13 +23,13 @@ from .ambiguity import (
 from .model import RobotModel
 from .objective import Measurement
 from .search import (
-    _LAST_INNER,
-    _ZOOM_POINTS,
+    LAST_INNER,
+    ZOOM_POINTS,
     Point,
     ProfileGrid,
-    _normal_point,
-    _profile_at,
-    _unit_list,
+    normal_point,
+    profile_at,
+    unit_list,
 )
 
 
@@ -37,7 +37,7 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
                   evals: int = 0) -> tuple[Point, int]:
     """(Point, ``evals`` + its evaluations): the window's best grid minimum polished on
     its bracket as search.polish_minima(robot, win, 1) polishes it (its neighbours on its
-    own segment, the bracket's _ZOOM_POINTS offsets, the parabola through the lowest and
+    own segment, the bracket's ZOOM_POINTS offsets, the parabola through the lowest and
     its neighbours, the vertex kept where no worse), kept where no worse than ``point``
     (local_search's answer). The zoom's samples are evaluated one at a time, from the one
     nearest ``point`` downhill to a local minimum of the zoom (about 4-6 evaluations
@@ -58,19 +58,19 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
     d = b - a
     if not d > 0.0:
         return point, evals
-    u, meas, row = _unit_list(_ZOOM_POINTS), win.meas, {}
+    u, meas, row = unit_list(ZOOM_POINTS), win.meas, {}
 
     def at(m: int) -> float:
         c = row.get(m)
         if c is None:
-            c = row[m] = _profile_at(meas, k, a + d * u[m])[0]
+            c = row[m] = profile_at(meas, k, a + d * u[m])[0]
         return c
 
     guess = (point.t - a) / d if point.segment == k else 0.5
-    m = min(max(round(guess * (_ZOOM_POINTS - 1)), 0), _ZOOM_POINTS - 1)
+    m = min(max(round(guess * (ZOOM_POINTS - 1)), 0), ZOOM_POINTS - 1)
     # Downhill to the first of a tie, as argmin finds it on a unimodal row: to the left on
     # <=, else to the right on < (one way: the sample it came from is higher).
-    cm, top = at(m), _ZOOM_POINTS - 1
+    cm, top = at(m), ZOOM_POINTS - 1
     if m > 0 and at(m - 1) <= cm:
         while m > 0 and at(m - 1) <= cm:
             m -= 1
@@ -79,7 +79,7 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
         while m < top and at(m + 1) < cm:
             m += 1
             cm = row[m]
-    j = 1 if m < 1 else _LAST_INNER if m > _LAST_INNER else m
+    j = 1 if m < 1 else LAST_INNER if m > LAST_INNER else m
     c0, c1, c2 = at(j - 1), at(j), at(j + 1)
     h = (a + d * u[1]) - (a + d * u[0])
     denom = c0 - 2.0 * c1 + c2
@@ -91,13 +91,13 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
     t = (a + d * u[j]) + shift
     t = a if a > t else t
     t = b if b < t else t
-    c, phi, amp = _profile_at(meas, k, t)
+    c, phi, amp = profile_at(meas, k, t)
     if c > cm:
         t = a + d * u[m]
-        c, phi, amp = _profile_at(meas, k, t)
+        c, phi, amp = profile_at(meas, k, t)
     evals += len(row) + 1 + (t == a + d * u[m])
     if c <= point.cost:
-        point = _normal_point(k, t, robot.s_of(k, t), phi, amp, c)
+        point = normal_point(k, t, robot.s_of(k, t), phi, amp, c)
     return point, evals
 
 
