@@ -37,6 +37,10 @@ MAX_DA = 0.4  # [rad] the longest step in the surface azimuth a
 AZ_STEPS = 3  # Newton steps on the azimuth alone at every point of the polish
 GAIN = 1e-14  # predicted gain in c^2 (about twice that in cost) below which a point is done
 REGULARIZE = (0.0, 1e-6, 1e-4, 1e-2, 0.1, 1.0, 10.0)  # ridges on the scaled -Hessian, in turn
+RIDGE = 1e-12
+RIDGE_ILL = True
+END_FIX = True
+EXACT_RIDGE = 2.0
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which a point is left to the exact path
 
 
@@ -81,7 +85,37 @@ def _dirs(a: float, mu: float):
     return [1.0, c, s], [0.0, -s, c], [0.0, -c, -s]
 
 
-def _inner(V, a: float, mu: float):
+def _pivoted_solve(V):
+    """H^-1 e of V (9) by symmetric Gaussian elimination, the largest remaining diagonal the
+    pivot each time (backward stable where H is nearly singular, unlike the cofactors), or
+    None where a pivot is not positive."""
+    A, B, C, D, E, F, e0, e1, e2 = V
+    M = [[A, B, C, e0], [B, D, E, e1], [C, E, F, e2]]
+    order = []
+    left = [0, 1, 2]
+    while left:
+        p = max(left, key=lambda i: M[i][i])
+        piv = M[p][p]
+        if not piv > 0:
+            return None
+        left.remove(p)
+        order.append(p)
+        for i in left:
+            r = M[i][p] / piv
+            Mi, Mp = M[i], M[p]
+            for j in range(4):
+                Mi[j] -= r * Mp[j]
+    w = [0.0, 0.0, 0.0]
+    for n, p in enumerate(reversed(order)):
+        Mp = M[p]
+        acc = Mp[3]
+        for q in order[len(order) - n:]:
+            acc -= Mp[q] * w[q]
+        w[p] = acc / Mp[p]
+    return w
+
+
+def _inner(V, a: float, mu: float, ill_tol: float = _ILL):
     """At one point (V (9)): (w, inside, ill, a, lam): the least-squares force w where it lies
     in the cone (inside True); otherwise the best surface force near azimuth a (AZ_STEPS
     Newton steps on its cosine n / sqrt(d) from a), w = lam W(a), lam = n / d. ill: H is
@@ -90,10 +124,15 @@ def _inner(V, a: float, mu: float):
     c00, c01, c02 = D * F - E * E, C * E - B * F, B * E - C * D
     c11, c12, c22 = A * F - C * C, B * C - A * E, A * D - B * B
     det = A * c00 + B * c01 + C * c02
-    if not det > _ILL * A * D * F:
+    if ill_tol == 0.0:
+        w = _pivoted_solve(V)
+        if w is None:
+            return None, False, True, a, 0.0
+    elif not det > ill_tol * A * D * F:
         return None, False, True, a, 0.0
-    w = [(c00 * e0 + c01 * e1 + c02 * e2) / det, (c01 * e0 + c11 * e1 + c12 * e2) / det,
-         (c02 * e0 + c12 * e1 + c22 * e2) / det]
+    else:
+        w = [(c00 * e0 + c01 * e1 + c02 * e2) / det, (c01 * e0 + c11 * e1 + c12 * e2) / det,
+             (c02 * e0 + c12 * e1 + c22 * e2) / det]
     if w[0] > 0 and w[1] * w[1] + w[2] * w[2] <= mu * mu * w[0] * w[0]:
         return w, True, False, a, 0.0
     e = V[6:]
@@ -248,6 +287,14 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
     for _ in range(iters):
         D6 = table_derivatives(Tk, t, phi)
         w, inside, ill, a_s, lam = _inner(D6[0], a, mu)
+        if ill and RIDGE_ILL:  # H + rho I, as cone._solve
+            V = list(D6[0])
+            rho = RIDGE * (V[0] + V[3] + V[5]) + 1e-300
+            V[0], V[3], V[5] = V[0] + rho, V[3] + rho, V[5] + rho
+            D6 = [V, *D6[1:]]
+            w, inside, ill, a_s, lam = _inner(V, a, mu, 0.0)
+            if not ill and 1.0 - _quad(V, w) <= EXACT_RIDGE * rho * _dot(w, w):
+                return t, phi, False
         if ill or not (inside or lam > 0):
             return t, phi, False
         if not inside:
@@ -267,6 +314,12 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
             continue
         F_old = F
         step, ridge = _newton_direction(g, G, partial(_fits, on_end, inside, w, lam))
+        if (END_FIX and step is not None and not on_end
+                and ((t >= L and step[0] > 0) or (t <= 0.0 and step[0] < 0))):
+            # On an end with the step pointing out of the segment (the gradient may point
+            # in: a valley slanted across the end): the step along the end instead.
+            on_end, g, G = True, g[1:], [row[1:] for row in G[1:]]
+            step, ridge = _newton_direction(g, G, partial(_fits, on_end, inside, w, lam))
         if step is None or not all(map(math.isfinite, step)):
             return t, phi, False
         if 0.5 * sum(gi * si for gi, si in zip(g, step, strict=True)) < GAIN:
