@@ -458,6 +458,8 @@ _REACH = 4.0  # [stencil steps] the longest step of the stencil polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 _EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
+SAME_ON = True
+_SAME = 1e-10  # a converged Newton end this close above its start: the start's basin, done
 _NO_FIT = 0.5  # ... and at or above which (60 deg off: nothing in the cone fits there)
 
 
@@ -486,6 +488,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     c[loose], f[loose] = c2[M:], w2[:, M:].T
     c2, w2 = c2[:M], w2[:, :M]
     better = c2 <= c
+    done = conv & (c2 <= c + _SAME)
     t, p, c = np.where(better, t2, t), np.where(better, p2, p), np.where(better, c2, c)
     f = np.where(better[:, None], w2.T, f)
     # The stencils where Newton stopped short (all their rounds: on a link with few joints
@@ -494,7 +497,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     # _EXACT_FIT: there the exact fits form a valley) nor where nothing in the cone fits
     # (cost >= _NO_FIT: the force's torque points away, no rival of any answer), nor for
     # a fit exact but for the ridge's own cost (_EXACT_RIDGE times _ridge_floor).
-    rest = np.flatnonzero(~(conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
+    rest = np.flatnonzero(~(done if SAME_ON else conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
     if rest.size:  # an exact fit but for the ridge's own cost: no stencils either
         floor = _ridge_floor(_at(cm, k[rest], t[rest], p[rest]), f[rest])
         rest = rest[c[rest] > _EXACT_RIDGE * floor]

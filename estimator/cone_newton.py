@@ -41,6 +41,7 @@ RIDGE = 1e-12
 RIDGE_ILL = True
 END_FIX = True
 EXACT_RIDGE = 2.0
+GAIN_ILL = 1e-12
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which a point is left to the exact path
 
 
@@ -287,6 +288,7 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
     for _ in range(iters):
         D6 = table_derivatives(Tk, t, phi)
         w, inside, ill, a_s, lam = _inner(D6[0], a, mu)
+        gain = GAIN_ILL if ill else GAIN
         if ill and RIDGE_ILL:  # H + rho I, as cone._solve
             V = list(D6[0])
             rho = RIDGE * (V[0] + V[3] + V[5]) + 1e-300
@@ -322,7 +324,7 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
             step, ridge = _newton_direction(g, G, partial(_fits, on_end, inside, w, lam))
         if step is None or not all(map(math.isfinite, step)):
             return t, phi, False
-        if 0.5 * sum(gi * si for gi, si in zip(g, step, strict=True)) < GAIN:
+        if 0.5 * sum(gi * si for gi, si in zip(g, step, strict=True)) < gain:
             return t, phi, True
         dt, step = (step[0], step[1:]) if not on_end else (0.0, step)
         dp, da = step[0], (step[2] if not inside else 0.0)
