@@ -47,7 +47,8 @@ a bound. Then N_POLISH minima are polished in (t, phi) (polish_2d): Newton steps
 c^2 = max_w 2 e.w - w^T H w jointly in (t, phi, w) with closed-form gradients and Hessians
 (estimator.cone_newton: H and e are polynomials in t and quadratic forms in cos, sin phi),
 their ends solved exactly; the 3 x 3 stencils of _stencil_polish only where Newton stops
-short (a link with few joints, where H is singular). Then the best's circumference scanned.
+short (steps halved to nothing, no surface force, out of steps). Then the best's
+circumference scanned.
 """
 
 from __future__ import annotations
@@ -458,9 +459,11 @@ _REACH = 4.0  # [stencil steps] the longest step of the stencil polish
 _SHRINK = 0.25  # the least factor of the stencil from one polish round to the next
 _CONVERGED = np.array([2e-5, 2e-4])  # [m, rad] stencil steps at which the polish stops
 _EXACT_FIT = 1e-12  # a cost at or below which polish_2d's stencils are not run
-SAME_ON = True
-_SAME = 1e-10  # a converged Newton end this close above its start: the start's basin, done
 _NO_FIT = 0.5  # ... and at or above which (60 deg off: nothing in the cone fits there)
+# A Newton end converged this close above its start (or below it) needs no stencils: the
+# start's own basin (the exact cost rounds to ~1e-11 where H is ill-conditioned: +8.3e-12
+# seen on panda_link3 at 20 dB, where the stencils then gained nothing); the start is kept.
+_NEWTON_SAME = 1e-10
 
 
 @_quiet
@@ -468,7 +471,7 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     """The minima at profile samples idx polished in (t, phi): Newton steps on the fit with
     closed-form derivatives (estimator.cone_newton.newton_polish), its ends' exact cost
     (_solve) kept where no worse than the start; where Newton stopped short of convergence
-    (a link with few joints, a Hessian not negative definite), the stencil rounds of
+    (or converged more than _NEWTON_SAME above its start), the stencil rounds of
     _stencil_polish from the best seen. The best point seen is kept.
     Returns (Points, evaluations)."""
     k = prof.segment[idx]
@@ -488,16 +491,16 @@ def polish_2d(robot: RobotModel, cm: ConeMeasurement, prof: ConeProfile, idx, sp
     c[loose], f[loose] = c2[M:], w2[:, M:].T
     c2, w2 = c2[:M], w2[:, :M]
     better = c2 <= c
-    done = conv & (c2 <= c + _SAME)
+    done = conv & (c2 <= c + _NEWTON_SAME)
     t, p, c = np.where(better, t2, t), np.where(better, p2, p), np.where(better, c2, c)
     f = np.where(better[:, None], w2.T, f)
-    # The stencils where Newton stopped short (all their rounds: on a link with few joints
-    # H is singular, Newton stops, and a minimum far above the best can fall to a rival's
-    # cost in a narrow valley), but not for a fit already exact to rounding (cost <=
-    # _EXACT_FIT: there the exact fits form a valley) nor where nothing in the cone fits
-    # (cost >= _NO_FIT: the force's torque points away, no rival of any answer), nor for
-    # a fit exact but for the ridge's own cost (_EXACT_RIDGE times _ridge_floor).
-    rest = np.flatnonzero(~(done if SAME_ON else conv & better) & (c > _EXACT_FIT) & (c < _NO_FIT))
+    # The stencils where Newton stopped short (all their rounds: a minimum far above the
+    # best can fall to a rival's cost in a narrow valley), but not for a fit already exact
+    # to rounding (cost <= _EXACT_FIT: there the exact fits form a valley) nor where
+    # nothing in the cone fits (cost >= _NO_FIT: the force's torque points away, no rival
+    # of any answer), nor for a fit exact but for the ridge's own cost (_EXACT_RIDGE times
+    # _ridge_floor), nor where Newton converged (done: its end kept where lower).
+    rest = np.flatnonzero(~done & (c > _EXACT_FIT) & (c < _NO_FIT))
     if rest.size:  # an exact fit but for the ridge's own cost: no stencils either
         floor = _ridge_floor(_at(cm, k[rest], t[rest], p[rest]), f[rest])
         rest = rest[c[rest] > _EXACT_RIDGE * floor]

@@ -13,10 +13,14 @@ forms: newton_polish takes Newton steps from each point, its regime read afresh 
 step (inside where its least-squares force lies in the cone), the least-squares force, or
 the surface's azimuth (AZ_STEPS Newton steps from the last) and lam, solved at the step's x
 (their gradient is then about zero and the step in x the Newton step on c^2 itself, the
-Schur complement of the inner variables). A point whose Hessian is not negative definite,
-or whose H is ill-conditioned (a link with one or two joints, where the least-squares
-solve's rounding shows), stops; the caller evaluates the end points exactly (cone._solve)
-and keeps the better of start and end.
+Schur complement of the inner variables). Where H is ill-conditioned (a link with few
+joints: H singular, the force's null direction free) the steps are on the function the
+exact solve evaluates, H + rho I (cone._solve's ridge), its least squares by pivoted
+elimination (the cofactors' rounding there is ~1e-12 in c^2, more than the gains left),
+down to GAIN_ILL; a fit exact but for the ridge's own cost stops there. On a segment's end
+a step that points out goes along the end. A point whose Hessian no ridge makes negative
+definite stops; the caller evaluates the end points exactly (cone._solve) and keeps the
+better of start and end.
 
 The polish has one or two points: its arithmetic is on Python floats, point by point (a
 numpy call on arrays of two costs more than the dozen float operations it does), the table
@@ -36,14 +40,14 @@ MAX_DPHI = 0.5  # [rad] the longest step in phi
 MAX_DA = 0.4  # [rad] the longest step in the surface azimuth a
 AZ_STEPS = 3  # Newton steps on the azimuth alone at every point of the polish
 GAIN = 1e-14  # predicted gain in c^2 (about twice that in cost) below which a point is done
-REGULARIZE = (0.0, 1e-6, 1e-4, 1e-2, 0.1, 1.0, 10.0)  # ridges on the scaled -Hessian, in turn
-RIDGE = 1e-12
-RIDGE_ILL = True
-END_FIX = True
-EXACT_RIDGE = 2.0
+# ... and where H is ill-conditioned: there the caller's exact solve (cone._solve, its
+# cofactors of H + rho I) rounds c^2 to ~1e-12 (its cost jitters by 5e-13 along steps of
+# 2e-7 on lwr7's link3 at 20 dB), so a smaller gain is invisible to it.
 GAIN_ILL = 1e-12
-_ILL = 1e-6  # det(H) / (H00 H11 H22) below which a point is left to the exact path
-
+REGULARIZE = (0.0, 1e-6, 1e-4, 1e-2, 0.1, 1.0, 10.0)  # ridges on the scaled -Hessian, in turn
+RIDGE = 1e-12  # rho = RIDGE tr H on H's diagonal where it is ill-conditioned (cone._RIDGE)
+EXACT_RIDGE = 2.0  # a fit within this many times the ridge's own cost is exact (cone.py)
+_ILL = 1e-6  # det(H) / (H00 H11 H22) below which H is ill-conditioned (solved with the ridge)
 
 
 def table_derivatives(Tk: np.ndarray, t: float, phi: float):
@@ -116,20 +120,21 @@ def _pivoted_solve(V):
     return w
 
 
-def _inner(V, a: float, mu: float, ill_tol: float = _ILL):
+def _inner(V, a: float, mu: float, ridged: bool = False):
     """At one point (V (9)): (w, inside, ill, a, lam): the least-squares force w where it lies
     in the cone (inside True); otherwise the best surface force near azimuth a (AZ_STEPS
     Newton steps on its cosine n / sqrt(d) from a), w = lam W(a), lam = n / d. ill: H is
-    ill-conditioned (det(H) <= _ILL H00 H11 H22)."""
+    ill-conditioned (det(H) <= _ILL H00 H11 H22), w None. ``ridged``: V's H carries the
+    ridge (_ridged), w solved by _pivoted_solve (ill only where a pivot is not positive)."""
     A, B, C, D, E, F, e0, e1, e2 = V
     c00, c01, c02 = D * F - E * E, C * E - B * F, B * E - C * D
     c11, c12, c22 = A * F - C * C, B * C - A * E, A * D - B * B
     det = A * c00 + B * c01 + C * c02
-    if ill_tol == 0.0:
+    if ridged:
         w = _pivoted_solve(V)
         if w is None:
             return None, False, True, a, 0.0
-    elif not det > ill_tol * A * D * F:
+    elif not det > _ILL * A * D * F:
         return None, False, True, a, 0.0
     else:
         w = [(c00 * e0 + c01 * e1 + c02 * e2) / det, (c01 * e0 + c11 * e1 + c12 * e2) / det,
@@ -254,12 +259,13 @@ def newton_polish(table: np.ndarray, k: np.ndarray, t: np.ndarray, phi: np.ndarr
     """Newton steps on F (module docstring) from M points (segment k, offset t [m], normal
     angle phi [rad], surface azimuth a [rad] of their best force where on the surface; all
     (M,)), t kept in [0, L] (M,) [m] (on an end, along it while the gradient in t points
-    out of the segment). A step that lowers c^2 is halved
+    out of the segment, or the step does). A step that lowers c^2 is halved
     (the point goes back half way): across the boundary between inside and surface c^2 is
     smooth once, not twice.
     Returns (t, phi, converged) (M,): where each point stopped (the caller evaluates them
-    exactly) and whether its predicted gain in c^2 fell below GAIN (False: stopped on an
-    ill-conditioned H, a Hessian not negative definite, or after ``iters`` steps)."""
+    exactly) and whether its predicted gain in c^2 fell below GAIN (GAIN_ILL where H is
+    ill-conditioned; False: an exact fit but for the ridge, a step halved to nothing, a
+    Hessian not negative definite, no surface force, or ``iters`` steps)."""
     out_t, out_p = t.astype(float), phi.astype(float)
     conv = np.zeros(len(t), bool)
     for m in range(len(t)):
@@ -281,6 +287,23 @@ def _fits(on_end: bool, inside: bool, w, lam: float, step) -> bool:
     return abs(x[1]) <= lam and abs(x[2]) <= MAX_DA
 
 
+def _ridged(D6, a: float, mu: float):
+    """At a point whose H is ill-conditioned (a link with few joints: H is singular, the
+    force's null direction free): D6 with cone._solve's ridge rho = RIDGE tr H on H's
+    diagonal (the function the exact solve evaluates, smooth in (t, phi); its w-block of
+    the Hessian then ~rho, which _newton_direction's ridges handle) and _inner's answer
+    for it. Returns (D6, (w, inside, ill, a, lam), exact): ``exact`` where the fit is
+    exact but for the ridge's own cost (1 - c^2 <= EXACT_RIDGE rho |w|^2: cone's
+    _ridge_floor), which moving only moves along its valley."""
+    V = list(D6[0])
+    rho = RIDGE * (V[0] + V[3] + V[5]) + 1e-300
+    V[0], V[3], V[5] = V[0] + rho, V[3] + rho, V[5] + rho
+    inner = _inner(V, a, mu, ridged=True)
+    w = inner[0]
+    exact = w is not None and 1.0 - _quad(V, w) <= EXACT_RIDGE * rho * _dot(w, w)
+    return [V, *D6[1:]], inner, exact
+
+
 def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: int):
     """newton_polish at one point (its segment's table Tk (3, 9, 6)): (t, phi, converged)."""
     on_end = False
@@ -289,13 +312,9 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
         D6 = table_derivatives(Tk, t, phi)
         w, inside, ill, a_s, lam = _inner(D6[0], a, mu)
         gain = GAIN_ILL if ill else GAIN
-        if ill and RIDGE_ILL:  # H + rho I, as cone._solve
-            V = list(D6[0])
-            rho = RIDGE * (V[0] + V[3] + V[5]) + 1e-300
-            V[0], V[3], V[5] = V[0] + rho, V[3] + rho, V[5] + rho
-            D6 = [V, *D6[1:]]
-            w, inside, ill, a_s, lam = _inner(V, a, mu, 0.0)
-            if not ill and 1.0 - _quad(V, w) <= EXACT_RIDGE * rho * _dot(w, w):
+        if ill:  # H + rho I, as the exact solve; an exact fit (but the ridge) stops there
+            D6, (w, inside, ill, a_s, lam), exact = _ridged(D6, a, mu)
+            if exact:
                 return t, phi, False
         if ill or not (inside or lam > 0):
             return t, phi, False
@@ -316,7 +335,7 @@ def _polish_one(Tk, t: float, phi: float, a: float, L: float, mu: float, iters: 
             continue
         F_old = F
         step, ridge = _newton_direction(g, G, partial(_fits, on_end, inside, w, lam))
-        if (END_FIX and step is not None and not on_end
+        if (step is not None and not on_end
                 and ((t >= L and step[0] > 0) or (t <= 0.0 and step[0] < 0))):
             # On an end with the step pointing out of the segment (the gradient may point
             # in: a valley slanted across the end): the step along the end instead.

@@ -145,3 +145,89 @@ def test_newton_polish_on_a_sliding_tracks_flat_valley():
     _, fast, slow = _newton_and_stencils(robot, q, tau, sigma)
     for p, c_slow in zip(fast, slow, strict=True):
         assert p.cost <= c_slow + 1e-9 + 1e-6 * c_slow
+
+
+def test_the_ridge_and_the_exact_fit_rule_are_the_exact_solves():
+    """Newton's ridged function and its exact-fit stop are cone._solve's and polish_2d's."""
+    assert cn.RIDGE == cone._RIDGE and cn.EXACT_RIDGE == cone._EXACT_RIDGE
+
+
+def test_pivoted_solve_is_the_least_squares_force_where_h_is_singular(lwr7):
+    """benchmarks.cone's lwr7 20 dB contact 2 (a push on link3, seed 0; H of rank 2 there:
+    two joints move it): along 9 steps of 2e-7 in (t, phi) from its profile minimum on link3
+    (the segment's end), with H + rho I (rho = RIDGE tr H, as cone._solve), c^2 =
+    2 e.w - w^T (H + rho I) w from _pivoted_solve's w equals the eigen-decomposition's
+    sum (u_i.e)^2 / (lam_i + rho) (numpy's eigh, an independent path) to 1e-14 (seen
+    1.3e-15; the cofactors' solve: 3.3e-12) and its second differences are below 1e-14
+    (seen 1.2e-15; the cofactors': 2.4e-12, the noise that stopped Newton there)."""
+    from testsupport import contacts as mix
+
+    rng = np.random.default_rng(1)  # benchmarks.cone's noise, drawn contact by contact
+    contacts = mix.make_contacts("lwr7", 3, 0, None, np.radians(20.0))
+    for _, t0, _ in contacts:
+        tau, sigma = mix.noisy(t0, rng, 20.0)
+    q = contacts[2][0]
+    est = ContactEstimator(lwr7, force_model="cone", noise_std=sigma)
+    meas = est.judge.measured(q, tau)
+    cm = cone_measure(lwr7, meas.state, meas.tau_ext)
+    prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU, est.judge.cone_reach(meas))
+    i = [j for j in cone.grid_minima(prof) if prof.segment[j] == 2][0]
+    vals = []
+    for d in np.arange(9) * 2e-7:
+        V = list(cn.table_derivatives(cm.table[:, :, 2], prof.t[i] - 2e-6 + d,
+                                      prof.best_phi[i] + d)[0])
+        H = np.array([[V[0], V[1], V[2]], [V[1], V[3], V[4]], [V[2], V[4], V[5]]])
+        lam = np.linalg.eigvalsh(H)
+        assert lam[0] < 1e-12 * lam[-1] and cn._inner(V, 0.0, MU)[2]  # singular, ill
+        rho = cn.RIDGE * np.trace(H) + 1e-300
+        Vr = V.copy()
+        Vr[0], Vr[3], Vr[5] = V[0] + rho, V[3] + rho, V[5] + rho
+        F = cn._quad(Vr, cn._pivoted_solve(Vr))
+        lam_r, U = np.linalg.eigh(H + rho * np.eye(3))
+        assert abs(F - float(np.sum((U.T @ np.array(V[6:])) ** 2 / lam_r))) <= 1e-14
+        vals.append(F)
+    assert np.abs(np.diff(vals, 2)).max() <= 1e-14
+
+
+@pytest.mark.parametrize("path", [LWR7, PANDA], ids=["lwr7", "panda"])
+def test_newton_converges_where_h_is_singular(path):
+    """Seeded 20 dB pushes on links 2-3 (testsupport.contacts, tilted 20 deg), their
+    N_POLISH lowest profile minima where H is ill-conditioned (too few joints: H singular,
+    where Newton once stopped at its first step and the stencils ran): newton_polish
+    converges from every one (H + rho I, the exact solve's ridge), some of them on a
+    segment's end, and the better of its end and the start costs no more than the stencil
+    polish from the same start by 1e-10 (cone._NEWTON_SAME: the exact solve's rounding
+    there; seen up to 5.9e-11, on panda_link2, where the stencils' gain is that rounding)."""
+    from testsupport import contacts as mix
+
+    robot = RobotModel.from_mjcf(path)
+    name = "lwr7" if path == LWR7 else "panda"
+    rng = np.random.default_rng(7)
+    n_ill = n_end = 0
+    for q, tau, _ in mix.make_contacts(name, 12, 44, (2, 3), np.radians(20.0)):
+        tau, sigma = mix.noisy(tau, rng, 20.0)
+        est = ContactEstimator(robot, force_model="cone", noise_std=sigma)
+        meas = est.judge.measured(q, tau)
+        cm = cone_measure(robot, meas.state, meas.tau_ext)
+        prof, _ = cone.cone_profile(cm, meas, est.judge.cone_grid, MU,
+                                    est.judge.cone_reach(meas))
+        idx = cone.grid_minima(prof)
+        idx = idx[np.argsort(prof.cost[idx])[:cone.N_POLISH]]
+        for i in idx:
+            k = prof.segment[i:i + 1]
+            L = np.asarray(robot.lengths, dtype=float)[k]
+            t, p = prof.t[i:i + 1].astype(float), prof.best_phi[i:i + 1].astype(float)
+            if not (prof.exact[i] and cn._inner(
+                    cn.table_derivatives(cm.table[:, :, k[0]], t[0], p[0])[0], 0.0, MU)[2]):
+                continue
+            n_ill += 1
+            n_end += t[0] in (0.0, L[0])
+            with np.errstate(divide="ignore", invalid="ignore"):  # as the estimator's searches
+                c0, w0, _ = cone._solve(cone._at(cm, k, t, p), MU, cm.scale)
+                t2, p2, conv = cn.newton_polish(cm.table, k, t, p, np.arctan2(w0[2], w0[1]),
+                                                L, MU)
+                c2 = cone._solve(cone._at(cm, k, t2, p2), MU, cm.scale)[0]
+                slow = cone._stencil_polish(cm, k, L, t, p, c0, w0.T, cone.GRID_SPACING, MU)[2]
+            assert conv[0]
+            assert min(c2[0], c0[0]) <= slow[0] + cone._NEWTON_SAME
+    assert n_ill >= 8 and n_end >= 2  # seen 9 and 4 (lwr7), 13 and 6 (panda)
