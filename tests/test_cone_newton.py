@@ -197,7 +197,8 @@ def test_newton_converges_where_h_is_singular(path):
     converges from every one (H + rho I, the exact solve's ridge), some of them on a
     segment's end, and the better of its end and the start costs no more than the stencil
     polish from the same start by 1e-10 (cone._NEWTON_SAME: the exact solve's rounding
-    there; seen up to 5.9e-11, on panda_link2, where the stencils' gain is that rounding)."""
+    there; seen up to 5.9e-11, a push on panda_link2, where the stencils' gain is that
+    rounding)."""
     from testsupport import contacts as mix
 
     robot = RobotModel.from_mjcf(path)
