@@ -208,28 +208,35 @@ def polish(robot: RobotModel, meas: Measurement, k, lo, hi):
     u = unit_list(ZOOM_POINTS)
     for kk, a, b, row, i in zip(k_list, lo_list, hi_list, cost.tolist(),
                                 cost.argmin(axis=1).tolist(), strict=True):
-        d = b - a
         j = 1 if i < 1 else LAST_INNER if i > LAST_INNER else i
-        c0, c1, c2 = row[j - 1], row[j], row[j + 1]
-        h = (a + d * u[1]) - (a + d * u[0])
-        denom = c0 - 2.0 * c1 + c2
-        # The clamps min(max(x, lo), hi) as comparisons (the builtins' results, nan included).
-        shift = 0.0
-        if denom > 0:
-            shift = 0.5 * h * (c0 - c2) / denom
-            shift = -h if -h > shift else shift
-            shift = h if h < shift else shift
-        t = (a + d * u[j]) + shift
-        t = a if a > t else t
-        t = b if b < t else t
+        t = zoom_vertex(a, b, u, j, row[j - 1], row[j], row[j + 1])
         c, phi, amp = profile_at(meas, kk, t)
         evals += 1
         if c > row[i]:  # the vertex is worse than the best sample: keep that
-            t = a + d * u[i]
+            t = a + (b - a) * u[i]
             c, phi, amp = profile_at(meas, kk, t)
             evals += 1
         points.append(normal_point(kk, t, robot.s_of(kk, t), phi, amp, c))
     return points, evals
+
+
+def zoom_vertex(a: float, b: float, u: list[float], j: int, c0: float, c1: float,
+                c2: float) -> float:
+    """[m] The vertex of the parabola through a zoom's samples j - 1, j, j + 1 (costs c0, c1,
+    c2; offsets a + (b - a) u of the bracket [a, b] [m]), at most a step from sample j and
+    inside the bracket: polish's, in scalar arithmetic (the clamps min(max(x, lo), hi) as
+    comparisons: the builtins' results, nan included)."""
+    d = b - a
+    h = (a + d * u[1]) - (a + d * u[0])
+    denom = c0 - 2.0 * c1 + c2
+    shift = 0.0
+    if denom > 0:
+        shift = 0.5 * h * (c0 - c2) / denom
+        shift = -h if -h > shift else shift
+        shift = h if h < shift else shift
+    t = (a + d * u[j]) + shift
+    t = a if a > t else t
+    return b if b < t else t
 
 
 def grid_minima(prof: ProfileGrid) -> np.ndarray:

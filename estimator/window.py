@@ -30,6 +30,7 @@ from .search import (
     normal_point,
     profile_at,
     unit_list,
+    zoom_vertex,
 )
 
 
@@ -80,17 +81,7 @@ def window_polish(robot: RobotModel, win: ProfileGrid, point: Point,
             m += 1
             cm = row[m]
     j = 1 if m < 1 else LAST_INNER if m > LAST_INNER else m
-    c0, c1, c2 = at(j - 1), at(j), at(j + 1)
-    h = (a + d * u[1]) - (a + d * u[0])
-    denom = c0 - 2.0 * c1 + c2
-    shift = 0.0  # search.polish's vertex, clamps and fallback, in the same arithmetic
-    if denom > 0:
-        shift = 0.5 * h * (c0 - c2) / denom
-        shift = -h if -h > shift else shift
-        shift = h if h < shift else shift
-    t = (a + d * u[j]) + shift
-    t = a if a > t else t
-    t = b if b < t else t
+    t = zoom_vertex(a, b, u, j, at(j - 1), at(j), at(j + 1))  # search.polish's, its fallback
     c, phi, amp = profile_at(meas, k, t)
     if c > cm:
         t = a + d * u[m]
