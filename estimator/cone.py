@@ -78,6 +78,7 @@ _FAINT = 1e-6  # |normal torque|^2 / scale below which its cosine is not read of
 # the profile does not refine its phi, nor polish_2d run its stencils, which would only
 # move it along a flat valley of exact fits for a gain below the ridge's rounding.
 _EXACT_RIDGE = 2.0
+_TINY = float(np.finfo(float).tiny)
 
 
 _PHI = np.linspace(-np.pi, np.pi, N_PHI, endpoint=False)  # [rad] the profile's samples of phi
@@ -144,15 +145,19 @@ class ConeMeasurement:
 
 
 def cone_measure(robot: RobotModel, state: BackboneState, tau_ext: np.ndarray):
-    tau_norm = float(np.linalg.norm(tau_ext))
+    # Each step with the bits of the plainer one it replaced: |tau_ext| as np.linalg.norm
+    # (the sqrt of a dot), A and B written into R6 (no concatenation), R6 m as one
+    # (6 nseg, nv) product (tests/test_cone.py).
+    tau_norm = math.sqrt(float(tau_ext.dot(tau_ext)))
     m = tau_ext / tau_norm
-    R = state.R_world_segment
-    A = R.transpose(0, 2, 1) @ state.J_lin  # (nseg, 3, nv): rows A_x, A_y, A_z
-    B = R.transpose(0, 2, 1) @ state.J_ang
-    R6 = np.concatenate([A, B], axis=1)
+    RT = state.R_world_segment.transpose(0, 2, 1)
+    R6 = np.empty((len(RT), 6, len(m)))
+    np.matmul(RT, state.J_lin, out=R6[:, :3])  # (nseg, 3, nv): rows A_x, A_y, A_z
+    np.matmul(RT, state.J_ang, out=R6[:, 3:])
     Q = R6 @ R6.transpose(0, 2, 1)
-    qv = R6 @ m
-    scale = float(max(np.einsum("kii->k", Q).max(), np.finfo(float).tiny))
+    qv = (R6.reshape(-1, len(m)) @ m).reshape(len(RT), 6)
+    trace = np.einsum("kii->k", Q)
+    scale = max(float(trace[trace.argmax()]), _TINY)
     radii = np.asarray(robot.radii, dtype=float)
     G = _gamma_table(radii)  # (nseg, 18, 6)
     X = (G @ Q @ G.transpose(0, 2, 1)).reshape(-1, 324)  # products of two rows of C

@@ -26,6 +26,8 @@ _PARALLEL_TOL = 1e-9
 # -o2, o1, -o0, o2, -o1, o0 (each a single signed component: the product is exact).
 _SKEW_MAP = np.zeros((3, 9))
 _SKEW_MAP[[2, 1, 0, 2, 1, 0], [1, 2, 5, 3, 6, 7]] = [-1.0, 1.0, -1.0, 1.0, -1.0, 1.0]
+# (w x o)_i = w_a o_b - w_b o_a with (a, b) = (_CROSS_A[i], _CROSS_B[i]): (1, 2), (2, 0), (0, 1).
+_CROSS_A, _CROSS_B = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 @dataclass(frozen=True)
@@ -83,9 +85,17 @@ class BackboneState:
 
     @property
     def J_lin(self) -> np.ndarray:
-        """(nseg, 3, nv) Linear Jacobian of each segment's start point, world-aligned."""
-        WxO = np.cross(self.W_world.T[None], self.origin[:, None, :]).transpose(0, 2, 1)
-        return (self.V_world[None] + WxO) * self.support[:, None, :]
+        """(nseg, 3, nv) Linear Jacobian of each segment's start point, world-aligned.
+
+        ``W x o`` column by column as np.cross forms it, ``w1 o2 - w2 o1`` and so on (each
+        product rounded, then the difference), for every segment at once: np.cross's bits
+        without its per-call set-up (tests/test_model.py)."""
+        W, o = self.W_world, self.origin
+        WxO = W[_CROSS_A][None] * o[:, _CROSS_B, None]  # (nseg, 3, nv)
+        WxO -= W[_CROSS_B][None] * o[:, _CROSS_A, None]
+        WxO += self.V_world
+        WxO *= self.support[:, None, :]
+        return WxO
 
     @property
     def J_ang(self) -> np.ndarray:
