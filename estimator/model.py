@@ -26,8 +26,9 @@ _PARALLEL_TOL = 1e-9
 # -o2, o1, -o0, o2, -o1, o0 (each a single signed component: the product is exact).
 _SKEW_MAP = np.zeros((3, 9))
 _SKEW_MAP[[2, 1, 0, 2, 1, 0], [1, 2, 5, 3, 6, 7]] = [-1.0, 1.0, -1.0, 1.0, -1.0, 1.0]
-# (w x o)_i = w_a o_b - w_b o_a with (a, b) = (_CROSS_A[i], _CROSS_B[i]): (1, 2), (2, 0), (0, 1).
-_CROSS_A, _CROSS_B = np.array([1, 2, 0]), np.array([2, 0, 1])
+# (w x o)_i = w_a o_b - w_b o_a with (a, b) = (1, 2), (2, 0), (0, 1): the products w_a o_b
+# (i = 0, 1, 2) then w_b o_a, from w[_CROSS_W] and o[_CROSS_O].
+_CROSS_W, _CROSS_O = np.array([1, 2, 0, 2, 0, 1]), np.array([2, 0, 1, 1, 2, 0])
 
 
 @dataclass(frozen=True)
@@ -90,9 +91,8 @@ class BackboneState:
         ``W x o`` column by column as np.cross forms it, ``w1 o2 - w2 o1`` and so on (each
         product rounded, then the difference), for every segment at once: np.cross's bits
         without its per-call set-up (tests/test_model.py)."""
-        W, o = self.W_world, self.origin
-        WxO = W[_CROSS_A][None] * o[:, _CROSS_B, None]  # (nseg, 3, nv)
-        WxO -= W[_CROSS_B][None] * o[:, _CROSS_A, None]
+        products = self.W_world[_CROSS_W][None] * self.origin[:, _CROSS_O, None]  # (nseg, 6, nv)
+        WxO = products[:, :3] - products[:, 3:]
         WxO += self.V_world
         WxO *= self.support[:, None, :]
         return WxO
@@ -377,7 +377,9 @@ class RobotModel:
         T.setflags(write=False)
         o, R = T[:, :3, 3], T[:, :3, :3]
         nseg, nv = len(T), self.nv
-        J = self._jacobian()  # data.J itself (column-major), overwritten by the next call
+        J = self.data.J  # data.J itself (column-major), overwritten by the next call
+        if J.ndim == 1:  # one joint: eigenpy hands (6,) (_jacobian)
+            J = J.reshape(6, 1)
         V, W = J[:3], J[3:]  # (3, nv) each
         S = o @ _SKEW_MAP  # (nseg, 9): [o]_x row-major, S @ w = o x w
         Rxy = R[:, :, :2].transpose(0, 2, 1)  # (nseg, 2, 3): x and y as rows
