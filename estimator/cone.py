@@ -162,8 +162,8 @@ def cone_measure(robot: RobotModel, state: BackboneState, tau_ext: np.ndarray):
     G = _gamma_table(radii)  # (nseg, 18, 6)
     X = (G @ Q @ G.transpose(0, 2, 1)).reshape(-1, 324)  # products of two rows of C
     table = np.zeros((len(radii), 162))
-    table[:, _H_TGT] = np.add.reduceat(X[:, _H_SRC], _H_STARTS, axis=1)
-    table[:, _E_TGT] = (G @ qv[..., None])[..., 0][:, _E_SRC]
+    table[:, _H_TGT] = np.add.reduceat(X.take(_H_SRC, axis=1), _H_STARTS, axis=1)
+    table[:, _E_TGT] = (G @ qv[..., None])[..., 0].take(_E_SRC, axis=1)
     table = np.ascontiguousarray(table.reshape(-1, 3, 9, 6).transpose(1, 2, 0, 3))
     return ConeMeasurement(state, tau_norm, Q, qv, R6, radii, scale, table)
 
