@@ -91,7 +91,8 @@ class BackboneState:
         ``W x o`` column by column as np.cross forms it, ``w1 o2 - w2 o1`` and so on (each
         product rounded, then the difference), for every segment at once: np.cross's bits
         without its per-call set-up (tests/test_model.py)."""
-        products = self.W_world[_CROSS_W][None] * self.origin[:, _CROSS_O, None]  # (nseg, 6, nv)
+        products = (self.W_world.take(_CROSS_W, axis=0)[None]
+                    * self.origin.take(_CROSS_O, axis=1)[:, :, None])  # (nseg, 6, nv)
         WxO = products[:, :3] - products[:, 3:]
         WxO += self.V_world
         WxO *= self.support[:, None, :]
