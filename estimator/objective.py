@@ -102,10 +102,7 @@ def measure(state: BackboneState, tau_ext: np.ndarray, lengths: np.ndarray) -> M
     tau_norm = math.sqrt(float(tau_ext.dot(tau_ext)))  # np.linalg.norm's own sum (a dot)
     m = tau_ext / tau_norm
     H, coeffs_H, scale = _gram(state, lengths)
-    E = state.E
-    # One (4 nseg, nv) @ (nv,) product for every segment's rows at once: each row's dot is
-    # the batched product's, bit for bit (tests/test_objective.py), less its per-segment loop.
-    e = (E.reshape(-1, E.shape[2]) @ m).reshape(-1, 4)
+    e = state.E @ m
     coeffs = (coeffs_H + e @ _E_TO_COEFFS).reshape(-1, 3, 5)
     return filled(Measurement, dict(  # every field (_rows too): straight into the instance
         state=state, tau_ext=tau_ext, tau_norm=tau_norm, m=m, H=H, e=e, coeffs=coeffs,
@@ -123,29 +120,15 @@ def _gram(state: BackboneState, lengths: np.ndarray) -> tuple[np.ndarray, np.nda
     H = E @ E.transpose(0, 2, 1)
     H.setflags(write=False)
     coeffs_H = H.reshape(-1, 16) @ _H_TO_COEFFS
-    # max(Gaa, Gbb) is largest at a segment end (each is a convex quadratic in t):
-    # g0 + L g1 + (L L) g2, added in that order, with z = (g0, L g1, (L L) g2).
-    z = (coeffs_H[:, 2:15:5] + coeffs_H[:, 4:15:5]) * _end_powers(lengths)
-    gmax = z[:, 0] + z[:, 1]
-    gmax += z[:, 2]
-    np.maximum(z[:, 0], gmax, out=gmax)
+    # max(Gaa, Gbb) is largest at a segment end (each is a convex quadratic in t).
+    L = lengths
+    g = coeffs_H[:, 2:15:5] + coeffs_H[:, 4:15:5]  # (nseg, 3) powers of t of Gaa + Gbb
+    g0 = g[:, 0]
+    gL = g0 + L * g[:, 1] + L * L * g[:, 2]
+    gmax = np.maximum(g0, gL)
     out = H, coeffs_H, max(float(gmax[gmax.argmax()]), _TINY)  # .max(), less its call
     state.__dict__["_gram"] = (lengths, out)
     return out
-
-
-_END_POWERS: dict = {}  # id(lengths) -> (lengths, (nseg, 3) of 1, L, L L)
-
-
-def _end_powers(lengths: np.ndarray) -> np.ndarray:
-    """(nseg, 3) 1, L, L L of ``lengths`` [m] (a robot's read-only array), kept per array."""
-    kept = _END_POWERS.get(id(lengths))
-    if kept is None or kept[0] is not lengths:
-        if len(_END_POWERS) > 32:  # many robots made (the tests): keep it small
-            _END_POWERS.clear()
-        kept = _END_POWERS[id(lengths)] = (
-            lengths, np.stack([np.ones_like(lengths), lengths, lengths * lengths], axis=1))
-    return kept[1]
 
 
 def quadratic_pieces(meas: Measurement, k: np.ndarray, t: np.ndarray):
