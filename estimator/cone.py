@@ -58,6 +58,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .cone_newton import EXACT_RIDGE as _EXACT_RIDGE
+from .cone_newton import RIDGE as _RIDGE
 from .cone_newton import newton_polish
 from .cone_surface import on_surface
 from .model import BackboneState, RobotModel
@@ -70,15 +72,13 @@ PHI_ROUNDS = 3  # parabola rounds in phi at every grid s (step / 4 each)
 POLISH_ROUNDS = 8  # stencil rounds (3 x 3) in (t, phi) where the Newton polish stops short
 N_POLISH = 2  # profile minima polished in (t, phi) (4 found no more of the brute force's minima)
 CIRCLE = 180  # samples of phi around the best's circle for its arc within the tolerance
-_RIDGE = 1e-12  # relative ridge on H: a rank-deficient H (too few joints) stays solvable
 _TIGHT = 1e-12  # a cosine this close to the least-squares bound is the cone's best
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which the least-squares solve's rounding shows
 _FAINT = 1e-6  # |normal torque|^2 / scale below which its cosine is not read off e0 / sqrt(A)
-# A cost at or below this many times the ridge's own cost of an exact fit (_ridge_floor) is
-# an exact fit (the mix's bests 1.00-1.05 times it, true points up to 1.1: tests/test_cone):
-# the profile does not refine its phi, nor polish_2d run its stencils, which would only
-# move it along a flat valley of exact fits for a gain below the ridge's rounding.
-_EXACT_RIDGE = 2.0
+# _RIDGE (cone_newton.RIDGE): the relative ridge on H, so that a rank-deficient H (too few
+# joints) stays solvable. _EXACT_RIDGE (cone_newton.EXACT_RIDGE): a cost at or below that
+# many times the ridge's own cost of an exact fit (_ridge_floor) is an exact fit; the
+# profile does not refine its phi there, nor polish_2d run its stencils.
 _TINY = float(np.finfo(float).tiny)
 
 

@@ -45,8 +45,14 @@ GAIN = 1e-14  # predicted gain in c^2 (about twice that in cost) below which a p
 # 2e-7 on lwr7's link3 at 20 dB), so a smaller gain is invisible to it.
 GAIN_ILL = 1e-12
 REGULARIZE = (0.0, 1e-6, 1e-4, 1e-2, 0.1, 1.0, 10.0)  # ridges on the scaled -Hessian, in turn
-RIDGE = 1e-12  # rho = RIDGE tr H on H's diagonal where it is ill-conditioned (cone._RIDGE)
-EXACT_RIDGE = 2.0  # a fit within this many times the ridge's own cost is exact (cone.py)
+# rho = RIDGE tr H on H's diagonal: a rank-deficient H (too few joints) stays solvable; the
+# function cone._solve evaluates everywhere and the polish steps on where H is ill-conditioned.
+RIDGE = 1e-12
+# A cost at or below this many times the ridge's own cost of an exact fit (cone._ridge_floor)
+# is an exact fit (the mix's bests 1.00-1.05 times it, true points up to 1.1: tests/test_cone):
+# the profile does not refine its phi, nor polish_2d run its stencils, nor Newton step on,
+# which would only move it along a flat valley of exact fits for a gain below the rounding.
+EXACT_RIDGE = 2.0
 _ILL = 1e-6  # det(H) / (H00 H11 H22) below which H is ill-conditioned (solved with the ridge)
 
 
