@@ -378,9 +378,7 @@ class RobotModel:
         T.setflags(write=False)
         o, R = T[:, :3, 3], T[:, :3, :3]
         nseg, nv = len(T), self.nv
-        J = self.data.J  # data.J itself (column-major), overwritten by the next call
-        if J.ndim == 1:  # one joint: eigenpy hands (6,) (_jacobian)
-            J = J.reshape(6, 1)
+        J = self._jacobian()  # data.J itself (column-major), overwritten by the next call
         V, W = J[:3], J[3:]  # (3, nv) each
         S = o @ _SKEW_MAP  # (nseg, 9): [o]_x row-major, S @ w = o x w
         Rxy = R[:, :, :2].transpose(0, 2, 1)  # (nseg, 2, 3): x and y as rows
