@@ -1,6 +1,6 @@
 """The per-call kinematics and measurement of two trees side by side (issue 24).
 
-    python -m benchmarks.kinematics [--base /work/wt-main11] [--n 2000] [--rounds 3]
+    python -m benchmarks.kinematics [--base /work/wt-base] [--n 2000] [--rounds 3]
 
 What every estimate() and update() call does first, in a tight loop on a new configuration
 each call (seeded, the same in both trees): ``RobotModel._backbone`` (Pinocchio's
@@ -74,8 +74,8 @@ def _run(root: Path, n: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--base", type=Path, default=Path("/work/wt-main11"),
-                    help="the tree to compare against (default: /work/wt-main11)")
+    ap.add_argument("--base", type=Path, default=Path("/work/wt-base"),
+                    help="the tree to compare against (default /work/wt-base, main at 5723ec5)")
     ap.add_argument("--new", type=Path, default=HERE.parent, help="the tree to compare")
     ap.add_argument("--n", type=int, default=2000, help="configurations per figure")
     ap.add_argument("--rounds", type=int, default=3, help="alternating runs of each tree")
